@@ -1,0 +1,33 @@
+"""cmr-kb: controller model replacement (CMR) for flexible structures.
+
+Model families live as frames in a knowledge file, loaded into a discrimination
+net with slot inheritance (:mod:`cmr_kb.kb`); beam finite elements give each
+model's modal response (:mod:`cmr_kb.structures`); measured modal packets
+(:mod:`cmr_kb.measure`) drive a heuristic search of the net for the model form
+that matches best (:mod:`cmr_kb.identify`).
+
+Reference: S. Hanagud, B. J. Glass and A. J. Calise, "Artificial
+Intelligence-Based Model-Adaptive Approach to Flexible Structure Control",
+J. Guidance, Control, and Dynamics.
+"""
+
+from cmr_kb.errors import (
+    CmrKbError,
+    InputFileNotFoundError,
+    KnowledgeFileError,
+    ModelError,
+    PacketError,
+    UnknownFrameError,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CmrKbError",
+    "InputFileNotFoundError",
+    "KnowledgeFileError",
+    "ModelError",
+    "PacketError",
+    "UnknownFrameError",
+    "__version__",
+]

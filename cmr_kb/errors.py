@@ -1,0 +1,125 @@
+"""The project's exception hierarchy.
+
+Every error a user can cause derives from :class:`CmrKbError` and also from the
+built-in exception that matches it, so callers may catch either::
+
+    CmrKbError
+    ├── KnowledgeFileError (ValueError)     malformed or invalid knowledge file
+    ├── PacketError (ValueError)            malformed modal data packet
+    ├── InputFileNotFoundError (FileNotFoundError)
+    ├── UnknownFrameError (LookupError)     a frame name not in the knowledge base
+    └── ModelError (ValueError)             a model that cannot be built or solved
+
+Each carries the context a user needs (file, line, frame, slot) and formats
+itself as ``file:line: message`` so the CLI can print it on one line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "CmrKbError",
+    "KnowledgeFileError",
+    "PacketError",
+    "InputFileNotFoundError",
+    "UnknownFrameError",
+    "ModelError",
+    "Problem",
+]
+
+
+class CmrKbError(Exception):
+    """Root of every error the project raises on purpose."""
+
+
+class Problem:
+    """One located problem in an input file.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the frame and slot where there is one.
+    file : str or Path, optional
+        The file that holds the problem.
+    line : int, optional
+        1-based line number in ``file``.
+    """
+
+    __slots__ = ("message", "file", "line")
+
+    def __init__(self, message: str, file: str | Path | None = None, line: int | None = None):
+        self.message = message
+        self.file = str(file) if file is not None else None
+        self.line = line
+
+    def __str__(self) -> str:
+        where = self.file or "<input>"
+        if self.line is not None:
+            where = f"{where}:{self.line}"
+        return f"{where}: {self.message}"
+
+    def __repr__(self) -> str:
+        return f"Problem({self.message!r}, file={self.file!r}, line={self.line!r})"
+
+
+class _LocatedError(CmrKbError):
+    """An error made of one or more located problems."""
+
+    def __init__(self, problems: list[Problem] | Problem | str, file: str | Path | None = None,
+                 line: int | None = None):
+        if isinstance(problems, str):
+            problems = [Problem(problems, file, line)]
+        elif isinstance(problems, Problem):
+            problems = [problems]
+        self.problems: list[Problem] = list(problems)
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+    @property
+    def file(self) -> str | None:
+        return self.problems[0].file if self.problems else None
+
+    @property
+    def line(self) -> int | None:
+        return self.problems[0].line if self.problems else None
+
+
+class KnowledgeFileError(_LocatedError, ValueError):
+    """A knowledge file that cannot be read, parsed or validated."""
+
+
+class PacketError(_LocatedError, ValueError):
+    """A modal data packet that cannot be read or is inconsistent."""
+
+
+class InputFileNotFoundError(CmrKbError, FileNotFoundError):
+    """An input file named by the user does not exist."""
+
+    def __init__(self, path: str | Path, what: str = "file"):
+        self.path = str(path)
+        super().__init__(f"{self.path}: {what} not found")
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class UnknownFrameError(CmrKbError, LookupError):
+    """A frame name that the knowledge base does not define."""
+
+    def __init__(self, name: str, known: list[str] | None = None):
+        self.name = name
+        hint = ""
+        if known:
+            import difflib
+
+            close = difflib.get_close_matches(name, known, n=3)
+            if close:
+                hint = f" (did you mean {', '.join(close)}?)"
+        super().__init__(f"unknown frame '{name}'{hint}")
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class ModelError(CmrKbError, ValueError):
+    """A structural model that cannot be assembled or solved."""

@@ -1,0 +1,41 @@
+"""Identification: the heuristic J of Eq. (56) and the searches of the discrimination net."""
+
+from cmr_kb.identify.evaluator import ModelEvaluator
+from cmr_kb.identify.heuristic import (
+    Evaluation,
+    SubtreeSpread,
+    Weights,
+    evaluate_j,
+    lower_bound_j,
+    mac,
+    mac_matrix,
+    pairing_costs,
+    subtree_spread,
+)
+from cmr_kb.identify.model_identification import identify_model
+from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_ordering
+from cmr_kb.identify.search import SEARCHES, QueueEntry, SearchResult, TraceStep, astar, best_first, exhaustive
+
+__all__ = [
+    "SEARCHES",
+    "Evaluation",
+    "ModelEvaluator",
+    "QueueEntry",
+    "SearchResult",
+    "SubtreeSpread",
+    "TraceStep",
+    "Weights",
+    "astar",
+    "best_first",
+    "evaluate_j",
+    "exhaustive",
+    "identify_model",
+    "check_ordering",
+    "OrderingReport",
+    "OrderingRow",
+    "lower_bound_j",
+    "mac",
+    "mac_matrix",
+    "pairing_costs",
+    "subtree_spread",
+]

@@ -1,0 +1,134 @@
+"""Is a knowledge base well ordered?  An authoring check for best-first search.
+
+Best-first search finds the right model without backtracking when the tree is
+well ordered (Eqs. 22-24): at every level, the branch that holds a model is
+closer to that model's response, in J, than every other branch.  This module
+runs best-first on each model's own noise-free response and reports, per
+model, the smallest margin by which the right branch won along the way.  A
+negative margin means best-first loses that model; a margin small against the
+spread of J under measurement noise means it will lose it sometimes.  The
+noise-free check also tests Eq. (26): epsilon should not exceed half the least
+separation between models.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from cmr_kb.identify.evaluator import ModelEvaluator
+from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.kb.net import DiscriminationNet
+from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.structures.modal import modal_response
+from cmr_kb.structures.spec import spec_for_frame
+
+__all__ = ["OrderingRow", "OrderingReport", "check_ordering"]
+
+
+@dataclass(frozen=True)
+class OrderingRow:
+    """Best-first on one model's own response.
+
+    Attributes
+    ----------
+    model : str
+        The model whose response was the packet.
+    found : str
+        What best-first returned.
+    margin : float
+        Least J(best rival outside the model's branch) - J(the model's branch) over the steps.
+    rival : str
+        The rival at that least margin.
+    nearest : str
+        The other model with the least J against this response.
+    separation : float
+        That J: the model's separation from its nearest neighbour, Delta h of Eq. (22).
+    """
+
+    model: str
+    found: str
+    margin: float
+    rival: str
+    nearest: str
+    separation: float
+
+    @property
+    def ok(self) -> bool:
+        return self.found == self.model and self.margin > 0
+
+
+@dataclass(frozen=True)
+class OrderingReport:
+    """The check over every model of R."""
+
+    rows: tuple[OrderingRow, ...]
+    epsilon: float
+
+    @property
+    def well_ordered(self) -> bool:
+        return all(r.ok for r in self.rows)
+
+    @property
+    def least_separation(self) -> float:
+        return min(r.separation for r in self.rows)
+
+    @property
+    def epsilon_ok(self) -> bool:
+        """Eq. (26): epsilon <= (least separation) / 2."""
+        return self.epsilon <= self.least_separation / 2
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "well_ordered": self.well_ordered,
+            "epsilon": self.epsilon,
+            "least_separation": self.least_separation,
+            "epsilon_ok": self.epsilon_ok,
+            "models": [
+                {"model": r.model, "found": r.found, "margin": r.margin, "rival": r.rival,
+                 "nearest": r.nearest, "separation": r.separation}
+                for r in self.rows
+            ],
+        }
+
+
+def check_ordering(kb: KnowledgeBase, parameters: Mapping[str, Any] | None = None,
+                   net: DiscriminationNet | None = None) -> OrderingReport:
+    """Run best-first on every model's own response and report the margins.
+
+    Parameters
+    ----------
+    kb : KnowledgeBase
+        The model space.
+    parameters : mapping, optional
+        A parameter set applied to every model.
+    net : DiscriminationNet, optional
+        The net of ``kb``, if already built.
+    """
+    net = net or DiscriminationNet.from_knowledge(kb)
+    params = dict(parameters or {})
+    rows = []
+    for model in net.models:
+        spec = spec_for_frame(kb, model, params)
+        response = modal_response(spec, kb.header.modes)
+        packet = ModalPacket(response.omega, None, spec.sensors_x, response.shapes)
+        evaluator = ModelEvaluator.for_knowledge(kb, packet, params)
+        on_path = {model, *kb.ancestors(model)}
+        margin, rival = float("inf"), ""
+        queue = list(net.first_level())
+        while True:
+            queue.sort(key=lambda node: (evaluator.J(node[0]), node[0]))
+            mine = [n for n in queue if n[0] in on_path]
+            others = [n for n in queue if n[0] not in on_path]
+            if mine and others:
+                gap = evaluator.J(others[0][0]) - evaluator.J(mine[0][0])
+                if gap < margin:
+                    margin, rival = gap, others[0][0]
+            best = queue[0]
+            children = net.expand(best)
+            if not children:
+                break
+            queue = children + queue[1:]
+        nearest = min((n for n in net.models if n != model), key=evaluator.J)
+        rows.append(OrderingRow(model, queue[0][0], margin, rival, nearest, evaluator.J(nearest)))
+    return OrderingReport(tuple(rows), kb.header.epsilon)

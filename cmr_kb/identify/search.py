@@ -1,0 +1,238 @@
+"""Searching the discrimination net for the model that best matches a packet.
+
+Three searches share one result type:
+
+- :func:`best_first`, as Section II describes it: a queue of the first-level
+  models sorted by J; while no model is within epsilon, the best one is
+  replaced by its children (which include itself, by model propagation),
+  until a match or the bottom of the tree.  In a regular well-ordered tree it
+  evaluates C = n + (k - 1)(n - 1) models, Eq. (5).
+- :func:`astar`, which returns the global minimum of J with an admissible
+  lower bound on the J of a node's descendants.
+- :func:`exhaustive`, the global-search baseline: every model, C = N, Eq. (4).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+from cmr_kb.kb.net import DiscriminationNet, SearchNode
+
+__all__ = ["QueueEntry", "TraceStep", "SearchResult", "best_first", "astar", "exhaustive", "SEARCHES"]
+
+Evaluate = Callable[[str], float]
+Bound = Callable[[SearchNode], float]
+
+
+@dataclass(frozen=True)
+class QueueEntry:
+    """A model in the search queue: name, the level it is carried at, and J (or a bound)."""
+
+    model: str
+    level: int
+    J: float
+    bound: bool = False
+
+
+@dataclass(frozen=True)
+class TraceStep:
+    """One step of a search: the queue after sorting and what the search did."""
+
+    step: int
+    queue: tuple[QueueEntry, ...]
+    action: str
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """What a search found and what it cost.
+
+    Attributes
+    ----------
+    model : str
+        The chosen model.
+    J : float
+        Its evaluation, Eq. (56).
+    match : bool
+        Whether J <= epsilon.
+    evaluations : int
+        Distinct models whose J was computed (C of Eqs. 4-5).
+    models_in_space : int
+        N, the number of models in R.
+    search : str
+        "best-first", "astar" or "exhaustive".
+    trace : tuple of TraceStep
+        The queue with J at each step.
+    epsilon : float
+        The error bound used.
+    """
+
+    model: str
+    J: float
+    match: bool
+    evaluations: int
+    models_in_space: int
+    search: str
+    trace: tuple[TraceStep, ...] = field(repr=False)
+    epsilon: float = 0.0
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (``identify --json``)."""
+        return {
+            "model": self.model,
+            "J": self.J,
+            "match": self.match,
+            "epsilon": self.epsilon,
+            "evaluations": self.evaluations,
+            "models_in_space": self.models_in_space,
+            "search": self.search,
+            "trace": [
+                {"step": s.step, "action": s.action, "queue": [asdict(q) for q in s.queue]}
+                for s in self.trace
+            ],
+        }
+
+
+class _Counter:
+    """Memoizes J so that propagated copies of a model are not evaluated again."""
+
+    def __init__(self, evaluate: Evaluate):
+        self._evaluate = evaluate
+        self.values: dict[str, float] = {}
+
+    def __call__(self, name: str) -> float:
+        if name not in self.values:
+            self.values[name] = float(self._evaluate(name))
+        return self.values[name]
+
+    @property
+    def count(self) -> int:
+        return len(self.values)
+
+
+def best_first(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> SearchResult:
+    """Best-first search with model propagation (Sec. II, "Variation of Best-First Search").
+
+    Parameters
+    ----------
+    net : DiscriminationNet
+        The organized model space R.
+    evaluate : callable
+        ``model name -> J``.
+    epsilon : float
+        A model with J <= epsilon is a match and ends the search.
+
+    Notes
+    -----
+    Since each model is among its own children, no model ever leaves the queue
+    once introduced; its entry moves down a level when it is expanded.  The
+    search ends at a match, or when the best entry is at the bottom of its
+    branch (it has no children left).  It finds the optimum when the tree is
+    well ordered, Eqs. (22)-(24).
+    """
+    J = _Counter(evaluate)
+    queue: list[SearchNode] = list(net.first_level())
+    trace: list[TraceStep] = []
+    step = 0
+    while True:
+        step += 1
+        queue.sort(key=lambda node: (J(node[0]), net.level(node[0]), node[0]))
+        entries = tuple(QueueEntry(name, level, J(name)) for name, level in queue)
+        best = queue[0]
+        if J(best[0]) <= epsilon:
+            trace.append(TraceStep(step, entries, f"match: {best[0]} has J <= epsilon"))
+            break
+        children = net.expand(best)
+        if not children:
+            trace.append(TraceStep(step, entries, f"bottom: {best[0]} has no children; best of the queue"))
+            break
+        trace.append(TraceStep(step, entries, f"expand {best[0]} at level {best[1]}"))
+        queue = children + queue[1:]
+    best_name = queue[0][0]
+    return SearchResult(best_name, J(best_name), J(best_name) <= epsilon, J.count,
+                        net.models_in_space, "best-first", tuple(trace), epsilon)
+
+
+def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float) -> SearchResult:
+    """A* search for the model with the least J in R.
+
+    Parameters
+    ----------
+    net : DiscriminationNet
+        The organized model space R.
+    evaluate : callable
+        ``model name -> J``.
+    lower_bound : callable
+        ``search node -> lower bound on J over the models below it``, other
+        than the node's own model (``inf`` when there are none).  With
+        :meth:`cmr_kb.identify.ModelEvaluator.lower_bound`, the triangle-
+        inequality bound of :func:`cmr_kb.identify.heuristic.lower_bound_j`,
+        it is admissible for every measurement, not only in well-ordered trees.
+    epsilon : float
+        Reported as ``match``; A* does not stop early at epsilon, it returns the
+        optimum.
+
+    Notes
+    -----
+    The frontier holds two kinds of entries: a model with its exact J, and the
+    unexplored part of a branch with its bound.  When a model comes off the
+    frontier first, no unexplored model can beat it.
+    """
+    J = _Counter(evaluate)
+    tie = itertools.count()
+    frontier: list[tuple[float, int, str, SearchNode]] = []
+
+    def push(node: SearchNode) -> None:
+        heapq.heappush(frontier, (J(node[0]), next(tie), "model", node))
+        if net.expand(node):
+            bound = lower_bound(node)
+            if bound != float("inf"):
+                heapq.heappush(frontier, (bound, next(tie), "branch", node))
+
+    seen: set[str] = set()
+    for node in net.first_level():
+        seen.add(node[0])
+        push(node)
+    trace: list[TraceStep] = []
+    step = 0
+    while True:
+        step += 1
+        entries = tuple(QueueEntry(n[0], n[1], value, kind == "branch")
+                        for value, _, kind, n in sorted(frontier))
+        value, _, kind, node = heapq.heappop(frontier)
+        if kind == "model":
+            trace.append(TraceStep(step, entries, f"optimum: {node[0]} has J below every bound left"))
+            best = node[0]
+            break
+        trace.append(TraceStep(step, entries, f"expand {node[0]} at level {node[1]} (bound {value:.4g})"))
+        for child in net.expand(node):
+            if child[0] == node[0]:
+                # The propagated copy: its own J is on the frontier already; only its branch is new.
+                if net.expand(child):
+                    bound = lower_bound(child)
+                    if bound != float("inf"):
+                        heapq.heappush(frontier, (bound, next(tie), "branch", child))
+                continue
+            if child[0] not in seen:
+                seen.add(child[0])
+                push(child)
+    return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space,
+                        "astar", tuple(trace), epsilon)
+
+
+def exhaustive(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> SearchResult:
+    """Global search: evaluate every model of R and return the least J, Eq. (4)."""
+    J = _Counter(evaluate)
+    models = net.models
+    ranked = sorted(models, key=lambda name: (J(name), net.level(name), name))
+    entries = tuple(QueueEntry(name, net.level(name), J(name)) for name in ranked)
+    best = ranked[0]
+    trace = (TraceStep(1, entries, f"all {len(models)} models evaluated; best {best}"),)
+    return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space,
+                        "exhaustive", trace, epsilon)
+
+
+SEARCHES = ("best-first", "astar", "exhaustive")

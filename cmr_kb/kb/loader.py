@@ -1,0 +1,219 @@
+"""Reading and validating knowledge files.
+
+Validation runs in two passes.  The first checks each table on its own with
+pydantic (types, units that must be positive, the end-condition vocabulary,
+misspelled slots).  The second checks what only the whole file can tell:
+unknown parents, cycles, the single root, levels that descend, slots every
+model needs, and positions that must lie on the (inherited) beam length.
+All problems found are reported together, each as ``file:line: message``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+from pydantic import BaseModel, ValidationError
+
+from cmr_kb.errors import InputFileNotFoundError, KnowledgeFileError, Problem
+from cmr_kb.kb.frames import Frame, KnowledgeBase
+from cmr_kb.kb.schema import FrameSlots, KnowledgeHeader
+from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
+
+__all__ = ["load_knowledge", "parse_knowledge", "check_knowledge", "REQUIRED_MODEL_SLOTS"]
+
+#: Slots every candidate model must have, own or inherited.
+REQUIRED_MODEL_SLOTS = ("length", "EI", "rhoA", "elements", "sensors_x")
+
+_TOP_LEVEL = ("knowledge", "frames")
+
+
+def load_knowledge(path: str | Path) -> KnowledgeBase:
+    """Read, validate and return the knowledge base in ``path``.
+
+    Raises
+    ------
+    InputFileNotFoundError
+        The file does not exist.
+    KnowledgeFileError
+        The file is not valid TOML or not a valid model space; the error holds
+        one :class:`~cmr_kb.errors.Problem` per problem found.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, "knowledge file") from None
+    except IsADirectoryError:
+        raise KnowledgeFileError(f"is a directory, not a knowledge file", path) from None
+    except UnicodeDecodeError as exc:
+        raise KnowledgeFileError(f"not UTF-8 text ({exc.reason})", path) from None
+    return parse_knowledge(text, path)
+
+
+def check_knowledge(path: str | Path) -> list[Problem]:
+    """All problems in a knowledge file; an empty list when it is valid."""
+    try:
+        load_knowledge(path)
+    except KnowledgeFileError as exc:
+        return exc.problems
+    return []
+
+
+def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
+    """Validate knowledge-file text; ``path`` is used only in messages."""
+    where = str(path) if path is not None else "<knowledge>"
+    index = TomlLineIndex.from_text(text)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        if index.duplicate_tables:
+            table, first, second = index.duplicate_tables[0]
+            name = ".".join(table)
+            what = f"duplicate frame '{table[1]}'" if table[0] == "frames" and len(table) == 2 else f"duplicate table [{name}]"
+            raise KnowledgeFileError(f"{what} (first declared at line {first})", where, second) from None
+        message = str(exc).split(" (at line")[0]
+        raise KnowledgeFileError(f"TOML syntax error: {message}", where, decode_error_line(str(exc))) from None
+
+    problems: list[Problem] = []
+
+    def problem(message: str, path_: tuple[Any, ...]) -> None:
+        problems.append(Problem(message, where, index.line_of(path_) or 1))
+
+    for key in data:
+        if key not in _TOP_LEVEL:
+            problem(f"unknown top-level table [{key}] (expected {', '.join(_TOP_LEVEL)})", (key,))
+
+    header: KnowledgeHeader | None = None
+    raw_header = data.get("knowledge")
+    if not isinstance(raw_header, dict):
+        problem("missing [knowledge] table", ("knowledge",))
+    else:
+        header = _validate(KnowledgeHeader, raw_header, ("knowledge",), "[knowledge]", problem)
+
+    raw_frames = data.get("frames")
+    frames: dict[str, Frame] = {}
+    if not isinstance(raw_frames, dict) or not raw_frames:
+        problem("no frames: declare at least one [frames.<Name>] table", ("frames",))
+    else:
+        for name, table in raw_frames.items():
+            if not isinstance(table, dict):
+                problem(f"frames.{name} must be a table", ("frames", name))
+                continue
+            slots = _validate(FrameSlots, table, ("frames", name), f"frame {name}", problem)
+            if slots is None:
+                continue
+            values = slots.model_dump(exclude_none=True, exclude={"is_a", "doc"})
+            frames[name] = Frame(name, slots.is_a, values, slots.doc or "", index.line_of(("frames", name)))
+
+    if problems or header is None:
+        raise KnowledgeFileError(problems)
+
+    _check_structure(frames, problem)
+    if problems:
+        raise KnowledgeFileError(problems)
+    kb = KnowledgeBase(header, frames, Path(path) if path is not None else None)
+    _check_models(kb, problem)
+    if problems:
+        raise KnowledgeFileError(problems)
+    return kb
+
+
+def _validate(model: type[BaseModel], raw: dict, prefix: tuple, label: str, problem) -> Any:
+    try:
+        return model.model_validate(raw)
+    except ValidationError as exc:
+        fields = list(model.model_fields)
+        for err in exc.errors():
+            loc = tuple(err["loc"])
+            slot = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in loc).replace(".[", "[")
+            if err["type"] == "extra_forbidden":
+                close = difflib.get_close_matches(str(loc[-1]), fields, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                message = f"{label}: unknown slot '{slot}'{hint}"
+            elif err["type"] == "literal_error":
+                message = f"{label}: slot '{slot}': {err['msg'].replace('Input should be', 'must be one of')}, not {err['input']!r}"
+            elif not loc:
+                message = f"{label}: {err['msg']}"
+            else:
+                message = f"{label}: slot '{slot}': {err['msg']}"
+            problem(message.replace("Value error, ", ""), prefix + loc)
+        return None
+
+
+def _check_structure(frames: dict[str, Frame], problem) -> None:
+    roots = [f.name for f in frames.values() if f.parent is None]
+    for frame in frames.values():
+        if frame.parent is not None and frame.parent not in frames:
+            close = difflib.get_close_matches(frame.parent, list(frames), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            problem(f"frame {frame.name}: is_a names unknown frame '{frame.parent}'{hint}",
+                    ("frames", frame.name, "is_a"))
+    graph = nx.DiGraph()
+    graph.add_nodes_from(frames)
+    graph.add_edges_from((f.parent, f.name) for f in frames.values() if f.parent in frames)
+    try:
+        cycle = nx.find_cycle(graph)
+    except nx.NetworkXNoCycle:
+        cycle = []
+    if cycle:
+        names = [u for u, _ in cycle] + [cycle[0][0]]
+        problem(f"frame {cycle[0][1]}: is_a cycle {' -> '.join(reversed(names))}",
+                ("frames", cycle[0][1], "is_a"))
+    if len(roots) > 1:
+        for extra in roots[1:]:
+            problem(f"frame {extra}: a second root (no is_a); '{roots[0]}' is already the root",
+                    ("frames", extra))
+    elif not roots and not cycle:
+        problem("no root frame: exactly one frame must have no is_a", ("frames",))
+
+
+def _check_models(kb: KnowledgeBase, problem) -> None:
+    for name in kb.frames:
+        frame = kb.frames[name]
+        slots = kb.effective_slots(name)
+        at = ("frames", name)
+        if frame.parent is not None:
+            parent_level = kb.level(frame.parent)
+            if kb.level(name) <= parent_level:
+                problem(f"frame {name}: sets no distinguishing characteristic after those of "
+                        f"'{frame.parent}' (level {parent_level}); characteristics in order: "
+                        f"{', '.join(kb.characteristics)}", at)
+            for slot in REQUIRED_MODEL_SLOTS:
+                if slot not in slots:
+                    problem(f"frame {name}: slot '{slot}' is set neither by the frame nor by its ancestors", at)
+        length = slots["length"].value if "length" in slots else None
+        for end in ("left", "right"):
+            if end in slots and slots[end].value == "spring":
+                k = slots.get(f"{end}_k")
+                kr = slots.get(f"{end}_kr")
+                if not ((k and k.value > 0) or (kr and kr.value > 0)):
+                    problem(f"frame {name}: {end} = \"spring\" needs {end}_k or {end}_kr > 0",
+                            at + ((end,) if end in frame.slots else ()))
+        if length is None:
+            continue
+        for slot, positions in _positions(slots):
+            for x in positions:
+                if not 0.0 <= x <= length:
+                    origin = slots[slot].origin
+                    culprit = slot if slot in frame.slots else ("length" if "length" in frame.slots else slot)
+                    src = "" if origin == name else f" (from {origin})"
+                    problem(f"frame {name}: slot '{slot}'{src}: x = {x:g} m is outside the beam [0, {length:g}] m",
+                            at + (culprit,) if culprit in frame.slots else at)
+                    break
+
+
+def _positions(slots) -> list[tuple[str, list[float]]]:
+    out = []
+    for slot in ("sensors_x", "actuators_x", "supports"):
+        if slot in slots:
+            out.append((slot, list(slots[slot].value)))
+    for slot in ("masses", "springs"):
+        if slot in slots:
+            out.append((slot, [item["x"] for item in slots[slot].value]))
+    return out
+
+

@@ -1,0 +1,194 @@
+"""Pydantic schema of a knowledge file: the ``[knowledge]`` header and the frame slots.
+
+The slot vocabulary is for Euler-Bernoulli beam models (SI units):
+
+=====================  ===========  ==================================================
+slot                   unit         meaning
+=====================  ===========  ==================================================
+``length``             m            beam length L, x runs from 0 (left) to L (right)
+``EI``                 N m^2        bending stiffness
+``rhoA``               kg/m         mass per unit length
+``left``, ``right``    --           end condition: clamped, pinned, free, sliding, spring
+``left_k``/``right_k`` N/m          translational spring at a "spring" end
+``left_kr``/``right_kr`` N m/rad    rotational spring at a "spring" end
+``tip_mass``           kg           point mass at x = L
+``tip_inertia``        kg m^2       rotary inertia at x = L
+``masses``             --           point masses, list of ``{x = m, m = kg, J = kg m^2}``
+``springs``            --           grounded springs, list of ``{x = m, k = N/m, kr = N m/rad}``
+``supports``           m            intermediate pinned supports (w = 0), list of x
+``damping_ratio``      --           modal damping ratio zeta, 0 <= zeta < 1
+``elements``           --           number of finite elements
+``sensors_x``          m            sensor positions
+``actuators_x``        m            actuator positions
+=====================  ===========  ==================================================
+
+Frames are closed models (``extra="forbid"``): a misspelled slot is an error.
+Checks that need inherited values (a sensor beyond the effective length, a
+spring end without a spring) run in the second pass, in :mod:`cmr_kb.kb.loader`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+__all__ = [
+    "END_CONDITIONS",
+    "SLOT_UNITS",
+    "SLOT_NAMES",
+    "KnowledgeHeader",
+    "FrameSlots",
+    "PointMass",
+    "PointSpring",
+]
+
+END_CONDITIONS = ("clamped", "pinned", "free", "sliding", "spring")
+EndCondition = Literal["clamped", "pinned", "free", "sliding", "spring"]
+
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+SLOT_UNITS: dict[str, str] = {
+    "length": "m",
+    "EI": "N m^2",
+    "rhoA": "kg/m",
+    "left": "",
+    "right": "",
+    "left_k": "N/m",
+    "right_k": "N/m",
+    "left_kr": "N m/rad",
+    "right_kr": "N m/rad",
+    "tip_mass": "kg",
+    "tip_inertia": "kg m^2",
+    "masses": "",
+    "springs": "",
+    "supports": "m",
+    "damping_ratio": "",
+    "elements": "",
+    "sensors_x": "m",
+    "actuators_x": "m",
+}
+
+
+class _Closed(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PointMass(_Closed):
+    """A point mass ``m`` [kg] with rotary inertia ``J`` [kg m^2] at ``x`` [m]."""
+
+    x: Finite
+    m: NonNegative
+    J: NonNegative = 0.0
+
+
+class PointSpring(_Closed):
+    """A grounded spring at ``x`` [m]: translational ``k`` [N/m], rotational ``kr`` [N m/rad]."""
+
+    x: Finite
+    k: NonNegative = 0.0
+    kr: NonNegative = 0.0
+
+
+class FrameSlots(_Closed):
+    """The keys a ``[frames.<Name>]`` table may hold; every slot is optional (inherited)."""
+
+    is_a: str | None = None
+    doc: str | None = None
+    length: Positive | None = None
+    EI: Positive | None = None
+    rhoA: Positive | None = None
+    left: EndCondition | None = None
+    right: EndCondition | None = None
+    left_k: NonNegative | None = None
+    right_k: NonNegative | None = None
+    left_kr: NonNegative | None = None
+    right_kr: NonNegative | None = None
+    tip_mass: NonNegative | None = None
+    tip_inertia: NonNegative | None = None
+    masses: list[PointMass] | None = None
+    springs: list[PointSpring] | None = None
+    supports: list[Finite] | None = None
+    damping_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] | None = None
+    elements: Annotated[int, Field(ge=1, le=2000)] | None = None
+    sensors_x: Annotated[list[Finite], Field(min_length=1)] | None = None
+    actuators_x: list[Finite] | None = None
+
+    @field_validator("elements", mode="before")
+    @classmethod
+    def _integer_elements(cls, value: object) -> object:
+        # TOML distinguishes 40 from 40.0; pydantic would silently accept 40.0.
+        if isinstance(value, float):
+            raise ValueError("must be an integer")
+        return value
+
+
+SLOT_NAMES: tuple[str, ...] = tuple(n for n in FrameSlots.model_fields if n not in ("is_a", "doc"))
+
+
+class KnowledgeHeader(_Closed):
+    """The ``[knowledge]`` table: one model space R.
+
+    Attributes
+    ----------
+    name, description : str
+        Identify the model space.
+    characteristics : list of str or list of list of str
+        The distinguishing characteristics v, in order: the i-th one defines
+        level i of the discrimination net (Sec. II, "Organizing the Model Space").
+        A characteristic is one slot or a group of slots that together make one
+        attribute, e.g. ``["left", "right"]``, the boundary conditions.
+    modes : int
+        NM, the number of modes used in the model evaluation J, Eq. (56).
+    frequency_weight, shape_weight : float
+        The weights a and b of Eq. (56).
+    epsilon : float
+        The error bound on J that counts as a match.
+    pairing_slack : int
+        How many model modes beyond NM may be paired with measured modes, so a
+        missed mode does not shift every pair.
+    skip_penalty : float
+        What J adds for each mode left unpaired (a missed or a spurious mode).
+    """
+
+    name: str
+    description: str = ""
+    characteristics: Annotated[list[str | Annotated[list[str], Field(min_length=1)]], Field(min_length=1)]
+    modes: Annotated[int, Field(ge=1, le=50)]
+    frequency_weight: NonNegative = 1.0
+    shape_weight: NonNegative = 1.0
+    epsilon: Positive
+    pairing_slack: Annotated[int, Field(ge=0, le=10)] = 2
+    skip_penalty: NonNegative = 1.0
+
+    @field_validator("characteristics")
+    @classmethod
+    def _known_unique(cls, value: list) -> list:
+        slots = [s for group in value for s in ([group] if isinstance(group, str) else group)]
+        unknown = [v for v in slots if v not in SLOT_NAMES]
+        if unknown:
+            raise ValueError(f"characteristic {unknown[0]!r} is not a slot (slots: {', '.join(SLOT_NAMES)})")
+        if len(set(slots)) != len(slots):
+            raise ValueError("a slot appears in more than one characteristic")
+        return value
+
+    @property
+    def characteristic_groups(self) -> list[tuple[str, ...]]:
+        """Each characteristic as the tuple of slots that make it."""
+        return [(c,) if isinstance(c, str) else tuple(c) for c in self.characteristics]
+
+    @property
+    def characteristic_names(self) -> list[str]:
+        """Display names: the slot, or the slots of a group joined by '+'."""
+        return ["+".join(g) for g in self.characteristic_groups]
+
+    @model_validator(mode="after")
+    def _weights_not_both_zero(self) -> "KnowledgeHeader":
+        if self.frequency_weight == 0 and self.shape_weight == 0:
+            raise ValueError("frequency_weight and shape_weight cannot both be 0")
+        if not math.isfinite(self.epsilon):
+            raise ValueError("epsilon must be finite")
+        return self

@@ -1,0 +1,209 @@
+"""Modal data packets: measured natural frequencies, damping and mode shapes.
+
+A packet is a TOML or JSON file (or mapping) with these keys:
+
+``frequencies_hz`` or ``frequencies_rad_s``
+    Natural frequencies, positive, ascending order not required.
+``damping_ratios`` (optional)
+    One modal damping ratio per frequency, in [0, 1).
+``sensors_x`` (optional)
+    Sensor positions [m] where the mode shapes were measured.
+``mode_shapes`` (optional, needs ``sensors_x`` or the model's sensors)
+    One list per mode, one value per sensor.
+``source`` (optional)
+    Free text: where the packet came from.
+
+Modes are sorted by frequency on load; shapes and damping follow their mode.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from cmr_kb.errors import InputFileNotFoundError, PacketError
+from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
+
+__all__ = ["ModalPacket", "load_packet", "packet_from_mapping", "write_packet"]
+
+_KEYS = ("frequencies_hz", "frequencies_rad_s", "damping_ratios", "sensors_x", "mode_shapes", "source")
+
+
+@dataclass(frozen=True)
+class ModalPacket:
+    """Measured modal data.
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n,)
+        Natural frequencies [rad/s], ascending.
+    damping : ndarray or None, shape (n,)
+        Modal damping ratios.
+    sensors_x : tuple of float or None
+        Sensor positions [m].
+    shapes : ndarray or None, shape (n, n_sensors)
+        Mode shapes at the sensors, one row per mode (any scaling).
+    source : str
+        Free text.
+    path : str or None
+        The file the packet was read from, for messages.
+    """
+
+    omega: np.ndarray
+    damping: np.ndarray | None = None
+    sensors_x: tuple[float, ...] | None = None
+    shapes: np.ndarray | None = None
+    source: str = ""
+    path: str | None = None
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        return self.omega / (2 * np.pi)
+
+    @property
+    def has_shapes(self) -> bool:
+        return self.shapes is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The packet as a JSON-ready mapping in the file format."""
+        out: dict[str, Any] = {"frequencies_hz": [float(f) for f in self.freq_hz]}
+        if self.damping is not None:
+            out["damping_ratios"] = [float(z) for z in self.damping]
+        if self.sensors_x is not None:
+            out["sensors_x"] = list(self.sensors_x)
+        if self.shapes is not None:
+            out["mode_shapes"] = [[float(v) for v in row] for row in self.shapes]
+        if self.source:
+            out["source"] = self.source
+        return out
+
+
+def _numbers(value: Any, field: str, fail) -> list[float]:
+    if not isinstance(value, list) or not value:
+        fail(f"'{field}' must be a non-empty list of numbers", field)
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            fail(f"'{field}[{i}]' must be a number, not {v!r}", field)
+        if not math.isfinite(v):
+            fail(f"'{field}[{i}]' is {v!r}; values must be finite", field)
+        out.append(float(v))
+    return out
+
+
+def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
+                        lines: TomlLineIndex | None = None) -> ModalPacket:
+    """Validate a packet mapping; errors name ``path``, the line (TOML) and the field."""
+    where = str(path) if path is not None else "<packet>"
+
+    def fail(message: str, field: str | None = None) -> None:
+        line = lines.line_of((field,)) if (lines is not None and field) else None
+        raise PacketError(message, where, line)
+
+    if not isinstance(data, Mapping):
+        fail("a packet must be a table/object of fields")
+    for key in data:
+        if key not in _KEYS:
+            fail(f"unknown field '{key}' (fields: {', '.join(_KEYS)})", key)
+    has_hz, has_rad = "frequencies_hz" in data, "frequencies_rad_s" in data
+    if has_hz == has_rad:
+        fail("give exactly one of 'frequencies_hz' or 'frequencies_rad_s'")
+    field = "frequencies_hz" if has_hz else "frequencies_rad_s"
+    freqs = np.array(_numbers(data[field], field, fail))
+    if np.any(freqs <= 0):
+        fail(f"'{field}' must be positive, got {freqs[freqs <= 0][0]:g}", field)
+    omega = freqs * (2 * np.pi) if has_hz else freqs
+    n = len(omega)
+
+    damping = None
+    if "damping_ratios" in data:
+        damping = np.array(_numbers(data["damping_ratios"], "damping_ratios", fail))
+        if len(damping) != n:
+            fail(f"'damping_ratios' has {len(damping)} values for {n} frequencies", "damping_ratios")
+        if np.any((damping < 0) | (damping >= 1)):
+            fail("'damping_ratios' must lie in [0, 1)", "damping_ratios")
+
+    sensors = None
+    if "sensors_x" in data:
+        sensors = tuple(_numbers(data["sensors_x"], "sensors_x", fail))
+        if np.any(np.array(sensors) < 0):
+            fail("'sensors_x' must be >= 0", "sensors_x")
+
+    shapes = None
+    if "mode_shapes" in data:
+        rows = data["mode_shapes"]
+        if not isinstance(rows, list) or len(rows) != n:
+            count = len(rows) if isinstance(rows, list) else "no list of"
+            fail(f"'mode_shapes' must hold one list per mode: {count} lists for {n} frequencies", "mode_shapes")
+        arr = [_numbers(row, f"mode_shapes[{i}]", fail) for i, row in enumerate(rows)]
+        widths = {len(r) for r in arr}
+        if len(widths) != 1:
+            fail("'mode_shapes' rows differ in length", "mode_shapes")
+        shapes = np.array(arr)
+        if sensors is not None and shapes.shape[1] != len(sensors):
+            fail(f"'mode_shapes' rows have {shapes.shape[1]} values but 'sensors_x' has {len(sensors)}", "mode_shapes")
+        zero = np.where(~np.any(shapes != 0, axis=1))[0]
+        if len(zero):
+            fail(f"'mode_shapes[{zero[0]}]' is all zeros", "mode_shapes")
+
+    source = data.get("source", "")
+    if not isinstance(source, str):
+        fail("'source' must be text", "source")
+
+    order = np.argsort(omega, kind="stable")
+    return ModalPacket(
+        omega=omega[order],
+        damping=None if damping is None else damping[order],
+        sensors_x=sensors,
+        shapes=None if shapes is None else shapes[order],
+        source=source,
+        path=None if path is None else str(path),
+    )
+
+
+def load_packet(path: str | Path) -> ModalPacket:
+    """Read a packet from a ``.toml`` or ``.json`` file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, "packet file") from None
+    except (IsADirectoryError, UnicodeDecodeError) as exc:
+        raise PacketError(f"cannot read packet: {exc.__class__.__name__}", path) from None
+    lines = None
+    if path.suffix.lower() == ".json":
+        try:
+            data = json.loads(text, parse_constant=lambda c: float(c))
+        except json.JSONDecodeError as exc:
+            raise PacketError(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
+    elif path.suffix.lower() == ".toml":
+        lines = TomlLineIndex.from_text(text)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise PacketError(f"TOML syntax error: {str(exc).split(' (at line')[0]}", path,
+                              decode_error_line(str(exc))) from None
+    else:
+        raise PacketError(f"unknown packet format '{path.suffix}' (use .toml or .json)", path)
+    return packet_from_mapping(data, path, lines)
+
+
+def write_packet(packet: ModalPacket, path: str | Path) -> None:
+    """Write a packet as JSON (``.json``) or TOML (``.toml``), atomically."""
+    path = Path(path)
+    data = packet.to_dict()
+    if path.suffix.lower() == ".json":
+        text = json.dumps(data, indent=2) + "\n"
+    elif path.suffix.lower() == ".toml":
+        text = "".join(f"{k} = {json.dumps(v)}\n" for k, v in data.items())
+    else:
+        raise PacketError(f"unknown packet format '{path.suffix}' (use .toml or .json)", path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)

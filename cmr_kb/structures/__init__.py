@@ -1,0 +1,37 @@
+"""Beam finite elements, modal analysis and responses at sensors."""
+
+from cmr_kb.structures.beam_fe import (
+    BeamAssembly,
+    assemble,
+    element_mass,
+    element_stiffness,
+    hermite_shape,
+    locate,
+)
+from cmr_kb.structures.modal import (
+    RIGID_BODY_TOLERANCE,
+    ModalResponse,
+    ModalSolution,
+    clear_response_cache,
+    modal_response,
+    solve_modes,
+)
+from cmr_kb.structures.spec import ENDS, BeamSpec, spec_for_frame
+
+__all__ = [
+    "ENDS",
+    "RIGID_BODY_TOLERANCE",
+    "BeamAssembly",
+    "BeamSpec",
+    "ModalResponse",
+    "ModalSolution",
+    "assemble",
+    "clear_response_cache",
+    "element_mass",
+    "element_stiffness",
+    "hermite_shape",
+    "locate",
+    "modal_response",
+    "solve_modes",
+    "spec_for_frame",
+]

@@ -1,0 +1,178 @@
+"""Euler-Bernoulli beam finite elements: Hermite cubics with consistent mass.
+
+Each node carries a transverse displacement w and a slope theta = dw/dx.  The
+element interpolates w with Hermite cubics, so the consistent mass element
+gives upper-bound eigenvalues converging as O(h^4) (see the references in
+tests/structures/reference_values.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from cmr_kb.errors import ModelError
+from cmr_kb.structures.spec import BeamSpec
+
+__all__ = [
+    "element_stiffness",
+    "element_mass",
+    "hermite_shape",
+    "BeamAssembly",
+    "assemble",
+    "locate",
+]
+
+
+def element_stiffness(EI: float, h: float) -> np.ndarray:
+    """Element bending stiffness [N/m, N, N m] for DOFs (w1, theta1, w2, theta2)."""
+    return EI / h**3 * np.array([
+        [12.0, 6 * h, -12.0, 6 * h],
+        [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+        [-12.0, -6 * h, 12.0, -6 * h],
+        [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+    ])
+
+
+def element_mass(rhoA: float, h: float) -> np.ndarray:
+    """Consistent element mass [kg, kg m, kg m^2] for DOFs (w1, theta1, w2, theta2)."""
+    return rhoA * h / 420.0 * np.array([
+        [156.0, 22 * h, 54.0, -13 * h],
+        [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+        [54.0, 13 * h, 156.0, -22 * h],
+        [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+    ])
+
+
+def hermite_shape(xi: float | np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hermite shape functions and their x-derivatives at local coordinate xi in [0, 1].
+
+    Returns
+    -------
+    N, dN : ndarray, shape (..., 4)
+        w(x) = N @ u_e and dw/dx = dN @ u_e for element DOFs u_e.
+    """
+    xi = np.asarray(xi, dtype=float)
+    N = np.stack([
+        1 - 3 * xi**2 + 2 * xi**3,
+        h * (xi - 2 * xi**2 + xi**3),
+        3 * xi**2 - 2 * xi**3,
+        h * (-(xi**2) + xi**3),
+    ], axis=-1)
+    dN = np.stack([
+        (-6 * xi + 6 * xi**2) / h,
+        1 - 4 * xi + 3 * xi**2,
+        (6 * xi - 6 * xi**2) / h,
+        -2 * xi + 3 * xi**2,
+    ], axis=-1)
+    return N, dN
+
+
+def locate(x: float, length: float, elements: int) -> tuple[int, float]:
+    """Element index and local coordinate xi of position x [m]."""
+    if not -1e-12 * length <= x <= length * (1 + 1e-12):
+        raise ModelError(f"position x = {x:g} m is outside the beam [0, {length:g}] m")
+    h = length / elements
+    e = min(int(x / h), elements - 1)
+    xi = min(max((x - e * h) / h, 0.0), 1.0)
+    return e, xi
+
+
+@dataclass(frozen=True)
+class BeamAssembly:
+    """Assembled matrices of a beam.
+
+    Attributes
+    ----------
+    K, M : ndarray, shape (n_dof, n_dof)
+        Stiffness and mass on all 2 (elements + 1) DOFs, springs and point masses included.
+    T : ndarray, shape (n_dof, n_free)
+        Map from free coordinates q to all DOFs, u = T q; it enforces the end
+        conditions and supports.
+    spec : BeamSpec
+        The specification assembled.
+    """
+
+    K: np.ndarray
+    M: np.ndarray
+    T: np.ndarray
+    spec: BeamSpec
+
+    @property
+    def K_free(self) -> np.ndarray:
+        return self.T.T @ self.K @ self.T
+
+    @property
+    def M_free(self) -> np.ndarray:
+        return self.T.T @ self.M @ self.T
+
+    def element_dofs(self, e: int) -> slice:
+        return slice(2 * e, 2 * e + 4)
+
+
+def _point_vectors(spec: BeamSpec, x: float) -> tuple[slice, np.ndarray, np.ndarray]:
+    e, xi = locate(x, spec.length, spec.elements)
+    N, dN = hermite_shape(xi, spec.length / spec.elements)
+    return slice(2 * e, 2 * e + 4), N, dN
+
+
+def assemble(spec: BeamSpec) -> BeamAssembly:
+    """Assemble K and M and the constraint map for a beam specification."""
+    n_el = spec.elements
+    h = spec.length / n_el
+    n_dof = 2 * (n_el + 1)
+    K = np.zeros((n_dof, n_dof))
+    M = np.zeros((n_dof, n_dof))
+    ke = element_stiffness(spec.EI, h)
+    me = element_mass(spec.rhoA, h)
+    for e in range(n_el):
+        s = slice(2 * e, 2 * e + 4)
+        K[s, s] += ke
+        M[s, s] += me
+
+    last = 2 * n_el
+    M[last, last] += spec.tip_mass
+    M[last + 1, last + 1] += spec.tip_inertia
+    for x, m, J in spec.masses:
+        s, N, dN = _point_vectors(spec, x)
+        M[s, s] += m * np.outer(N, N) + J * np.outer(dN, dN)
+    for x, k, kr in spec.springs:
+        s, N, dN = _point_vectors(spec, x)
+        K[s, s] += k * np.outer(N, N) + kr * np.outer(dN, dN)
+
+    fixed: list[int] = []
+    for end, node_dof, k, kr in ((spec.left, 0, spec.left_k, spec.left_kr),
+                                 (spec.right, last, spec.right_k, spec.right_kr)):
+        if end == "clamped":
+            fixed += [node_dof, node_dof + 1]
+        elif end == "pinned":
+            fixed.append(node_dof)
+        elif end == "sliding":
+            fixed.append(node_dof + 1)
+        elif end == "spring":
+            K[node_dof, node_dof] += k
+            K[node_dof + 1, node_dof + 1] += kr
+
+    # Supports on a node remove its w DOF; supports between nodes are linear
+    # constraints N(x) u = 0, enforced through a null-space basis.
+    off_node: list[np.ndarray] = []
+    for x in spec.supports:
+        e, xi = locate(x, spec.length, n_el)
+        if xi < 1e-9 or xi > 1 - 1e-9:
+            fixed.append(2 * (e + (1 if xi > 0.5 else 0)))
+        else:
+            row = np.zeros(n_dof)
+            N, _ = hermite_shape(xi, h)
+            row[2 * e:2 * e + 4] = N
+            off_node.append(row)
+
+    free = np.setdiff1d(np.arange(n_dof), np.array(sorted(set(fixed)), dtype=int))
+    T = np.eye(n_dof)[:, free]
+    if off_node:
+        C = np.array(off_node) @ T
+        T = T @ scipy.linalg.null_space(C)
+    if T.shape[1] == 0:
+        raise ModelError("the constraints leave no free degree of freedom")
+    return BeamAssembly(K, M, T, spec)

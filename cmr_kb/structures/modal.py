@@ -1,0 +1,173 @@
+"""Modal analysis of beam models and their responses at sensors.
+
+The generalized symmetric eigenproblem K phi = omega^2 M phi is solved with
+``scipy.linalg.eigh``; the eigenvectors come back mass-normalized,
+phi' M phi = I.  Rigid-body modes (pinned-free, free-free) appear as
+eigenvalues at zero and are counted apart from the elastic modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+
+from cmr_kb.errors import ModelError
+from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
+from cmr_kb.structures.spec import BeamSpec
+
+__all__ = [
+    "ModalSolution",
+    "ModalResponse",
+    "solve_modes",
+    "modal_response",
+    "clear_response_cache",
+    "RIGID_BODY_TOLERANCE",
+]
+
+#: A mode whose omega^2 is below this fraction of EI / (rhoA L^4) is a rigid-body mode.
+RIGID_BODY_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class ModalSolution:
+    """Modes of a beam model, all DOFs.
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n,)
+        Natural frequencies [rad/s], ascending; rigid-body modes are 0.
+    vectors : ndarray, shape (n_dof, n)
+        Mass-normalized mode shapes on all DOFs (constrained DOFs are 0).
+    rigid_body_modes : int
+        How many of the leading modes are rigid-body modes.
+    assembly : BeamAssembly
+        The assembled model.
+    """
+
+    omega: np.ndarray
+    vectors: np.ndarray
+    rigid_body_modes: int
+    assembly: BeamAssembly
+
+    @property
+    def spec(self) -> BeamSpec:
+        return self.assembly.spec
+
+    def _interpolate(self, x: np.ndarray, derivative: bool) -> np.ndarray:
+        spec = self.spec
+        h = spec.length / spec.elements
+        out = np.empty((len(x), self.vectors.shape[1]))
+        for i, xi_global in enumerate(x):
+            e, xi = locate(float(xi_global), spec.length, spec.elements)
+            N, dN = hermite_shape(xi, h)
+            out[i] = (dN if derivative else N) @ self.vectors[2 * e:2 * e + 4]
+        return out
+
+    def displacement_at(self, x) -> np.ndarray:
+        """Mode shape values w_i(x) [m per unit modal coordinate], shape (len(x), n)."""
+        return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=False)
+
+    def slope_at(self, x) -> np.ndarray:
+        """Mode shape slopes dw_i/dx (x) [rad per unit modal coordinate], shape (len(x), n)."""
+        return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=True)
+
+
+def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
+    """The first ``n_modes`` modes of a beam, rigid-body modes included.
+
+    Parameters
+    ----------
+    spec : BeamSpec
+        The beam.
+    n_modes : int
+        How many modes (clipped to the number of free DOFs).
+    """
+    if n_modes < 1:
+        raise ModelError("n_modes must be >= 1")
+    asm = assemble(spec)
+    Kf, Mf = asm.K_free, asm.M_free
+    n = min(n_modes, Kf.shape[0])
+    try:
+        lam, q = scipy.linalg.eigh(Kf, Mf, subset_by_index=[0, n - 1])
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ModelError(f"eigenvalue problem failed: {exc}") from None
+    scale = spec.EI / (spec.rhoA * spec.length**4)
+    rigid = lam < RIGID_BODY_TOLERANCE * scale
+    lam = np.where(rigid, 0.0, lam)
+    vectors = asm.T @ q
+    # A fixed sign convention (largest DOF displacement positive) makes shapes reproducible.
+    w = vectors[0::2]
+    idx = np.argmax(np.abs(w), axis=0)
+    signs = np.sign(w[idx, np.arange(w.shape[1])])
+    signs[signs == 0] = 1.0
+    vectors = vectors * signs
+    return ModalSolution(np.sqrt(lam), vectors, int(rigid.sum()), asm)
+
+
+@dataclass(frozen=True)
+class ModalResponse:
+    """The response of a model for a parameter set: (omega_i, phi_i at the sensors).
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n,)
+        Elastic natural frequencies [rad/s], ascending.
+    shapes : ndarray, shape (n, n_sensors)
+        Mass-normalized elastic mode shapes at the sensors, one row per mode.
+    sensors_x : tuple of float
+        Sensor positions [m].
+    rigid_body_modes : int
+        Rigid-body modes left out of ``omega``.
+    damping_ratio : float
+        Modal damping of the model.
+    """
+
+    omega: np.ndarray
+    shapes: np.ndarray
+    sensors_x: tuple[float, ...]
+    rigid_body_modes: int
+    damping_ratio: float
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        return self.omega / (2 * np.pi)
+
+
+@lru_cache(maxsize=4096)
+def _cached_response(spec: BeamSpec, sensors_x: tuple[float, ...], n_modes: int) -> ModalResponse:
+    # Rigid-body modes come first; at most 2 of them for a beam in the plane.
+    sol = solve_modes(spec, n_modes + 2)
+    r = sol.rigid_body_modes
+    omega = sol.omega[r:r + n_modes]
+    shapes = sol.displacement_at(sensors_x)[:, r:r + n_modes].T if sensors_x else np.zeros((len(omega), 0))
+    omega.setflags(write=False)
+    shapes.setflags(write=False)
+    return ModalResponse(omega, shapes, sensors_x, r, spec.damping_ratio)
+
+
+def modal_response(spec: BeamSpec, n_modes: int, sensors_x=None) -> ModalResponse:
+    """The first ``n_modes`` elastic modes of a model at the sensors, cached.
+
+    The cache key is the full :class:`BeamSpec` (model form and parameter set),
+    the sensor positions and the number of modes, so each (model, parameter
+    set) is solved once.
+
+    Parameters
+    ----------
+    spec : BeamSpec
+        Model and parameter set.
+    n_modes : int
+        Number of elastic modes.
+    sensors_x : sequence of float, optional
+        Sensor positions [m]; the spec's own sensors when omitted.
+    """
+    sensors = tuple(float(x) for x in (spec.sensors_x if sensors_x is None else sensors_x))
+    return _cached_response(spec, sensors, int(n_modes))
+
+
+def clear_response_cache() -> None:
+    """Forget every cached response."""
+    _cached_response.cache_clear()

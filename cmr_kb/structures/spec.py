@@ -1,0 +1,127 @@
+"""A beam model's full specification, built from a frame's effective slots."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any, Mapping
+
+from cmr_kb.errors import ModelError
+from cmr_kb.kb.frames import KnowledgeBase
+
+__all__ = ["BeamSpec", "spec_for_frame", "ENDS"]
+
+ENDS = ("clamped", "pinned", "free", "sliding", "spring")
+
+
+@dataclass(frozen=True)
+class BeamSpec:
+    """Everything needed to build the finite-element model of one beam (SI units).
+
+    Immutable and hashable, so a response can be cached per (model, parameter set).
+    An end no frame sets is ``"free"``; an unset tip mass, inertia or spring is 0.
+
+    Attributes
+    ----------
+    length : float
+        L [m].
+    EI : float
+        Bending stiffness [N m^2].
+    rhoA : float
+        Mass per unit length [kg/m].
+    elements : int
+        Number of Hermite-cubic elements.
+    left, right : str
+        End conditions at x = 0 and x = L.
+    left_k, right_k : float
+        Translational end springs [N/m] (used when the end is "spring").
+    left_kr, right_kr : float
+        Rotational end springs [N m/rad] (used when the end is "spring").
+    tip_mass, tip_inertia : float
+        Point mass [kg] and rotary inertia [kg m^2] at x = L.
+    masses : tuple of (x, m, J)
+        Point masses [m, kg, kg m^2].
+    springs : tuple of (x, k, kr)
+        Grounded springs [m, N/m, N m/rad].
+    supports : tuple of float
+        Intermediate pinned supports, w(x) = 0 [m].
+    damping_ratio : float
+        Modal damping ratio zeta of every mode.
+    sensors_x, actuators_x : tuple of float
+        Positions [m].
+    """
+
+    length: float
+    EI: float
+    rhoA: float
+    elements: int
+    left: str = "free"
+    right: str = "free"
+    left_k: float = 0.0
+    right_k: float = 0.0
+    left_kr: float = 0.0
+    right_kr: float = 0.0
+    tip_mass: float = 0.0
+    tip_inertia: float = 0.0
+    masses: tuple[tuple[float, float, float], ...] = ()
+    springs: tuple[tuple[float, float, float], ...] = ()
+    supports: tuple[float, ...] = ()
+    damping_ratio: float = 0.0
+    sensors_x: tuple[float, ...] = ()
+    actuators_x: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("length", "EI", "rhoA"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ModelError(f"{name} must be a positive finite number, not {value!r}")
+        if self.elements < 1:
+            raise ModelError(f"elements must be >= 1, not {self.elements}")
+        for end in (self.left, self.right):
+            if end not in ENDS:
+                raise ModelError(f"end condition {end!r} is not one of {', '.join(ENDS)}")
+        if not 0.0 <= self.damping_ratio < 1.0:
+            raise ModelError(f"damping_ratio must be in [0, 1), not {self.damping_ratio}")
+
+    @classmethod
+    def from_slots(cls, slots: Mapping[str, Any]) -> "BeamSpec":
+        """Build from effective slot values (lists of tables become tuples)."""
+        known = {f.name for f in fields(cls)}
+        args: dict[str, Any] = {}
+        for key, value in slots.items():
+            if key not in known:
+                continue
+            if key == "masses":
+                value = tuple((float(m["x"]), float(m["m"]), float(m.get("J", 0.0))) for m in value)
+            elif key == "springs":
+                value = tuple((float(s["x"]), float(s.get("k", 0.0)), float(s.get("kr", 0.0))) for s in value)
+            elif key in ("supports", "sensors_x", "actuators_x"):
+                value = tuple(float(v) for v in value)
+            elif key == "elements":
+                value = int(value)
+            elif key not in ("left", "right"):
+                value = float(value)
+            args[key] = value
+        missing = [k for k in ("length", "EI", "rhoA", "elements") if k not in args]
+        if missing:
+            raise ModelError(f"missing slot(s): {', '.join(missing)}")
+        return cls(**args)
+
+    def with_changes(self, **changes: Any) -> "BeamSpec":
+        """A copy with some slots replaced (a new parameter set)."""
+        return replace(self, **changes)
+
+
+def spec_for_frame(kb: KnowledgeBase, name: str, overrides: Mapping[str, Any] | None = None) -> BeamSpec:
+    """The beam specification of frame ``name``, with optional slot overrides.
+
+    ``overrides`` is a parameter set: slot values that replace the frame's
+    own or inherited ones (e.g. ``{"EI": 8.3}`` after parameter identification).
+    """
+    slots = kb.slot_values(name)
+    if overrides:
+        slots.update(overrides)
+    try:
+        return BeamSpec.from_slots(slots)
+    except ModelError as exc:
+        raise ModelError(f"frame {name}: {exc}") from None
