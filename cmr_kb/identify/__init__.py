@@ -13,7 +13,8 @@ from cmr_kb.identify.heuristic import (
     subtree_spread,
 )
 from cmr_kb.identify.model_identification import identify_model
-from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_ordering
+from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_net_ordering, check_ordering
+from cmr_kb.identify.synthetic import SyntheticSpace, regular_space
 from cmr_kb.identify.search import SEARCHES, QueueEntry, SearchResult, TraceStep, astar, best_first, exhaustive
 
 __all__ = [
@@ -38,4 +39,7 @@ __all__ = [
     "mac_matrix",
     "pairing_costs",
     "subtree_spread",
+    "regular_space",
+    "SyntheticSpace",
+    "check_net_ordering",
 ]

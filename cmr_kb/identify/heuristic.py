@@ -139,23 +139,39 @@ def align_modes(cost: np.ndarray, skip: float) -> tuple[float, tuple[tuple[int, 
         The pairs of that alignment, in order.
     """
     n, m = cost.shape
-    D = np.empty((n + 1, m + 1))
-    D[0, :] = skip * np.arange(m + 1)
-    D[:, 0] = skip * np.arange(n + 1)
-    move = np.zeros((n + 1, m + 1), dtype=np.int8)  # 0 pair, 1 skip model mode, 2 skip measured mode
+    # Plain floats: the table is small (NM x (NM + slack)) and numpy scalar
+    # indexing would dominate the time of every evaluation of J.
+    c = cost.tolist()
+    D = [[skip * j for j in range(m + 1)]]
+    move = [[1] * (m + 1)]  # 0 pair, 1 skip model mode, 2 skip measured mode
     for i in range(1, n + 1):
+        row = [skip * i]
+        mrow = [2]
+        prev = D[i - 1]
+        ci = c[i - 1]
         for j in range(1, m + 1):
-            options = (D[i - 1, j - 1] + cost[i - 1, j - 1], D[i, j - 1] + skip, D[i - 1, j] + skip)
-            k = int(np.argmin(options))
-            D[i, j] = options[k]
-            move[i, j] = k
+            pair = prev[j - 1] + ci[j - 1]
+            skip_model = row[j - 1] + skip
+            skip_measured = prev[j] + skip
+            if pair <= skip_model and pair <= skip_measured:
+                row.append(pair)
+                mrow.append(0)
+            elif skip_model <= skip_measured:
+                row.append(skip_model)
+                mrow.append(1)
+            else:
+                row.append(skip_measured)
+                mrow.append(2)
+        D.append(row)
+        move.append(mrow)
     # Model modes above the last pair cost nothing: take the best end column.
-    j = int(np.argmin(D[n, :]))
-    total = float(D[n, j])
+    last = D[n]
+    j = min(range(m + 1), key=last.__getitem__)
+    total = float(last[j])
     pairs = []
     i = n
     while i > 0 and j > 0:
-        k = move[i, j]
+        k = move[i][j]
         if k == 0:
             pairs.append((i - 1, j - 1))
             i, j = i - 1, j - 1

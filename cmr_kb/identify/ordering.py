@@ -1,4 +1,4 @@
-"""Is a knowledge base well ordered?  An authoring check for best-first search.
+"""Is a discrimination net well ordered?  An authoring check for best-first search.
 
 Best-first search finds the right model without backtracking when the tree is
 well ordered (Eqs. 22-24): at every level, the branch that holds a model is
@@ -7,14 +7,14 @@ runs best-first on each model's own noise-free response and reports, per
 model, the smallest margin by which the right branch won along the way.  A
 negative margin means best-first loses that model; a margin small against the
 spread of J under measurement noise means it will lose it sometimes.  The
-noise-free check also tests Eq. (26): epsilon should not exceed half the least
+check also tests Eq. (26): epsilon should not exceed half the least
 separation between models.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.kb.frames import KnowledgeBase
@@ -23,7 +23,7 @@ from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import spec_for_frame
 
-__all__ = ["OrderingRow", "OrderingReport", "check_ordering"]
+__all__ = ["OrderingRow", "OrderingReport", "check_ordering", "check_net_ordering"]
 
 
 @dataclass(frozen=True)
@@ -92,9 +92,55 @@ class OrderingReport:
         }
 
 
+def check_net_ordering(net: DiscriminationNet, packet_of: Callable[[str], ModalPacket],
+                       evaluator_for: Callable[[ModalPacket], ModelEvaluator],
+                       epsilon: float, separations: bool = True) -> OrderingReport:
+    """The ordering check for any net whose models have responses.
+
+    Parameters
+    ----------
+    net : DiscriminationNet
+        The tree.
+    packet_of : callable
+        ``name -> ModalPacket``, the model's own noise-free response.
+    evaluator_for : callable
+        ``packet -> ModelEvaluator`` that evaluates the models of ``net``.
+    epsilon : float
+        The match bound to test against Eq. (26).
+    separations : bool
+        Also find each model's nearest neighbour (N^2 evaluations of J); without
+        it ``nearest`` is empty and ``separation`` is NaN.
+    """
+    rows = []
+    for model in net.models:
+        evaluator = evaluator_for(packet_of(model))
+        on_path = {model, *net.ancestors(model)}
+        margin, rival = float("inf"), ""
+        queue = list(net.first_level())
+        while True:
+            queue.sort(key=lambda node: (evaluator.J(node[0]), node[0]))
+            mine = [n for n in queue if n[0] in on_path]
+            others = [n for n in queue if n[0] not in on_path]
+            if mine and others:
+                gap = evaluator.J(others[0][0]) - evaluator.J(mine[0][0])
+                if gap < margin:
+                    margin, rival = gap, others[0][0]
+            children = net.expand(queue[0])
+            if not children:
+                break
+            queue = children + queue[1:]
+        if separations:
+            nearest = min((n for n in net.models if n != model), key=evaluator.J)
+            separation = evaluator.J(nearest)
+        else:
+            nearest, separation = "", float("nan")
+        rows.append(OrderingRow(model, queue[0][0], margin, rival, nearest, separation))
+    return OrderingReport(tuple(rows), epsilon)
+
+
 def check_ordering(kb: KnowledgeBase, parameters: Mapping[str, Any] | None = None,
                    net: DiscriminationNet | None = None) -> OrderingReport:
-    """Run best-first on every model's own response and report the margins.
+    """The ordering check of a knowledge base, each model at its own sensors (``kb order``).
 
     Parameters
     ----------
@@ -107,28 +153,11 @@ def check_ordering(kb: KnowledgeBase, parameters: Mapping[str, Any] | None = Non
     """
     net = net or DiscriminationNet.from_knowledge(kb)
     params = dict(parameters or {})
-    rows = []
-    for model in net.models:
-        spec = spec_for_frame(kb, model, params)
-        response = modal_response(spec, kb.header.modes)
-        packet = ModalPacket(response.omega, None, spec.sensors_x, response.shapes)
-        evaluator = ModelEvaluator.for_knowledge(kb, packet, params)
-        on_path = {model, *kb.ancestors(model)}
-        margin, rival = float("inf"), ""
-        queue = list(net.first_level())
-        while True:
-            queue.sort(key=lambda node: (evaluator.J(node[0]), node[0]))
-            mine = [n for n in queue if n[0] in on_path]
-            others = [n for n in queue if n[0] not in on_path]
-            if mine and others:
-                gap = evaluator.J(others[0][0]) - evaluator.J(mine[0][0])
-                if gap < margin:
-                    margin, rival = gap, others[0][0]
-            best = queue[0]
-            children = net.expand(best)
-            if not children:
-                break
-            queue = children + queue[1:]
-        nearest = min((n for n in net.models if n != model), key=evaluator.J)
-        rows.append(OrderingRow(model, queue[0][0], margin, rival, nearest, evaluator.J(nearest)))
-    return OrderingReport(tuple(rows), kb.header.epsilon)
+
+    def packet_of(name: str) -> ModalPacket:
+        spec = spec_for_frame(kb, name, params)
+        r = modal_response(spec, kb.header.modes)
+        return ModalPacket(r.omega, None, spec.sensors_x, r.shapes)
+
+    return check_net_ordering(net, packet_of, lambda p: ModelEvaluator.for_knowledge(kb, p, params),
+                              kb.header.epsilon)

@@ -139,7 +139,9 @@ def _validate(model: type[BaseModel], raw: dict, prefix: tuple, label: str, prob
             elif not loc:
                 message = f"{label}: {err['msg']}"
             else:
-                message = f"{label}: slot '{slot}': {err['msg']}"
+                text = err["msg"].replace("Input should be", "must be")
+                shown = "" if isinstance(err["input"], (list, dict)) else f", not {err['input']!r}"
+                message = f"{label}: slot '{slot}': {text}{shown}"
             problem(message.replace("Value error, ", ""), prefix + loc)
         return None
 
@@ -196,13 +198,16 @@ def _check_models(kb: KnowledgeBase, problem) -> None:
         if length is None:
             continue
         for slot, positions in _positions(slots):
+            # Report where the problem arises: the frame that sets the positions or the length.
+            if slot not in frame.slots and "length" not in frame.slots:
+                continue
             for x in positions:
                 if not 0.0 <= x <= length:
+                    culprit = slot if slot in frame.slots else "length"
                     origin = slots[slot].origin
-                    culprit = slot if slot in frame.slots else ("length" if "length" in frame.slots else slot)
                     src = "" if origin == name else f" (from {origin})"
-                    problem(f"frame {name}: slot '{slot}'{src}: x = {x:g} m is outside the beam [0, {length:g}] m",
-                            at + (culprit,) if culprit in frame.slots else at)
+                    problem(f"frame {name}: slot '{slot}'{src}: x = {x:g} m is outside the beam "
+                            f"[0, {length:g}] m", at + (culprit,))
                     break
 
 

@@ -12,6 +12,7 @@ distinct models at the bottom level.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import networkx as nx
 
@@ -146,6 +147,18 @@ class DiscriminationNet:
     def level(self, name: str) -> int:
         return self._levels[name]
 
+    def parent(self, name: str) -> str | None:
+        return self._parents[name]
+
+    def ancestors(self, name: str) -> list[str]:
+        """Frames above ``name``, nearest first."""
+        chain = []
+        parent = self._parents[name]
+        while parent is not None:
+            chain.append(parent)
+            parent = self._parents[parent]
+        return chain
+
     def _order(self, node: SearchNode) -> int:
         return self._order_index[node[0]]
 
@@ -164,3 +177,28 @@ class DiscriminationNet:
                 depth=nx.shortest_path_length(self.frame_graph, self.root, name),
             ))
         return rows
+
+    def to_dict(self) -> dict[str, Any]:
+        """The net with level and level of abstraction per frame (``kb tree --json``).
+
+        With a knowledge base, it also counts stored slot values without and
+        with inheritance (Eqs. 6 and 7).
+        """
+        out: dict[str, Any] = {
+            "frames": [
+                {"name": r.name, "parent": r.parent, "level": r.level,
+                 "level_of_abstraction": r.level_of_abstraction, "candidate": r.candidate, "depth": r.depth}
+                for r in self.summary()
+            ],
+            "models_in_space": self.models_in_space,
+            "levels": self.depth,
+        }
+        if self.kb is not None:
+            count = self.kb.inheritance_count()
+            out["characteristics"] = self.kb.characteristics
+            out["inheritance"] = {
+                "values_without_inheritance": count.without_inheritance,
+                "values_with_inheritance": count.with_inheritance,
+                "saved_fraction": count.saved_fraction,
+            }
+        return out

@@ -16,10 +16,12 @@ from cmr_kb.structures.modal import (
     modal_response,
     solve_modes,
 )
+from cmr_kb.structures.describe import PHYSICS_DEFAULTS, describe_frame, describe_modes
 from cmr_kb.structures.spec import ENDS, BeamSpec, spec_for_frame
 
 __all__ = [
     "ENDS",
+    "PHYSICS_DEFAULTS",
     "RIGID_BODY_TOLERANCE",
     "BeamAssembly",
     "BeamSpec",
@@ -27,6 +29,8 @@ __all__ = [
     "ModalSolution",
     "assemble",
     "clear_response_cache",
+    "describe_frame",
+    "describe_modes",
     "element_mass",
     "element_stiffness",
     "hermite_shape",

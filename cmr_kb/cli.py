@@ -1,0 +1,237 @@
+"""The ``cmr-kb`` command.  Thin: it parses arguments, calls the library, prints.
+
+Every user mistake (missing file, malformed knowledge file or packet, unknown
+frame) ends with one line per problem on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from cmr_kb.errors import CmrKbError, KnowledgeFileError, PacketError
+
+__all__ = ["main", "build_parser"]
+
+EXIT_USER_ERROR = 2
+
+
+def _kb_option(parser: argparse.ArgumentParser, top: bool) -> None:
+    # On the top parser it sets the default; on subcommands SUPPRESS keeps an
+    # earlier `cmr-kb --kb X sub` from being reset by the subparser.
+    parser.add_argument("--kb", metavar="PATH", type=Path,
+                        default=None if top else argparse.SUPPRESS,
+                        help="knowledge file (default: the shipped knowledge/beams.toml)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``cmr-kb``."""
+    parser = argparse.ArgumentParser(
+        prog="cmr-kb",
+        description="Controller model replacement for flexible structures: knowledge base, "
+                    "model search, identification.")
+    _kb_option(parser, top=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    kb = sub.add_parser("kb", help="inspect and check knowledge files")
+    _kb_option(kb, top=False)
+    kb_sub = kb.add_subparsers(dest="kb_command", metavar="ACTION", required=True)
+    check = kb_sub.add_parser("check", help="validate a knowledge file (exit 0 when valid, 2 when not)")
+    _kb_option(check, top=False)
+    check.add_argument("path", nargs="?", type=Path, help="file to check (default: --kb)")
+    tree = kb_sub.add_parser("tree", help="the discrimination net, with levels of abstraction")
+    _kb_option(tree, top=False)
+    tree.add_argument("--json", action="store_true", help="print JSON")
+    show = kb_sub.add_parser("show", help="a frame's effective slots and where they come from")
+    _kb_option(show, top=False)
+    show.add_argument("name", help="frame name")
+    show.add_argument("--json", action="store_true", help="print JSON")
+    order = kb_sub.add_parser("order", help="check that best-first search finds every model (well-ordered tree)")
+    _kb_option(order, top=False)
+    order.add_argument("--json", action="store_true", help="print JSON")
+
+    modes = sub.add_parser("modes", help="natural frequencies and mode shapes of a model")
+    _kb_option(modes, top=False)
+    modes.add_argument("name", help="frame name")
+    modes.add_argument("--modes", type=int, default=None, metavar="N", help="number of modes (default: NM)")
+    modes.add_argument("--json", action="store_true", help="print JSON")
+
+    ident = sub.add_parser("identify", help="find the model that best matches a modal packet")
+    _kb_option(ident, top=False)
+    ident.add_argument("packet", type=Path, help="modal packet, .toml or .json")
+    ident.add_argument("--search", choices=("best-first", "astar", "exhaustive"), default="best-first")
+    ident.add_argument("--json", action="store_true", help="print JSON")
+
+    tui = sub.add_parser("tui", help="open the terminal user interface")
+    _kb_option(tui, top=False)
+    tui.add_argument("--packet", type=Path, default=None, help="packet to load on the Identify screen")
+    return parser
+
+
+def _knowledge_path(args: argparse.Namespace) -> Path:
+    from cmr_kb.kb import default_knowledge_path
+
+    return args.kb if args.kb is not None else default_knowledge_path()
+
+
+def _load(args: argparse.Namespace):
+    from cmr_kb.kb import load_knowledge
+
+    return load_knowledge(_knowledge_path(args))
+
+
+def _print_json(data: Any) -> None:
+    print(json.dumps(data, indent=2))
+
+
+def _cmd_kb_check(args: argparse.Namespace) -> int:
+    from cmr_kb.kb import DiscriminationNet, load_knowledge
+
+    path = args.path or _knowledge_path(args)
+    kb = load_knowledge(path)
+    net = DiscriminationNet.from_knowledge(kb)
+    print(f"{path}: valid: {len(kb)} frames, {net.models_in_space} models, {net.depth} levels")
+    return 0
+
+
+def _cmd_kb_tree(args: argparse.Namespace) -> int:
+    from cmr_kb.kb import DiscriminationNet
+
+    kb = _load(args)
+    net = DiscriminationNet.from_knowledge(kb)
+    data = net.to_dict()
+    if args.json:
+        _print_json(data)
+        return 0
+    print(f"{kb.header.name}: {data['models_in_space']} models in {data['levels']} levels; "
+          f"characteristics: {', '.join(data['characteristics'])}")
+    print(f"{'frame':<24} {'level':>5} {'LA':>3}")
+    for row in data["frames"]:
+        label = "  " * row["depth"] + row["name"] + ("" if row["candidate"] else " (root)")
+        print(f"{label:<24} {row['level']:>5} {row['level_of_abstraction']:>3}")
+    inh = data["inheritance"]
+    print(f"stored slot values: {inh['values_without_inheritance']} without inheritance (Eq. 6), "
+          f"{inh['values_with_inheritance']} with (Eq. 7), {100 * inh['saved_fraction']:.0f}% saved")
+    return 0
+
+
+def _cmd_kb_show(args: argparse.Namespace) -> int:
+    from cmr_kb.structures import describe_frame
+
+    data = describe_frame(_load(args), args.name)
+    if args.json:
+        _print_json(data)
+        return 0
+    print(f"{data['name']} (is_a {data['parent'] or '-'}; level {data['level']}, "
+          f"level of abstraction {data['level_of_abstraction']})")
+    if data["doc"]:
+        print(f"  {data['doc']}")
+    width = max(len(s) for s in data["slots"]) if data["slots"] else 4
+    for slot, sv in data["slots"].items():
+        mark = "own" if sv["from"] == data["name"] else f"from {sv['from']}"
+        print(f"  {slot:<{width}} = {json.dumps(sv['value'])}   [{mark}]")
+    for slot, value in data["defaults"].items():
+        print(f"  {slot:<{width}} = {json.dumps(value)}   [default]")
+    return 0
+
+
+def _cmd_kb_order(args: argparse.Namespace) -> int:
+    from cmr_kb.identify import check_ordering
+
+    report = check_ordering(_load(args))
+    if args.json:
+        _print_json(report.to_dict())
+        return 0
+    print(f"{'model':<12} {'found':<12} {'margin':>8} {'rival':<12} {'nearest':<12} {'separation':>10}")
+    for r in report.rows:
+        print(f"{r.model:<12} {r.found:<12} {r.margin:>8.3f} {r.rival:<12} {r.nearest:<12} {r.separation:>10.3f}")
+    verdict = "well ordered" if report.well_ordered else "NOT well ordered: best-first misses models above"
+    print(f"{verdict}; least separation {report.least_separation:.3f}, epsilon {report.epsilon:g} "
+          f"({'<=' if report.epsilon_ok else '>'} half of it, Eq. 26)")
+    return 0
+
+
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from cmr_kb.structures import describe_modes
+
+    if args.modes is not None and args.modes < 1:
+        raise CmrKbError("--modes must be at least 1")
+    data = describe_modes(_load(args), args.name, args.modes)
+    if args.json:
+        _print_json(data)
+        return 0
+    print(f"{data['frame']}: {data['elements']} elements"
+          + (f", {data['rigid_body_modes']} rigid-body mode(s) not listed" if data["rigid_body_modes"] else ""))
+    print("sensors_x [m]: " + ", ".join(f"{x:g}" for x in data["sensors_x"]))
+    for i, (w, f, shape) in enumerate(zip(data["omega_rad_s"], data["freq_hz"], data["mode_shapes"]), start=1):
+        print(f"  mode {i}: {f:10.4f} Hz  {w:10.4f} rad/s   shape: " + " ".join(f"{v:+.4f}" for v in shape))
+    return 0
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from cmr_kb.identify import identify_model
+    from cmr_kb.measure import load_packet
+
+    kb = _load(args)
+    packet = load_packet(args.packet)
+    result = identify_model(kb, packet, args.search)
+    if args.json:
+        _print_json(result.to_dict())
+        return 0
+    for step in result.trace:
+        queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
+        print(f"step {step.step}: {step.action}\n    queue: {queue}")
+    verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}; best found"
+    print(f"model: {result.model}  J = {result.J:.4g}  ({verdict})")
+    print(f"{result.search}: {result.evaluations} of {result.models_in_space} models evaluated")
+    return 0
+
+
+def _cmd_tui(args: argparse.Namespace) -> int:
+    from tui.app import run_app
+
+    kb = _load(args)
+    packet = None
+    if args.packet is not None:
+        from cmr_kb.measure import load_packet
+
+        packet = load_packet(args.packet)
+    run_app(kb, packet)
+    return 0
+
+
+_COMMANDS = {
+    ("kb", "check"): _cmd_kb_check,
+    ("kb", "tree"): _cmd_kb_tree,
+    ("kb", "show"): _cmd_kb_show,
+    ("kb", "order"): _cmd_kb_order,
+    ("modes", None): _cmd_modes,
+    ("identify", None): _cmd_identify,
+    ("tui", None): _cmd_tui,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``cmr-kb``; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    handler = _COMMANDS[(args.command, getattr(args, "kb_command", None))]
+    try:
+        return handler(args)
+    except (KnowledgeFileError, PacketError) as exc:
+        for problem in exc.problems:
+            print(str(problem), file=sys.stderr)
+        return EXIT_USER_ERROR
+    except CmrKbError as exc:
+        print(f"cmr-kb: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except BrokenPipeError:
+        return 0
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
