@@ -89,12 +89,23 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
         raise ModelError("n_modes must be >= 1")
     asm = assemble(spec)
     Kf, Mf = asm.K_free, asm.M_free
-    n = min(n_modes, Kf.shape[0])
+    n_free = Kf.shape[0]
+    n = min(n_modes, n_free)
+    scale = spec.EI / (spec.rhoA * spec.length**4)
+    # Solve M q = mu (K + sigma M) q and take the largest mu = 1 / (omega^2 + sigma).
+    # eigh(K, M) would carry an absolute error of eps * max(K / M), which a stiff
+    # end spring on a rotational DOF (whose consistent mass is ~h^3) makes large
+    # enough to spoil the lowest modes; here they are the dominant eigenvalues
+    # and come out with relative accuracy.  The shift keeps K + sigma M positive
+    # definite when there are rigid-body modes.
+    sigma = scale
     try:
-        lam, q = scipy.linalg.eigh(Kf, Mf, subset_by_index=[0, n - 1])
+        mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ModelError(f"eigenvalue problem failed: {exc}") from None
-    scale = spec.EI / (spec.rhoA * spec.length**4)
+    mu, q = mu[::-1], q[:, ::-1]
+    lam = 1.0 / mu - sigma
+    q = q / np.sqrt(np.einsum("ij,ij->j", q, Mf @ q))
     rigid = lam < RIGID_BODY_TOLERANCE * scale
     lam = np.where(rigid, 0.0, lam)
     vectors = asm.T @ q
