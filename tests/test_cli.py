@@ -1,0 +1,127 @@
+"""The cmr-kb command: outputs, JSON shapes and exit codes."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cmr_kb.cli import main
+from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.structures import modal_response, spec_for_frame
+from tests.structures.reference_values import LAMBDA
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_kb_check_valid_from_any_directory(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "kb", "check")
+    assert code == 0 and "valid: 13 frames, 12 models, 2 levels" in out and err == ""
+
+
+def test_kb_check_invalid_exits_2_with_file_line(tmp_path, capsys, beams_text):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(beams_text.replace('EI = 7.875 ', 'EI = -7.875 '))
+    before = bad.read_bytes()
+    code, out, err = run(capsys, "kb", "check", str(bad))
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{bad}:") and "slot 'EI'" in lines[0]
+    assert bad.read_bytes() == before
+
+
+def test_kb_tree_json(capsys, beams_kb):
+    code, out, _ = run(capsys, "kb", "tree", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["models_in_space"] == 12
+    rows = {f["name"]: f for f in data["frames"]}
+    assert set(rows["ClMass"]) >= {"name", "parent", "level", "level_of_abstraction", "candidate"}
+    assert rows["ClMass"]["parent"] == "ClFree" and rows["ClMass"]["level"] == 2
+    assert rows["Beam"]["candidate"] is False
+    count = beams_kb.inheritance_count()
+    assert data["inheritance"]["values_without_inheritance"] == count.without_inheritance
+
+
+def test_kb_tree_text_reports_inheritance_savings(capsys):
+    code, out, _ = run(capsys, "kb", "tree")
+    assert code == 0 and "without inheritance (Eq. 6)" in out and "ClMassLg" in out
+
+
+def test_kb_show_json_origins(capsys):
+    code, out, _ = run(capsys, "kb", "show", "ClMass", "--json")
+    data = json.loads(out)
+    assert data["slots"]["tip_mass"] == {"value": 0.04, "from": "ClMass"}
+    assert data["slots"]["left"] == {"value": "clamped", "from": "ClFree"}
+    assert data["slots"]["EI"]["from"] == "Beam"
+    assert data["defaults"]["right"] == "free"
+    assert (data["level"], data["level_of_abstraction"]) == (2, 0)
+
+
+def test_unknown_frame_is_a_one_line_error(capsys):
+    code, out, err = run(capsys, "kb", "show", "ClMas")
+    assert code == 2 and err.strip() == "cmr-kb: unknown frame 'ClMas' (did you mean ClMass, ClMassLg, SMass?)"
+
+
+def test_modes_json_against_analytic(tmp_path, capsys, beams_text):
+    # A cantilever of 40 elements in a custom knowledge file: frequencies against lambda_n.
+    path = tmp_path / "kb.toml"
+    path.write_text(beams_text.replace("elements = 20", "elements = 40"))
+    code, out, _ = run(capsys, "--kb", str(path), "modes", "ClFree", "--modes", "3", "--json")
+    data = json.loads(out)
+    expected = (np.array(LAMBDA[("clamped", "free")][:3])) ** 2 * np.sqrt(7.875 / 0.405)
+    np.testing.assert_allclose(data["omega_rad_s"], expected, rtol=2e-6)
+    np.testing.assert_allclose(np.array(data["freq_hz"]) * 2 * np.pi, data["omega_rad_s"])
+    assert len(data["mode_shapes"]) == 3 and len(data["mode_shapes"][0]) == len(data["sensors_x"]) == 7
+    assert abs(data["mode_shapes"][0][-1]) == pytest.approx(2 / np.sqrt(0.405), rel=1e-5)  # |phi(L)| = 2 / sqrt(rhoA L)
+
+
+def test_modes_reports_rigid_body_modes(capsys):
+    code, out, _ = run(capsys, "modes", "PinFree", "--json")
+    assert json.loads(out)["rigid_body_modes"] == 1
+
+
+def test_identify_json_and_searches(tmp_path, capsys, beams_kb):
+    spec = spec_for_frame(beams_kb, "SMass")
+    r = modal_response(spec, 4)
+    packet = tmp_path / "p.json"
+    write_packet(ModalPacket(r.omega * 1.03, None, spec.sensors_x, r.shapes), packet)
+    for search in ("best-first", "astar", "exhaustive"):
+        code, out, _ = run(capsys, "identify", str(packet), "--search", search, "--json")
+        data = json.loads(out)
+        assert code == 0 and data["model"] == "SMass" and data["match"] is True
+        assert set(data) >= {"model", "J", "match", "evaluations", "models_in_space", "search", "trace"}
+        assert data["search"] == search and data["models_in_space"] == 12
+    code, out, _ = run(capsys, "identify", str(packet))
+    assert "model: SMass" in out and "of 12 models evaluated" in out
+
+
+def test_kb_order_text(capsys):
+    code, out, _ = run(capsys, "kb", "order")
+    assert code == 0 and "well ordered" in out and "NOT" not in out
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["identify", "missing.json"], "missing.json: packet file not found"),
+    (["--kb", "nope.toml", "kb", "tree"], "nope.toml: knowledge file not found"),
+    (["modes", "ClFree", "--modes", "0"], "--modes must be at least 1"),
+])
+def test_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, args, fragment):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *args)
+    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+
+
+def test_nan_packet_through_the_real_command(tmp_path):
+    packet = tmp_path / "nan.json"
+    packet.write_text('{"frequencies_hz": [2.0, NaN]}')
+    out = subprocess.run([sys.executable, "-m", "cmr_kb", "identify", str(packet)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert out.stderr.strip() == f"{packet}: 'frequencies_hz[1]' is nan; values must be finite"
+    assert "Traceback" not in out.stderr
