@@ -1,0 +1,85 @@
+"""The terminal UI, driven headless with a Pilot."""
+
+import asyncio
+
+import numpy as np
+
+from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.structures import modal_response, spec_for_frame
+from tui import CmrKbApp
+
+
+def cells(table):
+    return [[str(c) for c in table.get_row_at(i)] for i in range(table.row_count)]
+
+
+def test_net_tree_and_frame_details(beams_kb):
+    async def scenario():
+        app = CmrKbApp(beams_kb)
+        async with app.run_test(size=(140, 45)) as pilot:
+            tree = app.query_one("#net-tree")
+            labels = [str(node.label) for node in tree.root.children]
+            assert labels[0].startswith("Beam")
+            clfree = next(n for n in tree.root.children[0].children if n.data == "ClFree")
+            clmass = next(n for n in clfree.children if n.data == "ClMass")
+            tree.move_cursor(clmass)
+            await pilot.press("enter")
+            await pilot.pause()
+            rows = {r[0]: r for r in cells(app.query_one("#slot-table"))}
+            assert rows["tip_mass"][2:] == ["ClMass", "own"]
+            assert rows["left"][2:] == ["ClFree", "inherited"]
+            assert rows["EI"][1:] == ["7.875", "Beam", "inherited"]
+            assert rows["right"][3] == "default"
+            header = str(app.query_one("#frame-header").render())
+            assert "level of abstraction 0" in header and "is_a ClFree" in header
+            expected = modal_response(spec_for_frame(beams_kb, "ClMass"), 4).freq_hz
+            text = str(app.query_one("#frame-modes").render())
+            assert f"{expected[0]:.3f}" in text and f"{expected[3]:.3f}" in text
+
+    asyncio.run(scenario())
+
+
+def test_identify_tab_runs_the_search_in_a_worker(tmp_path, beams_kb):
+    spec = spec_for_frame(beams_kb, "SprgMass")
+    r = modal_response(spec, 4)
+    path = tmp_path / "packet.json"
+    write_packet(ModalPacket(r.omega * 0.97, None, spec.sensors_x, r.shapes), path)
+
+    async def scenario():
+        app = CmrKbApp(beams_kb)
+        async with app.run_test(size=(140, 45)) as pilot:
+            await pilot.press("i")
+            await pilot.pause()
+            app.query_one("#packet-path").value = str(path)
+            await pilot.click("#run-search")
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            result = str(app.query_one("#search-result").render())
+            assert "SprgMass" in result and "match" in result
+            trace = cells(app.query_one("#trace-table"))
+            assert trace[0][1].startswith("expand SprgFree")
+            assert trace[-1][1].startswith("match: SprgMass")
+            # a bad path is reported in place, the app keeps running
+            app.query_one("#packet-path").value = str(tmp_path / "absent.json")
+            await pilot.click("#run-search")
+            await pilot.pause()
+            assert "packet file not found" in str(app.query_one("#search-result").render())
+
+    asyncio.run(scenario())
+
+
+def test_preloaded_packet_opens_on_identify(beams_kb):
+    packet = ModalPacket(np.array([10.0, 60.0]))
+
+    async def scenario():
+        app = CmrKbApp(beams_kb, packet)
+        async with app.run_test(size=(140, 45)) as pilot:
+            await pilot.pause()
+            assert "2 modes" in str(app.query_one("#packet-summary").render())
+            await pilot.click("#run-search")
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            from tui.identify_view import IdentifyPane
+            assert app.query_one(IdentifyPane).result is not None
+
+    asyncio.run(scenario())

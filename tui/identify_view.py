@@ -1,0 +1,109 @@
+"""The Identify pane: load a modal packet, run a search of the net in a worker, show the trace."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from textual import work
+from textual.app import ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Static
+
+from cmr_kb.errors import CmrKbError
+from cmr_kb.identify import SEARCHES, SearchResult, identify_model
+from cmr_kb.kb import DiscriminationNet, KnowledgeBase
+from cmr_kb.measure import ModalPacket, load_packet
+
+__all__ = ["IdentifyPane"]
+
+
+class IdentifyPane(Vertical):
+    """Packet path, search choice and Run; then the result and the step-by-step queue."""
+
+    def __init__(self, kb: KnowledgeBase, net: DiscriminationNet, packet: ModalPacket | None = None, **kwargs):
+        super().__init__(**kwargs)
+        self.kb = kb
+        self.net = net
+        self.packet = packet
+        self.result: SearchResult | None = None
+
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="identify-controls"):
+            preset = (self.packet.path or "") if self.packet is not None else ""
+            yield Input(value=preset,
+                        placeholder="packet file (.toml or .json)", id="packet-path")
+            yield Select([(s, s) for s in SEARCHES], value="best-first", allow_blank=False, id="search-kind")
+            yield Button("Run search", id="run-search", variant="primary")
+        yield ProgressBar(total=None, show_eta=False, id="search-progress")
+        yield Static(self._packet_summary(), id="packet-summary")
+        yield Static("", id="search-result")
+        table = DataTable(id="trace-table", zebra_stripes=True)
+        table.add_columns("step", "action", "queue (model@level = J)")
+        yield table
+
+    def on_mount(self) -> None:
+        self.query_one("#search-progress", ProgressBar).display = False
+
+    def _packet_summary(self) -> str:
+        if self.packet is None:
+            return "No packet loaded."
+        p = self.packet
+        shapes = f", shapes at {len(p.sensors_x or [])} sensors" if p.has_shapes else ", frequencies only"
+        return f"packet: {len(p.omega)} modes at " + ", ".join(f"{f:.3f}" for f in p.freq_hz) + f" Hz{shapes}"
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        if event.button.id == "run-search":
+            self.start_search()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        self.start_search()
+
+    def start_search(self) -> None:
+        """Load the packet named in the input (if changed) and run the chosen search."""
+        status = self.query_one("#search-result", Static)
+        path = self.query_one("#packet-path", Input).value.strip()
+        if path and (self.packet is None or self.packet.path != path):
+            try:
+                self.packet = load_packet(Path(path))
+            except CmrKbError as exc:
+                status.update(f"[red]{exc}[/red]")
+                return
+        if self.packet is None:
+            status.update("[red]Give a packet file first.[/red]")
+            return
+        self.query_one("#packet-summary", Static).update(self._packet_summary())
+        search = self.query_one("#search-kind", Select).value
+        status.update(f"running {search} search ...")
+        self.query_one("#search-progress", ProgressBar).display = True
+        self.query_one("#run-search", Button).disabled = True
+        self._search(self.packet, str(search))
+
+    @work(thread=True, exclusive=True)
+    def _search(self, packet: ModalPacket, search: str) -> None:
+        try:
+            result = identify_model(self.kb, packet, search, net=self.net)
+        except CmrKbError as exc:
+            self.app.call_from_thread(self._show_error, str(exc))
+            return
+        self.app.call_from_thread(self._show_result, result)
+
+    def _finish(self) -> None:
+        self.query_one("#search-progress", ProgressBar).display = False
+        self.query_one("#run-search", Button).disabled = False
+
+    def _show_error(self, message: str) -> None:
+        self._finish()
+        self.query_one("#search-result", Static).update(f"[red]{message}[/red]")
+
+    def _show_result(self, result: SearchResult) -> None:
+        self._finish()
+        self.result = result
+        verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}"
+        self.query_one("#search-result", Static).update(
+            f"[b]{result.model}[/b]  J = {result.J:.4g}  ({verdict});  {result.search}: "
+            f"{result.evaluations} of {result.models_in_space} models evaluated")
+        table = self.query_one("#trace-table", DataTable)
+        table.clear()
+        for step in result.trace:
+            queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
+            table.add_row(str(step.step), step.action, queue)
