@@ -23,12 +23,9 @@ def noisy_packet(frame: str, level: float, seed: int) -> ModalPacket:
     kb = load_knowledge(default_knowledge_path())
     spec = spec_for_frame(kb, frame)
     r = modal_response(spec, kb.header.modes)
-    rng = np.random.default_rng(seed)
-    omega = r.omega * (1 + rng.uniform(-level, level, r.omega.shape))
-    shapes = r.shapes * (1 + rng.uniform(-level, level, r.shapes.shape))
-    damping = np.full(len(omega), spec.damping_ratio)
-    return ModalPacket(omega, damping, spec.sensors_x, shapes,
-                       source=f"{frame} response with {level:.0%} uniform noise, seed {seed}")
+    exact = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio),
+                                      source=f"{frame} response with {level:.0%} uniform noise, seed {seed}")
+    return exact.with_noise(level, np.random.default_rng(seed))
 
 
 if __name__ == "__main__":

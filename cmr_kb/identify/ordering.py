@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from cmr_kb.identify.evaluator import ModelEvaluator
+from cmr_kb.identify.search import best_first
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet
 from cmr_kb.measure.packet import ModalPacket
@@ -114,27 +115,21 @@ def check_net_ordering(net: DiscriminationNet, packet_of: Callable[[str], ModalP
     rows = []
     for model in net.models:
         evaluator = evaluator_for(packet_of(model))
+        # J >= 0, so a negative bound makes best-first walk to the bottom of the tree.
+        walk = best_first(net, evaluator.J, epsilon=-1.0)
         on_path = {model, *net.ancestors(model)}
         margin, rival = float("inf"), ""
-        queue = list(net.first_level())
-        while True:
-            queue.sort(key=lambda node: (evaluator.J(node[0]), node[0]))
-            mine = [n for n in queue if n[0] in on_path]
-            others = [n for n in queue if n[0] not in on_path]
-            if mine and others:
-                gap = evaluator.J(others[0][0]) - evaluator.J(mine[0][0])
-                if gap < margin:
-                    margin, rival = gap, others[0][0]
-            children = net.expand(queue[0])
-            if not children:
-                break
-            queue = children + queue[1:]
+        for step in walk.trace:
+            mine = [q for q in step.queue if q.model in on_path]
+            others = [q for q in step.queue if q.model not in on_path]
+            if mine and others and others[0].J - mine[0].J < margin:
+                margin, rival = others[0].J - mine[0].J, others[0].model
         if separations:
             nearest = min((n for n in net.models if n != model), key=evaluator.J)
             separation = evaluator.J(nearest)
         else:
             nearest, separation = "", float("nan")
-        rows.append(OrderingRow(model, queue[0][0], margin, rival, nearest, separation))
+        rows.append(OrderingRow(model, walk.model, margin, rival, nearest, separation))
     return OrderingReport(tuple(rows), epsilon)
 
 
@@ -157,7 +152,7 @@ def check_ordering(kb: KnowledgeBase, parameters: Mapping[str, Any] | None = Non
     def packet_of(name: str) -> ModalPacket:
         spec = spec_for_frame(kb, name, params)
         r = modal_response(spec, kb.header.modes)
-        return ModalPacket(r.omega, None, spec.sensors_x, r.shapes)
+        return ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x)
 
     return check_net_ordering(net, packet_of, lambda p: ModelEvaluator.for_knowledge(kb, p, params),
                               kb.header.epsilon)

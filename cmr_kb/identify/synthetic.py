@@ -60,14 +60,8 @@ class SyntheticSpace:
     def packet(self, name: str, noise: float = 0.0, rng: np.random.Generator | None = None) -> ModalPacket:
         """A model's response as a packet, with optional uniform multiplicative noise."""
         r = self.responses[name]
-        omega = r.omega[: self.n_modes].copy()
-        shapes = r.shapes[: self.n_modes].copy()
-        if noise:
-            rng = rng or np.random.default_rng()
-            omega *= 1 + rng.uniform(-noise, noise, omega.shape)
-            shapes *= 1 + rng.uniform(-noise, noise, shapes.shape)
-        order = np.argsort(omega)
-        return ModalPacket(omega[order], None, r.sensors_x, shapes[order])
+        packet = ModalPacket.from_response(r.omega[: self.n_modes], r.shapes[: self.n_modes], r.sensors_x)
+        return packet.with_noise(noise, rng or np.random.default_rng()) if noise else packet
 
     def ordering(self, separations: bool = True) -> OrderingReport:
         """The well-orderedness check of the space (see :func:`check_net_ordering`)."""

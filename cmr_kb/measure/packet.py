@@ -70,6 +70,26 @@ class ModalPacket:
     def has_shapes(self) -> bool:
         return self.shapes is not None
 
+    @classmethod
+    def from_response(cls, omega, shapes=None, sensors_x=None, damping=None, source: str = "") -> "ModalPacket":
+        """A packet holding a model's modes (e.g. a noise-free reference), sorted by frequency."""
+        omega = np.asarray(omega, dtype=float)
+        order = np.argsort(omega, kind="stable")
+        return cls(
+            omega=omega[order],
+            damping=None if damping is None else np.asarray(damping, dtype=float)[order],
+            sensors_x=None if sensors_x is None else tuple(float(x) for x in sensors_x),
+            shapes=None if shapes is None else np.asarray(shapes, dtype=float)[order],
+            source=source,
+        )
+
+    def with_noise(self, level: float, rng: np.random.Generator) -> "ModalPacket":
+        """The packet with multiplicative noise, uniform in [-level, +level], on every
+        frequency and shape value (the paper's "corrupted with 10% noise", Sec. VI)."""
+        omega = self.omega * (1 + rng.uniform(-level, level, self.omega.shape))
+        shapes = None if self.shapes is None else self.shapes * (1 + rng.uniform(-level, level, self.shapes.shape))
+        return ModalPacket.from_response(omega, shapes, self.sensors_x, self.damping, self.source)
+
     def to_dict(self) -> dict[str, Any]:
         """The packet as a JSON-ready mapping in the file format."""
         out: dict[str, Any] = {"frequencies_hz": [float(f) for f in self.freq_hz]}

@@ -64,10 +64,7 @@ def test_trace_records_queue_and_actions(beams_kb, beams_net):
 def noisy_packet(kb, name, rng, level=0.10):
     spec = spec_for_frame(kb, name)
     r = modal_response(spec, kb.header.modes)
-    omega = r.omega * (1 + rng.uniform(-level, level, r.omega.shape))
-    shapes = r.shapes * (1 + rng.uniform(-level, level, r.shapes.shape))
-    order = np.argsort(omega)
-    return ModalPacket(omega[order], None, spec.sensors_x, shapes[order])
+    return ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x).with_noise(level, rng)
 
 
 def test_every_beams_model_identified_from_noisy_packets(beams_kb, beams_net):
