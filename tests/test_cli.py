@@ -27,7 +27,7 @@ def test_kb_check_valid_from_any_directory(tmp_path, monkeypatch, capsys):
 
 def test_kb_check_invalid_exits_2_with_file_line(tmp_path, capsys, beams_text):
     bad = tmp_path / "bad.toml"
-    bad.write_text(beams_text.replace('EI = 7.875 ', 'EI = -7.875 '))
+    bad.write_text(beams_text.replace('\nEI = 7.875', '\nEI = -7.875'))
     before = bad.read_bytes()
     code, out, err = run(capsys, "kb", "check", str(bad))
     assert code == 2 and out == ""
@@ -125,3 +125,38 @@ def test_nan_packet_through_the_real_command(tmp_path):
     assert out.returncode == 2
     assert out.stderr.strip() == f"{packet}: 'frequencies_hz[1]' is nan; values must be finite"
     assert "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("old,new,fragment", [
+    ("rhoA = 0.405", "rhoA = = 0.405", "TOML syntax error"),
+    ('[frames.ClMass]\nis_a = "ClFree"', '[frames.ClMass]\nis_a = "ClFre"', "is_a names unknown frame 'ClFre'"),
+    ('[frames.ClFree]\nis_a = "Beam"', '[frames.ClFree]\nis_a = "ClMass"', "is_a cycle"),
+    ("\nEI = 7.875", "\nEI = -7.875", "slot 'EI': must be greater than 0"),
+])
+def test_malformed_knowledge_file_through_the_command(tmp_path, beams_text, old, new, fragment):
+    assert old in beams_text
+    path = tmp_path / "broken.toml"
+    path.write_text(beams_text.replace(old, new, 1))
+    before = path.read_bytes()
+    out = subprocess.run([sys.executable, "-m", "cmr_kb", "kb", "check", str(path)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 2 and out.stdout == ""
+    first = out.stderr.splitlines()[0]
+    file_part, line_part, _ = first.split(":", 2)
+    assert file_part == str(path) and line_part.isdigit() and fragment in first
+    assert "Traceback" not in out.stderr
+    assert path.read_bytes() == before
+
+
+def test_shapes_without_positions_must_match_the_model_sensors(tmp_path, capsys):
+    packet = tmp_path / "p.toml"
+    packet.write_text("frequencies_hz = [2.0, 14.0]\nmode_shapes = [[1.0, 2.0], [1.0, -1.0]]\n")
+    code, _, err = run(capsys, "identify", str(packet))
+    assert code == 2 and err.strip().startswith(f"{packet}: mode shapes have 2 values per mode but model")
+
+
+def test_sensors_beyond_the_beam_are_refused(tmp_path, capsys):
+    packet = tmp_path / "p.toml"
+    packet.write_text("frequencies_hz = [2.0]\nsensors_x = [0.5, 1.5]\nmode_shapes = [[1.0, 2.0]]\n")
+    code, _, err = run(capsys, "identify", str(packet))
+    assert code == 2 and "beyond the beam length" in err

@@ -33,8 +33,10 @@ below exact to state.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "Weights",
@@ -85,7 +87,7 @@ class Evaluation:
     mac: tuple[float, ...]
 
 
-def mac(u: np.ndarray, v: np.ndarray) -> float:
+def mac(u: ArrayLike, v: ArrayLike) -> float:
     """Modal assurance criterion of two real shape vectors, in [0, 1]."""
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -93,7 +95,7 @@ def mac(u: np.ndarray, v: np.ndarray) -> float:
     return 0.0 if den == 0 else float((u @ v) ** 2 / den)
 
 
-def mac_matrix(U: np.ndarray, V: np.ndarray) -> np.ndarray:
+def mac_matrix(U: ArrayLike, V: ArrayLike) -> np.ndarray:
     """MAC of every row of U against every row of V, shape (len(U), len(V))."""
     U = np.asarray(U, dtype=float)
     V = np.asarray(V, dtype=float)
@@ -104,13 +106,15 @@ def mac_matrix(U: np.ndarray, V: np.ndarray) -> np.ndarray:
     return np.clip(out, 0.0, 1.0)
 
 
-def frequency_error(model_omega, measured_omega):
+def frequency_error(model_omega: ArrayLike, measured_omega: ArrayLike) -> np.ndarray:
     """Normalized squared-frequency error e = (w^2 - w~^2) / (w w~), elementwise."""
-    return (model_omega**2 - measured_omega**2) / (model_omega * measured_omega)
+    w = np.asarray(model_omega, dtype=float)
+    wm = np.asarray(measured_omega, dtype=float)
+    return (w**2 - wm**2) / (w * wm)
 
 
-def pairing_costs(measured_omega, measured_shapes, model_omega, model_shapes,
-                  weights: Weights) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def pairing_costs(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, model_omega: ArrayLike,
+                  model_shapes: ArrayLike | None, weights: Weights) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Cost matrix c_ij, its frequency part and the MAC matrix (None without shapes)."""
     e = frequency_error(np.asarray(model_omega, dtype=float)[None, :],
                         np.asarray(measured_omega, dtype=float)[:, None])
@@ -182,8 +186,8 @@ def align_modes(cost: np.ndarray, skip: float) -> tuple[float, tuple[tuple[int, 
     return total, tuple(reversed(pairs))
 
 
-def evaluate_j(measured_omega, measured_shapes, model_omega, model_shapes,
-               weights: Weights) -> Evaluation:
+def evaluate_j(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, model_omega: ArrayLike,
+               model_shapes: ArrayLike | None, weights: Weights) -> Evaluation:
     """J, Eq. (56), of a model against measured modes.
 
     Parameters
@@ -222,7 +226,8 @@ class SubtreeSpread:
     angle: np.ndarray
 
 
-def subtree_spread(reference_omega, reference_shapes, others) -> SubtreeSpread:
+def subtree_spread(reference_omega: ArrayLike, reference_shapes: ArrayLike | None,
+                   others: Iterable[tuple[ArrayLike, ArrayLike]]) -> SubtreeSpread:
     """Spread of ``others`` (pairs of omega, shapes) around a reference response."""
     w = np.asarray(reference_omega, dtype=float)
     low = np.ones_like(w)
@@ -238,8 +243,8 @@ def subtree_spread(reference_omega, reference_shapes, others) -> SubtreeSpread:
     return SubtreeSpread(low, high, ang)
 
 
-def lower_bound_j(measured_omega, measured_shapes, reference_omega, reference_shapes,
-                  spread: SubtreeSpread, weights: Weights) -> float:
+def lower_bound_j(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, reference_omega: ArrayLike,
+                  reference_shapes: ArrayLike | None, spread: SubtreeSpread, weights: Weights) -> float:
     """A lower bound on J for every model whose response lies within ``spread``.
 
     For a model d of the set and any alignment, per pair (i, j): e is

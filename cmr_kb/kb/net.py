@@ -12,7 +12,7 @@ distinct models at the bottom level.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import networkx as nx
 
@@ -53,7 +53,8 @@ class DiscriminationNet:
     Use :meth:`from_knowledge` for a knowledge base.
     """
 
-    def __init__(self, parents, levels, abstraction=None, kb: KnowledgeBase | None = None):
+    def __init__(self, parents: Mapping[str, str | None], levels: Mapping[str, int],
+                 abstraction: Mapping[str, int] | None = None, kb: KnowledgeBase | None = None):
         self.kb = kb
         self._order_index = {name: i for i, name in enumerate(parents)}
         self._parents = dict(parents)

@@ -23,9 +23,10 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cmr_kb.errors import InputFileNotFoundError, PacketError
 from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
@@ -71,7 +72,9 @@ class ModalPacket:
         return self.shapes is not None
 
     @classmethod
-    def from_response(cls, omega, shapes=None, sensors_x=None, damping=None, source: str = "") -> "ModalPacket":
+    def from_response(cls, omega: ArrayLike, shapes: ArrayLike | None = None,
+                      sensors_x: Iterable[float] | None = None, damping: ArrayLike | None = None,
+                      source: str = "") -> "ModalPacket":
         """A packet holding a model's modes (e.g. a noise-free reference), sorted by frequency."""
         omega = np.asarray(omega, dtype=float)
         order = np.argsort(omega, kind="stable")

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 import scipy.linalg
 
 from cmr_kb.errors import ModelError
@@ -66,11 +68,11 @@ class ModalSolution:
             out[i] = (dN if derivative else N) @ self.vectors[2 * e:2 * e + 4]
         return out
 
-    def displacement_at(self, x) -> np.ndarray:
+    def displacement_at(self, x: ArrayLike) -> np.ndarray:
         """Mode shape values w_i(x) [m per unit modal coordinate], shape (len(x), n)."""
         return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=False)
 
-    def slope_at(self, x) -> np.ndarray:
+    def slope_at(self, x: ArrayLike) -> np.ndarray:
         """Mode shape slopes dw_i/dx (x) [rad per unit modal coordinate], shape (len(x), n)."""
         return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=True)
 
@@ -159,7 +161,7 @@ def _cached_response(spec: BeamSpec, sensors_x: tuple[float, ...], n_modes: int)
     return ModalResponse(omega, shapes, sensors_x, r, spec.damping_ratio)
 
 
-def modal_response(spec: BeamSpec, n_modes: int, sensors_x=None) -> ModalResponse:
+def modal_response(spec: BeamSpec, n_modes: int, sensors_x: Iterable[float] | None = None) -> ModalResponse:
     """The first ``n_modes`` elastic modes of a model at the sensors, cached.
 
     The cache key is the full :class:`BeamSpec` (model form and parameter set),

@@ -120,3 +120,13 @@ def test_pinned_free_and_clamped_pinned_share_frequencies_shapes_tell_them_apart
 def test_unknown_search_is_refused(beams_kb):
     with pytest.raises(ValueError, match="unknown search"):
         identify_model(beams_kb, ModalPacket(np.array([10.0])), "dfs")
+
+
+def test_packet_measured_at_other_sensor_positions(beams_kb, beams_net):
+    # Models are evaluated at the packet's sensors by shape-function interpolation.
+    rng = np.random.default_rng(5)
+    for name in ("ClSupp", "PinFree", "SMassLg"):
+        spec = spec_for_frame(beams_kb, name).with_changes(sensors_x=(0.18, 0.37, 0.61, 0.83, 0.97))
+        r = modal_response(spec, beams_kb.header.modes)
+        packet = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x).with_noise(0.05, rng)
+        assert identify_model(beams_kb, packet, net=beams_net).model == name
