@@ -13,9 +13,12 @@ J. Guidance, Control, and Dynamics.
 
 from cmr_kb.errors import (
     CmrKbError,
+    DesignError,
     InputFileNotFoundError,
+    InputFormatError,
     KnowledgeFileError,
     ModelError,
+    NotStabilizableError,
     PacketError,
     UnknownFrameError,
 )
@@ -24,9 +27,12 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CmrKbError",
+    "DesignError",
     "InputFileNotFoundError",
+    "InputFormatError",
     "KnowledgeFileError",
     "ModelError",
+    "NotStabilizableError",
     "PacketError",
     "UnknownFrameError",
     "__version__",

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from cmr_kb.errors import CmrKbError, KnowledgeFileError, PacketError
+from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError
 
 __all__ = ["main", "build_parser"]
 
@@ -64,6 +64,27 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("packet", type=Path, help="modal packet, .toml or .json")
     ident.add_argument("--search", choices=("best-first", "astar", "exhaustive"), default="best-first")
     ident.add_argument("--json", action="store_true", help="print JSON")
+
+    design = sub.add_parser("design", help="design an optimal output-feedback gain and judge it on the plant")
+    _kb_option(design, top=False)
+    design.add_argument("model", help="frame name, or an identified-model JSON file (e.g. identify --json output)")
+    design.add_argument("--sensing", choices=("moment-rate", "disp-vel"), default="moment-rate",
+                        help="moment actuators with moment-rate sensors, or forces with displacement and "
+                             "velocity sensors (default moment-rate)")
+    design.add_argument("--pairs", type=int, default=None, metavar="N",
+                        help="collocated sensor-actuator pairs (1: SISO; default: all actuators_x)")
+    design.add_argument("--q", choices=("energy", "inverse-eig"), default="energy", help="state weight Q")
+    design.add_argument("--r", type=float, default=1.0, metavar="VALUE", help="control weight, R = VALUE I")
+    design.add_argument("--zeta", type=float, default=None, help="modal damping ratio (default: the model's)")
+    design.add_argument("--modes", type=int, default=None, metavar="N", help="elastic modes in the design model")
+    design.add_argument("--plant", default=None, metavar="FRAME", help="actual plant frame (default: the model)")
+    design.add_argument("--plant-elements", type=int, default=None, metavar="N",
+                        help="elements of the plant mesh (default 4x the model's)")
+    design.add_argument("--json", action="store_true", help="print JSON")
+    design.add_argument("--plot", type=Path, default=None, metavar="OUT.png",
+                        help="plot the impulse response (needs matplotlib)")
+    design.add_argument("--export", type=Path, default=None, metavar="OUT.json",
+                        help="write design model and closed loops as arrays")
 
     tui = sub.add_parser("tui", help="open the terminal user interface")
     _kb_option(tui, top=False)
@@ -190,6 +211,67 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    from cmr_kb.control import design_controller, format_loop_table
+    from cmr_kb.identify import load_identified
+
+    kb = _load(args)
+    if args.model.endswith(".json"):
+        identified = load_identified(args.model, kb)
+        model, parameters = identified.model, identified.parameters
+    else:
+        kb.frame(args.model)
+        model, parameters = args.model, {}
+    if args.modes is not None and args.modes < 1:
+        raise CmrKbError("--modes must be at least 1")
+    if args.plant_elements is not None and not 1 <= args.plant_elements <= 2000:
+        raise CmrKbError("--plant-elements must be between 1 and 2000")
+    if args.plant is not None:
+        kb.frame(args.plant)
+    report = design_controller(kb, model, sensing=args.sensing, pairs=args.pairs, q=args.q, r=args.r,
+                               zeta=args.zeta, parameters=parameters, n_modes=args.modes,
+                               plant_frame=args.plant, plant_elements=args.plant_elements)
+    if args.plot is not None:
+        from cmr_kb.control.plot import plot_response
+
+        plot_response(report, args.plot)
+    if args.export is not None:
+        _write_json(args.export, {"design_model": report.design.to_dict(), "G": report.G.tolist(),
+                                  "closed_loop_design": report.closed_loop("design"),
+                                  "closed_loop_plant": report.closed_loop("plant")})
+    data = report.to_dict()
+    if args.json:
+        _print_json(data)
+        return 0
+    fb = report.feedback
+    print(f"{model}: {args.sensing}, {data['settings']['pairs']} pair(s), Q = {args.q}, R = {args.r:g} I, "
+          f"zeta = {data['settings']['zeta']:g}")
+    print(f"inputs: {', '.join(data['inputs'])}; outputs: {', '.join(data['outputs'])}")
+    print("G =")
+    for row in report.G:
+        print("    " + "  ".join(f"{g:+.4e}" for g in row))
+    state = "converged" if fb.converged else "NOT converged"
+    print(f"J = {fb.J:.6g}  ({state} in {fb.iterations} Moerder-Calise steps, gain residual {fb.residual:.1e})")
+    print(format_loop_table(report))
+    plant = data["actual_plant"]
+    print(f"actual plant ({data['settings']['plant_frame']}, {data['settings']['plant_elements']} elements, "
+          f"{plant['states']} states): {'stable' if plant['stable'] else 'UNSTABLE'}, spectral abscissa "
+          f"{plant['spectral_abscissa_all_modes']:.4g} 1/s")
+    if report.settling_time_s is not None:
+        print(f"settling time to {data['settling_level']:.0%} of the peak velocity at x = {report.response_x:g} m: "
+              f"{report.settling_time_s:.3f} s; peak input {report.peak_input:.4g}, "
+              f"effort {report.control_effort:.4g}")
+    else:
+        print("settling time: not reached")
+    return 0
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
 def _cmd_tui(args: argparse.Namespace) -> int:
     from tui.app import run_app
 
@@ -210,6 +292,7 @@ _COMMANDS = {
     ("kb", "order"): _cmd_kb_order,
     ("modes", None): _cmd_modes,
     ("identify", None): _cmd_identify,
+    ("design", None): _cmd_design,
     ("tui", None): _cmd_tui,
 }
 
@@ -220,7 +303,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler = _COMMANDS[(args.command, getattr(args, "kb_command", None))]
     try:
         return handler(args)
-    except (KnowledgeFileError, PacketError) as exc:
+    except (KnowledgeFileError, PacketError, InputFormatError) as exc:
         for problem in exc.problems:
             print(str(problem), file=sys.stderr)
         return EXIT_USER_ERROR

@@ -6,9 +6,12 @@ built-in exception that matches it, so callers may catch either::
     CmrKbError
     ├── KnowledgeFileError (ValueError)     malformed or invalid knowledge file
     ├── PacketError (ValueError)            malformed modal data packet
+    ├── InputFormatError (ValueError)       another input file (identified model) malformed
     ├── InputFileNotFoundError (FileNotFoundError)
     ├── UnknownFrameError (LookupError)     a frame name not in the knowledge base
-    └── ModelError (ValueError)             a model that cannot be built or solved
+    ├── ModelError (ValueError)             a model that cannot be built or solved
+    └── DesignError (ValueError)            a control design whose assumptions fail
+        └── NotStabilizableError            no stabilizing output-feedback gain was found
 
 Each carries the context a user needs (file, line, frame, slot) and formats
 itself as ``file:line: message`` so the CLI can print it on one line.
@@ -22,9 +25,12 @@ __all__ = [
     "CmrKbError",
     "KnowledgeFileError",
     "PacketError",
+    "InputFormatError",
     "InputFileNotFoundError",
     "UnknownFrameError",
     "ModelError",
+    "DesignError",
+    "NotStabilizableError",
     "Problem",
 ]
 
@@ -92,6 +98,10 @@ class PacketError(_LocatedError, ValueError):
     """A modal data packet that cannot be read or is inconsistent."""
 
 
+class InputFormatError(_LocatedError, ValueError):
+    """An input file other than a knowledge file or packet that cannot be read."""
+
+
 class InputFileNotFoundError(CmrKbError, FileNotFoundError):
     """An input file named by the user does not exist."""
 
@@ -123,3 +133,11 @@ class UnknownFrameError(CmrKbError, LookupError):
 
 class ModelError(CmrKbError, ValueError):
     """A structural model that cannot be assembled or solved."""
+
+
+class DesignError(CmrKbError, ValueError):
+    """An output-feedback design problem that violates an assumption (says which)."""
+
+
+class NotStabilizableError(DesignError):
+    """No output-feedback gain that stabilizes the system was given or found."""

@@ -14,6 +14,7 @@ from cmr_kb.identify.heuristic import (
     pairing_costs,
     subtree_spread,
 )
+from cmr_kb.identify.identified import IdentifiedModel, load_identified
 from cmr_kb.identify.model_identification import identify_model
 from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_net_ordering, check_ordering
 from cmr_kb.identify.synthetic import SyntheticSpace, regular_space
@@ -22,6 +23,7 @@ from cmr_kb.identify.search import SEARCHES, QueueEntry, SearchResult, TraceStep
 __all__ = [
     "SEARCHES",
     "Evaluation",
+    "IdentifiedModel",
     "ModelEvaluator",
     "QueueEntry",
     "SearchResult",
@@ -38,6 +40,7 @@ __all__ = [
     "check_ordering",
     "OrderingReport",
     "OrderingRow",
+    "load_identified",
     "lower_bound_j",
     "mac",
     "mac_matrix",

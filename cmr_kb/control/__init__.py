@@ -1,0 +1,61 @@
+"""Control: modal state-space forms, optimal output feedback, closed-loop analysis, time response."""
+
+from cmr_kb.control.analysis import LoopModes, Pole, loop_modes
+from cmr_kb.control.design import SETTLING_LEVEL, DesignReport, design_controller
+from cmr_kb.control.output_feedback import (
+    OutputFeedbackResult,
+    check_design_assumptions,
+    find_stabilizing_gain,
+    output_feedback,
+    output_feedback_cost,
+    spectral_abscissa,
+)
+from cmr_kb.control.response import ImpulseResponse, impulse_response, settling_time
+from cmr_kb.control.statespace import (
+    SENSING_SCHEMES,
+    Displacement,
+    ModalStateSpace,
+    MomentPair,
+    MomentRate,
+    PointForce,
+    Velocity,
+    instrumentation,
+    modal_state_space,
+)
+from cmr_kb.control.tables import TableRow, format_loop_table, format_pole, loop_table
+from cmr_kb.control.weights import Q_CHOICES, energy_weight, inverse_eigenvalue_weight, state_weight
+
+__all__ = [
+    "Q_CHOICES",
+    "SENSING_SCHEMES",
+    "SETTLING_LEVEL",
+    "TableRow",
+    "DesignReport",
+    "Displacement",
+    "ImpulseResponse",
+    "LoopModes",
+    "ModalStateSpace",
+    "MomentPair",
+    "MomentRate",
+    "OutputFeedbackResult",
+    "PointForce",
+    "Pole",
+    "Velocity",
+    "check_design_assumptions",
+    "design_controller",
+    "energy_weight",
+    "find_stabilizing_gain",
+    "format_loop_table",
+    "format_pole",
+    "impulse_response",
+    "instrumentation",
+    "inverse_eigenvalue_weight",
+    "loop_modes",
+    "loop_table",
+    "modal_state_space",
+    "output_feedback",
+    "output_feedback_cost",
+    "settling_time",
+    "spectral_abscissa",
+    "state_weight",
+]

@@ -1,0 +1,66 @@
+"""Closed-loop eigenvalues and damping ratios (the paper's Tables 2 and 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Pole", "LoopModes", "loop_modes"]
+
+
+@dataclass(frozen=True)
+class Pole:
+    """One eigenvalue s = re + j im [1/s] (one per conjugate pair, im >= 0) and its damping ratio."""
+
+    re: float
+    im: float
+
+    @property
+    def damping(self) -> float:
+        """zeta = -re / |s|; 1 for a stable real pole, -1 for an unstable one."""
+        mag = float(np.hypot(self.re, self.im))
+        return 1.0 if mag == 0 else -self.re / mag
+
+    @property
+    def frequency(self) -> float:
+        """|s| [rad/s]."""
+        return float(np.hypot(self.re, self.im))
+
+
+@dataclass(frozen=True)
+class LoopModes:
+    """Eigenvalues of a (closed or open) loop, sorted by |s|."""
+
+    poles: tuple[Pole, ...]
+
+    @property
+    def stable(self) -> bool:
+        return self.spectral_abscissa < 0
+
+    @property
+    def spectral_abscissa(self) -> float:
+        return max(p.re for p in self.poles)
+
+    @property
+    def least_damping(self) -> float:
+        return min(p.damping for p in self.poles)
+
+    def to_dict(self, first: int | None = None) -> dict:
+        poles = self.poles if first is None else self.poles[:first]
+        return {
+            "eigenvalues": [[p.re, p.im] for p in poles],
+            "damping": [p.damping for p in poles],
+            "stable": self.stable,
+            "spectral_abscissa": self.spectral_abscissa,
+        }
+
+
+def loop_modes(A: np.ndarray) -> LoopModes:
+    """Eigenvalues of A, one per conjugate pair, sorted by |s| then by real part."""
+    eig = np.linalg.eigvals(A)
+    scale = max(1.0, float(np.abs(eig).max()))
+    kept = [s for s in eig if s.imag > 1e-12 * scale or abs(s.imag) <= 1e-12 * scale]
+    poles = sorted((Pole(float(s.real), abs(float(s.imag)) if abs(s.imag) > 1e-12 * scale else 0.0)
+                    for s in kept), key=lambda p: (p.frequency, p.re))
+    return LoopModes(tuple(poles))

@@ -1,0 +1,292 @@
+"""Optimal output feedback by the Moerder-Calise algorithm (Sec. III, Eqs. 16-18).
+
+For z' = A z + B f, y = C z and the control f = -G y, the gain G minimizes
+
+    J(G) = E[ integral of (z'Qz + f'Rf) dt ] = tr(P X0),    E[z0 z0'] = X0,
+
+where, with A_c = A - B G C,
+
+    A_c' P + P A_c + Q + C'G'RGC = 0        (cost Lyapunov equation)
+    A_c S + S A_c' + X0 = 0                 (covariance Lyapunov equation)
+
+and the gradient is dJ/dG = 2 (R G C S C' - B' P S C').  Setting it to zero
+gives the fixed point G = G_bar = R^-1 B' P S C' (C S C')^-1.  The plain
+iteration G <- G_bar (Levine-Athans, Anderson-Moore) diverges on ordinary
+problems; Moerder and Calise step G <- G + alpha (G_bar - G) with alpha chosen
+so that the closed loop stays stable and J decreases enough.  G_bar - G is a
+descent direction: it is -(1/2) R^-1 (dJ/dG) (C S C')^-1.
+
+References
+----------
+D. D. Moerder and A. J. Calise, "Convergence of a numerical algorithm for
+calculating optimal output feedback gains", IEEE Trans. Automatic Control,
+AC-30(9), 1985.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from cmr_kb.errors import DesignError, NotStabilizableError
+
+#: Relative round-off of J = tr(P X0) from the Lyapunov solvers on lightly damped
+#: structures (their condition grows like 1/zeta); changes below it are noise.
+_J_ROUNDOFF = 1e-9
+
+__all__ = [
+    "OutputFeedbackResult",
+    "output_feedback",
+    "output_feedback_cost",
+    "check_design_assumptions",
+    "find_stabilizing_gain",
+    "spectral_abscissa",
+]
+
+
+@dataclass(frozen=True)
+class OutputFeedbackResult:
+    """The optimal output-feedback gain and how it was found.
+
+    Attributes
+    ----------
+    G : ndarray, shape (m, p)
+        Gain of f = -G y.
+    J : float
+        tr(P X0) at G, Eq. (16).
+    iterations : int
+        Moerder-Calise steps taken.
+    converged : bool
+        Whether the gain residual fell below the tolerance.
+    residual : float
+        |G_bar - G|_F / (1 + |G|_F) at the end.
+    history : tuple of float
+        J after each step.
+    start : str
+        Where the initial gain came from: "given", "zero" or "search".
+    """
+
+    G: np.ndarray
+    J: float
+    iterations: int
+    converged: bool
+    residual: float
+    history: tuple[float, ...] = field(repr=False)
+    start: str = "given"
+
+
+def spectral_abscissa(A: np.ndarray) -> float:
+    """Largest real part of the eigenvalues of A [1/s]."""
+    return float(np.max(np.linalg.eigvals(A).real))
+
+
+def _lyapunov_pair(A, B, C, Q, R, X0, G):
+    Ac = A - B @ G @ C
+    P = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + C.T @ G.T @ R @ G @ C))
+    S = scipy.linalg.solve_continuous_lyapunov(Ac, -X0)
+    # Symmetrize: the solver's round-off makes P and S slightly unsymmetric.
+    return Ac, (P + P.T) / 2, (S + S.T) / 2
+
+
+@dataclass(frozen=True)
+class _Point:
+    """J, its gradient and the fixed-point gain G_bar at one gain, from one pair of Lyapunov solves."""
+
+    G: np.ndarray
+    J: float
+    grad: np.ndarray
+    G_bar: np.ndarray | None
+
+    @property
+    def residual(self) -> float:
+        if self.G_bar is None:
+            return float("inf")
+        return float(np.linalg.norm(self.G_bar - self.G) / (1 + np.linalg.norm(self.G)))
+
+
+def _evaluate(A, B, C, Q, R, X0, G, Rinv=None) -> _Point:
+    if spectral_abscissa(A - B @ G @ C) >= 0:
+        return _Point(G, float("inf"), np.zeros_like(G), None)
+    _, P, S = _lyapunov_pair(A, B, C, Q, R, X0, G)
+    J = float(np.trace(P @ X0))
+    BPSC = B.T @ P @ S @ C.T
+    CSC = C @ S @ C.T
+    grad = 2 * (R @ G @ CSC - BPSC)
+    Rinv = np.linalg.inv(R) if Rinv is None else Rinv
+    G_bar = Rinv @ BPSC @ np.linalg.inv(CSC)
+    return _Point(G, J, grad, G_bar)
+
+
+def output_feedback_cost(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                         X0: np.ndarray, G: np.ndarray) -> tuple[float, np.ndarray]:
+    """J(G) = tr(P X0) and its gradient 2 (R G C S C' - B' P S C'); J = inf if A - BGC is unstable."""
+    point = _evaluate(A, B, C, Q, R, X0, G)
+    return point.J, point.grad
+
+
+def _is_positive_definite(M: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky((M + M.T) / 2)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())))
+
+
+def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                             X0: np.ndarray) -> None:
+    """Refuse a problem Moerder-Calise cannot solve, saying which assumption fails.
+
+    Raises
+    ------
+    DesignError
+        Shapes inconsistent; R not symmetric positive definite; X0 not
+        symmetric positive definite; C not of full row rank; Q not symmetric
+        positive semidefinite; (A, Q^1/2) not detectable.
+    """
+    n = A.shape[0]
+    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n:
+        raise DesignError(f"inconsistent shapes: A {A.shape}, B {B.shape}, C {C.shape}")
+    m, p = B.shape[1], C.shape[0]
+    if Q.shape != (n, n) or R.shape != (m, m) or X0.shape != (n, n):
+        raise DesignError(f"inconsistent weights: Q {Q.shape}, R {R.shape}, X0 {X0.shape} for n={n}, m={m}")
+    for name, M in (("A", A), ("B", B), ("C", C), ("Q", Q), ("R", R), ("X0", X0)):
+        if not np.all(np.isfinite(M)):
+            raise DesignError(f"{name} has non-finite entries")
+    if not _is_positive_definite(R):
+        raise DesignError("R must be symmetric positive definite")
+    if not _is_positive_definite(X0):
+        raise DesignError("X0 = E[z0 z0'] must be symmetric positive definite")
+    if np.linalg.matrix_rank(C) < p:
+        raise DesignError(f"C must have full row rank: rank {np.linalg.matrix_rank(C)} < {p} outputs "
+                          "(two sensors measure the same thing)")
+    if not np.allclose(Q, Q.T, atol=1e-12 * max(1.0, np.abs(Q).max())):
+        raise DesignError("Q must be symmetric")
+    q_eig = np.linalg.eigvalsh((Q + Q.T) / 2)
+    if q_eig.min() < -1e-10 * max(1.0, q_eig.max()):
+        raise DesignError(f"Q must be positive semidefinite (least eigenvalue {q_eig.min():.3g})")
+    # PBH test: every eigenvalue of A with Re >= 0 must be seen by Q^1/2.
+    w, V = np.linalg.eigh((Q + Q.T) / 2)
+    Qh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+    scale = max(1.0, np.linalg.norm(A, 2))
+    for lam in np.linalg.eigvals(A):
+        if lam.real >= -1e-9 * scale:
+            M = np.vstack([lam * np.eye(n) - A, Qh])
+            smallest = np.linalg.svd(M, compute_uv=False)[-1]
+            if smallest < 1e-9 * scale:
+                raise DesignError(
+                    f"(A, Q^1/2) is not detectable: the mode at s = {lam.real:.4g}{lam.imag:+.4g}j is not "
+                    "weighted by Q, so the iteration would drift to the stability boundary; weight it in Q")
+
+
+def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: float | None = None,
+                          seed: int = 0) -> np.ndarray:
+    """An output-feedback gain that makes A - BGC stable, by minimizing the spectral abscissa.
+
+    Raises
+    ------
+    NotStabilizableError
+        When no gain found reaches a negative spectral abscissa.
+    """
+    m, p = B.shape[1], C.shape[0]
+    target = -(margin if margin is not None else 1e-6 * max(1.0, np.linalg.norm(A, 2)))
+
+    def objective(g: np.ndarray) -> float:
+        return spectral_abscissa(A - B @ g.reshape(m, p) @ C)
+
+    rng = np.random.default_rng(seed)
+    scale = np.linalg.norm(A, 2) / max(np.linalg.norm(B, 2) * np.linalg.norm(C, 2), 1e-300)
+    starts = [np.zeros(m * p)] + [rng.standard_normal(m * p) * scale * s for s in (1e-3, 1e-2, 1e-1, 1.0)]
+    best = (np.inf, None)
+    for g0 in starts:
+        res = scipy.optimize.minimize(objective, g0, method="Nelder-Mead",
+                                      options={"maxiter": 400 * m * p, "xatol": 1e-10, "fatol": 1e-12})
+        if res.fun < best[0]:
+            best = (res.fun, res.x)
+        if res.fun < target:
+            return res.x.reshape(m, p)
+    raise NotStabilizableError(
+        f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0]:.4g} 1/s "
+        "(rigid-body or undamped modes that the sensors do not see cannot be stabilized by output feedback)")
+
+
+def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                    X0: np.ndarray | None = None, G0: np.ndarray | None = None, tol: float = 1e-10,
+                    max_iter: int = 2000, armijo: float = 1e-4) -> OutputFeedbackResult:
+    """Optimal output-feedback gain by Moerder-Calise with backtracking.
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        State, input and output matrices (n x n, n x m, p x n).
+    Q : ndarray, shape (n, n)
+        State weight, Q >= 0 with (A, Q^1/2) detectable.
+    R : ndarray, shape (m, m)
+        Control weight, R > 0.
+    X0 : ndarray, shape (n, n), optional
+        E[z0 z0'], X0 > 0; the identity when omitted.
+    G0 : ndarray, shape (m, p), optional
+        A stabilizing initial gain (a warm start).  When omitted, G = 0 is
+        used if A is stable, else a gain is searched for.
+    tol : float
+        Stop when |G_bar - G|_F <= tol (1 + |G|_F).  The gain residual, not the
+        change of J, decides: J is flat near the optimum.
+    max_iter : int
+        Most steps.
+    armijo : float
+        Sufficient-decrease constant of the backtracking line search.
+
+    Raises
+    ------
+    DesignError
+        An assumption fails (see :func:`check_design_assumptions`), or G0 has the
+        wrong shape.
+    NotStabilizableError
+        G0 does not stabilize, or no stabilizing gain was found.
+    """
+    A, B, C, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, Q, R))
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    X0 = np.eye(n) if X0 is None else np.atleast_2d(np.asarray(X0, dtype=float))
+    check_design_assumptions(A, B, C, Q, R, X0)
+    if G0 is not None:
+        G = np.atleast_2d(np.asarray(G0, dtype=float))
+        if G.shape != (m, p):
+            raise DesignError(f"G0 must be {m} x {p}, not {G.shape[0]} x {G.shape[1]}")
+        if spectral_abscissa(A - B @ G @ C) >= 0:
+            raise NotStabilizableError(
+                f"the initial gain does not stabilize the system: spectral abscissa "
+                f"{spectral_abscissa(A - B @ G @ C):.4g} 1/s >= 0")
+        start = "given"
+    elif spectral_abscissa(A) < 0:
+        G, start = np.zeros((m, p)), "zero"
+    else:
+        G, start = find_stabilizing_gain(A, B, C), "search"
+
+    Rinv = np.linalg.inv(R)
+    here = _evaluate(A, B, C, Q, R, X0, G, Rinv)
+    history = [here.J]
+    iterations = 0
+    converged = here.residual <= tol
+    while not converged and iterations < max_iter:
+        D = here.G_bar - here.G
+        slope = float(np.sum(here.grad * D))  # directional derivative of J along D, < 0
+        alpha = 1.0
+        while alpha > 1e-12:
+            trial = _evaluate(A, B, C, Q, R, X0, here.G + alpha * D, Rinv)
+            if trial.J <= here.J + armijo * alpha * slope:
+                break
+            # Near the optimum the decrease (~ residual^2) is below the round-off
+            # of J; then a step that does not raise J and shrinks the gain
+            # residual is progress all the same.
+            if trial.J <= here.J + _J_ROUNDOFF * abs(here.J) and trial.residual < here.residual:
+                break
+            alpha /= 2
+        else:
+            break  # no acceptable step: J is flat to round-off and G_bar no longer improves
+        here = trial
+        iterations += 1
+        history.append(here.J)
+        converged = here.residual <= tol
+    return OutputFeedbackResult(here.G, here.J, iterations, converged, here.residual, tuple(history), start)

@@ -1,0 +1,58 @@
+"""Closed-loop tables in the layout of the paper's Tables 2 and 3.
+
+One row per mode order: the eigenvalue (re +/- im, one per conjugate pair) and
+damping ratio of the uncontrolled structure, of the closed loop on the design
+model, and of the closed loop on the actual plant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cmr_kb.control.analysis import Pole
+from cmr_kb.control.design import DesignReport
+
+__all__ = ["TableRow", "loop_table", "format_pole", "format_loop_table"]
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """Order, then (pole, damping) for open loop, design closed loop and plant closed loop."""
+
+    order: int
+    open_loop: Pole | None
+    design: Pole | None
+    plant: Pole | None
+
+
+def format_pole(p: Pole | None) -> str:
+    """'-1.313e-02 +/- 1.585e+00j' as in Table 2 ('+ 0.0' for a real pole)."""
+    if p is None:
+        return "-"
+    if p.im == 0:
+        return f"{p.re:.4e} + 0.0"
+    return f"{p.re:.4e} ± {p.im:.4e}j"
+
+
+def loop_table(report: DesignReport) -> list[TableRow]:
+    """Rows for the design model's modes; the plant's poles matched by order of |s|."""
+    rows = []
+    n = len(report.design_loop.poles)
+    for i in range(max(len(report.open_loop.poles), n)):
+        def pick(loop, i=i):
+            return loop.poles[i] if i < len(loop.poles) else None
+        rows.append(TableRow(i + 1, pick(report.open_loop), pick(report.design_loop), pick(report.plant_loop)))
+    return rows
+
+
+def format_loop_table(report: DesignReport) -> str:
+    """The table as text."""
+    head = (f"{'order':>5}  {'uncontrolled':>27} {'zeta':>8}  {'closed loop, design model':>27} {'zeta':>8}  "
+            f"{'closed loop, actual plant':>27} {'zeta':>8}")
+    lines = [head]
+    for row in loop_table(report):
+        cells = []
+        for p in (row.open_loop, row.design, row.plant):
+            cells.append(f"{format_pole(p):>27} {('-' if p is None else f'{p.damping:.5f}'):>8}")
+        lines.append(f"{row.order:>5}  " + "  ".join(cells))
+    return "\n".join(lines)

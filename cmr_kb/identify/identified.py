@@ -1,0 +1,59 @@
+"""Identified-model files: which model, with which parameter set.
+
+A JSON object with ``"model"`` (a frame name) and optional ``"parameters"``
+(slot -> number, the identified parameter set theta).  The output of
+``cmr-kb identify --json`` is such a file (its other keys are ignored).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cmr_kb.errors import InputFileNotFoundError, InputFormatError, UnknownFrameError
+from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.kb.schema import SLOT_NAMES
+
+__all__ = ["IdentifiedModel", "load_identified"]
+
+_NUMERIC_PARAMETERS = tuple(s for s in SLOT_NAMES if s not in ("left", "right", "masses", "springs", "supports",
+                                                                 "sensors_x", "actuators_x", "elements"))
+
+
+@dataclass(frozen=True)
+class IdentifiedModel:
+    """A model form and its parameter set."""
+
+    model: str
+    parameters: dict[str, float] = field(default_factory=dict)
+
+
+def load_identified(path: str | Path, kb: KnowledgeBase) -> IdentifiedModel:
+    """Read an identified-model JSON file and check it against ``kb``."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, "identified-model file") from None
+    except (IsADirectoryError, UnicodeDecodeError) as exc:
+        raise InputFormatError(f"cannot read: {exc.__class__.__name__}", path) from None
+    try:
+        data: Any = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputFormatError(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
+    if not isinstance(data, dict) or not isinstance(data.get("model"), str):
+        raise InputFormatError("an identified model needs a \"model\" field naming a frame", path)
+    if data["model"] not in kb.frames:
+        raise UnknownFrameError(data["model"], list(kb.frames))
+    params = data.get("parameters", {})
+    if not isinstance(params, dict):
+        raise InputFormatError("\"parameters\" must be an object of slot: number", path)
+    for key, value in params.items():
+        if key not in _NUMERIC_PARAMETERS:
+            raise InputFormatError(f"\"parameters\": '{key}' is not a numeric slot ({', '.join(_NUMERIC_PARAMETERS)})", path)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputFormatError(f"\"parameters\": '{key}' must be a finite number, not {value!r}", path)
+    return IdentifiedModel(data["model"], {k: float(v) for k, v in params.items()})
