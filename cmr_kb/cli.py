@@ -250,7 +250,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     print("G =")
     for row in report.G:
         print("    " + "  ".join(f"{g:+.4e}" for g in row))
-    state = "converged" if fb.converged else "NOT converged"
+    state = "converged" if fb.converged else ("stalled at the round-off of J" if fb.stalled else "NOT converged")
     print(f"J = {fb.J:.6g}  ({state} in {fb.iterations} Moerder-Calise steps, gain residual {fb.residual:.1e})")
     print(format_loop_table(report))
     plant = data["actual_plant"]

@@ -5,6 +5,7 @@ from cmr_kb.control.design import SETTLING_LEVEL, DesignReport, design_controlle
 from cmr_kb.control.output_feedback import (
     OutputFeedbackResult,
     check_design_assumptions,
+    check_stabilizable,
     find_stabilizing_gain,
     output_feedback,
     output_feedback_cost,
@@ -42,6 +43,7 @@ __all__ = [
     "Pole",
     "Velocity",
     "check_design_assumptions",
+    "check_stabilizable",
     "design_controller",
     "energy_weight",
     "find_stabilizing_gain",

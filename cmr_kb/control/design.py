@@ -113,6 +113,7 @@ class DesignReport:
             "J": self.feedback.J,
             "iterations": self.feedback.iterations,
             "converged": self.feedback.converged,
+            "stalled": self.feedback.stalled,
             "gain_residual": self.feedback.residual,
             "inputs": [a.label() for a in self.design.actuators],
             "outputs": [s.label() for s in self.design.sensors],

@@ -33,15 +33,13 @@ import scipy.optimize
 
 from cmr_kb.errors import DesignError, NotStabilizableError
 
-#: Relative round-off of J = tr(P X0) from the Lyapunov solvers on lightly damped
-#: structures (their condition grows like 1/zeta); changes below it are noise.
-_J_ROUNDOFF = 1e-9
 
 __all__ = [
     "OutputFeedbackResult",
     "output_feedback",
     "output_feedback_cost",
     "check_design_assumptions",
+    "check_stabilizable",
     "find_stabilizing_gain",
     "spectral_abscissa",
 ]
@@ -67,6 +65,10 @@ class OutputFeedbackResult:
         J after each step.
     start : str
         Where the initial gain came from: "given", "zero" or "search".
+    stalled : bool
+        The iteration stopped because no step improved J or the gain residual:
+        the gain is as accurate as the round-off of J allows (``residual``
+        says how accurate), not at the requested tolerance.
     """
 
     G: np.ndarray
@@ -76,6 +78,7 @@ class OutputFeedbackResult:
     residual: float
     history: tuple[float, ...] = field(repr=False)
     start: str = "given"
+    stalled: bool = False
 
 
 def spectral_abscissa(A: np.ndarray) -> float:
@@ -99,6 +102,7 @@ class _Point:
     J: float
     grad: np.ndarray
     G_bar: np.ndarray | None
+    noise: float = 0.0
 
     @property
     def residual(self) -> float:
@@ -112,12 +116,16 @@ def _evaluate(A, B, C, Q, R, X0, G, Rinv=None) -> _Point:
         return _Point(G, float("inf"), np.zeros_like(G), None)
     _, P, S = _lyapunov_pair(A, B, C, Q, R, X0, G)
     J = float(np.trace(P @ X0))
+    # J = tr(P X0) = tr(S (Q + C'G'RGC)) exactly; the two computed forms differ
+    # by the round-off of the Lyapunov solutions, which bounds what J can resolve.
+    J_alt = float(np.trace(S @ (Q + C.T @ G.T @ R @ G @ C)))
+    noise = abs(J - J_alt) + 8 * np.finfo(float).eps * abs(J)
     BPSC = B.T @ P @ S @ C.T
     CSC = C @ S @ C.T
     grad = 2 * (R @ G @ CSC - BPSC)
     Rinv = np.linalg.inv(R) if Rinv is None else Rinv
     G_bar = Rinv @ BPSC @ np.linalg.inv(CSC)
-    return _Point(G, J, grad, G_bar)
+    return _Point(G, J, grad, G_bar, noise)
 
 
 def output_feedback_cost(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
@@ -181,6 +189,44 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
                     "weighted by Q, so the iteration would drift to the stability boundary; weight it in Q")
 
 
+def _unstable_modes_missed(A: np.ndarray, M: np.ndarray, stack: str) -> list[complex]:
+    """Eigenvalues with Re >= 0 that M cannot reach (columns, stack="h") or see (rows, stack="v")."""
+    n = A.shape[0]
+    scale = max(1.0, np.linalg.norm(A, 2))
+    missed = []
+    for lam in np.linalg.eigvals(A):
+        if lam.real >= -1e-9 * scale:
+            pencil = lam * np.eye(n) - A
+            block = np.hstack([pencil, M]) if stack == "h" else np.vstack([pencil, M])
+            if np.linalg.svd(block, compute_uv=False)[-1] < 1e-9 * scale:
+                missed.append(lam)
+    return missed
+
+
+def _describe(lam: complex) -> str:
+    return f"s = {lam.real + 0.0:.4g}{lam.imag + 0.0:+.4g}j"
+
+
+def check_stabilizable(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
+    """Refuse when output feedback cannot stabilize: an unstable or undamped mode the
+    actuators cannot move, (A, B) not stabilizable, or the sensors cannot see, (A, C)
+    not detectable.
+
+    Raises
+    ------
+    NotStabilizableError
+        Naming the mode.
+    """
+    for lam in _unstable_modes_missed(A, B, "h"):
+        raise NotStabilizableError(
+            f"the mode at {_describe(lam)} is not reachable from the actuators, so no gain can stabilize it "
+            "(a rigid-body mode that moment pairs cannot move, or an actuator on a node of the mode)")
+    for lam in _unstable_modes_missed(A, C, "v"):
+        raise NotStabilizableError(
+            f"the mode at {_describe(lam)} is not seen by the sensors, so no output feedback can stabilize it "
+            "(a rigid-body mode that slope-difference sensors cannot see, or sensors on a node of the mode)")
+
+
 def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: float | None = None,
                           seed: int = 0) -> np.ndarray:
     """An output-feedback gain that makes A - BGC stable, by minimizing the spectral abscissa.
@@ -191,15 +237,31 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
         When no gain found reaches a negative spectral abscissa.
     """
     m, p = B.shape[1], C.shape[0]
+    n = A.shape[0]
     target = -(margin if margin is not None else 1e-6 * max(1.0, np.linalg.norm(A, 2)))
 
     def objective(g: np.ndarray) -> float:
         return spectral_abscissa(A - B @ g.reshape(m, p) @ C)
 
+    # Candidates first: the LQR gain seen through the sensors, K C^+ (exact when
+    # C = I), and collocated rate feedback g (CB)', which damps every mode that
+    # collocated velocity sensors see.
+    candidates = [np.zeros((m, p))]
+    try:
+        P = scipy.linalg.solve_continuous_are(A, B, np.eye(n), np.eye(m))
+        candidates.append(B.T @ P @ np.linalg.pinv(C))
+    except (np.linalg.LinAlgError, ValueError):
+        pass
+    CB = C @ B
+    scale = np.linalg.norm(A, 2) / max(np.linalg.norm(CB, 2), 1e-300)
+    candidates += [g * scale * CB.T for g in np.logspace(-4, 1, 11)]
+    values = [objective(c.ravel()) for c in candidates]
+    best_i = int(np.argmin(values))
+    if values[best_i] < target:
+        return candidates[best_i]
     rng = np.random.default_rng(seed)
-    scale = np.linalg.norm(A, 2) / max(np.linalg.norm(B, 2) * np.linalg.norm(C, 2), 1e-300)
-    starts = [np.zeros(m * p)] + [rng.standard_normal(m * p) * scale * s for s in (1e-3, 1e-2, 1e-1, 1.0)]
-    best = (np.inf, None)
+    starts = [candidates[best_i].ravel()] + [rng.standard_normal(m * p) * scale * s for s in (1e-3, 1e-2, 1e-1, 1.0)]
+    best = (values[best_i], candidates[best_i].ravel())
     for g0 in starts:
         res = scipy.optimize.minimize(objective, g0, method="Nelder-Mead",
                                       options={"maxiter": 400 * m * p, "xatol": 1e-10, "fatol": 1e-12})
@@ -208,13 +270,12 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
         if res.fun < target:
             return res.x.reshape(m, p)
     raise NotStabilizableError(
-        f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0]:.4g} 1/s "
-        "(rigid-body or undamped modes that the sensors do not see cannot be stabilized by output feedback)")
+        f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0] + 0.0:.4g} 1/s")
 
 
 def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
                     X0: np.ndarray | None = None, G0: np.ndarray | None = None, tol: float = 1e-10,
-                    max_iter: int = 2000, armijo: float = 1e-4) -> OutputFeedbackResult:
+                    max_iter: int = 2000, armijo: float = 0.1) -> OutputFeedbackResult:
     """Optimal output-feedback gain by Moerder-Calise with backtracking.
 
     Parameters
@@ -236,7 +297,9 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     max_iter : int
         Most steps.
     armijo : float
-        Sufficient-decrease constant of the backtracking line search.
+        Sufficient-decrease constant of the backtracking line search: a step
+        must realize this fraction of the decrease its slope predicts (large
+        enough that round-off in J cannot fake it).
 
     Raises
     ------
@@ -244,12 +307,20 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
         An assumption fails (see :func:`check_design_assumptions`), or G0 has the
         wrong shape.
     NotStabilizableError
-        G0 does not stabilize, or no stabilizing gain was found.
+        G0 does not stabilize, a mode with Re >= 0 is out of reach of the
+        actuators or out of sight of the sensors, or no stabilizing gain was found.
     """
     A, B, C, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, Q, R))
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     X0 = np.eye(n) if X0 is None else np.atleast_2d(np.asarray(X0, dtype=float))
     check_design_assumptions(A, B, C, Q, R, X0)
+    # A diagonal similarity z = T z_b changes neither G (y = C T z_b) nor
+    # J = tr(P X0), but a structure's modal states differ in scale by omega
+    # (eta against eta_dot), which costs the Lyapunov solves several digits.
+    # Balance with exact powers of two.
+    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, B, C = A * (1 / t)[:, None] * t[None, :], B / t[:, None], C * t[None, :]
+    Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
     if G0 is not None:
         G = np.atleast_2d(np.asarray(G0, dtype=float))
         if G.shape != (m, p):
@@ -262,6 +333,7 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     elif spectral_abscissa(A) < 0:
         G, start = np.zeros((m, p)), "zero"
     else:
+        check_stabilizable(A, B, C)
         G, start = find_stabilizing_gain(A, B, C), "search"
 
     Rinv = np.linalg.inv(R)
@@ -269,24 +341,29 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     history = [here.J]
     iterations = 0
     converged = here.residual <= tol
+    stalled = False
     while not converged and iterations < max_iter:
         D = here.G_bar - here.G
         slope = float(np.sum(here.grad * D))  # directional derivative of J along D, < 0
         alpha = 1.0
         while alpha > 1e-12:
             trial = _evaluate(A, B, C, Q, R, X0, here.G + alpha * D, Rinv)
-            if trial.J <= here.J + armijo * alpha * slope:
-                break
-            # Near the optimum the decrease (~ residual^2) is below the round-off
-            # of J; then a step that does not raise J and shrinks the gain
-            # residual is progress all the same.
-            if trial.J <= here.J + _J_ROUNDOFF * abs(here.J) and trial.residual < here.residual:
+            if -slope * alpha > 10 * here.noise:
+                # J can still tell progress: Armijo sufficient decrease.
+                if trial.J <= here.J + armijo * alpha * slope:
+                    break
+            # Near the optimum the predicted decrease (~ residual^2) is below the
+            # round-off of J; then a step that keeps J within round-off and
+            # shrinks the gain residual is progress.
+            elif trial.J <= here.J + 10 * here.noise and trial.residual < here.residual:
                 break
             alpha /= 2
         else:
-            break  # no acceptable step: J is flat to round-off and G_bar no longer improves
+            stalled = True  # J is flat to round-off and the residual no longer shrinks
+            break
         here = trial
         iterations += 1
         history.append(here.J)
         converged = here.residual <= tol
-    return OutputFeedbackResult(here.G, here.J, iterations, converged, here.residual, tuple(history), start)
+    return OutputFeedbackResult(here.G, here.J, iterations, converged, here.residual, tuple(history), start,
+                                stalled)
