@@ -1,0 +1,111 @@
+"""Moerder-Calise against BFGS with the analytic gradient, to the same gain accuracy.
+
+    python benchmarks/design.py --json
+
+The problem: the shipped loaded cantilever (ClMass) with 10 modes (20 states),
+two moment-pair actuators with collocated moment-rate sensors (MIMO, 2 x 2
+gain), zeta = 0.005, Q = plant energy, R = I.  A reference gain comes from
+Moerder-Calise run to a gain residual of 1e-11.  Each method is then timed
+until its gain is within --accuracy (relative) of the reference: Moerder-
+Calise by its residual tolerance, BFGS (scipy) by its gradient tolerance; the
+loosest tolerance that reaches the accuracy is the one timed.  Both work on the
+same balanced problem (the diagonal similarity output_feedback applies, which
+changes neither G nor J).  When BFGS cannot reach --accuracy at all (J is flat
+near the optimum and its line search stops on precision loss), both are
+compared at the tightest accuracy BFGS does reach, and the JSON says so.  The
+goal is Moerder-Calise at least 3x faster.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from cmr_kb.control import energy_weight, instrumentation, modal_state_space, output_feedback, output_feedback_cost
+from cmr_kb.kb import default_knowledge_path, load_knowledge
+from cmr_kb.structures import solve_modes, spec_for_frame
+
+
+def problem(modes: int):
+    kb = load_knowledge(default_knowledge_path())
+    spec = spec_for_frame(kb, "ClMass", {"damping_ratio": 0.005})
+    sol = solve_modes(spec, modes)
+    acts, sens = instrumentation("moment-rate", spec.actuators_x)
+    ss = modal_state_space(sol, acts, sens)
+    A, B, C, Q, X0 = ss.A, ss.B, ss.C, energy_weight(ss.omega), np.eye(ss.n_states)
+    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    A, B, C = A / t[:, None] * t[None, :], B / t[:, None], C * t[None, :]
+    Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
+    return A, B, C, Q, np.eye(len(acts)), X0
+
+
+def best_time(fn, repeats: int):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--modes", type=int, default=10, help="modes in the design model (states = 2x)")
+    parser.add_argument("--accuracy", type=float, default=1e-6, help="relative gain accuracy to reach")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
+    args = parser.parse_args(argv)
+    A, B, C, Q, R, X0 = problem(args.modes)
+    m, p = B.shape[1], C.shape[0]
+    ref = output_feedback(A, B, C, Q, R, X0, tol=1e-11)
+    G_ref = ref.G
+
+    def error(G):
+        return float(np.linalg.norm(G - G_ref) / np.linalg.norm(G_ref))
+
+    def fun(g):
+        J, grad = output_feedback_cost(A, B, C, Q, R, X0, g.reshape(m, p))
+        return J, grad.ravel()
+
+    def run_bfgs(gtol):
+        return scipy.optimize.minimize(fun, np.zeros(m * p), jac=True, method="BFGS",
+                                       options={"gtol": gtol, "maxiter": 10000})
+
+    gtols = (1e1, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12)
+    reachable = min(error(run_bfgs(g).x.reshape(m, p)) for g in gtols)
+    target = max(args.accuracy, reachable)
+
+    mc = None
+    for tol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
+        seconds, result = best_time(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), args.repeats)
+        if error(result.G) <= target:
+            mc = {"seconds": seconds, "iterations": result.iterations, "tolerance": tol,
+                  "gain_error": error(result.G), "J": result.J}
+            break
+    bfgs = None
+    for gtol in gtols:
+        seconds, res = best_time(lambda gtol=gtol: run_bfgs(gtol), args.repeats)
+        if error(res.x.reshape(m, p)) <= target:
+            bfgs = {"seconds": seconds, "iterations": int(res.nit), "evaluations": int(res.nfev), "gtol": gtol,
+                    "gain_error": error(res.x.reshape(m, p)), "J": float(res.fun), "message": res.message}
+            break
+    out = {
+        "states": A.shape[0], "inputs": m, "outputs": p, "requested_accuracy": args.accuracy,
+        "bfgs_best_accuracy": reachable, "compared_at_accuracy": target,
+        "reference": {"J": ref.J, "iterations": ref.iterations, "residual": ref.residual},
+        "moerder_calise": mc, "bfgs": bfgs,
+        "speedup": (bfgs["seconds"] / mc["seconds"]) if mc and bfgs else None,
+        "goal_speedup": 3.0,
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
