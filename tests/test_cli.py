@@ -160,3 +160,70 @@ def test_sensors_beyond_the_beam_are_refused(tmp_path, capsys):
     packet.write_text("frequencies_hz = [2.0]\nsensors_x = [0.5, 1.5]\nmode_shapes = [[1.0, 2.0]]\n")
     code, _, err = run(capsys, "identify", str(packet))
     assert code == 2 and "beyond the beam length" in err
+
+
+def test_design_json_for_the_loaded_cantilever(capsys):
+    code, out, _ = run(capsys, "design", "ClMass", "--sensing", "moment-rate", "--zeta", "0.005", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["converged"] and data["actual_plant"]["stable"]
+    assert np.array(data["G"]).shape == (2, 2)
+    assert data["settings"]["zeta"] == 0.005 and data["settling_time_s"] > 0
+
+
+def test_design_text_table_and_identified_model(tmp_path, capsys, beams_kb):
+    identified = tmp_path / "identified.json"
+    identified.write_text(json.dumps({"model": "ClSupp", "parameters": {"EI": 8.2}}))
+    export = tmp_path / "ss.json"
+    code, out, _ = run(capsys, "design", str(identified), "--sensing", "disp-vel", "--pairs", "1",
+                       "--export", str(export))
+    assert code == 0 and out.startswith("ClSupp: disp-vel, 1 pair(s)")
+    assert "closed loop, actual plant" in out and "settling time to 5%" in out
+    arrays = json.loads(export.read_text())
+    assert np.array(arrays["closed_loop_plant"]["A"]).shape[0] > 300
+    assert arrays["design_model"]["inputs"] == ["force@0.45"]
+
+
+def test_identify_json_output_feeds_design(tmp_path, capsys, beams_kb):
+    spec = spec_for_frame(beams_kb, "ClSprg")
+    r = modal_response(spec, 4)
+    packet = tmp_path / "p.json"
+    write_packet(ModalPacket(r.omega, None, spec.sensors_x, r.shapes), packet)
+    code, out, _ = run(capsys, "identify", str(packet), "--json")
+    result = tmp_path / "result.json"
+    result.write_text(out)
+    code, out, _ = run(capsys, "design", str(result), "--json")
+    assert code == 0 and json.loads(out)["model"] == "ClSprg"
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["design", "PinFree"], "mode at s = 0+0j is not reachable from the actuators"),
+    (["design", "ClFree", "--r", "-2"], "r must be a positive number"),
+    (["design", "ClFree", "--pairs", "5"], "--pairs must be between 1 and 2"),
+    (["design", "Nope"], "unknown frame 'Nope'"),
+    (["design", "missing.json"], "missing.json: identified-model file not found"),
+])
+def test_design_refusals_are_one_line(tmp_path, monkeypatch, capsys, args, fragment):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *args)
+    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+
+
+def test_design_bad_identified_file(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"model": "ClFree", "parameters": {"EI": "stiff"}}))
+    code, _, err = run(capsys, "design", str(bad))
+    assert code == 2 and err.strip() == f"{bad}: \"parameters\": 'EI' must be a finite number, not 'stiff'"
+
+
+def test_design_plot(tmp_path, capsys):
+    out_png = tmp_path / "response.png"
+    code, _, err = run(capsys, "design", "ClMass", "--plot", str(out_png))
+    assert code == 0 and out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["response.png"]  # no temporary left behind
+
+
+def test_design_plot_without_matplotlib_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import fails as if not installed
+    out_png = tmp_path / "response.png"
+    code, _, err = run(capsys, "design", "ClFree", "--plot", str(out_png))
+    assert code == 2 and "pip install 'cmr-kb[plot]'" in err and not out_png.exists()

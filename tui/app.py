@@ -1,4 +1,4 @@
-"""The cmr-kb app: one tab per job; later issues add Measure, Control and Rules tabs."""
+"""The cmr-kb app: one tab per job (Net, Identify, Control); later issues add Measure and Rules."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from textual.widgets import Footer, Header, TabbedContent, TabPane
 
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
+from tui.control_view import ControlPane
 from tui.identify_view import IdentifyPane
 from tui.net_view import NetPane
 
@@ -29,6 +30,7 @@ class CmrKbApp(App):
     BINDINGS = [
         ("n", "show_tab('net')", "Net"),
         ("i", "show_tab('identify')", "Identify"),
+        ("c", "show_tab('control')", "Control"),
         ("q", "quit", "Quit"),
     ]
 
@@ -46,18 +48,28 @@ class CmrKbApp(App):
                 yield NetPane(self.kb, self.net)
             with TabPane("Identify", id="identify"):
                 yield IdentifyPane(self.kb, self.net, self.packet)
+            with TabPane("Control", id="control"):
+                yield ControlPane(self.kb)
         yield Footer()
 
-    _FOCUS = {"net": "#net-tree", "identify": "#packet-path"}
+    _FOCUS = {"net": "#net-tree", "identify": "#packet-path", "control": "#design-model"}
+
+    def on_mount(self) -> None:
+        # Focus from the app, once: a pane that focused its own widget on mount
+        # could pull TabbedContent to its tab while another one is the initial.
+        self._focus_tab(self.query_one(TabbedContent).active)
+
+    def _focus_tab(self, tab: str) -> None:
+        target = self._FOCUS.get(tab)
+        if target:
+            self.query_one(target).focus()
 
     def action_show_tab(self, tab: str) -> None:
         self.query_one(TabbedContent).active = tab
 
     def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
         # Keys go where the user expects after switching: the tree, or the packet path.
-        target = self._FOCUS.get(event.pane.id or "")
-        if target:
-            self.query_one(target).focus()
+        self._focus_tab(event.pane.id or "")
 
 
 def run_app(kb: KnowledgeBase, packet: ModalPacket | None = None) -> None:

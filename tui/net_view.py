@@ -42,9 +42,6 @@ class NetPane(Horizontal):
             table.add_columns("slot", "value", "from", "")
             yield table
 
-    def on_mount(self) -> None:
-        self.query_one("#net-tree", Tree).focus()
-
     def on_tree_node_highlighted(self, event: Tree.NodeHighlighted) -> None:
         if event.node.data is not None:
             self.show_frame(event.node.data)

@@ -83,3 +83,16 @@ def test_settling_time_of_a_known_envelope():
     s = np.exp(-0.5 * t)  # reaches 5% at ln(20) / 0.5
     assert settling_time(t, s, 0.05) == pytest.approx(np.log(20) / 0.5, abs=1e-3)
     assert settling_time(t, np.sin(t), 0.05) is None
+
+
+def test_python_control_export_agrees(clmass_design):
+    import control
+
+    sys_cl = clmass_design.closed_loop_control("design")
+    poles = np.sort_complex(control.poles(sys_cl))
+    A = clmass_design.design.A - clmass_design.design.B @ clmass_design.G @ clmass_design.design.C
+    np.testing.assert_allclose(poles, np.sort_complex(np.linalg.eigvals(A)), rtol=1e-10)
+    open_loop = clmass_design.design.to_control()
+    # Output feedback f = -G y closes the loop exactly as python-control's feedback does.
+    closed = control.feedback(open_loop, control.ss([], [], [], clmass_design.G))
+    np.testing.assert_allclose(np.sort_complex(control.poles(closed)), poles, rtol=1e-8)

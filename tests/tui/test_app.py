@@ -52,6 +52,7 @@ def test_identify_tab_runs_the_search_in_a_worker(tmp_path, beams_kb):
             await pilot.pause()
             app.query_one("#packet-path").value = str(path)
             await pilot.click("#run-search")
+            await pilot.pause()  # let the click's handler start the worker
             await app.workers.wait_for_complete()
             await pilot.pause()
             result = str(app.query_one("#search-result").render())
@@ -77,9 +78,41 @@ def test_preloaded_packet_opens_on_identify(beams_kb):
             await pilot.pause()
             assert "2 modes" in str(app.query_one("#packet-summary").render())
             await pilot.click("#run-search")
+            await pilot.pause()  # let the click's handler start the worker
             await app.workers.wait_for_complete()
             await pilot.pause()
             from tui.identify_view import IdentifyPane
             assert app.query_one(IdentifyPane).result is not None
+
+    asyncio.run(scenario())
+
+
+def test_control_tab_designs_in_a_worker(beams_kb):
+    async def scenario():
+        app = CmrKbApp(beams_kb)
+        async with app.run_test(size=(160, 50)) as pilot:
+            await pilot.press("c")
+            await pilot.pause()
+            app.query_one("#design-zeta").value = "0.005"
+            await pilot.click("#run-design")
+            await pilot.pause()  # let the click's handler start the worker
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            summary = str(app.query_one("#design-summary").render())
+            assert "ClMass" in summary and "converged" in summary and "stable" in summary
+            gain = cells(app.query_one("#gain-table"))
+            from tui.control_view import ControlPane
+
+            report = app.query_one(ControlPane).report
+            assert gain[0][1] == f"{report.G[0, 0]:+.4e}" and len(gain) == 2
+            poles = cells(app.query_one("#pole-table"))
+            assert len(poles) == 4 and poles[0][2] == "0.00500"
+            # a refused design is reported in place
+            app.query_one("#design-model").value = "PinFree"
+            await pilot.click("#run-design")
+            await pilot.pause()  # let the click's handler start the worker
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            assert "not reachable from the actuators" in str(app.query_one("#design-summary").render())
 
     asyncio.run(scenario())
