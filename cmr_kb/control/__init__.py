@@ -1,7 +1,7 @@
 """Control: modal state-space forms, optimal output feedback, closed-loop analysis, time response."""
 
 from cmr_kb.control.analysis import LoopModes, Pole, loop_modes
-from cmr_kb.control.design import SETTLING_LEVEL, DesignReport, design_controller
+from cmr_kb.control.design import SETTLING_LEVEL, DesignReport, design_controller, design_model
 from cmr_kb.control.output_feedback import (
     OutputFeedbackResult,
     check_design_assumptions,
@@ -45,6 +45,7 @@ __all__ = [
     "check_design_assumptions",
     "check_stabilizable",
     "design_controller",
+    "design_model",
     "energy_weight",
     "find_stabilizing_gain",
     "format_loop_table",

@@ -24,7 +24,7 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 
-__all__ = ["DesignReport", "design_controller", "SETTLING_LEVEL", "IMPULSE_BAND"]
+__all__ = ["DesignReport", "design_controller", "design_model", "SETTLING_LEVEL", "IMPULSE_BAND"]
 
 #: Settling means |tip velocity| stays below this fraction of its peak.
 SETTLING_LEVEL = 0.05
@@ -138,6 +138,23 @@ def _response_point(spec: BeamSpec) -> float:
     return spec.length
 
 
+def design_model(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
+                 parameters: Mapping[str, Any] | None = None, zeta: float | None = None,
+                 n_modes: int | None = None) -> ModalStateSpace:
+    """The design model of a frame: NM elastic modes (plus rigid-body modes) in modal state form.
+
+    Parameters are as for :func:`design_controller`.
+    """
+    overrides = dict(parameters or {})
+    if zeta is not None:
+        overrides["damping_ratio"] = zeta
+    spec = spec_for_frame(kb, frame, overrides)
+    nm = n_modes or kb.header.modes
+    probe = solve_modes(spec, nm + 2)
+    actuators, sensors = instrumentation(sensing, spec.actuators_x, pairs)
+    return modal_state_space(probe, actuators, sensors, n_modes=probe.rigid_body_modes + nm)
+
+
 def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
                       q: str = "energy", r: float = 1.0, zeta: float | None = None,
                       parameters: Mapping[str, Any] | None = None, n_modes: int | None = None,
@@ -177,16 +194,10 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         raise DesignError(f"r must be a positive number, not {r!r}")
     if zeta is not None and not 0 <= zeta < 1:
         raise DesignError(f"zeta must be in [0, 1), not {zeta!r}")
-    overrides = dict(parameters or {})
-    if zeta is not None:
-        overrides["damping_ratio"] = zeta
-    spec = spec_for_frame(kb, frame, overrides)
-    nm = n_modes or kb.header.modes
-    probe = solve_modes(spec, nm + 2)
-    kept = probe.rigid_body_modes + nm
-    actuators, sensors = instrumentation(sensing, spec.actuators_x, pairs)
-    design = modal_state_space(probe, actuators, sensors, n_modes=kept)
-
+    design = design_model(kb, frame, sensing, pairs, parameters, zeta, n_modes)
+    spec = design.solution.spec
+    actuators, sensors = list(design.actuators), list(design.sensors)
+    kept = design.n_modes
     Q = state_weight(q, design.omega)
     R = r * np.eye(design.B.shape[1])
     feedback = output_feedback(design.A, design.B, design.C, Q, R, G0=G0)

@@ -4,7 +4,7 @@ from cmr_kb.kb.frames import Frame, InheritanceCount, KnowledgeBase, SlotValue
 from cmr_kb.kb.loader import REQUIRED_MODEL_SLOTS, check_knowledge, load_knowledge, parse_knowledge
 from cmr_kb.kb.net import DiscriminationNet, FrameSummary, SearchNode
 from cmr_kb.kb.paths import default_knowledge_path, shipped_knowledge_dir
-from cmr_kb.kb.schema import END_CONDITIONS, SLOT_NAMES, SLOT_UNITS, FrameSlots, KnowledgeHeader
+from cmr_kb.kb.schema import END_CONDITIONS, SLOT_NAMES, SLOT_UNITS, FrameSlots, KnowledgeHeader, MonitoringSettings
 
 __all__ = [
     "END_CONDITIONS",
@@ -18,6 +18,7 @@ __all__ = [
     "InheritanceCount",
     "KnowledgeBase",
     "KnowledgeHeader",
+    "MonitoringSettings",
     "SearchNode",
     "SlotValue",
     "check_knowledge",

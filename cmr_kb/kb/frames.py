@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from cmr_kb.errors import UnknownFrameError
-from cmr_kb.kb.schema import KnowledgeHeader
+from cmr_kb.kb.schema import KnowledgeHeader, MonitoringSettings
 
 __all__ = ["Frame", "SlotValue", "KnowledgeBase", "InheritanceCount"]
 
@@ -85,6 +85,7 @@ class KnowledgeBase:
     header: KnowledgeHeader
     frames: dict[str, Frame]
     path: Path | None = None
+    monitoring: MonitoringSettings = field(default_factory=MonitoringSettings)
     _children: dict[str, list[str]] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:

@@ -20,7 +20,7 @@ from pydantic import BaseModel, ValidationError
 
 from cmr_kb.errors import InputFileNotFoundError, KnowledgeFileError, Problem
 from cmr_kb.kb.frames import Frame, KnowledgeBase
-from cmr_kb.kb.schema import FrameSlots, KnowledgeHeader
+from cmr_kb.kb.schema import FrameSlots, KnowledgeHeader, MonitoringSettings
 from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
 
 __all__ = ["load_knowledge", "parse_knowledge", "check_knowledge", "REQUIRED_MODEL_SLOTS"]
@@ -28,7 +28,7 @@ __all__ = ["load_knowledge", "parse_knowledge", "check_knowledge", "REQUIRED_MOD
 #: Slots every candidate model must have, own or inherited.
 REQUIRED_MODEL_SLOTS = ("length", "EI", "rhoA", "elements", "sensors_x")
 
-_TOP_LEVEL = ("knowledge", "frames")
+_TOP_LEVEL = ("knowledge", "frames", "monitoring")
 
 
 def load_knowledge(path: str | Path) -> KnowledgeBase:
@@ -94,6 +94,14 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     else:
         header = _validate(KnowledgeHeader, raw_header, ("knowledge",), "[knowledge]", problem)
 
+    monitoring = MonitoringSettings()
+    if "monitoring" in data:
+        if isinstance(data["monitoring"], dict):
+            monitoring = _validate(MonitoringSettings, data["monitoring"], ("monitoring",), "[monitoring]",
+                                   problem) or monitoring
+        else:
+            problem("[monitoring] must be a table", ("monitoring",))
+
     raw_frames = data.get("frames")
     frames: dict[str, Frame] = {}
     if not isinstance(raw_frames, dict) or not raw_frames:
@@ -115,7 +123,7 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     _check_structure(frames, problem)
     if problems:
         raise KnowledgeFileError(problems)
-    kb = KnowledgeBase(header, frames, Path(path) if path is not None else None)
+    kb = KnowledgeBase(header, frames, Path(path) if path is not None else None, monitoring)
     _check_models(kb, problem)
     if problems:
         raise KnowledgeFileError(problems)

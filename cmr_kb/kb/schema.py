@@ -42,6 +42,7 @@ __all__ = [
     "FrameSlots",
     "PointMass",
     "PointSpring",
+    "MonitoringSettings",
 ]
 
 END_CONDITIONS = ("clamped", "pinned", "free", "sliding", "spring")
@@ -191,4 +192,49 @@ class KnowledgeHeader(_Closed):
             raise ValueError("frequency_weight and shape_weight cannot both be 0")
         if not math.isfinite(self.epsilon):
             raise ValueError("epsilon must be finite")
+        return self
+
+
+class MonitoringSettings(_Closed):
+    """The ``[monitoring]`` table: thresholds of the monitoring and decision rules (Sec. III).
+
+    Attributes
+    ----------
+    tolerance : float
+        Bound on the monitoring criterion h (Eq. 56 against the current model):
+        a packet with h above it is beyond tolerance.
+    persistence : int
+        Consecutive packets beyond tolerance before a model change is suspected
+        and identification is requested.
+    hysteresis : float
+        Fraction of the tolerance by which h must fall below it to clear a
+        suspicion: the counter resets only when h <= tolerance (1 - hysteresis).
+    dwell_time : float
+        Least time between two controller swaps [s], unless instability is detected.
+    outlier_bound : float
+        h above which a single packet is a gross outlier: no identification on it alone.
+    cache_tolerance : float
+        Relative parameter difference within which a cached gain is reused.
+    probe_after : int
+        Bad packets in a row (NaN, missing modes, low coherence) before a probing signal is requested.
+    min_coherence : float
+        A packet whose coherence is below this is bad.
+    min_modes : int
+        A packet with fewer modes is bad.
+    """
+
+    tolerance: Positive = 2.0
+    persistence: Annotated[int, Field(ge=1, le=1000)] = 3
+    hysteresis: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.2
+    dwell_time: NonNegative = 5.0
+    outlier_bound: Positive = 50.0
+    cache_tolerance: NonNegative = 0.02
+    probe_after: Annotated[int, Field(ge=1, le=1000)] = 3
+    min_coherence: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.8
+    min_modes: Annotated[int, Field(ge=1, le=50)] = 2
+
+    @model_validator(mode="after")
+    def _outliers_beyond_tolerance(self) -> "MonitoringSettings":
+        if self.outlier_bound <= self.tolerance:
+            raise ValueError("outlier_bound must exceed tolerance")
         return self

@@ -10,6 +10,9 @@ A packet is a TOML or JSON file (or mapping) with these keys:
     Sensor positions [m] where the mode shapes were measured.
 ``mode_shapes`` (optional, needs ``sensors_x`` or the model's sensors)
     One list per mode, one value per sensor.
+``coherence`` (optional)
+    Least coherence of the FRFs over the analysis band, in [0, 1]; the
+    monitor treats a packet below its ``min_coherence`` as bad.
 ``source`` (optional)
     Free text: where the packet came from.
 
@@ -21,7 +24,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -33,7 +36,8 @@ from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
 
 __all__ = ["ModalPacket", "load_packet", "packet_from_mapping", "write_packet"]
 
-_KEYS = ("frequencies_hz", "frequencies_rad_s", "damping_ratios", "sensors_x", "mode_shapes", "source")
+_KEYS = ("frequencies_hz", "frequencies_rad_s", "damping_ratios", "sensors_x", "mode_shapes", "coherence",
+         "source")
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,8 @@ class ModalPacket:
         Free text.
     path : str or None
         The file the packet was read from, for messages.
+    coherence : float or None
+        Least FRF coherence over the band, when known.
     """
 
     omega: np.ndarray
@@ -62,6 +68,7 @@ class ModalPacket:
     shapes: np.ndarray | None = None
     source: str = ""
     path: str | None = None
+    coherence: float | None = None
 
     @property
     def freq_hz(self) -> np.ndarray:
@@ -91,7 +98,8 @@ class ModalPacket:
         frequency and shape value (the paper's "corrupted with 10% noise", Sec. VI)."""
         omega = self.omega * (1 + rng.uniform(-level, level, self.omega.shape))
         shapes = None if self.shapes is None else self.shapes * (1 + rng.uniform(-level, level, self.shapes.shape))
-        return ModalPacket.from_response(omega, shapes, self.sensors_x, self.damping, self.source)
+        noisy = ModalPacket.from_response(omega, shapes, self.sensors_x, self.damping, self.source)
+        return replace(noisy, coherence=self.coherence)
 
     def to_dict(self) -> dict[str, Any]:
         """The packet as a JSON-ready mapping in the file format."""
@@ -102,6 +110,8 @@ class ModalPacket:
             out["sensors_x"] = list(self.sensors_x)
         if self.shapes is not None:
             out["mode_shapes"] = [[float(v) for v in row] for row in self.shapes]
+        if self.coherence is not None:
+            out["coherence"] = self.coherence
         if self.source:
             out["source"] = self.source
         return out
@@ -178,6 +188,11 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
     source = data.get("source", "")
     if not isinstance(source, str):
         fail("'source' must be text", "source")
+    coherence = None
+    if "coherence" in data:
+        coherence = _numbers([data["coherence"]], "coherence", fail)[0]
+        if not 0.0 <= coherence <= 1.0:
+            fail("'coherence' must lie in [0, 1]", "coherence")
 
     order = np.argsort(omega, kind="stable")
     return ModalPacket(
@@ -187,6 +202,7 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
         shapes=None if shapes is None else shapes[order],
         source=source,
         path=None if path is None else str(path),
+        coherence=coherence,
     )
 
 

@@ -1,5 +1,24 @@
-"""Monitoring and decision rules (experta).  So far: the import shim that makes experta load."""
+"""Monitoring and decision-making: experta rules, explanations, the event log, scripted rule tests."""
 
 from cmr_kb.rules.compat import import_experta
+from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, Decision, FiredRule, MonitorRules, RuleLoopError
+from cmr_kb.rules.eventlog import EventLog, format_event, read_events
+from cmr_kb.rules.monitor import ControllerInUse, Monitor, monitoring_criterion
+from cmr_kb.rules.strategy import CompleteDepthStrategy
 
-__all__ = ["import_experta"]
+__all__ = [
+    "DEFAULT_STEP_LIMIT",
+    "RULE_NAMES",
+    "CompleteDepthStrategy",
+    "ControllerInUse",
+    "Decision",
+    "EventLog",
+    "FiredRule",
+    "Monitor",
+    "MonitorRules",
+    "RuleLoopError",
+    "format_event",
+    "import_experta",
+    "monitoring_criterion",
+    "read_events",
+]

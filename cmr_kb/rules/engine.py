@@ -1,0 +1,307 @@
+"""The decision rules of the monitor (Sec. III, "Monitoring and Decision Making").
+
+Each rule's docstring is its because-text: it goes into every decision the
+rule makes.  Salience orders the rules where order matters: pending swaps and
+bad packets first, then gross outliers, then the tolerance tests, then the
+requests they lead to.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+from cmr_kb.errors import CmrKbError
+from cmr_kb.rules.compat import import_experta
+from cmr_kb.rules.facts import Controller, Design, Identification, Packet, Pending, Request, Settings, Tracker
+from cmr_kb.rules.strategy import CompleteDepthStrategy
+
+experta = import_experta()
+AS, MATCH, NOT, TEST, Rule, P = experta.AS, experta.MATCH, experta.NOT, experta.TEST, experta.Rule, experta.P
+
+__all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT"]
+
+DEFAULT_STEP_LIMIT = 200
+
+
+class RuleLoopError(CmrKbError, RuntimeError):
+    """The rules did not settle within the step limit (a rule that undoes its own guard)."""
+
+
+@dataclass(frozen=True)
+class FiredRule:
+    """One rule firing: its name, the facts it matched (as dicts) and the variables bound."""
+
+    rule: str
+    facts: tuple[dict, ...]
+    bindings: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A decision with its explanation.
+
+    Attributes
+    ----------
+    kind : str
+        What was decided (``healthy``, ``request_identification``, ``swap_controller``, ...).
+    rule : str
+        The rule that decided.
+    because : str
+        The rule's because-text.
+    facts : tuple of dict
+        The facts the rule matched.
+    bindings : dict
+        Variables the rule bound.
+    details : dict
+        Numbers behind the decision.
+    """
+
+    kind: str
+    rule: str
+    because: str
+    facts: tuple[dict, ...] = ()
+    bindings: dict[str, Any] = field(default_factory=dict)
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "rule": self.rule, "because": self.because,
+                "facts": list(self.facts), "bindings": self.bindings, "details": self.details}
+
+
+def _plain(fact) -> dict:
+    data = {k: v for k, v in fact.as_dict().items() if not str(k).startswith("__")}
+    data["__type__"] = type(fact).__name__
+    return data
+
+
+# Named tests: "why not" shows these names with the values they were given.
+def bad_packets_persist(bad, probe_after):
+    return bad >= probe_after
+
+
+def gross_outlier(h, outlier_bound):
+    return h > outlier_bound
+
+
+def beyond_tolerance(h, tolerance):
+    return h > tolerance
+
+
+def within_tolerance(h, tolerance):
+    return h <= tolerance
+
+
+def within_hysteresis_band(h, tolerance, hysteresis):
+    return tolerance * (1 - hysteresis) < h <= tolerance
+
+
+def clearly_within_tolerance(h, tolerance, hysteresis):
+    return h <= tolerance * (1 - hysteresis)
+
+
+def suspicion_persists(suspect, persistence):
+    return suspect >= persistence
+
+
+def dwell_elapsed(t, since, dwell_time):
+    return t - since >= dwell_time
+
+
+def dwell_not_elapsed(t, since, dwell_time):
+    return t - since < dwell_time
+
+
+class MonitorRules(experta.KnowledgeEngine):
+    """The monitoring and decision rules, with a record of what fired and why."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.strategy = CompleteDepthStrategy()
+        self.decisions: list[Decision] = []
+        self.fired: list[FiredRule] = []
+        self._current: FiredRule | None = None
+
+    # -- bookkeeping -------------------------------------------------------------------
+    def decide(self, kind: str, **details: Any) -> None:
+        """Record a decision of the rule now firing."""
+        current = self._current
+        doc = getattr(type(self), current.rule).__doc__ if current else ""
+        because = " ".join((doc or "").split())
+        self.decisions.append(Decision(kind, current.rule if current else "", because,
+                                       current.facts if current else (), dict(current.bindings) if current else {},
+                                       details))
+
+    def run(self, steps: float = DEFAULT_STEP_LIMIT) -> None:
+        """Fire activations until the agenda is empty; raise RuleLoopError past ``steps`` firings."""
+        self.running = True
+        try:
+            while self.running:
+                added, removed = self.get_activations()
+                self.strategy.update_agenda(self.agenda, added, removed)
+                activation = self.agenda.get_next()
+                if activation is None:
+                    return
+                if steps <= 0:
+                    raise RuleLoopError(f"the rules did not settle within the step limit; "
+                                        f"still firing {activation.rule.__name__}")
+                steps -= 1
+                bindings = {k: v for k, v in activation.context.items() if not k.startswith("__")}
+                self._current = FiredRule(activation.rule.__name__,
+                                          tuple(_plain(f) for f in sorted(activation.facts,
+                                                                          key=lambda f: f["__factid__"])),
+                                          {k: (_plain(v) if isinstance(v, experta.Fact) else v)
+                                           for k, v in bindings.items()})
+                self.fired.append(self._current)
+                activation.rule(self, **bindings)
+        finally:
+            self._current = None
+            self.running = False
+
+    # -- rules ---------------------------------------------------------------------------
+    @Rule(AS.pending << Pending(model=MATCH.model), Packet(t=MATCH.t), Controller(since=MATCH.since),
+          Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), salience=50)
+    def swap_when_dwell_elapsed(self, pending, model, t, since, dwell_time):
+        """The dwell time since the last swap has passed, so the controller designed meanwhile goes in."""
+        self.retract(pending)
+        self.declare(Request(kind="swap", model=model, source="pending"))
+        self.decide("swap_controller", model=model, waited_s=t - since)
+
+    @Rule(AS.packet << Packet(status="bad", reason=MATCH.reason), AS.tracker << Tracker(bad=MATCH.bad), salience=40)
+    def ignore_bad_packet(self, packet, reason, tracker, bad):
+        """A bad packet (NaN, missing modes, low coherence) says nothing about the structure:
+        no identification on it."""
+        self.retract(packet)
+        self.modify(tracker, bad=bad + 1)
+        self.decide("ignore_bad_packet", reason=reason, bad_in_a_row=bad + 1)
+
+    @Rule(Tracker(bad=MATCH.bad), Settings(probe_after=MATCH.probe_after), TEST(bad_packets_persist),
+          NOT(Request(kind="probe")), salience=39)
+    def request_probe(self, bad, probe_after):
+        """Bad packets persist: the responses cannot be measured from the disturbances alone,
+        so a probing signal is needed."""
+        self.declare(Request(kind="probe"))
+        self.decide("request_probe", bad_in_a_row=bad)
+
+    @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(outlier_bound=MATCH.outlier_bound),
+          TEST(gross_outlier), AS.tracker << Tracker(suspect=0, outlier=0), salience=30)
+    def hold_gross_outlier(self, packet, h, outlier_bound, tracker):
+        """A single gross outlier is more likely a measurement fault than a model change:
+        wait for the next packet to confirm it."""
+        self.retract(packet)
+        self.modify(tracker, outlier=1, bad=0)
+        self.decide("hold_outlier", h=h)
+
+    @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(tolerance=MATCH.tolerance), TEST(beyond_tolerance),
+          AS.tracker << Tracker(suspect=MATCH.suspect, outlier=MATCH.outlier), salience=20)
+    def count_beyond_tolerance(self, packet, h, tolerance, tracker, suspect, outlier):
+        """The current model no longer matches this packet (h beyond tolerance); a change is
+        suspected once it persists."""
+        self.retract(packet)
+        count = suspect + 1 + outlier
+        self.modify(tracker, suspect=count, outlier=0, bad=0)
+        self.decide("beyond_tolerance", h=h, in_a_row=count)
+
+    @Rule(AS.packet << Packet(status="ok", h=MATCH.h),
+          Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis), TEST(within_hysteresis_band),
+          AS.tracker << Tracker(suspect=P(lambda k: k > 0)), salience=20)
+    def hold_suspicion_in_hysteresis(self, packet, h, tolerance, hysteresis, tracker):
+        """h is back within tolerance but not clearly: hysteresis keeps the suspicion until it is."""
+        self.retract(packet)
+        self.modify(tracker, outlier=0, bad=0)
+        self.decide("hold_suspicion", h=h)
+
+    @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(tolerance=MATCH.tolerance),
+          TEST(within_tolerance), AS.tracker << Tracker(suspect=0), salience=20)
+    def healthy(self, packet, h, tolerance, tracker):
+        """h is within tolerance: the structure matches the current model."""
+        self.retract(packet)
+        self.modify(tracker, outlier=0, bad=0)
+        self.decide("healthy", h=h)
+
+    @Rule(AS.packet << Packet(status="ok", h=MATCH.h),
+          Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis), TEST(clearly_within_tolerance),
+          AS.tracker << Tracker(suspect=P(lambda k: k > 0)), salience=20)
+    def clear_suspicion(self, packet, h, tolerance, hysteresis, tracker):
+        """h is clearly back within tolerance (below it by the hysteresis): the suspicion is cleared."""
+        self.retract(packet)
+        self.modify(tracker, suspect=0, outlier=0, bad=0)
+        self.decide("healthy", h=h, cleared=True)
+
+    @Rule(AS.tracker << Tracker(suspect=MATCH.suspect, identifying=False), Settings(persistence=MATCH.persistence),
+          TEST(suspicion_persists), salience=10)
+    def request_identification(self, tracker, suspect, persistence):
+        """h has stayed beyond tolerance for `persistence` packets: the change is real, so the
+        identification cycle runs."""
+        self.modify(tracker, identifying=True)
+        self.declare(Request(kind="identify"))
+        self.decide("request_identification", in_a_row=suspect)
+
+    @Rule(AS.ident << Identification(match=True, cached=True, model=MATCH.model, t=MATCH.t,
+                                     current_unstable=MATCH.current_unstable), salience=12)
+    def reuse_cached_gain(self, ident, model, t, current_unstable):
+        """A gain precomputed for this model and a parameter set within the cache tolerance is
+        stored with the model: reuse it instead of redesigning."""
+        self.retract(ident)
+        self.declare(Design(model=model, ok=True, stable=True, current_unstable=current_unstable, t=t,
+                            reason="cached", source="cache"))
+        self.decide("reuse_cached_gain", model=model)
+
+    @Rule(AS.ident << Identification(match=True, cached=False, model=MATCH.model, J=MATCH.J), salience=10)
+    def request_design(self, ident, model, J):
+        """The identified model matches within epsilon: design a new controller for it."""
+        self.retract(ident)
+        self.declare(Request(kind="design", model=model))
+        self.decide("request_design", model=model, J=J)
+
+    @Rule(AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J), salience=10)
+    def warn_outside_model_space(self, ident, model, J):
+        """No model of R is within epsilon: the plant may not be in the model space. The best
+        model is used, with a warning."""
+        self.retract(ident)
+        self.declare(Request(kind="design", model=model, warning=True))
+        self.decide("outside_model_space", model=model, J=J, warning=True)
+
+    @Rule(AS.design << Design(ok=False, model=MATCH.model, reason=MATCH.reason), salience=15)
+    def keep_controller_design_failed(self, design, model, reason):
+        """The design failed: the previous controller stays, and an alarm is raised."""
+        self.retract(design)
+        self.decide("keep_previous_controller", model=model, reason=reason, alarm=True)
+
+    @Rule(AS.design << Design(ok=True, stable=False, model=MATCH.model), salience=15)
+    def keep_controller_unstable_design(self, design, model):
+        """The new closed loop is predicted unstable on the identified model: the previous
+        controller stays, and an alarm is raised."""
+        self.retract(design)
+        self.decide("keep_previous_controller", model=model, reason="new closed loop unstable", alarm=True)
+
+    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=True, model=MATCH.model), salience=14)
+    def swap_on_instability(self, design, model):
+        """The controller in use is unstable on the identified model: swap at once, dwell time or not."""
+        self.retract(design)
+        self.declare(Request(kind="swap", model=model, source="design"))
+        self.decide("swap_controller", model=model, instability=True)
+
+    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
+          Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), salience=12)
+    def swap_controller(self, design, model, t, since, dwell_time):
+        """A stable controller for the identified model is ready and the dwell time has passed: swap."""
+        self.retract(design)
+        self.declare(Request(kind="swap", model=model, source="design"))
+        self.decide("swap_controller", model=model)
+
+    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
+          Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_not_elapsed),
+          salience=12)
+    def defer_swap_for_dwell(self, design, model, t, since, dwell_time):
+        """The last swap was less than the dwell time ago and nothing is unstable: the new
+        controller waits, so switching does not chatter."""
+        self.retract(design)
+        self.declare(Pending(model=model))
+        self.decide("defer_swap", model=model, wait_s=dwell_time - (t - since))
+
+
+RULE_NAMES = tuple(name for name, value in vars(MonitorRules).items() if isinstance(value, Rule))
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())

@@ -1,0 +1,104 @@
+"""The event log: JSON lines, one event per packet, decision, identification and swap.
+
+Each line is written and flushed at once, so nothing is lost if the process
+dies.  ``cmr-kb log show FILE`` prints a log readably.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Iterator, TextIO
+
+from cmr_kb.errors import InputFileNotFoundError, InputFormatError
+
+__all__ = ["EventLog", "read_events", "format_event"]
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _clean(value.tolist())
+    return value
+
+
+class EventLog:
+    """Append events to a JSON-lines file (or keep them in memory when ``path`` is None)."""
+
+    def __init__(self, path: str | Path | None = None):
+        self.path = Path(path) if path is not None else None
+        self.events: list[dict[str, Any]] = []
+        self._file: TextIO | None = None
+        if self.path is not None:
+            self._file = self.path.open("a", encoding="utf-8")
+
+    def write(self, event_type: str, **data: Any) -> dict[str, Any]:
+        """Record one event; returns it."""
+        event = {"type": event_type, **_clean(data)}
+        self.events.append(event)
+        if self._file is not None:
+            self._file.write(json.dumps(event) + "\n")
+            self._file.flush()
+        return event
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def __enter__(self) -> "EventLog":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
+    """Events of a log file; a malformed line is an error naming file and line."""
+    path = Path(path)
+    try:
+        handle = path.open(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, "event log") from None
+    with handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            try:
+                event = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise InputFormatError(f"not a JSON event: {exc.msg}", path, number) from None
+            if not isinstance(event, dict) or "type" not in event:
+                raise InputFormatError("an event needs a \"type\"", path, number)
+            yield event
+
+
+def format_event(event: dict[str, Any]) -> str:
+    """One readable line for an event."""
+    kind = event.get("type")
+    t = event.get("t")
+    stamp = f"t={t:9.3f}s " if isinstance(t, (int, float)) else " " * 13
+    if kind == "packet":
+        h = event.get("h")
+        hs = f"h={h:.4g}" if isinstance(h, (int, float)) else "h=-"
+        return f"{stamp}packet #{event.get('seq')}: {event.get('status')} {hs} {event.get('reason') or ''}".rstrip()
+    if kind == "decision":
+        details = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                            for k, v in (event.get("details") or {}).items())
+        return f"{stamp}{event.get('kind')} [{event.get('rule')}] {details}\n{' ' * 13}  because: {event.get('because')}"
+    if kind == "identification":
+        return (f"{stamp}identified {event.get('model')} J={event.get('J', float('nan')):.4g} "
+                f"match={event.get('match')} ({event.get('evaluations')} of {event.get('models_in_space')} models)")
+    if kind == "swap":
+        return f"{stamp}controller swap: {event.get('from')} -> {event.get('to')} ({event.get('source')})"
+    if kind == "design":
+        return (f"{stamp}design for {event.get('model')}: ok={event.get('ok')} stable={event.get('stable')} "
+                f"{event.get('reason') or ''}").rstrip()
+    rest = {k: v for k, v in event.items() if k not in ("type", "t")}
+    return f"{stamp}{kind}: {json.dumps(rest)}"

@@ -1,0 +1,54 @@
+"""The facts the monitoring rules reason over.
+
+Numbers are computed outside the rules (the monitoring criterion h, the
+identification, the design); the rules decide what they mean.  Working memory
+stays small: one Settings, one Tracker, one Controller, and the transient
+facts of the packet being processed, which the rules retract once handled.
+"""
+
+from cmr_kb.rules.compat import import_experta
+
+experta = import_experta()
+Fact = experta.Fact
+
+__all__ = ["Settings", "Tracker", "Controller", "Packet", "Request", "Identification", "Design", "Pending",
+           "FACT_TYPES"]
+
+
+class Settings(Fact):
+    """Thresholds from the knowledge file's [monitoring] table."""
+
+
+class Tracker(Fact):
+    """Monitor state: ``suspect`` packets beyond tolerance in a row, ``bad`` bad packets in a row,
+    ``outlier`` 1 while a single gross outlier waits for confirmation, ``identifying``."""
+
+
+class Controller(Fact):
+    """The controller in use: ``model`` it was designed for, ``since`` the time it was swapped in [s]."""
+
+
+class Packet(Fact):
+    """One measured packet: ``seq``, ``t`` [s], ``h`` (the monitoring criterion), ``status`` ok/bad, ``reason``."""
+
+
+class Request(Fact):
+    """Work the rules ask the monitor to do: ``kind`` identify, design, swap or probe."""
+
+
+class Identification(Fact):
+    """Result of the identification cycle: ``model``, ``J``, ``match`` (J <= epsilon), ``cached``
+    (a gain for this model and a parameter set within the cache tolerance exists)."""
+
+
+class Design(Fact):
+    """Result of a controller design: ``model``, ``ok``, ``stable`` (closed loop on the identified
+    model), ``current_unstable`` (the controller in use is unstable on it), ``t`` [s], ``reason``."""
+
+
+class Pending(Fact):
+    """A designed controller waiting for the dwell time to pass: ``model``."""
+
+
+FACT_TYPES = {cls.__name__: cls for cls in (Settings, Tracker, Controller, Packet, Request, Identification,
+                                            Design, Pending)}

@@ -1,0 +1,216 @@
+"""The monitor: packets in, decisions out, with identification and redesign on request.
+
+For each packet the monitor computes the monitoring criterion h, J of
+Eq. (56) of the packet against the current model (Sec. III and V), and hands
+the packet to the rules.  The rules decide; the monitor does the work they
+request through the library's public functions (``identify_model``,
+``design_controller``) and reports the results back as facts.  The previous
+controller stays in use until a new one is swapped in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from cmr_kb.control import design_controller, design_model, spectral_abscissa
+from cmr_kb.errors import CmrKbError, PacketError
+from cmr_kb.identify import ModelEvaluator, identify_model
+from cmr_kb.kb import DiscriminationNet, KnowledgeBase
+from cmr_kb.measure import ModalPacket, packet_from_mapping
+from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision, MonitorRules
+from cmr_kb.rules.eventlog import EventLog
+from cmr_kb.rules.facts import Controller, Identification, Packet, Request, Settings, Tracker
+from cmr_kb.rules.facts import Design as DesignFact
+
+__all__ = ["Monitor", "ControllerInUse", "monitoring_criterion"]
+
+
+@dataclass
+class ControllerInUse:
+    """The controller in use: the model it was designed for, its parameter set and gain."""
+
+    model: str
+    parameters: dict[str, float] = field(default_factory=dict)
+    G: np.ndarray | None = None
+    since: float = float("-inf")
+
+
+def monitoring_criterion(kb: KnowledgeBase, packet: ModalPacket, model: str,
+                         parameters: Mapping[str, Any] | None = None) -> float:
+    """h: the model evaluation J of Eq. (56) of ``packet`` against ``model`` (Sec. III, V)."""
+    return ModelEvaluator.for_knowledge(kb, packet, parameters).J(model)
+
+
+class Monitor:
+    """Watch a stream of modal packets and decide when to identify and swap controllers.
+
+    Parameters
+    ----------
+    kb : KnowledgeBase
+        The model space and its [monitoring] thresholds.
+    model : str
+        The model the controller in use was designed for.
+    parameters : mapping, optional
+        Its parameter set.
+    G : ndarray, optional
+        The gain in use (None: the default control).
+    design_options : mapping, optional
+        Keyword arguments for :func:`cmr_kb.control.design_controller`
+        (sensing, pairs, q, r, zeta).
+    log : EventLog, optional
+        Where events go (in memory when omitted).
+    step_limit : int
+        Most rule firings per packet.
+    """
+
+    def __init__(self, kb: KnowledgeBase, model: str, parameters: Mapping[str, Any] | None = None,
+                 G: np.ndarray | None = None, design_options: Mapping[str, Any] | None = None,
+                 log: EventLog | None = None, step_limit: int = DEFAULT_STEP_LIMIT):
+        kb.frame(model)
+        self.kb = kb
+        self.net = DiscriminationNet.from_knowledge(kb)
+        self.settings = kb.monitoring
+        self.controller = ControllerInUse(model, dict(parameters or {}), G)
+        self.design_options = dict(design_options or {})
+        self.log = log or EventLog()
+        self.step_limit = step_limit
+        self.gain_cache: list[ControllerInUse] = []
+        self.candidate: ControllerInUse | None = None
+        self.seq = 0
+        self.identifications = 0
+        self.swaps = 0
+        self.engine = MonitorRules()
+        self.engine.reset()
+        s = self.settings
+        self.engine.declare(Settings(tolerance=s.tolerance, persistence=s.persistence, hysteresis=s.hysteresis,
+                                     dwell_time=s.dwell_time, outlier_bound=s.outlier_bound,
+                                     probe_after=s.probe_after))
+        self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False))
+        self.engine.declare(Controller(model=model, since=-1e300))
+        self._last_packet: ModalPacket | None = None
+
+    # -- facts -----------------------------------------------------------------------------
+    def _fact(self, cls):
+        return next((f for f in self.engine.facts.values() if isinstance(f, cls)), None)
+
+    def _requests(self) -> list:
+        return [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] != "probe"]
+
+    # -- the stream ------------------------------------------------------------------------
+    def process(self, packet: ModalPacket | Mapping[str, Any], t: float | None = None) -> list[Decision]:
+        """Handle one packet (a ModalPacket, or a raw mapping that may be malformed) at time ``t`` [s]."""
+        seq = self.seq
+        self.seq += 1
+        t = float(seq) if t is None else float(t)
+        status, reason, h = "ok", "", float("nan")
+        try:
+            if not isinstance(packet, ModalPacket):
+                packet = packet_from_mapping(packet)
+            if len(packet.omega) < self.settings.min_modes:
+                status, reason = "bad", f"{len(packet.omega)} modes, fewer than {self.settings.min_modes}"
+            elif packet.coherence is not None and packet.coherence < self.settings.min_coherence:
+                status, reason = "bad", f"coherence {packet.coherence:.3g} below {self.settings.min_coherence:g}"
+            else:
+                h = monitoring_criterion(self.kb, packet, self.controller.model, self.controller.parameters)
+        except PacketError as exc:
+            status, reason = "bad", str(exc).split(": ", 1)[-1]
+        self.log.write("packet", seq=seq, t=t, h=h, status=status, reason=reason)
+        if status == "ok":
+            self._last_packet = packet
+            for request in [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] == "probe"]:
+                self.engine.retract(request)  # good data again: the probe request is answered
+        first = len(self.engine.decisions)
+        self.engine.declare(Packet(seq=seq, t=t, h=h, status=status, reason=reason))
+        self.engine.run(self.step_limit)
+        self._serve(t)
+        decisions = self.engine.decisions[first:]
+        for d in decisions:
+            self.log.write("decision", t=t, seq=seq, **d.to_dict())
+        # The record of firings is only needed per packet: keep a long-running monitor small.
+        del self.engine.fired[:-50]
+        del self.engine.decisions[:-50]
+        return decisions
+
+    def _serve(self, t: float) -> None:
+        while requests := self._requests():
+            for request in requests:
+                kind = request["kind"]
+                self.engine.retract(request)
+                if kind == "identify":
+                    self._identify(t)
+                elif kind == "design":
+                    self._design(request["model"], t)
+                elif kind == "swap":
+                    self._swap(t)
+                self.engine.run(self.step_limit)
+
+    def _identify(self, t: float) -> None:
+        tracker = self._fact(Tracker)
+        self.engine.modify(tracker, suspect=0, identifying=False)
+        if self._last_packet is None:
+            return
+        params = self.controller.parameters
+        result = identify_model(self.kb, self._last_packet, "best-first", parameters=params, net=self.net)
+        self.identifications += 1
+        self.log.write("identification", t=t, model=result.model, J=result.J, match=result.match,
+                       evaluations=result.evaluations, models_in_space=result.models_in_space)
+        cached = self._cached(result.model, params)
+        if cached is not None:
+            self.candidate = cached
+        self.engine.declare(Identification(model=result.model, J=result.J, match=result.match,
+                                           cached=cached is not None, t=t,
+                                           current_unstable=self._current_unstable(result.model, params)))
+
+    def _cached(self, model: str, params: Mapping[str, float]) -> ControllerInUse | None:
+        tol = self.settings.cache_tolerance
+        for entry in self.gain_cache:
+            if entry.model != model or set(entry.parameters) != set(params):
+                continue
+            if all(abs(entry.parameters[k] - v) <= tol * max(abs(v), 1e-300) for k, v in params.items()):
+                return entry
+        return None
+
+    def _current_unstable(self, model: str, params: Mapping[str, float]) -> bool:
+        G = self.controller.G
+        if G is None:
+            return False
+        options = {k: v for k, v in self.design_options.items() if k in ("sensing", "pairs", "zeta", "n_modes")}
+        try:
+            ss = design_model(self.kb, model, parameters=params, **options)
+        except CmrKbError:
+            return False
+        if ss.B.shape[1] != G.shape[0] or ss.C.shape[0] != G.shape[1]:
+            return False
+        return spectral_abscissa(ss.A - ss.B @ G @ ss.C) >= 0
+
+    def _design(self, model: str, t: float) -> None:
+        params = self.controller.parameters
+        try:
+            report = design_controller(self.kb, model, parameters=params, simulate=False, **self.design_options)
+        except CmrKbError as exc:
+            self.log.write("design", t=t, model=model, ok=False, stable=False, reason=str(exc))
+            self.engine.declare(DesignFact(model=model, ok=False, stable=False, current_unstable=False, t=t,
+                                           reason=str(exc)))
+            return
+        stable = report.design_loop.stable
+        self.log.write("design", t=t, model=model, ok=True, stable=stable, J=report.feedback.J,
+                       converged=report.feedback.converged, plant_stable=report.plant_loop.stable)
+        if stable:
+            self.candidate = ControllerInUse(model, dict(params), report.G)
+            self.gain_cache.append(self.candidate)
+        self.engine.declare(DesignFact(model=model, ok=True, stable=stable,
+                                       current_unstable=self._current_unstable(model, params), t=t, reason=""))
+
+    def _swap(self, t: float) -> None:
+        if self.candidate is None:
+            return
+        old = self.controller.model
+        self.controller = ControllerInUse(self.candidate.model, dict(self.candidate.parameters),
+                                          self.candidate.G, since=t)
+        self.candidate = None
+        self.swaps += 1
+        self.engine.modify(self._fact(Controller), model=self.controller.model, since=t)
+        self.log.write("swap", t=t, **{"from": old, "to": self.controller.model, "source": "rules"})
