@@ -91,6 +91,7 @@ class Monitor:
         self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False))
         self.engine.declare(Controller(model=model, since=-1e300))
         self._last_packet: ModalPacket | None = None
+        self.last_fired: list[str] = []
 
     # -- facts -----------------------------------------------------------------------------
     def _fact(self, cls):
@@ -123,10 +124,12 @@ class Monitor:
             for request in [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] == "probe"]:
                 self.engine.retract(request)  # good data again: the probe request is answered
         first = len(self.engine.decisions)
+        first_fired = len(self.engine.fired)
         self.engine.declare(Packet(seq=seq, t=t, h=h, status=status, reason=reason))
         self.engine.run(self.step_limit)
         self._serve(t)
         decisions = self.engine.decisions[first:]
+        self.last_fired = [f.rule for f in self.engine.fired[first_fired:]]
         for d in decisions:
             self.log.write("decision", t=t, seq=seq, **d.to_dict())
         # The record of firings is only needed per packet: keep a long-running monitor small.

@@ -1,0 +1,264 @@
+"""Scripted rule tests: GIVEN facts or a packet sequence, EXPECT decisions.
+
+A rule test is a TOML file::
+
+    name = "a persistent change triggers identification"
+    mode = "rules"              # "rules": packets carry h, only the rules run;
+                                # "monitor": packets come from a frame's response,
+                                # and identification and design really run
+    knowledge = "default"       # or a path relative to this file
+    model = "ClFree"            # the model the controller in use was designed for
+
+    [settings]                  # overrides of the knowledge file's [monitoring]
+    persistence = 3
+
+    [[facts]]                   # facts declared before the packets (rules mode)
+    type = "Tracker"            # Settings, Tracker, Controller, Identification, Design, Pending, Request
+    suspect = 2
+
+    [[packets]]                 # rules mode: h (and optionally status, reason, t)
+    h = 3.0
+    [[packets]]                 # monitor mode: frame, noise, seed, count, t_step
+    frame = "ClMass"
+    count = 5
+
+    [expect]
+    decisions = ["beyond_tolerance", "request_identification"]   # the decisions, in order
+    fired = ["count_beyond_tolerance", "request_identification"] # optional: rules fired, in order
+    not_fired = ["healthy"]                                       # optional
+    identifications = 1                                           # optional (monitor mode)
+    swaps = 1
+    controller = "ClMass"
+    golden = "trace.json"       # optional: a golden trace of fired rules and decisions to diff
+
+A test passes when every expectation holds.  The runner reports a diff for
+each failure and which rules no test fired (rule coverage).
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from cmr_kb.errors import InputFileNotFoundError, InputFormatError, KnowledgeFileError
+from cmr_kb.kb import default_knowledge_path, load_knowledge
+from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
+from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, MonitorRules
+from cmr_kb.rules.facts import FACT_TYPES, Controller, Packet, Settings, Tracker
+from cmr_kb.rules.monitor import Monitor
+from cmr_kb.structures import modal_response, spec_for_frame
+
+__all__ = ["RuleTest", "RuleTestResult", "load_rule_test", "run_rule_test", "run_rule_tests", "coverage"]
+
+
+class _Closed(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class _Expect(_Closed):
+    decisions: list[str] | None = None
+    fired: list[str] | None = None
+    not_fired: list[str] = Field(default_factory=list)
+    identifications: int | None = None
+    swaps: int | None = None
+    controller: str | None = None
+    golden: str | None = None
+
+
+class _Packet(_Closed):
+    h: float | None = None
+    status: Literal["ok", "bad"] = "ok"
+    reason: str = ""
+    t: float | None = None
+    frame: str | None = None
+    noise: float = Field(default=0.1, ge=0, lt=1)
+    seed: int = 0
+    count: int = Field(default=1, ge=1, le=100000)
+    t_step: float = Field(default=1.0, gt=0)
+
+
+class RuleTest(_Closed):
+    """A parsed rule-test file (see the module docstring for the format)."""
+
+    name: str
+    mode: Literal["rules", "monitor"] = "rules"
+    knowledge: str = "default"
+    model: str = "ClFree"
+    step_limit: int = Field(default=DEFAULT_STEP_LIMIT, ge=1)
+    settings: dict[str, float] = Field(default_factory=dict)
+    design: dict[str, Any] = Field(default_factory=dict)
+    facts: list[dict[str, Any]] = Field(default_factory=list)
+    packets: list[_Packet] = Field(default_factory=list)
+    expect: _Expect
+
+
+@dataclass
+class RuleTestResult:
+    """Outcome of one rule test."""
+
+    name: str
+    path: str
+    passed: bool
+    failures: list[str] = field(default_factory=list)
+    fired: list[str] = field(default_factory=list)
+    decisions: list[str] = field(default_factory=list)
+
+
+def load_rule_test(path: str | Path) -> RuleTest:
+    """Read and validate a rule-test file; errors name the file and line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, "rule test") from None
+    lines = TomlLineIndex.from_text(text)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputFormatError(f"TOML syntax error: {str(exc).split(' (at line')[0]}", path,
+                               decode_error_line(str(exc))) from None
+    try:
+        test = RuleTest.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(err["loc"])
+        where = ".".join(str(p) for p in loc)
+        raise InputFormatError(f"'{where}': {err['msg']}", path, lines.line_of(loc)) from None
+    for i, fact in enumerate(test.facts):
+        if fact.get("type") not in FACT_TYPES:
+            raise InputFormatError(f"facts[{i}]: type must be one of {', '.join(FACT_TYPES)}", path,
+                                   lines.line_of(("facts",)))
+    for name in (test.expect.fired or []) + test.expect.not_fired:
+        if name not in RULE_NAMES:
+            raise InputFormatError(f"expect: unknown rule '{name}' (rules: {', '.join(RULE_NAMES)})", path,
+                                   lines.line_of(("expect",)))
+    for i, p in enumerate(test.packets):
+        if test.mode == "rules" and p.h is None and p.status == "ok":
+            raise InputFormatError(f"packets[{i}]: a rules-mode packet needs h", path, lines.line_of(("packets",)))
+        if test.mode == "monitor" and p.frame is None and p.status == "ok":
+            raise InputFormatError(f"packets[{i}]: a monitor-mode packet needs frame", path,
+                                   lines.line_of(("packets",)))
+    return test
+
+
+def _knowledge(test: RuleTest, path: Path):
+    source = default_knowledge_path() if test.knowledge == "default" else (path.parent / test.knowledge)
+    kb = load_knowledge(source)
+    if test.settings:
+        try:
+            merged = kb.monitoring.model_validate({**kb.monitoring.model_dump(), **test.settings})
+        except ValidationError as exc:
+            raise InputFormatError(f"settings: {exc.errors()[0]['msg']}", path) from None
+        kb.monitoring = merged
+    return kb
+
+
+def _run_rules(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
+    engine = MonitorRules()
+    engine.reset()
+    given = {f["type"] for f in test.facts}
+    s = kb.monitoring
+    if "Settings" not in given:
+        engine.declare(Settings(tolerance=s.tolerance, persistence=s.persistence, hysteresis=s.hysteresis,
+                                dwell_time=s.dwell_time, outlier_bound=s.outlier_bound,
+                                probe_after=s.probe_after))
+    defaults = {"Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False),
+                "Controller": dict(model=test.model, since=-1e300)}
+    for fact in test.facts:
+        kind = fact["type"]
+        values = {k: v for k, v in fact.items() if k != "type"}
+        engine.declare(FACT_TYPES[kind](**{**defaults.get(kind, {}), **values}))
+    if "Tracker" not in given:
+        engine.declare(Tracker(**defaults["Tracker"]))
+    if "Controller" not in given:
+        engine.declare(Controller(**defaults["Controller"]))
+    engine.run(test.step_limit)
+    for i, p in enumerate(test.packets):
+        t = float(i) if p.t is None else p.t
+        engine.declare(Packet(seq=i, t=t, h=p.h if p.h is not None else float("nan"), status=p.status,
+                              reason=p.reason))
+        engine.run(test.step_limit)
+    return [f.rule for f in engine.fired], [d.kind for d in engine.decisions], {}
+
+
+def _run_monitor(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
+    from cmr_kb.measure import ModalPacket
+
+    monitor = Monitor(kb, test.model, design_options=test.design, step_limit=test.step_limit)
+    fired, decisions = [], []
+    t = 0.0
+    for p in test.packets:
+        rng = np.random.default_rng(p.seed)
+        for _ in range(p.count):
+            if p.frame is None:
+                packet: Any = {"frequencies_hz": [float("nan")]}
+            else:
+                spec = spec_for_frame(kb, p.frame)
+                r = modal_response(spec, kb.header.modes)
+                packet = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x).with_noise(p.noise, rng)
+            out = monitor.process(packet, t)
+            fired += monitor.last_fired
+            decisions += [d.kind for d in out]
+            t += p.t_step
+    summary = {"identifications": monitor.identifications, "swaps": monitor.swaps,
+               "controller": monitor.controller.model}
+    return fired, decisions, summary
+
+
+def run_rule_test(path: str | Path) -> RuleTestResult:
+    """Run one rule-test file."""
+    path = Path(path)
+    test = load_rule_test(path)
+    try:
+        kb = _knowledge(test, path)
+    except KnowledgeFileError:
+        raise
+    if test.model not in kb.frames:
+        raise InputFormatError(f"model: unknown frame '{test.model}'", path)
+    run = _run_monitor if test.mode == "monitor" else _run_rules
+    fired, decisions, summary = run(test, kb)
+    failures: list[str] = []
+    e = test.expect
+
+    def compare(label: str, expected: list[str], actual: list[str]) -> None:
+        if expected != actual:
+            diff = difflib.unified_diff(expected, actual, f"expected {label}", f"actual {label}", lineterm="")
+            failures.append("\n".join(diff))
+
+    if e.decisions is not None:
+        compare("decisions", e.decisions, decisions)
+    if e.fired is not None:
+        compare("fired rules", e.fired, fired)
+    for name in e.not_fired:
+        if name in fired:
+            failures.append(f"rule {name} fired but should not have")
+    for key in ("identifications", "swaps", "controller"):
+        want = getattr(e, key)
+        if want is not None and summary.get(key) != want:
+            failures.append(f"{key}: expected {want!r}, got {summary.get(key)!r}")
+    if e.golden is not None:
+        golden = path.parent / e.golden
+        actual = json.dumps({"fired": fired, "decisions": decisions}, indent=1).splitlines()
+        if not golden.exists():
+            failures.append(f"golden trace {golden} does not exist (write it from the actual trace to start)")
+        else:
+            compare("trace", golden.read_text().splitlines(), actual)
+    return RuleTestResult(test.name, str(path), not failures, failures, fired, decisions)
+
+
+def run_rule_tests(paths: list[str | Path]) -> list[RuleTestResult]:
+    """Run several rule-test files, in order."""
+    return [run_rule_test(p) for p in paths]
+
+
+def coverage(results: list[RuleTestResult]) -> list[str]:
+    """The rules that no test fired."""
+    fired = {r for res in results for r in res.fired}
+    return [name for name in RULE_NAMES if name not in fired]

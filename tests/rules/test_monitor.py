@@ -1,0 +1,182 @@
+"""Monitoring and decision-making: the done-when of the rules issue, explanations, the event log."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cmr_kb.measure import ModalPacket
+from cmr_kb.rules import EventLog, Monitor, MonitorRules, RuleLoopError, import_experta, read_events
+from cmr_kb.rules.explain import why_not
+from cmr_kb.rules.facts import Controller, Packet, Settings, Tracker
+from cmr_kb.rules.strategy import CompleteDepthStrategy
+from cmr_kb.structures import modal_response, spec_for_frame
+
+experta = import_experta()
+
+
+def packet_source(kb, frame):
+    spec = spec_for_frame(kb, frame)
+    r = modal_response(spec, kb.header.modes)
+    return ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x)
+
+
+def six_rules_engine(fired):
+    """Six same-salience rules on one fact; r1 declares `stop`, which cancels guarded r2."""
+    namespace = {}
+    for i in range(6):
+        name = f"r{i}"
+        if i == 2:
+            def rule(self, name=name):
+                fired.append(name)
+            namespace[name] = experta.Rule(experta.Fact(go=True), experta.NOT(experta.Fact(stop=True)))(rule)
+        elif i == 1:
+            def rule(self, name=name):
+                fired.append(name)
+                self.declare(experta.Fact(stop=True))
+            namespace[name] = experta.Rule(experta.Fact(go=True))(rule)
+        else:
+            def rule(self, name=name):
+                fired.append(name)
+            namespace[name] = experta.Rule(experta.Fact(go=True))(rule)
+    return type("SixRules", (experta.KnowledgeEngine,), namespace)
+
+
+def late_fires(strategy, trials=200):
+    """How many of ``trials`` engines fire r2 after r1 has cancelled it."""
+    count = 0
+    for _ in range(trials):
+        fired = []
+        engine = six_rules_engine(fired)()
+        if strategy is not None:
+            engine.strategy = strategy()
+        engine.reset()
+        engine.declare(experta.Fact(go=True))
+        engine.run(50)
+        count += "r2" in fired and fired.index("r2") > fired.index("r1")
+    return count
+
+
+def test_depth_strategy_cancellation_bug():
+    # Where the cancelled activation lands in its run of equal keys depends on set
+    # order, which changes from engine to engine: about 7% of stock engines fire the
+    # cancelled rule (none of 200 without the bug is a 5e-7 chance).
+    assert late_fires(None) > 0
+    assert late_fires(CompleteDepthStrategy) == 0
+
+
+def test_unchanged_plant_rarely_triggers_identification(beams_kb):
+    """Done-when: 10,000 packets from an unchanged plant at 10% noise lead to an
+    identification for at most 0.5% of packets."""
+    source = packet_source(beams_kb, "ClMass")
+    rng = np.random.default_rng(0)
+    monitor = Monitor(beams_kb, "ClMass")
+    for i in range(10_000):
+        monitor.process(source.with_noise(0.10, rng), t=float(i))
+    assert monitor.identifications <= 50
+    assert len(monitor.engine.facts) <= 5  # working memory does not grow
+
+
+def test_changes_detected_within_persistence_plus_one_and_dwell_respected(beams_kb):
+    """Done-when: in a scripted sequence of form changes, each change is detected within
+    persistence + 1 packets, and no swap happens inside the dwell time unless instability
+    is detected."""
+    settings = beams_kb.monitoring
+    sequence = [("ClFree", 4), ("ClMass", 6), ("ClSupp", 2), ("Supported", 8), ("ClMassLg", 8), ("PinFree", 8)]
+    log = EventLog()
+    monitor = Monitor(beams_kb, "ClFree", design_options={"sensing": "disp-vel"}, log=log)
+    rng = np.random.default_rng(4)
+    t, changes = 0.0, []
+    for frame, count in sequence:
+        source = packet_source(beams_kb, frame)
+        changes.append((t, frame))
+        for _ in range(count):
+            monitor.process(source.with_noise(0.10, rng), t)
+            t += 1.0
+    identified = [e for e in log.events if e["type"] == "identification"]
+    requests = [e for e in log.events if e["type"] == "decision" and e["kind"] == "request_identification"]
+    for (t_change, frame), (t_next, _) in zip(changes[1:], changes[2:] + [(t, None)]):
+        # the first identification request after the change comes within persistence + 1 packets
+        after = [r["t"] for r in requests if t_change <= r["t"] < t_next]
+        if frame == "ClSupp":  # too short to be confirmed before the next change: nothing is expected
+            continue
+        assert after and after[0] - t_change <= settings.persistence, (frame, after)
+    swaps = [e for e in log.events if e["type"] == "swap"]
+    swap_decisions = [e for e in log.events if e["type"] == "decision" and e["kind"] == "swap_controller"]
+    assert len(swaps) >= 4 and identified
+    previous = None
+    for swap, decision in zip(swaps, swap_decisions):
+        if previous is not None and not decision["details"].get("instability"):
+            assert swap["t"] - previous >= settings.dwell_time
+        previous = swap["t"]
+    assert monitor.controller.model == "PinFree"
+
+
+def test_bad_packets_from_raw_mappings(beams_kb):
+    monitor = Monitor(beams_kb, "ClFree")
+    kinds = []
+    for raw in ({"frequencies_hz": [2.4, float("nan")]}, {"frequencies_hz": [2.4]},
+                {"frequencies_hz": [2.4, 15.0], "coherence": 0.3}):
+        kinds += [d.kind for d in monitor.process(raw)]
+    assert kinds == ["ignore_bad_packet", "ignore_bad_packet", "ignore_bad_packet", "request_probe"]
+    assert monitor.identifications == 0
+    reasons = [e["reason"] for e in monitor.log.events if e["type"] == "packet"]
+    assert "nan" in reasons[0] and "fewer than 2" in reasons[1] and "coherence 0.3" in reasons[2]
+
+
+def test_decisions_carry_rule_facts_bindings_and_because(beams_kb):
+    monitor = Monitor(beams_kb, "ClFree")
+    source = packet_source(beams_kb, "ClMass")
+    d = monitor.process(source)[0]
+    assert d.kind == "beyond_tolerance" and d.rule == "count_beyond_tolerance"
+    assert d.because.startswith("The current model no longer matches this packet")
+    assert {f["__type__"] for f in d.facts} == {"Packet", "Settings", "Tracker"}
+    assert d.bindings["h"] == pytest.approx(d.details["h"]) and d.bindings["tolerance"] == 2.0
+    json.dumps(d.to_dict())  # serializable for the event log
+
+
+def base_engine(**tracker):
+    engine = MonitorRules()
+    engine.reset()
+    engine.declare(Settings(tolerance=2.0, persistence=3, hysteresis=0.2, dwell_time=5.0, outlier_bound=200.0,
+                            probe_after=3))
+    engine.declare(Tracker(**{"suspect": 0, "bad": 0, "outlier": 0, "identifying": False, **tracker}))
+    engine.declare(Controller(model="ClFree", since=0.0))
+    return engine
+
+
+def test_why_not_names_the_failed_condition():
+    engine = base_engine(suspect=1)
+    assert why_not(engine.facts.values(), "request_identification") == [
+        "suspicion_persists(suspect=1, persistence=3) is false"]
+    assert why_not(engine.facts.values(), "swap_controller") == ["no Design fact"]
+    engine.declare(Packet(seq=0, t=0.0, h=3.0, status="ok", reason=""))
+    reasons = why_not(engine.facts.values(), "healthy")
+    assert "within_tolerance(h=3.0, tolerance=2.0) is false" in reasons
+    assert why_not(engine.facts.values(), "count_beyond_tolerance") == []  # it would fire
+    with pytest.raises(ValueError, match="unknown rule"):
+        why_not(engine.facts.values(), "no_such_rule")
+
+
+def test_runaway_rules_stop_at_the_step_limit():
+    class Runaway(MonitorRules):
+        @experta.Rule(experta.AS.f << experta.Fact(n=experta.MATCH.n))
+        def again(self, f, n):
+            self.modify(f, n=n + 1)
+
+    engine = Runaway()
+    engine.reset()
+    engine.declare(experta.Fact(n=0))
+    with pytest.raises(RuleLoopError, match="did not settle within the step limit"):
+        engine.run(25)
+
+
+def test_event_log_is_flushed_per_line(tmp_path, beams_kb):
+    path = tmp_path / "events.jsonl"
+    log = EventLog(path)
+    monitor = Monitor(beams_kb, "ClFree", log=log)
+    monitor.process(packet_source(beams_kb, "ClFree"))
+    lines = path.read_text().splitlines()  # readable before the log is closed
+    assert [json.loads(line)["type"] for line in lines] == ["packet", "decision"]
+    log.close()
+    assert [e["type"] for e in read_events(path)] == ["packet", "decision"]
