@@ -86,6 +86,30 @@ def build_parser() -> argparse.ArgumentParser:
     design.add_argument("--export", type=Path, default=None, metavar="OUT.json",
                         help="write design model and closed loops as arrays")
 
+    rules = sub.add_parser("rules", help="the monitoring and decision rules")
+    _kb_option(rules, top=False)
+    rules_sub = rules.add_subparsers(dest="rules_command", metavar="ACTION", required=True)
+    rtest = rules_sub.add_parser("test", help="run scripted rule tests (TOML); exit 1 when any fails")
+    rtest.add_argument("files", nargs="+", type=Path, help="rule-test files")
+    rlist = rules_sub.add_parser("list", help="the rules, their salience and because-text")
+    rlist.add_argument("--json", action="store_true", help="print JSON")
+
+    monitor = sub.add_parser("monitor", help="run the monitor over a sequence of modal packets")
+    _kb_option(monitor, top=False)
+    monitor.add_argument("packets", nargs="+", type=Path, help="packet files, in time order")
+    monitor.add_argument("--model", required=True, help="the model the controller in use was designed for")
+    monitor.add_argument("--period", type=float, default=1.0, help="time between packets [s] (default 1)")
+    monitor.add_argument("--sensing", choices=("moment-rate", "disp-vel"), default="moment-rate")
+    monitor.add_argument("--log", type=Path, default=None, metavar="FILE", help="append events to a JSON-lines log")
+    monitor.add_argument("--json", action="store_true", help="print the decisions as JSON")
+
+    logp = sub.add_parser("log", help="event logs")
+    log_sub = logp.add_subparsers(dest="log_command", metavar="ACTION", required=True)
+    show = log_sub.add_parser("show", help="print an event log readably")
+    show.add_argument("file", type=Path)
+    show.add_argument("--type", dest="types", action="append", default=None,
+                      help="only events of this type (packet, decision, identification, design, swap); repeatable")
+
     tui = sub.add_parser("tui", help="open the terminal user interface")
     _kb_option(tui, top=False)
     tui.add_argument("--packet", type=Path, default=None, help="packet to load on the Identify screen")
@@ -272,6 +296,77 @@ def _write_json(path: Path, data: Any) -> None:
     tmp.replace(path)
 
 
+def _cmd_rules_test(args: argparse.Namespace) -> int:
+    from cmr_kb.rules.scripted import coverage, run_rule_test
+
+    results = []
+    for path in args.files:
+        result = run_rule_test(path)
+        results.append(result)
+        print(f"{'PASS' if result.passed else 'FAIL'} {path}: {result.name}")
+        for failure in result.failures:
+            print("    " + failure.replace("\n", "\n    "))
+    passed = sum(r.passed for r in results)
+    missing = coverage(results)
+    print(f"rule coverage: {len(missing)} rule(s) fired by no test" + (f": {', '.join(missing)}" if missing else ""))
+    print(f"{passed} passed, {len(results) - passed} failed")
+    return 0 if passed == len(results) else 1
+
+
+def _cmd_rules_list(args: argparse.Namespace) -> int:
+    from cmr_kb.rules import RULE_NAMES, MonitorRules
+
+    rows = []
+    for name in RULE_NAMES:
+        rule = getattr(MonitorRules, name)
+        rows.append({"rule": name, "salience": rule.salience, "because": " ".join((rule.__doc__ or "").split())})
+    if args.json:
+        _print_json(rows)
+        return 0
+    for row in sorted(rows, key=lambda r: -r["salience"]):
+        print(f"{row['salience']:>4}  {row['rule']:<34} {row['because']}")
+    return 0
+
+
+def _cmd_monitor(args: argparse.Namespace) -> int:
+    from cmr_kb.measure import load_packet
+    from cmr_kb.rules import EventLog, Monitor, format_event
+
+    kb = _load(args)
+    kb.frame(args.model)
+    if not (args.period > 0):
+        raise CmrKbError("--period must be positive")
+    packets = [load_packet(p) for p in args.packets]  # all read first: nothing runs on a bad file
+    log = EventLog(args.log)
+    try:
+        monitor = Monitor(kb, args.model, design_options={"sensing": args.sensing}, log=log)
+        out = []
+        for i, packet in enumerate(packets):
+            for d in monitor.process(packet, t=i * args.period):
+                out.append({"seq": i, "t": i * args.period, **d.to_dict()})
+    finally:
+        log.close()
+    if args.json:
+        _print_json({"decisions": out, "controller": monitor.controller.model,
+                     "identifications": monitor.identifications, "swaps": monitor.swaps})
+        return 0
+    for event in log.events:
+        if event["type"] != "packet":
+            print(format_event(event))
+    print(f"controller in use: {monitor.controller.model}; {monitor.identifications} identification(s), "
+          f"{monitor.swaps} swap(s)")
+    return 0
+
+
+def _cmd_log_show(args: argparse.Namespace) -> int:
+    from cmr_kb.rules import format_event, read_events
+
+    events = [e for e in read_events(args.file) if args.types is None or e["type"] in args.types]
+    for event in events:
+        print(format_event(event))
+    return 0
+
+
 def _cmd_tui(args: argparse.Namespace) -> int:
     from tui.app import run_app
 
@@ -293,6 +388,10 @@ _COMMANDS = {
     ("modes", None): _cmd_modes,
     ("identify", None): _cmd_identify,
     ("design", None): _cmd_design,
+    ("rules", "test"): _cmd_rules_test,
+    ("rules", "list"): _cmd_rules_list,
+    ("monitor", None): _cmd_monitor,
+    ("log", "show"): _cmd_log_show,
     ("tui", None): _cmd_tui,
 }
 
@@ -300,7 +399,9 @@ _COMMANDS = {
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cmr-kb``; returns the exit code."""
     args = build_parser().parse_args(argv)
-    handler = _COMMANDS[(args.command, getattr(args, "kb_command", None))]
+    action = getattr(args, "kb_command", None) or getattr(args, "rules_command", None) or \
+        getattr(args, "log_command", None)
+    handler = _COMMANDS[(args.command, action)]
     try:
         return handler(args)
     except (KnowledgeFileError, PacketError, InputFormatError) as exc:

@@ -1,6 +1,7 @@
 """The cmr-kb command: outputs, JSON shapes and exit codes."""
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -227,3 +228,59 @@ def test_design_plot_without_matplotlib_is_a_one_line_error(tmp_path, capsys, mo
     out_png = tmp_path / "response.png"
     code, _, err = run(capsys, "design", "ClFree", "--plot", str(out_png))
     assert code == 2 and "pip install 'cmr-kb[plot]'" in err and not out_png.exists()
+
+
+RULES_DIR = Path(__file__).parent / "rules"
+
+
+def test_rules_test_passes_the_project_rule_files(capsys):
+    files = sorted(str(p) for p in RULES_DIR.glob("*.toml"))
+    code, out, _ = run(capsys, "rules", "test", *files)
+    lines = out.strip().splitlines()
+    assert code == 0 and lines[-1] == f"{len(files)} passed, 0 failed"
+    assert lines[-2] == "rule coverage: 0 rule(s) fired by no test"
+
+
+def test_rules_test_failure_shows_a_diff_and_exits_1(tmp_path, capsys):
+    bad = tmp_path / "wrong.toml"
+    bad.write_text('name = "wrong on purpose"\n[[packets]]\nh = 0.5\n[expect]\ndecisions = ["beyond_tolerance"]\n')
+    code, out, _ = run(capsys, "rules", "test", str(bad))
+    assert code == 1 and "FAIL" in out and "-beyond_tolerance" in out and "+healthy" in out
+    assert out.strip().splitlines()[-1] == "0 passed, 1 failed"
+    assert "rule(s) fired by no test" in out
+
+
+def test_malformed_rule_test_is_a_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[[packets]]\nh = 0.5\n[expect]\nfired = ["no_such_rule"]\n')
+    code, _, err = run(capsys, "rules", "test", str(bad))
+    assert code == 2 and err.strip().startswith(f"{bad}:4: expect: unknown rule 'no_such_rule'")
+    bad.write_text('name = "x"\nmystery = 1\n[expect]\n')
+    code, _, err = run(capsys, "rules", "test", str(bad))
+    assert code == 2 and err.strip().startswith(f"{bad}:2: 'mystery'")
+
+
+def test_monitor_and_log_show(tmp_path, capsys, beams_kb):
+    spec = spec_for_frame(beams_kb, "ClMass")
+    r = modal_response(spec, 4)
+    packet = tmp_path / "p.json"
+    write_packet(ModalPacket(r.omega * 1.02, None, spec.sensors_x, r.shapes), packet)
+    log = tmp_path / "events.jsonl"
+    code, out, _ = run(capsys, "monitor", *[str(packet)] * 4, "--model", "ClFree", "--log", str(log), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["controller"] == "ClMass" and data["swaps"] == 1
+    kinds = [d["kind"] for d in data["decisions"]]
+    assert kinds[:4] == ["beyond_tolerance", "beyond_tolerance", "beyond_tolerance", "request_identification"]
+    code, out, _ = run(capsys, "log", "show", str(log), "--type", "swap")
+    assert code == 0 and out.strip() == "t=    2.000s controller swap: ClFree -> ClMass (rules)"
+    log.write_text(log.read_text() + "{not json\n")
+    code, _, err = run(capsys, "log", "show", str(log))
+    lines = log.read_text().splitlines()
+    assert code == 2 and err.strip().startswith(f"{log}:{len(lines)}: not a JSON event")
+
+
+def test_rules_list(capsys):
+    code, out, _ = run(capsys, "rules", "list", "--json")
+    rows = json.loads(out)
+    assert code == 0 and {r["rule"] for r in rows} >= {"healthy", "request_identification", "defer_swap_for_dwell"}
+    assert all(r["because"] for r in rows)

@@ -92,6 +92,7 @@ class Monitor:
         self.engine.declare(Controller(model=model, since=-1e300))
         self._last_packet: ModalPacket | None = None
         self.last_fired: list[str] = []
+        self._logged = 0
 
     # -- facts -----------------------------------------------------------------------------
     def _fact(self, cls):
@@ -125,19 +126,25 @@ class Monitor:
                 self.engine.retract(request)  # good data again: the probe request is answered
         first = len(self.engine.decisions)
         first_fired = len(self.engine.fired)
+        self._logged = first
         self.engine.declare(Packet(seq=seq, t=t, h=h, status=status, reason=reason))
-        self.engine.run(self.step_limit)
-        self._serve(t)
+        self._run(t, seq)
+        self._serve(t, seq)
         decisions = self.engine.decisions[first:]
         self.last_fired = [f.rule for f in self.engine.fired[first_fired:]]
-        for d in decisions:
-            self.log.write("decision", t=t, seq=seq, **d.to_dict())
         # The record of firings is only needed per packet: keep a long-running monitor small.
-        del self.engine.fired[:-50]
-        del self.engine.decisions[:-50]
+        self.engine.fired.clear()
+        self.engine.decisions.clear()
         return decisions
 
-    def _serve(self, t: float) -> None:
+    def _run(self, t: float, seq: int) -> None:
+        """Run the rules and log their decisions as they are made, before any work they request."""
+        self.engine.run(self.step_limit)
+        for d in self.engine.decisions[self._logged:]:
+            self.log.write("decision", t=t, seq=seq, **d.to_dict())
+        self._logged = len(self.engine.decisions)
+
+    def _serve(self, t: float, seq: int) -> None:
         while requests := self._requests():
             for request in requests:
                 kind = request["kind"]
@@ -148,7 +155,7 @@ class Monitor:
                     self._design(request["model"], t)
                 elif kind == "swap":
                     self._swap(t)
-                self.engine.run(self.step_limit)
+                self._run(t, seq)
 
     def _identify(self, t: float) -> None:
         tracker = self._fact(Tracker)
