@@ -131,7 +131,7 @@ def test_decisions_carry_rule_facts_bindings_and_because(beams_kb):
     assert d.kind == "beyond_tolerance" and d.rule == "count_beyond_tolerance"
     assert d.because.startswith("The current model no longer matches this packet")
     assert {f["__type__"] for f in d.facts} == {"Packet", "Settings", "Tracker"}
-    assert d.bindings["h"] == pytest.approx(d.details["h"]) and d.bindings["tolerance"] == 2.0
+    assert d.bindings["h"] == pytest.approx(d.details["h"]) and d.bindings["tolerance"] == beams_kb.monitoring.tolerance
     json.dumps(d.to_dict())  # serializable for the event log
 
 
