@@ -1,4 +1,4 @@
-"""The cmr-kb app: one tab per job (Net, Identify, Control); later issues add Measure and Rules."""
+"""The cmr-kb app: one tab per job (Net, Identify, Control, Rules); the Measure tab comes later."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from cmr_kb.measure import ModalPacket
 from tui.control_view import ControlPane
 from tui.identify_view import IdentifyPane
 from tui.net_view import NetPane
+from tui.rules_view import RulesPane
 
 __all__ = ["CmrKbApp", "run_app"]
 
@@ -31,6 +32,7 @@ class CmrKbApp(App):
         ("n", "show_tab('net')", "Net"),
         ("i", "show_tab('identify')", "Identify"),
         ("c", "show_tab('control')", "Control"),
+        ("r", "show_tab('rules')", "Rules"),
         ("q", "quit", "Quit"),
     ]
 
@@ -50,9 +52,12 @@ class CmrKbApp(App):
                 yield IdentifyPane(self.kb, self.net, self.packet)
             with TabPane("Control", id="control"):
                 yield ControlPane(self.kb)
+            with TabPane("Rules", id="rules"):
+                yield RulesPane(self.kb)
         yield Footer()
 
-    _FOCUS = {"net": "#net-tree", "identify": "#packet-path", "control": "#design-model"}
+    _FOCUS = {"net": "#net-tree", "identify": "#packet-path", "control": "#design-model",
+              "rules": "#rule-files"}
 
     def on_mount(self) -> None:
         # Focus from the app, once: a pane that focused its own widget on mount

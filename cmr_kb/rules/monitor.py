@@ -92,6 +92,7 @@ class Monitor:
         self.engine.declare(Controller(model=model, since=-1e300))
         self._last_packet: ModalPacket | None = None
         self.last_fired: list[str] = []
+        self.last_agenda: list[str] = []
         self._logged = 0
 
     # -- facts -----------------------------------------------------------------------------
@@ -128,6 +129,10 @@ class Monitor:
         first_fired = len(self.engine.fired)
         self._logged = first
         self.engine.declare(Packet(seq=seq, t=t, h=h, status=status, reason=reason))
+        # The agenda the packet raises, before any rule fires (what the Rules screen shows).
+        added, removed = self.engine.get_activations()
+        self.engine.strategy.update_agenda(self.engine.agenda, added, removed)
+        self.last_agenda = [a.rule.__name__ for a in reversed(self.engine.agenda.activations)]
         self._run(t, seq)
         self._serve(t, seq)
         decisions = self.engine.decisions[first:]

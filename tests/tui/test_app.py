@@ -116,3 +116,41 @@ def test_control_tab_designs_in_a_worker(beams_kb):
             assert "not reachable from the actuators" in str(app.query_one("#design-summary").render())
 
     asyncio.run(scenario())
+
+
+def test_rules_tab_runs_rule_tests_and_the_monitor(tmp_path, beams_kb):
+    from pathlib import Path
+
+    rules_dir = Path(__file__).resolve().parents[1] / "rules"
+    spec = spec_for_frame(beams_kb, "ClMass")
+    r = modal_response(spec, 4)
+    packet = tmp_path / "p.json"
+    write_packet(ModalPacket(r.omega * 1.01, None, spec.sensors_x, r.shapes), packet)
+
+    async def scenario():
+        app = CmrKbApp(beams_kb)
+        async with app.run_test(size=(180, 60)) as pilot:
+            await pilot.press("r")
+            await pilot.pause()
+            app.query_one("#rule-files").value = str(rules_dir / "healthy.toml") + " " + str(rules_dir / "outlier.toml")
+            await pilot.click("#run-rule-tests")
+            await pilot.pause()
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            table = cells(app.query_one("#rule-test-table"))
+            assert [row[0] for row in table] == ["PASS", "PASS"]
+            assert "2 passed, 0 failed" in str(app.query_one("#rule-test-summary").render())
+            app.query_one("#monitor-packet").value = str(packet)
+            app.query_one("#why-not-rule").value = "request_identification"
+            for _ in range(3):
+                await pilot.click("#feed-packet")
+                await pilot.pause()
+            log = cells(app.query_one("#decision-log"))
+            assert [row[1] for row in log][:3] == ["beyond_tolerance"] * 3
+            assert "request_identification" in [row[1] for row in log]
+            assert "swap" in str(app.query_one("#monitor-status").render()) and \
+                "1 swap(s)" in str(app.query_one("#monitor-status").render())
+            assert "agenda: count_beyond_tolerance" in str(app.query_one("#agenda").render())
+            assert "suspicion_persists" in str(app.query_one("#why-not").render())
+
+    asyncio.run(scenario())
