@@ -284,3 +284,16 @@ def test_rules_list(capsys):
     rows = json.loads(out)
     assert code == 0 and {r["rule"] for r in rows} >= {"healthy", "request_identification", "defer_swap_for_dwell"}
     assert all(r["because"] for r in rows)
+
+
+@pytest.mark.parametrize("args,name", [(["kb", "check"], "kb.toml"), (["identify"], "p.json"),
+                                        (["rules", "test"], "t.toml")])
+def test_a_directory_or_binary_file_is_a_one_line_error(tmp_path, capsys, args, name):
+    folder = tmp_path / name
+    folder.mkdir()
+    code, _, err = run(capsys, *args, str(folder))
+    assert code == 2 and "is a directory" in err and len(err.strip().splitlines()) == 1
+    binary = tmp_path / ("b" + name)
+    binary.write_bytes(b"\xff\xfe\x00bad")
+    code, _, err = run(capsys, *args, str(binary))
+    assert code == 2 and "not UTF-8 text" in err

@@ -7,13 +7,13 @@ A JSON object with ``"model"`` (a frame name) and optional ``"parameters"``
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError, UnknownFrameError
+from cmr_kb.errors import InputFormatError, UnknownFrameError
+from cmr_kb.inputs import parse_json, read_input_text
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
 
@@ -34,16 +34,7 @@ class IdentifiedModel:
 def load_identified(path: str | Path, kb: KnowledgeBase) -> IdentifiedModel:
     """Read an identified-model JSON file and check it against ``kb``."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileNotFoundError(path, "identified-model file") from None
-    except (IsADirectoryError, UnicodeDecodeError) as exc:
-        raise InputFormatError(f"cannot read: {exc.__class__.__name__}", path) from None
-    try:
-        data: Any = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputFormatError(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
+    data: Any = parse_json(read_input_text(path, "identified-model file", InputFormatError), path, InputFormatError)
     if not isinstance(data, dict) or not isinstance(data.get("model"), str):
         raise InputFormatError("an identified model needs a \"model\" field naming a frame", path)
     if data["model"] not in kb.frames:

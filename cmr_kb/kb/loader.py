@@ -11,17 +11,16 @@ All problems found are reported together, each as ``file:line: message``.
 from __future__ import annotations
 
 import difflib
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import networkx as nx
 from pydantic import BaseModel, ValidationError
 
-from cmr_kb.errors import InputFileNotFoundError, KnowledgeFileError, Problem
+from cmr_kb.errors import KnowledgeFileError, Problem
 from cmr_kb.kb.frames import Frame, KnowledgeBase
 from cmr_kb.kb.schema import FrameSlots, KnowledgeHeader, MonitoringSettings
-from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
+from cmr_kb.kb.toml_lines import TomlLineIndex
 
 __all__ = ["load_knowledge", "parse_knowledge", "check_knowledge", "REQUIRED_MODEL_SLOTS"]
 
@@ -42,16 +41,10 @@ def load_knowledge(path: str | Path) -> KnowledgeBase:
         The file is not valid TOML or not a valid model space; the error holds
         one :class:`~cmr_kb.errors.Problem` per problem found.
     """
+    from cmr_kb.inputs import read_input_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileNotFoundError(path, "knowledge file") from None
-    except IsADirectoryError:
-        raise KnowledgeFileError(f"is a directory, not a knowledge file", path) from None
-    except UnicodeDecodeError as exc:
-        raise KnowledgeFileError(f"not UTF-8 text ({exc.reason})", path) from None
-    return parse_knowledge(text, path)
+    return parse_knowledge(read_input_text(path, "knowledge file", KnowledgeFileError), path)
 
 
 def check_knowledge(path: str | Path) -> list[Problem]:
@@ -65,18 +58,15 @@ def check_knowledge(path: str | Path) -> list[Problem]:
 
 def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     """Validate knowledge-file text; ``path`` is used only in messages."""
+    from cmr_kb.inputs import parse_toml
+
     where = str(path) if path is not None else "<knowledge>"
     index = TomlLineIndex.from_text(text)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        if index.duplicate_tables:
-            table, first, second = index.duplicate_tables[0]
-            name = ".".join(table)
-            what = f"duplicate frame '{table[1]}'" if table[0] == "frames" and len(table) == 2 else f"duplicate table [{name}]"
-            raise KnowledgeFileError(f"{what} (first declared at line {first})", where, second) from None
-        message = str(exc).split(" (at line")[0]
-        raise KnowledgeFileError(f"TOML syntax error: {message}", where, decode_error_line(str(exc))) from None
+    duplicates = [d for d in index.duplicate_tables if d[0][0] == "frames" and len(d[0]) == 2]
+    if duplicates:
+        table, first, second = duplicates[0]
+        raise KnowledgeFileError(f"duplicate frame '{table[1]}' (first declared at line {first})", where, second)
+    data, index = parse_toml(text, where, KnowledgeFileError)
 
     problems: list[Problem] = []
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -31,8 +30,9 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cmr_kb.errors import InputFileNotFoundError, PacketError
-from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
+from cmr_kb.errors import PacketError
+from cmr_kb.inputs import parse_json, parse_toml, read_input_text
+from cmr_kb.kb.toml_lines import TomlLineIndex
 
 __all__ = ["ModalPacket", "load_packet", "packet_from_mapping", "write_packet"]
 
@@ -209,27 +209,15 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
 def load_packet(path: str | Path) -> ModalPacket:
     """Read a packet from a ``.toml`` or ``.json`` file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileNotFoundError(path, "packet file") from None
-    except (IsADirectoryError, UnicodeDecodeError) as exc:
-        raise PacketError(f"cannot read packet: {exc.__class__.__name__}", path) from None
-    lines = None
-    if path.suffix.lower() == ".json":
-        try:
-            data = json.loads(text, parse_constant=lambda c: float(c))
-        except json.JSONDecodeError as exc:
-            raise PacketError(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
-    elif path.suffix.lower() == ".toml":
-        lines = TomlLineIndex.from_text(text)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise PacketError(f"TOML syntax error: {str(exc).split(' (at line')[0]}", path,
-                              decode_error_line(str(exc))) from None
-    else:
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".toml"):
         raise PacketError(f"unknown packet format '{path.suffix}' (use .toml or .json)", path)
+    text = read_input_text(path, "packet file", PacketError)
+    lines = None
+    if suffix == ".json":
+        data = parse_json(text, path, PacketError)
+    else:
+        data, lines = parse_toml(text, path, PacketError)
     return packet_from_mapping(data, path, lines)
 
 

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import difflib
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -47,9 +46,9 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError, KnowledgeFileError
+from cmr_kb.errors import InputFormatError, KnowledgeFileError
+from cmr_kb.inputs import parse_toml, read_input_text
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, MonitorRules
 from cmr_kb.rules.facts import FACT_TYPES, Controller, Packet, Settings, Tracker
 from cmr_kb.rules.monitor import Monitor
@@ -114,16 +113,7 @@ class RuleTestResult:
 def load_rule_test(path: str | Path) -> RuleTest:
     """Read and validate a rule-test file; errors name the file and line."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileNotFoundError(path, "rule test") from None
-    lines = TomlLineIndex.from_text(text)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFormatError(f"TOML syntax error: {str(exc).split(' (at line')[0]}", path,
-                               decode_error_line(str(exc))) from None
+    data, lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)
     try:
         test = RuleTest.model_validate(data)
     except ValidationError as exc:

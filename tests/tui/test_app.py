@@ -142,8 +142,10 @@ def test_rules_tab_runs_rule_tests_and_the_monitor(tmp_path, beams_kb):
             assert "2 passed, 0 failed" in str(app.query_one("#rule-test-summary").render())
             app.query_one("#monitor-packet").value = str(packet)
             app.query_one("#why-not-rule").value = "request_identification"
+            # Enter in the packet box feeds it (three quick clicks can merge into one multi-click).
+            app.query_one("#monitor-packet").focus()
             for _ in range(3):
-                await pilot.click("#feed-packet")
+                await pilot.press("enter")
                 await pilot.pause()
             log = cells(app.query_one("#decision-log"))
             assert [row[1] for row in log][:3] == ["beyond_tolerance"] * 3

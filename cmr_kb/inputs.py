@@ -1,0 +1,49 @@
+"""Reading users' input files: one place that turns I/O and syntax errors into located project errors."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from cmr_kb.errors import InputFileNotFoundError, _LocatedError
+from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
+
+__all__ = ["read_input_text", "parse_toml", "parse_json"]
+
+
+def read_input_text(path: str | Path, what: str, error: type[_LocatedError]) -> str:
+    """The text of ``path``; a missing file raises InputFileNotFoundError naming ``what``,
+    a directory or non-UTF-8 file raises ``error``."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, what) from None
+    except IsADirectoryError:
+        raise error(f"is a directory, not a {what}", path) from None
+    except UnicodeDecodeError as exc:
+        raise error(f"not UTF-8 text ({exc.reason})", path) from None
+
+
+def parse_toml(text: str, path: str | Path | None, error: type[_LocatedError]) -> tuple[dict, TomlLineIndex]:
+    """TOML data and its line index; a syntax error raises ``error`` at its line."""
+    lines = TomlLineIndex.from_text(text)
+    try:
+        return tomllib.loads(text), lines
+    except tomllib.TOMLDecodeError as exc:
+        if lines.duplicate_tables:
+            table, first, second = lines.duplicate_tables[0]
+            raise error(f"table [{'.'.join(table)}] is declared twice (first at line {first})", path,
+                        second) from None
+        message = str(exc).split(" (at line")[0]
+        raise error(f"TOML syntax error: {message}", path, decode_error_line(str(exc))) from None
+
+
+def parse_json(text: str, path: str | Path | None, error: type[_LocatedError]) -> Any:
+    """JSON data (NaN and Infinity are read as floats, for the validators to refuse)."""
+    try:
+        return json.loads(text, parse_constant=float)
+    except json.JSONDecodeError as exc:
+        raise error(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
