@@ -10,24 +10,29 @@ where Phi_a' maps the actuator inputs to modal forces.  The design model stays
 in modal coordinates: a beam in physical coordinates is badly conditioned
 (cond(A) ~ 1e8 for 10 elements) and its Lyapunov solutions lose digits.
 
-Instrumentation:
-
-- :class:`PointForce` at x: modal force phi_i(x) f [N].
-- :class:`MomentPair` between x1 and x2 (a piezo patch: equal and opposite
-  moments at its ends): modal force (phi_i'(x2) - phi_i'(x1)) M [N m].
-- :class:`Displacement`, :class:`Velocity` at x: y = phi(x) eta [m], phi(x) eta_dot [m/s], Eq. (9).
-- :class:`MomentRate` over [x1, x2]: y = P (phi'(x2) - phi'(x1)) eta_dot, the
-  difference of the slope rates over the sensor length, Eq. (63) [rad/s].
+The instrumentation types live in :mod:`cmr_kb.structures.instruments`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import Sequence
 
 import numpy as np
 
 from cmr_kb.errors import DesignError
+from cmr_kb.structures.instruments import (
+    Acceleration,
+    Actuator,
+    actuator_coefficients,
+    sensor_coefficients,
+    Displacement,
+    MomentPair,
+    MomentRate,
+    PointForce,
+    Sensor,
+    Velocity,
+)
 from cmr_kb.structures.modal import ModalSolution
 
 __all__ = [
@@ -36,6 +41,7 @@ __all__ = [
     "Displacement",
     "Velocity",
     "MomentRate",
+    "Acceleration",
     "Actuator",
     "Sensor",
     "ModalStateSpace",
@@ -45,63 +51,6 @@ __all__ = [
 ]
 
 SENSING_SCHEMES = ("disp-vel", "moment-rate")
-
-
-@dataclass(frozen=True)
-class PointForce:
-    """A point force actuator at x [m]; input in N."""
-
-    x: float
-
-    def label(self) -> str:
-        return f"force@{self.x:g}"
-
-
-@dataclass(frozen=True)
-class MomentPair:
-    """Equal and opposite moments at x1 and x2 [m] (a piezo patch); input in N m."""
-
-    x1: float
-    x2: float
-
-    def label(self) -> str:
-        return f"moment[{self.x1:g},{self.x2:g}]"
-
-
-@dataclass(frozen=True)
-class Displacement:
-    """Displacement sensor at x [m]; output in m."""
-
-    x: float
-
-    def label(self) -> str:
-        return f"w@{self.x:g}"
-
-
-@dataclass(frozen=True)
-class Velocity:
-    """Velocity sensor at x [m]; output in m/s."""
-
-    x: float
-
-    def label(self) -> str:
-        return f"w'@{self.x:g}"
-
-
-@dataclass(frozen=True)
-class MomentRate:
-    """Moment-rate sensor over [x1, x2] [m]: P times the difference of the slope rates, Eq. (63)."""
-
-    x1: float
-    x2: float
-    P: float = 1.0
-
-    def label(self) -> str:
-        return f"mrate[{self.x1:g},{self.x2:g}]"
-
-
-Actuator = Union[PointForce, MomentPair]
-Sensor = Union[Displacement, Velocity, MomentRate]
 
 
 @dataclass(frozen=True)
@@ -199,30 +148,21 @@ def modal_state_space(solution: ModalSolution, actuators: Sequence[Actuator], se
     A = np.block([[np.zeros((n, n)), np.eye(n)],
                   [-np.diag(omega**2), -np.diag(2 * zeta_v * omega)]])
 
-    def w(x):
-        return solution.displacement_at([x])[0, :n]
-
-    def slope(x):
-        return solution.slope_at([x])[0, :n]
-
     B = np.zeros((2 * n, len(actuators)))
     for j, act in enumerate(actuators):
-        if isinstance(act, PointForce):
-            B[n:, j] = w(act.x)
-        elif isinstance(act, MomentPair):
-            B[n:, j] = slope(act.x2) - slope(act.x1)
-        else:
-            raise DesignError(f"unknown actuator {act!r}")
+        try:
+            B[n:, j] = actuator_coefficients(solution, act, n)
+        except TypeError as exc:
+            raise DesignError(str(exc)) from None
     C = np.zeros((len(sensors), 2 * n))
     for i, sen in enumerate(sensors):
-        if isinstance(sen, Displacement):
-            C[i, :n] = w(sen.x)
-        elif isinstance(sen, Velocity):
-            C[i, n:] = w(sen.x)
-        elif isinstance(sen, MomentRate):
-            C[i, n:] = sen.P * (slope(sen.x2) - slope(sen.x1))
-        else:
-            raise DesignError(f"unknown sensor {sen!r}")
+        try:
+            coef, order = sensor_coefficients(solution, sen, n)
+        except TypeError as exc:
+            raise DesignError(str(exc)) from None
+        if order == 2:
+            raise DesignError("acceleration sensors need a feedthrough term; use velocity or displacement for design")
+        C[i, order * n:(order + 1) * n] = coef
     return ModalStateSpace(A, B, C, omega.copy(), zeta_v, tuple(actuators), tuple(sensors), solution)
 
 

@@ -38,6 +38,8 @@ from typing import Iterable
 import numpy as np
 from numpy.typing import ArrayLike
 
+from cmr_kb.structures.mac import mac, mac_matrix
+
 __all__ = [
     "Weights",
     "Evaluation",
@@ -85,25 +87,6 @@ class Evaluation:
     frequency_terms: tuple[float, ...]
     shape_terms: tuple[float, ...]
     mac: tuple[float, ...]
-
-
-def mac(u: ArrayLike, v: ArrayLike) -> float:
-    """Modal assurance criterion of two real shape vectors, in [0, 1]."""
-    u = np.asarray(u, dtype=float)
-    v = np.asarray(v, dtype=float)
-    den = float(u @ u) * float(v @ v)
-    return 0.0 if den == 0 else float((u @ v) ** 2 / den)
-
-
-def mac_matrix(U: ArrayLike, V: ArrayLike) -> np.ndarray:
-    """MAC of every row of U against every row of V, shape (len(U), len(V))."""
-    U = np.asarray(U, dtype=float)
-    V = np.asarray(V, dtype=float)
-    num = (U @ V.T) ** 2
-    den = np.outer(np.einsum("ij,ij->i", U, U), np.einsum("ij,ij->i", V, V))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(den > 0, num / den, 0.0)
-    return np.clip(out, 0.0, 1.0)
 
 
 def frequency_error(model_omega: ArrayLike, measured_omega: ArrayLike) -> np.ndarray:

@@ -214,6 +214,8 @@ def _positions(slots) -> list[tuple[str, list[float]]]:
     for slot in ("sensors_x", "actuators_x", "supports"):
         if slot in slots:
             out.append((slot, list(slots[slot].value)))
+    if "excitation_x" in slots:
+        out.append(("excitation_x", [slots["excitation_x"].value]))
     for slot in ("masses", "springs"):
         if slot in slots:
             out.append((slot, [item["x"] for item in slots[slot].value]))

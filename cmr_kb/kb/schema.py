@@ -20,6 +20,7 @@ slot                   unit         meaning
 ``elements``           --           number of finite elements
 ``sensors_x``          m            sensor positions
 ``actuators_x``        m            actuator positions
+``excitation_x``       m            where a modal test applies its force (shaker or hammer)
 =====================  ===========  ==================================================
 
 Frames are closed models (``extra="forbid"``): a misspelled slot is an error.
@@ -71,6 +72,7 @@ SLOT_UNITS: dict[str, str] = {
     "elements": "",
     "sensors_x": "m",
     "actuators_x": "m",
+    "excitation_x": "m",
 }
 
 
@@ -117,6 +119,7 @@ class FrameSlots(_Closed):
     elements: Annotated[int, Field(ge=1, le=2000)] | None = None
     sensors_x: Annotated[list[Finite], Field(min_length=1)] | None = None
     actuators_x: list[Finite] | None = None
+    excitation_x: Finite | None = None
 
     @field_validator("elements", mode="before")
     @classmethod

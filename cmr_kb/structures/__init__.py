@@ -16,11 +16,34 @@ from cmr_kb.structures.modal import (
     modal_response,
     solve_modes,
 )
+from cmr_kb.structures.instruments import (
+    Acceleration,
+    Actuator,
+    Displacement,
+    MomentPair,
+    MomentRate,
+    PointForce,
+    Sensor,
+    Velocity,
+    actuator_coefficients,
+    sensor_coefficients,
+)
+from cmr_kb.structures.mac import mac, mac_matrix
 from cmr_kb.structures.describe import PHYSICS_DEFAULTS, describe_frame, describe_modes
 from cmr_kb.structures.spec import ENDS, BeamSpec, spec_for_frame
 
 __all__ = [
     "ENDS",
+    "Acceleration",
+    "Actuator",
+    "Displacement",
+    "MomentPair",
+    "MomentRate",
+    "PointForce",
+    "Sensor",
+    "Velocity",
+    "actuator_coefficients",
+    "sensor_coefficients",
     "PHYSICS_DEFAULTS",
     "RIGID_BODY_TOLERANCE",
     "BeamAssembly",
@@ -35,6 +58,8 @@ __all__ = [
     "element_stiffness",
     "hermite_shape",
     "locate",
+    "mac",
+    "mac_matrix",
     "modal_response",
     "solve_modes",
     "spec_for_frame",

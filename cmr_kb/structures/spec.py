@@ -49,6 +49,8 @@ class BeamSpec:
         Modal damping ratio zeta of every mode.
     sensors_x, actuators_x : tuple of float
         Positions [m].
+    excitation_x : float or None
+        Where a modal test applies its force [m].
     """
 
     length: float
@@ -69,6 +71,7 @@ class BeamSpec:
     damping_ratio: float = 0.0
     sensors_x: tuple[float, ...] = ()
     actuators_x: tuple[float, ...] = ()
+    excitation_x: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("length", "EI", "rhoA"):

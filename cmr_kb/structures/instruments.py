@@ -1,0 +1,113 @@
+"""Instrumentation of a beam: actuators and sensors, and their modal coefficients.
+
+- :class:`PointForce` at x: modal force phi_i(x) f [N].
+- :class:`MomentPair` between x1 and x2 (a piezo patch: equal and opposite
+  moments at its ends): modal force (phi_i'(x2) - phi_i'(x1)) M [N m].
+- :class:`Displacement`, :class:`Velocity`, :class:`Acceleration` at x:
+  phi(x) times eta, eta_dot or eta_ddot [m, m/s, m/s^2], Eq. (9).
+- :class:`MomentRate` over [x1, x2]: P (phi'(x2) - phi'(x1)) eta_dot, the
+  difference of the slope rates over the sensor length, Eq. (63) [rad/s].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+
+from cmr_kb.structures.modal import ModalSolution
+
+__all__ = ["PointForce", "MomentPair", "Displacement", "Velocity", "Acceleration", "MomentRate", "Actuator",
+           "Sensor", "actuator_coefficients", "sensor_coefficients"]
+
+
+@dataclass(frozen=True)
+class PointForce:
+    """A point force actuator at x [m]; input in N."""
+
+    x: float
+
+    def label(self) -> str:
+        return f"force@{self.x:g}"
+
+
+@dataclass(frozen=True)
+class MomentPair:
+    """Equal and opposite moments at x1 and x2 [m] (a piezo patch); input in N m."""
+
+    x1: float
+    x2: float
+
+    def label(self) -> str:
+        return f"moment[{self.x1:g},{self.x2:g}]"
+
+
+@dataclass(frozen=True)
+class Displacement:
+    """Displacement sensor at x [m]; output in m."""
+
+    x: float
+
+    def label(self) -> str:
+        return f"w@{self.x:g}"
+
+
+@dataclass(frozen=True)
+class Velocity:
+    """Velocity sensor at x [m]; output in m/s."""
+
+    x: float
+
+    def label(self) -> str:
+        return f"w'@{self.x:g}"
+
+
+@dataclass(frozen=True)
+class MomentRate:
+    """Moment-rate sensor over [x1, x2] [m]: P times the difference of the slope rates, Eq. (63)."""
+
+    x1: float
+    x2: float
+    P: float = 1.0
+
+    def label(self) -> str:
+        return f"mrate[{self.x1:g},{self.x2:g}]"
+
+
+@dataclass(frozen=True)
+class Acceleration:
+    """Acceleration sensor at x [m]; output in m/s^2."""
+
+    x: float
+
+    def label(self) -> str:
+        return f"w''@{self.x:g}"
+
+
+Actuator = Union[PointForce, MomentPair]
+Sensor = Union[Displacement, Velocity, Acceleration, MomentRate]
+
+
+
+
+def actuator_coefficients(solution: ModalSolution, actuator: Actuator, n: int) -> np.ndarray:
+    """Modal force per unit input of an actuator, for the first n modes."""
+    if isinstance(actuator, PointForce):
+        return solution.displacement_at([actuator.x])[0, :n]
+    if isinstance(actuator, MomentPair):
+        return solution.slope_at([actuator.x2])[0, :n] - solution.slope_at([actuator.x1])[0, :n]
+    raise TypeError(f"unknown actuator {actuator!r}")
+
+
+def sensor_coefficients(solution: ModalSolution, sensor: Sensor, n: int) -> tuple[np.ndarray, int]:
+    """Modal coefficients of a sensor and the time derivative of eta it reads (0, 1 or 2)."""
+    if isinstance(sensor, Displacement):
+        return solution.displacement_at([sensor.x])[0, :n], 0
+    if isinstance(sensor, Velocity):
+        return solution.displacement_at([sensor.x])[0, :n], 1
+    if isinstance(sensor, Acceleration):
+        return solution.displacement_at([sensor.x])[0, :n], 2
+    if isinstance(sensor, MomentRate):
+        return sensor.P * (solution.slope_at([sensor.x2])[0, :n] - solution.slope_at([sensor.x1])[0, :n]), 1
+    raise TypeError(f"unknown sensor {sensor!r}")
