@@ -59,9 +59,39 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--modes", type=int, default=None, metavar="N", help="number of modes (default: NM)")
     modes.add_argument("--json", action="store_true", help="print JSON")
 
-    ident = sub.add_parser("identify", help="find the model that best matches a modal packet")
+    sim = sub.add_parser("simulate", help="simulate a modal test of a plant made from a frame")
+    _kb_option(sim, top=False)
+    sim.add_argument("frame", help="frame the plant is made from")
+    sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
+                     help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
+    sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
+    sim.add_argument("--damping", type=float, default=None, help="modal damping ratio of the plant")
+    sim.add_argument("--excitation", choices=("impulse", "random", "burst", "sweep"), default="random")
+    sim.add_argument("--duration", type=float, default=None, metavar="S", help="record length [s]")
+    sim.add_argument("--fs", type=float, default=None, metavar="HZ", help="sample rate [Hz]")
+    sim.add_argument("--noise", type=float, default=0.0, metavar="LEVEL", help="sensor noise, fraction of RMS")
+    sim.add_argument("--sensor", choices=("acceleration", "velocity", "displacement"), default="acceleration")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz")
+    sim.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    frf = sub.add_parser("frf", help="estimate FRFs from time data")
+    frf.add_argument("data", type=Path, help="time data, .npz")
+    frf.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz")
+    frf.add_argument("--estimator", choices=("H1", "H2"), default="H1")
+    frf.add_argument("--nperseg", type=int, default=None, help="samples per Welch segment")
+    frf.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    modal = sub.add_parser("modal", help="extract modes from time data or FRFs into a modal packet")
+    modal.add_argument("data", type=Path, help="time data or FRFs, .npz")
+    modal.add_argument("-o", "--output", type=Path, required=True, metavar="PACKET.toml|.json")
+    modal.add_argument("--modes", type=int, default=None, metavar="N", help="modes to keep (default all found)")
+    modal.add_argument("--fmax", type=float, default=None, metavar="HZ", help="upper end of the band")
+    modal.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    ident = sub.add_parser("identify", help="find the model that best matches a modal packet or a measurement")
     _kb_option(ident, top=False)
-    ident.add_argument("packet", type=Path, help="modal packet, .toml or .json")
+    ident.add_argument("packet", type=Path, help="modal packet (.toml, .json) or time data / FRFs (.npz)")
     ident.add_argument("--search", choices=("best-first", "astar", "exhaustive"), default="best-first")
     ident.add_argument("--json", action="store_true", help="print JSON")
 
@@ -221,7 +251,13 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from cmr_kb.measure import load_packet
 
     kb = _load(args)
-    packet = load_packet(args.packet)
+    if args.packet.suffix.lower() == ".npz":
+        from cmr_kb.measure import modal_analysis, read_measurement
+
+        _, extraction = modal_analysis(read_measurement(args.packet))
+        packet = extraction.packet(kb.header.modes, source=str(args.packet))
+    else:
+        packet = load_packet(args.packet)
     result = identify_model(kb, packet, args.search)
     if args.json:
         _print_json(result.to_dict())
@@ -367,6 +403,86 @@ def _cmd_log_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_overrides(items: list[str]) -> dict[str, float]:
+    out = {}
+    for item in items:
+        slot, sep, value = item.partition("=")
+        try:
+            out[slot.strip()] = float(value)
+        except ValueError:
+            raise CmrKbError(f"--set {item!r}: expected SLOT=NUMBER") from None
+        if not sep:
+            raise CmrKbError(f"--set {item!r}: expected SLOT=NUMBER")
+    return out
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from cmr_kb.kb import FrameSlots
+    from cmr_kb.measure import simulate_test, write_measurement
+
+    kb = _load(args)
+    kb.frame(args.frame)
+    overrides = _parse_overrides(args.overrides)
+    for slot in overrides:
+        if slot not in FrameSlots.model_fields or slot in ("is_a", "doc"):
+            raise CmrKbError(f"--set: unknown slot '{slot}'")
+    if args.noise < 0 or (args.damping is not None and not 0 <= args.damping < 1):
+        raise CmrKbError("--noise must be >= 0 and --damping in [0, 1)")
+    data = simulate_test(kb, args.frame, overrides, args.elements, args.damping, args.excitation, args.duration,
+                         args.fs, args.noise, args.seed, args.sensor)
+    write_measurement(data, args.output)
+    summary = {"output": str(args.output), "fs": data.fs, "samples": len(data.force),
+               "duration_s": len(data.force) / data.fs, "sensors_x": list(data.sensors_x),
+               "sensor_kind": data.sensor_kind, "excitation_x": data.excitation_x}
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"wrote {args.output}: {summary['samples']} samples at {data.fs:g} Hz ({summary['duration_s']:.1f} s), "
+              f"{len(data.sensors_x)} {data.sensor_kind} sensors, force at x = {data.excitation_x:g} m")
+    return 0
+
+
+def _cmd_frf(args: argparse.Namespace) -> int:
+    from cmr_kb.measure import FRFData, estimate_frf, read_measurement, write_measurement
+
+    data = read_measurement(args.data)
+    if isinstance(data, FRFData):
+        raise CmrKbError(f"{args.data}: already holds FRFs")
+    frf = estimate_frf(data, args.estimator, args.nperseg)
+    write_measurement(frf, args.output)
+    summary = {"output": str(args.output), "lines": len(frf.f), "df_hz": frf.df, "estimator": frf.estimator,
+               "mean_coherence": float(frf.coherence.mean())}
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"wrote {args.output}: {frf.estimator}, {len(frf.f)} lines, df = {frf.df:.4g} Hz, "
+              f"mean coherence {summary['mean_coherence']:.3f}")
+    return 0
+
+
+def _cmd_modal(args: argparse.Namespace) -> int:
+    from cmr_kb.measure import modal_analysis, read_measurement, write_packet
+
+    if args.output.suffix.lower() not in (".toml", ".json"):
+        raise CmrKbError(f"{args.output}: a packet is .toml or .json")
+    _, extraction = modal_analysis(read_measurement(args.data), fmax=args.fmax)
+    packet = extraction.packet(args.modes, source=str(args.data))
+    write_packet(packet, args.output)
+    rows = [{"frequency_hz": m.frequency_hz, "damping": m.damping, "mpc": m.mpc, "coherence": m.coherence,
+             "neighbour_mac": nm} for m, nm in zip(extraction.modes, extraction.neighbour_mac)]
+    if args.json:
+        _print_json({"output": str(args.output), "modes": rows, "warnings": extraction.warnings})
+        return 0
+    for warning in extraction.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(f"{'mode':>4} {'f [Hz]':>10} {'zeta':>8} {'MPC':>6} {'coh':>6} {'MACn':>6}")
+    for i, r in enumerate(rows, start=1):
+        print(f"{i:>4} {r['frequency_hz']:>10.4f} {r['damping']:>8.5f} {r['mpc']:>6.3f} {r['coherence']:>6.3f} "
+              f"{r['neighbour_mac']:>6.3f}")
+    print(f"wrote {args.output}")
+    return 0
+
+
 def _cmd_tui(args: argparse.Namespace) -> int:
     from tui.app import run_app
 
@@ -387,6 +503,9 @@ _COMMANDS = {
     ("kb", "order"): _cmd_kb_order,
     ("modes", None): _cmd_modes,
     ("identify", None): _cmd_identify,
+    ("simulate", None): _cmd_simulate,
+    ("frf", None): _cmd_frf,
+    ("modal", None): _cmd_modal,
     ("design", None): _cmd_design,
     ("rules", "test"): _cmd_rules_test,
     ("rules", "list"): _cmd_rules_list,

@@ -297,3 +297,33 @@ def test_a_directory_or_binary_file_is_a_one_line_error(tmp_path, capsys, args, 
     binary.write_bytes(b"\xff\xfe\x00bad")
     code, _, err = run(capsys, *args, str(binary))
     assert code == 2 and "not UTF-8 text" in err
+
+
+def test_simulate_frf_modal_identify_through_the_command(tmp_path, capsys):
+    t = tmp_path / "t.npz"
+    code, out, _ = run(capsys, "simulate", "SprgSupp", "--set", "EI=8.27", "--damping", "0.01", "--noise", "0.1",
+                       "-o", str(t), "--json")
+    assert code == 0 and json.loads(out)["excitation_x"] == 0.4
+    f = tmp_path / "f.npz"
+    code, out, _ = run(capsys, "frf", str(t), "-o", str(f), "--nperseg", str(2**15), "--json")
+    assert code == 0 and json.loads(out)["estimator"] == "H1"
+    packet = tmp_path / "p.json"
+    code, out, _ = run(capsys, "modal", str(t), "-o", str(packet), "--modes", "4", "--json")
+    modes = json.loads(out)["modes"]
+    assert code == 0 and len(modes) == 4 and all(m["mpc"] > 0.99 for m in modes)
+    for source in (t, packet):
+        code, out, _ = run(capsys, "identify", str(source), "--json")
+        assert code == 0 and json.loads(out)["model"] == "SprgSupp"
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["simulate", "ClFree", "--set", "EJ=3", "-o", "x.npz"], "--set: unknown slot 'EJ'"),
+    (["simulate", "ClFree", "--set", "EI", "-o", "x.npz"], "expected SLOT=NUMBER"),
+    (["frf", "missing.npz", "-o", "f.npz"], "missing.npz: measurement file not found"),
+    (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml or .json"),
+])
+def test_measurement_commands_refuse_bad_input(tmp_path, monkeypatch, capsys, args, fragment):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, *args)
+    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.npz").exists()

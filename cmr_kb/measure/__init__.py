@@ -1,5 +1,35 @@
-"""Measured data: modal packets (plant simulation and FRF estimation come later)."""
+"""Measured data: plants, test simulation, excitation, FRF estimation, modal extraction, files, packets."""
 
+from cmr_kb.measure.excitation import EXCITATIONS, add_noise, excitation
+from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, extract_modes
+from cmr_kb.measure.files import read_measurement, write_measurement
+from cmr_kb.measure.frf import FRFData, estimate_frf, resolution_warning
 from cmr_kb.measure.packet import ModalPacket, load_packet, packet_from_mapping, write_packet
+from cmr_kb.measure.pipeline import modal_analysis, simulate_test
+from cmr_kb.measure.plant import SENSOR_KINDS, Plant, make_plant
+from cmr_kb.measure.simulate import TimeData, simulate_plant
 
-__all__ = ["ModalPacket", "load_packet", "packet_from_mapping", "write_packet"]
+__all__ = [
+    "EXCITATIONS",
+    "SENSOR_KINDS",
+    "ExtractedMode",
+    "FRFData",
+    "ModalExtraction",
+    "ModalPacket",
+    "Plant",
+    "TimeData",
+    "add_noise",
+    "estimate_frf",
+    "excitation",
+    "extract_modes",
+    "load_packet",
+    "make_plant",
+    "modal_analysis",
+    "packet_from_mapping",
+    "read_measurement",
+    "resolution_warning",
+    "simulate_plant",
+    "simulate_test",
+    "write_measurement",
+    "write_packet",
+]

@@ -4,10 +4,11 @@ Peaks of the sensor-summed |H|^2 of the FRFs as measured locate the modes.
 Around each peak, every sensor's FRF, turned into a receptance (displacement
 per force), is fitted jointly with one mode and a residual constant,
 
-    H_s(w) = A_s / (w_r^2 - w^2 + 2 j zeta w_r w) + C_s,
+    H_s(w) = A_s / (w_r^2 - w^2 + 2 j zeta w_r w) + C_s + D_s (w / w_r)^2,
 
-with w_r and zeta shared by all sensors.  For fixed (w_r, zeta) the residues
-A_s and C_s follow by linear least squares, so only the two modal parameters
+with w_r and zeta shared by all sensors; C_s + D_s (w / w_r)^2 stands for the
+other modes over the window.  For fixed (w_r, zeta) the residues A_s, C_s and
+D_s follow by linear least squares, so only the two modal parameters
 are searched (variable projection).  This is the least-squares form of the
 classical circle fit: near resonance each mode traces a circle in the Nyquist
 plane, and the fit finds it from all sensors at once.
@@ -81,8 +82,10 @@ def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float):
 
     def solve(params):
         wr, z = params
-        basis = np.stack([1.0 / (wr**2 - w**2 + 2j * z * wr * w), np.ones_like(w, dtype=complex)], axis=1)
-        coef, *_ = np.linalg.lstsq(basis, H.T, rcond=None)  # (2, p)
+        # One mode, and the other modes as a residual C + D (w / w_r)^2 over the window.
+        basis = np.stack([1.0 / (wr**2 - w**2 + 2j * z * wr * w), np.ones_like(w, dtype=complex),
+                          (w / wr) ** 2 + 0j], axis=1)
+        coef, *_ = np.linalg.lstsq(basis, H.T, rcond=None)  # (3, p)
         return coef, H.T - basis @ coef
 
     def residual(params):
@@ -159,7 +162,9 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
             shape = shape / scale * np.sign(shape[a] or 1.0)
         else:
             shape = shape / (np.linalg.norm(shape) or 1.0)
-        coh = float(np.min(frf.coherence[:, win]))
+        # Coherence at the resonance line, the sensor mean: anti-resonances in the
+        # window have low coherence by nature and say nothing about the mode.
+        coh = float(frf.coherence[:, p].mean())
         modes.append(ExtractedMode(wr / (2 * np.pi), zeta, shape, mpc, coh))
         message = resolution_warning(frf.df, wr / (2 * np.pi), zeta)
         if message and not warnings:

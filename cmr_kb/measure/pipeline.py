@@ -1,0 +1,59 @@
+"""The measurement path end to end: plant -> signals -> FRFs -> modes -> packet."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from cmr_kb.errors import ModelError
+from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.measure.excitation import add_noise, excitation
+from cmr_kb.measure.extraction import ModalExtraction, extract_modes
+from cmr_kb.measure.frf import FRFData, estimate_frf
+from cmr_kb.measure.plant import make_plant
+from cmr_kb.measure.simulate import TimeData, simulate_plant
+
+__all__ = ["simulate_test", "modal_analysis"]
+
+
+def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | None = None,
+                  elements: int | None = None, damping_ratio: float | None = None,
+                  kind: str = "random", duration: float | None = None, fs: float | None = None,
+                  noise: float = 0.0, seed: int = 0, sensor: str = "acceleration") -> TimeData:
+    """Simulate a modal test of a plant made from ``frame``.
+
+    Defaults choose the test from the plant: ``fs`` = 2.56 x the fourth elastic
+    frequency, ``duration`` = 4.5 segments of 10 / (half-power bandwidth of the
+    first mode) seconds, so the FRF resolution is a tenth of that bandwidth.
+    """
+    plant = make_plant(kb, frame, overrides, elements, damping_ratio, sensor)
+    sol = plant.solution
+    elastic = sol.omega[sol.rigid_body_modes:] / (2 * np.pi)
+    if elastic.size == 0:
+        raise ModelError("the plant has no elastic mode")
+    fs = fs or max(32.0, 2.56 * float(elastic[min(3, elastic.size - 1)]))
+    zeta = max(plant.spec.damping_ratio, 1e-4)
+    if duration is None:
+        duration = 4.5 * 10 / (2 * zeta * float(elastic[0]))
+    if not (fs > 0 and duration > 0):
+        raise ModelError("fs and duration must be positive")
+    force = excitation(kind, fs, duration, seed=seed)
+    data = simulate_plant(plant, force, fs)
+    if noise:
+        rng = np.random.default_rng(seed + 1)
+        data = TimeData(data.fs, data.force, add_noise(data.responses, noise, rng), data.sensors_x,
+                        data.sensor_kind, data.excitation_x)
+    return data
+
+
+def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimator: str = "H1",
+                   nperseg: int | None = None, fmax: float | None = None) -> tuple[FRFData, ModalExtraction]:
+    """FRFs (when given time data) and the modes in them."""
+    if isinstance(data, TimeData):
+        if nperseg is None:
+            nperseg = int(len(data.force) / 4.5 * 2 / 2)  # 4.5 half-overlapping segments: 8 averages
+        frf = estimate_frf(data, estimator, nperseg)
+    else:
+        frf = data
+    return frf, extract_modes(frf, fmax=fmax)

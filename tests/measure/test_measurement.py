@@ -1,0 +1,146 @@
+"""The measurement path: plant, exact simulation, FRFs, modal extraction, files."""
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from cmr_kb.errors import InputFormatError, ModelError
+from cmr_kb.identify import identify_model, mac
+from cmr_kb.measure import (
+    FRFData,
+    TimeData,
+    estimate_frf,
+    excitation,
+    make_plant,
+    modal_analysis,
+    read_measurement,
+    resolution_warning,
+    simulate_plant,
+    simulate_test,
+    write_measurement,
+)
+
+
+def test_simulation_reaches_the_static_deflection(beams_kb):
+    # A constant force at a on a cantilever: w(L) = F a^2 (3L - a) / (6 EI) once the motion has decayed.
+    plant = make_plant(beams_kb, "ClFree", sensor="displacement", excitation_x=0.9)
+    data = simulate_plant(plant, np.ones(80_000), fs=200.0)
+    assert data.responses[-1, -1] == pytest.approx(0.9**2 * (3 - 0.9) / (6 * 7.875), rel=1e-3)
+
+
+def test_simulation_is_exact_against_the_matrix_exponential(beams_kb):
+    # One mode under a zero-order-hold input, against an independent expm stepping of its state.
+    import scipy.linalg
+
+    plant = make_plant(beams_kb, "ClFree", elements=4, sensor="displacement", excitation_x=1.0)
+    fs = 50.0
+    force = excitation("random", fs, 4.0, seed=3)
+    data = simulate_plant(plant, force, fs)
+    sol = plant.solution
+    keep = sol.omega < 2 * np.pi * 0.45 * fs
+    n = sol.omega.shape[0]
+    b = sol.displacement_at([1.0])[0]
+    c = sol.displacement_at([plant.sensors_x[-1]])[0]
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -np.diag(sol.omega**2)
+    A[n:, n:] = -np.diag(2 * 0.01 * sol.omega)
+    B = np.concatenate([np.zeros(n), b * keep])
+    M = np.zeros((2 * n + 1, 2 * n + 1))
+    M[:2 * n, :2 * n] = A
+    M[:2 * n, -1] = B
+    E = scipy.linalg.expm(M / fs)
+    z = np.zeros(2 * n)
+    ref = []
+    for fk in force:
+        ref.append(c @ z[:n])
+        z = E[:2 * n, :2 * n] @ z + E[:2 * n, -1] * fk
+    ref = np.array(ref)
+    assert np.max(np.abs(data.responses[-1] - ref)) < 1e-9 * np.max(np.abs(ref))
+
+
+def test_h1_of_a_known_filter():
+    # y = a linear filter of f: H1 must give the filter's frequency response where coherence is 1.
+    fs = 100.0
+    f = excitation("random", fs, 200.0, seed=1)
+    b, a = scipy.signal.butter(2, 10.0, fs=fs)
+    y = scipy.signal.lfilter(b, a, f)
+    data = TimeData(fs, f, y[None, :], (1.0,), "displacement", 1.0)
+    frf = estimate_frf(data, "H1", nperseg=1024)
+    _, h = scipy.signal.freqz(b, a, worN=frf.f, fs=fs)
+    band = (frf.f > 1) & (frf.f < 30)
+    np.testing.assert_allclose(frf.H[0, band], h[band], rtol=0.02, atol=1e-3)
+    assert frf.coherence[0, band].min() > 0.99
+    h2 = estimate_frf(data, "H2", nperseg=1024)
+    np.testing.assert_allclose(h2.H[0, band], h[band], rtol=0.02, atol=1e-3)
+
+
+def test_every_shipped_model_as_plant_gives_accurate_modes(beams_kb):
+    """Done-when: every candidate as the plant (4x elements, 1% damping), random
+    excitation, 10% sensor noise: first three frequencies within 1%, damping within 15%,
+    MAC above 0.95 against the plant's true modes at the sensors."""
+    for frame in beams_kb.candidates():
+        data = simulate_test(beams_kb, frame, damping_ratio=0.01, noise=0.10, seed=5)
+        _, extraction = modal_analysis(data)
+        plant = make_plant(beams_kb, frame, damping_ratio=0.01)
+        sol = plant.solution
+        r = sol.rigid_body_modes
+        true_f = sol.omega[r:r + 3] / (2 * np.pi)
+        true_shapes = sol.displacement_at(list(plant.sensors_x))[:, r:r + 3].T
+        assert len(extraction.modes) >= 3, frame
+        for i in range(3):
+            m = extraction.modes[i]
+            assert m.frequency_hz == pytest.approx(true_f[i], rel=0.01), (frame, i)
+            assert m.damping == pytest.approx(0.01, rel=0.15), (frame, i)
+            assert mac(m.shape, true_shapes[i]) > 0.95, (frame, i)
+        assert extraction.warnings == []
+
+
+@pytest.mark.parametrize("ei_factor", [1.0, 1.05])
+def test_simulate_modal_identify_returns_the_true_form(beams_kb, beams_net, ei_factor):
+    for frame in beams_kb.candidates():
+        data = simulate_test(beams_kb, frame, {"EI": 7.875 * ei_factor}, damping_ratio=0.01, noise=0.10, seed=7)
+        _, extraction = modal_analysis(data)
+        result = identify_model(beams_kb, extraction.packet(beams_kb.header.modes), net=beams_net)
+        assert result.model == frame, (frame, ei_factor)
+
+
+def test_driving_point_scaling_gives_mass_normalized_shapes(beams_kb):
+    data = simulate_test(beams_kb, "ClSupp", damping_ratio=0.01, seed=2)  # no noise
+    _, extraction = modal_analysis(data)
+    plant = make_plant(beams_kb, "ClSupp", damping_ratio=0.01)
+    true = plant.solution.displacement_at(list(plant.sensors_x))[:, :3].T
+    for i in range(3):
+        shape = extraction.modes[i].shape
+        sign = np.sign(shape @ true[i])
+        # Unit modal mass from the driving-point residue, to 5% of the shape's peak (measured: 0.3-3.8%).
+        assert np.max(np.abs(sign * shape - true[i])) < 0.05 * np.abs(true[i]).max()
+
+
+def test_resolution_warning():
+    assert resolution_warning(0.01, 2.0, 0.01) is not None  # bandwidth 0.04 Hz, step 0.01 > 0.008
+    assert resolution_warning(0.002, 2.0, 0.01) is None
+
+
+def test_measurement_files_round_trip_and_refuse_bad_content(tmp_path, beams_kb):
+    data = simulate_test(beams_kb, "ClFree", duration=20.0, fs=64.0, seed=1)
+    path = tmp_path / "t.npz"
+    write_measurement(data, path)
+    back = read_measurement(path)
+    assert isinstance(back, TimeData) and back.fs == 64.0
+    np.testing.assert_array_equal(back.responses, data.responses)
+    frf = estimate_frf(back, nperseg=256)
+    fpath = tmp_path / "f.npz"
+    write_measurement(frf, fpath)
+    assert isinstance(read_measurement(fpath), FRFData)
+    bad = data.responses.copy()
+    bad[0, 5] = np.nan
+    np.savez(tmp_path / "nan.npz", fs=64.0, force=data.force, responses=bad, sensors_x=np.array(data.sensors_x),
+             sensor_kind=np.array("acceleration"), excitation_x=np.array(0.4))
+    with pytest.raises(InputFormatError, match="'responses' holds NaN"):
+        read_measurement(tmp_path / "nan.npz")
+    (tmp_path / "trunc.npz").write_bytes(path.read_bytes()[:100])
+    with pytest.raises(InputFormatError, match="not a readable .npz"):
+        read_measurement(tmp_path / "trunc.npz")
+    with pytest.raises(ModelError, match="nperseg"):
+        estimate_frf(data, nperseg=10**7)
