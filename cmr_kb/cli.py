@@ -72,26 +72,27 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--noise", type=float, default=0.0, metavar="LEVEL", help="sensor noise, fraction of RMS")
     sim.add_argument("--sensor", choices=("acceleration", "velocity", "displacement"), default="acceleration")
     sim.add_argument("--seed", type=int, default=0)
-    sim.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz")
+    sim.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz|.uff")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     frf = sub.add_parser("frf", help="estimate FRFs from time data")
-    frf.add_argument("data", type=Path, help="time data, .npz")
-    frf.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz")
+    frf.add_argument("data", type=Path, help="time data, .npz or .uff")
+    frf.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz|.uff")
     frf.add_argument("--estimator", choices=("H1", "H2"), default="H1")
     frf.add_argument("--nperseg", type=int, default=None, help="samples per Welch segment")
     frf.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     modal = sub.add_parser("modal", help="extract modes from time data or FRFs into a modal packet")
-    modal.add_argument("data", type=Path, help="time data or FRFs, .npz")
-    modal.add_argument("-o", "--output", type=Path, required=True, metavar="PACKET.toml|.json")
+    modal.add_argument("data", type=Path, help="time data or FRFs, .npz or .uff")
+    modal.add_argument("-o", "--output", type=Path, required=True, metavar="PACKET.toml|.json|.uff")
     modal.add_argument("--modes", type=int, default=None, metavar="N", help="modes to keep (default all found)")
     modal.add_argument("--fmax", type=float, default=None, metavar="HZ", help="upper end of the band")
     modal.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     ident = sub.add_parser("identify", help="find the model that best matches a modal packet or a measurement")
     _kb_option(ident, top=False)
-    ident.add_argument("packet", type=Path, help="modal packet (.toml, .json) or time data / FRFs (.npz)")
+    ident.add_argument("packet", type=Path,
+                       help="modal packet (.toml, .json, .uff dataset 55) or time data / FRFs (.npz, .uff dataset 58)")
     ident.add_argument("--search", choices=("best-first", "astar", "exhaustive"), default="best-first")
     ident.add_argument("--json", action="store_true", help="print JSON")
 
@@ -248,10 +249,16 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from cmr_kb.identify import identify_model
-    from cmr_kb.measure import load_packet
+    from cmr_kb.measure import ModalPacket, load_packet
 
     kb = _load(args)
-    if args.packet.suffix.lower() == ".npz":
+    suffix = args.packet.suffix.lower()
+    measurement = suffix == ".npz"
+    if suffix in (".uff", ".unv"):
+        from cmr_kb.measure.uff import read_uff
+
+        measurement = not isinstance(read_uff(args.packet), ModalPacket)
+    if measurement:
         from cmr_kb.measure import modal_analysis, read_measurement
 
         _, extraction = modal_analysis(read_measurement(args.packet))
@@ -463,8 +470,8 @@ def _cmd_frf(args: argparse.Namespace) -> int:
 def _cmd_modal(args: argparse.Namespace) -> int:
     from cmr_kb.measure import modal_analysis, read_measurement, write_packet
 
-    if args.output.suffix.lower() not in (".toml", ".json"):
-        raise CmrKbError(f"{args.output}: a packet is .toml or .json")
+    if args.output.suffix.lower() not in (".toml", ".json", ".uff", ".unv"):
+        raise CmrKbError(f"{args.output}: a packet is .toml, .json or .uff")
     _, extraction = modal_analysis(read_measurement(args.data), fmax=args.fmax)
     packet = extraction.packet(args.modes, source=str(args.data))
     write_packet(packet, args.output)

@@ -320,7 +320,7 @@ def test_simulate_frf_modal_identify_through_the_command(tmp_path, capsys):
     (["simulate", "ClFree", "--set", "EJ=3", "-o", "x.npz"], "--set: unknown slot 'EJ'"),
     (["simulate", "ClFree", "--set", "EI", "-o", "x.npz"], "expected SLOT=NUMBER"),
     (["frf", "missing.npz", "-o", "f.npz"], "missing.npz: measurement file not found"),
-    (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml or .json"),
+    (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml, .json or .uff"),
 ])
 def test_measurement_commands_refuse_bad_input(tmp_path, monkeypatch, capsys, args, fragment):
     monkeypatch.chdir(tmp_path)

@@ -1,4 +1,4 @@
-"""Time-data and FRF files in NPZ.
+"""Time-data and FRF files: NPZ, or UFF dataset 58 (see :mod:`cmr_kb.measure.uff`).
 
 Time data (``.npz``): ``fs`` [Hz] (scalar), ``force`` (k,) [N], ``responses``
 (p, k), ``sensors_x`` (p,) [m], ``sensor_kind`` ("displacement", "velocity" or
@@ -29,11 +29,19 @@ Measurement = Union[TimeData, FRFData]
 _KINDS = ("displacement", "velocity", "acceleration")
 
 
+_UFF = (".uff", ".unv")
+
+
 def write_measurement(data: Measurement, path: str | Path) -> None:
-    """Write time data or FRFs to an ``.npz`` file."""
+    """Write time data or FRFs to an ``.npz`` or UFF (``.uff``, ``.unv``: dataset 58) file."""
     path = Path(path)
+    if path.suffix.lower() in _UFF:
+        from cmr_kb.measure.uff import write_uff
+
+        write_uff(data, path)
+        return
     if path.suffix.lower() != ".npz":
-        raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz)", path)
+        raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz or .uff)", path)
     common = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
                   excitation_x=np.array(data.excitation_x))
     tmp = path.with_name(path.name + ".tmp.npz")
@@ -45,10 +53,18 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
 
 
 def read_measurement(path: str | Path) -> Measurement:
-    """Read an ``.npz`` measurement, checking every field; errors name the file and field."""
+    """Read an ``.npz`` or UFF measurement, checking every field; errors name the file and field."""
     path = Path(path)
     if not path.exists():
         raise InputFileNotFoundError(path, "measurement file")
+    if path.suffix.lower() in _UFF:
+        from cmr_kb.measure.packet import ModalPacket
+        from cmr_kb.measure.uff import read_uff
+
+        data = read_uff(path)
+        if isinstance(data, ModalPacket):
+            raise InputFormatError("holds modal data (dataset 55), not time data or FRFs", path)
+        return data
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}

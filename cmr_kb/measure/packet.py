@@ -207,11 +207,18 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
 
 
 def load_packet(path: str | Path) -> ModalPacket:
-    """Read a packet from a ``.toml`` or ``.json`` file."""
+    """Read a packet from a ``.toml``, ``.json`` or UFF (dataset 55) file."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix in (".uff", ".unv"):
+        from cmr_kb.measure.uff import read_uff
+
+        data = read_uff(path)
+        if not isinstance(data, ModalPacket):
+            raise PacketError("holds time data or FRFs (dataset 58), not modal data (dataset 55)", path)
+        return data
     if suffix not in (".json", ".toml"):
-        raise PacketError(f"unknown packet format '{path.suffix}' (use .toml or .json)", path)
+        raise PacketError(f"unknown packet format '{path.suffix}' (use .toml, .json or .uff)", path)
     text = read_input_text(path, "packet file", PacketError)
     lines = None
     if suffix == ".json":
@@ -222,15 +229,20 @@ def load_packet(path: str | Path) -> ModalPacket:
 
 
 def write_packet(packet: ModalPacket, path: str | Path) -> None:
-    """Write a packet as JSON (``.json``) or TOML (``.toml``), atomically."""
+    """Write a packet as JSON (``.json``), TOML (``.toml``) or UFF dataset 55 (``.uff``), atomically."""
     path = Path(path)
+    if path.suffix.lower() in (".uff", ".unv"):
+        from cmr_kb.measure.uff import write_uff
+
+        write_uff(packet, path)
+        return
     data = packet.to_dict()
     if path.suffix.lower() == ".json":
         text = json.dumps(data, indent=2) + "\n"
     elif path.suffix.lower() == ".toml":
         text = "".join(f"{k} = {json.dumps(v)}\n" for k, v in data.items())
     else:
-        raise PacketError(f"unknown packet format '{path.suffix}' (use .toml or .json)", path)
+        raise PacketError(f"unknown packet format '{path.suffix}' (use .toml, .json or .uff)", path)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(path)

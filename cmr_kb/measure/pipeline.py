@@ -33,6 +33,9 @@ def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | 
     if elastic.size == 0:
         raise ModelError("the plant has no elastic mode")
     fs = fs or max(32.0, 2.56 * float(elastic[min(3, elastic.size - 1)]))
+    if fs < 2.56 * float(elastic[0]):
+        raise ModelError(f"fs = {fs:g} Hz is too low for the band: the first mode is at {elastic[0]:.4g} Hz "
+                         f"(use at least 2.56 x that)")
     zeta = max(plant.spec.damping_ratio, 1e-4)
     if duration is None:
         duration = 4.5 * 10 / (2 * zeta * float(elastic[0]))
@@ -50,6 +53,11 @@ def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | 
 def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimator: str = "H1",
                    nperseg: int | None = None, fmax: float | None = None) -> tuple[FRFData, ModalExtraction]:
     """FRFs (when given time data) and the modes in them."""
+    if fmax is not None:
+        nyquist = data.fs / 2 if isinstance(data, TimeData) else float(data.f[-1])
+        if fmax > nyquist:
+            raise ModelError(f"the sample rate is too low for the band: fmax = {fmax:g} Hz is above "
+                             f"{nyquist:g} Hz, the highest frequency measured")
     if isinstance(data, TimeData):
         if nperseg is None:
             nperseg = int(len(data.force) / 4.5 * 2 / 2)  # 4.5 half-overlapping segments: 8 averages
