@@ -102,7 +102,8 @@ def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float):
 
 
 def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = None,
-                  max_modes: int = 12, prominence: float = 0.5, min_coherence: float = 0.6) -> ModalExtraction:
+                  max_modes: int = 12, prominence: float = 0.5, min_coherence: float = 0.6,
+                  min_mpc: float = 0.8) -> ModalExtraction:
     """Find the modes in a set of FRFs.
 
     Parameters
@@ -116,9 +117,12 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
     prominence : float
         Peak prominence in decades of the summed |H|^2.
     min_coherence : float
-        A peak counts only where the sensor-mean coherence reaches this: where
-        the response is buried in noise, H1 fluctuates by decades and makes
-        false peaks.
+        A peak counts only where the sensor-mean coherence reaches this:
+        where the response is buried in noise, H1 fluctuates by decades and
+        makes false peaks.
+    min_mpc : float
+        A fitted mode whose residues are far from collinear (MPC below this)
+        is not a normal mode of the structure; it is discarded with a warning.
     """
     R = frf.receptance()
     f = frf.f
@@ -133,12 +137,16 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
     power = np.sum(np.abs(H[:, band]) ** 2, axis=0)
     level = np.log10(power + 1e-300 * power.max())
     peaks, _ = scipy.signal.find_peaks(level, prominence=prominence)
+    # The sensor-mean coherence: the maximum, or a power-weighted mean, let the
+    # spikes of noisy coherence estimates through as false peaks.
     mean_coherence = frf.coherence[:, band].mean(axis=0)
     peaks = peaks[mean_coherence[peaks] >= min_coherence]
     modes: list[ExtractedMode] = []
     warnings: list[str] = []
     w_all = 2 * np.pi * f
-    for p in band[peaks][:max_modes]:
+    for p in band[peaks]:
+        if len(modes) >= max_modes:
+            break
         half = power[p - band[0]] / 2
         # Half-power width of the peak, for the starting damping and the fit window.
         left = p
@@ -156,6 +164,10 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         rotated = A * np.exp(-1j * theta)
         shape = rotated.real
         mpc = float(np.abs(np.sum(A**2)) / max(np.sum(np.abs(A) ** 2), 1e-300))
+        if mpc < min_mpc:
+            warnings.append(f"discarded a peak at {wr / (2 * np.pi):.4g} Hz: its residues are complex "
+                            f"(MPC {mpc:.2f} < {min_mpc:g}), not a normal mode")
+            continue
         if frf.excitation_x in frf.sensors_x:
             a = frf.sensors_x.index(frf.excitation_x)
             scale = np.sqrt(abs(shape[a])) if shape[a] != 0 else 1.0
@@ -167,6 +179,6 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         coh = float(frf.coherence[:, p].mean())
         modes.append(ExtractedMode(wr / (2 * np.pi), zeta, shape, mpc, coh))
         message = resolution_warning(frf.df, wr / (2 * np.pi), zeta)
-        if message and not warnings:
+        if message and not any(w.startswith("frequency resolution") for w in warnings):
             warnings.append(message)
     return ModalExtraction(modes, frf.sensors_x, warnings)
