@@ -1,4 +1,4 @@
-"""The cmr-kb app: one tab per job (Net, Identify, Control, Rules); the Measure tab comes later."""
+"""The cmr-kb app: one tab per job (Net, Measure, Identify, Control, Rules)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
 from tui.control_view import ControlPane
 from tui.identify_view import IdentifyPane
+from tui.measure_view import MeasurePane
 from tui.net_view import NetPane
 from tui.rules_view import RulesPane
 
@@ -30,6 +31,7 @@ class CmrKbApp(App):
     TITLE = "cmr-kb"
     BINDINGS = [
         ("n", "show_tab('net')", "Net"),
+        ("m", "show_tab('measure')", "Measure"),
         ("i", "show_tab('identify')", "Identify"),
         ("c", "show_tab('control')", "Control"),
         ("r", "show_tab('rules')", "Rules"),
@@ -48,6 +50,8 @@ class CmrKbApp(App):
         with TabbedContent(initial="identify" if self.packet is not None else "net"):
             with TabPane("Net", id="net"):
                 yield NetPane(self.kb, self.net)
+            with TabPane("Measure", id="measure"):
+                yield MeasurePane(self.kb)
             with TabPane("Identify", id="identify"):
                 yield IdentifyPane(self.kb, self.net, self.packet)
             with TabPane("Control", id="control"):
@@ -56,7 +60,7 @@ class CmrKbApp(App):
                 yield RulesPane(self.kb)
         yield Footer()
 
-    _FOCUS = {"net": "#net-tree", "identify": "#packet-path", "control": "#design-model",
+    _FOCUS = {"net": "#net-tree", "measure": "#plant-frame", "identify": "#packet-path", "control": "#design-model",
               "rules": "#rule-files"}
 
     def on_mount(self) -> None:
@@ -68,6 +72,14 @@ class CmrKbApp(App):
         target = self._FOCUS.get(tab)
         if target:
             self.query_one(target).focus()
+
+    def on_measure_pane_packet_ready(self, message: MeasurePane.PacketReady) -> None:
+        """A measured packet goes to the Identify tab, and the search runs on it."""
+        pane = self.query_one(IdentifyPane)
+        pane.packet = message.packet
+        self.query_one("#packet-path").value = ""
+        self.action_show_tab("identify")
+        pane.start_search()
 
     def action_show_tab(self, tab: str) -> None:
         self.query_one(TabbedContent).active = tab

@@ -63,6 +63,7 @@ class IdentifyPane(Vertical):
         status = self.query_one("#search-result", Static)
         path = self.query_one("#packet-path", Input).value.strip()
         if path and (self.packet is None or self.packet.path != path):
+            # A typed path wins over a packet sent from the Measure tab.
             try:
                 self.packet = load_packet(Path(path))
             except CmrKbError as exc:

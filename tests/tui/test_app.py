@@ -156,3 +156,30 @@ def test_rules_tab_runs_rule_tests_and_the_monitor(tmp_path, beams_kb):
             assert "suspicion_persists" in str(app.query_one("#why-not").render())
 
     asyncio.run(scenario())
+
+
+def test_measure_tab_simulates_extracts_and_sends_to_identify(beams_kb):
+    async def scenario():
+        app = CmrKbApp(beams_kb)
+        async with app.run_test(size=(180, 60)) as pilot:
+            await pilot.press("m")
+            await pilot.pause()
+            app.query_one("#plant-frame").value = "ClSprg"
+            app.query_one("#plant-overrides").value = "EI=8.2"
+            await pilot.click("#run-measure")
+            await pilot.pause()
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            from tui.measure_view import MeasurePane
+
+            pane = app.query_one(MeasurePane)
+            rows = cells(app.query_one("#modes-table"))
+            assert len(rows) >= 4 and rows[0][1] == f"{pane.extraction.modes[0].frequency_hz:.4f}"
+            assert "modes" in str(app.query_one("#measure-summary").render())
+            await pilot.click("#send-packet")
+            await pilot.pause()
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            assert "ClSprg" in str(app.query_one("#search-result").render())
+
+    asyncio.run(scenario())

@@ -1,0 +1,132 @@
+"""The Measure pane: simulate a modal test of a plant, see FRFs and coherence, extract modes, send them on."""
+
+from __future__ import annotations
+
+import numpy as np
+from textual import work
+from textual.app import ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.message import Message
+from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Static
+from textual_plotext import PlotextPlot
+
+from cmr_kb.errors import CmrKbError
+from cmr_kb.kb import KnowledgeBase
+from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
+
+__all__ = ["MeasurePane"]
+
+_PLOT_POINTS = 1500
+
+
+class MeasurePane(Vertical):
+    """Plant, overrides, noise and excitation; Simulate; FRF and coherence plots; the modes table."""
+
+    class PacketReady(Message):
+        """Posted when the user sends the extracted packet to identification."""
+
+        def __init__(self, packet: ModalPacket) -> None:
+            super().__init__()
+            self.packet = packet
+
+    def __init__(self, kb: KnowledgeBase, **kwargs):
+        super().__init__(**kwargs)
+        self.kb = kb
+        self.frf: FRFData | None = None
+        self.extraction: ModalExtraction | None = None
+
+    def compose(self) -> ComposeResult:
+        models = self.kb.candidates()
+        with Horizontal(classes="measure-controls"):
+            yield Select([(m, m) for m in models], value=models[0], allow_blank=False, id="plant-frame")
+            yield Input(placeholder="overrides, e.g. EI=8.27 tip_mass=0.05", id="plant-overrides")
+            yield Input(value="0.1", placeholder="noise", id="plant-noise")
+            yield Select([(e, e) for e in EXCITATIONS], value="random", allow_blank=False, id="plant-excitation")
+            yield Button("Simulate", id="run-measure", variant="primary")
+            yield Button("Send to Identify", id="send-packet", disabled=True)
+        yield ProgressBar(total=None, show_eta=False, id="measure-progress")
+        yield Static("Choose a plant and press Simulate.", id="measure-summary")
+        with Horizontal(id="measure-plots"):
+            yield PlotextPlot(id="frf-plot")
+            yield PlotextPlot(id="coherence-plot")
+        table = DataTable(id="modes-table", zebra_stripes=True)
+        table.add_columns("mode", "f [Hz]", "zeta", "MPC", "coherence", "MAC to neighbours")
+        yield table
+
+    def on_mount(self) -> None:
+        self.query_one("#measure-progress", ProgressBar).display = False
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        if event.button.id == "run-measure":
+            self.start_measure()
+        elif event.button.id == "send-packet" and self.extraction is not None:
+            self.post_message(self.PacketReady(self.extraction.packet(self.kb.header.modes, source="Measure tab")))
+
+    def start_measure(self) -> None:
+        """Read the settings and simulate + extract in a worker."""
+        summary = self.query_one("#measure-summary", Static)
+        try:
+            noise = float(self.query_one("#plant-noise", Input).value or 0)
+            overrides = {}
+            for item in self.query_one("#plant-overrides", Input).value.split():
+                slot, _, value = item.partition("=")
+                overrides[slot] = float(value)
+        except ValueError:
+            summary.update("[red]noise and overrides must be numbers (SLOT=VALUE)[/red]")
+            return
+        frame = str(self.query_one("#plant-frame", Select).value)
+        kind = str(self.query_one("#plant-excitation", Select).value)
+        summary.update(f"simulating a {kind} test of {frame} ...")
+        self.query_one("#measure-progress", ProgressBar).display = True
+        self.query_one("#run-measure", Button).disabled = True
+        self._measure(frame, overrides, noise, kind)
+
+    @work(thread=True, exclusive=True)
+    def _measure(self, frame: str, overrides: dict, noise: float, kind: str) -> None:
+        try:
+            data = simulate_test(self.kb, frame, overrides, kind=kind, noise=noise, seed=1)
+            frf, extraction = modal_analysis(data)
+        except (CmrKbError, TypeError) as exc:
+            self.app.call_from_thread(self._show_error, str(exc))
+            return
+        self.app.call_from_thread(self._show, frame, frf, extraction)
+
+    def _finish(self) -> None:
+        self.query_one("#measure-progress", ProgressBar).display = False
+        self.query_one("#run-measure", Button).disabled = False
+
+    def _show_error(self, message: str) -> None:
+        self._finish()
+        self.query_one("#measure-summary", Static).update(f"[red]{message}[/red]")
+
+    def _show(self, frame: str, frf: FRFData, extraction: ModalExtraction) -> None:
+        self._finish()
+        self.frf, self.extraction = frf, extraction
+        warnings = ("; " + "; ".join(extraction.warnings)) if extraction.warnings else ""
+        self.query_one("#measure-summary", Static).update(
+            f"[b]{frame}[/b] plant: {len(frf.f)} lines, df = {frf.df:.4g} Hz, {frf.estimator}, "
+            f"{len(extraction.modes)} modes{warnings}")
+        self.query_one("#send-packet", Button).disabled = not extraction.modes
+        table = self.query_one("#modes-table", DataTable)
+        table.clear()
+        for i, (m, nm) in enumerate(zip(extraction.modes, extraction.neighbour_mac), start=1):
+            table.add_row(str(i), f"{m.frequency_hz:.4f}", f"{m.damping:.5f}", f"{m.mpc:.3f}", f"{m.coherence:.3f}",
+                          f"{nm:.3f}")
+        step = max(1, len(frf.f) // _PLOT_POINTS)
+        f = frf.f[1::step].tolist()
+        # log10 on a linear axis: plotext's log-scale axis crashes on re-render.
+        magnitude = np.log10(np.sum(np.abs(frf.H[:, 1::step]) ** 2, axis=0) + 1e-300) / 2
+        plot = self.query_one("#frf-plot", PlotextPlot)
+        plot.plt.clear_data()
+        plot.plt.clear_figure()
+        plot.plt.plot(f, magnitude.tolist())
+        plot.plt.title(f"log10 |H| ({frf.sensor_kind} per force, sensor sum)")
+        plot.plt.xlabel("f [Hz]")
+        plot.refresh()
+        coh = self.query_one("#coherence-plot", PlotextPlot)
+        coh.plt.clear_data()
+        coh.plt.clear_figure()
+        coh.plt.plot(f, frf.coherence[:, 1::step].mean(axis=0).tolist())
+        coh.plt.title("coherence (sensor mean)")
+        coh.plt.xlabel("f [Hz]")
+        coh.refresh()
