@@ -5,13 +5,16 @@ from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, extract_mo
 from cmr_kb.measure.files import read_measurement, write_measurement
 from cmr_kb.measure.frf import FRFData, estimate_frf, resolution_warning
 from cmr_kb.measure.packet import ModalPacket, load_packet, packet_from_mapping, write_packet
-from cmr_kb.measure.pipeline import modal_analysis, simulate_test
+from cmr_kb.measure.lscf import StabilizationDiagram, extract_modes_lscf, lscf_poles
+from cmr_kb.measure.pipeline import METHODS, modal_analysis, simulate_test
 from cmr_kb.measure.plant import SENSOR_KINDS, Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 
 __all__ = [
     "EXCITATIONS",
+    "METHODS",
     "SENSOR_KINDS",
+    "StabilizationDiagram",
     "ExtractedMode",
     "FRFData",
     "ModalExtraction",
@@ -22,6 +25,8 @@ __all__ = [
     "estimate_frf",
     "excitation",
     "extract_modes",
+    "extract_modes_lscf",
+    "lscf_poles",
     "load_packet",
     "make_plant",
     "modal_analysis",

@@ -55,6 +55,7 @@ class ModalExtraction:
     modes: list[ExtractedMode]
     sensors_x: tuple[float, ...]
     warnings: list[str] = field(default_factory=list)
+    stabilization: object | None = None  # the LSCF stabilization diagram, when LSCF was used
 
     @property
     def neighbour_mac(self) -> list[float]:

@@ -14,7 +14,7 @@ from cmr_kb.measure.frf import FRFData, estimate_frf
 from cmr_kb.measure.plant import make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 
-__all__ = ["simulate_test", "modal_analysis"]
+__all__ = ["simulate_test", "modal_analysis", "METHODS"]
 
 
 def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | None = None,
@@ -50,9 +50,21 @@ def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | 
     return data
 
 
+METHODS = ("circle", "lscf")
+
+
 def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimator: str = "H1",
-                   nperseg: int | None = None, fmax: float | None = None) -> tuple[FRFData, ModalExtraction]:
-    """FRFs (when given time data) and the modes in them."""
+                   nperseg: int | None = None, fmax: float | None = None,
+                   method: str = "circle") -> tuple[FRFData, ModalExtraction]:
+    """FRFs (when given time data) and the modes in them.
+
+    ``method``: "circle", peak picking with a local least-squares single-mode
+    fit (:func:`cmr_kb.measure.extract_modes`), or "lscf", the least-squares
+    complex frequency method with a stabilization diagram
+    (:func:`cmr_kb.measure.lscf.extract_modes_lscf`).
+    """
+    if method not in METHODS:
+        raise ModelError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     if fmax is not None:
         nyquist = data.fs / 2 if isinstance(data, TimeData) else float(data.f[-1])
         if fmax > nyquist:
@@ -64,4 +76,14 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
         frf = estimate_frf(data, estimator, nperseg)
     else:
         frf = data
+    if method == "lscf":
+        from cmr_kb.measure.lscf import extract_modes_lscf
+
+        # The band from the peaks the circle method sees: LSCF needs one to place its poles in.
+        peaks = extract_modes(frf, fmax=fmax).modes
+        if not peaks:
+            raise ModelError("no resonance found in the FRFs to set the LSCF band")
+        lo = 0.5 * peaks[0].frequency_hz
+        hi = fmax if fmax is not None else min(float(frf.f[-1]), 1.1 * peaks[-1].frequency_hz)
+        return frf, extract_modes_lscf(frf, lo, hi)
     return frf, extract_modes(frf, fmax=fmax)

@@ -144,3 +144,25 @@ def test_measurement_files_round_trip_and_refuse_bad_content(tmp_path, beams_kb)
         read_measurement(tmp_path / "trunc.npz")
     with pytest.raises(ModelError, match="nperseg"):
         estimate_frf(data, nperseg=10**7)
+
+
+@pytest.mark.parametrize("frame", ["PinFree", "ClSupp", "SMassLg", "SprgFree"])
+def test_lscf_with_automatic_pole_selection(beams_kb, frame):
+    data = simulate_test(beams_kb, frame, damping_ratio=0.01, noise=0.10, seed=5)
+    _, extraction = modal_analysis(data, method="lscf")
+    plant = make_plant(beams_kb, frame, damping_ratio=0.01)
+    sol = plant.solution
+    r = sol.rigid_body_modes
+    true_f = sol.omega[r:r + 3] / (2 * np.pi)
+    true_shapes = sol.displacement_at(list(plant.sensors_x))[:, r:r + 3].T
+    assert len(extraction.modes) >= 3
+    diagram = extraction.stabilization
+    assert any(stable for *_, stable in diagram.rows)
+    for i in range(3):
+        m = extraction.modes[i]
+        assert m.frequency_hz == pytest.approx(true_f[i], rel=0.01)
+        assert mac(m.shape, true_shapes[i]) > 0.95
+    # Damping of modes 2 and 3 within 15%; the first mode's is biased high over
+    # the wide LSCF band (measured 35-49% on the cantilevers), so the default is "circle".
+    for i in (1, 2):
+        assert extraction.modes[i].damping == pytest.approx(0.01, rel=0.15)

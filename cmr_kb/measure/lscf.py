@@ -1,0 +1,145 @@
+"""Least-squares complex frequency (LSCF) estimation with a stabilization diagram.
+
+The common-denominator model of every sensor's FRF in the band [f_lo, f_hi],
+
+    H_o(w) = N_o(z) / D(z),   z = exp(j w Ts),   Ts = 1 / (2 f_hi),
+
+is fitted in the least-squares sense for model orders n = 2, 4, ..., n_max
+(the reduced normal equations: the numerator coefficients are eliminated,
+leaving sum_o (T_o - S_o' R_o^-1 S_o) alpha = 0 with the highest denominator
+coefficient fixed to 1).  The poles are the roots of D, lambda = ln(z) / Ts.
+
+Stabilization: a pole is stable when a pole at the previous order lies within
+1% in frequency and 5% in damping.  Automatic selection keeps the clusters of
+stable poles (1% in frequency) that appear in at least 40% of the orders, and
+takes the median of each.  The residues then follow by least squares in the
+frequency domain with the selected poles fixed (LSFD), with lower and upper
+residual terms; the real normal modes come from the residues rotated to their
+principal phase, as in :mod:`cmr_kb.measure.extraction`.
+
+Written here rather than taken from sdypy-EMA: its LSCE method is biased when
+the band does not start at 0 Hz, and its RFP method stops at order 20.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmr_kb.errors import ModelError
+from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction
+from cmr_kb.measure.frf import FRFData, resolution_warning
+
+__all__ = ["StabilizationDiagram", "lscf_poles", "extract_modes_lscf"]
+
+
+@dataclass(frozen=True)
+class StabilizationDiagram:
+    """Poles per model order: rows of (order, frequency [Hz], damping, stable)."""
+
+    rows: tuple[tuple[int, float, float, bool], ...]
+
+    def at_order(self, order: int) -> list[tuple[float, float, bool]]:
+        return [(f, z, s) for o, f, z, s in self.rows if o == order]
+
+
+def _poles_for_order(R, S, T, n):
+    M = np.zeros((n + 1, n + 1))
+    for Ro, So, To in zip(R, S, T):
+        Ro_n, So_n, To_n = Ro[: n + 1, : n + 1], So[: n + 1, : n + 1], To[: n + 1, : n + 1]
+        M += To_n - So_n.T @ np.linalg.solve(Ro_n, So_n)
+    alpha = np.append(np.linalg.solve(M[:n, :n], -M[:n, n]), 1.0)
+    return np.roots(alpha[::-1])
+
+
+def lscf_poles(frf: FRFData, f_lo: float, f_hi: float, max_order: int = 40) -> StabilizationDiagram:
+    """The stabilization diagram of the FRFs in [f_lo, f_hi] Hz up to ``max_order``."""
+    band = (frf.f >= f_lo) & (frf.f <= f_hi) & (frf.f > 0)
+    if band.sum() < max_order + 2:
+        raise ModelError(f"the band {f_lo:g}-{f_hi:g} Hz has too few lines for LSCF order {max_order}")
+    f = frf.f[band]
+    H = frf.receptance()[:, band]
+    Ts = 1.0 / (2 * f_hi)
+    z = np.exp(1j * 2 * np.pi * f * Ts)
+    X = z[:, None] ** np.arange(max_order + 1)[None, :]  # (lines, order + 1)
+    R, S, T = [], [], []
+    scale = np.abs(H).max()
+    for h in H / scale:
+        Y = -h[:, None] * X
+        R.append(np.real(X.conj().T @ X))
+        S.append(np.real(X.conj().T @ Y))
+        T.append(np.real(Y.conj().T @ Y))
+    rows = []
+    previous: list[tuple[float, float]] = []
+    for n in range(2, max_order + 1, 2):
+        roots = _poles_for_order(R, S, T, n)
+        lam = np.log(roots.astype(complex)) / Ts
+        current = []
+        for s in lam:
+            if s.imag <= 0:
+                continue
+            fr = abs(s) / (2 * np.pi)
+            zeta = -s.real / abs(s)
+            if not (f_lo <= fr <= f_hi and 0 < zeta < 0.3):
+                continue
+            stable = any(abs(fr - fp) <= 0.01 * fr and abs(zeta - zp) <= 0.05 * zeta for fp, zp in previous)
+            rows.append((n, float(fr), float(zeta), stable))
+            current.append((fr, zeta))
+        previous = current
+    return StabilizationDiagram(tuple(rows))
+
+
+def _select(diagram: StabilizationDiagram, orders: int, share: float = 0.4) -> list[tuple[float, float]]:
+    stable = sorted((f, z) for _, f, z, s in diagram.rows if s)
+    clusters: list[list[tuple[float, float]]] = []
+    for f, z in stable:
+        if clusters and abs(f - np.median([c[0] for c in clusters[-1]])) <= 0.01 * f:
+            clusters[-1].append((f, z))
+        else:
+            clusters.append([(f, z)])
+    return [(float(np.median([c[0] for c in cl])), float(np.median([c[1] for c in cl])))
+            for cl in clusters if len(cl) >= share * orders]
+
+
+def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | None = None,
+                       max_order: int = 40) -> ModalExtraction:
+    """Modes by LSCF, automatic stable-pole selection and LSFD residues."""
+    f_lo = fmin if fmin is not None else 4 * frf.df
+    f_hi = fmax if fmax is not None else float(frf.f[-1])
+    diagram = lscf_poles(frf, f_lo, f_hi, max_order)
+    selected = _select(diagram, max_order // 2)
+    band = (frf.f >= f_lo) & (frf.f <= f_hi) & (frf.f > 0)
+    w = 2 * np.pi * frf.f[band]
+    H = frf.receptance()[:, band]
+    jw = 1j * w
+    lam = [(-z * 2 * np.pi * f) + 1j * (2 * np.pi * f) * np.sqrt(1 - z * z) for f, z in selected]
+    columns = []
+    for l in lam:
+        columns += [1 / (jw - l) + 1 / (jw - np.conj(l)), 1j / (jw - l) - 1j / (jw - np.conj(l))]
+    columns += [np.ones_like(jw), 1 / jw**2]  # upper and lower residuals
+    B = np.array(columns).T
+    A = np.vstack([B.real, B.imag])
+    modes = []
+    if lam:
+        coef, *_ = np.linalg.lstsq(A, np.vstack([H.real.T, H.imag.T]), rcond=None)
+        for r, ((f, z), l) in enumerate(zip(selected, lam)):
+            a = coef[2 * r] + 1j * coef[2 * r + 1]  # residue of the pole l, per sensor
+            v = 2j * l.imag * a                    # phi_o phi_a for a mass-normalized mode
+            theta = 0.5 * np.angle(np.sum(v**2))
+            shape = (v * np.exp(-1j * theta)).real
+            mpc = float(np.abs(np.sum(v**2)) / max(np.sum(np.abs(v) ** 2), 1e-300))
+            if frf.excitation_x in frf.sensors_x:
+                k = frf.sensors_x.index(frf.excitation_x)
+                shape = shape / (np.sqrt(abs(shape[k])) or 1.0) * np.sign(shape[k] or 1.0)
+            else:
+                shape = shape / (np.linalg.norm(shape) or 1.0)
+            line = int(np.argmin(np.abs(frf.f - f)))
+            modes.append(ExtractedMode(f, z, shape, mpc, float(frf.coherence[:, line].mean())))
+    warnings = []
+    for m in modes:
+        message = resolution_warning(frf.df, m.frequency_hz, m.damping)
+        if message:
+            warnings.append(message)
+            break
+    return ModalExtraction(modes, frf.sensors_x, warnings, stabilization=diagram)
