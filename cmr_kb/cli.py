@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="simulate a modal test of a plant made from a frame")
     _kb_option(sim, top=False)
-    sim.add_argument("frame", help="frame the plant is made from")
+    sim.add_argument("frame", help="frame the plant is made from, or a plant TOML file")
     sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
                      help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
     sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
@@ -70,6 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=float, default=None, metavar="S", help="record length [s]")
     sim.add_argument("--fs", type=float, default=None, metavar="HZ", help="sample rate [Hz]")
     sim.add_argument("--noise", type=float, default=0.0, metavar="LEVEL", help="sensor noise, fraction of RMS")
+    sim.add_argument("--input-noise", type=float, default=0.0, metavar="LEVEL",
+                     help="noise on the measured force, fraction of its RMS")
     sim.add_argument("--sensor", choices=("acceleration", "velocity", "displacement"), default="acceleration")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz|.uff")
@@ -431,15 +433,23 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from cmr_kb.measure import simulate_test, write_measurement
 
     kb = _load(args)
-    kb.frame(args.frame)
+    plant = None
+    if args.frame.endswith(".toml"):
+        from cmr_kb.measure import load_plant
+
+        plant = load_plant(args.frame, kb)
+    else:
+        kb.frame(args.frame)
     overrides = _parse_overrides(args.overrides)
     for slot in overrides:
         if slot not in FrameSlots.model_fields or slot in ("is_a", "doc"):
             raise CmrKbError(f"--set: unknown slot '{slot}'")
-    if args.noise < 0 or (args.damping is not None and not 0 <= args.damping < 1):
-        raise CmrKbError("--noise must be >= 0 and --damping in [0, 1)")
-    data = simulate_test(kb, args.frame, overrides, args.elements, args.damping, args.excitation, args.duration,
-                         args.fs, args.noise, args.seed, args.sensor)
+    if args.noise < 0 or args.input_noise < 0 or (args.damping is not None and not 0 <= args.damping < 1):
+        raise CmrKbError("--noise and --input-noise must be >= 0 and --damping in [0, 1)")
+    if plant is not None and (overrides or args.elements or args.damping is not None):
+        raise CmrKbError("--set, --elements and --damping go into the plant file, not beside it")
+    data = simulate_test(kb, plant or args.frame, overrides, args.elements, args.damping, args.excitation,
+                         args.duration, args.fs, args.noise, args.seed, args.sensor, args.input_noise)
     write_measurement(data, args.output)
     summary = {"output": str(args.output), "fs": data.fs, "samples": len(data.force),
                "duration_s": len(data.force) / data.fs, "sensors_x": list(data.sensors_x),
@@ -448,7 +458,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         _print_json(summary)
     else:
         print(f"wrote {args.output}: {summary['samples']} samples at {data.fs:g} Hz ({summary['duration_s']:.1f} s), "
-              f"{len(data.sensors_x)} {data.sensor_kind} sensors, force at x = {data.excitation_x:g} m")
+              f"{len(data.sensors_x)} {data.sensor_kind} sensors, excitation at x = {data.excitation_x:g} m")
     return 0
 
 

@@ -7,7 +7,7 @@ from cmr_kb.measure.frf import FRFData, estimate_frf, resolution_warning
 from cmr_kb.measure.packet import ModalPacket, load_packet, packet_from_mapping, write_packet
 from cmr_kb.measure.lscf import StabilizationDiagram, extract_modes_lscf, lscf_poles
 from cmr_kb.measure.pipeline import METHODS, modal_analysis, simulate_test
-from cmr_kb.measure.plant import SENSOR_KINDS, Plant, make_plant
+from cmr_kb.measure.plant import SENSOR_KINDS, Plant, load_plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "excitation",
     "extract_modes",
     "extract_modes_lscf",
+    "load_plant",
     "lscf_poles",
     "load_packet",
     "make_plant",

@@ -7,8 +7,13 @@ Time data (``.npz``): ``fs`` [Hz] (scalar), ``force`` (k,) [N], ``responses``
 FRF data (``.npz``): ``f`` (k,) [Hz], ``H`` (p, k) complex, ``coherence`` (p, k),
 ``sensors_x``, ``sensor_kind``, ``excitation_x``, ``estimator``.
 
-A file holding ``force`` is time data; one holding ``H`` is FRF data.  Files
-are written atomically.
+A file holding ``force`` is time data; one holding ``H`` is FRF data.
+
+Time data (``.csv``): comment lines ``# fs = 256``, ``# sensor_kind =
+acceleration``, ``# excitation_x = 0.4``, ``# sensors_x = 0.1, 0.25, ...``,
+then a header line ``t,force,<one column per sensor>`` and one row per sample.
+
+Files are written atomically.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from cmr_kb.measure.simulate import TimeData
 __all__ = ["write_measurement", "read_measurement"]
 
 Measurement = Union[TimeData, FRFData]
-_KINDS = ("displacement", "velocity", "acceleration")
+_KINDS = ("displacement", "velocity", "acceleration", "moment_rate")
 
 
 _UFF = (".uff", ".unv")
@@ -40,8 +45,11 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
 
         write_uff(data, path)
         return
+    if path.suffix.lower() == ".csv":
+        _write_csv(data, path)
+        return
     if path.suffix.lower() != ".npz":
-        raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz or .uff)", path)
+        raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz, .csv or .uff)", path)
     common = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
                   excitation_x=np.array(data.excitation_x))
     tmp = path.with_name(path.name + ".tmp.npz")
@@ -57,6 +65,8 @@ def read_measurement(path: str | Path) -> Measurement:
     path = Path(path)
     if not path.exists():
         raise InputFileNotFoundError(path, "measurement file")
+    if path.suffix.lower() == ".csv":
+        return _read_csv(path)
     if path.suffix.lower() in _UFF:
         from cmr_kb.measure.packet import ModalPacket
         from cmr_kb.measure.uff import read_uff
@@ -105,3 +115,52 @@ def read_measurement(path: str | Path) -> Measurement:
         return FRFData(f, H.astype(complex), coherence, sensors_x, kind, excitation_x,
                        str(data.get("estimator", "H1")))
     raise InputFormatError("neither time data ('force') nor FRFs ('H')", path)
+
+
+def _write_csv(data: Measurement, path: Path) -> None:
+    if not isinstance(data, TimeData):
+        raise InputFormatError("CSV holds time data only; write FRFs to .npz or .uff", path)
+    header = "\n".join([f"# fs = {data.fs!r}", f"# sensor_kind = {data.sensor_kind}",
+                        f"# excitation_x = {data.excitation_x!r}",
+                        "# sensors_x = " + ", ".join(repr(x) for x in data.sensors_x),
+                        ",".join(["t", "force"] + [f"s{i + 1}" for i in range(len(data.sensors_x))])])
+    table = np.column_stack([data.t, data.force, data.responses.T])
+    tmp = path.with_name(path.name + ".tmp")
+    np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.17g")
+    tmp.replace(path)
+
+
+def _read_csv(path: Path) -> TimeData:
+    meta: dict[str, str] = {}
+    header_line = None
+    with path.open(encoding="utf-8", errors="replace") as handle:
+        for number, line in enumerate(handle, start=1):
+            if line.startswith("#"):
+                key, _, value = line[1:].partition("=")
+                meta[key.strip()] = value.strip()
+                continue
+            header_line = number
+            break
+    for key in ("fs", "sensor_kind", "excitation_x", "sensors_x"):
+        if key not in meta:
+            raise InputFormatError(f"missing '# {key} = ...' line", path)
+    try:
+        fs = float(meta["fs"])
+        excitation_x = float(meta["excitation_x"])
+        sensors_x = tuple(float(v) for v in meta["sensors_x"].split(","))
+    except ValueError as exc:
+        raise InputFormatError(f"bad header value ({exc})", path) from None
+    if meta["sensor_kind"] not in _KINDS:
+        raise InputFormatError(f"sensor_kind must be one of {', '.join(_KINDS)}", path)
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=header_line or 0, ndmin=2)
+    except ValueError as exc:
+        raise InputFormatError(f"bad data row ({str(exc)[:60]})", path) from None
+    if table.shape[1] != 2 + len(sensors_x):
+        raise InputFormatError(f"{table.shape[1]} columns, expected t, force and {len(sensors_x)} sensors", path)
+    if not np.all(np.isfinite(table)):
+        row = int(np.nonzero(~np.all(np.isfinite(table), axis=1))[0][0])
+        raise InputFormatError("NaN or infinite sample", path, (header_line or 0) + 1 + row)
+    if not fs > 0:
+        raise InputFormatError(f"fs must be positive, not {fs:g}", path)
+    return TimeData(fs, table[:, 1].copy(), table[:, 2:].T.copy(), sensors_x, meta["sensor_kind"], excitation_x)

@@ -63,7 +63,7 @@ class FRFData:
     def receptance(self) -> np.ndarray:
         """The FRFs converted to displacement per force, H / (j w)^k."""
         jw = 2j * np.pi * self.f
-        order = {"displacement": 0, "velocity": 1, "acceleration": 2}[self.sensor_kind]
+        order = {"displacement": 0, "velocity": 1, "acceleration": 2, "moment_rate": 1}[self.sensor_kind]
         with np.errstate(divide="ignore", invalid="ignore"):
             out = self.H / jw[None, :] ** order
         out[:, self.f == 0] = 0

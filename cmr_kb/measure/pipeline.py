@@ -11,23 +11,26 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.measure.excitation import add_noise, excitation
 from cmr_kb.measure.extraction import ModalExtraction, extract_modes
 from cmr_kb.measure.frf import FRFData, estimate_frf
-from cmr_kb.measure.plant import make_plant
+from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 
 __all__ = ["simulate_test", "modal_analysis", "METHODS"]
 
 
-def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | None = None,
+def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str, Any] | None = None,
                   elements: int | None = None, damping_ratio: float | None = None,
                   kind: str = "random", duration: float | None = None, fs: float | None = None,
-                  noise: float = 0.0, seed: int = 0, sensor: str = "acceleration") -> TimeData:
-    """Simulate a modal test of a plant made from ``frame``.
+                  noise: float = 0.0, seed: int = 0, sensor: str = "acceleration",
+                  input_noise: float = 0.0) -> TimeData:
+    """Simulate a modal test of a plant made from ``frame`` (or of a given Plant).
 
     Defaults choose the test from the plant: ``fs`` = 2.56 x the fourth elastic
     frequency, ``duration`` = 4.5 segments of 10 / (half-power bandwidth of the
     first mode) seconds, so the FRF resolution is a tenth of that bandwidth.
+    ``noise`` is sensor noise and ``input_noise`` noise on the measured force,
+    each a fraction of the channel's RMS; the plant is driven by the true force.
     """
-    plant = make_plant(kb, frame, overrides, elements, damping_ratio, sensor)
+    plant = frame if isinstance(frame, Plant) else make_plant(kb, frame, overrides, elements, damping_ratio, sensor)
     sol = plant.solution
     elastic = sol.omega[sol.rigid_body_modes:] / (2 * np.pi)
     if elastic.size == 0:
@@ -43,11 +46,10 @@ def simulate_test(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | 
         raise ModelError("fs and duration must be positive")
     force = excitation(kind, fs, duration, seed=seed)
     data = simulate_plant(plant, force, fs)
-    if noise:
-        rng = np.random.default_rng(seed + 1)
-        data = TimeData(data.fs, data.force, add_noise(data.responses, noise, rng), data.sensors_x,
-                        data.sensor_kind, data.excitation_x)
-    return data
+    rng = np.random.default_rng(seed + 1)
+    responses = add_noise(data.responses, noise, rng) if noise else data.responses
+    measured_force = add_noise(data.force, input_noise, rng)[0] if input_noise else data.force
+    return TimeData(data.fs, measured_force, responses, data.sensors_x, data.sensor_kind, data.excitation_x)
 
 
 METHODS = ("circle", "lscf")
@@ -70,6 +72,9 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
         if fmax > nyquist:
             raise ModelError(f"the sample rate is too low for the band: fmax = {fmax:g} Hz is above "
                              f"{nyquist:g} Hz, the highest frequency measured")
+    if data.sensor_kind == "moment_rate":
+        raise ModelError("modal packets need displacement, velocity or acceleration sensors: moment-rate "
+                         "sensors measure slope differences, not the transverse mode shapes")
     if isinstance(data, TimeData):
         if nperseg is None:
             nperseg = int(len(data.force) / 4.5 * 2 / 2)  # 4.5 half-overlapping segments: 8 averages

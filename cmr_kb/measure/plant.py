@@ -12,15 +12,30 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from cmr_kb.errors import ModelError
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from cmr_kb.errors import InputFormatError, ModelError
 from cmr_kb.kb.frames import KnowledgeBase
-from cmr_kb.structures.instruments import Acceleration, Actuator, Displacement, PointForce, Sensor, Velocity
+from cmr_kb.structures.instruments import (
+    Acceleration,
+    Actuator,
+    Displacement,
+    MomentPair,
+    MomentRate,
+    PointForce,
+    Sensor,
+    Velocity,
+)
 from cmr_kb.structures.modal import ModalSolution, solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 
-__all__ = ["Plant", "make_plant", "SENSOR_KINDS"]
+__all__ = ["Plant", "make_plant", "load_plant", "SENSOR_KINDS"]
 
 SENSOR_KINDS = {"displacement": Displacement, "velocity": Velocity, "acceleration": Acceleration}
+PLANT_SENSOR_KINDS = (*SENSOR_KINDS, "moment_rate")
 
 
 @dataclass
@@ -57,7 +72,8 @@ class Plant:
 
     @property
     def sensors_x(self) -> tuple[float, ...]:
-        return tuple(s.x for s in self.sensors)
+        """Sensor positions [m] (a moment-rate sensor: the outer end of its segment)."""
+        return tuple(getattr(s, "x", getattr(s, "x2", 0.0)) for s in self.sensors)
 
 
 def make_plant(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | None = None,
@@ -97,3 +113,82 @@ def make_plant(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | Non
         raise ModelError(f"excitation at x = {x_exc:g} m is outside the beam [0, {spec.length:g}] m")
     sensors = [SENSOR_KINDS[sensor](x) for x in spec.sensors_x]
     return Plant(frame, spec, PointForce(x_exc), sensors, dict(overrides or {}))
+
+
+class _Closed(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class _Excitation(_Closed):
+    kind: Literal["point_force", "moment_pair"] = "point_force"
+    x: float | None = None
+    x1: float | None = None
+    x2: float | None = None
+
+
+class _Sensors(_Closed):
+    kind: Literal["displacement", "velocity", "acceleration", "moment_rate"] = "acceleration"
+    x: list[float] | None = None
+
+
+class _PlantFile(_Closed):
+    frame: str
+    elements: int | None = Field(default=None, ge=1, le=2000)
+    damping_ratio: float | None = Field(default=None, ge=0, lt=1)
+    overrides: dict[str, float | int | str] = Field(default_factory=dict)
+    excitation: _Excitation = Field(default_factory=_Excitation)
+    sensors: _Sensors = Field(default_factory=_Sensors)
+
+
+def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
+    """A plant from a plant TOML file::
+
+        frame = "ClMass"            # the frame it is made from
+        elements = 80               # optional: the mesh (default 4x the frame's)
+        damping_ratio = 0.01        # optional
+        [overrides]                 # optional slot overrides
+        EI = 8.27
+        [excitation]                # optional: point_force at x (default the frame's
+        kind = "point_force"        # excitation_x), or moment_pair between x1 and x2
+        x = 0.4
+        [sensors]                   # optional: displacement, velocity, acceleration
+        kind = "acceleration"       # at x (default the frame's sensors_x), or moment_rate
+        x = [0.25, 0.5, 1.0]        # over the segments between consecutive x, from 0
+    """
+    from cmr_kb.inputs import parse_toml, read_input_text
+    from cmr_kb.kb.schema import FrameSlots
+
+    path = Path(path)
+    data, lines = parse_toml(read_input_text(path, "plant file", InputFormatError), path, InputFormatError)
+    try:
+        spec = _PlantFile.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(err["loc"])
+        raise InputFormatError(f"'{'.'.join(str(p) for p in loc)}': {err['msg']}", path, lines.line_of(loc)) from None
+    if spec.frame not in kb.frames:
+        raise InputFormatError(f"frame: unknown frame '{spec.frame}'", path, lines.line_of(("frame",)))
+    for slot in spec.overrides:
+        if slot not in FrameSlots.model_fields or slot in ("is_a", "doc"):
+            raise InputFormatError(f"overrides: unknown slot '{slot}'", path, lines.line_of(("overrides", slot)))
+    try:
+        plant = make_plant(kb, spec.frame, spec.overrides, spec.elements, spec.damping_ratio,
+                           "acceleration" if spec.sensors.kind == "moment_rate" else spec.sensors.kind,
+                           spec.excitation.x)
+    except ModelError as exc:
+        raise InputFormatError(str(exc), path) from None
+    length = plant.spec.length
+    if spec.excitation.kind == "moment_pair":
+        if spec.excitation.x1 is None or spec.excitation.x2 is None:
+            raise InputFormatError("excitation: a moment_pair needs x1 and x2", path, lines.line_of(("excitation",)))
+        plant.actuator = MomentPair(spec.excitation.x1, spec.excitation.x2)
+    xs = spec.sensors.x if spec.sensors.x is not None else list(plant.spec.sensors_x)
+    if any(not 0 <= x <= length for x in xs):
+        raise InputFormatError(f"sensors: positions must lie on the beam [0, {length:g}] m", path,
+                               lines.line_of(("sensors", "x")))
+    if spec.sensors.kind == "moment_rate":
+        ends = [0.0] + sorted(xs)
+        plant.sensors = [MomentRate(a, b) for a, b in zip(ends, ends[1:])]
+    else:
+        plant.sensors = [SENSOR_KINDS[spec.sensors.kind](x) for x in xs]
+    return plant

@@ -83,5 +83,6 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float) -> TimeData:
         derivatives = (eta, eta_dot, u - 2 * zeta * w * eta_dot - w * w * eta)
         for row, (c, order) in enumerate(coefs):
             out[row] += c[i] * derivatives[order]
-    kind = type(plant.sensors[0]).__name__.lower()
-    return TimeData(fs, force, out, plant.sensors_x, kind, plant.actuator.x)
+    kind = {"MomentRate": "moment_rate"}.get(type(plant.sensors[0]).__name__, type(plant.sensors[0]).__name__.lower())
+    excitation_x = getattr(plant.actuator, "x", getattr(plant.actuator, "x2", 0.0))
+    return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x)

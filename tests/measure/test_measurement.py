@@ -166,3 +166,42 @@ def test_lscf_with_automatic_pole_selection(beams_kb, frame):
     # the wide LSCF band (measured 35-49% on the cantilevers), so the default is "circle".
     for i in (1, 2):
         assert extraction.modes[i].damping == pytest.approx(0.01, rel=0.15)
+
+
+def test_csv_time_data_round_trip_and_located_nan(tmp_path, beams_kb):
+    data = simulate_test(beams_kb, "ClFree", duration=10.0, fs=64.0, seed=1)
+    path = tmp_path / "t.csv"
+    write_measurement(data, path)
+    back = read_measurement(path)
+    np.testing.assert_array_equal(back.responses, data.responses)
+    assert back.fs == 64.0 and back.sensors_x == data.sensors_x and back.excitation_x == data.excitation_x
+    lines = path.read_text().splitlines()
+    lines[9] = lines[9].replace(lines[9].split(",")[3], "nan", 1)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputFormatError) as info:
+        read_measurement(path)
+    assert info.value.line == 10 and "NaN" in str(info.value)
+
+
+def test_plant_file_and_input_noise(tmp_path, beams_kb):
+    from cmr_kb.measure import load_plant
+
+    plant_file = tmp_path / "plant.toml"
+    plant_file.write_text('frame = "ClMass"\nelements = 40\n[overrides]\nEI = 8.3\n[excitation]\n'
+                          'kind = "moment_pair"\nx1 = 0.45\nx2 = 0.9\n[sensors]\nkind = "moment_rate"\nx = [0.45, 0.9]\n')
+    plant = load_plant(plant_file, beams_kb)
+    assert plant.spec.EI == 8.3 and plant.spec.elements == 40
+    assert [type(s).__name__ for s in plant.sensors] == ["MomentRate", "MomentRate"]
+    data = simulate_test(beams_kb, plant, duration=20.0, fs=64.0, seed=1)
+    assert data.sensor_kind == "moment_rate"
+    with pytest.raises(ModelError, match="moment-rate sensors measure slope differences"):
+        modal_analysis(data)
+    clean = simulate_test(beams_kb, "ClFree", duration=20.0, fs=64.0, seed=1)
+    noisy = simulate_test(beams_kb, "ClFree", duration=20.0, fs=64.0, seed=1, input_noise=0.1)
+    ratio = np.std(noisy.force - clean.force) / np.std(clean.force)
+    assert ratio == pytest.approx(0.1, rel=0.05)
+    np.testing.assert_array_equal(noisy.responses, clean.responses)  # the plant feels the true force
+    plant_file.write_text('frame = "ClMass"\nmystery = 1\n')
+    with pytest.raises(InputFormatError) as info:
+        load_plant(plant_file, beams_kb)
+    assert info.value.line == 2 and "mystery" in str(info.value)
