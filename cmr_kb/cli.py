@@ -89,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     modal.add_argument("-o", "--output", type=Path, required=True, metavar="PACKET.toml|.json|.uff")
     modal.add_argument("--modes", type=int, default=None, metavar="N", help="modes to keep (default all found)")
     modal.add_argument("--fmax", type=float, default=None, metavar="HZ", help="upper end of the band")
+    modal.add_argument("--plot", type=Path, default=None, metavar="OUT.png",
+                       help="plot the FRF with the modes (and the LSCF stabilization diagram); needs matplotlib")
     modal.add_argument("--method", choices=("circle", "lscf"), default="circle",
                        help="peak picking with a local least-squares (circle) fit, or LSCF with a "
                             "stabilization diagram (default circle)")
@@ -485,8 +487,12 @@ def _cmd_modal(args: argparse.Namespace) -> int:
 
     if args.output.suffix.lower() not in (".toml", ".json", ".uff", ".unv"):
         raise CmrKbError(f"{args.output}: a packet is .toml, .json or .uff")
-    _, extraction = modal_analysis(read_measurement(args.data), fmax=args.fmax, method=args.method)
+    frf, extraction = modal_analysis(read_measurement(args.data), fmax=args.fmax, method=args.method)
     packet = extraction.packet(args.modes, source=str(args.data))
+    if args.plot is not None:
+        from cmr_kb.measure.plot import plot_extraction
+
+        plot_extraction(frf, extraction, args.plot)
     write_packet(packet, args.output)
     rows = [{"frequency_hz": m.frequency_hz, "damping": m.damping, "mpc": m.mpc, "coherence": m.coherence,
              "neighbour_mac": nm} for m, nm in zip(extraction.modes, extraction.neighbour_mac)]

@@ -327,3 +327,13 @@ def test_measurement_commands_refuse_bad_input(tmp_path, monkeypatch, capsys, ar
     code, _, err = run(capsys, *args)
     assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_modal_plot_and_sample_rate_too_low(tmp_path, capsys):
+    t = tmp_path / "t.npz"
+    assert run(capsys, "simulate", "ClSupp", "--noise", "0.05", "-o", str(t))[0] == 0
+    png = tmp_path / "modes.png"
+    code, _, _ = run(capsys, "modal", str(t), "-o", str(tmp_path / "p.json"), "--method", "lscf", "--plot", str(png))
+    assert code == 0 and png.read_bytes()[:4] == b"\x89PNG"
+    code, _, err = run(capsys, "simulate", "ClSupp", "--fs", "5", "-o", str(tmp_path / "low.npz"))
+    assert code == 2 and "too low for the band" in err and not (tmp_path / "low.npz").exists()
