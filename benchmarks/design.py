@@ -21,11 +21,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 
 import numpy as np
 import scipy.linalg
 import scipy.optimize
+from _timing import best_time
 
 from cmr_kb.control import energy_weight, instrumentation, modal_state_space, output_feedback, output_feedback_cost
 from cmr_kb.kb import default_knowledge_path, load_knowledge
@@ -43,15 +43,6 @@ def problem(modes: int):
     A, B, C = A / t[:, None] * t[None, :], B / t[:, None], C * t[None, :]
     Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
     return A, B, C, Q, np.eye(len(acts)), X0
-
-
-def best_time(fn, repeats: int):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def main(argv=None) -> int:

@@ -15,17 +15,10 @@ import sys
 import time
 from dataclasses import replace
 
+from _timing import best_time
+
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.measure import estimate_frf, extract_modes, simulate_test
-
-
-def best(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def main(argv=None) -> int:
@@ -42,8 +35,8 @@ def main(argv=None) -> int:
     simulate_s = time.perf_counter() - t0
     keep = slice(len(data.sensors_x) - args.sensors, None)
     data = replace(data, responses=data.responses[keep], sensors_x=data.sensors_x[keep])
-    frf_s, frf = best(lambda: estimate_frf(data, nperseg=len(data.force) * 2 // 9), args.repeats)
-    modal_s, extraction = best(lambda: extract_modes(frf, fmax=200.0), args.repeats)
+    frf_s, frf = best_time(lambda: estimate_frf(data, nperseg=len(data.force) * 2 // 9), args.repeats)
+    modal_s, extraction = best_time(lambda: extract_modes(frf, fmax=200.0), args.repeats)
     print(json.dumps({
         "sensors": len(data.sensors_x), "fs": args.fs, "duration_s": args.duration,
         "samples": len(data.force), "simulate_seconds": simulate_s,

@@ -1,16 +1,19 @@
-"""Reading users' input files: one place that turns I/O and syntax errors into located project errors."""
+"""Users' files: reading them with located errors, and writing outputs that are never half written."""
 
 from __future__ import annotations
 
 import json
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
+
+from pydantic import BaseModel, ValidationError
 
 from cmr_kb.errors import InputFileNotFoundError, _LocatedError
 from cmr_kb.kb.toml_lines import TomlLineIndex, decode_error_line
 
-__all__ = ["read_input_text", "parse_toml", "parse_json"]
+__all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "atomic_output"]
 
 
 def read_input_text(path: str | Path, what: str, error: type[_LocatedError]) -> str:
@@ -47,3 +50,32 @@ def parse_json(text: str, path: str | Path | None, error: type[_LocatedError]) -
         return json.loads(text, parse_constant=float)
     except json.JSONDecodeError as exc:
         raise error(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
+
+
+def validate_file_model(model: type[BaseModel], data: Any, path: str | Path, lines: TomlLineIndex,
+                        error: type[_LocatedError]) -> Any:
+    """``model.model_validate(data)``; the first problem raises ``error`` at its TOML line."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(err["loc"])
+        raise error(f"'{'.'.join(str(p) for p in loc)}': {err['msg']}", path, lines.line_of(loc)) from None
+
+
+@contextmanager
+def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to; it replaces ``path`` only when the block
+    succeeds, and is removed when it fails, so nothing is ever half written.
+
+    ``suffix`` is appended to the temporary name for writers that choose a format by it
+    (``.npz``, ``.png``).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{suffix}")
+    try:
+        yield tmp
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

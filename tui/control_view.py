@@ -12,6 +12,7 @@ from textual_plotext import PlotextPlot
 from cmr_kb.control import DesignReport, design_controller, format_pole, loop_table
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
+from tui.busy import BusyPane
 
 __all__ = ["ControlPane"]
 
@@ -19,8 +20,10 @@ __all__ = ["ControlPane"]
 _PLOT_POINTS = 800
 
 
-class ControlPane(Vertical):
+class ControlPane(BusyPane, Vertical):
     """Model, sensing, Q, R and zeta; Design; then G, the closed-loop table and the plots."""
+
+    PROGRESS, BUTTON, STATUS = "#design-progress", "#run-design", "#design-summary"
 
     def __init__(self, kb: KnowledgeBase, **kwargs):
         super().__init__(**kwargs)
@@ -72,9 +75,7 @@ class ControlPane(Vertical):
             frame=str(self.query_one("#design-model", Select).value),
             sensing=str(self.query_one("#design-sensing", Select).value),
             q=str(self.query_one("#design-q", Select).value), r=r, zeta=zeta)
-        summary.update(f"designing for {settings['frame']} ...")
-        self.query_one("#design-progress", ProgressBar).display = True
-        self.query_one("#run-design", Button).disabled = True
+        self.set_busy(True, f"designing for {settings['frame']} ...")
         self._design(settings)
 
     @work(thread=True, exclusive=True)
@@ -82,20 +83,12 @@ class ControlPane(Vertical):
         try:
             report = design_controller(self.kb, **settings)
         except CmrKbError as exc:
-            self.app.call_from_thread(self._show_error, str(exc))
+            self.app.call_from_thread(self.show_error, str(exc))
             return
         self.app.call_from_thread(self._show_report, report)
 
-    def _finish(self) -> None:
-        self.query_one("#design-progress", ProgressBar).display = False
-        self.query_one("#run-design", Button).disabled = False
-
-    def _show_error(self, message: str) -> None:
-        self._finish()
-        self.query_one("#design-summary", Static).update(f"[red]{message}[/red]")
-
     def _show_report(self, report: DesignReport) -> None:
-        self._finish()
+        self.set_busy(False)
         self.report = report
         fb = report.feedback
         state = "converged" if fb.converged else ("stalled at J's round-off" if fb.stalled else "NOT converged")

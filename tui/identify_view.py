@@ -13,12 +13,15 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, identify_model
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, load_packet
+from tui.busy import BusyPane
 
 __all__ = ["IdentifyPane"]
 
 
-class IdentifyPane(Vertical):
+class IdentifyPane(BusyPane, Vertical):
     """Packet path, search choice and Run; then the result and the step-by-step queue."""
+
+    PROGRESS, BUTTON, STATUS = "#search-progress", "#run-search", "#search-result"
 
     def __init__(self, kb: KnowledgeBase, net: DiscriminationNet, packet: ModalPacket | None = None, **kwargs):
         super().__init__(**kwargs)
@@ -74,9 +77,7 @@ class IdentifyPane(Vertical):
             return
         self.query_one("#packet-summary", Static).update(self._packet_summary())
         search = self.query_one("#search-kind", Select).value
-        status.update(f"running {search} search ...")
-        self.query_one("#search-progress", ProgressBar).display = True
-        self.query_one("#run-search", Button).disabled = True
+        self.set_busy(True, f"running {search} search ...")
         self._search(self.packet, str(search))
 
     @work(thread=True, exclusive=True)
@@ -84,20 +85,12 @@ class IdentifyPane(Vertical):
         try:
             result = identify_model(self.kb, packet, search, net=self.net)
         except CmrKbError as exc:
-            self.app.call_from_thread(self._show_error, str(exc))
+            self.app.call_from_thread(self.show_error, str(exc))
             return
         self.app.call_from_thread(self._show_result, result)
 
-    def _finish(self) -> None:
-        self.query_one("#search-progress", ProgressBar).display = False
-        self.query_one("#run-search", Button).disabled = False
-
-    def _show_error(self, message: str) -> None:
-        self._finish()
-        self.query_one("#search-result", Static).update(f"[red]{message}[/red]")
-
     def _show_result(self, result: SearchResult) -> None:
-        self._finish()
+        self.set_busy(False)
         self.result = result
         verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}"
         self.query_one("#search-result", Static).update(

@@ -13,13 +13,14 @@ from textual_plotext import PlotextPlot
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
+from tui.busy import BusyPane
 
 __all__ = ["MeasurePane"]
 
 _PLOT_POINTS = 1500
 
 
-class MeasurePane(Vertical):
+class MeasurePane(BusyPane, Vertical):
     """Plant, overrides, noise and excitation; Simulate; FRF and coherence plots; the modes table."""
 
     class PacketReady(Message):
@@ -28,6 +29,8 @@ class MeasurePane(Vertical):
         def __init__(self, packet: ModalPacket) -> None:
             super().__init__()
             self.packet = packet
+
+    PROGRESS, BUTTON, STATUS = "#measure-progress", "#run-measure", "#measure-summary"
 
     def __init__(self, kb: KnowledgeBase, **kwargs):
         super().__init__(**kwargs)
@@ -76,9 +79,7 @@ class MeasurePane(Vertical):
             return
         frame = str(self.query_one("#plant-frame", Select).value)
         kind = str(self.query_one("#plant-excitation", Select).value)
-        summary.update(f"simulating a {kind} test of {frame} ...")
-        self.query_one("#measure-progress", ProgressBar).display = True
-        self.query_one("#run-measure", Button).disabled = True
+        self.set_busy(True, f"simulating a {kind} test of {frame} ...")
         self._measure(frame, overrides, noise, kind)
 
     @work(thread=True, exclusive=True)
@@ -87,20 +88,12 @@ class MeasurePane(Vertical):
             data = simulate_test(self.kb, frame, overrides, kind=kind, noise=noise, seed=1)
             frf, extraction = modal_analysis(data)
         except (CmrKbError, TypeError) as exc:
-            self.app.call_from_thread(self._show_error, str(exc))
+            self.app.call_from_thread(self.show_error, str(exc))
             return
         self.app.call_from_thread(self._show, frame, frf, extraction)
 
-    def _finish(self) -> None:
-        self.query_one("#measure-progress", ProgressBar).display = False
-        self.query_one("#run-measure", Button).disabled = False
-
-    def _show_error(self, message: str) -> None:
-        self._finish()
-        self.query_one("#measure-summary", Static).update(f"[red]{message}[/red]")
-
     def _show(self, frame: str, frf: FRFData, extraction: ModalExtraction) -> None:
-        self._finish()
+        self.set_busy(False)
         self.frf, self.extraction = frf, extraction
         warnings = ("; " + "; ".join(extraction.warnings)) if extraction.warnings else ""
         self.query_one("#measure-summary", Static).update(

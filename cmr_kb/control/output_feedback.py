@@ -227,6 +227,17 @@ def check_stabilizable(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
             "(a rigid-body mode that slope-difference sensors cannot see, or sensors on a node of the mode)")
 
 
+def _lqr_through_sensors(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray | None:
+    """The LQR gain (Q = I, R = I) seen through the sensors, K C^+; None when the Riccati
+    equation has no stabilizing solution."""
+    n, m = A.shape[0], B.shape[1]
+    try:
+        P = scipy.linalg.solve_continuous_are(A, B, np.eye(n), np.eye(m))
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return B.T @ P @ np.linalg.pinv(C)
+
+
 def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: float | None = None,
                           seed: int = 0) -> np.ndarray:
     """An output-feedback gain that makes A - BGC stable, by minimizing the spectral abscissa.
@@ -237,7 +248,6 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
         When no gain found reaches a negative spectral abscissa.
     """
     m, p = B.shape[1], C.shape[0]
-    n = A.shape[0]
     target = -(margin if margin is not None else 1e-6 * max(1.0, np.linalg.norm(A, 2)))
 
     def objective(g: np.ndarray) -> float:
@@ -247,11 +257,9 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
     # C = I), and collocated rate feedback g (CB)', which damps every mode that
     # collocated velocity sensors see.
     candidates = [np.zeros((m, p))]
-    try:
-        P = scipy.linalg.solve_continuous_are(A, B, np.eye(n), np.eye(m))
-        candidates.append(B.T @ P @ np.linalg.pinv(C))
-    except (np.linalg.LinAlgError, ValueError):
-        pass
+    lqr = _lqr_through_sensors(A, B, C)
+    if lqr is not None:
+        candidates.append(lqr)
     CB = C @ B
     scale = np.linalg.norm(A, 2) / max(np.linalg.norm(CB, 2), 1e-300)
     candidates += [g * scale * CB.T for g in np.logspace(-4, 1, 11)]

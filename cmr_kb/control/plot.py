@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from cmr_kb.inputs import atomic_output
+
 from cmr_kb.control.design import SETTLING_LEVEL, DesignReport
 from cmr_kb.errors import DesignError
 
@@ -36,8 +38,8 @@ def plot_response(report: DesignReport, path: str | Path) -> None:
     ax2.legend(loc="upper right")
     fig.suptitle(f"{report.model}: impulse response on the actual plant")
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_output(path, ".png") as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)

@@ -25,6 +25,7 @@ from typing import Union
 import numpy as np
 
 from cmr_kb.errors import InputFileNotFoundError, InputFormatError
+from cmr_kb.inputs import atomic_output
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.measure.simulate import TimeData
 
@@ -52,12 +53,12 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
         raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz, .csv or .uff)", path)
     common = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
                   excitation_x=np.array(data.excitation_x))
-    tmp = path.with_name(path.name + ".tmp.npz")
-    if isinstance(data, TimeData):
-        np.savez(tmp, fs=np.array(data.fs), force=data.force, responses=data.responses, **common)
-    else:
-        np.savez(tmp, f=data.f, H=data.H, coherence=data.coherence, estimator=np.array(data.estimator), **common)
-    tmp.replace(path)
+    with atomic_output(path, ".npz") as tmp:
+        if isinstance(data, TimeData):
+            np.savez(tmp, fs=np.array(data.fs), force=data.force, responses=data.responses, **common)
+        else:
+            np.savez(tmp, f=data.f, H=data.H, coherence=data.coherence, estimator=np.array(data.estimator),
+                     **common)
 
 
 def read_measurement(path: str | Path) -> Measurement:
@@ -125,9 +126,8 @@ def _write_csv(data: Measurement, path: Path) -> None:
                         "# sensors_x = " + ", ".join(repr(x) for x in data.sensors_x),
                         ",".join(["t", "force"] + [f"s{i + 1}" for i in range(len(data.sensors_x))])])
     table = np.column_stack([data.t, data.force, data.responses.T])
-    tmp = path.with_name(path.name + ".tmp")
-    np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.17g")
-    tmp.replace(path)
+    with atomic_output(path) as tmp:
+        np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.17g")
 
 
 def _read_csv(path: Path) -> TimeData:

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from cmr_kb.errors import PacketError
-from cmr_kb.inputs import parse_json, parse_toml, read_input_text
+from cmr_kb.inputs import atomic_output, parse_json, parse_toml, read_input_text
 from cmr_kb.kb.toml_lines import TomlLineIndex
 
 __all__ = ["ModalPacket", "load_packet", "packet_from_mapping", "write_packet"]
@@ -243,6 +243,5 @@ def write_packet(packet: ModalPacket, path: str | Path) -> None:
         text = "".join(f"{k} = {json.dumps(v)}\n" for k, v in data.items())
     else:
         raise PacketError(f"unknown packet format '{path.suffix}' (use .toml, .json or .uff)", path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")

@@ -15,7 +15,7 @@ from typing import Any, Mapping
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from cmr_kb.errors import InputFormatError, ModelError
 from cmr_kb.kb.frames import KnowledgeBase
@@ -155,17 +155,12 @@ def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
         kind = "acceleration"       # at x (default the frame's sensors_x), or moment_rate
         x = [0.25, 0.5, 1.0]        # over the segments between consecutive x, from 0
     """
-    from cmr_kb.inputs import parse_toml, read_input_text
+    from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
     from cmr_kb.kb.schema import FrameSlots
 
     path = Path(path)
     data, lines = parse_toml(read_input_text(path, "plant file", InputFormatError), path, InputFormatError)
-    try:
-        spec = _PlantFile.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = tuple(err["loc"])
-        raise InputFormatError(f"'{'.'.join(str(p) for p in loc)}': {err['msg']}", path, lines.line_of(loc)) from None
+    spec = validate_file_model(_PlantFile, data, path, lines, InputFormatError)
     if spec.frame not in kb.frames:
         raise InputFormatError(f"frame: unknown frame '{spec.frame}'", path, lines.line_of(("frame",)))
     for slot in spec.overrides:

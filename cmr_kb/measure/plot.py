@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_kb.errors import ModelError
+from cmr_kb.inputs import atomic_output
 from cmr_kb.measure.extraction import ModalExtraction
 from cmr_kb.measure.frf import FRFData
 
@@ -42,8 +43,8 @@ def plot_extraction(frf: FRFData, extraction: ModalExtraction, path: str | Path)
     ax.legend(loc="upper left")
     ax.set_title(f"{len(extraction.modes)} modes")
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_output(path, ".png") as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_kb.errors import InputFileNotFoundError, InputFormatError
+from cmr_kb.inputs import atomic_output
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.measure.simulate import TimeData
@@ -99,11 +100,8 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          r2=np.zeros(n), r3=np.asarray(shape, dtype=float), load_case=1,
                                          mode_n=i + 1, freq=float(w / (2 * np.pi)), modal_m=1.0,
                                          modal_damp_vis=zeta, modal_damp_his=0.0, id1=f"mode {i + 1}"))
-    tmp = path.with_name(path.name + ".tmp")
-    if tmp.exists():
-        tmp.unlink()
-    pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
-    tmp.replace(path)
+    with atomic_output(path) as tmp:
+        pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
 
 
 def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:

@@ -47,7 +47,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cmr_kb.errors import InputFormatError, KnowledgeFileError
-from cmr_kb.inputs import parse_toml, read_input_text
+from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, MonitorRules
 from cmr_kb.rules.facts import FACT_TYPES, Controller, Packet, Settings, Tracker
@@ -114,13 +114,7 @@ def load_rule_test(path: str | Path) -> RuleTest:
     """Read and validate a rule-test file; errors name the file and line."""
     path = Path(path)
     data, lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)
-    try:
-        test = RuleTest.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = tuple(err["loc"])
-        where = ".".join(str(p) for p in loc)
-        raise InputFormatError(f"'{where}': {err['msg']}", path, lines.line_of(loc)) from None
+    test = validate_file_model(RuleTest, data, path, lines, InputFormatError)
     for i, fact in enumerate(test.facts):
         if fact.get("type") not in FACT_TYPES:
             raise InputFormatError(f"facts[{i}]: type must be one of {', '.join(FACT_TYPES)}", path,
