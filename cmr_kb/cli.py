@@ -418,6 +418,13 @@ def _cmd_log_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress(label: str):
+    """A progress callback that rewrites one stderr line: 'label 3/12'."""
+    def report(done: int, total: int) -> None:
+        print(f"\r{label} {done}/{total}", end="", file=sys.stderr, flush=True)
+    return report
+
+
 def _parse_overrides(items: list[str]) -> dict[str, float]:
     out = {}
     for item in items:
@@ -452,7 +459,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if plant is not None and (overrides or args.elements or args.damping is not None):
         raise CmrKbError("--set, --elements and --damping go into the plant file, not beside it")
     data = simulate_test(kb, plant or args.frame, overrides, args.elements, args.damping, args.excitation,
-                         args.duration, args.fs, args.noise, args.seed, args.sensor, args.input_noise)
+                         args.duration, args.fs, args.noise, args.seed, args.sensor, args.input_noise,
+                         progress=_progress("simulating mode") if sys.stderr.isatty() else None)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
     write_measurement(data, args.output)
     summary = {"output": str(args.output), "fs": data.fs, "samples": len(data.force),
                "duration_s": len(data.force) / data.fs, "sensors_x": list(data.sensors_x),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -21,7 +21,7 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
                   elements: int | None = None, damping_ratio: float | None = None,
                   kind: str = "random", duration: float | None = None, fs: float | None = None,
                   noise: float = 0.0, seed: int = 0, sensor: str = "acceleration",
-                  input_noise: float = 0.0) -> TimeData:
+                  input_noise: float = 0.0, progress: Callable[[int, int], None] | None = None) -> TimeData:
     """Simulate a modal test of a plant made from ``frame`` (or of a given Plant).
 
     Defaults choose the test from the plant: ``fs`` = 2.56 x the fourth elastic
@@ -45,7 +45,7 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
     if not (fs > 0 and duration > 0):
         raise ModelError("fs and duration must be positive")
     force = excitation(kind, fs, duration, seed=seed)
-    data = simulate_plant(plant, force, fs)
+    data = simulate_plant(plant, force, fs, progress)
     rng = np.random.default_rng(seed + 1)
     responses = add_noise(data.responses, noise, rng) if noise else data.responses
     measured_force = add_noise(data.force, input_noise, rng)[0] if input_noise else data.force

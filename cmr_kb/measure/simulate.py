@@ -11,6 +11,7 @@ anti-aliasing filter in the acquisition would remove them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import scipy.linalg
@@ -60,8 +61,12 @@ def _zoh_mode(w: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]
     return E[:2, :2], E[:2, 2:]
 
 
-def simulate_plant(plant: Plant, force: np.ndarray, fs: float) -> TimeData:
-    """Responses of the plant's sensors to ``force`` [N] sampled at ``fs`` [Hz]."""
+def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
+                   progress: Callable[[int, int], None] | None = None) -> TimeData:
+    """Responses of the plant's sensors to ``force`` [N] sampled at ``fs`` [Hz].
+
+    ``progress(done, total)`` is called after each mode, for long runs.
+    """
     sol = plant.solution
     dt = 1.0 / fs
     keep = np.nonzero(sol.omega < 2 * np.pi * 0.45 * fs)[0]
@@ -71,7 +76,9 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float) -> TimeData:
     out = np.zeros((len(plant.sensors), len(force)))
     coefs = [sensor_coefficients(sol, s, n) for s in plant.sensors]
     zeta = plant.spec.damping_ratio
-    for i in keep:
+    for done, i in enumerate(keep, start=1):
+        if progress is not None:
+            progress(done, len(keep))
         if b[i] == 0:
             continue
         w = float(sol.omega[i])

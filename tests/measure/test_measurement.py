@@ -205,3 +205,9 @@ def test_plant_file_and_input_noise(tmp_path, beams_kb):
     with pytest.raises(InputFormatError) as info:
         load_plant(plant_file, beams_kb)
     assert info.value.line == 2 and "mystery" in str(info.value)
+
+
+def test_simulation_reports_progress(beams_kb):
+    calls = []
+    simulate_test(beams_kb, "ClFree", duration=5.0, fs=64.0, progress=lambda done, total: calls.append((done, total)))
+    assert calls and calls[-1][0] == calls[-1][1] and [c[0] for c in calls] == list(range(1, len(calls) + 1))
