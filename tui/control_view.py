@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from textual import work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
@@ -13,6 +12,7 @@ from cmr_kb.control import DesignReport, design_controller, format_pole, loop_ta
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from tui.busy import BusyPane
+from tui.plots import draw_lines
 
 __all__ = ["ControlPane"]
 
@@ -118,18 +118,8 @@ class ControlPane(BusyPane, Vertical):
         r = report.response
         step = max(1, len(r.t) // _PLOT_POINTS)
         t = r.t[::step].tolist()
-        vel = self.query_one("#velocity-plot", PlotextPlot)
-        vel.plt.clear_data()
-        vel.plt.clear_figure()
-        vel.plt.plot(t, r.outputs[0, ::step].tolist())
-        vel.plt.title(f"velocity at x = {report.response_x:g} m [m/s]")
-        vel.plt.xlabel("t [s]")
-        vel.refresh()
-        inputs = self.query_one("#input-plot", PlotextPlot)
-        inputs.plt.clear_data()
-        inputs.plt.clear_figure()
-        for k, act in enumerate(report.design.actuators):
-            inputs.plt.plot(t, np.asarray(r.outputs[1 + k, ::step]).tolist(), label=act.label())
-        inputs.plt.title("control inputs")
-        inputs.plt.xlabel("t [s]")
-        inputs.refresh()
+        draw_lines(self.query_one("#velocity-plot", PlotextPlot), t, [(r.outputs[0, ::step].tolist(), None)],
+                   f"velocity at x = {report.response_x:g} m [m/s]", "t [s]")
+        draw_lines(self.query_one("#input-plot", PlotextPlot), t,
+                   [(r.outputs[1 + k, ::step].tolist(), act.label()) for k, act in enumerate(report.design.actuators)],
+                   "control inputs", "t [s]")

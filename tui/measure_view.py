@@ -14,6 +14,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
 from tui.busy import BusyPane
+from tui.plots import draw_lines
 
 __all__ = ["MeasurePane"]
 
@@ -109,17 +110,7 @@ class MeasurePane(BusyPane, Vertical):
         f = frf.f[1::step].tolist()
         # log10 on a linear axis: plotext's log-scale axis crashes on re-render.
         magnitude = np.log10(np.sum(np.abs(frf.H[:, 1::step]) ** 2, axis=0) + 1e-300) / 2
-        plot = self.query_one("#frf-plot", PlotextPlot)
-        plot.plt.clear_data()
-        plot.plt.clear_figure()
-        plot.plt.plot(f, magnitude.tolist())
-        plot.plt.title(f"log10 |H| ({frf.sensor_kind} per force, sensor sum)")
-        plot.plt.xlabel("f [Hz]")
-        plot.refresh()
-        coh = self.query_one("#coherence-plot", PlotextPlot)
-        coh.plt.clear_data()
-        coh.plt.clear_figure()
-        coh.plt.plot(f, frf.coherence[:, 1::step].mean(axis=0).tolist())
-        coh.plt.title("coherence (sensor mean)")
-        coh.plt.xlabel("f [Hz]")
-        coh.refresh()
+        draw_lines(self.query_one("#frf-plot", PlotextPlot), f, [(magnitude.tolist(), None)],
+                   f"log10 |H| ({frf.sensor_kind} per force, sensor sum)", "f [Hz]")
+        draw_lines(self.query_one("#coherence-plot", PlotextPlot), f,
+                   [(frf.coherence[:, 1::step].mean(axis=0).tolist(), None)], "coherence (sensor mean)", "f [Hz]")

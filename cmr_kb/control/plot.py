@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cmr_kb.inputs import atomic_output
-
 from cmr_kb.control.design import SETTLING_LEVEL, DesignReport
 from cmr_kb.errors import DesignError
+from cmr_kb.plotting import pyplot, save_png
 
 __all__ = ["plot_response"]
 
@@ -16,13 +15,7 @@ def plot_response(report: DesignReport, path: str | Path) -> None:
     """Velocity at the response point and the control inputs against time, as a PNG."""
     if report.response is None:
         raise DesignError("the design has no time response to plot")
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise DesignError("matplotlib is not installed: pip install 'cmr-kb[plot]'") from None
+    plt = pyplot(DesignError)
     r = report.response
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     ax1.plot(r.t, r.outputs[0], lw=0.8)
@@ -31,15 +24,11 @@ def plot_response(report: DesignReport, path: str | Path) -> None:
         ax1.axvline(report.settling_time_s, color="k", ls="--", lw=0.8,
                     label=f"settled to {SETTLING_LEVEL:.0%}: {report.settling_time_s:.2f} s")
         ax1.legend(loc="upper right")
-    for k, label in enumerate(report.settings.get("input_labels", [a.label() for a in report.design.actuators])):
-        ax2.plot(r.t, r.outputs[1 + k], lw=0.8, label=label)
+    for k, actuator in enumerate(report.design.actuators):
+        ax2.plot(r.t, r.outputs[1 + k], lw=0.8, label=actuator.label())
     ax2.set_ylabel("control input")
     ax2.set_xlabel("time [s]")
     ax2.legend(loc="upper right")
     fig.suptitle(f"{report.model}: impulse response on the actual plant")
     fig.tight_layout()
-    try:
-        with atomic_output(path, ".png") as tmp:
-            fig.savefig(tmp, dpi=110)
-    finally:
-        plt.close(fig)
+    save_png(fig, path)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cmr_kb.errors import ModelError
-from cmr_kb.inputs import atomic_output
+from cmr_kb.plotting import pyplot, save_png
 from cmr_kb.measure.extraction import ModalExtraction
 from cmr_kb.measure.frf import FRFData
 
@@ -17,13 +17,7 @@ __all__ = ["plot_extraction"]
 
 def plot_extraction(frf: FRFData, extraction: ModalExtraction, path: str | Path) -> None:
     """Sensor-summed |H| (log axis) with a line at each extracted mode; stabilization poles on a second axis."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise ModelError("matplotlib is not installed: pip install 'cmr-kb[plot]'") from None
+    plt = pyplot(ModelError)
     fig, ax = plt.subplots(figsize=(9, 5))
     magnitude = np.sqrt(np.sum(np.abs(frf.H) ** 2, axis=0))
     ax.semilogy(frf.f[1:], magnitude[1:], lw=0.8, label=f"|H| ({frf.sensor_kind} per force, sensor sum)")
@@ -43,8 +37,4 @@ def plot_extraction(frf: FRFData, extraction: ModalExtraction, path: str | Path)
     ax.legend(loc="upper left")
     ax.set_title(f"{len(extraction.modes)} modes")
     fig.tight_layout()
-    try:
-        with atomic_output(path, ".png") as tmp:
-            fig.savefig(tmp, dpi=110)
-    finally:
-        plt.close(fig)
+    save_png(fig, path)
