@@ -257,6 +257,19 @@ def build_parser() -> argparse.ArgumentParser:
                       help="write report.md, results.json and PNG figures into DIR")
     runp.add_argument("--json", action="store_true", help="print the results as JSON")
     runp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    camp = sub.add_parser("campaign", help="thousands of trials on Dask: identification accuracy, false alarms, "
+                                           "parameter errors, loop scenarios; resumable")
+    _kb_option(camp, top=False)
+    camp.add_argument("spec", type=Path, help="campaign file (TOML)")
+    camp.add_argument("--workers", type=int, default=2,
+                      help="worker processes of a local Dask cluster (default 2; 0 runs in this process)")
+    camp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="use a running Dask scheduler (tcp://HOST:PORT) instead of a local cluster")
+    camp.add_argument("--out", type=Path, default=None, metavar="DIR",
+                      help="results directory (default: NAME.campaign beside the working directory); "
+                           "a rerun resumes there")
+    camp.add_argument("--report", type=Path, default=None, metavar="DIR", help="write report.md and PNGs into DIR")
+    camp.add_argument("--json", action="store_true", help="print the summary as JSON")
     demo = sub.add_parser("demo", help="run the default scenario and print the comparison table")
     _kb_option(demo, top=False)
 
@@ -975,6 +988,47 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from cmr_kb.loop.campaign import run_campaign
+    from cmr_kb.loop.campaign_report import summarize, summary_table, write_campaign_report
+    from cmr_kb.loop.campaign_spec import load_campaign
+
+    if args.report is not None and args.report.exists() and not args.report.is_dir():
+        raise CmrKbError(f"--report {args.report}: exists and is not a directory")
+    if args.workers < 0:
+        raise CmrKbError(f"--workers: {args.workers} is negative (0 runs in this process)")
+    loaded = load_campaign(args.spec, args.kb)
+    out = args.out if args.out is not None else Path(f"{loaded.spec.name}.campaign")
+
+    def progress(done: int, total: int, failed: int) -> None:
+        width = 30
+        filled = width * done // max(1, total)
+        print(f"\r{loaded.spec.name} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials"
+              + (f", {failed} failed" if failed else ""), end="", file=sys.stderr, flush=True)
+
+    tty = sys.stderr.isatty()
+    result = run_campaign(loaded, out, workers=args.workers, scheduler=args.scheduler,
+                          progress=progress if tty else None)
+    if tty:
+        print(file=sys.stderr)
+    rows = summarize(loaded, result.records)
+    where = f"{args.scheduler}" if args.scheduler else (f"{args.workers} worker(s)" if args.workers else "in process")
+    note = (f"{result.ran} trial(s) run ({where}) in {result.wall_s:.1f} s wall, {result.trials_cpu_s:.1f} s CPU "
+            f"in trials; {result.skipped} already in {out / 'trials.jsonl'}")
+    files = write_campaign_report(loaded, rows, result.records, args.report, note) if args.report else None
+    if args.json:
+        _print_json({"name": loaded.spec.name, "study": loaded.spec.study, "trials": loaded.trial_count,
+                     "recorded": len(result.records), "ran": result.ran, "skipped": result.skipped,
+                     "failed": result.failed, "wall_s": result.wall_s, "trials_cpu_s": result.trials_cpu_s,
+                     "results": str(out / "trials.jsonl"), "summary": [r.to_dict() for r in rows]})
+    else:
+        print(summary_table(loaded, rows))
+        print(note)
+    if files is not None:
+        print(f"wrote {', '.join(p.name for p in files)} in {args.report}", file=sys.stderr)
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table
 
@@ -1020,6 +1074,7 @@ _COMMANDS = {
     ("tui", None): _cmd_tui,
     ("run", None): _cmd_run,
     ("demo", None): _cmd_demo,
+    ("campaign", None): _cmd_campaign,
 }
 
 

@@ -1,5 +1,8 @@
 """The adaptive loop in time: scenarios, the sampled plant with form switches, methods, studies, reports."""
 
+from cmr_kb.loop.campaign import CampaignRun, read_results, run_campaign
+from cmr_kb.loop.campaign_report import summarize, summary_table, write_campaign_report
+from cmr_kb.loop.campaign_spec import CampaignSpec, LoadedCampaign, load_campaign, parse_campaign
 from cmr_kb.loop.report import (
     ReportFiles,
     comparison_table,
@@ -24,6 +27,16 @@ from cmr_kb.loop.study import ChangeResult, Study, gain_error_pct, study
 from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over, loop_poles
 
 __all__ = [
+    "CampaignRun",
+    "CampaignSpec",
+    "LoadedCampaign",
+    "load_campaign",
+    "parse_campaign",
+    "read_results",
+    "run_campaign",
+    "summarize",
+    "summary_table",
+    "write_campaign_report",
     "ACCEPTED_METHODS",
     "METHODS",
     "UNCONTROLLED",

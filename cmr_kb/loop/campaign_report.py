@@ -1,0 +1,305 @@
+"""Campaign summaries: per grid point, proportions with binomial intervals, rates with Poisson
+intervals, error distributions; the table, report.md and its plots.
+
+Intervals are at 95%.  Accuracy: Wilson's score interval (scipy's ``binomtest``),
+which keeps its coverage near 0 and 1 where the normal approximation fails (an
+accuracy of 50/50 would get a zero-width interval).  False alarms per hour: the
+exact (Garwood) Poisson interval on the count, over the hours monitored.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from cmr_kb.errors import CmrKbError
+from cmr_kb.loop.campaign_spec import LoadedCampaign
+
+__all__ = ["SummaryRow", "summarize", "summary_table", "wilson_interval", "poisson_rate_interval",
+           "write_campaign_report"]
+
+CONFIDENCE = 0.95
+
+
+def wilson_interval(successes: int, trials: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (``successes`` of ``trials``)."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def poisson_rate_interval(count: int, exposure: float, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Exact (Garwood) interval of a Poisson rate: ``count`` events over ``exposure`` (e.g. hours)."""
+    from scipy.stats import chi2
+
+    a = 1.0 - confidence
+    low = 0.0 if count == 0 else float(chi2.ppf(a / 2, 2 * count)) / 2
+    high = float(chi2.ppf(1 - a / 2, 2 * count + 2)) / 2
+    return low / exposure, high / exposure
+
+
+@dataclass
+class SummaryRow:
+    """One grid point (or grid point and method, in a loop study): its conditions and figures."""
+
+    conditions: dict[str, Any]
+    trials: int
+    failed: int
+    figures: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self.conditions, "trials": self.trials, "failed": self.failed, **self.figures}
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return float(np.percentile(np.abs(values), q)) if values else None
+
+
+def _identification(ok: list[dict]) -> dict[str, Any]:
+    n = len(ok)
+    k = sum(1 for r in ok if r["correct"])
+    low, high = wilson_interval(k, n) if n else (None, None)
+    ambiguous = sum(1 for r in ok if not r["correct"] and r.get("J_true") is not None and r["J"] is not None
+                    and r["J_true"] >= r["J"])
+    return {"accuracy": k / n if n else None, "accuracy_low": low, "accuracy_high": high, "wrong": n - k,
+            "wrong_but_truth_no_better": ambiguous,
+            "J": float(np.mean([r["J"] for r in ok if r["J"] is not None])) if n else None,
+            "evaluations": float(np.mean([r["evaluations"] for r in ok])) if n else None}
+
+
+def _false_alarm(ok: list[dict]) -> dict[str, Any]:
+    hours = sum(r["hours"] for r in ok)
+    alarms = sum(r["alarms"] for r in ok)
+    swaps = sum(r["swaps"] for r in ok)
+    packets = sum(r["packets"] for r in ok)
+    low, high = poisson_rate_interval(alarms, hours) if hours else (None, None)
+    return {"hours": hours, "alarms": alarms, "alarms_per_hour": alarms / hours if hours else None,
+            "alarms_per_hour_low": low, "alarms_per_hour_high": high,
+            "swaps_per_hour": swaps / hours if hours else None,
+            "beyond_tolerance": sum(r["beyond_tolerance"] for r in ok) / packets if packets else None}
+
+
+def _parameters(ok: list[dict]) -> dict[str, Any]:
+    right = [r for r in ok if r["correct"]]
+    n = len(ok)
+    k = len(right)
+    low, high = wilson_interval(k, n) if n else (None, None)
+    out: dict[str, Any] = {"accuracy": k / n if n else None, "accuracy_low": low, "accuracy_high": high}
+    for name in ("EI_error_pct", "rhoA_error_pct", "wave_speed_error_pct"):
+        values = [r[name] for r in right if r[name] is not None]
+        out[f"{name}_median_abs"] = _pct(values, 50)
+        out[f"{name}_p95_abs"] = _pct(values, 95)
+    return out
+
+
+def _loop(ok: list[dict], method: str) -> dict[str, Any]:
+    rows = [r[method] for r in ok if method in r]
+    out: dict[str, Any] = {}
+    for name in ("first_mode_damping", "gain_error_pct", "param_error_pct"):
+        values = [r[name] for r in rows if r[name] is not None]
+        out[name] = float(np.mean(values)) if values else None
+        out[f"{name}_std"] = float(np.std(values, ddof=1)) if len(values) > 1 else None
+    out["stable"] = sum(1 for r in rows if r["stable"]) / len(rows) if rows else None
+    return out
+
+
+def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]]) -> list[SummaryRow]:
+    """One row per grid point (per grid point and method in a loop study), in grid order."""
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        groups.setdefault(_point(r["coordinates"]), []).append(r)
+    rows = []
+    seen = set()
+    for trial in loaded.trials():
+        point = _point(dict(trial.coordinates))
+        if point in seen or point not in groups:
+            continue
+        seen.add(point)
+        group = groups[point]
+        ok = [r["result"] for r in group if r.get("result") is not None]
+        failed = len(group) - len(ok)
+        conditions = dict(trial.coordinates)
+        study = loaded.spec.study
+        if study == "loop":
+            methods = sorted({m for r in ok for m in r})
+            for method in methods:
+                rows.append(SummaryRow({**conditions, "method": method}, len(group), failed, _loop(ok, method)))
+            continue
+        figures = {"identification": _identification, "false-alarm": _false_alarm,
+                   "parameters": _parameters}[study](ok)
+        rows.append(SummaryRow(conditions, len(group), failed, figures))
+    return rows
+
+
+def _point(coordinates: dict[str, Any]) -> str:
+    return "|".join(f"{k}={v}" for k, v in coordinates.items())
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
+        return f"{value:.3g}"
+    return str(value)
+
+
+#: Per study and metric: the summary columns it shows (value, and its interval where it has one).
+_COLUMNS: dict[str, dict[str, list[str]]] = {
+    "identification": {"accuracy": ["accuracy", "accuracy_low", "accuracy_high", "wrong_but_truth_no_better"],
+                       "J": ["J"], "evaluations": ["evaluations"]},
+    "false-alarm": {"alarms_per_hour": ["hours", "alarms", "alarms_per_hour", "alarms_per_hour_low",
+                                        "alarms_per_hour_high"],
+                    "swaps_per_hour": ["swaps_per_hour"], "beyond_tolerance": ["beyond_tolerance"]},
+    "parameters": {"accuracy": ["accuracy", "accuracy_low", "accuracy_high"],
+                   "EI_error_pct": ["EI_error_pct_median_abs", "EI_error_pct_p95_abs"],
+                   "rhoA_error_pct": ["rhoA_error_pct_median_abs", "rhoA_error_pct_p95_abs"],
+                   "wave_speed_error_pct": ["wave_speed_error_pct_median_abs", "wave_speed_error_pct_p95_abs"]},
+    "loop": {"first_mode_damping": ["first_mode_damping", "first_mode_damping_std", "stable"],
+             "gain_error_pct": ["gain_error_pct"], "param_error_pct": ["param_error_pct"]},
+}
+
+
+def _columns(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[str], list[str]]:
+    """The condition columns that vary (or are the plant), and the figure columns of the metrics."""
+    varying = [a for a in (rows[0].conditions if rows else {})
+               if a in ("frames", "method") or len({str(r.conditions[a]) for r in rows}) > 1]
+    figures = [c for m in loaded.metrics for c in _COLUMNS[loaded.spec.study][m]]
+    return varying, figures
+
+
+def summary_table(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> str:
+    """The summary as an aligned text table (the command's output)."""
+    conditions, figures = _columns(loaded, rows)
+    header = conditions + ["trials", "failed"] + figures
+    body = [[_fmt(r.conditions[c]) for c in conditions] + [str(r.trials), str(r.failed)]
+            + [_fmt(r.figures.get(f)) for f in figures] for r in rows]
+    widths = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(header)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(b, widths)) for b in body]
+    return "\n".join(lines)
+
+
+def _markdown(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> str:
+    conditions, figures = _columns(loaded, rows)
+    header = conditions + ["trials", "failed"] + figures
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in rows:
+        cells = [_fmt(r.conditions[c]) for c in conditions] + [str(r.trials), str(r.failed)]
+        cells += [_fmt(r.figures.get(f)) for f in figures]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def _series(rows: Sequence[SummaryRow], by: str, x: str = "noise") -> dict[str, list[SummaryRow]]:
+    out: dict[str, list[SummaryRow]] = {}
+    for r in rows:
+        out.setdefault(str(r.conditions.get(by, "")), []).append(r)
+    for series in out.values():
+        series.sort(key=lambda r: r.conditions[x])
+    return out
+
+
+def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str, scale: float = 1.0) -> None:
+    rows = [r for r in rows if r.figures.get(value) is not None]
+    if not rows:
+        return
+    x = [100 * r.conditions["noise"] for r in rows]
+    y = np.array([r.figures[value] for r in rows]) * scale
+    low = np.array([r.figures[f"{value}_low"] for r in rows]) * scale
+    high = np.array([r.figures[f"{value}_high"] for r in rows]) * scale
+    ax.errorbar(x, y, yerr=[y - low, high - y], marker="o", ms=3, capsize=3, lw=1, label=label)
+
+
+def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path,
+             records: Sequence[dict[str, Any]]) -> list[str]:
+    from cmr_kb.plotting import pyplot, save_png
+
+    plt = pyplot(CmrKbError)
+    study = loaded.spec.study
+    written = []
+    if study in ("identification", "parameters"):
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for frame, series in _series(rows, "frames").items():
+            _plot_with_interval(ax, series, "accuracy", frame, 100.0)
+        ax.set_xlabel("noise [%]")
+        ax.set_ylabel("true form identified [%] (95% Wilson interval)")
+        ax.legend(fontsize=7, ncol=3)
+        fig.tight_layout()
+        save_png(fig, directory / "accuracy.png")
+        written.append("accuracy.png")
+    if study == "false-alarm":
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for tolerance, series in _series(rows, "tolerance").items():
+            _plot_with_interval(ax, series, "alarms_per_hour", f"tolerance {tolerance}")
+        ax.set_xlabel("noise [%]")
+        ax.set_ylabel("false alarms per hour (95% Poisson interval)")
+        ax.legend()
+        fig.tight_layout()
+        save_png(fig, directory / "false_alarms.png")
+        written.append("false_alarms.png")
+    if study == "parameters":
+        names = ("EI_error_pct", "rhoA_error_pct", "wave_speed_error_pct")
+        fig, axes = plt.subplots(1, 3, figsize=(11, 3.8))
+        noises = sorted({r["coordinates"]["noise"] for r in records})
+        for ax, name in zip(axes, names):
+            data = [[r["result"][name] for r in records if r.get("result") and r["result"]["correct"]
+                     and r["coordinates"]["noise"] == n and r["result"][name] is not None] for n in noises]
+            ax.boxplot([d if d else [np.nan] for d in data])
+            # set_xticks, not boxplot(labels=): renamed tick_labels in matplotlib 3.9, the floor is 3.8.
+            ax.set_xticks(range(1, len(noises) + 1), [f"{100 * n:g}" for n in noises])
+            ax.set_xlabel("noise [%]")
+            ax.set_ylabel(f"{name.replace('_error_pct', '')} error [%]")
+        fig.tight_layout()
+        save_png(fig, directory / "parameter_errors.png")
+        written.append("parameter_errors.png")
+    if study == "loop":
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for method, series in _series(rows, "method").items():
+            xs = [100 * r.conditions["noise"] for r in series]
+            ax.errorbar(xs, [r.figures["first_mode_damping"] for r in series],
+                        yerr=[r.figures["first_mode_damping_std"] or 0 for r in series], marker="o", capsize=3,
+                        label=method)
+        ax.set_xlabel("packet noise [%]")
+        ax.set_ylabel("first-mode damping after the changes (mean, std)")
+        ax.legend()
+        fig.tight_layout()
+        save_png(fig, directory / "loop_damping.png")
+        written.append("loop_damping.png")
+    return written
+
+
+def write_campaign_report(loaded: LoadedCampaign, rows: Sequence[SummaryRow], records: Sequence[dict[str, Any]],
+                          directory: str | Path, run_note: str = "") -> list[Path]:
+    """Write ``report.md`` and its PNGs into ``directory``; the paths written."""
+    from cmr_kb.inputs import atomic_output
+
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise CmrKbError(f"--report: {directory} exists and is not a directory")
+    directory.mkdir(parents=True, exist_ok=True)
+    figures = _figures(loaded, rows, directory, records)
+    s = loaded.spec
+    total = len(records)
+    failed = sum(1 for r in records if r.get("error"))
+    text = [f"# Campaign {s.name}", "", s.description, "",
+            f"Study: {s.study}; knowledge file {loaded.knowledge_path.name}; seed {s.seed}; "
+            f"{s.replicates} replicate(s) per grid point; {total} trials recorded ({failed} failed).", ""]
+    if run_note:
+        text += [run_note, ""]
+    text += ["Intervals are 95%: Wilson score for proportions, exact Poisson (Garwood) for rates.", "",
+             _markdown(loaded, rows), ""]
+    errors = sorted({r["error"] for r in records if r.get("error")})
+    if errors:
+        text += ["## Failed trials", ""] + [f"- {e}" for e in errors[:20]] + [""]
+    text += [f"![{f}]({f})" for f in figures]
+    path = directory / "report.md"
+    with atomic_output(path) as tmp:
+        tmp.write_text("\n".join(text) + "\n", encoding="utf-8")
+    return [path] + [directory / f for f in figures]

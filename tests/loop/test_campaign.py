@@ -1,0 +1,251 @@
+"""Campaigns: validation, seeds independent of the workers, resuming after a kill, failing trials,
+the intervals of the summary against published values, and the figures against known truths."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cmr_kb.cli import main
+from cmr_kb.errors import CmrKbError, InputFormatError
+from cmr_kb.loop import campaign as campaign_module
+from cmr_kb.loop.campaign import read_results, run_campaign
+from cmr_kb.loop.campaign_report import poisson_rate_interval, summarize, wilson_interval
+from cmr_kb.loop.campaign_spec import parse_campaign
+
+ROOT = Path(__file__).resolve().parents[2]
+
+IDENTIFICATION = """\
+name = "id_test"
+study = "identification"
+seed = 11
+replicates = 2
+identify = "model"
+
+[grid]
+noise = [0.0, 0.15]
+frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]
+offset = [0.0, 0.05]
+"""
+
+FALSE_ALARM = """\
+name = "fa_test"
+study = "false-alarm"
+seed = 3
+replicates = 2
+
+[grid]
+noise = [0.0, 0.2]
+frames = ["ClFree"]
+tolerance = [2.0]
+
+[false_alarm]
+packets = 30
+period_s = 0.5
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _results(directory: Path) -> dict[str, dict]:
+    return {r["key"]: r["result"] for r in read_results(directory)}
+
+
+# --- intervals against published tables -------------------------------------------------
+
+def test_wilson_interval_matches_the_closed_form():
+    # Wilson (1927): (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), z = 1.959964.
+    z = 1.959963984540054
+    for k, n in ((0, 10), (8, 10), (81, 263), (50, 50)):
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+        assert wilson_interval(k, n) == pytest.approx((centre - half, centre + half), abs=1e-12)
+    # Newcombe (1998), Table I, 81/263, method 3 (Wilson): 0.2553 to 0.3662.
+    assert wilson_interval(81, 263) == pytest.approx((0.2553, 0.3662), abs=1e-4)
+
+
+def test_poisson_rate_interval_matches_the_exact_tables():
+    # Exact 95% limits of a Poisson count (Garwood 1936; e.g. Ulm 1990, Table 1).
+    assert poisson_rate_interval(0, 1.0) == pytest.approx((0.0, 3.689), abs=1e-3)
+    assert poisson_rate_interval(1, 1.0) == pytest.approx((0.0253, 5.572), abs=1e-3)
+    assert poisson_rate_interval(2, 1.0) == pytest.approx((0.242, 7.225), abs=1e-3)
+    # A rate is the count's limits over the exposure.
+    assert poisson_rate_interval(2, 4.0) == pytest.approx((0.242 / 4, 7.225 / 4), abs=1e-3)
+
+
+# --- validation ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("replace, by, message, line_text", [
+    ("noise = [0.0, 0.15]", "noise = [0.0, 1.5]", "grid.noise: 1.5 is not a fraction", "noise ="),
+    ('frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]', 'frames = ["ClFree", "ClMas"]',
+     "unknown model 'ClMas'", "frames ="),
+    ('identify = "model"', 'identify = "guess"', "'identify'", "identify ="),
+    ("replicates = 2", "replicates = 0", "'replicates'", "replicates ="),
+    ("offset = [0.0, 0.05]", "offset = [0.0, 0.05]\ntolerance = [2.0]", "grid.tolerance: not an axis",
+     "tolerance ="),
+    ("noise = [0.0, 0.15]", "noise = [0.1, 0.1]", "listed twice", "noise ="),
+    ('study = "identification"', 'study = "identification"\nmetrics = ["speed"]', "'speed' is not a metric",
+     "metrics ="),
+])
+def test_a_bad_campaign_is_refused_at_its_line(tmp_path, replace, by, message, line_text):
+    text = IDENTIFICATION.replace(replace, by)
+    path = _write(tmp_path, text)
+    with pytest.raises(InputFormatError) as info:
+        parse_campaign(text, path)
+    problem = str(info.value)
+    assert message in problem
+    line = next(i for i, row in enumerate(text.splitlines(), start=1) if row.startswith(line_text))
+    assert f"{path}:{line}:" in problem
+
+
+def test_the_command_refuses_a_bad_campaign_with_one_line_and_exit_2(tmp_path, capsys):
+    path = _write(tmp_path, IDENTIFICATION.replace("noise = [0.0, 0.15]", "noise = [-0.1]"))
+    assert main(["campaign", str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grid.noise" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_results_of_another_campaign_are_not_mixed_in(tmp_path, capsys):
+    path = _write(tmp_path, FALSE_ALARM.replace("packets = 30", "packets = 2"))
+    out = tmp_path / "out"
+    assert main(["campaign", str(path), "--workers", "0", "--out", str(out)]) == 0
+    path.write_text(FALSE_ALARM.replace("packets = 30", "packets = 3"))
+    before = (out / "trials.jsonl").read_bytes()
+    assert main(["campaign", str(path), "--workers", "0", "--out", str(out)]) == 2
+    assert "another campaign" in capsys.readouterr().err
+    assert (out / "trials.jsonl").read_bytes() == before
+
+
+# --- seeds, resuming, failures ------------------------------------------------------------
+
+def test_trial_keys_are_unique_and_the_grid_is_complete(tmp_path):
+    loaded = parse_campaign(IDENTIFICATION, _write(tmp_path, IDENTIFICATION))
+    keys = [t.key for t in loaded.trials()]
+    assert len(keys) == len(set(keys)) == loaded.trial_count == 2 * 4 * 2 * 2
+
+
+def test_two_dask_workers_give_the_results_of_one_process(tmp_path, monkeypatch):
+    # The workers import cmr_kb: from the checkout when it is not installed.
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    loaded = parse_campaign(IDENTIFICATION, _write(tmp_path, IDENTIFICATION))
+    alone = run_campaign(loaded, tmp_path / "alone", workers=0)
+    spread = run_campaign(loaded, tmp_path / "dask", workers=2, batch_size=3)
+    assert alone.ran == spread.ran == loaded.trial_count
+    assert _results(tmp_path / "alone") == _results(tmp_path / "dask")
+    workers = {r["worker"] for r in read_results(tmp_path / "dask")}
+    assert os.getpid() not in workers and len(workers) == 2
+
+
+def test_a_killed_campaign_resumes_and_runs_no_trial_twice(tmp_path):
+    spec = FALSE_ALARM.replace("replicates = 2", "replicates = 12")
+    path = _write(tmp_path, spec)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    command = [sys.executable, "-m", "cmr_kb", "campaign", str(path), "--workers", "0", "--out", str(out)]
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    results = out / "trials.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if results.exists() and results.read_bytes().count(b"\n") >= 4:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    held = results.read_bytes().count(b"\n")
+    assert 4 <= held < 24, "the kill came too late to test resuming"
+    with open(results, "ab") as fh:  # a write the kill tore in half
+        fh.write(b'{"key": "noise=0.2|tolerance=2.0|frames=ClFree|rep=11", "coord')
+    done = subprocess.run(command + ["--json"], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["skipped"] == held and summary["ran"] == 24 - held and summary["recorded"] == 24
+    keys = [json.loads(line)["key"] for line in results.read_text().splitlines()]
+    assert len(keys) == len(set(keys)) == 24
+    fresh = run_campaign(parse_campaign(spec, path), tmp_path / "fresh", workers=0)
+    assert fresh.ran == 24
+    assert _results(out) == _results(tmp_path / "fresh")
+
+
+def test_a_trial_that_raises_is_recorded_and_the_campaign_goes_on(tmp_path, monkeypatch):
+    real = campaign_module._STUDIES["identification"]
+
+    def flaky(ctx, payload, trial, rng):
+        if trial.replicate == 1 and trial.value("frames") == "ClMass":
+            raise ValueError("sensor cable unplugged")
+        return real(ctx, payload, trial, rng)
+
+    monkeypatch.setitem(campaign_module._STUDIES, "identification", flaky)
+    loaded = parse_campaign(IDENTIFICATION, _write(tmp_path, IDENTIFICATION))
+    run = run_campaign(loaded, tmp_path / "out", workers=0)
+    failed = [r for r in run.records if r["error"]]
+    assert run.complete and len(failed) == run.failed == 4
+    assert all(r["error"] == "ValueError: sensor cable unplugged" and r["result"] is None for r in failed)
+    rows = summarize(loaded, run.records)
+    assert sum(r.failed for r in rows) == 4
+    # Failed trials are done: a rerun runs nothing.
+    assert run_campaign(loaded, tmp_path / "out", workers=0).ran == 0
+
+
+def test_without_dask_the_command_says_how_to_install_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    path = _write(tmp_path, FALSE_ALARM)
+    assert main(["campaign", str(path), "--workers", "2", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'cmr-kb[campaign]'" in err and "--workers 0" in err
+
+
+# --- figures against known truths ---------------------------------------------------------
+
+def test_exact_data_identify_every_form_and_raise_no_alarm(tmp_path):
+    loaded = parse_campaign(IDENTIFICATION, _write(tmp_path, IDENTIFICATION))
+    run = run_campaign(loaded, tmp_path / "id", workers=0)
+    exact = [r for r in summarize(loaded, run.records) if r.conditions["noise"] == 0.0
+             and r.conditions["offset"] == 0.0]
+    assert len(exact) == 4 and all(r.figures["accuracy"] == 1.0 for r in exact)
+    fa = parse_campaign(FALSE_ALARM, _write(tmp_path, FALSE_ALARM, "fa.toml"))
+    rows = summarize(fa, run_campaign(fa, tmp_path / "fa", workers=0).records)
+    quiet = next(r for r in rows if r.conditions["noise"] == 0.0)
+    # 2 trials x 30 packets x 0.5 s = 30 s monitored; exact data: h = 0, no alarm.
+    assert quiet.figures["hours"] == pytest.approx(30 / 3600)
+    assert quiet.figures["alarms"] == 0 and quiet.figures["beyond_tolerance"] == 0
+    assert quiet.figures["alarms_per_hour_high"] == pytest.approx(3.689 * 3600 / 30, rel=1e-3)
+
+
+def test_parameter_errors_are_measured_against_the_plant_drawn(tmp_path):
+    text = """\
+name = "par_test"
+study = "parameters"
+seed = 5
+replicates = 2
+[grid]
+noise = [0.0]
+frames = ["ClFree"]
+offset = [0.25]
+"""
+    loaded = parse_campaign(text, _write(tmp_path, text))
+    run = run_campaign(loaded, tmp_path / "out", workers=0)
+    from cmr_kb.loop.campaign import _plant_overrides, trial_rng
+    from cmr_kb.structures import spec_for_frame
+
+    nominal = spec_for_frame(loaded.kb, "ClFree")
+    for trial, record in zip(loaded.trials(), run.records):
+        drawn = _plant_overrides(loaded.kb, "ClFree", 0.25, trial_rng(5, trial))
+        # The plant really is off nominal (the prior), by up to 25%:
+        assert 0 < abs(drawn["EI"] / nominal.EI - 1) <= 0.25
+        # and noise-free mass-normalized modes give EI and rhoA back to well within 0.1%.
+        assert record["result"]["correct"]
+        assert abs(record["result"]["EI_error_pct"]) < 0.1 and abs(record["result"]["rhoA_error_pct"]) < 0.1
