@@ -269,6 +269,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="results directory (default: NAME.campaign beside the working directory); "
                            "a rerun resumes there")
     camp.add_argument("--report", type=Path, default=None, metavar="DIR", help="write report.md and PNGs into DIR")
+    camp.add_argument("--by", default=None, metavar="AXIS[,AXIS]",
+                      help="summarise per these grid axes, pooling the others (default: every axis)")
     camp.add_argument("--json", action="store_true", help="print the summary as JSON")
     demo = sub.add_parser("demo", help="run the default scenario and print the comparison table")
     _kb_option(demo, top=False)
@@ -998,6 +1000,9 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     if args.workers < 0:
         raise CmrKbError(f"--workers: {args.workers} is negative (0 runs in this process)")
     loaded = load_campaign(args.spec, args.kb)
+    by = [a.strip() for a in args.by.split(",")] if args.by else None
+    if by is not None and any(a not in loaded.axes for a in by):
+        raise CmrKbError(f"--by: the axes of a {loaded.spec.study} campaign are {', '.join(loaded.axes)}")
     out = args.out if args.out is not None else Path(f"{loaded.spec.name}.campaign")
 
     def progress(done: int, total: int, failed: int) -> None:
@@ -1011,11 +1016,11 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
                           progress=progress if tty else None)
     if tty:
         print(file=sys.stderr)
-    rows = summarize(loaded, result.records)
+    rows = summarize(loaded, result.records, by)
     where = f"{args.scheduler}" if args.scheduler else (f"{args.workers} worker(s)" if args.workers else "in process")
     note = (f"{result.ran} trial(s) run ({where}) in {result.wall_s:.1f} s wall, {result.trials_cpu_s:.1f} s CPU "
             f"in trials; {result.skipped} already in {out / 'trials.jsonl'}")
-    files = write_campaign_report(loaded, rows, result.records, args.report, note) if args.report else None
+    files = write_campaign_report(loaded, result.records, args.report, note) if args.report else None
     if args.json:
         _print_json({"name": loaded.spec.name, "study": loaded.spec.study, "trials": loaded.trial_count,
                      "recorded": len(result.records), "ran": result.ran, "skipped": result.skipped,

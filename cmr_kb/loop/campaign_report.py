@@ -66,7 +66,9 @@ def _identification(ok: list[dict]) -> dict[str, Any]:
     low, high = wilson_interval(k, n) if n else (None, None)
     ambiguous = sum(1 for r in ok if not r["correct"] and r.get("J_true") is not None and r["J"] is not None
                     and r["J_true"] >= r["J"])
+    matched = sum(1 for r in ok if r["match"])
     return {"accuracy": k / n if n else None, "accuracy_low": low, "accuracy_high": high, "wrong": n - k,
+            "matched": matched / n if n else None,
             "wrong_but_truth_no_better": ambiguous,
             "J": float(np.mean([r["J"] for r in ok if r["J"] is not None])) if n else None,
             "evaluations": float(np.mean([r["evaluations"] for r in ok])) if n else None}
@@ -108,22 +110,34 @@ def _loop(ok: list[dict], method: str) -> dict[str, Any]:
     return out
 
 
-def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]]) -> list[SummaryRow]:
-    """One row per grid point (per grid point and method in a loop study), in grid order."""
+def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
+              by: Sequence[str] | None = None) -> list[SummaryRow]:
+    """One row per grid point (per grid point and method in a loop study), in grid order.
+
+    ``by``: the axes to group on (default every axis); the trials of the other axes pool.
+    """
+    axes = list(by) if by is not None else list(loaded.axes)
+    unknown = [a for a in axes if a not in loaded.axes]
+    if unknown:
+        raise CmrKbError(f"not an axis of this campaign: {unknown[0]} (axes: {', '.join(loaded.axes)})")
+
+    def point(coordinates: dict[str, Any]) -> str:
+        return _point({a: coordinates[a] for a in axes})
+
     groups: dict[str, list[dict]] = {}
     for r in records:
-        groups.setdefault(_point(r["coordinates"]), []).append(r)
+        groups.setdefault(point(r["coordinates"]), []).append(r)
     rows = []
     seen = set()
     for trial in loaded.trials():
-        point = _point(dict(trial.coordinates))
-        if point in seen or point not in groups:
+        key = point(dict(trial.coordinates))
+        if key in seen or key not in groups:
             continue
-        seen.add(point)
-        group = groups[point]
+        seen.add(key)
+        group = groups[key]
         ok = [r["result"] for r in group if r.get("result") is not None]
         failed = len(group) - len(ok)
-        conditions = dict(trial.coordinates)
+        conditions = {a: v for a, v in trial.coordinates if a in axes}
         study = loaded.spec.study
         if study == "loop":
             methods = sorted({m for r in ok for m in r})
@@ -152,7 +166,8 @@ def _fmt(value: Any) -> str:
 
 #: Per study and metric: the summary columns it shows (value, and its interval where it has one).
 _COLUMNS: dict[str, dict[str, list[str]]] = {
-    "identification": {"accuracy": ["accuracy", "accuracy_low", "accuracy_high", "wrong_but_truth_no_better"],
+    "identification": {"accuracy": ["accuracy", "accuracy_low", "accuracy_high", "wrong_but_truth_no_better",
+                                    "matched"],
                        "J": ["J"], "evaluations": ["evaluations"]},
     "false-alarm": {"alarms_per_hour": ["hours", "alarms", "alarms_per_hour", "alarms_per_hour_low",
                                         "alarms_per_hour_high"],
@@ -170,6 +185,8 @@ def _columns(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[s
     """The condition columns that vary (or are the plant), and the figure columns of the metrics."""
     varying = [a for a in (rows[0].conditions if rows else {})
                if a in ("frames", "method") or len({str(r.conditions[a]) for r in rows}) > 1]
+    if rows and not varying:
+        varying = list(rows[0].conditions)
     figures = [c for m in loaded.metrics for c in _COLUMNS[loaded.spec.study][m]]
     return varying, figures
 
@@ -275,15 +292,17 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
     return written
 
 
-def write_campaign_report(loaded: LoadedCampaign, rows: Sequence[SummaryRow], records: Sequence[dict[str, Any]],
-                          directory: str | Path, run_note: str = "") -> list[Path]:
-    """Write ``report.md`` and its PNGs into ``directory``; the paths written."""
+def write_campaign_report(loaded: LoadedCampaign, records: Sequence[dict[str, Any]], directory: str | Path,
+                          run_note: str = "") -> list[Path]:
+    """Write ``report.md`` (every plant pooled, then per grid point) and its PNGs into ``directory``;
+    the paths written."""
     from cmr_kb.inputs import atomic_output
 
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise CmrKbError(f"--report: {directory} exists and is not a directory")
     directory.mkdir(parents=True, exist_ok=True)
+    rows = summarize(loaded, records)
     figures = _figures(loaded, rows, directory, records)
     s = loaded.spec
     total = len(records)
@@ -293,8 +312,11 @@ def write_campaign_report(loaded: LoadedCampaign, rows: Sequence[SummaryRow], re
             f"{s.replicates} replicate(s) per grid point; {total} trials recorded ({failed} failed).", ""]
     if run_note:
         text += [run_note, ""]
-    text += ["Intervals are 95%: Wilson score for proportions, exact Poisson (Garwood) for rates.", "",
-             _markdown(loaded, rows), ""]
+    text += ["Intervals are 95%: Wilson score for proportions, exact Poisson (Garwood) for rates.", ""]
+    if "frames" in loaded.axes and "noise" in loaded.axes and len(loaded.axis_values("frames")) > 1:
+        pooled = summarize(loaded, records, by=[a for a in loaded.axes if a != "frames"])
+        text += ["## Every plant pooled", "", _markdown(loaded, pooled), "", "## Per plant", ""]
+    text += [_markdown(loaded, rows), ""]
     errors = sorted({r["error"] for r in records if r.get("error")})
     if errors:
         text += ["## Failed trials", ""] + [f"- {e}" for e in errors[:20]] + [""]

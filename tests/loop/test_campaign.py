@@ -249,3 +249,18 @@ offset = [0.25]
         # and noise-free mass-normalized modes give EI and rhoA back to well within 0.1%.
         assert record["result"]["correct"]
         assert abs(record["result"]["EI_error_pct"]) < 0.1 and abs(record["result"]["rhoA_error_pct"]) < 0.1
+
+
+def test_the_command_pools_by_an_axis_and_writes_the_report(tmp_path, capsys):
+    path = _write(tmp_path, IDENTIFICATION)
+    report = tmp_path / "report"
+    assert main(["campaign", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--by", "noise",
+                 "--report", str(report), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    # Pooled over 4 plants x 2 offsets x 2 replicates per noise level.
+    assert [(r["noise"], r["trials"]) for r in summary["summary"]] == [(0.0, 16), (0.15, 16)]
+    text = (report / "report.md").read_text()
+    assert "## Every plant pooled" in text and "| 0.15 | ClMass |" in text
+    assert (report / "accuracy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["campaign", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--by", "speed"]) == 2
+    assert "--by" in capsys.readouterr().err
