@@ -148,6 +148,22 @@ def test_two_dask_workers_give_the_results_of_one_process(tmp_path, monkeypatch)
     assert _results(tmp_path / "alone") == _results(tmp_path / "dask")
     workers = {r["worker"] for r in read_results(tmp_path / "dask")}
     assert os.getpid() not in workers and len(workers) == 2
+    # A running cluster, by its scheduler's address (--scheduler), with other batches.
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        remote = run_campaign(loaded, tmp_path / "remote", scheduler=cluster.scheduler_address, batch_size=7)
+    assert remote.ran == loaded.trial_count
+    assert _results(tmp_path / "remote") == _results(tmp_path / "alone")
+
+
+def test_an_unreachable_scheduler_is_one_error(tmp_path):
+    loaded = parse_campaign(FALSE_ALARM, _write(tmp_path, FALSE_ALARM))
+    with pytest.raises(CmrKbError, match="--scheduler: cannot reach tcp://127.0.0.1:9"):
+        run_campaign(loaded, tmp_path / "out", scheduler="tcp://127.0.0.1:9")
 
 
 def test_a_killed_campaign_resumes_and_runs_no_trial_twice(tmp_path):
