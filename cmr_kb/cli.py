@@ -260,7 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
     camp = sub.add_parser("campaign", help="thousands of trials on Dask: identification accuracy, false alarms, "
                                            "parameter errors, loop scenarios; resumable")
     _kb_option(camp, top=False)
-    camp.add_argument("spec", type=Path, help="campaign file (TOML)")
+    camp.add_argument("spec", help="campaign file (TOML) or shipped campaign name (identification_accuracy, "
+                                   "cycle_accuracy, false_alarms, parameter_accuracy, loop_noise)")
     camp.add_argument("--workers", type=int, default=2,
                       help="worker processes of a local Dask cluster (default 2; 0 runs in this process)")
     camp.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -1,4 +1,4 @@
-"""The cmr-kb app: one tab per job (Net, Measure, Identify, Control, Rules, Loop)."""
+"""The cmr-kb app: one tab per job (Net, Measure, Identify, Control, Rules, Loop, Campaign)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from textual.widgets import Footer, Header, Input, TabbedContent, TabPane
 
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
+from tui.campaign_view import CampaignPane
 from tui.control_view import ControlPane
 from tui.identify_view import IdentifyPane
 from tui.loop_view import LoopPane
@@ -41,6 +42,7 @@ class CmrKbApp(App):
         ("c", "show_tab('control')", "Control"),
         ("r", "show_tab('rules')", "Rules"),
         ("l", "show_tab('loop')", "Loop"),
+        ("a", "show_tab('campaign')", "Campaign"),
         ("q", "quit", "Quit"),
         # An Input has no use for Escape: it hands the keys back to the tab.
         Binding("escape", "leave_field", "Leave field"),
@@ -68,11 +70,13 @@ class CmrKbApp(App):
                 yield RulesPane(self.kb)
             with TabPane("Loop", id="loop"):
                 yield LoopPane()
+            with TabPane("Campaign", id="campaign"):
+                yield CampaignPane()
         yield Footer()
 
     # Focus starts on a widget that does not take letters, so the footer keys work at once.
     _FOCUS = {"net": "#net-tree", "measure": "#run-measure", "identify": "#run-search", "control": "#run-design",
-              "rules": "#run-rule-tests", "loop": "#run-loop"}
+              "rules": "#run-rule-tests", "loop": "#run-loop", "campaign": "#run-campaign"}
 
     #: The app's own commands in the palette: (title, help, action).
     COMMANDS_OF_THE_APP = (
@@ -82,6 +86,7 @@ class CmrKbApp(App):
         ("Control tab", "design an output-feedback controller", "show_tab('control')"),
         ("Rules tab", "rule tests and the live monitor", "show_tab('rules')"),
         ("Loop tab", "the adaptive loop in time on a scenario", "show_tab('loop')"),
+        ("Campaign tab", "many trials: identification accuracy, false alarms", "show_tab('campaign')"),
         ("Simulate a test", "run the Measure tab's test with its settings", "run('measure')"),
         ("Run the search", "identify the Identify tab's packet", "run('identify')"),
         ("Design the controller", "design with the Control tab's settings", "run('control')"),
@@ -90,6 +95,7 @@ class CmrKbApp(App):
         ("Run the rule tests", "run the Rules tab's rule-test files", "run('rules')"),
         ("Run the scenario", "run the Loop tab's scenario with every method", "run('loop')"),
         ("Feed the packet to the monitor", "process the Rules tab's packet file", "feed_monitor"),
+        ("Run the campaign", "run the Campaign tab's campaign (resuming its results folder)", "run('campaign')"),
     )
 
     def on_mount(self) -> None:
@@ -99,7 +105,7 @@ class CmrKbApp(App):
 
     # While a tab's worker runs its button is disabled and cannot take the focus: its table does.
     _FOCUS_WHEN_BUSY = {"measure": "#modes-table", "identify": "#trace-table", "control": "#pole-table",
-                        "rules": "#decision-log"}
+                        "rules": "#decision-log", "campaign": "#campaign-table"}
 
     def _focus_tab(self, tab: str) -> None:
         target = self._FOCUS.get(tab)
@@ -138,7 +144,8 @@ class CmrKbApp(App):
          "identify": lambda: self.query_one(IdentifyPane).start_search(),
          "control": lambda: self.query_one(ControlPane).start_design(),
          "rules": lambda: self.query_one(RulesPane).run_tests(),
-         "loop": lambda: self.query_one(LoopPane).start_run()}[tab]()
+         "loop": lambda: self.query_one(LoopPane).start_run(),
+         "campaign": lambda: self.query_one(CampaignPane).start_run()}[tab]()
 
     def action_feed_monitor(self) -> None:
         self.action_show_tab("rules")

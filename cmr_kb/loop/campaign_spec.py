@@ -32,9 +32,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from cmr_kb.errors import InputFormatError
 from cmr_kb.identify import SEARCHES
 from cmr_kb.kb import KnowledgeBase, load_knowledge, shipped_knowledge_dir
+from cmr_kb.kb.paths import shipped_data_dir
 
 __all__ = ["CampaignSpec", "LoadedCampaign", "Trial", "STUDIES", "SOURCES", "METRICS", "load_campaign",
-           "parse_campaign"]
+           "parse_campaign", "shipped_campaigns_dir", "campaign_path"]
 
 #: What a campaign can measure, one trial function each (cmr_kb.loop.campaign).
 STUDIES = ("identification", "false-alarm", "parameters", "loop")
@@ -176,6 +177,19 @@ class LoadedCampaign:
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
+def shipped_campaigns_dir() -> Path:
+    """The folder of shipped campaign files (``campaigns/``; ``cmr_kb/campaigns`` in a wheel)."""
+    return shipped_data_dir("campaigns", "identification_accuracy.toml")
+
+
+def campaign_path(name_or_path: str | Path) -> Path:
+    """A path as given, or the shipped campaign of that name (``false_alarms``)."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix or len(path.parts) > 1:
+        return path
+    return shipped_campaigns_dir() / f"{path}.toml"
+
+
 def _knowledge_path(ref: str, base: Path | None) -> Path:
     path = Path(ref)
     if path.is_absolute():
@@ -264,8 +278,8 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
 
 
 def load_campaign(path: str | Path, knowledge: str | Path | None = None) -> LoadedCampaign:
-    """Read and validate a campaign file."""
+    """Read and validate a campaign file (a path, or the name of a shipped campaign)."""
     from cmr_kb.inputs import read_input_text
 
-    path = Path(path)
+    path = campaign_path(path)
     return parse_campaign(read_input_text(path, "campaign file", InputFormatError), path, knowledge)
