@@ -18,7 +18,8 @@ grid, not the worker).
 Prints the trial count, wall and CPU seconds of each run, and the speed-up
 (wall in-process / wall on the cluster) twice: with the cluster's start-up in
 the cluster's time, as a user of ``cmr-kb campaign`` sees it, and without it
-(the cluster started before the clock; a long campaign amortises it).  The goal
+(``--warm``: a third run on a cluster started before the clock; otherwise the
+start-up of a cluster timed on its own is taken out; a long campaign amortises it).  The goal
 is a speed-up >= 1.8 on 2 workers.
 """
 
@@ -64,6 +65,8 @@ def main() -> int:
     parser.add_argument("--replicates", type=int, default=12, help="trials per grid point (12: 2,016 trials)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--identify", choices=("cycle", "model"), default="cycle")
+    parser.add_argument("--warm", action="store_true",
+                        help="also run on a cluster started before the clock (a third run)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[1]),
@@ -78,16 +81,21 @@ def main() -> int:
         cluster, cluster_start, _ = _timed(lambda: LocalCluster(n_workers=args.workers, threads_per_worker=1,
                                                                 dashboard_address=None,
                                                                 silence_logs=logging.ERROR))
+        runs = ["cluster"]
+        warm_wall = None
         try:
-            warm, warm_wall, _ = _timed(lambda: run_campaign(loaded, work / "warm", workers=args.workers,
-                                                             scheduler=cluster.scheduler_address))
+            if args.warm:
+                warm, warm_wall, _ = _timed(lambda: run_campaign(loaded, work / "warm", workers=args.workers,
+                                                                 scheduler=cluster.scheduler_address))
+                runs.append("warm")
         finally:
             cluster.close()
         agree = all({r["key"]: r["result"] for r in read_results(work / name)}
                     == {r["key"]: r["result"] for r in read_results(work / "alone")}
-                    for name in ("cluster", "warm"))
+                    for name in runs)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    failed = alone.failed + with_start.failed + (warm.failed if warm_wall is not None else 0)
     result = {
         "trials": loaded.trial_count,
         "identify": args.identify,
@@ -97,12 +105,15 @@ def main() -> int:
         "trials_cpu_s": round(alone.trials_cpu_s, 3),
         "cluster_wall_s": round(start_wall, 3),
         "cluster_start_s": round(cluster_start, 3),
-        "cluster_started_wall_s": round(warm_wall, 3),
+        "cluster_started_wall_s": None if warm_wall is None else round(warm_wall, 3),
         "speedup_with_start": round(alone_wall / start_wall, 3),
-        "speedup_started": round(alone_wall / warm_wall, 3),
+        # Without --warm: the start-up, timed on its own, taken out of the cluster's time.
+        "speedup_started": round(alone_wall / (warm_wall if warm_wall is not None else
+                                               max(1e-9, start_wall - cluster_start)), 3),
+        "speedup_started_measured": warm_wall is not None,
         "goal_speedup": 1.8,
         "results_agree": agree,
-        "failed": alone.failed + with_start.failed + warm.failed,
+        "failed": failed,
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2),
     }

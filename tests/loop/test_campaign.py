@@ -280,3 +280,13 @@ def test_the_command_pools_by_an_axis_and_writes_the_report(tmp_path, capsys):
     assert (report / "accuracy.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["campaign", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--by", "speed"]) == 2
     assert "--by" in capsys.readouterr().err
+
+
+def test_the_knowledge_is_parsed_once_per_process_not_per_trial(tmp_path, monkeypatch):
+    calls = []
+    real = campaign_module.parse_knowledge
+    monkeypatch.setattr(campaign_module, "parse_knowledge", lambda *a, **k: calls.append(a) or real(*a, **k))
+    monkeypatch.setattr(campaign_module, "_CONTEXTS", {})
+    loaded = parse_campaign(FALSE_ALARM, _write(tmp_path, FALSE_ALARM))
+    run = run_campaign(loaded, tmp_path / "out", workers=0, batch_size=1)
+    assert run.ran == 4 and len(calls) == 1
