@@ -15,8 +15,10 @@ controller stays active while identification and design run, as in the paper).
   form can only distort its parameters.
 - ``fixed``: the initial design, never changed.
 
-The loop's packets hold the true plant's modal data, mass-normalized (with the
-scenario's noise), so both fits use the mass scale of the shapes.
+The loop's ``packets`` hold the true plant's modal data, mass-normalized (with the
+scenario's noise), so both fits use the mass scale of the shapes; ``signals`` packets
+are mass-normalized only when the measured force acts at a sensor
+(``MethodContext.mass_normalized``).
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ class MethodContext:
     initial: DesignReport
     design_options: dict[str, Any]
     log: EventLog = field(default_factory=EventLog)
+    #: Whether the packets' shapes have unit modal mass (the fits then use the mass scale).
+    mass_normalized: bool = True
 
 
 @dataclass(frozen=True)
@@ -118,19 +122,22 @@ class ParametricIdentification:
     models_in_space: int
 
 
-def _cycle(kb: KnowledgeBase, packet: ModalPacket, search: str, parameters: Mapping[str, Any] | None = None,
-           net: DiscriminationNet | None = None) -> ParametricIdentification:
-    # The a-priori parameters of the knowledge file start each cycle: those of the controller
-    # in use belong to the old form, which the structure may have left.
-    result = identify_cycle(kb, packet, search=search, mass_normalized=True)
-    return ParametricIdentification(result.model, result.J, result.match, dict(result.parameters),
-                                    len({m for c in result.cycles for m in c.competing}),
-                                    (net or DiscriminationNet.from_knowledge(kb)).models_in_space)
+def _cycle_for(mass_normalized: bool) -> Callable[..., ParametricIdentification]:
+    def cycle(kb: KnowledgeBase, packet: ModalPacket, search: str, parameters: Mapping[str, Any] | None = None,
+              net: DiscriminationNet | None = None) -> ParametricIdentification:
+        # The a-priori parameters of the knowledge file start each cycle: those of the controller
+        # in use belong to the old form, which the structure may have left.
+        result = identify_cycle(kb, packet, search=search, mass_normalized=mass_normalized)
+        return ParametricIdentification(result.model, result.J, result.match, dict(result.parameters),
+                                        len({m for c in result.cycles for m in c.competing}),
+                                        (net or DiscriminationNet.from_knowledge(kb)).models_in_space)
+
+    return cycle
 
 
 def make_cmr(ctx: MethodContext) -> LoopController:
     """CMR: the monitor with the identification cycle (form and parameters)."""
-    return MonitorController(ctx, "cmr", identify=_cycle)
+    return MonitorController(ctx, "cmr", identify=_cycle_for(ctx.mass_normalized))
 
 
 def make_est(ctx: MethodContext) -> LoopController:
@@ -139,7 +146,7 @@ def make_est(ctx: MethodContext) -> LoopController:
 
     def est(kb: KnowledgeBase, packet: ModalPacket, search: str, parameters: Mapping[str, Any] | None = None,
             net: DiscriminationNet | None = None) -> ParametricIdentification:
-        fit = estimate_est(kb, packet, form, mass_normalized=True)
+        fit = estimate_est(kb, packet, form, mass_normalized=ctx.mass_normalized)
         # A self-tuner has no model space to fall outside of: it takes its fit whatever J
         # (logged), where CMR would keep its controller and raise the alarm.
         return ParametricIdentification(form, fit.J, True, dict(fit.parameters), 0,

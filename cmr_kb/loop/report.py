@@ -68,6 +68,8 @@ def format_loop_event(event: dict[str, Any]) -> str:
         return f"{stamp}knock: {event['amplitude']:g} N s at x = {event['x']:g} m"
     if kind == "gain_active":
         return f"{stamp}gain for {event['model']} in the loop (decided at t = {event['decided']:g} s)"
+    if kind == "no_packet":
+        return f"{stamp}no packet from the sensor window: {event['reason']}"
     if kind == "diverged":
         return f"{stamp}the loop diverged; the simulation stops here"
     return format_event(event).split("\n")[0]

@@ -20,6 +20,7 @@ from cmr_kb.control import DesignReport, design_controller
 from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
+from cmr_kb.loop.signals import SignalPacket
 from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
@@ -78,11 +79,18 @@ class MethodRun:
 
 @dataclass
 class SharedInputs:
-    """What every method sees: random force, sensor noise and packets (generated once)."""
+    """What every method sees: random force, sensor noise and packets (generated once).
+
+    With the ``signals`` source the packets come from each run's own sensor data at
+    ``signal_steps``; ``measurement_noise`` holds the standard normal draws of the
+    measurement channels' noise, the same for every method.
+    """
 
     force: np.ndarray         # (d, k) [N]
     sensor_noise: np.ndarray  # (p, k)
     packets: list[tuple[int, ModalPacket]] = field(default_factory=list)  # (step, packet)
+    signal_steps: list[int] = field(default_factory=list)
+    measurement_noise: np.ndarray | None = None  # (sensors of the knowledge file, k)
 
 
 @dataclass
@@ -130,6 +138,11 @@ def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], steps: int, d
     noise = s.sensor_noise.std * noise_rng.standard_normal((p, steps)) if s.sensor_noise.std else np.zeros((p, steps))
     period_steps = max(1, round(s.packets.period_s / dt))
     nm = loaded.kb.header.modes
+    if s.packets.source == "signals":
+        window = round(s.packets.window_s / dt)
+        sensors = forms[0].plant.spec.sensors_x
+        draws = packet_rng.standard_normal((len(sensors), steps))
+        return SharedInputs(force, noise, [], list(range(window, steps, period_steps)), draws)
     packets = []
     for k in range(period_steps, steps, period_steps):
         form = forms[_form_index(s, k * dt)]
@@ -139,6 +152,54 @@ def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], steps: int, d
                                           source=f"{form.frame} plant at t = {k * dt:.3f} s")
         packets.append((k, exact.with_noise(s.packets.noise, packet_rng) if s.packets.noise else exact))
     return SharedInputs(force, noise, packets)
+
+
+class _SignalRecorder:
+    """The measurement channels of one run (displacement at the knowledge file's sensors, the
+    measured force) and the packets made from their last window (cmr_kb.loop.signals)."""
+
+    def __init__(self, s: Scenario, forms: list[PlantForm], inputs: SharedInputs, dt: float, n_modes: int,
+                 min_coherence: float):
+        from cmr_kb.loop.signals import measurement_rows
+
+        self.s = s
+        self.dt = dt
+        self.inputs = inputs
+        self.sensors = forms[0].plant.spec.sensors_x
+        self.rows = measurement_rows(forms[0], self.sensors)
+        self.responses = np.zeros((len(self.sensors), inputs.force.shape[1]))
+        self.window = round(s.packets.window_s / dt)
+        self.steps = set(inputs.signal_steps)
+        self.n_modes = n_modes
+        self.min_coherence = min_coherence
+
+    def form_changed(self, form: PlantForm) -> None:
+        from cmr_kb.loop.signals import measurement_rows
+
+        self.rows = measurement_rows(form, self.sensors)
+
+    def record(self, k: int, z: np.ndarray) -> None:
+        self.responses[:, k] = self.rows @ z
+
+    def packet(self, k: int) -> "SignalPacket":
+        from cmr_kb.loop.signals import signal_packet
+
+        assert self.inputs.measurement_noise is not None  # made with the signals source
+        lo, hi = k + 1 - self.window, k + 1
+        return signal_packet(1.0 / self.dt, self.inputs.force[0, lo:hi], self.responses[:, lo:hi], self.sensors,
+                             self.s.disturbance.random_force[0].x, self.n_modes, self.s.packets.noise,
+                             self.inputs.measurement_noise[:, lo:hi],
+                             source=f"window {lo * self.dt:.2f}-{k * self.dt:.2f} s",
+                             min_coherence=self.min_coherence)
+
+
+def _mass_normalized(s: Scenario, form: PlantForm) -> bool:
+    """Whether the packets' shapes have unit modal mass: the true plant's modes do; shapes from
+    FRFs do where the measured force acts at a sensor (a driving point)."""
+    if s.packets.source != "signals":
+        return True
+    x = s.disturbance.random_force[0].x
+    return any(abs(x - xs) <= 1e-9 * max(1.0, abs(x)) for xs in form.plant.spec.sensors_x)
 
 
 def _form_index(s: Scenario, t: float) -> int:
@@ -155,6 +216,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
     for imp in s.disturbance.impulse:
         impulses.setdefault(round(imp.t / dt), []).append(imp)
     packets = dict(inputs.packets)
+    signals = _SignalRecorder(s, forms, inputs, dt, loaded.kb.header.modes,
+                              loaded.kb.monitoring.min_coherence) if inputs.signal_steps and controller is not None else None
     latency = math.ceil(s.controller.latency_s / dt - 1e-9)
     form = forms[0]
     z = np.zeros(form.Ad.shape[0])
@@ -175,6 +238,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
             z, account = carry_over(form, z, new, t)
             energy.append(account)
             form = new
+            if signals is not None:
+                signals.form_changed(form)
             log.write("switch", **account.to_dict(), overrides=new.overrides)
         for imp in impulses.get(k, ()):
             z[form.n_modes:] += imp.amplitude * form.ss.modal_vector("displacement", imp.x)
@@ -189,6 +254,14 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
         y_prev = y
         velocity[k] = form.velocity_row @ z
         u_log[:, k] = u
+        if signals is not None:
+            signals.record(k, z)
+            if k in signals.steps:
+                made = signals.packet(k)
+                if made.packet is not None:
+                    packets[k] = made.packet
+                else:
+                    log.write("no_packet", t=t, reason=made.reason)
         z = form.Ad @ z + form.Bd @ u
         if inputs.force.shape[0]:
             z += form.Wd @ inputs.force[:, k]
@@ -254,7 +327,8 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
     per_packet = {k: i for i, (k, _) in enumerate(inputs.packets)}
     for j, name in enumerate(names):
         log = log_for(name) if log_for is not None else EventLog()
-        ctx = MethodContext(kb, c.initial_model, dict(c.initial_parameters), initial, options, log)
+        ctx = MethodContext(kb, c.initial_model, dict(c.initial_parameters), initial, options, log,
+                            mass_normalized=_mass_normalized(s, forms[0]))
         controller = METHODS[name](ctx)
         tick = None
         if progress is not None:

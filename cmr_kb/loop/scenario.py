@@ -53,8 +53,10 @@ __all__ = [
 #: Methods the loop runs (see cmr_kb.loop.methods).
 ACCEPTED_METHODS = ("cmr", "est", "fixed")
 
-#: Where packets come from; ``signals`` (FRF estimation of closed-loop sensor windows) is not built.
-PACKET_SOURCES = ("packets",)
+#: Where packets come from: ``packets``, the true plant's modal data with noise (the paper's
+#: way); ``signals``, FRFs and modal extraction of a sliding window of the loop's own sensor
+#: data (cmr_kb.loop.signals).
+PACKET_SOURCES = ("packets", "signals")
 
 class _Closed(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -91,11 +93,14 @@ class PlantSettings(_Closed):
 
 
 class PacketSettings(_Closed):
-    """Modal packets of the true plant, every ``period_s``, with uniform multiplicative noise."""
+    """A packet every ``period_s``: the true plant's modes with uniform multiplicative noise
+    (``packets``), or the modes extracted from the last ``window_s`` of sensor data with sensor
+    noise ``noise`` x each channel's RMS (``signals``)."""
 
     source: str = "packets"
     period_s: float = Field(default=0.5, gt=0, allow_inf_nan=False)
     noise: float = Field(default=0.10, ge=0, lt=1, allow_inf_nan=False)
+    window_s: float = Field(default=10.0, gt=0, le=3600, allow_inf_nan=False)
 
 
 class Impulse(_Closed):
@@ -274,8 +279,20 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     check_methods(scenario.methods, "methods", path or Path("<scenario>"), lines.line_of(("methods",)))
     if scenario.packets.source not in PACKET_SOURCES:
         raise InputFormatError(f"packets.source: '{scenario.packets.source}' is not available (only "
-                               f"{', '.join(PACKET_SOURCES)}: modal data of the true plant)", path,
+                               f"{', '.join(PACKET_SOURCES)}: modal data of the true plant, or FRFs of the loop's sensor data)", path,
                                lines.line_of(("packets", "source")))
+    if scenario.packets.source == "signals":
+        if not scenario.disturbance.random_force:
+            raise InputFormatError("packets.source: 'signals' measures the response to a random force: add a "
+                                   "[[disturbance.random_force]] (the first one is the measured excitation)", path,
+                                   lines.line_of(("packets", "source")))
+        if scenario.packets.window_s >= scenario.duration:
+            raise InputFormatError(f"packets.window_s: {scenario.packets.window_s:g} s is not shorter than the run "
+                                   f"(duration = {scenario.duration:g} s): no window would ever fill", path,
+                                   lines.line_of(("packets", "window_s")))
+        if scenario.packets.window_s < scenario.packets.period_s:
+            raise InputFormatError("packets.window_s: shorter than packets.period_s (data between windows would "
+                                   "never be measured)", path, lines.line_of(("packets", "window_s")))
     kb = load_knowledge(Path(knowledge) if knowledge is not None else
                         _knowledge_path(scenario.knowledge, path.parent if path else None))
     c = scenario.controller

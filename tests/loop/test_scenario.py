@@ -32,7 +32,7 @@ CASES = [
      "EJ = 8.505", 1, "unknown slot 'EJ'"),
     ("modes_below_hz = 90.0", "modes_below_hz = 150.0", "modes_below_hz", 1, "Nyquist"),
     ('source = "packets"' if 'source = "packets"' in TEXT else "period_s = 0.25",
-     'period_s = 0.25\nsource = "signals"', 'source = "signals"', 1, "'signals' is not available"),
+     'period_s = 0.25\nsource = "telepathy"', 'source = "telepathy"', 1, "'telepathy' is not available"),
     ("t = 1.5\nframe", "t = 0.0\nframe", "t = 0.0", 2, "times must increase"),
     ("duration = 4.0", "duration = 1.0", "t = 1.5", 2, "not before the end of the run"),
     ("{ t = 2.0, x = 0.7", "{ t = 2.0, x = 1.7", "impulse =", 1, "beyond the beam length"),
@@ -79,9 +79,10 @@ def test_cli_exit_2_one_line(tmp_path, capsys):
 def test_shipped_scenarios_are_valid_from_any_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     names = sorted(p.stem for p in shipped_scenarios_dir().glob("*.toml"))
-    assert names == ["fig7_damped_set", "mimo_loaded_cantilever", "siso_sequence"]
+    assert names == ["fig7_damped_set", "mimo_loaded_cantilever", "signals_damped", "siso_sequence"]
     assert default_scenario_path().name == "siso_sequence.toml"
     frames = {n: [c.frame for c in load_scenario(n).scenario.configuration] for n in names}
     assert frames["siso_sequence"] == ["ClFree", "ClMass", "ClSupp", "Supported"]
     assert frames["fig7_damped_set"] == ["ClFree", "ClMass", "ClSupp", "PinFree", "SMass", "ClSprg"]
     assert frames["mimo_loaded_cantilever"] == ["ClFree", "ClMass"]
+    assert frames["signals_damped"] == ["ClFree", "ClSupp"]
