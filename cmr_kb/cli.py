@@ -986,7 +986,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_tui(args: argparse.Namespace) -> int:
-    from tui.app import run_app
+    from cmr_kb.tui_package import import_tui
+
+    run_app = import_tui("app").run_app
 
     kb = _load(args)
     packet = None

@@ -5,6 +5,11 @@ from pathlib import Path
 import pytest
 
 from cmr_kb.kb import DiscriminationNet, load_knowledge
+from cmr_kb.tui_package import import_tui
+
+# The app is imported as `cmr_kb_tui`, its installed name; from a checkout that
+# name is given to the repository's tui/ folder here, before any test imports it.
+import_tui()
 
 ROOT = Path(__file__).resolve().parents[1]
 BEAMS = ROOT / "knowledge" / "beams.toml"

@@ -33,25 +33,41 @@ LAYERS = [
     # Exactly the package module cmr_kb/__init__.py: longer prefixes above win for
     # every submodule, so only `import cmr_kb` / `from cmr_kb import name` lands here.
     Layer("api", ("cmr_kb",)),
-    Layer("cli", ("cmr_kb.cli", "cmr_kb.__main__")),
-    Layer("tui", ("tui",)),
+    Layer("cli", ("cmr_kb.cli", "cmr_kb.__main__", "cmr_kb.tui_package")),
+    # The repository's tui/ folder, under the import name the wheel gives it.
+    Layer("tui", ("cmr_kb_tui",)),
 ]
 
 # Upward imports that are the point of their module, each with its reason.
 ALLOWED_UPWARD = {
-    ("cmr_kb.cli", "tui.app"): "`cmr-kb tui` launches the app (inside the command's function); "
-                               "the app never imports the CLI, which the cycle check enforces",
+    ("cmr_kb.tui_package", "cmr_kb_tui"): "`cmr-kb tui` imports the app through it (installed "
+                                          "or from a checkout); the app never imports the CLI, "
+                                          "which the cycle check enforces",
 }
 
 
 def _report():
-    return check_layers({"cmr_kb": ROOT / "cmr_kb", "tui": ROOT / "tui"}, LAYERS, ALLOWED_UPWARD)
+    return check_layers({"cmr_kb": ROOT / "cmr_kb", "cmr_kb_tui": ROOT / "tui"}, LAYERS, ALLOWED_UPWARD)
 
 
 def test_every_module_of_cmr_kb_and_tui_keeps_to_its_layer_without_cycles():
     report = _report()
-    assert len(report.modules) > 50 and "cmr_kb.inputs" in report.modules and "tui.app" in report.modules
+    assert len(report.modules) > 50 and "cmr_kb.inputs" in report.modules and "cmr_kb_tui.app" in report.modules
     assert report.problems == []
+
+
+def test_nothing_imports_the_top_level_name_tui():
+    # The wheel installs tui/ as cmr_kb_tui (the name `tui` is another distribution's):
+    # inside the app a module imports its siblings relatively, and no module of the
+    # project or its tests names `tui`, which an installed cmr-kb does not provide.
+    report = _report()
+    known = set(report.modules)
+    offenders = [module for module, path in sorted(report.modules.items())
+                 if "tui" in module_imports(module, path, known)]
+    tests = ROOT / "tests"
+    offenders += [str(path.relative_to(ROOT)) for path in sorted(tests.rglob("*.py"))
+                  if "tui" in module_imports("tests." + path.stem, path, known)]
+    assert offenders == []
 
 
 def test_each_allowed_upward_import_is_still_needed():

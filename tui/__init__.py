@@ -1,5 +1,5 @@
 """The cmr-kb terminal user interface (textual).  Start it with ``cmr-kb tui``."""
 
-from tui.app import CmrKbApp, run_app
+from .app import CmrKbApp, run_app
 
 __all__ = ["CmrKbApp", "run_app"]

@@ -11,12 +11,12 @@ from textual.widgets import Footer, Header, Input, TabbedContent, TabPane
 
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
-from tui.control_view import ControlPane
-from tui.identify_view import IdentifyPane
-from tui.loop_view import LoopPane
-from tui.measure_view import MeasurePane
-from tui.net_view import NetPane
-from tui.rules_view import RulesPane
+from .control_view import ControlPane
+from .identify_view import IdentifyPane
+from .loop_view import LoopPane
+from .measure_view import MeasurePane
+from .net_view import NetPane
+from .rules_view import RulesPane
 
 __all__ = ["CmrKbApp", "run_app"]
 

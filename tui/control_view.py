@@ -11,8 +11,8 @@ from textual_plotext import PlotextPlot
 from cmr_kb.control import DesignReport, design_controller, loop_table
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
-from tui.busy import BusyPane
-from tui.plots import draw_lines
+from .busy import BusyPane
+from .plots import draw_lines
 
 __all__ = ["ControlPane"]
 

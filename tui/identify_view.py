@@ -21,7 +21,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, estimate_est, identify_cycle, identify_model
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, load_packet
-from tui.busy import BusyPane
+from .busy import BusyPane
 
 _STEP_WIDTH, _ACTION_WIDTH = 4, 34
 

@@ -23,8 +23,8 @@ from cmr_kb.loop import (
     study,
 )
 from cmr_kb.rules import EventLog
-from tui.busy import BusyPane
-from tui.plots import draw_lines
+from .busy import BusyPane
+from .plots import draw_lines
 
 __all__ = ["LoopPane"]
 

@@ -15,8 +15,8 @@ from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
 from cmr_kb.measure.plant import SENSOR_KINDS, parse_overrides
 from cmr_kb.measure.simulate import TimeData
-from tui.busy import BusyPane
-from tui.plots import draw_lines
+from .busy import BusyPane
+from .plots import draw_lines
 
 __all__ = ["MeasurePane"]
 

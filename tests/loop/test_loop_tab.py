@@ -3,7 +3,7 @@
 import asyncio
 
 from tests.loop.conftest import SHORT
-from tui import CmrKbApp
+from cmr_kb_tui import CmrKbApp
 
 
 def cells(table):
@@ -22,7 +22,7 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             await pilot.pause()  # let the click's handler start the worker
             await app.workers.wait_for_complete()
             await pilot.pause()
-            from tui.loop_view import LoopPane
+            from cmr_kb_tui.loop_view import LoopPane
 
             pane = app.query_one(LoopPane)
             assert pane.result is not None

@@ -7,7 +7,7 @@ import pytest
 
 from cmr_kb.measure import ModalPacket, write_packet
 from cmr_kb.structures import modal_response, spec_for_frame
-from tui import CmrKbApp
+from cmr_kb_tui import CmrKbApp
 
 
 def cells(table):
@@ -82,7 +82,7 @@ def test_preloaded_packet_opens_on_identify(beams_kb):
             await pilot.pause()  # let the click's handler start the worker
             await app.workers.wait_for_complete()
             await pilot.pause()
-            from tui.identify_view import IdentifyPane
+            from cmr_kb_tui.identify_view import IdentifyPane
             assert app.query_one(IdentifyPane).result is not None
 
     asyncio.run(scenario())
@@ -102,7 +102,7 @@ def test_control_tab_designs_in_a_worker(beams_kb):
             summary = str(app.query_one("#design-summary").render())
             assert "ClMass" in summary and "converged" in summary and "stable" in summary
             gain = cells(app.query_one("#gain-table"))
-            from tui.control_view import ControlPane
+            from cmr_kb_tui.control_view import ControlPane
 
             report = app.query_one(ControlPane).report
             assert gain[0][1] == f"{report.G[0, 0]:+.4e}" and len(gain) == 2
@@ -174,7 +174,7 @@ def test_measure_tab_simulates_extracts_and_sends_to_identify(beams_kb):
             await pilot.pause()
             await app.workers.wait_for_complete()
             await pilot.pause()
-            from tui.measure_view import MeasurePane
+            from cmr_kb_tui.measure_view import MeasurePane
 
             pane = app.query_one(MeasurePane)
             rows = cells(app.query_one("#modes-table"))

@@ -12,7 +12,7 @@ import numpy as np
 
 from cmr_kb.measure import ModalPacket, simulate_test, write_packet
 from cmr_kb.structures import modal_response, spec_for_frame
-from tui import CmrKbApp
+from cmr_kb_tui import CmrKbApp
 
 SIZE = (120, 40)
 
@@ -43,7 +43,7 @@ async def settle(app, pilot):
 
 def test_live_monitor_first_packet_without_a_why_not_rule(tmp_path, beams_kb, monkeypatch):
     """Rules tab, r, a packet path, Enter: no crash (textual 8's Select.NULL), work off the UI thread."""
-    import tui.rules_view as rules_view
+    import cmr_kb_tui.rules_view as rules_view
 
     threads = []
 
@@ -116,7 +116,7 @@ def test_identify_queue_fits_120_columns_and_a_failed_load_clears(tmp_path, beam
             await pilot.click("#run-search")
             await settle(app, pilot)
             table = app.query_one("#trace-table")
-            from tui.identify_view import IdentifyPane
+            from cmr_kb_tui.identify_view import IdentifyPane
 
             result = app.query_one(IdentifyPane).result
             # every column on screen: nothing to scroll to sideways
@@ -156,7 +156,7 @@ def test_identify_result_goes_to_control_with_pairs_and_plant(tmp_path, beams_kb
             await pilot.press("d")  # the Identify tab's key for its button "Design for it"
             await settle(app, pilot)
             assert app.query_one("TabbedContent").active == "control"
-            from tui.control_view import ControlPane
+            from cmr_kb_tui.control_view import ControlPane
 
             report = app.query_one(ControlPane).report
             settings = report.to_dict()["settings"]
@@ -212,7 +212,7 @@ def test_measure_takes_duration_seed_and_sensor(beams_kb):
             app.query_one("#plant-sensor").value = "velocity"
             await pilot.click("#run-measure")
             await settle(app, pilot)
-            from tui.measure_view import MeasurePane
+            from cmr_kb_tui.measure_view import MeasurePane
 
             data = app.query_one(MeasurePane).data
             assert data.sensor_kind == "velocity"
