@@ -539,8 +539,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
     for step in result.trace:
-        queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
-        print(f"step {step.step}: {step.action}\n    queue: {queue}")
+        print(f"step {step.step}: {step.action}\n    queue: {step.queue_text}")
     verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}; best found"
     print(f"model: {result.model}  J = {result.J:.4g}  ({verdict})")
     print(f"{result.search}: {result.evaluations} of {result.models_in_space} models evaluated")

@@ -166,8 +166,7 @@ class IdentifyPane(BusyPane, Vertical):
         self._set_columns()
         table = self.query_one("#trace-table", DataTable)
         for step in result.trace:
-            queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
-            table.add_row(str(step.step), Text(step.action), Text(queue), height=None)
+            table.add_row(str(step.step), Text(step.action), Text(step.queue_text), height=None)
 
     def _show_parameters(self, result) -> None:
         """A cycle's or EST's result: the form, J, and the parameter table."""

@@ -191,21 +191,20 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
     # PBH test: every eigenvalue of A with Re >= 0 must be seen by Q^1/2.
     w, V = np.linalg.eigh((Q + Q.T) / 2)
     Qh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
-    q_scale = np.linalg.norm(Qh, 2)
-    for lam in np.linalg.eigvals(A):
-        # Scales are per eigenvalue: |A| grows as the highest mode's omega^2, and
-        # measured against it a lightly damped first mode looked marginal and unweighted.
-        if lam.real >= -1e-9 * max(1.0, abs(lam)):
-            M = np.vstack([lam * np.eye(n) - A, Qh])
-            smallest = np.linalg.svd(M, compute_uv=False)[-1]
-            if smallest < 1e-9 * max(1.0, abs(lam), q_scale):
-                raise DesignError(
-                    f"(A, Q^1/2) is not detectable: the mode at s = {lam.real:.4g}{lam.imag:+.4g}j is not "
-                    "weighted by Q, so the iteration would drift to the stability boundary; weight it in Q")
+    for lam in _unstable_modes_missed(A, Qh, "v"):
+        raise DesignError(
+            f"(A, Q^1/2) is not detectable: the mode at s = {lam.real:.4g}{lam.imag:+.4g}j is not "
+            "weighted by Q, so the iteration would drift to the stability boundary; weight it in Q")
 
 
 def _unstable_modes_missed(A: np.ndarray, M: np.ndarray, stack: str) -> list[complex]:
-    """Eigenvalues with Re >= 0 that M cannot reach (columns, stack="h") or see (rows, stack="v")."""
+    """Eigenvalues with Re >= 0 that M cannot reach (columns, stack="h") or see (rows, stack="v").
+
+    The PBH test: lam is missed when [lam I - A, M] (or its stacked form) loses rank,
+    its least singular value below 1e-9 max(1, |lam|, ||M||).  Scales are per
+    eigenvalue: |A| grows as the highest mode's omega^2, and measured against it a
+    lightly damped first mode looked marginal and unweighted.
+    """
     n = A.shape[0]
     m_scale = np.linalg.norm(M, 2)
     missed = []

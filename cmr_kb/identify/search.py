@@ -36,6 +36,11 @@ class QueueEntry:
     J: float
     bound: bool = False
 
+    @property
+    def label(self) -> str:
+        """``model@level=J``, with ``~`` before ``=`` when J is a bound (as the CLI and TUI show it)."""
+        return f"{self.model}@{self.level}{'~' if self.bound else ''}={self.J:.3g}"
+
 
 @dataclass(frozen=True)
 class TraceStep:
@@ -44,6 +49,11 @@ class TraceStep:
     step: int
     queue: tuple[QueueEntry, ...]
     action: str
+
+    @property
+    def queue_text(self) -> str:
+        """The queue as one line: each entry's :attr:`QueueEntry.label`, comma-separated."""
+        return ", ".join(q.label for q in self.queue)
 
 
 @dataclass(frozen=True)

@@ -12,12 +12,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 from cmr_kb.errors import UnknownFrameError
 from cmr_kb.kb.schema import KnowledgeHeader, MonitoringSettings, ParameterBounds
 
-__all__ = ["Frame", "SlotValue", "KnowledgeBase", "InheritanceCount"]
+__all__ = ["Frame", "SlotValue", "KnowledgeBase", "InheritanceCount", "ancestor_chain"]
+
+
+def ancestor_chain(name: str, parent_of: Callable[[str], str | None]) -> list[str]:
+    """The frames above ``name`` in an ``is_a`` tree, nearest first.
+
+    ``parent_of`` gives a frame's parent (None at the root); the knowledge base and
+    the discrimination net each pass their own table.
+    """
+    chain = []
+    parent = parent_of(name)
+    while parent is not None:
+        chain.append(parent)
+        parent = parent_of(parent)
+    return chain
 
 
 @dataclass(frozen=True)
@@ -120,12 +134,8 @@ class KnowledgeBase:
 
     def ancestors(self, name: str) -> list[str]:
         """The ``is_a`` chain above ``name``, nearest first."""
-        chain = []
-        parent = self.frame(name).parent
-        while parent is not None:
-            chain.append(parent)
-            parent = self.frames[parent].parent
-        return chain
+        self.frame(name)
+        return ancestor_chain(name, lambda frame: self.frames[frame].parent)
 
     def __iter__(self) -> Iterator[str]:
         return iter(self.frames)

@@ -17,7 +17,7 @@ from typing import Any, Mapping
 import networkx as nx
 
 from cmr_kb.errors import InvalidArgumentError
-from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.kb.frames import KnowledgeBase, ancestor_chain
 
 __all__ = ["DiscriminationNet", "SearchNode", "FrameSummary"]
 
@@ -162,12 +162,7 @@ class DiscriminationNet:
 
     def ancestors(self, name: str) -> list[str]:
         """Frames above ``name``, nearest first."""
-        chain = []
-        parent = self._parents[name]
-        while parent is not None:
-            chain.append(parent)
-            parent = self._parents[parent]
-        return chain
+        return ancestor_chain(name, self._parents.__getitem__)
 
     def _order(self, node: SearchNode) -> int:
         return self._order_index[node[0]]

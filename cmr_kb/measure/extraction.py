@@ -36,7 +36,7 @@ from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning,
 from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.structures.mac import mac_matrix
 
-__all__ = ["ExtractedMode", "ModalExtraction", "extract_modes"]
+__all__ = ["ExtractedMode", "ModalExtraction", "extract_modes", "real_normal_mode"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,42 @@ class ModalExtraction:
                                            np.array([m.damping for m in modes]), source)
         return ModalPacket(packet.omega, packet.damping, packet.sensors_x, packet.shapes, packet.source,
                            coherence=float(min(m.coherence for m in modes)))
+
+
+def real_normal_mode(residues: np.ndarray, sensors_x: tuple[float, ...],
+                     excitation_x: float) -> tuple[np.ndarray, float]:
+    """The real normal mode in one mode's complex residues, and their phase collinearity.
+
+    Parameters
+    ----------
+    residues : ndarray of complex, shape (n_sensors,)
+        The mode's residue per sensor (any common complex factor).
+    sensors_x : tuple of float
+        Sensor positions [m], in the order of ``residues``.
+    excitation_x : float
+        The excitation position [m].
+
+    Returns
+    -------
+    shape : ndarray of float
+        The residues rotated by their principal phase theta = arg(sum A^2) / 2, real
+        part; with a sensor at the excitation point (driving point) A_aa = phi_a^2, so
+        the shape is divided by sqrt|A_aa| (unit modal mass) and signed to make the
+        driving-point entry positive; otherwise scaled to unit length.
+    mpc : float
+        The mode phase collinearity |sum A^2| / sum |A|^2: 1 for residues that share
+        one phase (a real mode), lower the more they scatter.
+    """
+    squares = np.sum(residues**2)
+    theta = 0.5 * np.angle(squares)
+    shape = (residues * np.exp(-1j * theta)).real
+    mpc = float(np.abs(squares) / max(np.sum(np.abs(residues) ** 2), 1e-300))
+    if excitation_x in sensors_x:
+        a = sensors_x.index(excitation_x)
+        shape = shape / (np.sqrt(abs(shape[a])) or 1.0) * np.sign(shape[a] or 1.0)
+    else:
+        shape = shape / (np.linalg.norm(shape) or 1.0)
+    return shape, mpc
 
 
 def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float):
@@ -163,20 +199,11 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         span = max(3 * width, 6 * frf.df)
         win = np.nonzero((f >= f[p] - span) & (f <= f[p] + span) & (f > 0))[0]
         wr, zeta, A, _ = _fit_mode(w_all[win], R[:, win], w_all[p], zeta0)
-        theta = 0.5 * np.angle(np.sum(A**2))
-        rotated = A * np.exp(-1j * theta)
-        shape = rotated.real
-        mpc = float(np.abs(np.sum(A**2)) / max(np.sum(np.abs(A) ** 2), 1e-300))
+        shape, mpc = real_normal_mode(A, frf.sensors_x, frf.excitation_x)
         if mpc < min_mpc:
             warnings.append(f"discarded a peak at {wr / (2 * np.pi):.4g} Hz: its residues are complex "
                             f"(MPC {mpc:.2f} < {min_mpc:g}), not a normal mode")
             continue
-        if frf.excitation_x in frf.sensors_x:
-            a = frf.sensors_x.index(frf.excitation_x)
-            scale = np.sqrt(abs(shape[a])) if shape[a] != 0 else 1.0
-            shape = shape / scale * np.sign(shape[a] or 1.0)
-        else:
-            shape = shape / (np.linalg.norm(shape) or 1.0)
         # Coherence at the resonance line, the sensor mean: anti-resonances in the
         # window have low coherence by nature and say nothing about the mode.
         coh = float(frf.coherence[:, p].mean())

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from cmr_kb.errors import ModelError
-from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction
+from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, real_normal_mode
 from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning, window_warning
 
 __all__ = ["StabilizationDiagram", "lscf_poles", "extract_modes_lscf"]
@@ -144,14 +144,7 @@ def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | No
         for r, ((f, z), l) in enumerate(zip(selected, lam)):
             a = coef[2 * r] + 1j * coef[2 * r + 1]  # residue of the pole l, per sensor
             v = 2j * l.imag * a                    # phi_o phi_a for a mass-normalized mode
-            theta = 0.5 * np.angle(np.sum(v**2))
-            shape = (v * np.exp(-1j * theta)).real
-            mpc = float(np.abs(np.sum(v**2)) / max(np.sum(np.abs(v) ** 2), 1e-300))
-            if frf.excitation_x in frf.sensors_x:
-                k = frf.sensors_x.index(frf.excitation_x)
-                shape = shape / (np.sqrt(abs(shape[k])) or 1.0) * np.sign(shape[k] or 1.0)
-            else:
-                shape = shape / (np.linalg.norm(shape) or 1.0)
+            shape, mpc = real_normal_mode(v, frf.sensors_x, frf.excitation_x)
             line = int(np.argmin(np.abs(frf.f - f)))
             modes.append(ExtractedMode(f, z, shape, mpc, float(frf.coherence[:, line].mean())))
     warnings = []

@@ -12,7 +12,7 @@ experta = import_experta()
 Fact = experta.Fact
 
 __all__ = ["Settings", "Tracker", "Controller", "Packet", "Drift", "Request", "Identification", "Design", "Pending",
-           "FACT_TYPES", "settings_fact"]
+           "FACT_TYPES", "settings_fact", "initial_fields", "initial_facts"]
 
 
 class Settings(Fact):
@@ -71,3 +71,21 @@ def settings_fact(monitoring) -> Settings:
     return Settings(tolerance=m.tolerance, persistence=m.persistence, hysteresis=m.hysteresis,
                     dwell_time=m.dwell_time, outlier_bound=m.outlier_bound, probe_after=m.probe_after,
                     outside_model_space=m.outside_model_space, frequency_tolerance=m.frequency_tolerance)
+
+
+def initial_fields(model: str) -> dict[str, dict]:
+    """The fields of the facts a monitor starts from, by fact type, besides Settings.
+
+    A fresh Tracker (nothing suspect, bad or outlying, no identification running,
+    no drift) and the Controller designed for ``model``, in use since before any
+    packet (t = -1e300 s, so the dwell time has passed).
+    """
+    return {"Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False, drifting=0),
+            "Controller": dict(model=model, since=-1e300)}
+
+
+def initial_facts(monitoring, model: str) -> list:
+    """The facts a monitor declares before its first packet, in declaration order:
+    Settings from ``monitoring`` (a MonitoringSettings), then those of :func:`initial_fields`."""
+    fields = initial_fields(model)
+    return [settings_fact(monitoring), Tracker(**fields["Tracker"]), Controller(**fields["Controller"])]

@@ -25,7 +25,7 @@ from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, packet_from_mapping
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision, MonitorRules
 from cmr_kb.rules.eventlog import EventLog
-from cmr_kb.rules.facts import Controller, Drift, Identification, Packet, Pending, Request, Tracker, settings_fact
+from cmr_kb.rules.facts import Controller, Drift, Identification, Packet, Pending, Request, Tracker, initial_facts
 from cmr_kb.rules.facts import Design as DesignFact
 
 __all__ = ["Monitor", "ControllerInUse", "monitoring_criterion"]
@@ -95,9 +95,8 @@ class Monitor:
         self.swaps = 0
         self.engine = MonitorRules()
         self.engine.reset()
-        self.engine.declare(settings_fact(self.settings))
-        self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False, drifting=0))
-        self.engine.declare(Controller(model=model, since=-1e300))
+        for fact in initial_facts(self.settings, model):
+            self.engine.declare(fact)
         self._last_packet: ModalPacket | None = None
         self.last_fired: list[str] = []
         self.last_agenda: list[str] = []

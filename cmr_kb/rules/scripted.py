@@ -51,7 +51,7 @@ from cmr_kb.errors import InputFormatError, KnowledgeFileError
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, MonitorRules
-from cmr_kb.rules.facts import FACT_TYPES, Controller, Drift, Packet, Tracker, settings_fact
+from cmr_kb.rules.facts import FACT_TYPES, Controller, Drift, Packet, Tracker, initial_fields, settings_fact
 from cmr_kb.rules.monitor import Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
 
@@ -167,8 +167,7 @@ def _run_rules(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
     given = {f["type"] for f in test.facts}
     if "Settings" not in given:
         engine.declare(settings_fact(kb.monitoring))
-    defaults = {"Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False, drifting=0),
-                "Controller": dict(model=test.model, since=-1e300)}
+    defaults = initial_fields(test.model)
     for fact in test.facts:
         kind = fact["type"]
         values = {k: v for k, v in fact.items() if k != "type"}
