@@ -98,7 +98,7 @@ def pointwise_impulse_response(A_c, z0, rows, t):
 
 def impulse_benchmark(repeats: int, seconds: float) -> dict:
     kb = load_knowledge(default_knowledge_path())
-    report = design_controller(kb, "ClMass", zeta=0.005, r=1.0, simulate=False)
+    report = design_controller(kb, "ClMass", damping_ratio=0.005, r=1.0, simulate=False)
     plant, G = report.plant, report.G
     A_c = plant.A - plant.B @ G @ plant.C
     x = 1.0
@@ -114,8 +114,8 @@ def impulse_benchmark(repeats: int, seconds: float) -> dict:
 
 def default_r_benchmark(repeats: int) -> dict:
     kb = load_knowledge(default_knowledge_path())
-    auto_s, auto = cpu_median(lambda: design_controller(kb, "ClMass", zeta=0.005, simulate=False), repeats)
-    given_s, _ = cpu_median(lambda: design_controller(kb, "ClMass", zeta=0.005, r=auto.settings["r"],
+    auto_s, auto = cpu_median(lambda: design_controller(kb, "ClMass", damping_ratio=0.005, simulate=False), repeats)
+    given_s, _ = cpu_median(lambda: design_controller(kb, "ClMass", damping_ratio=0.005, r=auto.settings["r"],
                                                       simulate=False), repeats)
     return {"auto_cpu_s": auto_s, "given_r_cpu_s": given_s, "ratio": auto_s / given_s,
             "r": auto.settings["r"], "solves": auto.r_choice.designs}

@@ -139,7 +139,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
                      help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
     sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
-    sim.add_argument("--damping", type=float, default=None, help="modal damping ratio of the plant")
+    sim.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
+                     help="modal damping ratio of the plant")
+    # The old spelling, kept working (one name per quantity: damping_ratio).
+    sim.add_argument("--damping", dest="damping_ratio", type=float, default=None, help=argparse.SUPPRESS)
     sim.add_argument("--excitation", choices=("impulse", "random", "burst", "sweep"), default="random",
                      help="the force signal")
     sim.add_argument("--duration", type=_positive_number, default=None, metavar="S", help="record length [s]")
@@ -208,7 +211,10 @@ def build_parser() -> argparse.ArgumentParser:
     design.add_argument("--r", default="auto", metavar="VALUE",
                         help="control weight, R = VALUE I; 'auto' (default): the largest r whose closed loop damps "
                              "the first mode to 0.05 (see README, Controller design)")
-    design.add_argument("--zeta", type=float, default=None, help="modal damping ratio (default: the model's)")
+    design.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
+                        help="modal damping ratio (default: the model's)")
+    # The old spelling, kept working (one name per quantity: damping_ratio).
+    design.add_argument("--zeta", dest="damping_ratio", type=float, default=None, help=argparse.SUPPRESS)
     design.add_argument("--modes", type=int, default=None, metavar="N", help="elastic modes in the design model")
     design.add_argument("--plant", default=None, metavar="FRAME",
                         help="actual plant frame, the truth the gain is judged on (default: the model's frame, "
@@ -648,7 +654,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
         raise CmrKbError(f"--plant-set: {exc}") from None
     try:
         report = design_controller(kb, model, sensing=args.sensing, pairs=args.pairs, q=args.q, r=r,
-                                   zeta=args.zeta, parameters=parameters, n_modes=args.modes,
+                                   damping_ratio=args.damping_ratio, parameters=parameters, n_modes=args.modes,
                                    plant_frame=args.plant, plant_parameters=plant_parameters,
                                    plant_elements=args.plant_elements)
     except CmrKbError as exc:
@@ -849,11 +855,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         overrides = parse_overrides(args.overrides)
     except CmrKbError as exc:
         raise CmrKbError(f"--set: {exc}") from None
-    if args.noise < 0 or args.input_noise < 0 or (args.damping is not None and not 0 <= args.damping < 1):
-        raise CmrKbError("--noise and --input-noise must be >= 0 and --damping in [0, 1)")
-    if plant is not None and (overrides or args.elements or args.damping is not None):
-        raise CmrKbError("--set, --elements and --damping go into the plant file, not beside it")
-    data = simulate_test(kb, plant or args.frame, overrides, args.elements, args.damping, args.excitation,
+    damping_ratio = args.damping_ratio
+    if args.noise < 0 or args.input_noise < 0 or (damping_ratio is not None and not 0 <= damping_ratio < 1):
+        raise CmrKbError("--noise and --input-noise must be >= 0 and --damping-ratio in [0, 1)")
+    if plant is not None and (overrides or args.elements or damping_ratio is not None):
+        raise CmrKbError("--set, --elements and --damping-ratio go into the plant file, not beside it")
+    data = simulate_test(kb, plant or args.frame, overrides, args.elements, damping_ratio, args.excitation,
                          args.duration, args.fs, args.noise, args.seed, args.sensor, args.input_noise,
                          progress=_progress("simulating mode") if sys.stderr.isatty() else None)
     if sys.stderr.isatty():

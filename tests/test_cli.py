@@ -164,7 +164,7 @@ def test_sensors_beyond_the_beam_are_refused(tmp_path, capsys):
 
 
 def test_design_json_for_the_loaded_cantilever(capsys):
-    code, out, _ = run(capsys, "design", "ClMass", "--sensing", "moment-rate", "--zeta", "0.005", "--json")
+    code, out, _ = run(capsys, "design", "ClMass", "--sensing", "moment-rate", "--damping-ratio", "0.005", "--json")
     data = json.loads(out)
     assert code == 0 and data["converged"] and data["actual_plant"]["stable"]
     assert np.array(data["G"]).shape == (2, 2)
@@ -293,7 +293,7 @@ def test_a_directory_or_binary_file_is_a_one_line_error(tmp_path, capsys, args, 
 
 def test_simulate_frf_modal_identify_through_the_command(tmp_path, capsys):
     t = tmp_path / "t.npz"
-    code, out, _ = run(capsys, "simulate", "SprgSupp", "--set", "EI=8.27", "--damping", "0.01", "--noise", "0.1",
+    code, out, _ = run(capsys, "simulate", "SprgSupp", "--set", "EI=8.27", "--damping-ratio", "0.01", "--noise", "0.1",
                        "-o", str(t), "--json")
     assert code == 0 and json.loads(out)["excitation_x"] == 0.4
     f = tmp_path / "f.npz"

@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE_THIRD_PARTY = frozenset({"numpy", "scipy", "pydantic", "matplotlib"})
 
 LAYERS = [
-    Layer("base", ("cmr_kb.errors", "cmr_kb.inputs", "cmr_kb.toml_lines", "cmr_kb.plotting"),
+    Layer("base", ("cmr_kb.errors", "cmr_kb.inputs", "cmr_kb.toml_lines", "cmr_kb.plotting",
+                   "cmr_kb.deprecation"),
           BASE_THIRD_PARTY),
     Layer("kb", ("cmr_kb.kb",)),
     Layer("structures", ("cmr_kb.structures",)),

@@ -105,7 +105,7 @@ class ControlPane(BusyPane, Vertical):
         settings = dict(
             frame=str(self.query_one("#design-model", Select).value),
             sensing=str(self.query_one("#design-sensing", Select).value),
-            q=str(self.query_one("#design-q", Select).value), r=r, zeta=zeta, pairs=pairs, n_modes=n_modes,
+            q=str(self.query_one("#design-q", Select).value), r=r, damping_ratio=zeta, pairs=pairs, n_modes=n_modes,
             plant_frame=None if plant.is_blank() else str(plant.value))
         self.set_busy(True, f"designing for {settings['frame']} ...")
         self._design(settings)

@@ -20,6 +20,7 @@ from cmr_kb.control.response import ImpulseResponse, impulse_response, settling_
 from cmr_kb.control.statespace import ModalStateSpace, instrumentation, modal_state_space
 from cmr_kb.control.tuning import TARGET_DAMPING, ControlWeightChoice, choose_control_weight
 from cmr_kb.control.weights import state_weight
+from cmr_kb.deprecation import renamed_keyword
 from cmr_kb.errors import DesignError
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
@@ -194,15 +195,17 @@ def _response_point(spec: BeamSpec) -> float:
 
 
 def design_model(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
-                 parameters: Mapping[str, Any] | None = None, zeta: float | None = None,
-                 n_modes: int | None = None) -> ModalStateSpace:
+                 parameters: Mapping[str, Any] | None = None, damping_ratio: float | None = None,
+                 n_modes: int | None = None, *, zeta: float | None = None) -> ModalStateSpace:
     """The design model of a frame: NM elastic modes (plus rigid-body modes) in modal state form.
 
-    Parameters are as for :func:`design_controller`.
+    Parameters are as for :func:`design_controller` (``zeta`` is the deprecated
+    spelling of ``damping_ratio``).
     """
+    damping_ratio = renamed_keyword("design_model", "zeta", zeta, "damping_ratio", damping_ratio)
     overrides = dict(parameters or {})
-    if zeta is not None:
-        overrides["damping_ratio"] = zeta
+    if damping_ratio is not None:
+        overrides["damping_ratio"] = damping_ratio
     spec = spec_for_frame(kb, frame, overrides)
     nm = n_modes or kb.header.modes
     probe = solve_modes(spec, nm + 2)
@@ -219,11 +222,12 @@ def _check_slots(parameters: Mapping[str, Any] | None, what: str) -> dict[str, A
 
 
 def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
-                      q: str = "energy", r: float | str | None = None, zeta: float | None = None,
+                      q: str = "energy", r: float | str | None = None, damping_ratio: float | None = None,
                       parameters: Mapping[str, Any] | None = None, n_modes: int | None = None,
                       plant_frame: str | None = None, plant_parameters: Mapping[str, Any] | None = None,
                       plant_elements: int | None = None, G0: np.ndarray | None = None,
-                      simulate: bool = True, target_damping: float = TARGET_DAMPING) -> DesignReport:
+                      simulate: bool = True, target_damping: float = TARGET_DAMPING, *,
+                      zeta: float | None = None) -> DesignReport:
     """Design the optimal output-feedback gain for a model and evaluate it on the plant.
 
     Parameters
@@ -242,8 +246,8 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         R = r I.  None or "auto" (the default): the largest r whose closed loop
         on the design model damps the first elastic mode to ``target_damping``
         (see :mod:`cmr_kb.control.tuning`).  A number is used as given.
-    zeta : float, optional
-        Modal damping ratio of design model and plant (default: the frame's).
+    damping_ratio : float, optional
+        Modal damping ratio zeta of design model and plant (default: the frame's).
     parameters : mapping, optional
         Identified parameter set (slot overrides) of the design model only.
     n_modes : int, optional
@@ -263,7 +267,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
     Raises
     ------
     DesignError
-        A bad r or zeta, an unknown slot, or an r so small that Moerder-Calise
+        A bad r or damping_ratio, an unknown slot, or an r so small that Moerder-Calise
         cannot converge (the message names r and what it did).
     """
     r_given = r is not None and not (isinstance(r, str) and r == "auto")
@@ -278,11 +282,12 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
             raise DesignError(
                 f"r = {r:g} is outside [{R_RANGE[0]:g}, {R_RANGE[1]:g}], where the fixed-point gain (which "
                 "scales as 1/r) and its Lyapunov solutions lose their digits; use r = auto or a value inside")
-    if zeta is not None and not 0 <= zeta < 1:
-        raise DesignError(f"zeta must be in [0, 1), not {zeta!r}")
+    damping_ratio = renamed_keyword("design_controller", "zeta", zeta, "damping_ratio", damping_ratio)
+    if damping_ratio is not None and not 0 <= damping_ratio < 1:
+        raise DesignError(f"damping_ratio must be in [0, 1), not {damping_ratio!r}")
     design_parameters = _check_slots(parameters, "parameters")
     plant_overrides = _check_slots(plant_parameters, "plant parameters")
-    design = design_model(kb, frame, sensing, pairs, design_parameters, zeta, n_modes)
+    design = design_model(kb, frame, sensing, pairs, design_parameters, damping_ratio, n_modes)
     spec = design.solution.spec
     actuators, sensors = list(design.actuators), list(design.sensors)
     kept = design.n_modes
@@ -296,8 +301,8 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         choice = choose_control_weight(design, Q, target_damping, G0=G0)
         r, feedback = choice.r, choice.feedback
 
-    if zeta is not None:
-        plant_overrides["damping_ratio"] = zeta
+    if damping_ratio is not None:
+        plant_overrides["damping_ratio"] = damping_ratio
     plant_overrides["elements"] = plant_elements or 4 * spec.elements
     plant_spec = spec_for_frame(kb, plant_frame or frame, plant_overrides)
     plant_solution = solve_modes(plant_spec, 2 * (plant_spec.elements + 1))

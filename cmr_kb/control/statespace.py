@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from cmr_kb.deprecation import renamed_keyword
 from cmr_kb.errors import DesignError
 from cmr_kb.structures.instruments import (
     Acceleration,
@@ -123,7 +124,8 @@ class ModalStateSpace:
 
 
 def modal_state_space(solution: ModalSolution, actuators: Sequence[Actuator], sensors: Sequence[Sensor],
-                      n_modes: int | None = None, zeta: float | Sequence[float] | None = None) -> ModalStateSpace:
+                      n_modes: int | None = None, damping_ratio: float | Sequence[float] | None = None, *,
+                      zeta: float | Sequence[float] | None = None) -> ModalStateSpace:
     """Build the modal state-space form of the first modes of a model, Eqs. (13)-(15).
 
     Parameters
@@ -134,16 +136,19 @@ def modal_state_space(solution: ModalSolution, actuators: Sequence[Actuator], se
         Instrumentation.
     n_modes : int, optional
         How many modes to keep (rigid-body modes count); all when omitted.
+    damping_ratio : float or sequence, optional
+        Modal damping ratios zeta; the model's own when omitted.
     zeta : float or sequence, optional
-        Modal damping ratios; the model's own when omitted.
+        Deprecated spelling of ``damping_ratio``.
     """
+    damping_ratio = renamed_keyword("modal_state_space", "zeta", zeta, "damping_ratio", damping_ratio)
     n = solution.omega.shape[0] if n_modes is None else int(n_modes)
     if not 1 <= n <= solution.omega.shape[0]:
         raise DesignError(f"n_modes must be between 1 and {solution.omega.shape[0]}, not {n}")
     if not actuators or not sensors:
         raise DesignError("a design needs at least one actuator and one sensor")
     omega = solution.omega[:n]
-    z = solution.spec.damping_ratio if zeta is None else zeta
+    z = solution.spec.damping_ratio if damping_ratio is None else damping_ratio
     zeta_v = np.broadcast_to(np.asarray(z, dtype=float), (n,)).copy()
     A = np.block([[np.zeros((n, n)), np.eye(n)],
                   [-np.diag(omega**2), -np.diag(2 * zeta_v * omega)]])

@@ -33,7 +33,7 @@ spring end without a spring) run in the second pass, in :mod:`cmr_kb.kb.loader`.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -51,8 +51,9 @@ __all__ = [
     "parameter_table_problems",
 ]
 
-END_CONDITIONS = ("clamped", "pinned", "free", "sliding", "spring")
+#: The end conditions of a beam, the one vocabulary of knowledge files, specs and the CLI.
 EndCondition = Literal["clamped", "pinned", "free", "sliding", "spring"]
+END_CONDITIONS: tuple[str, ...] = get_args(EndCondition)
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]

@@ -110,7 +110,7 @@ class LoopRun:
 def design_options(scenario: Scenario) -> dict:
     """Keyword arguments of :func:`cmr_kb.control.design_controller` for every design of the run."""
     c = scenario.controller
-    out = {"sensing": c.sensing, "pairs": c.pairs, "q": c.q, "r": c.r, "zeta": scenario.damping_ratio}
+    out = {"sensing": c.sensing, "pairs": c.pairs, "q": c.q, "r": c.r, "damping_ratio": scenario.damping_ratio}
     if c.n_modes is not None:
         out["n_modes"] = c.n_modes
     return out

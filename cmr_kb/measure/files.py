@@ -30,11 +30,11 @@ from cmr_kb.errors import InputFileNotFoundError, InputFormatError
 from cmr_kb.inputs import LARGEST_VALUE, atomic_output
 from cmr_kb.measure.frf import WINDOWS, FRFData
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.structures.instruments import SENSOR_KIND_NAMES
 
 __all__ = ["write_measurement", "read_measurement"]
 
 Measurement = Union[TimeData, FRFData]
-_KINDS = ("displacement", "velocity", "acceleration", "moment_rate")
 
 
 _UFF = (".uff", ".unv")
@@ -102,8 +102,8 @@ def _read_measurement(path: Path) -> Measurement:
     if not sensors_x:
         raise InputFormatError("'sensors_x' is empty", path)
     kind = fields.string("sensor_kind")
-    if kind not in _KINDS:
-        raise InputFormatError(f"'sensor_kind' must be one of {', '.join(_KINDS)}, not {kind!r}", path)
+    if kind not in SENSOR_KIND_NAMES:
+        raise InputFormatError(f"'sensor_kind' must be one of {', '.join(SENSOR_KIND_NAMES)}, not {kind!r}", path)
     excitation_x = fields.scalar("excitation_x")
     if "force" in data:
         fs = fields.scalar("fs")
@@ -214,8 +214,8 @@ def _read_csv(path: Path) -> TimeData:
         sensors_x = tuple(float(v) for v in meta["sensors_x"].split(","))
     except ValueError as exc:
         raise InputFormatError(f"bad header value ({exc})", path) from None
-    if meta["sensor_kind"] not in _KINDS:
-        raise InputFormatError(f"sensor_kind must be one of {', '.join(_KINDS)}", path)
+    if meta["sensor_kind"] not in SENSOR_KIND_NAMES:
+        raise InputFormatError(f"sensor_kind must be one of {', '.join(SENSOR_KIND_NAMES)}", path)
     try:
         table = np.loadtxt(path, delimiter=",", skiprows=header_line or 0, ndmin=2)
     except ValueError as exc:

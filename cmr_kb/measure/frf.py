@@ -32,6 +32,7 @@ import scipy.signal
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
 __all__ = ["FRFData", "estimate_frf", "resolution_warning", "is_impulse_record", "remove_window_decay",
            "window_warning", "WINDOWS"]
@@ -85,7 +86,7 @@ class FRFData:
     @property
     def derivative_order(self) -> int:
         """k, the time derivative the sensors measure: H = (j w)^k times the receptance."""
-        return {"displacement": 0, "velocity": 1, "acceleration": 2, "moment_rate": 1}[self.sensor_kind]
+        return SENSOR_DERIVATIVE[self.sensor_kind]
 
     def receptance(self) -> np.ndarray:
         """The FRFs converted to displacement per force, H / (j w)^k."""

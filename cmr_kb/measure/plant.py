@@ -21,14 +21,13 @@ from pydantic import BaseModel, ConfigDict, Field
 from cmr_kb.errors import InputFormatError, ModelError
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.structures.instruments import (
-    Acceleration,
+    SENSOR_KINDS,
     Actuator,
-    Displacement,
     MomentPair,
     MomentRate,
     PointForce,
     Sensor,
-    Velocity,
+    SensorKind,
 )
 from cmr_kb.structures.modal import ModalSolution, solve_modes
 from cmr_kb.structures.spec import BeamSpec, parse_zone_parameter, spec_for_frame
@@ -36,8 +35,6 @@ from cmr_kb.structures.spec import BeamSpec, parse_zone_parameter, spec_for_fram
 __all__ = ["Plant", "make_plant", "load_plant", "check_overrides", "parse_assignments", "parse_overrides",
            "SENSOR_KINDS"]
 
-SENSOR_KINDS = {"displacement": Displacement, "velocity": Velocity, "acceleration": Acceleration}
-PLANT_SENSOR_KINDS = (*SENSOR_KINDS, "moment_rate")
 
 
 @dataclass
@@ -198,7 +195,7 @@ class _Excitation(_Closed):
 
 
 class _Sensors(_Closed):
-    kind: Literal["displacement", "velocity", "acceleration", "moment_rate"] = "acceleration"
+    kind: SensorKind = "acceleration"
     x: Annotated[list[float], Field(min_length=1)] | None = None
 
 

@@ -18,7 +18,7 @@ import scipy.linalg
 import scipy.signal
 
 from cmr_kb.measure.plant import Plant
-from cmr_kb.structures.instruments import actuator_coefficients, sensor_coefficients
+from cmr_kb.structures.instruments import actuator_coefficients, sensor_coefficients, sensor_kind
 
 __all__ = ["TimeData", "simulate_plant"]
 
@@ -94,6 +94,6 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
         derivatives = (eta, eta_dot, u - 2 * zeta * w * eta_dot - w * w * eta)
         for row, (c, order) in enumerate(coefs):
             out[row] += c[i] * derivatives[order]
-    kind = {"MomentRate": "moment_rate"}.get(type(plant.sensors[0]).__name__, type(plant.sensors[0]).__name__.lower())
+    kind = sensor_kind(plant.sensors[0])
     excitation_x = getattr(plant.actuator, "x", getattr(plant.actuator, "x2", 0.0))
     return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x)

@@ -33,6 +33,8 @@ from cmr_kb.measure.simulate import TimeData
 
 __all__ = ["write_uff", "read_uff"]
 
+# The UFF function-type codes of the point sensor kinds (structures.SENSOR_KINDS); a moment-rate
+# channel has no UFF code and is refused on writing.
 _KIND_CODE = {"displacement": 8, "velocity": 11, "acceleration": 12}
 _CODE_KIND = {v: k for k, v in _KIND_CODE.items()}
 _FORCE = 13

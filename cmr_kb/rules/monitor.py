@@ -62,7 +62,7 @@ class Monitor:
         The gain in use (None: the default control).
     design_options : mapping, optional
         Keyword arguments for :func:`cmr_kb.control.design_controller`
-        (sensing, pairs, q, r, zeta).
+        (sensing, pairs, q, r, damping_ratio).
     log : EventLog, optional
         Where events go (in memory when omitted).
     step_limit : int
@@ -244,7 +244,7 @@ class Monitor:
         G = self.controller.G
         if G is None:
             return False
-        options = {k: v for k, v in self.design_options.items() if k in ("sensing", "pairs", "zeta", "n_modes")}
+        options = {k: v for k, v in self.design_options.items() if k in ("sensing", "pairs", "damping_ratio", "zeta", "n_modes")}
         try:
             ss = design_model(self.kb, model, parameters=params, **options)
         except CmrKbError:

@@ -17,6 +17,9 @@ from cmr_kb.structures.modal import (
     solve_modes,
 )
 from cmr_kb.structures.instruments import (
+    SENSOR_DERIVATIVE,
+    SENSOR_KIND_NAMES,
+    SENSOR_KINDS,
     Acceleration,
     Actuator,
     Displacement,
@@ -24,16 +27,17 @@ from cmr_kb.structures.instruments import (
     MomentRate,
     PointForce,
     Sensor,
+    SensorKind,
     Velocity,
     actuator_coefficients,
     sensor_coefficients,
+    sensor_kind,
 )
 from cmr_kb.structures.mac import mac, mac_matrix
 from cmr_kb.structures.describe import PHYSICS_DEFAULTS, describe_frame, describe_modes
-from cmr_kb.structures.spec import ENDS, BeamSpec, spec_for_frame
+from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 
 __all__ = [
-    "ENDS",
     "Acceleration",
     "Actuator",
     "Displacement",
@@ -41,9 +45,14 @@ __all__ = [
     "MomentRate",
     "PointForce",
     "Sensor",
+    "SensorKind",
+    "SENSOR_DERIVATIVE",
+    "SENSOR_KIND_NAMES",
+    "SENSOR_KINDS",
     "Velocity",
     "actuator_coefficients",
     "sensor_coefficients",
+    "sensor_kind",
     "PHYSICS_DEFAULTS",
     "RIGID_BODY_TOLERANCE",
     "BeamAssembly",

@@ -12,14 +12,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Union
+from typing import Literal, Union, get_args
 
 import numpy as np
 
 from cmr_kb.structures.modal import ModalSolution
 
 __all__ = ["PointForce", "MomentPair", "Displacement", "Velocity", "Acceleration", "MomentRate", "Actuator",
-           "Sensor", "actuator_coefficients", "sensor_coefficients"]
+           "Sensor", "SensorKind", "SENSOR_KIND_NAMES", "SENSOR_KINDS", "SENSOR_DERIVATIVE", "sensor_kind",
+           "actuator_coefficients", "sensor_coefficients"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,25 @@ class Acceleration:
 Actuator = Union[PointForce, MomentPair]
 Sensor = Union[Displacement, Velocity, Acceleration, MomentRate]
 
+#: The sensor kinds, the one vocabulary of plants, time and FRF files, UFF records,
+#: scenarios and the CLI.
+SensorKind = Literal["displacement", "velocity", "acceleration", "moment_rate"]
+SENSOR_KIND_NAMES: tuple[str, ...] = get_args(SensorKind)
+#: The kinds read at one point x, by their sensor class (moment_rate spans [x1, x2]).
+SENSOR_KINDS: dict[str, type] = {"displacement": Displacement, "velocity": Velocity, "acceleration": Acceleration}
+#: k, the time derivative each kind reads: its FRF is (j w)^k times the receptance
+#: (moment_rate reads the slope rate).
+SENSOR_DERIVATIVE: dict[str, int] = {"displacement": 0, "velocity": 1, "acceleration": 2, "moment_rate": 1}
+
+_KIND_OF_CLASS: dict[type, str] = {**{cls: kind for kind, cls in SENSOR_KINDS.items()}, MomentRate: "moment_rate"}
+
+
+def sensor_kind(sensor: Sensor) -> str:
+    """The kind name (one of :data:`SENSOR_KIND_NAMES`) of a sensor object."""
+    try:
+        return _KIND_OF_CLASS[type(sensor)]
+    except KeyError:
+        raise TypeError(f"unknown sensor {sensor!r}") from None
 
 
 

@@ -9,8 +9,9 @@ from typing import Any, Mapping
 
 from cmr_kb.errors import ModelError
 from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.kb.schema import END_CONDITIONS
 
-__all__ = ["BeamSpec", "spec_for_frame", "ENDS", "ZONE_SLOTS", "zone_parameter", "parse_zone_parameter",
+__all__ = ["BeamSpec", "spec_for_frame", "ZONE_SLOTS", "zone_parameter", "parse_zone_parameter",
            "element_zone"]
 
 #: Slots that may vary along the beam in N equal zones, as factors on the uniform value.
@@ -32,8 +33,6 @@ def parse_zone_parameter(name: str) -> tuple[str, int] | None:
 def element_zone(element: int, elements: int, zones: int) -> int:
     """The 0-based zone of element ``element``: the one holding its midpoint (N equal zones)."""
     return min(int((element + 0.5) * zones / elements), zones - 1)
-
-ENDS = ("clamped", "pinned", "free", "sliding", "spring")
 
 
 @dataclass(frozen=True)
@@ -108,8 +107,8 @@ class BeamSpec:
         if self.elements < 1:
             raise ModelError(f"elements must be >= 1, not {self.elements}")
         for end in (self.left, self.right):
-            if end not in ENDS:
-                raise ModelError(f"end condition {end!r} is not one of {', '.join(ENDS)}")
+            if end not in END_CONDITIONS:
+                raise ModelError(f"end condition {end!r} is not one of {', '.join(END_CONDITIONS)}")
         if not 0.0 <= self.damping_ratio < 1.0:
             raise ModelError(f"damping_ratio must be in [0, 1), not {self.damping_ratio}")
         for name in ZONE_SLOTS.values():

@@ -18,7 +18,7 @@ from cmr_kb.errors import DesignError, NotStabilizableError
 
 @pytest.fixture(scope="module")
 def clmass_design(beams_kb):
-    return design_controller(beams_kb, "ClMass", sensing="moment-rate", q="inverse-eig", zeta=0.005, r=1.0)
+    return design_controller(beams_kb, "ClMass", sensing="moment-rate", q="inverse-eig", damping_ratio=0.005, r=1.0)
 
 
 def test_loaded_cantilever_mimo_moment_rate(clmass_design):
@@ -71,8 +71,8 @@ def test_pinned_root_with_displacement_feedback_is_stabilized(beams_kb):
 def test_bad_weights_are_refused(beams_kb):
     with pytest.raises(DesignError, match="r must be a positive number"):
         design_controller(beams_kb, "ClFree", r=-1.0)
-    with pytest.raises(DesignError, match="zeta must be in"):
-        design_controller(beams_kb, "ClFree", zeta=1.5)
+    with pytest.raises(DesignError, match="damping_ratio must be in"):
+        design_controller(beams_kb, "ClFree", damping_ratio=1.5)
 
 
 def test_impulse_response_matches_the_matrix_exponential():
@@ -118,7 +118,7 @@ def _first_mode_damping(A):
 
 @pytest.fixture(scope="module")
 def clmass_default(beams_kb):
-    return design_controller(beams_kb, "ClMass", zeta=0.005, simulate=False)
+    return design_controller(beams_kb, "ClMass", damping_ratio=0.005, simulate=False)
 
 
 def test_default_r_gives_a_controller_worth_having(clmass_default):
@@ -138,7 +138,7 @@ def test_default_r_gives_a_controller_worth_having(clmass_default):
 
 
 def test_barely_damped_modes_are_flagged(beams_kb):
-    rep = design_controller(beams_kb, "ClMass", zeta=0.005, q="inverse-eig", r=1.0, simulate=False)
+    rep = design_controller(beams_kb, "ClMass", damping_ratio=0.005, q="inverse-eig", r=1.0, simulate=False)
     # Modes 2 and 3 gain 0.0002 and 0.00005 over 0.005 (within 10 %); 1 and 4 more.
     assert rep.barely_damped_modes() == [2, 3]
     assert "*" in format_loop_table(rep).splitlines()[2]
@@ -172,7 +172,7 @@ def test_settling_time_past_the_old_300_s_window(beams_kb):
     late on the first mode alone, v ~ phi1(x)^2 exp(-zeta w1 t) cos(w_d t); it stays below 5 % of its
     peak v(0) = sum of phi_i(x)^2 over the excited modes from t = ln(phi1^2 / (0.05 v(0))) / (zeta w1),
     about 430 s, which the old window (clipped at 300 s) could not reach."""
-    rep = design_controller(beams_kb, "ClMass", zeta=0.0005, r=1e10)
+    rep = design_controller(beams_kb, "ClMass", damping_ratio=0.0005, r=1e10)
     phi = rep.plant.modal_vector("displacement", 1.0)
     band = rep.plant.omega <= 2.0 * rep.design.omega.max()
     v0 = float(np.sum(phi[band] ** 2))
@@ -209,10 +209,10 @@ def test_paired_table_impulse_response_matches_the_pointwise_one(clmass_design):
 
 
 def test_r_auto_string_and_none_agree_and_explicit_r_still_works(beams_kb, clmass_default):
-    auto = design_controller(beams_kb, "ClMass", zeta=0.005, r="auto", simulate=False)
+    auto = design_controller(beams_kb, "ClMass", damping_ratio=0.005, r="auto", simulate=False)
     assert auto.settings["r"] == clmass_default.settings["r"]
     np.testing.assert_array_equal(auto.G, clmass_default.G)
-    given = design_controller(beams_kb, "ClMass", zeta=0.005, r=clmass_default.settings["r"], simulate=False)
+    given = design_controller(beams_kb, "ClMass", damping_ratio=0.005, r=clmass_default.settings["r"], simulate=False)
     assert given.settings["r_choice"] == "given" and given.r_choice is None
     np.testing.assert_allclose(given.G, clmass_default.G, rtol=1e-8)
     with pytest.raises(DesignError, match="r must be a positive number or 'auto'"):

@@ -31,9 +31,9 @@ def test_design_echoes_parameters_and_plant_set(tmp_path, capsys):
 
 
 def test_design_default_r_and_added_damping_in_text(capsys):
-    code, out, _ = run(capsys, "design", "ClMass", "--zeta", "0.005")
+    code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005")
     assert code == 0 and "r: auto: the largest r" in out and "added" in out.splitlines()[9]
-    code, out, _ = run(capsys, "design", "ClMass", "--zeta", "0.005", "--q", "inverse-eig", "--r", "1")
+    code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005", "--q", "inverse-eig", "--r", "1")
     assert "note: mode(s) 2, 3 (*): closed-loop damping within 10% of open loop" in out
 
 

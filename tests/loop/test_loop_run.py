@@ -86,7 +86,7 @@ def test_sampled_loop_poles_approach_the_continuous_closed_loop(short_loaded):
     kb = short_loaded.kb
     # r = 1 as when the test was written; the default r (auto) gains more, and the sampled
     # loop then departs further from the continuous one at this rate.
-    report = design_controller(kb, "ClFree", sensing="disp-vel", pairs=1, zeta=0.005, r=1.0, simulate=False)
+    report = design_controller(kb, "ClFree", sensing="disp-vel", pairs=1, damping_ratio=0.005, r=1.0, simulate=False)
     form = build_plant_form(kb, "ClFree", {}, sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1e-4,
                             modes_below_hz=2000.0)
     sampled = sorted((p for p in loop_poles(form, report.G, delay=False) if p.imag > 0), key=abs)[:3]
