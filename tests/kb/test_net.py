@@ -4,7 +4,8 @@ import networkx as nx
 import pytest
 
 from cmr_kb.identify import regular_space
-from cmr_kb.kb import DiscriminationNet
+from cmr_kb.kb import DiscriminationNet, parse_knowledge
+from tests.conftest import MINIMAL_KNOWLEDGE
 
 
 def test_beams_net_is_an_arborescence_rooted_at_beam(beams_net):
@@ -54,5 +55,29 @@ def test_summary_rows_match_knowledge(beams_net, beams_kb):
     assert rows["ClMass"].level == 2 and rows["ClMass"].level_of_abstraction == 0
     assert rows["ClSupp"].level == 1 and rows["ClSupp"].level_of_abstraction == 1
     data = beams_net.to_dict()
+    # The models of knowledge/beams.toml, read off the file: the four level-1 leaves
+    # (ClSupp, ClSprg, Supported, SprgSupp) and, at level 2, the three families that
+    # branch (ClFree: itself, ClMass, ClMassLg; PinFree: itself, SMass, SMassLg;
+    # SprgFree: itself, SprgMass) = 4 + 3 + 3 + 2 = 12.
     assert data["models_in_space"] == 12 and data["levels"] == 2
-    assert data["inheritance"]["values_with_inheritance"] == sum(len(f.slots) for f in beams_kb.frames.values())
+    # Eqs. (6)-(7) counted by hand from the file.  Stored once (with inheritance):
+    # Beam 8 (length, EI, rhoA, elements, damping_ratio, sensors_x, actuators_x,
+    # excitation_x), ClFree 1, PinFree 1, SprgFree 3, ClSupp 2, ClSprg 3, Supported 2,
+    # SprgSupp 4, and tip_mass in each of the five loaded frames: 29.  Stored in every
+    # frame (without): Beam 8, ClFree 9, PinFree 9, SprgFree 11, ClSupp 10, ClSprg 11,
+    # Supported 10, SprgSupp 12, ClMass/ClMassLg/SMass/SMassLg 10 each, SprgMass 12: 132.
+    assert data["inheritance"]["values_with_inheritance"] == 29
+    assert data["inheritance"]["values_without_inheritance"] == 132
+
+
+def test_inheritance_counts_of_a_three_level_chain():
+    # Root sets 5 slots, Clamped adds `left`, Loaded adds `tip_mass` (tests/conftest.py).
+    # With inheritance each value is stored once: 5 + 1 + 1 = 7; without, every frame
+    # stores all it has: 5 + 6 + 7 = 18, so inheritance saves 11 of 18 values.
+    count = parse_knowledge(MINIMAL_KNOWLEDGE).inheritance_count()
+    assert (count.with_inheritance, count.without_inheritance) == (7, 18)
+    assert count.saved_fraction == pytest.approx(11 / 18)
+    net = DiscriminationNet.from_knowledge(parse_knowledge(MINIMAL_KNOWLEDGE))
+    # A chain Root -> Clamped -> Loaded: Clamped on level 1, Loaded below it, so the
+    # models are Clamped (carried down) and Loaded at the bottom.
+    assert net.ancestors("Loaded") == ["Clamped", "Root"] and net.models_in_space == 2

@@ -1,17 +1,35 @@
 """The terminal UI, driven headless with a Pilot."""
 
 import asyncio
+import re
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from cmr_kb.measure import ModalPacket, write_packet
-from cmr_kb.structures import modal_response, spec_for_frame
+from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 from cmr_kb_tui import CmrKbApp
 
 
 def cells(table):
     return [[str(c) for c in table.get_row_at(i)] for i in range(table.row_count)]
+
+
+def clmass_frequencies_hz(n: int) -> np.ndarray:
+    """The first n natural frequencies of the shipped ClMass link, from the analytic
+    frequency equation of a clamped-free Euler-Bernoulli beam with a tip mass m,
+
+        1 + cos x cosh x + mu x (cos x sinh x - sin x cosh x) = 0,  mu = m / (rhoA L),
+
+    omega = x^2 sqrt(EI / (rhoA L^4)); knowledge/beams.toml: EI = 7.875 N m^2,
+    rhoA = 0.405 kg/m, L = 1 m, m = 0.04 kg.  Roots bracketed on a fine grid."""
+    mu = 0.04 / 0.405
+    f = lambda x: 1 + np.cos(x) * np.cosh(x) + mu * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x))
+    grid = np.linspace(0.5, 3 * n + 3, 4000)
+    values = f(grid)
+    roots = [brentq(f, a, b) for a, b, va, vb in zip(grid, grid[1:], values, values[1:]) if va * vb < 0]
+    return np.array(roots[:n]) ** 2 * np.sqrt(7.875 / 0.405) / (2 * np.pi)
 
 
 def test_net_tree_and_frame_details(beams_kb):
@@ -33,9 +51,11 @@ def test_net_tree_and_frame_details(beams_kb):
             assert rows["right"][3] == "default"
             header = str(app.query_one("#frame-header").render())
             assert "level of abstraction 0" in header and "is_a ClFree" in header
-            expected = modal_response(spec_for_frame(beams_kb, "ClMass"), 4).freq_hz
+            # Against the analytic frequencies (2.0866, 13.598, 38.989, 77.731 Hz), shown to
+            # 3 decimals (+/- 0.0005); the 20-element model is within 5e-5 of them on mode 4.
             text = str(app.query_one("#frame-modes").render())
-            assert f"{expected[0]:.3f}" in text and f"{expected[3]:.3f}" in text
+            shown = [float(v) for v in re.findall(r"\d+\.\d{3}", text.split(":", 1)[1])]
+            np.testing.assert_allclose(shown[:4], clmass_frequencies_hz(4), rtol=1e-4, atol=5e-4)
 
     asyncio.run(scenario())
 
@@ -71,7 +91,11 @@ def test_identify_tab_runs_the_search_in_a_worker(tmp_path, beams_kb):
 
 
 def test_preloaded_packet_opens_on_identify(beams_kb):
-    packet = ModalPacket(np.array([10.0, 60.0]))
+    # A pinned-pinned beam's first two frequencies, omega_n = (n pi)^2 sqrt(EI / (rhoA L^4))
+    # with the file's EI = 7.875 N m^2, rhoA = 0.405 kg/m, L = 1 m (6.93 and 27.7 Hz):
+    # the form of the Supported frame, which the search must find.
+    n = np.arange(1, 3)
+    packet = ModalPacket((n * np.pi) ** 2 * np.sqrt(7.875 / 0.405))
 
     async def scenario():
         app = CmrKbApp(beams_kb, packet)
@@ -83,7 +107,9 @@ def test_preloaded_packet_opens_on_identify(beams_kb):
             await app.workers.wait_for_complete()
             await pilot.pause()
             from cmr_kb_tui.identify_view import IdentifyPane
-            assert app.query_one(IdentifyPane).result is not None
+            result = app.query_one(IdentifyPane).result
+            assert (result.model, result.match) == ("Supported", True)
+            assert "Supported" in str(app.query_one("#search-result").render())
 
     asyncio.run(scenario())
 
@@ -102,12 +128,17 @@ def test_control_tab_designs_in_a_worker(beams_kb):
             summary = str(app.query_one("#design-summary").render())
             assert "ClMass" in summary and "converged" in summary and "stable" in summary
             gain = cells(app.query_one("#gain-table"))
-            from cmr_kb_tui.control_view import ControlPane
-
-            report = app.query_one(ControlPane).report
-            assert gain[0][1] == f"{report.G[0, 0]:+.4e}" and len(gain) == 2
+            # Two collocated moment-pair / moment-rate pairs: a 2 x 2 gain whose diagonal
+            # is positive, as rate feedback u = -G y must be to take energy out.
+            assert len(gain) == 2 and all(len(row) == 3 for row in gain)
+            assert float(gain[0][1]) > 0 and float(gain[1][2]) > 0
             poles = cells(app.query_one("#pole-table"))
+            # Mode 1 open loop: |s| = omega_1 of the analytic tip-mass beam (13.1104 rad/s)
+            # and the damping ratio given; closed, on the design model and the actual
+            # plant, more damped than the structure's 0.005.
             assert len(poles) == 4 and poles[0][2] == "0.00500"
+            assert float(poles[0][1]) == pytest.approx(2 * np.pi * clmass_frequencies_hz(1)[0], rel=1e-5)
+            assert float(poles[0][4]) > 0.005 and float(poles[0][6]) > 0.005
             # a refused design is reported in place
             app.query_one("#design-model").value = "PinFree"
             await pilot.click("#run-design")
@@ -176,9 +207,14 @@ def test_measure_tab_simulates_extracts_and_sends_to_identify(beams_kb):
             await pilot.pause()
             from cmr_kb_tui.measure_view import MeasurePane
 
-            pane = app.query_one(MeasurePane)
+            assert app.query_one(MeasurePane).extraction is not None
             rows = cells(app.query_one("#modes-table"))
-            assert len(rows) >= 4 and rows[0][1] == f"{pane.extraction.modes[0].frequency_hz:.4f}"
+            # The modes extracted from the simulated test (10 % noise) against the plant's
+            # eigenvalues, a different computation: the plant is the frame at EI = 8.2 on
+            # 4x the frame's 20 elements.
+            truth = solve_modes(spec_for_frame(beams_kb, "ClSprg", {"EI": 8.2, "elements": 80}), 4).omega
+            assert len(rows) >= 4
+            np.testing.assert_allclose([float(row[1]) for row in rows[:4]], truth / (2 * np.pi), rtol=1e-3)
             assert "modes" in str(app.query_one("#measure-summary").render())
             await pilot.click("#send-packet")
             await pilot.pause()
