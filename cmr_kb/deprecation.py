@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import warnings
-from typing import TypeVar
+from typing import Any
 
 __all__ = ["renamed_keyword"]
 
-T = TypeVar("T")
 
-
-def renamed_keyword(function: str, old: str, old_value: T | None, new: str, new_value: T | None) -> T | None:
+def renamed_keyword(function: str, old: str, old_value: Any, new: str, new_value: Any) -> Any:
     """The value of a keyword argument renamed from ``old`` to ``new``.
 
     Parameters
