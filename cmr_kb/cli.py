@@ -100,7 +100,21 @@ def build_parser() -> argparse.ArgumentParser:
     _kb_option(parser, top=True)
     # Not required: a bare `cmr-kb` (or `cmr-kb kb`) prints its help (see main).
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_kb_parsers(sub)
+    _add_modes_parser(sub)
+    _add_measure_parsers(sub)
+    _add_identify_parser(sub)
+    _add_design_parser(sub)
+    _add_rules_parsers(sub)
+    _add_loop_parsers(sub)
+    _add_log_parsers(sub)
+    _add_tui_parser(sub)
+    _use_help_formatter(parser)
+    return parser
 
+
+def _add_kb_parsers(sub: argparse._SubParsersAction) -> None:
+    """`kb`: check, tree, show, order, lint and the knowledge-file edits."""
     kb = sub.add_parser("kb", help="inspect and check knowledge files")
     _kb_option(kb, top=False)
     kb_sub = kb.add_subparsers(dest="kb_command", metavar="ACTION")
@@ -126,13 +140,25 @@ def build_parser() -> argparse.ArgumentParser:
     _kb_option(lint, top=False)
     lint.add_argument("--json", action="store_true", help="print JSON")
     _add_edit_parsers(kb_sub)
+    check.set_defaults(func=_cmd_kb_check)
+    tree.set_defaults(func=_cmd_kb_tree)
+    show.set_defaults(func=_cmd_kb_show)
+    order.set_defaults(func=_cmd_kb_order)
+    lint.set_defaults(func=_cmd_kb_lint)
 
+
+def _add_modes_parser(sub: argparse._SubParsersAction) -> None:
+    """`modes`: a model's natural frequencies and mode shapes."""
     modes = sub.add_parser("modes", help="natural frequencies and mode shapes of a model")
     _kb_option(modes, top=False)
     modes.add_argument("name", help="frame name")
     modes.add_argument("--modes", type=int, default=None, metavar="N", help="number of modes (default: NM)")
     modes.add_argument("--json", action="store_true", help="print JSON")
+    modes.set_defaults(func=_cmd_modes)
 
+
+def _add_measure_parsers(sub: argparse._SubParsersAction) -> None:
+    """The measurement commands: `simulate`, `frf`, `modal`."""
     sim = sub.add_parser("simulate", help="simulate a modal test of a plant made from a frame")
     _kb_option(sim, top=False)
     sim.add_argument("frame", help="frame the plant is made from, or a plant TOML file")
@@ -177,7 +203,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="peak picking with a local least-squares (circle) fit, or LSCF with a "
                             "stabilization diagram (default circle)")
     modal.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sim.set_defaults(func=_cmd_simulate)
+    frf.set_defaults(func=_cmd_frf)
+    modal.set_defaults(func=_cmd_modal)
 
+
+def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
+    """`identify`: the model search, the identification cycle, EST."""
     ident = sub.add_parser("identify", help="find the model that best matches a modal packet or a measurement")
     _kb_option(ident, top=False)
     ident.add_argument("packet", type=Path,
@@ -198,7 +230,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the packet's shapes have unit modal mass (detected for measurements with a "
                             "driving-point sensor)")
     ident.add_argument("--json", action="store_true", help="print JSON")
+    ident.set_defaults(func=_cmd_identify)
 
+
+def _add_design_parser(sub: argparse._SubParsersAction) -> None:
+    """`design`: the output-feedback gain."""
     design = sub.add_parser("design", help="design an optimal output-feedback gain and judge it on the plant")
     _kb_option(design, top=False)
     design.add_argument("model", help="frame name, or an identified-model JSON file (e.g. identify --json output)")
@@ -228,7 +264,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="plot the impulse response (needs matplotlib)")
     design.add_argument("--export", type=Path, default=None, metavar="OUT.json",
                         help="write design model and closed loops as arrays")
+    design.set_defaults(func=_cmd_design)
 
+
+def _add_rules_parsers(sub: argparse._SubParsersAction) -> None:
+    """`rules` (test, list, why-not) and `monitor`."""
     # No --kb here: a rule test names its own knowledge file, and the rules are code.
     rules = sub.add_parser("rules", help="the monitoring and decision rules")
     rules_sub = rules.add_subparsers(dest="rules_command", metavar="ACTION")
@@ -252,7 +292,14 @@ def build_parser() -> argparse.ArgumentParser:
                          help="instrumentation of the controllers the monitor designs")
     monitor.add_argument("--log", type=Path, default=None, metavar="FILE", help="append events to a JSON-lines log")
     monitor.add_argument("--json", action="store_true", help="print the decisions as JSON")
+    rtest.set_defaults(func=_cmd_rules_test)
+    rlist.set_defaults(func=_cmd_rules_list)
+    rwhy.set_defaults(func=_cmd_rules_why_not)
+    monitor.set_defaults(func=_cmd_monitor)
 
+
+def _add_loop_parsers(sub: argparse._SubParsersAction) -> None:
+    """The adaptive loop: `run`, `demo`."""
     runp = sub.add_parser("run", help="the adaptive loop in time: CMR vs EST vs Fixed on a scenario (the main job)")
     _kb_option(runp, top=False)
     runp.add_argument("scenario", nargs="?", default=None,
@@ -265,28 +312,37 @@ def build_parser() -> argparse.ArgumentParser:
     runp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     demo = sub.add_parser("demo", help="run the default scenario and print the comparison table")
     _kb_option(demo, top=False)
+    runp.set_defaults(func=_cmd_run)
+    demo.set_defaults(func=_cmd_demo)
 
+
+def _add_log_parsers(sub: argparse._SubParsersAction) -> None:
+    """`log show`: event logs."""
     logp = sub.add_parser("log", help="event logs")
     log_sub = logp.add_subparsers(dest="log_command", metavar="ACTION")
     show = log_sub.add_parser("show", help="print an event log readably")
     show.add_argument("file", type=Path)
     show.add_argument("--type", dest="types", action="append", default=None, choices=EVENT_TYPES,
                       metavar="TYPE", help=f"only events of this type ({', '.join(EVENT_TYPES)}); repeatable")
+    show.set_defaults(func=_cmd_log_show)
 
+
+def _add_tui_parser(sub: argparse._SubParsersAction) -> None:
+    """`tui`: the terminal user interface."""
     tui = sub.add_parser("tui", help="open the terminal user interface")
     _kb_option(tui, top=False)
     tui.add_argument("--packet", type=Path, default=None, help="packet to load on the Identify screen")
-    _use_help_formatter(parser)
-    return parser
+    tui.set_defaults(func=_cmd_tui)
 
 
-def _add_edit_parsers(kb_sub) -> None:
+def _add_edit_parsers(kb_sub: argparse._SubParsersAction) -> None:
     """The knowledge-file edit commands: new, add, set, unset, rm, mv, rename."""
     new = kb_sub.add_parser("new", help="write a new knowledge file: minimal, or a copy (--from default|FILE)")
     new.add_argument("path", type=Path, help="file to create (never overwritten)")
     new.add_argument("--from", dest="source", default=None, metavar="default|FILE",
                      help="copy this knowledge file instead (default: the shipped one)")
     new.add_argument("--json", action="store_true", help="print what changed as JSON")
+    new.set_defaults(func=_cmd_kb_new)
     edits = {
         "add": "add a frame under a parent",
         "set": "set a frame's own slot values",
@@ -301,6 +357,7 @@ def _add_edit_parsers(kb_sub) -> None:
             name, help=f"{text}; validated as a whole file, comments kept, previous version in PATH.bak")
         _kb_option(parsers[name], top=False)
         parsers[name].add_argument("--json", action="store_true", help="print what changed as JSON")
+        parsers[name].set_defaults(func=_cmd_kb_edit)
     parsers["add"].add_argument("name", help="new frame")
     parsers["add"].add_argument("--is-a", required=True, metavar="PARENT", help="parent frame")
     parsers["add"].add_argument("--doc", default=None, help="free text")
@@ -1006,31 +1063,6 @@ def _cmd_tui(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = {
-    ("kb", "check"): _cmd_kb_check,
-    ("kb", "tree"): _cmd_kb_tree,
-    ("kb", "show"): _cmd_kb_show,
-    ("kb", "order"): _cmd_kb_order,
-    ("kb", "new"): _cmd_kb_new,
-    ("kb", "lint"): _cmd_kb_lint,
-    **{("kb", action): _cmd_kb_edit for action in ("add", "set", "unset", "rm", "mv", "rename")},
-    ("modes", None): _cmd_modes,
-    ("identify", None): _cmd_identify,
-    ("simulate", None): _cmd_simulate,
-    ("frf", None): _cmd_frf,
-    ("modal", None): _cmd_modal,
-    ("design", None): _cmd_design,
-    ("rules", "test"): _cmd_rules_test,
-    ("rules", "list"): _cmd_rules_list,
-    ("rules", "why-not"): _cmd_rules_why_not,
-    ("monitor", None): _cmd_monitor,
-    ("log", "show"): _cmd_log_show,
-    ("tui", None): _cmd_tui,
-    ("run", None): _cmd_run,
-    ("demo", None): _cmd_demo,
-}
-
-
 #: Commands that read no knowledge file: a --kb before them is refused, not ignored.
 _WITHOUT_KB = ("frf", "modal", "rules", "log")
 
@@ -1048,12 +1080,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cmr-kb``; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    action = getattr(args, "kb_command", None) or getattr(args, "rules_command", None) or \
-        getattr(args, "log_command", None)
     if args.command in _WITHOUT_KB and getattr(args, "kb", None) is not None:
         print(f"cmr-kb: --kb: `{args.command}` does not read a knowledge file", file=sys.stderr)
         return EXIT_USER_ERROR
-    handler = _COMMANDS.get((args.command, action))
+    # Each command's parser names its handler (set_defaults(func=...) in the _add_*_parser
+    # functions); a command group without its action has none.
+    handler = getattr(args, "func", None)
     if handler is None:
         # A bare `cmr-kb` or `cmr-kb kb` asks what there is: the help, exit 0 (as pip does).
         # argparse's own reaction to a missing subcommand is a usage error, exit 2.
