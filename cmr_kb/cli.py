@@ -100,7 +100,21 @@ def build_parser() -> argparse.ArgumentParser:
     _kb_option(parser, top=True)
     # Not required: a bare `cmr-kb` (or `cmr-kb kb`) prints its help (see main).
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_kb_parsers(sub)
+    _add_modes_parser(sub)
+    _add_measure_parsers(sub)
+    _add_identify_parser(sub)
+    _add_design_parser(sub)
+    _add_rules_parsers(sub)
+    _add_loop_parsers(sub)
+    _add_log_parsers(sub)
+    _add_tui_parser(sub)
+    _use_help_formatter(parser)
+    return parser
 
+
+def _add_kb_parsers(sub: argparse._SubParsersAction) -> None:
+    """`kb`: check, tree, show, order, lint and the knowledge-file edits."""
     kb = sub.add_parser("kb", help="inspect and check knowledge files")
     _kb_option(kb, top=False)
     kb_sub = kb.add_subparsers(dest="kb_command", metavar="ACTION")
@@ -126,20 +140,35 @@ def build_parser() -> argparse.ArgumentParser:
     _kb_option(lint, top=False)
     lint.add_argument("--json", action="store_true", help="print JSON")
     _add_edit_parsers(kb_sub)
+    check.set_defaults(func=_cmd_kb_check)
+    tree.set_defaults(func=_cmd_kb_tree)
+    show.set_defaults(func=_cmd_kb_show)
+    order.set_defaults(func=_cmd_kb_order)
+    lint.set_defaults(func=_cmd_kb_lint)
 
+
+def _add_modes_parser(sub: argparse._SubParsersAction) -> None:
+    """`modes`: a model's natural frequencies and mode shapes."""
     modes = sub.add_parser("modes", help="natural frequencies and mode shapes of a model")
     _kb_option(modes, top=False)
     modes.add_argument("name", help="frame name")
     modes.add_argument("--modes", type=int, default=None, metavar="N", help="number of modes (default: NM)")
     modes.add_argument("--json", action="store_true", help="print JSON")
+    modes.set_defaults(func=_cmd_modes)
 
+
+def _add_measure_parsers(sub: argparse._SubParsersAction) -> None:
+    """The measurement commands: `simulate`, `frf`, `modal`."""
     sim = sub.add_parser("simulate", help="simulate a modal test of a plant made from a frame")
     _kb_option(sim, top=False)
     sim.add_argument("frame", help="frame the plant is made from, or a plant TOML file")
     sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
                      help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
     sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
-    sim.add_argument("--damping", type=float, default=None, help="modal damping ratio of the plant")
+    sim.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
+                     help="modal damping ratio of the plant")
+    # The old spelling, kept working (one name per quantity: damping_ratio).
+    sim.add_argument("--damping", dest="damping_ratio", type=float, default=None, help=argparse.SUPPRESS)
     sim.add_argument("--excitation", choices=("impulse", "random", "burst", "sweep"), default="random",
                      help="the force signal")
     sim.add_argument("--duration", type=_positive_number, default=None, metavar="S", help="record length [s]")
@@ -174,7 +203,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="peak picking with a local least-squares (circle) fit, or LSCF with a "
                             "stabilization diagram (default circle)")
     modal.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sim.set_defaults(func=_cmd_simulate)
+    frf.set_defaults(func=_cmd_frf)
+    modal.set_defaults(func=_cmd_modal)
 
+
+def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
+    """`identify`: the model search, the identification cycle, EST."""
     ident = sub.add_parser("identify", help="find the model that best matches a modal packet or a measurement")
     _kb_option(ident, top=False)
     ident.add_argument("packet", type=Path,
@@ -195,7 +230,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the packet's shapes have unit modal mass (detected for measurements with a "
                             "driving-point sensor)")
     ident.add_argument("--json", action="store_true", help="print JSON")
+    ident.set_defaults(func=_cmd_identify)
 
+
+def _add_design_parser(sub: argparse._SubParsersAction) -> None:
+    """`design`: the output-feedback gain."""
     design = sub.add_parser("design", help="design an optimal output-feedback gain and judge it on the plant")
     _kb_option(design, top=False)
     design.add_argument("model", help="frame name, or an identified-model JSON file (e.g. identify --json output)")
@@ -208,7 +247,10 @@ def build_parser() -> argparse.ArgumentParser:
     design.add_argument("--r", default="auto", metavar="VALUE",
                         help="control weight, R = VALUE I; 'auto' (default): the largest r whose closed loop damps "
                              "the first mode to 0.05 (see README, Controller design)")
-    design.add_argument("--zeta", type=float, default=None, help="modal damping ratio (default: the model's)")
+    design.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
+                        help="modal damping ratio (default: the model's)")
+    # The old spelling, kept working (one name per quantity: damping_ratio).
+    design.add_argument("--zeta", dest="damping_ratio", type=float, default=None, help=argparse.SUPPRESS)
     design.add_argument("--modes", type=int, default=None, metavar="N", help="elastic modes in the design model")
     design.add_argument("--plant", default=None, metavar="FRAME",
                         help="actual plant frame, the truth the gain is judged on (default: the model's frame, "
@@ -222,7 +264,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="plot the impulse response (needs matplotlib)")
     design.add_argument("--export", type=Path, default=None, metavar="OUT.json",
                         help="write design model and closed loops as arrays")
+    design.set_defaults(func=_cmd_design)
 
+
+def _add_rules_parsers(sub: argparse._SubParsersAction) -> None:
+    """`rules` (test, list, why-not) and `monitor`."""
     # No --kb here: a rule test names its own knowledge file, and the rules are code.
     rules = sub.add_parser("rules", help="the monitoring and decision rules")
     rules_sub = rules.add_subparsers(dest="rules_command", metavar="ACTION")
@@ -246,7 +292,14 @@ def build_parser() -> argparse.ArgumentParser:
                          help="instrumentation of the controllers the monitor designs")
     monitor.add_argument("--log", type=Path, default=None, metavar="FILE", help="append events to a JSON-lines log")
     monitor.add_argument("--json", action="store_true", help="print the decisions as JSON")
+    rtest.set_defaults(func=_cmd_rules_test)
+    rlist.set_defaults(func=_cmd_rules_list)
+    rwhy.set_defaults(func=_cmd_rules_why_not)
+    monitor.set_defaults(func=_cmd_monitor)
 
+
+def _add_loop_parsers(sub: argparse._SubParsersAction) -> None:
+    """The adaptive loop: `run`, `demo`, `campaign`."""
     runp = sub.add_parser("run", help="the adaptive loop in time: CMR vs EST vs Fixed on a scenario (the main job)")
     _kb_option(runp, top=False)
     runp.add_argument("scenario", nargs="?", default=None,
@@ -275,28 +328,38 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--json", action="store_true", help="print the summary as JSON")
     demo = sub.add_parser("demo", help="run the default scenario and print the comparison table")
     _kb_option(demo, top=False)
+    runp.set_defaults(func=_cmd_run)
+    demo.set_defaults(func=_cmd_demo)
+    camp.set_defaults(func=_cmd_campaign)
 
+
+def _add_log_parsers(sub: argparse._SubParsersAction) -> None:
+    """`log show`: event logs."""
     logp = sub.add_parser("log", help="event logs")
     log_sub = logp.add_subparsers(dest="log_command", metavar="ACTION")
     show = log_sub.add_parser("show", help="print an event log readably")
     show.add_argument("file", type=Path)
     show.add_argument("--type", dest="types", action="append", default=None, choices=EVENT_TYPES,
                       metavar="TYPE", help=f"only events of this type ({', '.join(EVENT_TYPES)}); repeatable")
+    show.set_defaults(func=_cmd_log_show)
 
+
+def _add_tui_parser(sub: argparse._SubParsersAction) -> None:
+    """`tui`: the terminal user interface."""
     tui = sub.add_parser("tui", help="open the terminal user interface")
     _kb_option(tui, top=False)
     tui.add_argument("--packet", type=Path, default=None, help="packet to load on the Identify screen")
-    _use_help_formatter(parser)
-    return parser
+    tui.set_defaults(func=_cmd_tui)
 
 
-def _add_edit_parsers(kb_sub) -> None:
+def _add_edit_parsers(kb_sub: argparse._SubParsersAction) -> None:
     """The knowledge-file edit commands: new, add, set, unset, rm, mv, rename."""
     new = kb_sub.add_parser("new", help="write a new knowledge file: minimal, or a copy (--from default|FILE)")
     new.add_argument("path", type=Path, help="file to create (never overwritten)")
     new.add_argument("--from", dest="source", default=None, metavar="default|FILE",
                      help="copy this knowledge file instead (default: the shipped one)")
     new.add_argument("--json", action="store_true", help="print what changed as JSON")
+    new.set_defaults(func=_cmd_kb_new)
     edits = {
         "add": "add a frame under a parent",
         "set": "set a frame's own slot values",
@@ -311,6 +374,7 @@ def _add_edit_parsers(kb_sub) -> None:
             name, help=f"{text}; validated as a whole file, comments kept, previous version in PATH.bak")
         _kb_option(parsers[name], top=False)
         parsers[name].add_argument("--json", action="store_true", help="print what changed as JSON")
+        parsers[name].set_defaults(func=_cmd_kb_edit)
     parsers["add"].add_argument("name", help="new frame")
     parsers["add"].add_argument("--is-a", required=True, metavar="PARENT", help="parent frame")
     parsers["add"].add_argument("--doc", default=None, help="free text")
@@ -555,8 +619,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     for warning in warnings:
         print(f"warning: {warning}", file=sys.stderr)
     for step in result.trace:
-        queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
-        print(f"step {step.step}: {step.action}\n    queue: {queue}")
+        print(f"step {step.step}: {step.action}\n    queue: {step.queue_text}")
     verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}; best found"
     print(f"model: {result.model}  J = {result.J:.4g}  ({verdict})")
     print(f"{result.search}: {result.evaluations} of {result.models_in_space} models evaluated")
@@ -665,7 +728,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
         raise CmrKbError(f"--plant-set: {exc}") from None
     try:
         report = design_controller(kb, model, sensing=args.sensing, pairs=args.pairs, q=args.q, r=r,
-                                   zeta=args.zeta, parameters=parameters, n_modes=args.modes,
+                                   damping_ratio=args.damping_ratio, parameters=parameters, n_modes=args.modes,
                                    plant_frame=args.plant, plant_parameters=plant_parameters,
                                    plant_elements=args.plant_elements)
     except CmrKbError as exc:
@@ -866,11 +929,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         overrides = parse_overrides(args.overrides)
     except CmrKbError as exc:
         raise CmrKbError(f"--set: {exc}") from None
-    if args.noise < 0 or args.input_noise < 0 or (args.damping is not None and not 0 <= args.damping < 1):
-        raise CmrKbError("--noise and --input-noise must be >= 0 and --damping in [0, 1)")
-    if plant is not None and (overrides or args.elements or args.damping is not None):
-        raise CmrKbError("--set, --elements and --damping go into the plant file, not beside it")
-    data = simulate_test(kb, plant or args.frame, overrides, args.elements, args.damping, args.excitation,
+    damping_ratio = args.damping_ratio
+    if args.noise < 0 or args.input_noise < 0 or (damping_ratio is not None and not 0 <= damping_ratio < 1):
+        raise CmrKbError("--noise and --input-noise must be >= 0 and --damping-ratio in [0, 1)")
+    if plant is not None and (overrides or args.elements or damping_ratio is not None):
+        raise CmrKbError("--set, --elements and --damping-ratio go into the plant file, not beside it")
+    data = simulate_test(kb, plant or args.frame, overrides, args.elements, damping_ratio, args.excitation,
                          args.duration, args.fs, args.noise, args.seed, args.sensor, args.input_noise,
                          progress=_progress("simulating mode") if sys.stderr.isatty() else None)
     if sys.stderr.isatty():
@@ -1046,7 +1110,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_tui(args: argparse.Namespace) -> int:
-    from tui.app import run_app
+    from cmr_kb.tui_package import import_tui
+
+    run_app = import_tui("app").run_app
 
     kb = _load(args)
     packet = None
@@ -1056,32 +1122,6 @@ def _cmd_tui(args: argparse.Namespace) -> int:
         packet = load_packet(args.packet)
     run_app(kb, packet)
     return 0
-
-
-_COMMANDS = {
-    ("kb", "check"): _cmd_kb_check,
-    ("kb", "tree"): _cmd_kb_tree,
-    ("kb", "show"): _cmd_kb_show,
-    ("kb", "order"): _cmd_kb_order,
-    ("kb", "new"): _cmd_kb_new,
-    ("kb", "lint"): _cmd_kb_lint,
-    **{("kb", action): _cmd_kb_edit for action in ("add", "set", "unset", "rm", "mv", "rename")},
-    ("modes", None): _cmd_modes,
-    ("identify", None): _cmd_identify,
-    ("simulate", None): _cmd_simulate,
-    ("frf", None): _cmd_frf,
-    ("modal", None): _cmd_modal,
-    ("design", None): _cmd_design,
-    ("rules", "test"): _cmd_rules_test,
-    ("rules", "list"): _cmd_rules_list,
-    ("rules", "why-not"): _cmd_rules_why_not,
-    ("monitor", None): _cmd_monitor,
-    ("log", "show"): _cmd_log_show,
-    ("tui", None): _cmd_tui,
-    ("run", None): _cmd_run,
-    ("demo", None): _cmd_demo,
-    ("campaign", None): _cmd_campaign,
-}
 
 
 #: Commands that read no knowledge file: a --kb before them is refused, not ignored.
@@ -1101,12 +1141,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cmr-kb``; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    action = getattr(args, "kb_command", None) or getattr(args, "rules_command", None) or \
-        getattr(args, "log_command", None)
     if args.command in _WITHOUT_KB and getattr(args, "kb", None) is not None:
         print(f"cmr-kb: --kb: `{args.command}` does not read a knowledge file", file=sys.stderr)
         return EXIT_USER_ERROR
-    handler = _COMMANDS.get((args.command, action))
+    # Each command's parser names its handler (set_defaults(func=...) in the _add_*_parser
+    # functions); a command group without its action has none.
+    handler = getattr(args, "func", None)
     if handler is None:
         # A bare `cmr-kb` or `cmr-kb kb` asks what there is: the help, exit 0 (as pip does).
         # argparse's own reaction to a missing subcommand is a usage error, exit 2.

@@ -14,7 +14,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.loop import LoadedCampaign, load_campaign, run_campaign, summarize
 from cmr_kb.loop.campaign import CampaignRun
 from cmr_kb.loop.campaign_spec import shipped_campaigns_dir
-from tui.busy import BusyPane
+from .busy import BusyPane
 
 __all__ = ["CampaignPane"]
 

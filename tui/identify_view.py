@@ -21,7 +21,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, estimate_est, identify_cycle, identify_model
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, load_packet
-from tui.busy import BusyPane
+from .busy import BusyPane
 
 _STEP_WIDTH, _ACTION_WIDTH = 4, 34
 
@@ -166,8 +166,7 @@ class IdentifyPane(BusyPane, Vertical):
         self._set_columns()
         table = self.query_one("#trace-table", DataTable)
         for step in result.trace:
-            queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
-            table.add_row(str(step.step), Text(step.action), Text(queue), height=None)
+            table.add_row(str(step.step), Text(step.action), Text(step.queue_text), height=None)
 
     def _show_parameters(self, result) -> None:
         """A cycle's or EST's result: the form, J, and the parameter table."""

@@ -4,7 +4,7 @@ import asyncio
 import json
 
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from tui import CmrKbApp
+from cmr_kb_tui import CmrKbApp
 
 SPEC = """\
 name = "tab_test"
