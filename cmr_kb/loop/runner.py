@@ -18,6 +18,8 @@ import numpy as np
 
 from cmr_kb.control import DesignReport, design_controller
 from cmr_kb.errors import CmrKbError
+from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
+from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over
@@ -57,6 +59,8 @@ class MethodRun:
     energy: list[EnergyAccount]
     log: EventLog
     cpu_s: float = 0.0
+    #: From each time [s] on, the outputs the loop's sensor guard kept in the loop (1) or took out (0).
+    sensor_mask: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
     def epoch_at(self, t: float) -> GainEpoch:
         """The controller in the loop at time ``t``."""
@@ -97,6 +101,11 @@ class LoopRun:
     inputs: SharedInputs
     dt: float
     cpu_s: float = 0.0
+    #: The plant the loop ran on, in time: the configurations and the faults that change the plant
+    #: (the same as ``forms`` without such faults).
+    timeline: list[PlantChange] = field(default_factory=list)
+    plant_forms: list[PlantForm] = field(default_factory=list)
+    faults: FaultPlan | None = None
 
     @property
     def scenario(self) -> Scenario:
@@ -116,8 +125,8 @@ def design_options(scenario: Scenario) -> dict:
     return out
 
 
-def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], steps: int, dt: float,
-                   seed: int) -> SharedInputs:
+def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], times: list[float], steps: int, dt: float,
+                   seed: int, plan: FaultPlan) -> SharedInputs:
     s = loaded.scenario
     force_ss, noise_ss, packet_ss = np.random.SeedSequence(seed).spawn(3)
     force_rng, noise_rng, packet_rng = (np.random.default_rng(x) for x in (force_ss, noise_ss, packet_ss))
@@ -132,25 +141,25 @@ def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], steps: int, d
     nm = loaded.kb.header.modes
     packets = []
     for k in range(period_steps, steps, period_steps):
-        form = forms[_form_index(s, k * dt)]
+        form = forms[_form_index(times, k * dt)]
         spec = form.plant.spec
         r = modal_response(spec, nm)
         exact = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio),
                                           source=f"{form.frame} plant at t = {k * dt:.3f} s")
         packets.append((k, exact.with_noise(s.packets.noise, packet_rng) if s.packets.noise else exact))
-    return SharedInputs(force, noise, packets)
+    return SharedInputs(force, noise, plan.corrupt_packets(packets, dt))
 
 
-def _form_index(s: Scenario, t: float) -> int:
-    return max(i for i, c in enumerate(s.configuration) if c.t <= t + 1e-12)
+def _form_index(times: list[float], t: float) -> int:
+    return max(i for i, start in enumerate(times) if start <= t + 1e-12)
 
 
-def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs: SharedInputs, dt: float,
-              controller: LoopController | None, initial: GainEpoch, log: EventLog,
-              progress: Callable[[int], None] | None) -> MethodRun:
+def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: list[float], inputs: SharedInputs,
+              dt: float, controller: LoopController | None, initial: GainEpoch, log: EventLog,
+              progress: Callable[[int], None] | None, plan: FaultPlan) -> MethodRun:
     s = loaded.scenario
     steps = inputs.force.shape[1]
-    switch_steps = {round(c.t / dt): i for i, c in enumerate(s.configuration) if i > 0}
+    switch_steps = {round(t / dt): i for i, t in enumerate(times) if i > 0}
     impulses: dict[int, list] = {}
     for imp in s.disturbance.impulse:
         impulses.setdefault(round(imp.t / dt), []).append(imp)
@@ -167,9 +176,14 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
     u_log = np.empty((m, steps))
     y_prev = np.zeros(form.ss.C.shape[0])
     delay = s.controller.delay
+    # Faults corrupt the data; the guard and the watch judge it without being told (cmr_kb.loop.guard).
+    faults = plan.injector(log)
+    guard = SensorGuard(form.ss.C.shape[0], s.controller.rate_hz, log)
+    watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
     cpu0 = time.process_time()
     for k in range(steps):
         t = k * dt
+        faults.step(k, t)
         if k in switch_steps:
             new = forms[switch_steps[k]]
             z, account = carry_over(form, z, new, t)
@@ -184,8 +198,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
             G = change.G
             epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G))
             log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G)
-        y = form.ss.C @ z + inputs.sensor_noise[:, k]
-        u = -G @ (y_prev if delay else y)
+        y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
+        u = faults.actuate(t, -G @ (y_prev if delay else y))
         y_prev = y
         velocity[k] = form.velocity_row @ z
         u_log[:, k] = u
@@ -193,6 +207,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
         if inputs.force.shape[0]:
             z += form.Wd @ inputs.force[:, k]
         if controller is not None and k in packets:
+            if watch is not None:
+                watch.check(t)
             change = controller.on_packet(packets[k], t)
             if change is not None:
                 pending.append((k + latency, change, t))
@@ -204,8 +220,9 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], inputs:
             velocity[k + 1:] = np.nan
             u_log[:, k + 1:] = np.nan
             break
+    faults.finish(t)
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-                     time.process_time() - cpu0)
+                     time.process_time() - cpu0, guard.history)
 
 
 def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, seed: int | None = None,
@@ -241,16 +258,23 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
                               damping_ratio=s.damping_ratio, dt=dt, modes_below_hz=modes_below,
                               elements=s.plant.elements, disturbance_x=dist_x, response_x=s.response_x)
              for cfg in s.configuration]
+    plan = FaultPlan.from_scenario(s, kb.path)
+    timeline = plant_timeline(s, forms[0].plant.spec.length, forms[0].plant.spec.elements)
+    plant_forms = forms if not s.fault else [
+        build_plant_form(kb, ch.frame, ch.overrides, sensing=c.sensing, pairs=c.pairs, damping_ratio=s.damping_ratio,
+                         dt=dt, modes_below_hz=modes_below, elements=s.plant.elements, disturbance_x=dist_x,
+                         response_x=s.response_x) for ch in timeline]
+    times = [ch.t for ch in timeline]
     options = design_options(s)
     initial = design_controller(kb, c.initial_model, parameters=c.initial_parameters, simulate=False, **options)
     ideal = [design_controller(kb, cfg.frame, parameters=cfg.overrides, simulate=False, **options)
              for cfg in s.configuration]
-    inputs = _shared_inputs(loaded, forms, steps, dt, s.seed if seed is None else seed)
+    inputs = _shared_inputs(loaded, plant_forms, times, steps, dt, s.seed if seed is None else seed, plan)
     total = len(inputs.packets) * len(names)
     runs: dict[str, MethodRun] = {}
     first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G)
-    runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, forms, inputs, dt, None,
-                                   GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None)
+    runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
+                                   GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan)
     per_packet = {k: i for i, (k, _) in enumerate(inputs.packets)}
     for j, name in enumerate(names):
         log = log_for(name) if log_for is not None else EventLog()
@@ -260,7 +284,9 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
         if progress is not None:
             def tick(k: int, j: int = j) -> None:
                 progress(j * len(inputs.packets) + per_packet[k] + 1, total)
-        runs[name] = _simulate(name, loaded, forms, inputs, dt, controller, first, log, tick)
+        runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan)
         if progress is not None:
             progress((j + 1) * len(inputs.packets), total)
-    return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0)
+    plan.close()
+    return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms,
+                   plan)

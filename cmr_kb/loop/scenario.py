@@ -34,6 +34,7 @@ from cmr_kb.errors import CmrKbError, DesignError, InputFormatError, ModelError
 from cmr_kb.kb import KnowledgeBase, load_knowledge, shipped_knowledge_dir
 from cmr_kb.kb.paths import shipped_data_dir
 from cmr_kb.kb.schema import FrameSlots
+from cmr_kb.loop.faults import Fault, check_faults
 from cmr_kb.toml_lines import TomlLineIndex
 
 __all__ = [
@@ -143,6 +144,7 @@ class Scenario(_Closed):
     packets: PacketSettings = Field(default_factory=PacketSettings)
     disturbance: Disturbances = Field(default_factory=Disturbances)
     sensor_noise: SensorNoise = Field(default_factory=SensorNoise)
+    fault: list[Fault] = Field(default_factory=list)
 
     @property
     def switch_times(self) -> list[float]:
@@ -328,7 +330,44 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     if scenario.packets.period_s < 1.0 / c.rate_hz:
         raise InputFormatError("packets.period_s: shorter than one controller sample", path,
                                lines.line_of(("packets", "period_s")))
+    if scenario.fault:
+        _check_fault_tables(scenario, kb, path, lines)
     return LoadedScenario(scenario, kb, path)
+
+
+def _check_fault_tables(scenario: Scenario, kb: KnowledgeBase, path: Path | None, lines: "_ScenarioLines") -> None:
+    """The ``[[fault]]`` tables against the plant: sensors that exist, times in the run, forms that exist."""
+    from cmr_kb.control import instrumentation
+    from cmr_kb.structures import spec_for_frame
+
+    first = scenario.configuration[0]
+    spec = spec_for_frame(kb, first.frame, first.overrides)
+    c = scenario.controller
+    outputs = len(instrumentation(c.sensing, spec.actuators_x, c.pairs)[1])
+    elements = scenario.plant.elements or 4 * spec.elements
+
+    def fail(message: str, key: tuple) -> InputFormatError:
+        return InputFormatError(message, path, lines.line_of(key))
+
+    def check_form(i: int, frame: str, overrides: dict) -> None:
+        key = ("fault", max(i, 0))
+        label = f"fault[{i}]" if i >= 0 else "fault"
+        if frame not in kb.frames or frame not in kb.candidates():
+            raise fail(f"{label}: unknown model '{frame}' (models: {', '.join(kb.candidates())})", key + ("frame",))
+        if i >= 0:
+            _check_slots(overrides, key + ("overrides",), path, lines)
+        try:
+            new = spec_for_frame(kb, frame, overrides)
+            _check_positions(new)
+            instrumentation(c.sensing, new.actuators_x, c.pairs)
+        except (ModelError, DesignError) as exc:
+            raise fail(f"{label}: {exc}", key) from None
+        if (new.length, new.elements) != (spec.length, spec.elements):
+            raise fail(f"{label}: length {new.length:g} m and {new.elements} elements differ from the first "
+                       f"configuration's: the fields carry over only on one beam and mesh", key)
+
+    check_faults(scenario, length=spec.length, packet_sensors=spec.sensors_x, outputs=outputs,
+                 plant_elements=elements, fail=fail, check_form=check_form)
 
 
 class _ScenarioLines:
@@ -340,22 +379,29 @@ class _ScenarioLines:
 
     def __init__(self, index: TomlLineIndex, text: str):
         self.index = index
-        self.blocks: list[tuple[int, dict[str, int]]] = []
+        self.arrays: dict[str, list[tuple[int, dict[str, int]]]] = {"configuration": [], "fault": []}
+        self.blocks = self.arrays["configuration"]
         current: dict[str, int] | None = None
         for number, line in enumerate(text.splitlines(), start=1):
             stripped = line.split("#")[0].strip()
             if stripped.startswith("["):
                 current = None
-                if stripped.replace(" ", "") == "[[configuration]]":
+                name = stripped.replace(" ", "")[2:-2] if stripped.replace(" ", "").startswith("[[") else ""
+                if name in self.arrays:
                     current = {}
-                    self.blocks.append((number, current))
+                    self.arrays[name].append((number, current))
             elif current is not None and "=" in stripped:
                 current.setdefault(stripped.split("=")[0].strip(), number)
 
     def line_of(self, path: tuple) -> int | None:
-        if len(path) >= 2 and path[0] == "configuration" and isinstance(path[1], int) and path[1] < len(self.blocks):
-            header, keys = self.blocks[path[1]]
-            return keys.get(str(path[2]), header) if len(path) > 2 else header
+        blocks = self.arrays.get(str(path[0])) if path else None
+        if blocks is not None and len(path) >= 2 and isinstance(path[1], int) and path[1] < len(blocks):
+            header, keys = blocks[path[1]]
+            # A [[fault]] error's location holds the kind (the union's tag) before the key.
+            for key in path[2:]:
+                if str(key) in keys:
+                    return keys[str(key)]
+            return header
         return self.index.line_of(path)
 
 

@@ -196,7 +196,9 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
     omega_all = new.plant.solution.omega
     spec = new.plant.spec
     shift = 1e-9 * spec.EI / (spec.rhoA * spec.length**4)
-    u_new = _project(new.T, new.K + shift * new.M, u)
+    # With no constraint at all (a free-free form) every field is admissible: nothing to project,
+    # and K + shift M is numerically singular for the shift that keeps the projection exact.
+    u_new = u if new.T.shape[0] == new.T.shape[1] else _project(new.T, new.K + shift * new.M, u)
     # Modal coordinates of admissible fields: eta = Phi' M x (Phi' M Phi = I over all modes).
     eta_all = Phi_all.T @ (new.M @ u_new)
     eta_dot_all = Phi_all.T @ (new.M @ v)

@@ -13,7 +13,7 @@ controller stays in use until a new one is swapped in.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -45,6 +45,39 @@ def monitoring_criterion(kb: KnowledgeBase, packet: ModalPacket, model: str,
                          parameters: Mapping[str, Any] | None = None) -> float:
     """h: the model evaluation J of Eq. (56) of ``packet`` against ``model`` (Sec. III, V)."""
     return ModelEvaluator.for_knowledge(kb, packet, parameters).J(model)
+
+
+def _held_positions(kb: KnowledgeBase) -> set[float]:
+    """Positions [m] where some model of the space holds the beam (a clamped or pinned end, a support)."""
+    from cmr_kb.structures import spec_for_frame
+
+    held: set[float] = set()
+    for name in kb.candidates():
+        spec = spec_for_frame(kb, name, {})
+        if spec.left in ("clamped", "pinned"):
+            held.add(0.0)
+        if spec.right in ("clamped", "pinned"):
+            held.add(float(spec.length))
+        held.update(float(x) for x in spec.supports)
+    return held
+
+
+def _non_finite(packet: ModalPacket) -> str:
+    """Why a packet's numbers cannot be used (NaN or infinite values, a frequency <= 0); "" if they can."""
+    omega = np.asarray(packet.omega, float)
+    bad = int(np.count_nonzero(~np.isfinite(omega)))
+    if bad:
+        return f"non-finite frequencies ({bad} of {omega.size})"
+    if np.any(omega <= 0):
+        return f"a frequency <= 0 ({float(omega.min()):g} rad/s)"
+    if packet.shapes is not None:
+        shapes = np.asarray(packet.shapes, float)
+        bad = int(np.count_nonzero(~np.isfinite(shapes)))
+        if bad:
+            return f"non-finite mode shapes ({bad} of {shapes.size} values)"
+    if packet.damping is not None and not np.all(np.isfinite(np.asarray(packet.damping, float))):
+        return "non-finite damping ratios"
+    return ""
 
 
 class Monitor:
@@ -99,6 +132,10 @@ class Monitor:
         self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False, drifting=0))
         self.engine.declare(Controller(model=model, since=-1e300))
         self._last_packet: ModalPacket | None = None
+        self._last_raw: ModalPacket | None = None  # the last finite packet as it came, every sensor
+        self.sensor_faults: dict[float, str] = {}  # sensor x [m] -> dead, stuck or missing
+        self._held_at = _held_positions(kb)
+        self._known_sensors: set[float] = set()  # every sensor position a packet has had
         self.last_fired: list[str] = []
         self.last_agenda: list[str] = []
         self._logged = 0
@@ -126,7 +163,14 @@ class Monitor:
         try:
             if not isinstance(packet, ModalPacket):
                 packet = packet_from_mapping(packet)
-            if len(packet.omega) < self.settings.min_modes:
+            finite = _non_finite(packet)
+            if not finite:
+                packet = self._screen_sensors(packet, t)
+            if finite:
+                status, reason = "bad", finite
+            elif packet.shapes is not None and packet.shapes.shape[1] == 0:
+                status, reason = "bad", "no working sensor left in the packet"
+            elif len(packet.omega) < self.settings.min_modes:
                 status, reason = "bad", f"{len(packet.omega)} modes, fewer than {self.settings.min_modes}"
             elif packet.coherence is not None and packet.coherence < self.settings.min_coherence:
                 status, reason = "bad", f"coherence {packet.coherence:.3g} below {self.settings.min_coherence:g}"
@@ -161,6 +205,53 @@ class Monitor:
         self.engine.fired.clear()
         self.engine.decisions.clear()
         return decisions
+
+    def _screen_sensors(self, packet: ModalPacket, t: float) -> ModalPacket:
+        """The packet without the sensors its own data show dead or stuck; changes are logged.
+
+        Dead: the sensor's shape value is exactly 0 in every mode (no mode has a node at a
+        sensor in every mode).  Stuck: its column repeats the previous packet's exactly while
+        another sensor's changed (measurement noise changes every value of a live sensor).
+        Missing: a sensor of an earlier packet is absent.  J is then computed at the
+        sensors left, as a packet from fewer sensors would be.
+        """
+        previous, self._last_raw = self._last_raw, packet
+        if packet.shapes is None or packet.sensors_x is None:
+            return packet
+        shapes = np.asarray(packet.shapes, float)
+        xs = list(packet.sensors_x)
+        found: dict[float, tuple[str, str]] = {}
+        for j, x in enumerate(xs):
+            # Where a model of R holds the beam, a zero in every mode is a support, not a dead sensor.
+            if np.all(shapes[:, j] == 0) and not any(abs(x - h) < 1e-9 for h in self._held_at):
+                found[x] = ("dead", "its shape value is exactly 0 in every mode")
+        if previous is not None and previous.shapes is not None and previous.sensors_x is not None:
+            old = {x: np.asarray(previous.shapes, float)[:, j] for j, x in enumerate(previous.sensors_x)}
+            n = min(shapes.shape[0], np.asarray(previous.shapes).shape[0])
+            same = {x: x in old and np.array_equal(old[x][:n], shapes[:n, j]) for j, x in enumerate(xs)}
+            if not all(same.values()):
+                for x, repeated in same.items():
+                    if repeated and x not in found:
+                        found[x] = ("stuck", "its column repeats the previous packet's exactly while other "
+                                             "sensors' changed")
+        self._known_sensors.update(xs)
+        for x in sorted(self._known_sensors):
+            if x not in xs:
+                found[x] = ("missing", "in earlier packets, absent from this one")
+        for x, (state, reason) in found.items():
+            if self.sensor_faults.get(x) != state:
+                self.log.write("sensor_fault", t=t, x=x, state=state, reason=reason,
+                               action="left out of h and of identification" if state != "missing" else
+                               "h and identification use the sensors present")
+        for x in [x for x in self.sensor_faults if x not in found]:
+            self.log.write("sensor_recovered", t=t, x=x, was=self.sensor_faults[x],
+                           reason="its data look live again", action="back in h and identification")
+        self.sensor_faults = {x: state for x, (state, _) in found.items()}
+        drop = [j for j, x in enumerate(xs) if x in found]
+        if not drop:
+            return packet
+        keep = [j for j in range(len(xs)) if j not in drop]
+        return replace(packet, shapes=shapes[:, keep], sensors_x=tuple(xs[j] for j in keep))
 
     def _run(self, t: float, seq: int) -> None:
         """Run the rules and log their decisions as they are made, before any work they request."""
