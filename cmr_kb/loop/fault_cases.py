@@ -40,6 +40,8 @@ class FaultOutcome:
     delay_s: float | None
     actions: str
     max_pole: float
+    max_pole_t: float
+    final_pole: float
     rigid_modes: int
     diverged: bool
     events: int
@@ -57,12 +59,13 @@ def _times_of_change(run: LoopRun, method: MethodRun) -> list[float]:
     return sorted(t for t in ts if 0 <= t < s.duration)
 
 
-def max_pole_magnitude(run: LoopRun, method: str) -> tuple[float, int]:
-    """Largest |z| of the sampled closed loop over the run (gain in effect on the actual plant), and
-    the most rigid-body modes of any plant form the run went through."""
+def max_pole_magnitude(run: LoopRun, method: str) -> tuple[float, float, float, int]:
+    """Largest |z| of the sampled closed loop over the run (gain in effect on the actual plant), the
+    time it occurs [s], |z| at the end of the run, and the most rigid-body modes of any plant form
+    the run went through."""
     m = run.runs[method]
     times = [ch.t for ch in run.timeline]
-    worst = 0.0
+    worst, when, last = 0.0, 0.0, 0.0
     rigid = 0
     for t in _times_of_change(run, m):
         form = run.plant_forms[max(i for i, start in enumerate(times) if start <= t + 1e-12)]
@@ -72,9 +75,11 @@ def max_pole_magnitude(run: LoopRun, method: str) -> tuple[float, int]:
             scale = (run.faults.dynamic_gain(t, p) if run.faults is not None else np.ones(p)) * _mask_at(m, t, p)
             G = np.asarray(G) * scale[None, :]
         z = np.abs(np.linalg.eigvals(discrete_loop(form, G, run.scenario.controller.delay)))
-        worst = max(worst, float(z.max()))
+        last = float(z.max())
+        if last > worst:
+            worst, when = last, t
         rigid = max(rigid, int(np.count_nonzero(form.ss.omega < 1e-6 * form.first_elastic_omega)))
-    return worst, rigid
+    return worst, when, last, rigid
 
 
 def _mask_at(m: MethodRun, t: float, p: int) -> np.ndarray:
@@ -147,7 +152,9 @@ def _actions(f, events: list[dict], end: float) -> str:
         out.append(f"{len(bad)} packets refused")
     for e in window:
         kind = e["type"]
-        if kind == "decision" and e.get("kind") in ("request_probe", "outside_model_space", "request_identification",
+        if kind == "fallback":
+            out.append(f"fallback to rate feedback at {e['t']:.2f} s")
+        elif kind == "decision" and e.get("kind") in ("request_probe", "outside_model_space", "request_identification",
                                                      "request_parameter_identification", "keep_previous_controller",
                                                      "defer_swap"):
             out.append(f"{e['kind']} at {e['t']:.2f} s")
@@ -176,7 +183,7 @@ def fault_outcomes(run: LoopRun, method: str = "cmr") -> list[FaultOutcome]:
     s = run.scenario
     m = run.runs[method]
     events = list(m.log.events)
-    worst, rigid = max_pole_magnitude(run, method)
+    worst, when, last, rigid = max_pole_magnitude(run, method)
     diverged = any(e["type"] == "diverged" for e in events) or not bool(np.all(np.isfinite(m.velocity)))
     out = []
     for i, f in enumerate(s.fault):
@@ -192,17 +199,18 @@ def fault_outcomes(run: LoopRun, method: str = "cmr") -> list[FaultOutcome]:
                 detection, delay = f"{_describe(e)} at {e['t']:.3f} s", e["t"] - f.t
                 break
         out.append(FaultOutcome(s.name, method, _label(f), window, detection, delay,
-                                _actions(f, events, end if f.t_end is not None else s.duration), worst, rigid,
+                                _actions(f, events, end if f.t_end is not None else s.duration), worst, when, last, rigid,
                                 diverged, m.log.written))
     return out
 
 
 def fault_table(outcomes: list[FaultOutcome]) -> str:
     """The Markdown table of fault cases and their outcomes."""
-    rows = ["| Case | Fault (window) | Loop's own detection | What followed | max \\|z\\| | Diverged |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| Case | Fault (window) | Loop's own detection | What followed | max \\|z\\| (at t) | \\|z\\| at end | "
+            "Diverged |", "|---|---|---|---|---|---|---|"]
     for o in outcomes:
-        pole = f"{o.max_pole:.4f}" + (f" ({o.rigid_modes} rigid-body modes)" if o.rigid_modes else "")
+        pole = f"{o.max_pole:.4f} ({o.max_pole_t:.2f} s) | {o.final_pole:.4f}" + (
+            f" ({o.rigid_modes} rigid-body modes)" if o.rigid_modes else "")
         detection = o.detection.replace("|", "\\|")
         rows.append(f"| {o.scenario.removeprefix('fault_')} | {o.fault} ({o.window}) | {detection} | "
                     f"{o.actions.replace('|', chr(92) + '|')} | {pole} | {'yes' if o.diverged else 'no'} |")

@@ -21,7 +21,7 @@ scenario's noise), so both fits use the mass scale of the shapes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Protocol
 
 import numpy as np
@@ -90,16 +90,51 @@ class MonitorController:
     def __init__(self, ctx: MethodContext, name: str = "cmr", identify: Callable[..., Any] | None = None):
         self.name = name
         self.log = ctx.log
+        self.sensing = ctx.design_options.get("sensing", "disp-vel")
         self.monitor = Monitor(ctx.kb, ctx.initial_model, ctx.initial_parameters, G=ctx.initial.G,
                                design_options=ctx.design_options, log=ctx.log, identify=identify)
 
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
         swaps = self.monitor.swaps
-        self.monitor.process(packet, t)
+        decisions = self.monitor.process(packet, t)
         if self.monitor.swaps == swaps:
-            return None
+            return self._fallback(decisions, t)
         c = self.monitor.controller
         return GainChange(c.model, dict(c.parameters), np.array(c.G))
+
+    def _fallback(self, decisions, t: float) -> GainChange | None:
+        """Rate feedback when the plant has left the model space and the gain in use is unstable on
+        the best model found.
+
+        The rules keep the controller in use when no model matches (outside_model_space =
+        "keep").  When that controller is unstable on the nearest model found, keeping it
+        is the worst choice: a displacement gain designed for a clamped form can push a
+        rigid-body mode of a freed one out of the unit circle.  Collocated velocity feedback
+        alone (the displacement columns of G at 0) only takes energy out of any passive
+        structure, whatever its boundary conditions, so the loop falls back to it until an
+        identification finds a model again.  Only for ``disp-vel`` sensing (the outputs
+        are displacement, velocity per pair); otherwise nothing changes.
+        """
+        monitor = self.monitor
+        in_use = monitor.controller
+        if self.sensing != "disp-vel" or in_use.G is None:
+            return None
+        for d in decisions:
+            if d.kind != "outside_model_space" or d.details.get("action") != "keep":
+                continue
+            best = str(d.details.get("model"))
+            if not monitor._current_unstable(best, monitor._parameters_for(best)):
+                continue
+            G = np.array(in_use.G, float)
+            if not np.any(G[:, 0::2]):
+                return None  # already rate feedback
+            G[:, 0::2] = 0.0
+            monitor.controller = replace(in_use, G=G, since=in_use.since)
+            self.log.write("fallback", t=t, model=in_use.model, best=best,
+                           reason=f"no model matches and the gain in use is unstable on the best model found "
+                                  f"({best})", action="rate feedback: the displacement columns of G set to 0")
+            return GainChange(in_use.model, dict(in_use.parameters), G)
+        return None
 
 
 @dataclass(frozen=True)

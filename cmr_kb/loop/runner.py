@@ -254,39 +254,46 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
     c = s.controller
     modes_below = s.plant.modes_below_hz or 0.45 * c.rate_hz
     dist_x = [rf.x for rf in s.disturbance.random_force]
-    forms = [build_plant_form(kb, cfg.frame, cfg.overrides, sensing=c.sensing, pairs=c.pairs,
-                              damping_ratio=s.damping_ratio, dt=dt, modes_below_hz=modes_below,
-                              elements=s.plant.elements, disturbance_x=dist_x, response_x=s.response_x)
-             for cfg in s.configuration]
+    built: dict[str, PlantForm] = {}
+
+    def form_of(frame: str, overrides: dict) -> PlantForm:
+        # A plant form is built once per (frame, overrides): the faults' timeline reuses the configurations'.
+        key = repr((frame, sorted(overrides.items())))
+        if key not in built:
+            built[key] = build_plant_form(kb, frame, overrides, sensing=c.sensing, pairs=c.pairs,
+                                          damping_ratio=s.damping_ratio, dt=dt, modes_below_hz=modes_below,
+                                          elements=s.plant.elements, disturbance_x=dist_x, response_x=s.response_x)
+        return built[key]
+
+    forms = [form_of(cfg.frame, cfg.overrides) for cfg in s.configuration]
     plan = FaultPlan.from_scenario(s, kb.path)
     timeline = plant_timeline(s, forms[0].plant.spec.length, forms[0].plant.spec.elements)
-    plant_forms = forms if not s.fault else [
-        build_plant_form(kb, ch.frame, ch.overrides, sensing=c.sensing, pairs=c.pairs, damping_ratio=s.damping_ratio,
-                         dt=dt, modes_below_hz=modes_below, elements=s.plant.elements, disturbance_x=dist_x,
-                         response_x=s.response_x) for ch in timeline]
-    times = [ch.t for ch in timeline]
-    options = design_options(s)
-    initial = design_controller(kb, c.initial_model, parameters=c.initial_parameters, simulate=False, **options)
-    ideal = [design_controller(kb, cfg.frame, parameters=cfg.overrides, simulate=False, **options)
-             for cfg in s.configuration]
-    inputs = _shared_inputs(loaded, plant_forms, times, steps, dt, s.seed if seed is None else seed, plan)
-    total = len(inputs.packets) * len(names)
-    runs: dict[str, MethodRun] = {}
-    first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G)
-    runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
-                                   GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan)
-    per_packet = {k: i for i, (k, _) in enumerate(inputs.packets)}
-    for j, name in enumerate(names):
-        log = log_for(name) if log_for is not None else EventLog()
-        ctx = MethodContext(kb, c.initial_model, dict(c.initial_parameters), initial, options, log)
-        controller = METHODS[name](ctx)
-        tick = None
-        if progress is not None:
-            def tick(k: int, j: int = j) -> None:
-                progress(j * len(inputs.packets) + per_packet[k] + 1, total)
-        runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan)
-        if progress is not None:
-            progress((j + 1) * len(inputs.packets), total)
-    plan.close()
-    return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms,
-                   plan)
+    try:
+        plant_forms = [form_of(ch.frame, ch.overrides) for ch in timeline]
+        times = [ch.t for ch in timeline]
+        options = design_options(s)
+        initial = design_controller(kb, c.initial_model, parameters=c.initial_parameters, simulate=False, **options)
+        ideal = [design_controller(kb, cfg.frame, parameters=cfg.overrides, simulate=False, **options)
+                 for cfg in s.configuration]
+        inputs = _shared_inputs(loaded, plant_forms, times, steps, dt, s.seed if seed is None else seed, plan)
+        total = len(inputs.packets) * len(names)
+        runs: dict[str, MethodRun] = {}
+        first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G)
+        runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
+                                       GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan)
+        per_packet = {k: i for i, (k, _) in enumerate(inputs.packets)}
+        for j, name in enumerate(names):
+            log = log_for(name) if log_for is not None else EventLog()
+            ctx = MethodContext(kb, c.initial_model, dict(c.initial_parameters), initial, options, log)
+            controller = METHODS[name](ctx)
+            tick = None
+            if progress is not None:
+                def tick(k: int, j: int = j) -> None:
+                    progress(j * len(inputs.packets) + per_packet[k] + 1, total)
+            runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan)
+            if progress is not None:
+                progress((j + 1) * len(inputs.packets), total)
+        return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms,
+                       plan)
+    finally:
+        plan.close()

@@ -1,0 +1,224 @@
+"""Faults in the loop (issue 15, section 2): every fault case of scenarios/faults/, its outcome, the table.
+
+Each shipped fault scenario runs once (CMR only, 3-4 s of simulated time).  For every fault:
+the loop's controller is checked stable on the actual plant (sampled closed-loop poles for the
+gain in effect, the faulty sensors' effect included), the loop's own detection is checked
+against the outcome documented in the README's "Faults in the loop" table, and the event log
+written to a file is checked complete and valid JSON lines.  The table is printed (``-s``) and,
+with CMR_KB_FAULT_TABLE=path, written to that file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cmr_kb.errors import InputFormatError
+from cmr_kb.loop import load_scenario, parse_scenario, run_scenario
+from cmr_kb.loop.fault_cases import fault_outcomes, fault_table
+from cmr_kb.rules import EventLog
+from cmr_kb.rules.eventlog import read_events
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
+
+#: The documented outcome of each fault (scenario, fault index): the start of the loop's own first
+#: event about it, or None where the loop cannot see the fault in its data (see the README).
+EXPECTED = {
+    ("actuator_saturation", 0): None,  # no force measurement: the actuator clips silently
+    ("change_during_identification", 0): "beyond_tolerance",
+    ("crack", 0): None,  # EI x 0.3 over 5% of the span moves h less than the tolerance
+    ("free_free", 0): "beyond_tolerance",
+    ("knowledge_edit", 0): "knowledge_changed, valid = True",
+    ("knowledge_edit", 1): "knowledge_changed, valid = False",
+    ("nan_packets", 0): "packet refused: non-finite frequencies",
+    ("sensor_drift", 0): None,  # a gain drift of the velocity sensor: nothing in y tells it apart
+    ("sensor_drift", 1): "beyond_tolerance",
+    ("sensor_dropout", 0): "sensor_fault output 1 dead",
+    ("sensor_dropout", 1): "sensor_fault output 0 missing",
+    ("sensor_dropout", 2): "sensor_fault x = 0.55 m dead",
+    ("sensor_dropout", 3): "sensor_fault x = 0.85 m missing",
+    ("stuck_sensor", 0): "sensor_fault output 0 stuck",
+    ("stuck_sensor", 1): "sensor_fault x = 0.25 m stuck",
+}
+
+#: The sensor guard's window: 0.05 s, 10 samples at the scenarios' 200 Hz (cmr_kb.loop.guard).
+GUARD_SAMPLES = 10
+
+
+@pytest.fixture(scope="module")
+def fault_runs(tmp_path_factory):
+    shipped = ROOT / "knowledge" / "beams.toml"
+    before = hashlib.sha256(shipped.read_bytes()).hexdigest()
+    out = {}
+    for path in SCENARIOS:
+        logfile = tmp_path_factory.mktemp(path.stem) / "cmr.jsonl"
+        logs: dict[str, EventLog] = {}
+
+        def log_for(name: str) -> EventLog:
+            logs[name] = EventLog(logfile, keep=None)
+            return logs[name]
+
+        run = run_scenario(load_scenario(path), log_for=log_for)
+        logs["cmr"].close()
+        out[path.stem] = (run, logfile)
+    after = hashlib.sha256(shipped.read_bytes()).hexdigest()
+    return out, before == after
+
+
+@pytest.fixture(scope="module")
+def outcomes(fault_runs):
+    runs, _ = fault_runs
+    return {stem: fault_outcomes(run) for stem, (run, _) in runs.items()}
+
+
+def test_every_fault_case_has_a_scenario():
+    kinds = set()
+    for path in SCENARIOS:
+        kinds |= {f.kind for f in load_scenario(path).scenario.fault}
+    assert kinds == {"sensor_dropout", "stuck_sensor", "sensor_drift", "nan_packets", "actuator_saturation",
+                     "structural_change", "crack", "free_free", "knowledge_edit"}
+    assert {(p.stem, i) for p in SCENARIOS for i in range(len(load_scenario(p).scenario.fault))} == set(EXPECTED)
+
+
+def test_table_of_cases_and_outcomes(outcomes):
+    rows = [o for stem in sorted(outcomes) for o in outcomes[stem]]
+    table = fault_table(rows)
+    print("\n" + table)
+    if os.environ.get("CMR_KB_FAULT_TABLE"):
+        Path(os.environ["CMR_KB_FAULT_TABLE"]).write_text(table, encoding="utf-8")
+    assert len(table.strip().splitlines()) == 2 + len(EXPECTED)
+
+
+def test_controller_stays_stable(outcomes, fault_runs):
+    runs, _ = fault_runs
+    for stem, rows in outcomes.items():
+        for o in rows:
+            assert not o.diverged, (stem, o.fault)
+            assert np.all(np.isfinite(runs[stem][0].runs["cmr"].velocity)), stem
+            if o.rigid_modes == 0:
+                assert o.max_pole < 1.0, (stem, o.fault, o.max_pole)
+            else:
+                # A free-free beam has two rigid-body modes; the single actuator cannot hold the
+                # rotation about its own point, so that pole stays at z = 1 (marginal), not outside.
+                assert (stem, o.rigid_modes) == ("free_free", 2)
+                assert o.final_pole <= 1.0 + 1e-9, o.final_pole
+
+
+def test_free_free_falls_back_to_rate_feedback(fault_runs, outcomes):
+    run, _ = fault_runs[0]["free_free"]
+    events = list(run.runs["cmr"].log.events)
+    fallback = [e for e in events if e["type"] == "fallback"]
+    assert len(fallback) == 1 and "unstable on the best model" in fallback[0]["reason"]
+    G = run.runs["cmr"].epochs[-1].G
+    assert G[0, 0] == 0.0 and G[0, 1] == run.initial.G[0, 1]  # displacement column off, velocity kept
+    # Before the fallback, the clamped design's displacement gain drove a rigid-body mode out of the
+    # unit circle: measured, reported in the table.
+    assert outcomes["free_free"][0].max_pole > 1.0
+
+
+def test_loop_detects_the_faults_itself(outcomes):
+    for stem, rows in outcomes.items():
+        for i, o in enumerate(rows):
+            expected = EXPECTED[(stem, i)]
+            if expected is None:
+                assert o.detection == "not detected", (stem, i, o.detection)
+            else:
+                assert o.detection.startswith(expected), (stem, i, o.detection)
+
+
+def test_guard_flags_feedback_sensors_after_its_window(outcomes, fault_runs):
+    dt = fault_runs[0]["sensor_dropout"][0].dt
+    dead, missing = outcomes["sensor_dropout"][:2]
+    assert dead.delay_s == pytest.approx(GUARD_SAMPLES * dt)
+    assert missing.delay_s == pytest.approx(0.0)  # a NaN sample is flagged the sample it arrives
+    assert outcomes["stuck_sensor"][0].delay_s == pytest.approx(GUARD_SAMPLES * dt)
+    # Both come back once the fault is over and they change again for a window.
+    assert "output 1 back" in dead.actions and "output 0 back" in missing.actions
+
+
+def test_nan_packets_never_reach_h(fault_runs):
+    run, _ = fault_runs[0]["nan_packets"]
+    packets = [e for e in run.runs["cmr"].log.events if e["type"] == "packet"]
+    bad = [e for e in packets if 1.0 - 1e-9 <= e["t"] < 2.0 - 1e-9]
+    assert len(bad) == 4 and all(e["status"] == "bad" and e["h"] == "nan" for e in bad)
+    assert all(e["status"] == "ok" and isinstance(e["h"], float) for e in packets if e not in bad)
+    probes = [e for e in run.runs["cmr"].log.events if e["type"] == "decision" and e["kind"] == "request_probe"]
+    assert probes and probes[0]["t"] == pytest.approx(1.5)  # probe_after = 3 bad packets: 1.0, 1.25, 1.5
+
+
+def test_saturated_force_stays_within_the_limit(fault_runs):
+    run, _ = fault_runs[0]["actuator_saturation"]
+    limit = run.scenario.fault[0].limit
+    u = run.runs["cmr"].inputs
+    assert float(np.nanmax(np.abs(u))) <= limit
+    assert np.count_nonzero(np.isclose(np.abs(u), limit)) > 0
+
+
+def test_change_falls_inside_the_pending_window(fault_runs):
+    run, _ = fault_runs[0]["change_during_identification"]
+    events = list(run.runs["cmr"].log.events)
+    swap = next(e for e in events if e["type"] == "swap")
+    active = next(e for e in events if e["type"] == "gain_active")
+    t_change = run.scenario.fault[0].t
+    assert swap["t"] < t_change < active["t"]
+    later = [e for e in events if e["type"] == "identification" and e["t"] > t_change]
+    assert later and later[0]["model"] == "ClSupp" and later[0]["match"]
+
+
+def test_knowledge_edit_leaves_the_loaded_knowledge_and_the_users_file(fault_runs):
+    runs, untouched = fault_runs
+    assert untouched
+    run, _ = runs["knowledge_edit"]
+    assert run.faults is not None and not run.faults.workdir.exists()  # the private copy is gone
+    changed = [e for e in run.runs["cmr"].log.events if e["type"] == "knowledge_changed"]
+    assert [e["valid"] for e in changed] == [True, False]
+    assert all(e["loaded_sha256"] != e["new_sha256"] for e in changed)
+    # The rules keep the loaded tolerance (3.0): h between 0.5 and 3 after the edit is still healthy.
+    after = [e for e in run.runs["cmr"].log.events if e["type"] == "decision" and e["t"] > 1.0]
+    assert after and all(e["kind"] == "healthy" for e in after)
+    assert any(e["details"]["h"] > 0.5 for e in after)
+
+
+def test_no_log_data_lost(fault_runs):
+    for stem, (run, logfile) in fault_runs[0].items():
+        log = run.runs["cmr"].log
+        lines = logfile.read_text(encoding="utf-8").splitlines()
+        assert all(json.loads(line)["type"] for line in lines)
+        from_file = list(read_events(logfile))
+        assert len(from_file) == len(lines) == log.written == len(log.events), stem
+        assert Counter(e["type"] for e in from_file) == Counter(e["type"] for e in log.events), stem
+        kinds = Counter(e["type"] for e in from_file)
+        assert kinds["packet"] == len(run.inputs.packets), stem
+        starts = [e for e in from_file if e["type"] == "fault" and e["phase"] == "start"]
+        assert len(starts) == len(run.scenario.fault), stem
+
+
+BASE = (ROOT / "tests" / "loop" / "short.toml").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("table, message", [
+    ('kind = "stuck_sensor"\nt = 1.0\noutput = 2', "output = 2 but the controller measures 2 outputs"),
+    ('kind = "sensor_dropout"\nt = 1.0\ntarget = "packet"\nx = 0.3', "no packet sensor at x = 0.3 m"),
+    ('kind = "sensor_drift"\nt = 1.0\noutput = 1\nrate_per_s = -0.5', "reaches 0 before t = 4 s"),
+    ('kind = "crack"\nt = 1.0\nt_end = 2.0\nx = 0.5\nwidth = 0.05\nei_factor = 0.3', "t_end makes no sense"),
+    ('kind = "crack"\nt = 1.0\nx = 0.5\nwidth = 0.05\nei_factor = 1.5', "less than 1"),
+    ('kind = "actuator_saturation"\nt = 0.0\nlimit = 0.0', "greater than 0"),
+    ('kind = "nan_packets"\nt = 5.0', "not before the end of the run"),
+    ('kind = "melted"\nt = 1.0', "does not match any of the expected tags"),
+    ('kind = "structural_change"\nt = 2.5\nframe = "Nope"', "unknown model 'Nope'"),
+])
+def test_impossible_faults_are_refused_with_their_line(table, message):
+    text = BASE + "\n[[fault]]\n" + table + "\n"
+    header = len(BASE.splitlines()) + 2
+    with pytest.raises(InputFormatError) as err:
+        parse_scenario(text, Path("bad.toml"))
+    assert message in str(err.value)
+    line = err.value.line
+    assert line is not None and header <= line <= header + len(table.splitlines())
