@@ -8,6 +8,9 @@ from cmr_kb.loop.report import (
     is_notable,
     write_report,
 )
+from cmr_kb.loop.fault_cases import FaultOutcome, fault_outcomes, fault_table
+from cmr_kb.loop.faults import FAULT_KINDS, FaultInjector, FaultPlan, plant_timeline
+from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext, make_cmr, make_fixed
 from cmr_kb.loop.runner import UNCONTROLLED, GainEpoch, LoopRun, MethodRun, run_scenario
 from cmr_kb.loop.scenario import (
@@ -25,6 +28,15 @@ from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, c
 
 __all__ = [
     "ACCEPTED_METHODS",
+    "FAULT_KINDS",
+    "FaultInjector",
+    "FaultOutcome",
+    "FaultPlan",
+    "KnowledgeWatch",
+    "SensorGuard",
+    "fault_outcomes",
+    "fault_table",
+    "plant_timeline",
     "METHODS",
     "UNCONTROLLED",
     "EnergyAccount",

@@ -19,6 +19,7 @@ and measures:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -90,7 +91,7 @@ def _mask_at(m: MethodRun, t: float, p: int) -> np.ndarray:
     return current
 
 
-def _label(f) -> str:
+def _label(f: Any) -> str:
     if f.kind in ("sensor_dropout", "stuck_sensor", "sensor_drift"):
         where = f"output {f.output}" if f.target == "feedback" else f"packet sensor x = {f.x:g} m"
         extra = {"sensor_dropout": f" reads {getattr(f, 'reads', '')}", "sensor_drift":
@@ -109,7 +110,7 @@ def _label(f) -> str:
     return f.kind
 
 
-def _detects(f, e: dict) -> bool:
+def _detects(f: Any, e: dict) -> bool:
     kind = e["type"]
     if f.kind in ("sensor_dropout", "stuck_sensor", "sensor_drift"):
         if kind == "sensor_fault":
@@ -142,7 +143,7 @@ def _describe(e: dict) -> str:
     return kind
 
 
-def _actions(f, events: list[dict], end: float) -> str:
+def _actions(f: Any, events: list[dict], end: float) -> str:
     # A recovery is reported up to 1 s after the window (the guard needs samples to see it).
     window = [e for e in events if f.t - 1e-12 <= e.get("t", -1) <= end + 1e-12
               or (e["type"] == "sensor_recovered" and f.t <= e.get("t", -1) <= end + 1.0)]

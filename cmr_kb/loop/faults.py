@@ -57,7 +57,8 @@ from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
 __all__ = ["Fault", "FAULT_KINDS", "PlantChange", "FaultPlan", "FaultInjector", "check_faults", "plant_timeline",
-           "crack_zones"]
+           "crack_zones", "SensorDropout", "StuckSensor", "SensorDrift", "NanPackets", "ActuatorSaturation",
+           "StructuralChange", "Crack", "FreeFree", "KnowledgeEdit"]
 
 
 class _Closed(BaseModel):
@@ -79,15 +80,21 @@ class _SensorFault(_Timed):
 
 
 class SensorDropout(_SensorFault):
+    """The sensor reads 0 (``reads = "zero"``) or nothing (``"missing"``)."""
+
     kind: Literal["sensor_dropout"]
     reads: Literal["zero", "missing"] = "zero"
 
 
 class StuckSensor(_SensorFault):
+    """The sensor holds the value it had at ``t``."""
+
     kind: Literal["stuck_sensor"]
 
 
 class SensorDrift(_SensorFault):
+    """The sensor's gain drifts: 1 + ``rate_per_s`` (t' - t) [1/s] while active."""
+
     kind: Literal["sensor_drift"]
     rate_per_s: float = Field(allow_inf_nan=False)
 
@@ -96,22 +103,30 @@ class SensorDrift(_SensorFault):
 
 
 class NanPackets(_Timed):
+    """Packets arriving in the window hold NaN ``frequencies``, ``shapes`` or ``both``."""
+
     kind: Literal["nan_packets"]
     fields: Literal["frequencies", "shapes", "both"] = "both"
 
 
 class ActuatorSaturation(_Timed):
+    """Every actuator force clipped to |u| <= ``limit`` [N] while active."""
+
     kind: Literal["actuator_saturation"]
     limit: float = Field(gt=0, allow_inf_nan=False)
 
 
 class StructuralChange(_Timed):
+    """Another form of the plant (``frame``, ``overrides``) from ``t`` on."""
+
     kind: Literal["structural_change"]
     frame: str
     overrides: dict[str, Any] = Field(default_factory=dict)
 
 
 class Crack(_Timed):
+    """EI times ``ei_factor`` over the zone of width ``width`` [m] holding ``x`` [m], from ``t`` on."""
+
     kind: Literal["crack"]
     x: float = Field(gt=0, allow_inf_nan=False)
     width: float = Field(gt=0, allow_inf_nan=False)
@@ -119,10 +134,14 @@ class Crack(_Timed):
 
 
 class FreeFree(_Timed):
+    """Both ends of the plant free from ``t`` on."""
+
     kind: Literal["free_free"]
 
 
 class KnowledgeEdit(_Timed):
+    """The knowledge file edited on disk at ``t``: ``tolerance`` set to ``value``, or ``corrupt``."""
+
     kind: Literal["knowledge_edit"]
     edit: Literal["tolerance", "corrupt"]
     value: float | None = Field(default=None, gt=0, allow_inf_nan=False)
@@ -166,7 +185,7 @@ class PlantChange:
     cause: str
 
 
-def plant_timeline(scenario, length: float, plant_elements: int) -> list[PlantChange]:
+def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[PlantChange]:
     """The scenario's configurations merged with the faults that change the plant, in time order.
 
     A crack or a release (free-free) applies to the configuration in effect at its time and to
@@ -201,7 +220,7 @@ def plant_timeline(scenario, length: float, plant_elements: int) -> list[PlantCh
     return out
 
 
-def check_faults(scenario, *, length: float, packet_sensors: Sequence[float], outputs: int, plant_elements: int,
+def check_faults(scenario: Any, *, length: float, packet_sensors: Sequence[float], outputs: int, plant_elements: int,
                  fail: Callable[[str, tuple], Exception], check_form: Callable[[int, str, dict], None]) -> None:
     """Refuse impossible faults: times outside the run, unknown sensors, a gain through zero, ...
 
@@ -270,7 +289,7 @@ class FaultPlan:
     workdir: Path | None = None
 
     @classmethod
-    def from_scenario(cls, scenario, knowledge_path: Path | None) -> "FaultPlan":
+    def from_scenario(cls, scenario: Any, knowledge_path: Path | None) -> "FaultPlan":
         faults = list(scenario.fault)
         workdir = None
         if any(f.kind == "knowledge_edit" for f in faults) and knowledge_path is not None:
@@ -327,14 +346,16 @@ class FaultPlan:
 
 
 def _column(packet: ModalPacket, x: float) -> int:
-    assert packet.sensors_x is not None
-    return min(range(len(packet.sensors_x)), key=lambda j: abs(packet.sensors_x[j] - x))
+    xs = packet.sensors_x
+    assert xs is not None
+    return min(range(len(xs)), key=lambda j: abs(xs[j] - x))
 
 
-def _sensor_packet_fault(f, i: int, packet: ModalPacket, last: ModalPacket | None,
+def _sensor_packet_fault(f: Any, i: int, packet: ModalPacket, last: ModalPacket | None,
                          held: dict[int, np.ndarray]) -> ModalPacket:
     if packet.shapes is None or packet.sensors_x is None:
         return packet
+    assert f.x is not None
     j = _column(packet, f.x)
     shapes = np.array(packet.shapes, float)
     if isinstance(f, SensorDropout) and f.reads == "missing":
@@ -345,7 +366,7 @@ def _sensor_packet_fault(f, i: int, packet: ModalPacket, last: ModalPacket | Non
     elif isinstance(f, StuckSensor):
         if i not in held:
             source = last if last is not None and last.shapes is not None else packet
-            held[i] = np.array(source.shapes, float)[:, _column(source, f.x)]
+            held[i] = np.take(np.asarray(source.shapes, dtype=float), _column(source, f.x), axis=1)
         column = held[i]
         n = min(len(column), shapes.shape[0])
         shapes[:n, j] = column[:n]
@@ -355,7 +376,7 @@ def _sensor_packet_fault(f, i: int, packet: ModalPacket, last: ModalPacket | Non
     return replace(packet, shapes=shapes)
 
 
-def _packet_time(packet: ModalPacket, f) -> float:
+def _packet_time(packet: ModalPacket, f: Any) -> float:
     # The truth packets carry their time in the source text ("... plant at t = 1.250 s").
     try:
         return float(packet.source.rsplit("t = ", 1)[1].split(" ")[0])
@@ -384,7 +405,7 @@ class FaultInjector:
             # Each method run starts from the knowledge file as the loop loaded it.
             shutil.copyfile(plan.knowledge_source, watched)
 
-    def _announce(self, i: int, f, t: float) -> None:
+    def _announce(self, i: int, f: Any, t: float) -> None:
         if i not in self._started and f.t <= t + 1e-12:
             self._started.add(i)
             detail = {k: v for k, v in f.model_dump().items() if k not in ("t", "t_end", "kind") and v is not None}

@@ -102,7 +102,7 @@ class MonitorController:
         c = self.monitor.controller
         return GainChange(c.model, dict(c.parameters), np.array(c.G))
 
-    def _fallback(self, decisions, t: float) -> GainChange | None:
+    def _fallback(self, decisions: list, t: float) -> GainChange | None:
         """Rate feedback when the plant has left the model space and the gain in use is unstable on
         the best model found.
 
