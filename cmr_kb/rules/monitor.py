@@ -228,10 +228,13 @@ class Monitor:
         if previous is not None and previous.shapes is not None and previous.sensors_x is not None:
             old = {x: np.asarray(previous.shapes, float)[:, j] for j, x in enumerate(previous.sensors_x)}
             n = min(shapes.shape[0], np.asarray(previous.shapes).shape[0])
-            same = {x: x in old and np.array_equal(old[x][:n], shapes[:n, j]) for j, x in enumerate(xs)}
-            if not all(same.values()):
-                for x, repeated in same.items():
-                    if repeated and x not in found:
+            # A column of zeros repeats under any noise: it is a support or a dead sensor (above),
+            # and says nothing about whether the live sensors' data changed.
+            live = {x: bool(np.any(shapes[:, j])) for j, x in enumerate(xs)}
+            repeats = {x: x in old and np.array_equal(old[x][:n], shapes[:n, j]) for j, x in enumerate(xs)}
+            if any(live[x] and x in old and not repeats[x] for x in xs):
+                for x in xs:
+                    if live[x] and repeats[x] and x not in found:
                         found[x] = ("stuck", "its column repeats the previous packet's exactly while other "
                                              "sensors' changed")
         self._known_sensors.update(xs)
