@@ -175,11 +175,12 @@ def default_scenario_path() -> Path:
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
-    """A path as given, or the shipped scenario of that name (``siso_sequence``)."""
+    """A path as given, or the shipped scenario of that name (``siso_sequence``, ``faults/crack``)."""
     path = Path(name_or_path)
-    if path.exists() or path.suffix or len(path.parts) > 1:
+    if path.exists() or path.suffix:
         return path
-    return shipped_scenarios_dir() / f"{path}.toml"
+    shipped = shipped_scenarios_dir() / f"{path}.toml"
+    return shipped if len(path.parts) == 1 or shipped.is_file() else path
 
 
 def _knowledge_path(ref: str, base: Path | None) -> Path:

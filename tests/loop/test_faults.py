@@ -21,6 +21,7 @@ import pytest
 
 from cmr_kb.errors import InputFormatError
 from cmr_kb.loop import load_scenario, parse_scenario, run_scenario
+from cmr_kb.loop.scenario import scenario_path
 from cmr_kb.loop.fault_cases import fault_outcomes, fault_table
 from cmr_kb.rules import EventLog
 from cmr_kb.rules.eventlog import read_events
@@ -85,6 +86,8 @@ def test_every_fault_case_has_a_scenario():
     assert kinds == {"sensor_dropout", "stuck_sensor", "sensor_drift", "nan_packets", "actuator_saturation",
                      "structural_change", "crack", "free_free", "knowledge_edit"}
     assert {(p.stem, i) for p in SCENARIOS for i in range(len(load_scenario(p).scenario.fault))} == set(EXPECTED)
+    # A shipped fault case runs by name: `cmr-kb run faults/crack`.
+    assert scenario_path("faults/crack") == ROOT / "scenarios" / "faults" / "crack.toml"
 
 
 def test_table_of_cases_and_outcomes(outcomes):
