@@ -4,7 +4,7 @@ For each fault of a run (one method), :func:`fault_outcomes` reads the method's 
 and measures:
 
 - the loop's own detection: the first event the loop itself wrote about the fault (the
-  sensor guard's ``sensor_fault``, the monitor's refused packet or left-out sensor, the
+  sensor guard's ``sensor_fault`` and ``sensor_disagree``, the monitor's refused packet or left-out sensor, the
   rules' decisions, the knowledge watch), never the injector's ``fault`` events;
 - the actions that followed (identification, swap, alarm, probe request);
 - stability: the largest closed-loop pole magnitude |z| of the sampled loop on the
@@ -113,6 +113,8 @@ def _label(f: Any) -> str:
 def _detects(f: Any, e: dict) -> bool:
     kind = e["type"]
     if f.kind in ("sensor_dropout", "stuck_sensor", "sensor_drift"):
+        if kind == "sensor_disagree" and f.target == "feedback":
+            return f.output in e.get("outputs", ())
         if kind == "sensor_fault":
             return (e.get("output") == f.output) if f.target == "feedback" else (
                 e.get("x") is not None and abs(e["x"] - f.x) < 1e-9)
@@ -135,6 +137,8 @@ def _describe(e: dict) -> str:
         return f"sensor_fault {who} {e['state']}: {e['reason']}"
     if kind == "packet":
         return f"packet refused: {e['reason']}"
+    if kind == "sensor_disagree":
+        return f"sensor_disagree outputs {e['outputs'][0]}, {e['outputs'][1]}: gain ratio {e['ratio']:.3g}"
     if kind == "knowledge_changed":
         return f"knowledge_changed, valid = {e['valid']}" + (f" ({e['error']})" if e.get("error") else "")
     if kind == "decision":
@@ -146,7 +150,7 @@ def _describe(e: dict) -> str:
 def _actions(f: Any, events: list[dict], end: float) -> str:
     # A recovery is reported up to 1 s after the window (the guard needs samples to see it).
     window = [e for e in events if f.t - 1e-12 <= e.get("t", -1) <= end + 1e-12
-              or (e["type"] == "sensor_recovered" and f.t <= e.get("t", -1) <= end + 1.0)]
+              or (e["type"] in ("sensor_recovered", "sensor_agree") and f.t <= e.get("t", -1) <= end + 1.0)]
     out: list[str] = []
     bad = [e for e in window if e["type"] == "packet" and e.get("status") == "bad"]
     if bad and f.kind == "nan_packets":
@@ -163,6 +167,8 @@ def _actions(f: Any, events: list[dict], end: float) -> str:
             out.append(f"identified {e['model']} (J = {e['J']:.3g}, match = {e['match']}) at {e['t']:.2f} s")
         elif kind == "gain_active":
             out.append(f"gain for {e['model']} active at {e['t']:.2f} s")
+        elif kind == "sensor_agree" and _detects(f, {**e, "type": "sensor_disagree"}):
+            out.append(f"pair agrees again at {e['t']:.2f} s (ratio {e['ratio']:.3g})")
         elif kind == "sensor_recovered":
             who = f"output {e['output']}" if "output" in e else f"x = {e['x']:g} m"
             if _detects(f, {**e, "type": "sensor_fault"}):

@@ -14,7 +14,10 @@ u = -G y uses it:
   sensors) nothing can be told and nothing is flagged;
 - a flagged output is taken out of the loop: its column of G acts as 0, so a stuck value
   does not push a constant force and a dead one is not mistaken for a structure at rest.
-  It comes back after ``window`` changing samples in a row.
+  It comes back after ``window`` changing samples in a row;
+- a collocated displacement-velocity pair is checked against itself (:class:`PairCheck`):
+  the velocity is the derivative of the displacement, so a drifting gain of either shows as
+  a ratio of the two away from 1 (``sensor_disagree``, an alarm: the pair cannot say which).
 
 :class:`KnowledgeWatch` notices an edit of the knowledge file while the loop runs.  The
 loop keeps working from the knowledge it loaded (the rules' thresholds and the model
@@ -34,10 +37,18 @@ import numpy as np
 from cmr_kb.errors import CmrKbError
 from cmr_kb.rules import EventLog
 
-__all__ = ["SensorGuard", "KnowledgeWatch", "GUARD_WINDOW_S"]
+__all__ = ["SensorGuard", "PairCheck", "KnowledgeWatch", "GUARD_WINDOW_S", "PAIR_WINDOW_S", "PAIR_BAND_HZ",
+           "PAIR_RATIO_LIMIT"]
 
 #: Length of the constant-reading test [s] (at least 5 samples): 10 samples at 200 Hz.
 GUARD_WINDOW_S = 0.05
+#: The displacement-velocity consistency test: windows [s], low-pass corner [Hz], and the gain ratio
+#: beyond which (or below its inverse) the pair disagrees, in two informative windows in a row.
+PAIR_WINDOW_S = 0.25
+PAIR_BAND_HZ = 5.0
+PAIR_RATIO_LIMIT = 1.25
+#: A window is informative when the two filtered signals correlate at least this well.
+PAIR_MIN_CORRELATION = 0.95
 
 
 class SensorGuard:
@@ -53,6 +64,9 @@ class SensorGuard:
         Where ``sensor_fault`` and ``sensor_recovered`` events go.
     window_s : float
         Length of the constant-reading test [s].
+    pairs : list of (int, int), optional
+        Collocated (displacement, velocity) output pairs to check against each other
+        (:class:`PairCheck`; ``disp-vel`` sensing).
 
     Attributes
     ----------
@@ -60,8 +74,10 @@ class SensorGuard:
         From time t [s] on, mask[i] = 0 for an output taken out of the loop.
     """
 
-    def __init__(self, outputs: int, rate_hz: float, log: EventLog, window_s: float = GUARD_WINDOW_S):
+    def __init__(self, outputs: int, rate_hz: float, log: EventLog, window_s: float = GUARD_WINDOW_S,
+                 pairs: list[tuple[int, int]] | None = None):
         self.window = max(5, math.ceil(window_s * rate_hz - 1e-9))
+        self.pairs = [PairCheck(d, v, 1.0 / rate_hz, log) for d, v in (pairs or [])]
         self.log = log
         self.last = np.full(outputs, np.nan)
         self.same = np.zeros(outputs, int)
@@ -96,6 +112,9 @@ class SensorGuard:
                         self._flag(t, i, "stuck", f"holds {y[i]:.6g} for {self.same[i]} samples while other "
                                                   f"outputs move")
         self.last = np.where(finite, y, self.last)
+        for pair in self.pairs:
+            pair.update(t, float(y[pair.disp]), float(y[pair.vel]),
+                        pair.disp not in self.flagged and pair.vel not in self.flagged)
         if not self.flagged and bool(np.all(finite)):
             return y
         return np.where(finite & (self.mask > 0), y, 0.0)
@@ -123,6 +142,76 @@ class SensorGuard:
             if start <= t + 1e-12:
                 current = mask
         return current
+
+
+class PairCheck:
+    """Analytic redundancy of a collocated displacement-velocity pair: the velocity is the derivative
+    of the displacement, so over a window the two agree up to the ratio of their gains.
+
+    Every sample, the displacement increment d[k] - d[k-1] and the trapezoid dt (v[k] + v[k-1]) / 2
+    of the velocity pass the same causal first-order low-pass (corner ``PAIR_BAND_HZ``): filters
+    commute with the derivative, the trapezoid's error is below 0.1% at the first modes, and the
+    higher modes, where it is not, are filtered out.  Over each window of ``PAIR_WINDOW_S`` the
+    least-squares ratio r (displacement gain over velocity gain) and the correlation are computed;
+    a window whose correlation is below ``PAIR_MIN_CORRELATION`` (a quiet structure, noise) tells
+    nothing.  Two informative windows in a row with r beyond ``PAIR_RATIO_LIMIT`` (or below its
+    inverse) raise ``sensor_disagree``: one of the two has drifted, and the pair alone cannot say
+    which, so both stay in the loop and the alarm is logged; two within the limit clear it.
+    """
+
+    def __init__(self, disp: int, vel: int, dt: float, log: EventLog):
+        self.disp, self.vel, self.dt, self.log = disp, vel, dt, log
+        self.window = max(5, math.ceil(PAIR_WINDOW_S / dt - 1e-9))
+        self.alpha = math.exp(-2 * math.pi * PAIR_BAND_HZ * dt)
+        self.prev: tuple[float, float] | None = None
+        self.fa = self.fb = 0.0
+        self.sab = self.saa = self.sbb = 0.0
+        self.count = 0
+        self.bad = self.good = 0
+        self.alarm = False
+        self.ratios: list[tuple[float, float, float]] = []  # (t, r, correlation) per window
+
+    def update(self, t: float, d: float, v: float, usable: bool) -> None:
+        if not usable or not (math.isfinite(d) and math.isfinite(v)):
+            self.prev = None
+            return
+        if self.prev is not None:
+            a = d - self.prev[0]
+            b = 0.5 * self.dt * (v + self.prev[1])
+            self.fa = self.alpha * self.fa + (1 - self.alpha) * a
+            self.fb = self.alpha * self.fb + (1 - self.alpha) * b
+            self.sab += self.fa * self.fb
+            self.saa += self.fa * self.fa
+            self.sbb += self.fb * self.fb
+            self.count += 1
+        self.prev = (d, v)
+        if self.count >= self.window:
+            self._judge(t)
+            self.sab = self.saa = self.sbb = 0.0
+            self.count = 0
+
+    def _judge(self, t: float) -> None:
+        if self.saa <= 0 or self.sbb <= 0:
+            return
+        corr = self.sab / math.sqrt(self.saa * self.sbb)
+        r = self.sab / self.sbb
+        self.ratios.append((t, r, corr))
+        if corr < PAIR_MIN_CORRELATION:
+            return
+        if r > PAIR_RATIO_LIMIT or r < 1 / PAIR_RATIO_LIMIT:
+            self.bad, self.good = self.bad + 1, 0
+        else:
+            self.bad, self.good = 0, self.good + 1
+        if not self.alarm and self.bad >= 2:
+            self.alarm = True
+            self.log.write("sensor_disagree", t=t, outputs=[self.disp, self.vel], ratio=r, correlation=corr,
+                           reason=f"displacement and velocity at one point disagree: gain ratio {r:.3g} (limit "
+                                  f"{PAIR_RATIO_LIMIT:g}) in two windows of {PAIR_WINDOW_S:g} s",
+                           action="alarm; the pair cannot tell which sensor drifted, both stay in the loop")
+        elif self.alarm and self.good >= 2:
+            self.alarm = False
+            self.log.write("sensor_agree", t=t, outputs=[self.disp, self.vel], ratio=r, correlation=corr,
+                           reason="the pair agrees again in two windows")
 
 
 def _sha256(path: Path) -> str | None:

@@ -178,7 +178,9 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     delay = s.controller.delay
     # Faults corrupt the data; the guard and the watch judge it without being told (cmr_kb.loop.guard).
     faults = plan.injector(log)
-    guard = SensorGuard(form.ss.C.shape[0], s.controller.rate_hz, log)
+    p = form.ss.C.shape[0]
+    pairs = [(i, i + 1) for i in range(0, p, 2)] if s.controller.sensing == "disp-vel" else []
+    guard = SensorGuard(p, s.controller.rate_hz, log, pairs=pairs)
     watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
     cpu0 = time.process_time()
     for k in range(steps):

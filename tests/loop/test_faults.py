@@ -39,7 +39,7 @@ EXPECTED = {
     ("knowledge_edit", 0): "knowledge_changed, valid = True",
     ("knowledge_edit", 1): "knowledge_changed, valid = False",
     ("nan_packets", 0): "packet refused: non-finite frequencies",
-    ("sensor_drift", 0): None,  # a gain drift of the velocity sensor: nothing in y tells it apart
+    ("sensor_drift", 0): "sensor_disagree outputs 0, 1",
     ("sensor_drift", 1): "beyond_tolerance",
     ("sensor_dropout", 0): "sensor_fault output 1 dead",
     ("sensor_dropout", 1): "sensor_fault output 0 missing",
@@ -144,6 +144,22 @@ def test_guard_flags_feedback_sensors_after_its_window(outcomes, fault_runs):
     assert outcomes["stuck_sensor"][0].delay_s == pytest.approx(GUARD_SAMPLES * dt)
     # Both come back once the fault is over and they change again for a window.
     assert "output 1 back" in dead.actions and "output 0 back" in missing.actions
+
+
+def test_pair_check_finds_the_drift_and_raises_no_false_alarm(fault_runs, outcomes):
+    runs, _ = fault_runs
+    for stem, (run, _) in runs.items():
+        events = [e for e in run.runs["cmr"].log.events if e["type"] in ("sensor_disagree", "sensor_agree")]
+        if stem != "sensor_drift":
+            assert events == [], stem  # every other case has a consistent displacement-velocity pair
+            continue
+        drift = run.scenario.fault[0]
+        disagree, agree = events
+        # The first window that ends beyond the limit and the next one: the measured ratio is the
+        # displacement gain over the velocity gain, 1 / (1 + rate (t - t0)) averaged over the window.
+        assert drift.t < disagree["t"] < drift.t_end and disagree["ratio"] < 1 / 1.25
+        assert 1 / drift.gain(disagree["t"] - run.dt) < disagree["ratio"] < 1 / drift.gain(disagree["t"] - 0.25)
+        assert agree["t"] > drift.t_end and abs(agree["ratio"] - 1) < 0.25
 
 
 def test_nan_packets_never_reach_h(fault_runs):
