@@ -150,8 +150,9 @@ class PairCheck:
 
     Every sample, the displacement increment d[k] - d[k-1] and the trapezoid dt (v[k] + v[k-1]) / 2
     of the velocity pass the same causal first-order low-pass (corner ``PAIR_BAND_HZ``): filters
-    commute with the derivative, the trapezoid's error is below 0.1% at the first modes, and the
-    higher modes, where it is not, are filtered out.  Over each window of ``PAIR_WINDOW_S`` the
+    commute with the derivative, the trapezoid's error (tan(w dt / 2) / (w dt / 2) - 1) is 0.05% at
+    the first mode of the shipped beam at 200 Hz and 2% at the second, and the higher modes, where it
+    is 19% and more, are filtered out.  Over each window of ``PAIR_WINDOW_S`` the
     least-squares ratio r (displacement gain over velocity gain) and the correlation are computed;
     a window whose correlation is below ``PAIR_MIN_CORRELATION`` (a quiet structure, noise) tells
     nothing.  Two informative windows in a row with r beyond ``PAIR_RATIO_LIMIT`` (or below its
