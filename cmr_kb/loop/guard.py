@@ -90,9 +90,9 @@ class SensorGuard:
         """The outputs the controller may use at ``t``: flagged ones and non-finite samples as 0."""
         finite = np.isfinite(y)
         changed = finite & (y != self.last)
-        n = len(y)
-        for i in range(n):
-            others_moving = bool(np.any(np.delete(changed, i)))
+        moving = int(np.count_nonzero(changed))
+        for i in range(len(y)):
+            others_moving = moving - int(changed[i]) > 0
             if not finite[i]:
                 self.same[i] = self.changing[i] = 0
                 self._flag(t, i, "missing", f"non-finite sample ({y[i]}): the sample did not arrive")
