@@ -26,6 +26,7 @@ _EXPORTS = {
     "WINDOWS": "cmr_kb.measure.frf",
     "estimate_frf": "cmr_kb.measure.frf",
     "extract_modes": "cmr_kb.measure.extraction",
+    "fast_segment_length": "cmr_kb.measure.frf",
     "extract_modes_lscf": "cmr_kb.measure.lscf",
     "is_impulse_record": "cmr_kb.measure.frf",
     "load_packet": "cmr_kb.measure.packet",
@@ -49,8 +50,8 @@ _EXPORTS = {
 if TYPE_CHECKING:
     from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, extract_modes
     from cmr_kb.measure.files import read_measurement, write_measurement
-    from cmr_kb.measure.frf import (WINDOWS, FRFData, estimate_frf, is_impulse_record, remove_window_decay,
-                                    resolution_warning, window_warning)
+    from cmr_kb.measure.frf import (WINDOWS, FRFData, estimate_frf, fast_segment_length, is_impulse_record,
+                                    remove_window_decay, resolution_warning, window_warning)
     from cmr_kb.measure.packet import ModalPacket, load_packet, packet_from_mapping, write_packet
     from cmr_kb.measure.lscf import StabilizationDiagram, extract_modes_lscf, lscf_poles
     from cmr_kb.measure.pipeline import (METHODS, SAMPLES_PER_CYCLE, modal_analysis, mode_count_warning,

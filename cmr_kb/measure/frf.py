@@ -28,12 +28,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 import scipy.signal
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.simulate import TimeData
 
-__all__ = ["FRFData", "estimate_frf", "resolution_warning", "is_impulse_record", "remove_window_decay",
+__all__ = ["FRFData", "estimate_frf", "fast_segment_length", "resolution_warning", "is_impulse_record", "remove_window_decay",
            "window_warning", "WINDOWS"]
 
 WINDOWS = ("hann", "exponential")
@@ -167,6 +168,52 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
                    data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True)
 
 
+def fast_segment_length(target: int) -> int:
+    """The largest segment length <= ``target`` whose prime factors are 2, 3 and 5 only.
+
+    An FFT of a length with a large prime factor is several times slower
+    (13333 = 67 x 199 against 13500 = 2^2 3^3 5^3); rounding down keeps at
+    least the Welch averages ``target`` gives.  5-smooth numbers lie within
+    a few percent of each other from 100 on, so the scan is short.
+    """
+    k = int(target)
+    while k > 1 and scipy.fft.next_fast_len(k, real=True) != k:
+        k -= 1
+    return max(k, 1)
+
+
+def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
+                   window: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Welch auto- and cross-spectra from one short-time FFT of every channel.
+
+    The segments are those of ``scipy.signal.csd`` / ``welch`` with their
+    defaults (50% overlap, each segment's mean removed before the window, the
+    segments that fit whole): one transform of the stacked force and responses
+    replaces the 2p + 1 transforms of the force that p calls of ``csd`` and
+    ``welch`` repeat.  The spectra are returned unscaled (sums over segments):
+    H1, H2 and the coherence are ratios, in which the density scaling and the
+    one-sided doubling cancel.
+
+    Returns
+    -------
+    S_ff : ndarray, shape (k,)
+    S_fy, S_yy : ndarray, shape (p, k)
+        sum over segments of |F|^2, conj(F) Y and |Y|^2.
+    """
+    win = scipy.signal.get_window(window, nperseg)
+    hop = nperseg - nperseg // 2
+    segments = (len(force) - nperseg // 2) // hop  # as many as scipy.signal.csd takes
+    stft = scipy.signal.ShortTimeFFT(win, hop, fs=1.0, fft_mode="onesided")
+    # k_offset = m_num_mid starts slice 0 at sample 0, as Welch's first segment.
+    X = stft.stft_detrend(np.vstack([force[None, :], responses]), "constant", p0=0, p1=segments,
+                          k_offset=stft.m_num_mid, axis=-1)
+    F, Y = X[0], X[1:]
+    S_ff = np.sum(np.abs(F) ** 2, axis=-1)
+    S_fy = np.sum(np.conj(F)[None, :, :] * Y, axis=-1)
+    S_yy = np.sum(np.abs(Y) ** 2, axis=-1)
+    return S_ff, S_fy, S_yy
+
+
 def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = None,
                  window: str | None = None, end_level: float = 0.01) -> FRFData:
     """Estimate the FRFs of a test: Welch averaging, or for an impulse record the exponential window.
@@ -178,7 +225,8 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
     estimator : {"H1", "H2"}
         H1 when output noise dominates, H2 when input noise does.
     nperseg : int, optional
-        Samples per Welch segment (default: an eighth of the record, 50% overlap).
+        Samples per Welch segment (default: about an eighth of the record, rounded down
+        to a length of prime factors 2, 3 and 5 by :func:`fast_segment_length`; 50% overlap).
     window : str, optional
         "exponential": the whole record, a force window and an exponential
         response window (for impulse records; ``nperseg`` is not used);
@@ -200,21 +248,16 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
         if not 0 < end_level < 1:
             raise ModelError(f"end_level must be between 0 and 1, not {end_level:g}")
         return _impulse_frf(data, estimator, end_level)
-    nperseg = nperseg or max(64, n // 8)
+    nperseg = nperseg or fast_segment_length(max(64, n // 8))
     if nperseg > n:
         raise ModelError(f"nperseg = {nperseg} is longer than the record ({n} samples)")
-    kw = dict(fs=data.fs, window=window, nperseg=nperseg)
-    freq, S_ff = scipy.signal.welch(f_in, **kw)
+    S_ff, S_fy, S_yy = _welch_spectra(f_in, np.asarray(data.responses, dtype=float), nperseg, window)
     if np.max(S_ff) == 0:
         raise ModelError("the force signal is zero")
-    H = np.empty((data.responses.shape[0], len(freq)), dtype=complex)
-    coh = np.empty((data.responses.shape[0], len(freq)))
-    for i, y in enumerate(data.responses):
-        _, S_fy = scipy.signal.csd(f_in, y, **kw)
-        _, S_yy = scipy.signal.welch(y, **kw)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            H[i] = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
-            coh[i] = np.abs(S_fy) ** 2 / (S_ff * S_yy)
+    freq = scipy.fft.rfftfreq(nperseg, 1 / data.fs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
+        coh = np.abs(S_fy) ** 2 / (S_ff * S_yy)
     return FRFData(freq, H, np.nan_to_num(coh), data.sensors_x, data.sensor_kind, data.excitation_x, estimator,
                    window=window, transient=transient)
 

@@ -10,7 +10,7 @@ from cmr_kb.errors import ModelError
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.measure.excitation import add_noise, excitation
 from cmr_kb.measure.extraction import ModalExtraction, extract_modes
-from cmr_kb.measure.frf import FRFData, estimate_frf
+from cmr_kb.measure.frf import FRFData, estimate_frf, fast_segment_length
 from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 
@@ -141,7 +141,8 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
                          "sensors measure slope differences, not the transverse mode shapes")
     if isinstance(data, TimeData):
         if nperseg is None:
-            nperseg = int(len(data.force) / 4.5 * 2 / 2)  # 4.5 half-overlapping segments: 8 averages
+            # 4.5 half-overlapping segments: 8 averages; rounded down to a fast FFT length.
+            nperseg = fast_segment_length(int(len(data.force) / 4.5 * 2 / 2))
         frf = estimate_frf(data, estimator, nperseg)  # impulse records: the exponential window
     else:
         frf = data
