@@ -59,8 +59,17 @@ from cmr_kb.structures import solve_modes, spec_for_frame
 
 
 def problem(modes: int):
+    """The balanced MIMO ClMass problem with ``modes`` modes (2 x modes states).
+
+    The shipped mesh has 20 elements (40 degrees of freedom); beyond 20 modes the
+    beam is meshed with as many elements as modes, so the kept modes are the
+    mesh's lower half.
+    """
     kb = load_knowledge(default_knowledge_path())
-    spec = spec_for_frame(kb, "ClMass", {"damping_ratio": 0.005})
+    overrides = {"damping_ratio": 0.005}
+    if modes > 20:
+        overrides["elements"] = modes
+    spec = spec_for_frame(kb, "ClMass", overrides)
     sol = solve_modes(spec, modes)
     acts, sens = instrumentation("moment-rate", spec.actuators_x)
     ss = modal_state_space(sol, acts, sens)

@@ -96,12 +96,42 @@ def spectral_abscissa(A: np.ndarray) -> float:
     return float(np.max(np.linalg.eigvals(A).real))
 
 
-def _lyapunov_pair(A, B, C, Q, R, X0, G):
-    Ac = A - B @ G @ C
-    P = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + C.T @ G.T @ R @ G @ C))
-    S = scipy.linalg.solve_continuous_lyapunov(Ac, -X0)
-    # Symmetrize: the solver's round-off makes P and S slightly unsymmetric.
-    return Ac, (P + P.T) / 2, (S + S.T) / 2
+def _real_schur(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """M = U T U' (T quasi-triangular, U orthogonal) and M's eigenvalues, by LAPACK dgees.
+
+    dgees returns the eigenvalues beside the form, from its diagonal blocks, as
+    scipy.linalg.schur computes them internally; the workspace size per order is
+    asked for once.
+    """
+    n = M.shape[0]
+    lwork = _GEES_LWORK.get(n)
+    if lwork is None:
+        work = _gees(_no_sort, M, lwork=-1)[-2]
+        lwork = _GEES_LWORK[n] = max(int(work[0].real), 3 * n, 1)
+    T, _, wr, wi, U, _, info = _gees(_no_sort, M, lwork=lwork)
+    if info != 0:
+        raise DesignError(f"LAPACK dgees: the Schur form did not converge (info {info})")
+    return T, U, wr + 1j * wi
+
+
+def _no_sort(*_: float) -> None:
+    return None
+
+
+def _sylvester_schur(T: np.ndarray, F: np.ndarray, transpose: bool) -> np.ndarray:
+    """Y with T' Y + Y T = F (``transpose``) or T Y + Y T' = F, T quasi-triangular (LAPACK ?trsyl).
+
+    The Bartels-Stewart step that scipy.linalg.solve_continuous_lyapunov takes
+    after its own Schur form.
+    """
+    Y, scale, info = _trsyl(T, T, F, trana="T", tranb="N") if transpose else _trsyl(T, T, F, trana="N", tranb="T")
+    if info < 0:
+        raise DesignError(f"LAPACK trsyl: illegal value in argument {-info}")
+    return Y * scale
+
+
+_gees, _trsyl = scipy.linalg.get_lapack_funcs(("gees", "trsyl"), (np.zeros((1, 1)),))
+_GEES_LWORK: dict[int, int] = {}
 
 
 @dataclass(frozen=True)
@@ -122,19 +152,37 @@ class _Point:
 
 
 def _evaluate(A, B, C, Q, R, X0, G, Rinv=None) -> _Point:
-    lam = np.linalg.eigvals(A - B @ G @ C)
+    Ac = A - B @ G @ C
+    if not np.all(np.isfinite(Ac)):
+        return _Point(G, float("inf"), np.zeros_like(G), None)
+    # One real Schur form Ac = U T U' serves the stability check (its eigenvalues
+    # come with it) and both Lyapunov solves; scipy's solver and an eigvals call
+    # computed three (issue 12).
+    T, U, lam = _real_schur(Ac)
     # A pole within round-off of the imaginary axis counts as unstable: J is
     # unbounded there, and the Lyapunov solver warns about lambda_i + lambda_j ~ 0.
     if lam.real.max() >= -1e-12 * max(1.0, float(np.abs(lam).max())):
         return _Point(G, float("inf"), np.zeros_like(G), None)
-    _, P, S = _lyapunov_pair(A, B, C, Q, R, X0, G)
-    J = float(np.trace(P @ X0))
+    # Everything is computed in U's basis, P = U Yp U', S = U Ys U', and never
+    # transformed back: with Bu = U'B, Cu = CU, M = Q + C'G'RGC,
+    #   T' Yp + Yp T = -U'MU,   T Ys + Ys T' = -U'X0U,
+    #   J = tr(P X0) = tr(Yp U'X0U),   B'PSC' = Bu' Yp Ys Cu',   CSC' = Cu Ys Cu'.
+    Bu, Cu = U.T @ B, C @ U
+    GC = G @ Cu
+    F_P = U.T @ Q @ U + GC.T @ R @ GC
+    F_S = U.T @ X0 @ U
+    Yp = _sylvester_schur(T, -F_P, transpose=True)
+    Ys = _sylvester_schur(T, -F_S, transpose=False)
+    # Symmetrize: the solver's round-off makes P and S slightly unsymmetric.
+    Yp, Ys = (Yp + Yp.T) / 2, (Ys + Ys.T) / 2
+    J = float(np.einsum("ij,ji->", Yp, F_S))
     # J = tr(P X0) = tr(S (Q + C'G'RGC)) exactly; the two computed forms differ
     # by the round-off of the Lyapunov solutions, which bounds what J can resolve.
-    J_alt = float(np.trace(S @ (Q + C.T @ G.T @ R @ G @ C)))
+    J_alt = float(np.einsum("ij,ji->", Ys, F_P))
     noise = abs(J - J_alt) + 8 * np.finfo(float).eps * abs(J)
-    BPSC = B.T @ P @ S @ C.T
-    CSC = C @ S @ C.T
+    SC = Ys @ Cu.T
+    BPSC = (Bu.T @ Yp) @ SC
+    CSC = Cu @ SC
     grad = 2 * (R @ G @ CSC - BPSC)
     Rinv = np.linalg.inv(R) if Rinv is None else Rinv
     G_bar = Rinv @ BPSC @ np.linalg.inv(CSC)
@@ -156,9 +204,28 @@ def _is_positive_definite(M: np.ndarray) -> bool:
     return bool(np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())))
 
 
-def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
+def _check_shapes_and_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
                              X0: np.ndarray) -> None:
+    n = A.shape[0]
+    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n:
+        raise DesignError(f"inconsistent shapes: A {A.shape}, B {B.shape}, C {C.shape}")
+    m = B.shape[1]
+    if Q.shape != (n, n) or R.shape != (m, m) or X0.shape != (n, n):
+        raise DesignError(f"inconsistent weights: Q {Q.shape}, R {R.shape}, X0 {X0.shape} for n={n}, m={m}")
+    for name, M in (("A", A), ("B", B), ("C", C), ("Q", Q), ("R", R), ("X0", X0)):
+        if not np.all(np.isfinite(M)):
+            raise DesignError(f"{name} has non-finite entries")
+
+
+def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                             X0: np.ndarray, eigenvalues: np.ndarray | None = None) -> None:
     """Refuse a problem Moerder-Calise cannot solve, saying which assumption fails.
+
+    Parameters
+    ----------
+    eigenvalues : ndarray, optional
+        The eigenvalues of A, when the caller has them already
+        (:func:`output_feedback` computes them once for this check and its start).
 
     Raises
     ------
@@ -167,15 +234,8 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
         symmetric positive definite; C not of full row rank; Q not symmetric
         positive semidefinite; (A, Q^1/2) not detectable.
     """
-    n = A.shape[0]
-    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n:
-        raise DesignError(f"inconsistent shapes: A {A.shape}, B {B.shape}, C {C.shape}")
-    m, p = B.shape[1], C.shape[0]
-    if Q.shape != (n, n) or R.shape != (m, m) or X0.shape != (n, n):
-        raise DesignError(f"inconsistent weights: Q {Q.shape}, R {R.shape}, X0 {X0.shape} for n={n}, m={m}")
-    for name, M in (("A", A), ("B", B), ("C", C), ("Q", Q), ("R", R), ("X0", X0)):
-        if not np.all(np.isfinite(M)):
-            raise DesignError(f"{name} has non-finite entries")
+    _check_shapes_and_values(A, B, C, Q, R, X0)
+    n, p = A.shape[0], C.shape[0]
     if not _is_positive_definite(R):
         raise DesignError("R must be symmetric positive definite")
     if not _is_positive_definite(X0):
@@ -185,14 +245,13 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
                           "(two sensors measure the same thing)")
     if not np.allclose(Q, Q.T, atol=1e-12 * max(1.0, np.abs(Q).max())):
         raise DesignError("Q must be symmetric")
-    q_eig = np.linalg.eigvalsh((Q + Q.T) / 2)
-    if q_eig.min() < -1e-10 * max(1.0, q_eig.max()):
-        raise DesignError(f"Q must be positive semidefinite (least eigenvalue {q_eig.min():.3g})")
-    # PBH test: every eigenvalue of A with Re >= 0 must be seen by Q^1/2.
     w, V = np.linalg.eigh((Q + Q.T) / 2)
+    if w.min() < -1e-10 * max(1.0, w.max()):
+        raise DesignError(f"Q must be positive semidefinite (least eigenvalue {w.min():.3g})")
+    # PBH test: every eigenvalue of A with Re >= 0 must be seen by Q^1/2.
     Qh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
     q_scale = np.linalg.norm(Qh, 2)
-    for lam in np.linalg.eigvals(A):
+    for lam in (np.linalg.eigvals(A) if eigenvalues is None else eigenvalues):
         # Scales are per eigenvalue: |A| grows as the highest mode's omega^2, and
         # measured against it a lightly damped first mode looked marginal and unweighted.
         if lam.real >= -1e-9 * max(1.0, abs(lam)):
@@ -336,13 +395,17 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     A, B, C, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, Q, R))
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     X0 = np.eye(n) if X0 is None else np.atleast_2d(np.asarray(X0, dtype=float))
-    check_design_assumptions(A, B, C, Q, R, X0)
+    _check_shapes_and_values(A, B, C, Q, R, X0)
     # A diagonal similarity z = T z_b changes neither G (y = C T z_b) nor
     # J = tr(P X0), but a structure's modal states differ in scale by omega
     # (eta against eta_dot), which costs the Lyapunov solves several digits.
     # Balance with exact powers of two.
     _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    A, B, C = A * (1 / t)[:, None] * t[None, :], B / t[:, None], C * t[None, :]
+    A_b = A * (1 / t)[:, None] * t[None, :]
+    # The eigenvalues once, for the detectability check and the start.
+    eigenvalues = np.linalg.eigvals(A_b)
+    check_design_assumptions(A, B, C, Q, R, X0, eigenvalues)
+    A, B, C = A_b, B / t[:, None], C * t[None, :]
     Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
     if G0 is not None:
         G = np.atleast_2d(np.asarray(G0, dtype=float))
@@ -353,7 +416,7 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
                 f"the initial gain does not stabilize the system: spectral abscissa "
                 f"{spectral_abscissa(A - B @ G @ C):.4g} 1/s >= 0")
         start = "given"
-    elif spectral_abscissa(A) < 0:
+    elif float(np.max(eigenvalues.real)) < 0:
         G, start = np.zeros((m, p)), "zero"
     else:
         check_stabilizable(A, B, C)
