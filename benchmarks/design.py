@@ -23,6 +23,23 @@ baseline) against cmr_kb's one-eigenvalue-per-conjugate-pair sum with a
 reused exp(lambda dt j) table, and their largest difference relative to the
 peak.  The "default_r" entry times design_controller with the default r
 search against an explicit r, both without simulation.
+
+The "states_sweep" entry (--sweep-modes, default 10 20 40 80: 20 to 160
+states) compares Moerder-Calise with a well-tuned BFGS at equal gain accuracy,
+CPU time, medians of --repeats.  The BFGS starts where Moerder-Calise does
+(G = 0), uses the analytic gradient, and its initial inverse Hessian is
+Moerder-Calise's own step, H0 = (1/2) R^-1 (x) (C S0 C')^-1 at the start, so
+its first step is Moerder-Calise's first step; it is stopped by an oracle at
+the first iteration whose gain is within the accuracy (the most favourable
+stopping rule it can have: its gradient test stalls on the round-off of J
+near the optimum).  Both share cmr_kb's evaluation (one Schur form for the
+stability check and both Lyapunov solves), so their ratio is that of the
+algorithms; "bfgs_scipy_solvers" runs the same BFGS on the evaluation as a
+user writes it with scipy (eigvals and two solve_continuous_lyapunov calls,
+the implementation before issue 12), and "evaluation" times one evaluation
+each way.  "well_tuned_bfgs_own_stop" is the same BFGS stopped by its own
+gradient test, the loosest gtol whose result is within the accuracy (what a
+user without the reference gain gets).
 """
 
 from __future__ import annotations
@@ -130,6 +147,111 @@ def default_r_benchmark(repeats: int) -> dict:
             "r": auto.settings["r"], "solves": auto.r_choice.designs}
 
 
+def textbook_cost(A, B, C, Q, R, X0, G):
+    """J and dJ/dG as evaluated before issue 12: eigvals, then scipy's Lyapunov solver twice."""
+    Ac = A - B @ G @ C
+    lam = np.linalg.eigvals(Ac)
+    if lam.real.max() >= -1e-12 * max(1.0, float(np.abs(lam).max())):
+        return float("inf"), np.zeros_like(G)
+    P = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + C.T @ G.T @ R @ G @ C))
+    S = scipy.linalg.solve_continuous_lyapunov(Ac, -X0)
+    P, S = (P + P.T) / 2, (S + S.T) / 2
+    CSC = C @ S @ C.T
+    return float(np.trace(P @ X0)), 2 * (R @ G @ CSC - B.T @ P @ S @ C.T)
+
+
+def count_evaluations(fn):
+    """Calls of cmr_kb's internal evaluation during fn() (reported, never timed)."""
+    module = sys.modules["cmr_kb.control.output_feedback"]
+    original, calls = module._evaluate, [0]
+
+    def counted(*a, **k):
+        calls[0] += 1
+        return original(*a, **k)
+
+    module._evaluate = counted
+    try:
+        fn()
+    finally:
+        module._evaluate = original
+    return calls[0]
+
+
+def sweep_point(modes: int, accuracy: float, repeats: int) -> dict:
+    """Moerder-Calise against the well-tuned BFGS on 2 x modes states (see the module docstring)."""
+    A, B, C, Q, R, X0 = problem(modes)
+    m, p = B.shape[1], C.shape[0]
+    G_ref = output_feedback(A, B, C, Q, R, X0, tol=1e-11).G
+
+    def error(G):
+        return float(np.linalg.norm(G - G_ref) / np.linalg.norm(G_ref))
+
+    mc = None
+    for tol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
+        result = output_feedback(A, B, C, Q, R, X0, tol=tol)
+        if error(result.G) <= accuracy:
+            seconds, result = cpu_median(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), repeats)
+            evaluations = count_evaluations(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol))
+            mc = {"cpu_s": seconds, "iterations": result.iterations, "evaluations": evaluations,
+                  "tolerance": tol, "gain_error": error(result.G)}
+            break
+    G0 = np.zeros((m, p))
+    S0 = scipy.linalg.solve_continuous_lyapunov(A - B @ G0 @ C, -X0)
+    W = np.linalg.inv(C @ ((S0 + S0.T) / 2) @ C.T)
+    H0 = 0.5 * np.kron(np.linalg.inv(R), (W + W.T) / 2)  # row-major vec(R^-1 X W) = (R^-1 (x) W) vec(X)
+
+    def make_fun(cost, counter):
+        def fun(g):
+            counter[0] += 1
+            J, grad = cost(A, B, C, Q, R, X0, g.reshape(m, p))
+            return J, grad.ravel()
+        return fun
+
+    # The first iteration whose gain is within the accuracy (the oracle stop).
+    errors: list[float] = []
+    scipy.optimize.minimize(make_fun(output_feedback_cost, [0]), G0.ravel(), jac=True, method="BFGS",
+                            callback=lambda g: errors.append(error(g.reshape(m, p))),
+                            options={"gtol": 1e-12, "maxiter": 200, "hess_inv0": H0})
+    reached = next((k + 1 for k, e in enumerate(errors) if e <= accuracy), None)
+    bfgs = scipy_bfgs = None
+    if reached is not None:
+        def run(cost, counter):
+            return scipy.optimize.minimize(make_fun(cost, counter), G0.ravel(), jac=True, method="BFGS",
+                                           options={"gtol": 1e-300, "maxiter": reached, "hess_inv0": H0})
+        counter = [0]
+        seconds, res = cpu_median(lambda: run(output_feedback_cost, counter), repeats)
+        bfgs = {"cpu_s": seconds, "iterations": int(res.nit), "evaluations": counter[0] // repeats,
+                "gain_error": error(res.x.reshape(m, p))}
+        counter = [0]
+        seconds, res = cpu_median(lambda: run(textbook_cost, counter), repeats)
+        scipy_bfgs = {"cpu_s": seconds, "iterations": int(res.nit), "evaluations": counter[0] // repeats,
+                      "gain_error": error(res.x.reshape(m, p))}
+    # The same BFGS with its own stopping rule: the loosest gradient tolerance that reaches the accuracy.
+    own_stop = None
+    for gtol in (1e1, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+        def run_gtol(counter, gtol=gtol):
+            return scipy.optimize.minimize(make_fun(output_feedback_cost, counter), G0.ravel(), jac=True,
+                                           method="BFGS", options={"gtol": gtol, "maxiter": 10000, "hess_inv0": H0})
+        if error(run_gtol([0]).x.reshape(m, p)) <= accuracy:
+            counter = [0]
+            seconds, res = cpu_median(lambda: run_gtol(counter), repeats)
+            own_stop = {"cpu_s": seconds, "iterations": int(res.nit), "evaluations": counter[0] // repeats,
+                        "gtol": gtol, "gain_error": error(res.x.reshape(m, p)), "message": res.message}
+            break
+    G_mid = 0.5 * G_ref
+    calls = max(3, 400 // modes)
+    new_s, _ = cpu_median(lambda: [output_feedback_cost(A, B, C, Q, R, X0, G_mid) for _ in range(calls)], repeats)
+    old_s, _ = cpu_median(lambda: [textbook_cost(A, B, C, Q, R, X0, G_mid) for _ in range(calls)], repeats)
+    return {
+        "states": A.shape[0], "accuracy": accuracy, "moerder_calise": mc, "well_tuned_bfgs": bfgs,
+        "bfgs_scipy_solvers": scipy_bfgs, "well_tuned_bfgs_own_stop": own_stop,
+        "speedup": bfgs["cpu_s"] / mc["cpu_s"] if mc and bfgs else None,
+        "speedup_vs_bfgs_scipy_solvers": scipy_bfgs["cpu_s"] / mc["cpu_s"] if mc and scipy_bfgs else None,
+        "speedup_vs_bfgs_own_stop": own_stop["cpu_s"] / mc["cpu_s"] if mc and own_stop else None,
+        "evaluation": {"schur_s": new_s / calls, "scipy_solvers_s": old_s / calls, "speedup": old_s / new_s},
+    }
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--modes", type=int, default=10, help="modes in the design model (states = 2x)")
@@ -138,6 +260,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     parser.add_argument("--impulse-window", type=float, default=60.0, metavar="S",
                         help="simulated window of the impulse-response timing [s]")
+    parser.add_argument("--sweep-modes", type=int, nargs="*", default=[10, 20, 40, 80], metavar="N",
+                        help="modes of the states sweep against the well-tuned BFGS (none: no sweep)")
     args = parser.parse_args(argv)
     A, B, C, Q, R, X0 = problem(args.modes)
     m, p = B.shape[1], C.shape[0]
@@ -181,6 +305,8 @@ def main(argv=None) -> int:
         "speedup": (bfgs["seconds"] / mc["seconds"]) if mc and bfgs else None,
         "goal_speedup": 3.0,
         "blas_threads": os.environ.get("OMP_NUM_THREADS"),
+        "states_sweep": [sweep_point(k, args.accuracy, args.repeats) for k in args.sweep_modes],
+        "goal_sweep_speedup": 3.0,
         "impulse_response": impulse_benchmark(args.repeats, args.impulse_window),
         "default_r": default_r_benchmark(args.repeats),
     }

@@ -25,6 +25,7 @@ AC-30(9), 1985.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -144,7 +145,7 @@ class _Point:
     G_bar: np.ndarray | None
     noise: float = 0.0
 
-    @property
+    @functools.cached_property
     def residual(self) -> float:
         if self.G_bar is None:
             return float("inf")
@@ -248,13 +249,16 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
     w, V = np.linalg.eigh((Q + Q.T) / 2)
     if w.min() < -1e-10 * max(1.0, w.max()):
         raise DesignError(f"Q must be positive semidefinite (least eigenvalue {w.min():.3g})")
-    # PBH test: every eigenvalue of A with Re >= 0 must be seen by Q^1/2.
-    Qh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
-    q_scale = np.linalg.norm(Qh, 2)
+    # PBH test: every eigenvalue of A with Re >= 0 must be seen by Q^1/2
+    # (Q^1/2 formed only when there is one: a damped structure has none).
+    Qh = q_scale = None
     for lam in (np.linalg.eigvals(A) if eigenvalues is None else eigenvalues):
         # Scales are per eigenvalue: |A| grows as the highest mode's omega^2, and
         # measured against it a lightly damped first mode looked marginal and unweighted.
         if lam.real >= -1e-9 * max(1.0, abs(lam)):
+            if Qh is None:
+                Qh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+                q_scale = np.linalg.norm(Qh, 2)
             M = np.vstack([lam * np.eye(n) - A, Qh])
             smallest = np.linalg.svd(M, compute_uv=False)[-1]
             if smallest < 1e-9 * max(1.0, abs(lam), q_scale):
