@@ -1,32 +1,68 @@
-"""CPU time of the default loop scenario, and wall time of one detect-identify-design cycle.
+"""CPU time of the default loop scenario, and of one adaptive cycle against the first-mode period.
 
     python benchmarks/loop.py --json
 
 ``scenario_cpu_s``: process time of ``cmr-kb run`` on the default scenario (the SISO
 sequence, every method, the study), the goal being under 60 s on a 2-core machine.
-``cycle_wall_s``: wall time of the one ``Monitor.process`` call that, after two
-suspicious packets of a changed plant, identifies the new form, designs its gain and
-swaps (the least and the most of --repeats fresh monitors).
+
+``cycle_s``: CPU time of the one ``Monitor.process`` call that, after two suspicious
+packets of a changed plant (the scenario's second form), identifies the new form,
+designs its gain (no impulse simulation) and swaps; the median of --repeats fresh
+monitors (``cycle_wall_s``: the least wall time of the same calls).  Its parts are
+timed alone on that packet: ``identify_s`` (best-first model identification, as the
+monitor runs it) and ``design_s`` (``design_controller`` without simulation), of which
+``design_plant_evaluation_s`` is the closing of the gain around the "actual" plant,
+the family meshed 4x finer with all its modes (FE solve and closed-loop eigenvalues).
+
+``cycle_signals_s``: from a window of sensor data to a gain: H1 FRFs and modal
+extraction (``modal_analysis``, the default test of ``simulate_test``: 4.5
+segments of 10 / half-power bandwidth of the first mode, the plant's 7
+accelerometers, 10% sensor noise), the packet, model identification and the design; the median of
+--repeats, the simulation of the window not timed.
+
+``first_mode_period_s``: T1 = 2 pi / omega_1 of the shipped cantilever (ClFree of the
+shipped knowledge file), with the ratios ``cycle_over_T1`` (goal <= 0.1) and
+``cycle_signals_over_T1`` (goal <= 0.5).
+
+The library runs a design with one BLAS thread (``cmr_kb.control.threads``) unless
+OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or MKL_NUM_THREADS is set: run with
+``OPENBLAS_NUM_THREADS=2`` for the default thread pool of a 2-core machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import sys
 import time
 
 import numpy as np
 
-from cmr_kb.control import design_controller
+from cmr_kb.control import design_controller, loop_modes, modal_state_space
+from cmr_kb.control.threads import single_blas_thread
+from cmr_kb.identify import identify_model
+from cmr_kb.kb import DiscriminationNet
 from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study
 from cmr_kb.loop.runner import design_options
-from cmr_kb.measure import ModalPacket
+from cmr_kb.measure import ModalPacket, modal_analysis, simulate_test
 from cmr_kb.rules import Monitor
-from cmr_kb.structures import modal_response, spec_for_frame
+from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 
 
-def _cycle(loaded, seed: int) -> float:
+def cpu_median(fn, repeats: int):
+    """Median process CPU time of ``repeats`` calls [s], and the last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - t0)
+    return statistics.median(times), out
+
+
+def _cycle(loaded, seed: int) -> tuple[float, float, ModalPacket]:
+    """CPU and wall time of the swapping Monitor.process call, and its packet."""
     s = loaded.scenario
     kb = loaded.kb
     options = design_options(s)
@@ -41,13 +77,68 @@ def _cycle(loaded, seed: int) -> float:
     while True:
         packet = exact.with_noise(s.packets.noise, rng)
         t += s.packets.period_s
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         monitor.process(packet, t)
-        elapsed = time.perf_counter() - t0
+        cpu, elapsed = time.process_time() - c0, time.perf_counter() - t0
         if monitor.swaps:
-            return elapsed
+            return cpu, elapsed, packet
         if t > 100:
             raise RuntimeError("the monitor never swapped")
+
+
+def cycle_parts(loaded, packet: ModalPacket, repeats: int) -> dict:
+    """The identification and the design of the cycle, each alone on the swapping packet."""
+    kb, s = loaded.kb, loaded.scenario
+    options = design_options(s)
+    net = DiscriminationNet.from_knowledge(kb)
+    identify_s, result = cpu_median(lambda: identify_model(kb, packet, "best-first", net=net), repeats)
+    design_s, report = cpu_median(lambda: design_controller(kb, result.model, simulate=False, **options), repeats)
+
+    def plant_evaluation():
+        spec = report.plant.solution.spec
+        plant = modal_state_space(solve_modes(spec, 2 * (spec.elements + 1)), list(report.design.actuators),
+                                  list(report.design.sensors))
+        return loop_modes(plant.A - plant.B @ report.G @ plant.C), loop_modes(plant.A)
+
+    with single_blas_thread():  # as inside design_controller
+        plant_s, _ = cpu_median(plant_evaluation, repeats)
+    return {"identified": result.model, "identify_s": identify_s, "design_s": design_s,
+            "design_plant_evaluation_s": plant_s, "plant_states": int(report.plant.A.shape[0]),
+            "design_states": int(report.design.A.shape[0])}
+
+
+def signals_cycle(loaded, repeats: int) -> dict:
+    """Sensor-data window -> FRF -> modal extraction -> packet -> identification -> design."""
+    kb, s = loaded.kb, loaded.scenario
+    options = design_options(s)
+    changed = s.configuration[1]
+    data = simulate_test(kb, changed.frame, changed.overrides, noise=0.10, seed=1)
+    net = DiscriminationNet.from_knowledge(kb)
+    parts: dict[str, list[float]] = {"frf_modal_s": [], "identify_s": [], "design_s": []}
+    total = []
+    model = None
+    for _ in range(repeats):
+        c0 = time.process_time()
+        _, extraction = modal_analysis(data, n_modes=kb.header.modes)
+        packet = extraction.packet(kb.header.modes)
+        c1 = time.process_time()
+        result = identify_model(kb, packet, "best-first", net=net)
+        c2 = time.process_time()
+        design_controller(kb, result.model, simulate=False, **options)
+        c3 = time.process_time()
+        model = result.model
+        parts["frf_modal_s"].append(c1 - c0)
+        parts["identify_s"].append(c2 - c1)
+        parts["design_s"].append(c3 - c2)
+        total.append(c3 - c0)
+    return {"cycle_signals_s": statistics.median(total), "samples": len(data.force), "fs": data.fs,
+            "window_s": len(data.force) / data.fs, "sensors": len(data.sensors_x), "true_form": changed.frame,
+            "identified": model, **{k: statistics.median(v) for k, v in parts.items()}}
+
+
+def first_mode_period(kb) -> float:
+    """T1 [s] of the shipped cantilever (ClFree)."""
+    return float(2 * np.pi / solve_modes(spec_for_frame(kb, "ClFree"), 1).omega[0])
 
 
 def main(argv=None) -> int:
@@ -55,23 +146,36 @@ def main(argv=None) -> int:
     parser.add_argument("--scenario", default=str(default_scenario_path()))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
+    parser.add_argument("--no-scenario", action="store_true", help="skip the scenario run (the cycles only)")
     args = parser.parse_args(argv)
     loaded = load_scenario(args.scenario)
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    result = study(run_scenario(loaded))
-    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    # One cycle per seed (a fresh monitor each time; the first pays for imports and caches).
+    out: dict = {"scenario": loaded.name}
+    if not args.no_scenario:
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        result = study(run_scenario(loaded))
+        cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+        out.update({"methods": list(result.results), "simulated_s": loaded.scenario.duration,
+                    "scenario_cpu_s": round(cpu, 3), "scenario_wall_s": round(wall, 3), "goal_cpu_s": 60.0})
+    # One cycle per seed (a fresh monitor each time); a first one, not counted, pays for imports and caches.
+    _cycle(loaded, 1000)
     cycles = [_cycle(loaded, seed) for seed in range(args.repeats)]
-    print(json.dumps({
-        "scenario": loaded.name,
-        "methods": list(result.results),
-        "simulated_s": loaded.scenario.duration,
-        "scenario_cpu_s": round(cpu, 3),
-        "scenario_wall_s": round(wall, 3),
-        "goal_cpu_s": 60.0,
-        "cycle_wall_s": round(min(cycles), 4),
-        "cycle_wall_s_max": round(max(cycles), 4),
-    }, indent=2))
+    T1 = first_mode_period(loaded.kb)
+    cycle_s = statistics.median(c[0] for c in cycles)
+    signals = signals_cycle(loaded, args.repeats)
+    out.update({
+        "cycle_s": round(cycle_s, 4),
+        "cycle_wall_s": round(min(c[1] for c in cycles), 4),
+        "cycle_wall_s_max": round(max(c[1] for c in cycles), 4),
+        "cycle_parts": cycle_parts(loaded, cycles[0][2], args.repeats),
+        "cycle_signals_s": round(signals["cycle_signals_s"], 4),
+        "cycle_signals_parts": signals,
+        "first_mode_period_s": round(T1, 4),
+        "cycle_over_T1": round(cycle_s / T1, 3), "goal_cycle_over_T1": 0.1,
+        "cycle_signals_over_T1": round(signals["cycle_signals_s"] / T1, 3), "goal_cycle_signals_over_T1": 0.5,
+        "blas_threads_env": {k: v for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+                             if (v := os.environ.get(k))},
+    })
+    print(json.dumps(out, indent=2))
     return 0
 
 

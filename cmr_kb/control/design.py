@@ -18,6 +18,7 @@ from cmr_kb.control.analysis import LoopModes, loop_modes
 from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback, spectral_abscissa
 from cmr_kb.control.response import ImpulseResponse, impulse_response, settling_time
 from cmr_kb.control.statespace import ModalStateSpace, instrumentation, modal_state_space
+from cmr_kb.control.threads import with_single_blas_thread
 from cmr_kb.control.tuning import TARGET_DAMPING, ControlWeightChoice, choose_control_weight
 from cmr_kb.control.weights import state_weight
 from cmr_kb.errors import DesignError
@@ -218,6 +219,7 @@ def _check_slots(parameters: Mapping[str, Any] | None, what: str) -> dict[str, A
     return out
 
 
+@with_single_blas_thread
 def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
                       q: str = "energy", r: float | str | None = None, zeta: float | None = None,
                       parameters: Mapping[str, Any] | None = None, n_modes: int | None = None,

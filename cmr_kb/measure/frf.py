@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft
 import scipy.signal
+from numpy.lib.stride_tricks import sliding_window_view
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.simulate import TimeData
@@ -99,13 +100,18 @@ class FRFData:
 
 
 def is_impulse_record(force: np.ndarray) -> bool:
-    """True when 95% of the force's energy lies in at most 1% of the samples: a hammer blow."""
-    energy = np.sort(np.asarray(force, dtype=float) ** 2)[::-1]
+    """True when 95% of the force's energy lies in at most 1% of the samples: a hammer blow.
+
+    The largest 1% of the squared samples are found by a partition, not a sort
+    (the sort was a tenth of the FRF estimation of a long record).
+    """
+    energy = np.asarray(force, dtype=float) ** 2
     total = energy.sum()
     if total == 0:
         return False
-    needed = int(np.searchsorted(np.cumsum(energy), 0.95 * total)) + 1
-    return needed <= max(0.01 * len(energy), 1)
+    most = int(max(0.01 * len(energy), 1))  # the most samples a blow may take
+    largest = np.partition(energy, len(energy) - most)[len(energy) - most:]
+    return bool(largest.sum() >= 0.95 * total)
 
 
 def _hits(force: np.ndarray) -> list[int]:
@@ -184,15 +190,17 @@ def fast_segment_length(target: int) -> int:
 
 def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
                    window: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Welch auto- and cross-spectra from one short-time FFT of every channel.
+    """Welch auto- and cross-spectra from one short-time FFT of all channels.
 
     The segments are those of ``scipy.signal.csd`` / ``welch`` with their
-    defaults (50% overlap, each segment's mean removed before the window, the
-    segments that fit whole): one transform of the stacked force and responses
-    replaces the 2p + 1 transforms of the force that p calls of ``csd`` and
-    ``welch`` repeat.  The spectra are returned unscaled (sums over segments):
-    H1, H2 and the coherence are ratios, in which the density scaling and the
-    one-sided doubling cancel.
+    defaults (50% overlap, the segments that fit whole, each segment's mean
+    removed before the window): one real FFT of every segment of the stacked
+    force and responses replaces the 2p + 1 transforms of the force that p
+    calls of ``csd`` and ``welch`` repeat.  The segments are strided views of
+    the record (numpy's sliding_window_view), detrended and windowed in one
+    array.  The spectra are returned unscaled (sums over segments): H1, H2 and
+    the coherence are ratios, in which the density scaling and the one-sided
+    doubling cancel.
 
     Returns
     -------
@@ -202,15 +210,15 @@ def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
     """
     win = scipy.signal.get_window(window, nperseg)
     hop = nperseg - nperseg // 2
-    segments = (len(force) - nperseg // 2) // hop  # as many as scipy.signal.csd takes
-    stft = scipy.signal.ShortTimeFFT(win, hop, fs=1.0, fft_mode="onesided")
-    # k_offset = m_num_mid starts slice 0 at sample 0, as Welch's first segment.
-    X = stft.stft_detrend(np.vstack([force[None, :], responses]), "constant", p0=0, p1=segments,
-                          k_offset=stft.m_num_mid, axis=-1)
+    channels = np.vstack([force[None, :], responses])
+    segments = sliding_window_view(channels, nperseg, axis=-1)[:, ::hop]  # (channels, segments, nperseg)
+    detrended = segments - segments.mean(axis=-1, keepdims=True)
+    detrended *= win
+    X = scipy.fft.rfft(detrended, axis=-1)
     F, Y = X[0], X[1:]
-    S_ff = np.sum(np.abs(F) ** 2, axis=-1)
-    S_fy = np.sum(np.conj(F)[None, :, :] * Y, axis=-1)
-    S_yy = np.sum(np.abs(Y) ** 2, axis=-1)
+    S_ff = np.sum(np.abs(F) ** 2, axis=0)
+    S_fy = np.sum(np.conj(F)[None, :, :] * Y, axis=1)
+    S_yy = np.sum(np.abs(Y) ** 2, axis=1)
     return S_ff, S_fy, S_yy
 
 

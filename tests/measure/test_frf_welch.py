@@ -83,3 +83,31 @@ def test_default_segment_length_is_fast_and_keeps_the_averages():
     assert 2 * (len(pipeline_frf.f) - 1) == fast_segment_length(13333) == 13122
     # Welch segments at 50% overlap: (n - nperseg) // hop + 1 is still 8.
     assert (60000 - 13122) // (13122 - 13122 // 2) + 1 >= 8
+
+
+def _impulse_by_sorting(force):
+    """The definition: the fewest samples holding 95% of the energy, from the sorted energies."""
+    energy = np.sort(np.asarray(force, dtype=float) ** 2)[::-1]
+    total = energy.sum()
+    if total == 0:
+        return False
+    needed = int(np.searchsorted(np.cumsum(energy), 0.95 * total)) + 1
+    return needed <= max(0.01 * len(energy), 1)
+
+
+def test_impulse_detection_by_partition_agrees_with_sorting():
+    from cmr_kb.measure import is_impulse_record
+
+    rng = np.random.default_rng(7)
+    n = 10000
+    cases = [np.zeros(n), rng.standard_normal(n), np.zeros(50)]
+    for width in (1, 5, 60, 99, 100, 101, 150):  # around 1% of the record
+        f = 0.01 * rng.standard_normal(n)
+        f[100:100 + width] = 10.0
+        cases.append(f)
+    pulse = np.zeros(50)
+    pulse[3] = 1.0
+    cases.append(pulse)
+    outcomes = [is_impulse_record(f) for f in cases]
+    assert outcomes == [_impulse_by_sorting(f) for f in cases]
+    assert True in outcomes and False in outcomes

@@ -1,0 +1,58 @@
+"""One BLAS thread for the small dense work of a design (issue 12).
+
+The matrices of a design are small (8 to 320 states): a BLAS thread pool
+costs more in start-up and spinning than it gives, and on a shared machine its
+spinning threads wait on each other.  Measured on this project's 2-core
+machine under load: one `design_controller` call used 0.31x the CPU time with
+one BLAS thread, and one monitor cycle took 2.0-2.6 s wall with the default
+two threads against 0.23-0.30 s with one.
+
+The limit is applied with threadpoolctl around the public entry points
+(:func:`cmr_kb.control.design_controller`).  A user who sets the thread count
+in the environment (``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or
+``MKL_NUM_THREADS``) keeps it: the limit then does nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+from typing import Any, Callable, ContextManager, TypeVar
+
+__all__ = ["single_blas_thread", "with_single_blas_thread", "THREAD_VARIABLES"]
+
+#: Environment variables that, when set, mean the user chose the BLAS thread count.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+_controller: Any = None
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _get_controller() -> Any:
+    """One ThreadpoolController per process: building one inspects every loaded library (3 ms)."""
+    global _controller
+    if _controller is None:
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+    return _controller
+
+
+def single_blas_thread() -> ContextManager[Any]:
+    """A context in which BLAS uses one thread; a no-op when the user set a thread count."""
+    if any(os.environ.get(name) for name in THREAD_VARIABLES):
+        return contextlib.nullcontext()
+    return _get_controller().limit(limits=1, user_api="blas")
+
+
+def with_single_blas_thread(fn: F) -> F:
+    """Decorate ``fn`` to run under :func:`single_blas_thread`."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with single_blas_thread():
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
