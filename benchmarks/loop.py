@@ -24,7 +24,7 @@ accelerometers, 10% sensor noise), the packet, model identification and the desi
 shipped knowledge file), with the ratios ``cycle_over_T1`` (goal <= 0.1) and
 ``cycle_signals_over_T1`` (goal <= 0.5).
 
-The library runs a design with one BLAS thread (``cmr_kb.control.threads``) unless
+The library runs a design and a modal analysis with one BLAS thread (``cmr_kb.structures.threads``) unless
 OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or MKL_NUM_THREADS is set: run with
 ``OPENBLAS_NUM_THREADS=2`` for the default thread pool of a 2-core machine.
 """
@@ -41,7 +41,7 @@ import time
 import numpy as np
 
 from cmr_kb.control import design_controller, loop_modes, modal_state_space
-from cmr_kb.control.threads import single_blas_thread
+from cmr_kb.structures.threads import single_blas_thread
 from cmr_kb.identify import identify_model
 from cmr_kb.kb import DiscriminationNet
 from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study

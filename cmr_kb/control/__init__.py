@@ -1,6 +1,6 @@
 """Control: modal state-space forms, optimal output feedback, closed-loop analysis, time response."""
 
-from cmr_kb.control.analysis import LoopModes, Pole, loop_modes
+from cmr_kb.control.analysis import LoopModes, Pole, loop_modes, modal_loop_modes
 from cmr_kb.control.design import (
     BARELY_DAMPED,
     MAX_WINDOW_S,
@@ -70,6 +70,7 @@ __all__ = [
     "instrumentation",
     "inverse_eigenvalue_weight",
     "loop_modes",
+    "modal_loop_modes",
     "loop_table",
     "modal_state_space",
     "output_feedback",

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Pole", "LoopModes", "loop_modes"]
+__all__ = ["Pole", "LoopModes", "loop_modes", "modal_loop_modes"]
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,24 @@ class LoopModes:
 
 def loop_modes(A: np.ndarray) -> LoopModes:
     """Eigenvalues of A, one per conjugate pair, sorted by |s| then by real part."""
-    eig = np.linalg.eigvals(A)
+    return _loop_modes_of(np.linalg.eigvals(A))
+
+
+def modal_loop_modes(omega: np.ndarray, zeta: np.ndarray) -> LoopModes:
+    """The uncontrolled modes of a modal state space, s^2 + 2 zeta w s + w^2 = 0 per mode.
+
+    The same poles as :func:`loop_modes` of A = [[0, I], [-W^2, -2 Z W]] (to
+    round-off), without its eigenvalue solve: the open loop of a 320-state
+    plant cost 5.5 ms of a 39 ms design (issue 12).
+    """
+    w = np.asarray(omega, dtype=float)
+    z = np.broadcast_to(np.asarray(zeta, dtype=float), w.shape)
+    root = w * np.sqrt(z * z - 1 + 0j)
+    eig = np.concatenate([-z * w + root, -z * w - root])
+    return _loop_modes_of(eig)
+
+
+def _loop_modes_of(eig: np.ndarray) -> LoopModes:
     scale = max(1.0, float(np.abs(eig).max()))
     kept = [s for s in eig if s.imag > 1e-12 * scale or abs(s.imag) <= 1e-12 * scale]
     poles = sorted((Pole(float(s.real), abs(float(s.imag)) if abs(s.imag) > 1e-12 * scale else 0.0)

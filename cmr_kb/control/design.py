@@ -14,11 +14,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cmr_kb.control.analysis import LoopModes, loop_modes
+from cmr_kb.control.analysis import LoopModes, loop_modes, modal_loop_modes
 from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback, spectral_abscissa
 from cmr_kb.control.response import ImpulseResponse, impulse_response, settling_time
 from cmr_kb.control.statespace import ModalStateSpace, instrumentation, modal_state_space
-from cmr_kb.control.threads import with_single_blas_thread
 from cmr_kb.control.tuning import TARGET_DAMPING, ControlWeightChoice, choose_control_weight
 from cmr_kb.control.weights import state_weight
 from cmr_kb.errors import DesignError
@@ -26,6 +25,7 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
 from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
+from cmr_kb.structures.threads import with_single_blas_thread
 
 __all__ = ["DesignReport", "design_controller", "design_model", "SETTLING_LEVEL", "IMPULSE_BAND",
            "BARELY_DAMPED", "MAX_WINDOW_S", "R_RANGE"]
@@ -311,7 +311,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         feedback=feedback,
         design=design,
         plant=plant,
-        open_loop=loop_modes(design.A),
+        open_loop=modal_loop_modes(design.omega, design.zeta),
         design_loop=loop_modes(design.A - design.B @ G @ design.C),
         plant_loop=loop_modes(plant.A - plant.B @ G @ plant.C),
         settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r,
@@ -321,7 +321,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                   "design_parameters": {k: v for k, v in design_parameters.items()},
                   "plant_frame": plant_frame or frame, "plant_elements": plant_spec.elements,
                   "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"}},
-        plant_open_loop=loop_modes(plant.A),
+        plant_open_loop=modal_loop_modes(plant.omega, plant.zeta),
         r_choice=choice,
     )
     if simulate:

@@ -13,6 +13,7 @@ from cmr_kb.measure.extraction import ModalExtraction, extract_modes
 from cmr_kb.measure.frf import FRFData, estimate_frf, fast_segment_length
 from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
+from cmr_kb.structures.threads import with_single_blas_thread
 
 __all__ = ["simulate_test", "modal_analysis", "METHODS", "SAMPLES_PER_CYCLE", "MAX_RECORD_BYTES",
            "sample_rate_warning",
@@ -117,6 +118,7 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
 METHODS = ("circle", "lscf")
 
 
+@with_single_blas_thread
 def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimator: str = "H1",
                    nperseg: int | None = None, fmax: float | None = None,
                    method: str = "circle") -> tuple[FRFData, ModalExtraction]:

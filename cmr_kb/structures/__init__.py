@@ -31,9 +31,12 @@ from cmr_kb.structures.instruments import (
 from cmr_kb.structures.mac import mac, mac_matrix
 from cmr_kb.structures.describe import PHYSICS_DEFAULTS, describe_frame, describe_modes
 from cmr_kb.structures.spec import ENDS, BeamSpec, spec_for_frame
+from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 
 __all__ = [
     "ENDS",
+    "single_blas_thread",
+    "with_single_blas_thread",
     "Acceleration",
     "Actuator",
     "Displacement",

@@ -1,4 +1,4 @@
-"""One BLAS thread for the small dense work of a design (issue 12).
+"""One BLAS thread for the small dense work of a design and of a modal analysis (issue 12).
 
 The matrices of a design are small (8 to 320 states): a BLAS thread pool
 costs more in start-up and spinning than it gives, and on a shared machine its
@@ -7,8 +7,12 @@ machine under load: one `design_controller` call used 0.31x the CPU time with
 one BLAS thread, and one monitor cycle took 2.0-2.6 s wall with the default
 two threads against 0.23-0.30 s with one.
 
+Under the same load the modal extraction of a 1,000 s record took 1.3 s with
+two threads and 0.045 s with one.  The module sits in the structures layer,
+the lowest that does numerical work, so that measure and control both use it.
+
 The limit is applied with threadpoolctl around the public entry points
-(:func:`cmr_kb.control.design_controller`).  A user who sets the thread count
+(:func:`cmr_kb.control.design_controller`, :func:`cmr_kb.measure.modal_analysis`).  A user who sets the thread count
 in the environment (``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or
 ``MKL_NUM_THREADS``) keeps it: the limit then does nothing.
 """

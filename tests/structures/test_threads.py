@@ -1,0 +1,42 @@
+"""The one-BLAS-thread limit of design and modal analysis, read back through threadpoolctl."""
+
+import numpy as np  # noqa: F401  (loads the BLAS libraries threadpoolctl inspects)
+import scipy.linalg  # noqa: F401
+import threadpoolctl
+
+from cmr_kb.structures import single_blas_thread, with_single_blas_thread
+from cmr_kb.structures.threads import THREAD_VARIABLES
+
+
+def _blas_threads():
+    return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+
+
+def _clear(monkeypatch):
+    for name in THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+
+
+def test_one_thread_inside_and_the_pool_restored_after(monkeypatch):
+    _clear(monkeypatch)
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        assert before and all(n == 2 for n in before)
+        with single_blas_thread():
+            assert all(n == 1 for n in _blas_threads())
+        assert _blas_threads() == before
+
+        @with_single_blas_thread
+        def inside():
+            return _blas_threads()
+
+        assert all(n == 1 for n in inside())
+        assert inside.__name__ == "inside"
+
+
+def test_a_thread_count_set_in_the_environment_is_kept(monkeypatch):
+    _clear(monkeypatch)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        with single_blas_thread():
+            assert all(n == 2 for n in _blas_threads())
