@@ -177,15 +177,20 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
 def fast_segment_length(target: int) -> int:
     """The largest segment length <= ``target`` whose prime factors are 2, 3 and 5 only.
 
-    An FFT of a length with a large prime factor is several times slower
-    (13333 = 67 x 199 against 13500 = 2^2 3^3 5^3); rounding down keeps at
-    least the Welch averages ``target`` gives.  5-smooth numbers lie within
+    An FFT of a length with a large prime factor is slower: the FRFs of
+    benchmarks/measure.py took 1.4-1.6x longer at 13333 = 67 x 199 than at
+    13122 = 2 x 3^8.  Rounding down keeps at least the Welch averages
+    ``target`` gives.  5-smooth numbers lie within
     a few percent of each other from 100 on, so the scan is short.
     """
     k = int(target)
     while k > 1 and scipy.fft.next_fast_len(k, real=True) != k:
         k -= 1
     return max(k, 1)
+
+
+#: Segment transforms held at once by :func:`_welch_spectra` [bytes].
+_BATCH_BYTES = 256 * 2**20
 
 
 def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
@@ -198,9 +203,9 @@ def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
     force and responses replaces the 2p + 1 transforms of the force that p
     calls of ``csd`` and ``welch`` repeat.  The segments are strided views of
     the record (numpy's sliding_window_view), detrended and windowed in one
-    array.  The spectra are returned unscaled (sums over segments): H1, H2 and
-    the coherence are ratios, in which the density scaling and the one-sided
-    doubling cancel.
+    array per batch of channels.  The spectra are returned unscaled (sums over
+    segments): H1, H2 and the coherence are ratios, in which the density
+    scaling and the one-sided doubling cancel.
 
     Returns
     -------
@@ -210,15 +215,25 @@ def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
     """
     win = scipy.signal.get_window(window, nperseg)
     hop = nperseg - nperseg // 2
-    channels = np.vstack([force[None, :], responses])
-    segments = sliding_window_view(channels, nperseg, axis=-1)[:, ::hop]  # (channels, segments, nperseg)
-    detrended = segments - segments.mean(axis=-1, keepdims=True)
-    detrended *= win
-    X = scipy.fft.rfft(detrended, axis=-1)
-    F, Y = X[0], X[1:]
+
+    def transform(channels: np.ndarray) -> np.ndarray:
+        segments = sliding_window_view(channels, nperseg, axis=-1)[:, ::hop]  # (channels, segments, nperseg)
+        detrended = segments - segments.mean(axis=-1, keepdims=True)
+        detrended *= win
+        return scipy.fft.rfft(detrended, axis=-1)
+
+    F = transform(force[None, :])[0]
     S_ff = np.sum(np.abs(F) ** 2, axis=0)
-    S_fy = np.sum(np.conj(F)[None, :, :] * Y, axis=1)
-    S_yy = np.sum(np.abs(Y) ** 2, axis=1)
+    p = responses.shape[0]
+    S_fy = np.empty((p, F.shape[1]), dtype=complex)
+    S_yy = np.empty((p, F.shape[1]))
+    # Channels in batches of about _BATCH_BYTES of segments, so a long record's
+    # transforms never take much more memory than the record.
+    batch = max(1, int(_BATCH_BYTES // (16 * F.size)))
+    for start in range(0, p, batch):
+        Y = transform(responses[start:start + batch])
+        S_fy[start:start + batch] = np.sum(np.conj(F)[None, :, :] * Y, axis=1)
+        S_yy[start:start + batch] = np.sum(np.abs(Y) ** 2, axis=1)
     return S_ff, S_fy, S_yy
 
 

@@ -111,3 +111,15 @@ def test_impulse_detection_by_partition_agrees_with_sorting():
     outcomes = [is_impulse_record(f) for f in cases]
     assert outcomes == [_impulse_by_sorting(f) for f in cases]
     assert True in outcomes and False in outcomes
+
+
+def test_channels_in_small_batches_give_the_same_spectra(monkeypatch):
+    import cmr_kb.measure.frf as frf_module
+
+    data = _test_data(6000, sensors=5)
+    whole = estimate_frf(data, nperseg=1000)
+    monkeypatch.setattr(frf_module, "_BATCH_BYTES", 1)  # one channel per batch
+    batched = estimate_frf(data, nperseg=1000)
+    np.testing.assert_array_equal(batched.H, whole.H)
+    _, H, _ = _reference(data.force, data.responses, data.fs, 1000, "H1")
+    np.testing.assert_allclose(batched.H, H, rtol=1e-9, atol=0)
