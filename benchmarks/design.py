@@ -6,9 +6,9 @@ The problem: the shipped loaded cantilever (ClMass) with 10 modes (20 states),
 two moment-pair actuators with collocated moment-rate sensors (MIMO, 2 x 2
 gain), zeta = 0.005, Q = plant energy, R = I.  A reference gain comes from
 Moerder-Calise run to a gain residual of 1e-11.  Each method is then timed
-until its gain is within --accuracy (relative) of the reference: Moerder-
-Calise by its residual tolerance, BFGS (scipy) by its gradient tolerance; the
-loosest tolerance that reaches the accuracy is the one timed.  Both work on the
+until its gain is within --accuracy (relative) of the reference (CPU time,
+median of --repeats): Moerder-Calise by its residual tolerance, BFGS (scipy)
+by its gradient tolerance; the loosest tolerance that reaches the accuracy is the one timed.  Both work on the
 same balanced problem (the diagonal similarity output_feedback applies, which
 changes neither G nor J).  When BFGS cannot reach --accuracy at all (J is flat
 near the optimum and its line search stops on precision loss), both are
@@ -60,7 +60,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np
 import scipy.linalg
 import scipy.optimize
-from _timing import best_time
 
 from cmr_kb.control import (
     design_controller,
@@ -285,14 +284,14 @@ def main(argv=None) -> int:
 
     mc = None
     for tol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
-        seconds, result = best_time(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), args.repeats)
+        seconds, result = cpu_median(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), args.repeats)
         if error(result.G) <= target:
             mc = {"seconds": seconds, "iterations": result.iterations, "tolerance": tol,
                   "gain_error": error(result.G), "J": result.J}
             break
     bfgs = None
     for gtol in gtols:
-        seconds, res = best_time(lambda gtol=gtol: run_bfgs(gtol), args.repeats)
+        seconds, res = cpu_median(lambda gtol=gtol: run_bfgs(gtol), args.repeats)
         if error(res.x.reshape(m, p)) <= target:
             bfgs = {"seconds": seconds, "iterations": int(res.nit), "evaluations": int(res.nfev), "gtol": gtol,
                     "gain_error": error(res.x.reshape(m, p)), "J": float(res.fun), "message": res.message}
