@@ -11,9 +11,10 @@ the file, drops a torn last line, and runs only the trials it does not hold.
 
 The knowledge base, its discrimination net and the model caches live in a
 per-process context keyed by the campaign's fingerprint: built once per worker,
-not per trial.  BLAS is held to one thread per worker: these matrices are small,
-and two workers each spawning threads on two cores only contend (issue 12
-measured one BLAS thread at 0.31x the CPU of the default on `design`).
+not per trial.  BLAS is held to one thread per worker
+(:func:`cmr_kb.structures.single_blas_thread`; Dask's nanny also sets
+OMP_NUM_THREADS=1): these matrices are small, and two workers each spawning
+threads on two cores only contend.
 """
 
 from __future__ import annotations
@@ -270,8 +271,10 @@ _STUDIES = {"identification": _identification, "false-alarm": _false_alarm, "par
 
 def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
     """Run ``trials`` in this process (a worker's task); a trial that raises is recorded with its error."""
-    limits = _one_blas_thread()
-    try:
+    from cmr_kb.structures import single_blas_thread
+
+    # One BLAS thread per worker (a user's OMP_NUM_THREADS etc. kept; Dask's nanny sets them to 1).
+    with single_blas_thread():
         ctx = _context(payload)
         out = []
         for trial in trials:
@@ -285,9 +288,6 @@ def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
             out.append(TrialRecord(trial.key, dict(trial.coordinates), trial.replicate, result, error,
                                    time.process_time() - cpu0, os.getpid()))
         return out
-    finally:
-        if limits is not None:
-            limits.restore_original_limits()
 
 
 def _finite(value: Any) -> Any:
@@ -301,14 +301,6 @@ def _finite(value: Any) -> Any:
     if isinstance(value, (np.integer, np.bool_)):
         return value.item()
     return value
-
-
-def _one_blas_thread() -> Any:
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # the campaign extra brings it; without it the worker's env vars decide
-        return None
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 # --- the results file --------------------------------------------------------------------

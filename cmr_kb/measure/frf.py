@@ -28,13 +28,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 import scipy.signal
+from numpy.lib.stride_tricks import sliding_window_view
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
-__all__ = ["FRFData", "estimate_frf", "resolution_warning", "is_impulse_record", "remove_window_decay",
+__all__ = ["FRFData", "estimate_frf", "fast_segment_length", "resolution_warning", "is_impulse_record", "remove_window_decay",
            "window_warning", "WINDOWS"]
 
 WINDOWS = ("hann", "exponential")
@@ -99,13 +101,18 @@ class FRFData:
 
 
 def is_impulse_record(force: np.ndarray) -> bool:
-    """True when 95% of the force's energy lies in at most 1% of the samples: a hammer blow."""
-    energy = np.sort(np.asarray(force, dtype=float) ** 2)[::-1]
+    """True when 95% of the force's energy lies in at most 1% of the samples: a hammer blow.
+
+    The largest 1% of the squared samples are found by a partition, not a sort
+    (the sort was a tenth of the FRF estimation of a long record).
+    """
+    energy = np.asarray(force, dtype=float) ** 2
     total = energy.sum()
     if total == 0:
         return False
-    needed = int(np.searchsorted(np.cumsum(energy), 0.95 * total)) + 1
-    return needed <= max(0.01 * len(energy), 1)
+    most = int(max(0.01 * len(energy), 1))  # the most samples a blow may take
+    largest = np.partition(energy, len(energy) - most)[len(energy) - most:]
+    return bool(largest.sum() >= 0.95 * total)
 
 
 def _hits(force: np.ndarray) -> list[int]:
@@ -168,6 +175,69 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
                    data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True)
 
 
+def fast_segment_length(target: int) -> int:
+    """The largest segment length <= ``target`` whose prime factors are 2, 3 and 5 only.
+
+    An FFT of a length with a large prime factor is slower: the FRFs of
+    benchmarks/measure.py took 1.4-1.6x longer at 13333 = 67 x 199 than at
+    13122 = 2 x 3^8.  Rounding down keeps at least the Welch averages
+    ``target`` gives.  5-smooth numbers lie within
+    a few percent of each other from 100 on, so the scan is short.
+    """
+    k = int(target)
+    while k > 1 and scipy.fft.next_fast_len(k, real=True) != k:
+        k -= 1
+    return max(k, 1)
+
+
+#: Segment transforms held at once by :func:`_welch_spectra` [bytes].
+_BATCH_BYTES = 256 * 2**20
+
+
+def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
+                   window: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Welch auto- and cross-spectra from one short-time FFT of all channels.
+
+    The segments are those of ``scipy.signal.csd`` / ``welch`` with their
+    defaults (50% overlap, the segments that fit whole, each segment's mean
+    removed before the window): one real FFT of every segment of the stacked
+    force and responses replaces the 2p + 1 transforms of the force that p
+    calls of ``csd`` and ``welch`` repeat.  The segments are strided views of
+    the record (numpy's sliding_window_view), detrended and windowed in one
+    array per batch of channels.  The spectra are returned unscaled (sums over
+    segments): H1, H2 and the coherence are ratios, in which the density
+    scaling and the one-sided doubling cancel.
+
+    Returns
+    -------
+    S_ff : ndarray, shape (k,)
+    S_fy, S_yy : ndarray, shape (p, k)
+        sum over segments of |F|^2, conj(F) Y and |Y|^2.
+    """
+    win = scipy.signal.get_window(window, nperseg)
+    hop = nperseg - nperseg // 2
+
+    def transform(channels: np.ndarray) -> np.ndarray:
+        segments = sliding_window_view(channels, nperseg, axis=-1)[:, ::hop]  # (channels, segments, nperseg)
+        detrended = segments - segments.mean(axis=-1, keepdims=True)
+        detrended *= win
+        return scipy.fft.rfft(detrended, axis=-1)
+
+    F = transform(force[None, :])[0]
+    S_ff = np.sum(np.abs(F) ** 2, axis=0)
+    p = responses.shape[0]
+    S_fy = np.empty((p, F.shape[1]), dtype=complex)
+    S_yy = np.empty((p, F.shape[1]))
+    # Channels in batches of about _BATCH_BYTES of segments, so a long record's
+    # transforms never take much more memory than the record.
+    batch = max(1, int(_BATCH_BYTES // (16 * F.size)))
+    for start in range(0, p, batch):
+        Y = transform(responses[start:start + batch])
+        S_fy[start:start + batch] = np.sum(np.conj(F)[None, :, :] * Y, axis=1)
+        S_yy[start:start + batch] = np.sum(np.abs(Y) ** 2, axis=1)
+    return S_ff, S_fy, S_yy
+
+
 def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = None,
                  window: str | None = None, end_level: float = 0.01) -> FRFData:
     """Estimate the FRFs of a test: Welch averaging, or for an impulse record the exponential window.
@@ -179,7 +249,8 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
     estimator : {"H1", "H2"}
         H1 when output noise dominates, H2 when input noise does.
     nperseg : int, optional
-        Samples per Welch segment (default: an eighth of the record, 50% overlap).
+        Samples per Welch segment (default: about an eighth of the record, rounded down
+        to a length of prime factors 2, 3 and 5 by :func:`fast_segment_length`; 50% overlap).
     window : str, optional
         "exponential": the whole record, a force window and an exponential
         response window (for impulse records; ``nperseg`` is not used);
@@ -201,21 +272,16 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
         if not 0 < end_level < 1:
             raise ModelError(f"end_level must be between 0 and 1, not {end_level:g}")
         return _impulse_frf(data, estimator, end_level)
-    nperseg = nperseg or max(64, n // 8)
+    nperseg = nperseg or fast_segment_length(max(64, n // 8))
     if nperseg > n:
         raise ModelError(f"nperseg = {nperseg} is longer than the record ({n} samples)")
-    kw = dict(fs=data.fs, window=window, nperseg=nperseg)
-    freq, S_ff = scipy.signal.welch(f_in, **kw)
+    S_ff, S_fy, S_yy = _welch_spectra(f_in, np.asarray(data.responses, dtype=float), nperseg, window)
     if np.max(S_ff) == 0:
         raise ModelError("the force signal is zero")
-    H = np.empty((data.responses.shape[0], len(freq)), dtype=complex)
-    coh = np.empty((data.responses.shape[0], len(freq)))
-    for i, y in enumerate(data.responses):
-        _, S_fy = scipy.signal.csd(f_in, y, **kw)
-        _, S_yy = scipy.signal.welch(y, **kw)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            H[i] = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
-            coh[i] = np.abs(S_fy) ** 2 / (S_ff * S_yy)
+    freq = scipy.fft.rfftfreq(nperseg, 1 / data.fs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
+        coh = np.abs(S_fy) ** 2 / (S_ff * S_yy)
     return FRFData(freq, H, np.nan_to_num(coh), data.sensors_x, data.sensor_kind, data.excitation_x, estimator,
                    window=window, transient=transient)
 

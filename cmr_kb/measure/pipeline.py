@@ -10,9 +10,10 @@ from cmr_kb.errors import ModelError
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.measure.excitation import add_noise, excitation
 from cmr_kb.measure.extraction import ModalExtraction, extract_modes
-from cmr_kb.measure.frf import FRFData, estimate_frf
+from cmr_kb.measure.frf import FRFData, estimate_frf, fast_segment_length
 from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
+from cmr_kb.structures.threads import with_single_blas_thread
 
 __all__ = ["simulate_test", "modal_analysis", "METHODS", "SAMPLES_PER_CYCLE", "MAX_RECORD_BYTES",
            "sample_rate_warning",
@@ -117,6 +118,7 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
 METHODS = ("circle", "lscf")
 
 
+@with_single_blas_thread
 def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimator: str = "H1",
                    nperseg: int | None = None, fmax: float | None = None,
                    method: str = "circle") -> tuple[FRFData, ModalExtraction]:
@@ -141,7 +143,8 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
                          "sensors measure slope differences, not the transverse mode shapes")
     if isinstance(data, TimeData):
         if nperseg is None:
-            nperseg = int(len(data.force) / 4.5 * 2 / 2)  # 4.5 half-overlapping segments: 8 averages
+            # 4.5 half-overlapping segments: 8 averages; rounded down to a fast FFT length.
+            nperseg = fast_segment_length(int(len(data.force) / 4.5 * 2 / 2))
         frf = estimate_frf(data, estimator, nperseg)  # impulse records: the exponential window
     else:
         frf = data
