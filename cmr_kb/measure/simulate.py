@@ -1,26 +1,48 @@
 """Time simulation of a plant, exact for the linear model.
 
 With modal damping the plant's modes are independent: mode i obeys
-eta_i'' + 2 zeta w_i eta_i' + w_i^2 eta_i = b_i f(t).  Each is discretized
-exactly under a zero-order hold on the input (the matrix exponential of the
-augmented 3 x 3 system), and filtered with ``scipy.signal.lfilter``.  The
-outputs sum the modes.  Modes above ``0.45 fs`` are left out, as an ideal
-anti-aliasing filter in the acquisition would remove them.
+eta_i'' + 2 zeta w_i eta_i' + w_i^2 eta_i = b_i f(t).  The outputs sum the
+modes.  Modes above ``0.45 fs`` are left out.
+
+What f(t) is between the samples decides what the sampled record measures.
+Two force models:
+
+``"band-limited"`` (the default): the force is the continuous signal the
+    samples describe, band-limited to fs / 2 (a shaker's force as an
+    acquisition with an anti-aliasing filter records it), switched on at t = 0
+    on the structure at rest.  The samples are then the force's exact values,
+    and the response is computed exactly at the sample instants: the periodic
+    (record-length) band-limited solution from the DFT, eta_p(w_k) = b_i F_k /
+    (w_i^2 - w_k^2 + 2 j zeta w_i w_k), plus the free response that cancels its
+    state at t = 0 (rest).  An FRF estimated from these samples has no
+    hold bias.
+``"zero-order-hold"``: the force is held constant over each sample (a DAC's
+    output).  Each mode is discretized exactly under the hold (the matrix
+    exponential of the augmented 3 x 3 system) and filtered with
+    ``scipy.signal.lfilter``.  The recorded samples are then not the force the
+    structure saw: the held staircase carries sinc(f / fs) e^(-j pi f / fs) of
+    each sampled line, so an FRF from the samples comes out low by sinc(f/fs)
+    (0.876 at fs = 2.56 f: mode shapes scaled to unit modal mass at the driving
+    point come out sqrt of that low) and delayed by half a sample.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Literal
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from cmr_kb.errors import ModelError
 from cmr_kb.measure.plant import Plant
 from cmr_kb.structures.instruments import actuator_coefficients, sensor_coefficients
 
-__all__ = ["TimeData", "simulate_plant"]
+__all__ = ["TimeData", "simulate_plant", "FORCE_MODELS"]
+
+#: How the force behaves between its samples (see the module docstring).
+FORCE_MODELS = ("band-limited", "zero-order-hold")
 
 
 @dataclass(frozen=True)
@@ -66,26 +88,45 @@ def _zoh_mode(w: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]
 
 
 def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
-                   progress: Callable[[int, int], None] | None = None) -> TimeData:
+                   progress: Callable[[int, int], None] | None = None,
+                   force_model: Literal["band-limited", "zero-order-hold"] = "band-limited") -> TimeData:
     """Responses of the plant's sensors to ``force`` [N] sampled at ``fs`` [Hz].
 
-    ``progress(done, total)`` is called after each mode, for long runs.
+    ``force_model``: what the force is between its samples, "band-limited" (the
+    continuous force the samples describe) or "zero-order-hold" (held over each
+    sample); see the module docstring.  ``progress(done, total)`` is called after
+    each mode, for long runs.
     """
+    if force_model not in FORCE_MODELS:
+        raise ModelError(f"force_model must be one of {', '.join(FORCE_MODELS)}, not {force_model!r}")
     sol = plant.solution
-    dt = 1.0 / fs
     keep = np.nonzero(sol.omega < 2 * np.pi * 0.45 * fs)[0]
     n = sol.omega.shape[0]
     b = actuator_coefficients(sol, plant.actuator, n)
     force = np.asarray(force, dtype=float)
-    out = np.zeros((len(plant.sensors), len(force)))
     coefs = [sensor_coefficients(sol, s, n) for s in plant.sensors]
     zeta = plant.spec.damping_ratio
-    for done, i in enumerate(keep, start=1):
+    modes = [(done, i) for done, i in enumerate(keep, start=1)]
+    if force_model == "zero-order-hold":
+        out = _zoh_responses(sol.omega, b, coefs, zeta, force, fs, modes, progress)
+    else:
+        out = _band_limited_responses(sol.omega, b, coefs, zeta, force, fs, modes, progress)
+    kind = {"MomentRate": "moment_rate"}.get(type(plant.sensors[0]).__name__, type(plant.sensors[0]).__name__.lower())
+    excitation_x = getattr(plant.actuator, "x", getattr(plant.actuator, "x2", 0.0))
+    return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x)
+
+
+def _zoh_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta: float, force: np.ndarray, fs: float,
+                   modes: list[tuple[int, int]], progress: Callable[[int, int], None] | None) -> np.ndarray:
+    """Sensor responses, shape (p, k), to the force held over each sample (exact ZOH discretization)."""
+    dt = 1.0 / fs
+    out = np.zeros((len(coefs), len(force)))
+    for done, i in modes:
         if progress is not None:
-            progress(done, len(keep))
+            progress(done, len(modes))
         if b[i] == 0:
             continue
-        w = float(sol.omega[i])
+        w = float(omega[i])
         Ad, Bd = _zoh_mode(w, zeta, dt)
         num, den = scipy.signal.ss2tf(Ad, Bd, np.eye(2), np.zeros((2, 1)))
         u = b[i] * force
@@ -94,6 +135,89 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
         derivatives = (eta, eta_dot, u - 2 * zeta * w * eta_dot - w * w * eta)
         for row, (c, order) in enumerate(coefs):
             out[row] += c[i] * derivatives[order]
-    kind = {"MomentRate": "moment_rate"}.get(type(plant.sensors[0]).__name__, type(plant.sensors[0]).__name__.lower())
-    excitation_x = getattr(plant.actuator, "x", getattr(plant.actuator, "x2", 0.0))
-    return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x)
+    return out
+
+
+def _first_sample(spectrum: np.ndarray, n: int) -> float:
+    """x[0] of ``numpy.fft.irfft(spectrum, n)`` without the transform (the mean of the real series)."""
+    total = spectrum[0].real + 2 * spectrum[1:].real.sum()
+    if n % 2 == 0:  # the Nyquist line counts once
+        total -= spectrum[-1].real
+    return float(total / n)
+
+
+def _add_rigid_body_mode(spectra: np.ndarray, free: np.ndarray, b: float, F: np.ndarray, w_line: np.ndarray,
+                         powers: tuple[np.ndarray, ...], coefs: list[tuple[float, int]], t: np.ndarray) -> None:
+    """A rigid-body mode, eta'' = b f(t), from rest, into ``spectra`` and ``free`` (in place).
+
+    The force's mean f0 (its DC line) gives b f0 t^2 / 2; the rest has the periodic
+    solution -b F_k / w_k^2; the free response A + B t cancels its state at t = 0.
+    """
+    k = len(t)
+    eta_line = np.zeros_like(F)
+    eta_line[1:] = -b * F[1:] / w_line[1:] ** 2
+    f0 = float(F[0].real) / k
+    eta0 = -_first_sample(eta_line, k)
+    deta0 = -_first_sample(powers[1] * eta_line, k)
+    derivatives = (b * f0 * t * t / 2 + eta0 + deta0 * t, b * f0 * t + deta0, np.full(k, b * f0))
+    for row, (c, order) in enumerate(coefs):
+        if c != 0:
+            spectra[row] += c * powers[order] * eta_line
+            free[row] += c * derivatives[order]
+
+
+def _band_limited_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta: float, force: np.ndarray,
+                            fs: float, modes: list[tuple[int, int]],
+                            progress: Callable[[int, int], None] | None) -> np.ndarray:
+    """Sensor responses, shape (p, k), to the band-limited force of these samples, from rest at t = 0.
+
+    Per mode: the periodic solution of the record-length band-limited force from its
+    DFT (exact at every line, as the force is a finite sum of lines), and the free
+    response e^(-sigma t) (A cos w_d t + B sin w_d t) that starts from minus its
+    state at t = 0, so that the sum starts at rest.  The sensors see
+    sum_i c_i d^k/dt^k eta_i; the periodic parts are summed per sensor in the
+    frequency domain (one inverse transform per sensor).
+    """
+    k = len(force)
+    w_line = 2 * np.pi * np.fft.rfftfreq(k, 1.0 / fs)
+    F = np.fft.rfft(force)
+    t = np.arange(k) / fs
+    spectra = np.zeros((len(coefs), len(w_line)), dtype=complex)
+    free = np.zeros((len(coefs), k))
+    jw = 1j * w_line
+    powers = (np.ones_like(jw), jw, jw * jw)  # d^k/dt^k on a line
+    for done, i in modes:
+        if progress is not None:
+            progress(done, len(modes))
+        if b[i] == 0:
+            continue
+        w = float(omega[i])
+        if w == 0:
+            _add_rigid_body_mode(spectra, free, b[i], F, w_line, powers, [(c[i], order) for c, order in coefs], t)
+            continue
+        den = w * w - w_line**2 + 2j * zeta * w * w_line
+        if np.any(den == 0):  # an undamped mode exactly on a line has no periodic solution
+            raise ModelError(f"an undamped mode at {w / (2 * np.pi):g} Hz lies exactly on a line of the "
+                             f"record ({k} samples at {fs:g} Hz); change the duration by a sample")
+        eta_line = b[i] * F / den
+        for row, (c, order) in enumerate(coefs):
+            if c[i] != 0:
+                spectra[row] += c[i] * powers[order] * eta_line
+        # The free response that brings the periodic solution to rest at t = 0.
+        eta0 = -_first_sample(eta_line, k)
+        deta0 = -_first_sample(jw * eta_line, k)
+        sigma = zeta * w
+        wd = w * np.sqrt(1 - zeta * zeta)
+        # Beyond 40 time constants e^(-sigma t) < 4e-18: the free response is gone.
+        end = k if sigma == 0 else min(k, int(np.ceil(40.0 / sigma * fs)) + 1)
+        tt = t[:end]
+        decay = np.exp(-sigma * tt)
+        cos, sin = np.cos(wd * tt), np.sin(wd * tt)
+        B = (deta0 + sigma * eta0) / wd
+        eta = decay * (eta0 * cos + B * sin)
+        eta_dot = decay * ((B * wd - sigma * eta0) * cos - (eta0 * wd + sigma * B) * sin)
+        derivatives = (eta, eta_dot, -2 * zeta * w * eta_dot - w * w * eta)
+        for row, (c, order) in enumerate(coefs):
+            if c[i] != 0:
+                free[row, :end] += c[i] * derivatives[order]
+    return np.fft.irfft(spectra, k, axis=1) + free
