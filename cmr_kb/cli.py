@@ -581,6 +581,11 @@ def _identify_parameters(args: argparse.Namespace, kb, packet, mass_normalized: 
         result = identify_cycle(kb, packet, search=args.search, prior=prior, mass_normalized=mass_normalized)
         fit, cycles = result.fit, result.cycles
         data = {**result.to_dict(), "method": "CMR"}
+    if packet.plant is not None:
+        from cmr_kb.identify import plant_parameter_errors
+
+        # The measurement was simulated: the identified values against the plant's true ones.
+        data["param_errors_pct"] = plant_parameter_errors({s: fit.parameters[s] for s in fit.free}, packet.plant, kb)
     if args.mck is not None:
         mck = reduced_model(kb, fit.frame, fit.parameters, sensors_x=packet.sensors_x,
                             damping=None if packet.damping is None else packet.damping[:kb.header.modes])
@@ -614,6 +619,10 @@ def _identify_parameters(args: argparse.Namespace, kb, packet, mass_normalized: 
         print(f"{name} = {value:.6g} +- {err:.2g}")
     for note in ident.notes:
         print(f"note: {note}")
+    if data.get("param_errors_pct"):
+        overrides = ", ".join(f"{k}={v:g}" for k, v in packet.plant.overrides.items())
+        print(f"errors against the simulated plant ({packet.plant.frame}{', ' + overrides if overrides else ''}): "
+              + ", ".join(f"{k} {v:+.3g}%" for k, v in data["param_errors_pct"].items()))
     if args.mck is not None:
         print(f"wrote {args.mck}: M, C, K of order {len(data['mck']['dofs_x'])} at x = "
               f"{', '.join(f'{x:g}' for x in data['mck']['dofs_x'])} m")

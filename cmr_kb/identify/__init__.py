@@ -25,6 +25,7 @@ from cmr_kb.identify.cycle import CycleRecord, CycleResult, estimate_est, identi
 from cmr_kb.identify.drift import FrequencyResidual, frequency_residual
 from cmr_kb.identify.mckid import ReducedModel, reduced_model, write_reduced_model
 from cmr_kb.identify.parameters import Identifiability, ParameterFit, identify_parameters, parameter_errors
+from cmr_kb.identify.plant_errors import plant_parameter_errors, true_parameter_values
 from cmr_kb.identify.robustness import ParameterBound, parameter_error_bounds
 from cmr_kb.identify.sensitivity import ModalSensitivity, modal_sensitivities
 
@@ -79,4 +80,6 @@ __all__ = [
     "identify_parameters",
     "modal_sensitivities",
     "parameter_errors",
+    "plant_parameter_errors",
+    "true_parameter_values",
 ]

@@ -34,6 +34,7 @@ import scipy.signal
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning, window_warning
 from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.structures.mac import mac_matrix
 
 __all__ = ["ExtractedMode", "ModalExtraction", "extract_modes"]
@@ -58,6 +59,7 @@ class ModalExtraction:
     sensors_x: tuple[float, ...]
     warnings: list[str] = field(default_factory=list)
     stabilization: object | None = None  # the LSCF stabilization diagram, when LSCF was used
+    plant: PlantRecord | None = None  # the simulated plant the FRFs came from, when known
 
     @property
     def neighbour_mac(self) -> list[float]:
@@ -77,7 +79,7 @@ class ModalExtraction:
         packet = ModalPacket.from_response(omega, np.array([m.shape for m in modes]), self.sensors_x,
                                            np.array([m.damping for m in modes]), source)
         return ModalPacket(packet.omega, packet.damping, packet.sensors_x, packet.shapes, packet.source,
-                           coherence=float(min(m.coherence for m in modes)))
+                           coherence=float(min(m.coherence for m in modes)), plant=self.plant)
 
 
 def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float):
@@ -189,4 +191,4 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         message = resolution_warning(frf.df, wr / (2 * np.pi), zeta, frf.transient, frf.window)
         if message and not any(w.startswith("frequency resolution") for w in warnings):
             warnings.append(message)
-    return ModalExtraction(modes, frf.sensors_x, warnings)
+    return ModalExtraction(modes, frf.sensors_x, warnings, plant=frf.plant)

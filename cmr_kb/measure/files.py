@@ -10,10 +10,13 @@ FRF data (``.npz``): ``f`` (k,) [Hz], ``H`` (p, k) complex, ``coherence`` (p, k)
 window's decay rate, taken off every fitted pole) and ``transient``.
 
 A file holding ``force`` is time data; one holding ``H`` is FRF data.
+Either may hold ``plant``, the JSON record of the simulated plant it came from
+(:mod:`cmr_kb.measure.plant_record`); ``cmr-kb simulate`` writes it.
 
 Time data (``.csv``): comment lines ``# fs = 256``, ``# sensor_kind =
 acceleration``, ``# excitation_x = 0.4``, ``# sensors_x = 0.1, 0.25, ...``,
-then a header line ``t,force,<one column per sensor>`` and one row per sample.
+optionally ``# plant = {...}`` (the plant record as JSON), then a header line
+``t,force,<one column per sensor>`` and one row per sample.
 
 Files are written atomically.
 """
@@ -29,6 +32,7 @@ import numpy as np
 from cmr_kb.errors import InputFileNotFoundError, InputFormatError
 from cmr_kb.inputs import LARGEST_VALUE, atomic_output
 from cmr_kb.measure.frf import WINDOWS, FRFData
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 
 __all__ = ["write_measurement", "read_measurement"]
@@ -55,6 +59,8 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
         raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz, .csv or .uff)", path)
     common = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
                   excitation_x=np.array(data.excitation_x))
+    if data.plant is not None:
+        common["plant"] = np.array(data.plant.to_json())
     with atomic_output(path, ".npz") as tmp:
         if isinstance(data, TimeData):
             np.savez(tmp, fs=np.array(data.fs), force=data.force, responses=data.responses, **common)
@@ -105,6 +111,8 @@ def _read_measurement(path: Path) -> Measurement:
     if kind not in _KINDS:
         raise InputFormatError(f"'sensor_kind' must be one of {', '.join(_KINDS)}, not {kind!r}", path)
     excitation_x = fields.scalar("excitation_x")
+    plant = (PlantRecord.from_json(fields.string("plant"), lambda message: InputFormatError(message, path))
+             if "plant" in data else None)
     if "force" in data:
         fs = fields.scalar("fs")
         force = fields.real("force", ndims=(1,))
@@ -114,7 +122,7 @@ def _read_measurement(path: Path) -> Measurement:
         if responses.shape != (len(sensors_x), len(force)):
             raise InputFormatError(f"'responses' has shape {responses.shape}, expected ({len(sensors_x)}, "
                                    f"{len(force)}) for the sensors and samples", path)
-        return TimeData(fs, force, responses, sensors_x, kind, excitation_x)
+        return TimeData(fs, force, responses, sensors_x, kind, excitation_x, plant=plant)
     if "H" in data:
         f = fields.real("f", ndims=(1,))
         H = np.atleast_2d(fields.complex("H", ndims=(1, 2)))
@@ -131,7 +139,7 @@ def _read_measurement(path: Path) -> Measurement:
             raise InputFormatError(f"'window_decay' must be a rate >= 0, not {decay:g}", path)
         transient = bool(fields.scalar("transient")) if "transient" in data else False
         return FRFData(f, H, coherence, sensors_x, kind, excitation_x, estimator, window=window,
-                       window_decay=decay, transient=transient)
+                       window_decay=decay, transient=transient, plant=plant)
     raise InputFormatError("neither time data ('force') nor FRFs ('H')", path)
 
 
@@ -188,6 +196,7 @@ def _write_csv(data: Measurement, path: Path) -> None:
     header = "\n".join([f"# fs = {data.fs!r}", f"# sensor_kind = {data.sensor_kind}",
                         f"# excitation_x = {data.excitation_x!r}",
                         "# sensors_x = " + ", ".join(repr(x) for x in data.sensors_x),
+                        *([f"# plant = {data.plant.to_json()}"] if data.plant is not None else []),
                         ",".join(["t", "force"] + [f"s{i + 1}" for i in range(len(data.sensors_x))])])
     table = np.column_stack([data.t, data.force, data.responses.T])
     with atomic_output(path) as tmp:
@@ -196,12 +205,14 @@ def _write_csv(data: Measurement, path: Path) -> None:
 
 def _read_csv(path: Path) -> TimeData:
     meta: dict[str, str] = {}
+    meta_lines: dict[str, int] = {}
     header_line = None
     with path.open(encoding="utf-8", errors="replace") as handle:
         for number, line in enumerate(handle, start=1):
             if line.startswith("#"):
                 key, _, value = line[1:].partition("=")
                 meta[key.strip()] = value.strip()
+                meta_lines[key.strip()] = number
                 continue
             header_line = number
             break
@@ -227,4 +238,9 @@ def _read_csv(path: Path) -> TimeData:
         raise InputFormatError("NaN or infinite sample", path, (header_line or 0) + 1 + row)
     if not fs > 0:
         raise InputFormatError(f"fs must be positive, not {fs:g}", path)
-    return TimeData(fs, table[:, 1].copy(), table[:, 2:].T.copy(), sensors_x, meta["sensor_kind"], excitation_x)
+    plant = None
+    if "plant" in meta:
+        plant = PlantRecord.from_json(meta["plant"],
+                                      lambda message: InputFormatError(message, path, meta_lines["plant"]))
+    return TimeData(fs, table[:, 1].copy(), table[:, 2:].T.copy(), sensors_x, meta["sensor_kind"], excitation_x,
+                    plant=plant)

@@ -31,6 +31,7 @@ import numpy as np
 import scipy.signal
 
 from cmr_kb.errors import ModelError
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 
 __all__ = ["FRFData", "estimate_frf", "resolution_warning", "is_impulse_record", "remove_window_decay",
@@ -65,6 +66,8 @@ class FRFData:
         d [1/s], the decay rate the exponential window added to every pole (0 for Hann).
     transient : bool
         The force was a pulse (an impulse record), whatever the window.
+    plant : PlantRecord or None
+        The simulated plant the test came from, when known.
     """
 
     f: np.ndarray
@@ -77,6 +80,7 @@ class FRFData:
     window: str = "hann"
     window_decay: float = 0.0
     transient: bool = False
+    plant: PlantRecord | None = None
 
     @property
     def df(self) -> float:
@@ -164,7 +168,8 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
         coh = np.abs(S_fy) ** 2 / (S_ff * S_yy) if len(hits) > 1 else np.ones(S_fy.shape)
     freq = np.fft.rfftfreq(block, 1 / data.fs)
     return FRFData(freq, np.nan_to_num(H), np.nan_to_num(coh), data.sensors_x, data.sensor_kind,
-                   data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True)
+                   data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True,
+                   plant=data.plant)
 
 
 def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = None,
@@ -216,7 +221,7 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
             H[i] = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
             coh[i] = np.abs(S_fy) ** 2 / (S_ff * S_yy)
     return FRFData(freq, H, np.nan_to_num(coh), data.sensors_x, data.sensor_kind, data.excitation_x, estimator,
-                   window=window, transient=transient)
+                   window=window, transient=transient, plant=data.plant)
 
 
 def resolution_warning(df: float, frequency_hz: float, damping: float, transient: bool = False,

@@ -169,4 +169,4 @@ def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | No
         if message:
             warnings.append(message)
             break
-    return ModalExtraction(modes, frf.sensors_x, warnings, stabilization=diagram)
+    return ModalExtraction(modes, frf.sensors_x, warnings, stabilization=diagram, plant=frf.plant)

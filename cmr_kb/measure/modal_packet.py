@@ -18,6 +18,10 @@ A packet is a TOML or JSON file (or mapping) with these keys:
     monitor treats a packet below its ``min_coherence`` as bad.
 ``source`` (optional)
     Free text: where the packet came from.
+``plant`` (optional)
+    The simulated plant the packet was measured on (frame, overrides, true
+    values; see :mod:`cmr_kb.measure.plant_record`), written by the measurement
+    path so that identification can report its parameter errors.
 
 Modes are sorted by frequency on load; shapes and damping follow their mode.
 """
@@ -34,12 +38,13 @@ from numpy.typing import ArrayLike
 
 from cmr_kb.errors import PacketError
 from cmr_kb.inputs import LARGEST_VALUE
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.toml_lines import TomlLineIndex
 
 __all__ = ["ModalPacket", "packet_from_mapping"]
 
 _KEYS = ("frequencies_hz", "frequencies_rad_s", "damping_ratios", "sensors_x", "mode_shapes", "coherence",
-         "source")
+         "source", "plant")
 
 
 @dataclass(frozen=True)
@@ -62,6 +67,8 @@ class ModalPacket:
         The file the packet was read from, for messages.
     coherence : float or None
         Least FRF coherence over the band, when known.
+    plant : PlantRecord or None
+        The simulated plant the packet was measured on, when known.
     """
 
     omega: np.ndarray
@@ -71,6 +78,7 @@ class ModalPacket:
     source: str = ""
     path: str | None = None
     coherence: float | None = None
+    plant: PlantRecord | None = None
 
     @property
     def freq_hz(self) -> np.ndarray:
@@ -101,7 +109,7 @@ class ModalPacket:
         omega = self.omega * (1 + rng.uniform(-level, level, self.omega.shape))
         shapes = None if self.shapes is None else self.shapes * (1 + rng.uniform(-level, level, self.shapes.shape))
         noisy = ModalPacket.from_response(omega, shapes, self.sensors_x, self.damping, self.source)
-        return replace(noisy, coherence=self.coherence)
+        return replace(noisy, coherence=self.coherence, plant=self.plant)
 
     def to_dict(self) -> dict[str, Any]:
         """The packet as a JSON-ready mapping in the file format."""
@@ -116,6 +124,8 @@ class ModalPacket:
             out["coherence"] = self.coherence
         if self.source:
             out["source"] = self.source
+        if self.plant is not None:
+            out["plant"] = self.plant.to_dict()
         return out
 
 
@@ -202,6 +212,14 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
         if not 0.0 <= coherence <= 1.0:
             fail("'coherence' must lie in [0, 1]", "coherence")
 
+    plant = None
+    if "plant" in data:
+        def bad(message: str) -> PacketError:
+            line = lines.line_of(("plant",)) if lines is not None else None
+            return PacketError(message, where, line)
+
+        plant = PlantRecord.from_mapping(data["plant"], bad)
+
     order = np.argsort(omega, kind="stable")
     return ModalPacket(
         omega=omega[order],
@@ -211,4 +229,5 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
         source=source,
         path=None if path is None else str(path),
         coherence=coherence,
+        plant=plant,
     )

@@ -42,6 +42,15 @@ def load_packet(path: str | Path) -> ModalPacket:
     return packet_from_mapping(data, path, lines)
 
 
+def _toml_value(value: object) -> str:
+    """A TOML value: JSON's form for numbers, strings and lists; an inline table for a mapping."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return json.dumps(value)
+
+
 def write_packet(packet: ModalPacket, path: str | Path) -> None:
     """Write a packet as JSON (``.json``), TOML (``.toml``) or UFF dataset 55 (``.uff``), atomically."""
     path = Path(path)
@@ -54,7 +63,7 @@ def write_packet(packet: ModalPacket, path: str | Path) -> None:
     if path.suffix.lower() == ".json":
         text = json.dumps(data, indent=2) + "\n"
     elif path.suffix.lower() == ".toml":
-        text = "".join(f"{k} = {json.dumps(v)}\n" for k, v in data.items())
+        text = "".join(f"{k} = {_toml_value(v)}\n" for k, v in data.items())
     else:
         raise PacketError(f"unknown packet format '{path.suffix}' (use .toml, .json or .uff)", path)
     with atomic_output(path) as tmp:

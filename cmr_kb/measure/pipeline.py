@@ -111,7 +111,7 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
     measured_force = (add_noise(data.force, input_noise, np.random.default_rng(input_stream))[0] if input_noise
                       else data.force)
     return TimeData(data.fs, measured_force, responses, data.sensors_x, data.sensor_kind, data.excitation_x,
-                    warnings=(warning,) if warning else ())
+                    warnings=(warning,) if warning else (), plant=data.plant)
 
 
 METHODS = ("circle", "lscf")

@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cmr_kb.errors import InputFormatError, ModelError
 from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.measure.plant_record import RECORDED_SLOTS, PlantRecord
 from cmr_kb.structures.instruments import (
     Acceleration,
     Actuator,
@@ -71,6 +72,13 @@ class Plant:
         if self._solution is None:
             self._solution = solve_modes(self.spec, 2 * (self.spec.elements + 1))
         return self._solution
+
+    def record(self) -> PlantRecord:
+        """What a simulated measurement records of this plant: frame, overrides, true slot values."""
+        values = {slot: float(getattr(self.spec, slot)) for slot in RECORDED_SLOTS}
+        return PlantRecord(self.frame, {str(k): float(v) for k, v in self.overrides.items()
+                                        if isinstance(v, (int, float)) and not isinstance(v, bool)},
+                           values, tuple(self.spec.EI_zones), tuple(self.spec.rhoA_zones), self.spec.elements)
 
     @property
     def sensors_x(self) -> tuple[float, ...]:

@@ -37,6 +37,7 @@ import scipy.signal
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.plant import Plant
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.structures.instruments import actuator_coefficients, sensor_coefficients
 
 __all__ = ["TimeData", "simulate_plant", "FORCE_MODELS"]
@@ -66,6 +67,8 @@ class TimeData:
     warnings : tuple of str
         What the test cannot measure (e.g. a sample rate too low for the modes J uses);
         not stored in files.
+    plant : PlantRecord or None
+        The simulated plant (frame, overrides, true values); None for a real test.
     """
 
     fs: float
@@ -75,6 +78,7 @@ class TimeData:
     sensor_kind: str
     excitation_x: float
     warnings: tuple[str, ...] = ()
+    plant: PlantRecord | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -113,7 +117,7 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
         out = _band_limited_responses(sol.omega, b, coefs, zeta, force, fs, modes, progress)
     kind = {"MomentRate": "moment_rate"}.get(type(plant.sensors[0]).__name__, type(plant.sensors[0]).__name__.lower())
     excitation_x = getattr(plant.actuator, "x", getattr(plant.actuator, "x2", 0.0))
-    return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x)
+    return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x, plant=plant.record())
 
 
 def _zoh_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta: float, force: np.ndarray, fs: float,

@@ -13,12 +13,18 @@ Layout the project writes and reads:
   damping ratio), and the real shape as ``r3`` (transverse direction) at the
   nodes.
 
+The record of a simulated plant (:mod:`cmr_kb.measure.plant_record`) goes,
+as ``plant=`` and its compact JSON, into ID lines 2-5 of the first dataset 58
+or 55 set (4 x 80 characters): the whole record when it fits, else frame and
+overrides only, else (overrides too long) nothing.
+
 Files from other tools read the same way, as long as they carry dataset 15 for
 the node positions.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 from typing import Iterable
@@ -29,6 +35,7 @@ from cmr_kb.errors import InputFileNotFoundError, InputFormatError
 from cmr_kb.inputs import atomic_output
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.measure.modal_packet import ModalPacket
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 
 __all__ = ["write_uff", "read_uff"]
@@ -44,6 +51,31 @@ def _pyuff() -> ModuleType:
     except ImportError:  # a dependency; only a broken install lacks it
         raise InputFormatError("pyuff is not installed: pip install pyuff") from None
     return pyuff
+
+
+_ID_LINES, _ID_WIDTH, _PLANT_TAG = ("id2", "id3", "id4", "id5"), 80, "plant="
+
+
+def _plant_ids(plant: PlantRecord | None) -> dict[str, str]:
+    """ID lines 2-5 holding the plant record (see the module docstring); {} when none fits."""
+    if plant is None:
+        return {}
+    room = len(_ID_LINES) * _ID_WIDTH
+    for record in (plant, plant.brief()):
+        text = _PLANT_TAG + record.to_json()
+        if len(text) <= room:
+            return {key: text[i * _ID_WIDTH:(i + 1) * _ID_WIDTH] for i, key in enumerate(_ID_LINES)}
+    return {}
+
+
+def _plant_of(sets: list[dict], path: Path) -> PlantRecord | None:
+    """The plant record in the ID lines of the first set that has one."""
+    for s in sets:
+        # pyuff reads an unset ID line as "NONE".
+        text = "".join(line for line in (str(s.get(key, "")).strip() for key in _ID_LINES) if line != "NONE")
+        if text.startswith(_PLANT_TAG):
+            return PlantRecord.from_json(text[len(_PLANT_TAG):], lambda message: InputFormatError(message, path))
+    return None
 
 
 def _nodes(sensors_x: Iterable[float], excitation_x: float | None) -> tuple[list[float], int]:
@@ -77,6 +109,7 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
     n = len(xs)
     sets = [pyuff.prepare_15(node_nums=list(range(1, n + 1)), def_cs=[0] * n, disp_cs=[0] * n, color=[1] * n,
                              x=xs, y=[0.0] * n, z=[0.0] * n)]
+    plant_ids = _plant_ids(data.plant)
     if isinstance(data, TimeData):
         dt = 1.0 / data.fs
         t = np.arange(len(data.force)) * dt
@@ -87,7 +120,8 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          ordinate_spec_data_type=code, orddenom_spec_data_type=0,
                                          abscissa_spec_data_type=17, abscissa_spacing=1, abscissa_min=0.0,
                                          abscissa_inc=dt, data=np.asarray(row, dtype=float), x=t, id1=label,
-                                         rsp_ent_name="beam", ref_ent_name="beam"))
+                                         rsp_ent_name="beam", ref_ent_name="beam",
+                                         **(plant_ids if label == "force" else {})))
     elif isinstance(data, FRFData):
         for i, row in enumerate(data.H):
             sets.append(pyuff.prepare_58(func_type=4, rsp_node=i + 1, rsp_dir=3, ref_node=ref, ref_dir=3,
@@ -96,7 +130,7 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          abscissa_spacing=1, abscissa_min=float(data.f[0]),
                                          abscissa_inc=float(data.f[1] - data.f[0]),
                                          data=np.asarray(row, dtype=complex), x=data.f, id1=f"{data.estimator} FRF",
-                                         rsp_ent_name="beam", ref_ent_name="beam"))
+                                         rsp_ent_name="beam", ref_ent_name="beam", **(plant_ids if i == 0 else {})))
     else:
         assert data.shapes is not None  # refused above; this tells the type checker
         for i, (w, shape) in enumerate(zip(data.omega, data.shapes)):
@@ -105,7 +139,8 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          n_data_per_node=3, node_nums=np.arange(1, n + 1), r1=np.zeros(n),
                                          r2=np.zeros(n), r3=np.asarray(shape, dtype=float), load_case=1,
                                          mode_n=i + 1, freq=float(w / (2 * np.pi)), modal_m=1.0,
-                                         modal_damp_vis=zeta, modal_damp_his=0.0, id1=f"mode {i + 1}"))
+                                         modal_damp_vis=zeta, modal_damp_his=0.0, id1=f"mode {i + 1}",
+                                         **(plant_ids if i == 0 else {})))
     with atomic_output(path) as tmp:
         pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
 
@@ -159,7 +194,9 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
         if any(np.size(s["r3"]) != len(order) for s in d55):
             raise InputFormatError(f"mode shapes differ in length from the {len(order)} nodes", path)
         shapes = np.array([np.real(np.atleast_1d(s["r3"])) for s in d55])
-        return ModalPacket.from_response(omega, shapes, sensors, damping, source=str(path))
+        packet = ModalPacket.from_response(omega, shapes, sensors, damping, source=str(path))
+        plant = _plant_of(d55, path)
+        return packet if plant is None else replace(packet, plant=plant)
     func = {int(s.get("func_type", 0)) for s in d58}
     if func == {4}:
         d58.sort(key=lambda s: x_of(int(s["rsp_node"])))
@@ -171,7 +208,7 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
             raise InputFormatError("the FRFs hold NaN or infinite values", path)
         kind = _CODE_KIND.get(int(d58[0].get("ordinate_spec_data_type", 12)), "acceleration")
         return FRFData(f, H, np.ones(H.shape), tuple(x_of(int(s["rsp_node"])) for s in d58), kind,
-                       x_of(int(d58[0]["ref_node"])), "H1")
+                       x_of(int(d58[0]["ref_node"])), "H1", plant=_plant_of(d58, path))
     if func == {1}:
         forces = [s for s in d58 if int(s.get("ordinate_spec_data_type", 0)) == _FORCE]
         responses = sorted((s for s in d58 if int(s.get("ordinate_spec_data_type", 0)) != _FORCE),
@@ -190,5 +227,5 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
             raise InputFormatError("the time data hold NaN or infinite samples", path)
         kind = _CODE_KIND.get(int(responses[0].get("ordinate_spec_data_type", 12)), "acceleration")
         return TimeData(fs, force, rows, tuple(x_of(int(s["rsp_node"])) for s in responses), kind,
-                        x_of(int(forces[0]["rsp_node"])))
+                        x_of(int(forces[0]["rsp_node"])), plant=_plant_of(forces, path))
     raise InputFormatError(f"dataset 58 function types {sorted(func)}: expected 1 (time) or 4 (FRF)", path)
