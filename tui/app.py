@@ -145,17 +145,17 @@ class CmrKbApp(App):
         self.query_one(RulesPane).feed_packet()
 
     def action_identified_to_control(self) -> None:
-        pane = self.query_one(IdentifyPane)
-        if pane.result is None:
+        chosen = self.query_one(IdentifyPane).chosen()
+        if chosen is None:
             self.notify("Run a search on the Identify tab first.", severity="warning")
             return
-        self._design_for(pane.result.model)
+        self._design_for(*chosen)
 
     def on_identify_pane_model_chosen(self, message: IdentifyPane.ModelChosen) -> None:
-        self._design_for(message.model)
+        self._design_for(message.model, message.parameters)
 
-    def _design_for(self, model: str) -> None:
-        self.query_one(ControlPane).design_for(model)
+    def _design_for(self, model: str, parameters: dict[str, float] | None = None) -> None:
+        self.query_one(ControlPane).design_for(model, parameters)
         self.action_show_tab("control")
 
     def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:

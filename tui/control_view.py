@@ -29,6 +29,8 @@ class ControlPane(BusyPane, Vertical):
         super().__init__(**kwargs)
         self.kb = kb
         self.report: DesignReport | None = None
+        # Identified parameters handed over by the Identify tab, for the model they belong to.
+        self.identified: tuple[str, dict[str, float]] | None = None
 
     def compose(self) -> ComposeResult:
         models = self.kb.candidates()
@@ -72,8 +74,13 @@ class ControlPane(BusyPane, Vertical):
         if event.button.id == "run-design":
             self.start_design()
 
-    def design_for(self, model: str) -> None:
-        """Design for ``model`` (e.g. the Identify tab's result) with the other settings as they are."""
+    def design_for(self, model: str, parameters: dict[str, float] | None = None) -> None:
+        """Design for ``model`` (e.g. the Identify tab's result) with the other settings as they are.
+
+        ``parameters``: identified slot values (slot units) for the design model; they
+        apply while ``model`` stays the chosen one (another form has other slots).
+        """
+        self.identified = (model, dict(parameters)) if parameters else None
         self.query_one("#design-model", Select).value = model
         self.start_design()
 
@@ -107,6 +114,8 @@ class ControlPane(BusyPane, Vertical):
             sensing=str(self.query_one("#design-sensing", Select).value),
             q=str(self.query_one("#design-q", Select).value), r=r, zeta=zeta, pairs=pairs, n_modes=n_modes,
             plant_frame=None if plant.is_blank() else str(plant.value))
+        if self.identified is not None and self.identified[0] == settings["frame"]:
+            settings["parameters"] = dict(self.identified[1])
         self.set_busy(True, f"designing for {settings['frame']} ...")
         self._design(settings)
 
@@ -127,8 +136,11 @@ class ControlPane(BusyPane, Vertical):
         plant = "stable" if report.plant_loop.stable else "UNSTABLE"
         settle = (f"settles to 5% in {report.settling_time_s:.2f} s" if report.settling_time_s is not None
                   else "does not settle")
+        at = ""
+        if self.identified is not None and self.identified[0] == report.model:
+            at = " at the identified " + ", ".join(f"{k} = {v:.5g}" for k, v in self.identified[1].items())
         self.query_one("#design-summary", Static).update(
-            f"[b]{report.model}[/b]: quadratic cost J = {fb.J:.5g} ({state}, {fb.iterations} steps); actual plant "
+            f"[b]{report.model}[/b]{at}: quadratic cost J = {fb.J:.5g} ({state}, {fb.iterations} steps); actual plant "
             f"({report.plant.n_states} states) {plant}; {settle}; peak input {report.peak_input:.3g}")
         gain = self.query_one("#gain-table", DataTable)
         gain.clear(columns=True)

@@ -3,7 +3,9 @@
 Three identifications: the model search alone (its step-by-step queue), the
 identification cycle of Corollary 3 (form and parameters) and EST (parameters on the
 a-priori form); the last two show the parameter table with standard errors and
-identifiability, as ``identify --params`` / ``--est`` print it.
+identifiability, as ``identify --params`` / ``--est`` print it.  "Design for it"
+(key d) hands the identified form to the Control tab, and after a cycle or EST its
+identified parameters too (as ``design`` takes an ``identify --params --json`` file).
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ class IdentifyPane(BusyPane, Vertical):
         self.net = net
         self.packet = packet
         self.result: SearchResult | None = None
+        # After a cycle or EST: the form and its identified parameters (slot units).
+        self.identified: tuple[str, dict[str, float]] | None = None
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="identify-controls"):
@@ -60,11 +64,15 @@ class IdentifyPane(BusyPane, Vertical):
         yield DataTable(id="trace-table", zebra_stripes=True)
 
     class ModelChosen(Message):
-        """Posted when the user sends the identified model on to the Control tab."""
+        """Posted when the user sends the identified model on to the Control tab.
 
-        def __init__(self, model: str) -> None:
+        ``parameters``: the identified slot values (slot units) after a cycle or EST, else {}.
+        """
+
+        def __init__(self, model: str, parameters: dict[str, float] | None = None) -> None:
             super().__init__()
             self.model = model
+            self.parameters = dict(parameters or {})
 
     def on_mount(self) -> None:
         self.query_one("#search-progress", ProgressBar).display = False
@@ -96,16 +104,26 @@ class IdentifyPane(BusyPane, Vertical):
     def action_send_to_control(self) -> None:
         self.send_to_control()
 
-    def send_to_control(self) -> None:
-        """Send the identified model to the Control tab, which designs a controller for it."""
+    def chosen(self) -> tuple[str, dict[str, float]] | None:
+        """What "Design for it" sends: the model and its identified parameters ({} after a search)."""
+        if self.identified is not None:
+            return self.identified[0], dict(self.identified[1])
         if self.result is not None:
-            self.post_message(self.ModelChosen(self.result.model))
+            return self.result.model, {}
+        return None
+
+    def send_to_control(self) -> None:
+        """Send the identified model (and parameters) to the Control tab, which designs a controller for it."""
+        chosen = self.chosen()
+        if chosen is not None:
+            self.post_message(self.ModelChosen(*chosen))
 
     def _clear(self, packet: bool = True) -> None:
         """Forget the previous result (and packet): what stays on screen must belong to the input shown."""
         if packet:
             self.packet = None
         self.result = None
+        self.identified = None
         self.query_one("#packet-summary", Static).update(self._packet_summary())
         self.query_one("#trace-table", DataTable).clear()
         self.query_one("#send-to-control", Button).disabled = True
@@ -158,6 +176,7 @@ class IdentifyPane(BusyPane, Vertical):
     def _show_result(self, result: SearchResult) -> None:
         self.set_busy(False)
         self.result = result
+        self.identified = None
         verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}"
         self.query_one("#search-result", Static).update(
             f"[b]{result.model}[/b]  model evaluation J = {result.J:.4g}  ({verdict});  {result.search}: "
@@ -181,7 +200,8 @@ class IdentifyPane(BusyPane, Vertical):
             f"[b]{doc['model']}[/b]  model evaluation J = {doc['J']:.4g}  ({verdict});  {how};  "
             f"frequency RMS {100 * doc['frequency_rms']:.3g}%, mean MAC {doc['mean_mac']:.4f}")
         self.result = None
-        self.query_one("#send-to-control", Button).disabled = True
+        self.identified = (doc["model"], dict(doc["parameters"]))
+        self.query_one("#send-to-control", Button).disabled = False
         table = self.query_one("#trace-table", DataTable)
         table.clear(columns=True)
         for column in ("parameter", "value", "prior", "std. error", "identifiable", "unit"):
