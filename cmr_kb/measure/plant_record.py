@@ -128,7 +128,7 @@ class PlantRecord:
     def from_json(cls, text: str, fail: Callable[[str], Exception]) -> "PlantRecord":
         try:
             data = json.loads(text)
-        except ValueError as exc:
+        except json.JSONDecodeError as exc:
             raise fail(f"plant is not valid JSON ({exc.msg} at character {exc.pos})") from None
         return cls.from_mapping(data, fail)
 

@@ -110,7 +110,7 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
     force = np.asarray(force, dtype=float)
     coefs = [sensor_coefficients(sol, s, n) for s in plant.sensors]
     zeta = plant.spec.damping_ratio
-    modes = [(done, i) for done, i in enumerate(keep, start=1)]
+    modes = [(done, int(i)) for done, i in enumerate(keep, start=1)]
     if force_model == "zero-order-hold":
         out = _zoh_responses(sol.omega, b, coefs, zeta, force, fs, modes, progress)
     else:
