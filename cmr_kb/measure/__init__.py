@@ -14,11 +14,13 @@ from cmr_kb.measure.excitation import EXCITATIONS, add_noise, excitation
 
 _EXPORTS = {
     "ExtractedMode": "cmr_kb.measure.extraction",
+    "FORCE_MODELS": "cmr_kb.measure.simulate",
     "FRFData": "cmr_kb.measure.frf",
     "METHODS": "cmr_kb.measure.pipeline",
     "ModalExtraction": "cmr_kb.measure.extraction",
     "ModalPacket": "cmr_kb.measure.packet",
     "Plant": "cmr_kb.measure.plant",
+    "PlantRecord": "cmr_kb.measure.plant_record",
     "SAMPLES_PER_CYCLE": "cmr_kb.measure.pipeline",
     "SENSOR_KINDS": "cmr_kb.measure.plant",
     "StabilizationDiagram": "cmr_kb.measure.lscf",
@@ -56,7 +58,8 @@ if TYPE_CHECKING:
     from cmr_kb.measure.pipeline import (METHODS, SAMPLES_PER_CYCLE, modal_analysis, mode_count_warning,
                                          sample_rate_warning, simulate_test)
     from cmr_kb.measure.plant import SENSOR_KINDS, Plant, load_plant, make_plant
-    from cmr_kb.measure.simulate import TimeData, simulate_plant
+    from cmr_kb.measure.plant_record import PlantRecord
+    from cmr_kb.measure.simulate import FORCE_MODELS, TimeData, simulate_plant
 
 __all__ = sorted([*_EXPORTS, "EXCITATIONS", "add_noise", "excitation"])
 

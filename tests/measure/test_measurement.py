@@ -164,7 +164,8 @@ def test_driving_point_scaling_gives_mass_normalized_shapes(beams_kb):
     for i in range(3):
         shape = extraction.modes[i].shape
         sign = np.sign(shape @ true[i])
-        # Unit modal mass from the driving-point residue, to 5% of the shape's peak (measured: 0.3-3.8%).
+        # Unit modal mass from the driving-point residue, to 5% of the shape's peak (measured with the
+        # band-limited force: 0.39%, 0.056%, 0.009%; 0.3-3.8% when the simulation held the force).
         assert np.max(np.abs(sign * shape - true[i])) < 0.05 * np.abs(true[i]).max()
 
 
