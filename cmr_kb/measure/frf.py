@@ -33,6 +33,7 @@ import scipy.signal
 from numpy.lib.stride_tricks import sliding_window_view
 
 from cmr_kb.errors import ModelError
+from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
@@ -68,6 +69,8 @@ class FRFData:
         d [1/s], the decay rate the exponential window added to every pole (0 for Hann).
     transient : bool
         The force was a pulse (an impulse record), whatever the window.
+    plant : PlantRecord or None
+        The simulated plant the test came from, when known.
     """
 
     f: np.ndarray
@@ -80,6 +83,7 @@ class FRFData:
     window: str = "hann"
     window_decay: float = 0.0
     transient: bool = False
+    plant: PlantRecord | None = None
 
     @property
     def df(self) -> float:
@@ -172,7 +176,8 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
         coh = np.abs(S_fy) ** 2 / (S_ff * S_yy) if len(hits) > 1 else np.ones(S_fy.shape)
     freq = np.fft.rfftfreq(block, 1 / data.fs)
     return FRFData(freq, np.nan_to_num(H), np.nan_to_num(coh), data.sensors_x, data.sensor_kind,
-                   data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True)
+                   data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True,
+                   plant=data.plant)
 
 
 def fast_segment_length(target: int) -> int:
@@ -283,7 +288,7 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
         H = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
         coh = np.abs(S_fy) ** 2 / (S_ff * S_yy)
     return FRFData(freq, H, np.nan_to_num(coh), data.sensors_x, data.sensor_kind, data.excitation_x, estimator,
-                   window=window, transient=transient)
+                   window=window, transient=transient, plant=data.plant)
 
 
 def resolution_warning(df: float, frequency_hz: float, damping: float, transient: bool = False,
