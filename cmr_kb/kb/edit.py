@@ -11,24 +11,32 @@ two concurrent edits never lose one of the changes silently.
 from __future__ import annotations
 
 import fcntl
+import functools
+import inspect
+import json
+import math
 import os
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping, TypeVar
 
 import tomlkit
 from tomlkit.items import Table
 
 from cmr_kb.errors import KnowledgeFileError
 from cmr_kb.inputs import read_input_text
+from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.loader import parse_knowledge
-from cmr_kb.kb.paths import default_knowledge_path
+from cmr_kb.kb.paths import default_knowledge_path, shipped_knowledge_dir
 
 __all__ = [
     "EditResult",
+    "EditStep",
     "KnowledgeEditor",
+    "format_slot_value",
+    "is_shipped_knowledge",
     "parse_slot_assignment",
     "new_knowledge_text",
     "create_knowledge_file",
@@ -41,6 +49,9 @@ _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 #: Keys of a frame table that are not slots.
 _FRAME_KEYS = ("is_a", "doc")
+
+#: A value ``parse_slot_assignment`` reads as a bare word, not as TOML.
+_BARE_WORD = re.compile(r"[A-Za-z_][\w.-]*")
 
 _NEW_FILE = '''\
 # A model space R (see the README, "The knowledge file").
@@ -119,9 +130,58 @@ def parse_slot_assignment(text: str) -> tuple[str, Any]:
     try:
         return slot, tomllib.loads(f"value = {raw}")["value"]
     except tomllib.TOMLDecodeError:
-        if re.fullmatch(r"[A-Za-z_][\w.-]*", raw):
+        if _BARE_WORD.fullmatch(raw):
             return slot, raw
         raise KnowledgeFileError(f"{text!r}: VALUE is neither a TOML value nor a word") from None
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a TOML basic string
+    if isinstance(value, Mapping):
+        keys = (k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k) for k in value)
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in zip(keys, value.values())) + " }"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise KnowledgeFileError(f"a slot value of type {type(value).__name__} has no TOML form")
+
+
+def format_slot_value(value: Any) -> str:
+    """A slot value as the text :func:`parse_slot_assignment` reads back to the same value.
+
+    A string that is a plain word stays bare (``clamped``); any other value is
+    written as TOML (``8.3``, ``[0.5, 1.0]``, ``"two words"``, ``{ x = 0.5, mass = 0.1 }``).
+    """
+    value = _plain(value)
+    if isinstance(value, str) and _BARE_WORD.fullmatch(value) and not _is_toml(value):
+        return value
+    return _toml_value(value)
+
+
+def _is_toml(raw: str) -> bool:
+    try:
+        tomllib.loads(f"value = {raw}")
+    except tomllib.TOMLDecodeError:
+        return False
+    return True
+
+
+def is_shipped_knowledge(path: str | Path) -> bool:
+    """Whether ``path`` is a knowledge file shipped with cmr-kb (in the installed package or ``knowledge/``).
+
+    Such a file is opened read-only by the editors: an upgrade would overwrite it,
+    and the source checkout's copy is what every user gets.
+    """
+    resolved = Path(path).resolve()
+    return resolved.is_relative_to(_PACKAGE_DIR) or resolved.parent == shipped_knowledge_dir().resolve()
 
 
 def new_knowledge_text(name: str = "my_space") -> str:
@@ -156,6 +216,67 @@ def _plain(value: Any) -> Any:
     return value.unwrap() if hasattr(value, "unwrap") else value
 
 
+@dataclass(frozen=True)
+class _Snapshot:
+    """The editor's whole state between two edits."""
+
+    text: str
+    changes: tuple[dict[str, Any], ...]
+    actions: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class EditStep:
+    """One undoable edit of a :class:`KnowledgeEditor`.
+
+    Attributes
+    ----------
+    label : str
+        What the edit did, e.g. ``set ClFree: EI``.
+    before, after : _Snapshot
+        The file text (and the list of changes) before and after it.
+    """
+
+    label: str
+    before: _Snapshot
+    after: _Snapshot
+
+
+_Method = TypeVar("_Method", bound=Callable[..., None])
+
+
+def _undoable(describe: Callable[[dict[str, Any]], str]) -> Callable[[_Method], _Method]:
+    """Make an edit method one step of the undo history, all or nothing.
+
+    The state before the edit is kept; an edit that raises (or, with
+    ``check_each``, leaves a file that does not validate) is rolled back whole,
+    so a refused edit changes nothing, even one that had set some slots already.
+    """
+    def wrap(method: _Method) -> _Method:
+        signature = inspect.signature(method)
+
+        @functools.wraps(method)
+        def edit(self: "KnowledgeEditor", *args: Any, **kwargs: Any) -> None:
+            arguments = signature.bind(self, *args, **kwargs)
+            arguments.apply_defaults()
+            before = self._snapshot()
+            try:
+                method(self, *args, **kwargs)
+                if self.check_each:
+                    self._validate_edit()
+            except BaseException:
+                self._restore(before)
+                raise
+            self._undo.append(EditStep(describe(arguments.arguments), before, self._snapshot()))
+            self._redo.clear()
+        return edit  # type: ignore[return-value]
+    return wrap
+
+
+def _listed(keys: Iterable[str]) -> str:
+    return ", ".join(keys)
+
+
 class KnowledgeEditor:
     """Edits of one knowledge file, applied in memory and written by :meth:`save`.
 
@@ -164,11 +285,23 @@ class KnowledgeEditor:
     path : path
         The knowledge file.  Editing a shipped file inside the installed
         package is refused: copy it first with ``cmr-kb kb new --from default PATH``.
+    read_only : bool
+        Open any file, a shipped one too, for edits that :meth:`save` refuses
+        (:meth:`save_as` writes them to a new file).
+    check_each : bool
+        Validate the whole file after every edit and refuse (roll back) an edit
+        that leaves it invalid, so the edited text is always a valid model space
+        (the TUI's editor); without it only :meth:`save` validates (the CLI,
+        whose several edits are checked together).
+
+    Every edit is a step of an undo history (:meth:`undo`, :meth:`redo`).
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, read_only: bool = False, check_each: bool = False):
         self.path = Path(path)
-        if self.path.resolve().is_relative_to(_PACKAGE_DIR):
+        self.read_only = read_only
+        self.check_each = check_each
+        if not read_only and self.path.resolve().is_relative_to(_PACKAGE_DIR):
             raise KnowledgeFileError("is a knowledge file shipped inside the installed package; copy it first with "
                                      "`cmr-kb kb new --from default PATH` and edit the copy", self.path)
         self._original = read_input_text(self.path, "knowledge file", KnowledgeFileError)
@@ -176,6 +309,75 @@ class KnowledgeEditor:
         self._doc = tomlkit.parse(self._original)
         self.changes: list[dict[str, Any]] = []
         self.actions: list[str] = []
+        self._undo: list[EditStep] = []
+        self._redo: list[EditStep] = []
+
+    # -- the undo history -------------------------------------------------------------
+    def _snapshot(self) -> _Snapshot:
+        return _Snapshot(self.text(), tuple(self.changes), tuple(self.actions))
+
+    def _restore(self, snapshot: _Snapshot) -> None:
+        self._doc = tomlkit.parse(snapshot.text)
+        self.changes = list(snapshot.changes)
+        self.actions = list(snapshot.actions)
+
+    def _validate_edit(self) -> None:
+        try:
+            parse_knowledge(self.text(), self.path)
+        except KnowledgeFileError as exc:
+            for problem in exc.problems:
+                problem.message = f"edit refused: {problem.message}"
+            raise
+
+    @property
+    def can_undo(self) -> bool:
+        return bool(self._undo)
+
+    @property
+    def can_redo(self) -> bool:
+        return bool(self._redo)
+
+    @property
+    def history(self) -> list[str]:
+        """The labels of the edits that :meth:`undo` would take back, oldest first."""
+        return [step.label for step in self._undo]
+
+    def undo(self) -> str | None:
+        """Take back the last edit; returns its label, None when there is nothing to undo."""
+        if not self._undo:
+            return None
+        step = self._undo.pop()
+        self._restore(step.before)
+        self._redo.append(step)
+        return step.label
+
+    def redo(self) -> str | None:
+        """Apply again the last edit undone; returns its label, None when there is none."""
+        if not self._redo:
+            return None
+        step = self._redo.pop()
+        self._restore(step.after)
+        self._undo.append(step)
+        return step.label
+
+    @property
+    def modified(self) -> bool:
+        """Whether the edited text differs from the file as last read or saved."""
+        return self.text() != self._original
+
+    # -- reading the edited file --------------------------------------------------------
+    def knowledge(self) -> KnowledgeBase:
+        """The edited file as a validated knowledge base (raises KnowledgeFileError when invalid)."""
+        return parse_knowledge(self.text(), self.path)
+
+    def frame_names(self) -> list[str]:
+        """The frames of the edited file, in file order."""
+        return list(self._frames())
+
+    def own_values(self, name: str) -> dict[str, Any]:
+        """The slot values frame ``name`` sets itself, as written (not ``is_a``, ``doc``, ``parameters``)."""
+        return {key: _plain(value) for key, value in self._frame(name).items()
+                if key not in _FRAME_KEYS and key != "parameters"}
 
     # -- the frames table -------------------------------------------------------------
     def _frames(self) -> Table:
@@ -208,6 +410,7 @@ class KnowledgeEditor:
             raise KnowledgeFileError(f"'{key}' is not a slot; use `kb mv` for is_a and --doc for doc")
 
     # -- edits ------------------------------------------------------------------------
+    @_undoable(lambda a: f"add {a['name']} under {a['is_a']}")
     def add(self, name: str, is_a: str, doc: str | None = None,
             slots: Mapping[str, Any] | None = None) -> None:
         """Add frame ``name`` under ``is_a`` with its own slot values."""
@@ -232,6 +435,7 @@ class KnowledgeEditor:
             self._record(name, key, None, value)
         self.actions.append("add")
 
+    @_undoable(lambda a: f"set {a['name']}: " + _listed([*a["slots"], *(["doc"] if a["doc"] is not None else [])]))
     def set(self, name: str, slots: Mapping[str, Any], doc: str | None = None) -> None:
         """Set own slot values of frame ``name`` (and its doc)."""
         table = self._frame(name)
@@ -242,6 +446,7 @@ class KnowledgeEditor:
             self._assign(table, name, "doc", doc)
         self.actions.append("set")
 
+    @_undoable(lambda a: f"unset {a['name']}: " + _listed(a["slots"]))
     def unset(self, name: str, slots: Iterable[str]) -> None:
         """Remove own slot values of ``name``; it inherits them again."""
         table = self._frame(name)
@@ -253,6 +458,7 @@ class KnowledgeEditor:
             del table[key]
         self.actions.append("unset")
 
+    @_undoable(lambda a: f"remove {a['name']}")
     def remove(self, name: str, reparent: bool = False) -> None:
         """Remove frame ``name``; with ``reparent`` its children move to its parent."""
         table = self._frame(name)
@@ -270,6 +476,7 @@ class KnowledgeEditor:
         del self._frames()[name]
         self.actions.append("rm")
 
+    @_undoable(lambda a: f"move {a['name']} under {a['is_a']}")
     def move(self, name: str, is_a: str) -> None:
         """Re-parent frame ``name`` under ``is_a``."""
         table = self._frame(name)
@@ -277,6 +484,7 @@ class KnowledgeEditor:
         self._assign(table, name, "is_a", is_a)
         self.actions.append("mv")
 
+    @_undoable(lambda a: f"rename {a['old']} to {a['new']}")
     def rename(self, old: str, new: str) -> None:
         """Rename frame ``old`` to ``new`` and every ``is_a`` that names it."""
         self._frame(old)
@@ -304,6 +512,50 @@ class KnowledgeEditor:
         """The edited file's text."""
         return tomlkit.dumps(self._doc)
 
+    def _validated_text(self) -> str:
+        text = self.text()
+        try:
+            parse_knowledge(text, self.path)
+        except KnowledgeFileError as exc:
+            for problem in exc.problems:
+                problem.message = f"edit refused, the file is unchanged: {problem.message}"
+            raise
+        return text
+
+    def _result(self, path: Path, backup: Path | None) -> EditResult:
+        action = self.actions[-1] if len(set(self.actions)) == 1 else "+".join(self.actions)
+        return EditResult(path, action, list(self.changes), backup)
+
+    def save_as(self, path: str | Path) -> EditResult:
+        """Validate the edited file and write it to a new file ``path``, which the editor then edits.
+
+        An existing ``path`` is never overwritten, and a file inside the
+        installed package is refused; the undo history is kept.
+
+        Raises
+        ------
+        KnowledgeFileError
+            The edited file is not valid, ``path`` exists or its folder does not.
+        """
+        path = Path(path)
+        if path.resolve().is_relative_to(_PACKAGE_DIR):
+            raise KnowledgeFileError("is inside the installed package; save elsewhere", path)
+        text = self._validated_text()
+        if not path.parent.is_dir():
+            raise KnowledgeFileError(f"folder {path.parent} does not exist", path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            # A hard link appears whole or not at all, and never replaces an existing file.
+            os.link(tmp, path)
+        except FileExistsError:
+            raise KnowledgeFileError("exists already; saving to a new file never overwrites one", path) from None
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        self.path, self.read_only, self._original = path, False, text
+        return self._result(path, None)
+
     def save(self) -> EditResult:
         """Validate the whole edited file, then write it atomically with ``PATH.bak``.
 
@@ -312,15 +564,13 @@ class KnowledgeEditor:
         KnowledgeFileError
             The edited file is not valid (the problems name lines of the edited
             text; the file on disk is unchanged), or the file changed on disk
-            since it was read.
+            since it was read, or the editor is read-only.
         """
-        text = self.text()
-        try:
-            parse_knowledge(text, self.path)
-        except KnowledgeFileError as exc:
-            for problem in exc.problems:
-                problem.message = f"edit refused, the file is unchanged: {problem.message}"
-            raise
+        if self.read_only:
+            raise KnowledgeFileError("opened read-only: it is a shipped knowledge file; save the edits to a new "
+                                     "file instead, or copy it first with `cmr-kb kb new --from default PATH` "
+                                     "and edit the copy", self.path)
+        text = self._validated_text()
         backup = self.path.with_name(self.path.name + ".bak")
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         with self.path.open("rb") as locked:
@@ -343,8 +593,7 @@ class KnowledgeEditor:
             finally:
                 fcntl.flock(locked, fcntl.LOCK_UN)
         self._original = text
-        action = self.actions[-1] if len(set(self.actions)) == 1 else "+".join(self.actions)
-        return EditResult(self.path, action, list(self.changes), backup)
+        return self._result(self.path, backup)
 
 
 def edit_knowledge(path: str | Path, edit: Callable[[KnowledgeEditor], None]) -> EditResult:
