@@ -1,4 +1,4 @@
-"""The cmr-kb app: one tab per job (Net, Measure, Identify, Control, Rules, Loop)."""
+"""The cmr-kb app: one tab per job (Net, Measure, Identify, Control, Rules, Loop, Edit)."""
 
 from __future__ import annotations
 
@@ -7,11 +7,13 @@ from typing import Iterable
 from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Input, TabbedContent, TabPane
+from textual.widgets import Button, Footer, Header, Input, TabbedContent, TabPane
 
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
+from tui.busy import BusyPane
 from tui.control_view import ControlPane
+from tui.edit_view import EditDialog, EditPane, QuitDialog
 from tui.identify_view import IdentifyPane
 from tui.loop_view import LoopPane
 from tui.measure_view import MeasurePane
@@ -41,6 +43,7 @@ class CmrKbApp(App):
         ("c", "show_tab('control')", "Control"),
         ("r", "show_tab('rules')", "Rules"),
         ("l", "show_tab('loop')", "Loop"),
+        ("e", "show_tab('edit')", "Edit"),
         ("q", "quit", "Quit"),
         # An Input has no use for Escape: it hands the keys back to the tab.
         Binding("escape", "leave_field", "Leave field"),
@@ -68,11 +71,13 @@ class CmrKbApp(App):
                 yield RulesPane(self.kb)
             with TabPane("Loop", id="loop"):
                 yield LoopPane()
+            with TabPane("Edit", id="edit"):
+                yield EditPane(self.kb)
         yield Footer()
 
     # Focus starts on a widget that does not take letters, so the footer keys work at once.
     _FOCUS = {"net": "#net-tree", "measure": "#run-measure", "identify": "#run-search", "control": "#run-design",
-              "rules": "#run-rule-tests", "loop": "#run-loop"}
+              "rules": "#run-rule-tests", "loop": "#run-loop", "edit": "#edit-tree"}
 
     #: The app's own commands in the palette: (title, help, action).
     COMMANDS_OF_THE_APP = (
@@ -82,6 +87,7 @@ class CmrKbApp(App):
         ("Control tab", "design an output-feedback controller", "show_tab('control')"),
         ("Rules tab", "rule tests and the live monitor", "show_tab('rules')"),
         ("Loop tab", "the adaptive loop in time on a scenario", "show_tab('loop')"),
+        ("Edit tab", "author the knowledge file: frames, own slots, undo, lint, save", "show_tab('edit')"),
         ("Simulate a test", "run the Measure tab's test with its settings", "run('measure')"),
         ("Run the search", "identify the Identify tab's packet", "run('identify')"),
         ("Design the controller", "design with the Control tab's settings", "run('control')"),
@@ -124,6 +130,8 @@ class CmrKbApp(App):
         # The footer offers Escape only where it does something: in a text field.
         if action == "leave_field":
             return isinstance(self.focused, Input)
+        if isinstance(self.screen, (EditDialog, QuitDialog)) and action in ("show_tab", "run", "quit"):
+            return False  # the Edit tab's dialogs answer first
         return True
 
     def action_leave_field(self) -> None:
@@ -164,9 +172,47 @@ class CmrKbApp(App):
         for title, help_text, action in self.COMMANDS_OF_THE_APP:
             yield SystemCommand(title, help_text, lambda action=action: self.run_action(action))
 
-    def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
+    async def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
+        if event.pane.id != "edit":
+            await self.use_knowledge(self.query_one(EditPane).kb)
         # Keys go where the user expects after switching: the tree, or the packet path.
         self._focus_tab(event.pane.id or "")
+
+    async def on_edit_pane_knowledge_changed(self, message: EditPane.KnowledgeChanged) -> None:
+        await self.use_knowledge(message.kb)
+
+    async def use_knowledge(self, kb: KnowledgeBase) -> None:
+        """Rebuild the Net, Measure, Identify and Control tabs on ``kb`` (the Edit tab's edited knowledge).
+
+        A tab whose worker is running keeps the knowledge it has until the next tab switch.
+        """
+        net = DiscriminationNet.from_knowledge(kb)
+        rebuild = (("net", NetPane, lambda old: NetPane(kb, net)),
+                   ("measure", MeasurePane, lambda old: MeasurePane(kb)),
+                   ("identify", IdentifyPane, lambda old: IdentifyPane(kb, net, old.packet)),
+                   ("control", ControlPane, lambda old: ControlPane(kb)))
+        for tab, pane_class, make in rebuild:
+            old = self.query_one(pane_class)
+            if old.kb is kb or (isinstance(old, BusyPane) and old.query_one(old.BUTTON, Button).disabled):
+                continue
+            await old.remove()
+            await self.query_one(f"#{tab}", TabPane).mount(make(old))
+        self.kb, self.net = kb, net
+        edited = self.query_one(EditPane).modified
+        self.sub_title = str(kb.path or kb.header.name) + ("  (edited, not saved)" if edited else "")
+
+    async def action_quit(self) -> None:
+        """Quit; with unsaved edits on the Edit tab, ask first: save and quit, quit, or stay."""
+        pane = self.query_one(EditPane)
+        if not pane.modified:
+            self.exit()
+            return
+
+        def answer(quit_: bool | None) -> None:
+            if quit_:
+                self.exit()
+
+        self.push_screen(QuitDialog(pane), answer)
 
 
 def run_app(kb: KnowledgeBase, packet: ModalPacket | None = None) -> None:
