@@ -186,6 +186,8 @@ class CmrKbApp(App):
 
         A tab whose worker is running keeps the knowledge it has until the next tab switch.
         """
+        if kb is self.kb:
+            return
         net = DiscriminationNet.from_knowledge(kb)
         rebuild = (("net", NetPane, lambda old: NetPane(kb, net)),
                    ("measure", MeasurePane, lambda old: MeasurePane(kb)),
@@ -197,7 +199,8 @@ class CmrKbApp(App):
                 continue
             await old.remove()
             await self.query_one(f"#{tab}", TabPane).mount(make(old))
-        self.kb, self.net = kb, net
+        if all(self.query_one(pane_class).kb is kb for _tab, pane_class, _make in rebuild):
+            self.kb, self.net = kb, net
         edited = self.query_one(EditPane).modified
         self.sub_title = str(kb.path or kb.header.name) + ("  (edited, not saved)" if edited else "")
 

@@ -184,12 +184,12 @@ class EditPane(Horizontal):
         margin: 0 1 0 0; }
     EditPane #edit-file Button { margin: 1 0 0 1; }
     EditPane #lint-panel { height: 8; border: round $accent; }
-    EditPane #edit-form { height: 1fr; margin-top: 1; }
+    EditPane #edit-form { height: 1fr; margin-top: 1; overflow-y: auto; }
     EditPane .slot-row { height: auto; }
     EditPane .slot-label { width: 20; }
-    EditPane .slot-input { width: 32; height: 1; border: none; padding: 0 1; }
-    EditPane .slot-input:focus { background: $accent 40%; }
-    EditPane .slot-origin { width: 16; padding: 0 1; }
+    EditPane .slot-input { width: 28; height: 1; border: none; padding: 0 1; }
+    EditPane .slot-input:focus { border: none; background: $accent 40%; }
+    EditPane .slot-origin { width: 15; padding: 0 1; }
     EditPane .slot-message { width: 1fr; }
     """
 
@@ -201,6 +201,9 @@ class EditPane(Horizontal):
         Binding("f2", "rename_frame", "Rename", show=False),
         Binding("p", "move_frame", "Re-parent", show=False),
         Binding("x", "remove_frame", "Remove", show=False),
+        # In the form, up and down go from field to field (an Input has no use for them).
+        Binding("down", "next_field(1)", "Next field", show=False),
+        Binding("up", "next_field(-1)", "Previous field", show=False),
     ]
 
     class KnowledgeChanged(Message):
@@ -219,6 +222,8 @@ class EditPane(Horizontal):
         #: The lint runs when the tab is first shown, not for every start of the app.
         self._lint_pending = True
         self.lint_report: LintReport | None = None
+        #: The undo history when the file was last saved.
+        self._saved_history: list[str] = []
         #: What each field showed when the frame was shown, to tell an edit from a visit.
         self._shown: dict[str, str] = {}
 
@@ -240,7 +245,9 @@ class EditPane(Horizontal):
                     button.can_focus = False
                     yield button
             yield Static("", id="edit-frame-header")
-            with VerticalScroll(id="edit-form"):
+            # A Vertical that scrolls, not a VerticalScroll: that one would take up and down
+            # for scrolling, which here go from field to field.
+            with Vertical(id="edit-form"):
                 for slot in FIELDS:
                     unit = SLOT_UNITS.get(slot, "")
                     with Horizontal(classes="slot-row"):
@@ -280,12 +287,18 @@ class EditPane(Horizontal):
             self._status(Text(str(exc), style="red"))
             return str(exc)
         self.editor, self.kb = editor, kb
+        self._saved_history = []
         self._refresh(self.kb.root, reparse=False)
         return None
 
     def unsaved_edits(self) -> list[str]:
-        """Labels of the edits made since the last save (the undo history), for the quit prompt."""
-        return self.editor.history if self.editor is not None else []
+        """Labels of the edits made since the last save, for the quit prompt."""
+        if self.editor is None:
+            return []
+        history, saved = self.editor.history, self._saved_history
+        if history[:len(saved)] == saved:
+            return history[len(saved):]
+        return ["(edits saved before were undone)", *history]
 
     @property
     def modified(self) -> bool:
@@ -393,6 +406,14 @@ class EditPane(Horizontal):
             self.query_one(f"#message-{slot}", Static).update("")
 
     # -- field edits --------------------------------------------------------------------
+    def action_next_field(self, step: int) -> None:
+        focused = self.app.focused
+        if isinstance(focused, Input) and focused.name in FIELDS:
+            index = (FIELDS.index(focused.name) + step) % len(FIELDS)
+            field = self.query_one(f"#field-{FIELDS[index]}", Input)
+            field.focus()
+            field.scroll_visible()
+
     def on_input_submitted(self, event: Input.Submitted) -> None:
         if event.input.id == "edit-path":
             event.stop()
@@ -461,10 +482,10 @@ class EditPane(Horizontal):
             editor.add(name, values["parent"].strip(), values["doc"].strip() or None, slots)
             return name
 
-        self._dialog(f"Add a frame under {self.frame}", [
+        self._dialog("Add a frame", [
             ("name", "name", Input(placeholder="NewFrame", id="add-name")),
             ("parent", "is_a (parent)", Input(value=self.frame, id="add-parent")),
-            ("slots", "its own slots: SLOT=VALUE; SLOT=VALUE (at least the characteristic that tells it apart)",
+            ("slots", "its own slots, SLOT=VALUE; SLOT=VALUE: at least what tells it from its parent",
              Input(placeholder="tip_mass=0.2", id="add-slots")),
             ("doc", "doc", Input(placeholder="what the model is", id="add-doc")),
         ], apply)
@@ -551,6 +572,7 @@ class EditPane(Horizontal):
             result = self.editor.save()
         except CmrKbError as exc:
             return str(exc)
+        self._saved_history = self.editor.history
         self._refresh()
         self._status(self._describe_state(f"previous version kept as {result.backup}"))
         self.post_message(self.KnowledgeChanged(self.kb))
@@ -569,6 +591,7 @@ class EditPane(Horizontal):
         except CmrKbError as exc:
             self._status(self._describe_state(), str(exc))
             return
+        self._saved_history = self.editor.history
         self._refresh()
         self.post_message(self.KnowledgeChanged(self.kb))
 

@@ -208,11 +208,18 @@ def test_quit_with_unsaved_edits_asks(copy):
         async with app.run_test(size=SIZE) as pilot:
             await open_edit_tab(app, pilot, "ClMass")
             await type_into(pilot, app, "#field-tip_mass", "0.05")
-            app.query_one("#edit-tree").focus()
+            await pilot.press("ctrl+s")
+            await pilot.pause()
+            # up and down go from field to field: five down from tip_mass is damping_ratio
+            await pilot.press("down", "down", "down", "down", "down", "up", "down")
+            assert app.focused.id == "field-damping_ratio"
+            await pilot.press("ctrl+u", *"0.02", "enter")
+            await pilot.press("escape")  # out of the field: q is a key again, not text
             await pilot.press("q")
             await pilot.pause()
             assert isinstance(app.screen, QuitDialog)
-            assert "set ClMass: tip_mass" in shown(app.screen.query_one("#dialog-title"))
+            unsaved = shown(app.screen.query_one("#dialog-title"))
+            assert "set ClMass: damping_ratio" in unsaved and "tip_mass" not in unsaved
             await pilot.press("q")  # the dialog answers first: no second dialog, no quit
             await pilot.click("#quit-cancel")
             await pilot.pause()
@@ -225,6 +232,7 @@ def test_quit_with_unsaved_edits_asks(copy):
 
     asyncio.run(scenario())
     assert load_knowledge(copy).slot_values("ClMass")["tip_mass"] == 0.05
+    assert load_knowledge(copy).slot_values("ClMass")["damping_ratio"] == 0.02
     assert comments(copy.read_text()) == comments(original)
 
     async def discard():
