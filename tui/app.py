@@ -207,6 +207,7 @@ class CmrKbApp(App):
     async def action_quit(self) -> None:
         """Quit; with unsaved edits on the Edit tab, ask first: save and quit, quit, or stay."""
         pane = self.query_one(EditPane)
+        pane.apply_pending()  # a value typed and not yet applied counts as an edit
         if not pane.modified:
             self.exit()
             return

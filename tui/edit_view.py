@@ -316,7 +316,7 @@ class EditPane(Horizontal):
             return Text("")
         text = Text(str(editor.path), style="bold")
         if editor.read_only:
-            text.append("  read-only: a shipped file; Save as a new file (path above), or copy it with "
+            text.append("  read-only: a shipped file; Save as a new file (the path box below), or copy it with "
                         "`cmr-kb kb new --from default PATH`", style="yellow")
         text.append("\n")
         text.append(*(("modified, not saved", "yellow") if editor.modified else ("saved",)))
@@ -427,6 +427,13 @@ class EditPane(Horizontal):
         name = event.input.name
         if name in FIELDS and event.input.value != self._shown.get(name):
             self.apply_field(name, event.input.value)
+
+    def apply_pending(self) -> bool:
+        """Apply what was typed in the focused field and not yet applied; False when it was refused."""
+        focused = self.app.focused
+        if isinstance(focused, Input) and focused.name in FIELDS and focused.value != self._shown.get(focused.name):
+            return self.apply_field(focused.name, focused.value)
+        return True
 
     def apply_field(self, slot: str, text: str) -> bool:
         """Set (or, when empty, unset) slot ``slot`` of the current frame; returns whether it was taken."""
@@ -560,6 +567,9 @@ class EditPane(Horizontal):
         self._status(self._describe_state(f"{verb}: {label}"))
 
     def action_save(self) -> None:
+        if not self.apply_pending():
+            self._status(self._describe_state(), "Not saved: a value typed in the form was refused (see beside it).")
+            return
         error = self.save()
         if error is not None:
             self._status(self._describe_state(), error)
@@ -633,7 +643,10 @@ class EditPane(Horizontal):
             report: LintReport | str = lint_knowledge(kb)
         except Exception as exc:  # noqa: BLE001 - a lint failure is shown in its panel, the editor goes on
             report = f"{type(exc).__name__}: {exc}" if not isinstance(exc, CmrKbError) else str(exc)
-        self.app.call_from_thread(self._show_lint, report, generation)
+        try:
+            self.app.call_from_thread(self._show_lint, report, generation)
+        except RuntimeError:
+            pass  # the app has closed meanwhile: there is no panel to show it in
 
     def _show_lint(self, report: LintReport | str, generation: int) -> None:
         if generation != self._lint_generation:

@@ -239,10 +239,11 @@ def test_quit_with_unsaved_edits_asks(copy):
         app = CmrKbApp(load_knowledge(copy))
         async with app.run_test(size=SIZE) as pilot:
             await open_edit_tab(app, pilot, "ClMass")
-            await type_into(pilot, app, "#field-tip_mass", "0.07")
-            app.query_one("#edit-tree").focus()
-            await pilot.press("q")
+            app.query_one("#field-tip_mass").focus()
+            await pilot.press("ctrl+u", *"0.07")  # typed, not applied: quitting still asks
+            await pilot.press("ctrl+q")
             await pilot.pause()
+            assert "set ClMass: tip_mass" in shown(app.screen.query_one("#dialog-title"))
             await pilot.click("#quit-discard")
             await pilot.pause()
 
@@ -301,3 +302,18 @@ def test_other_tabs_use_the_edited_knowledge(copy):
             assert app.kb.slot_values("ClMassXL")["tip_mass"] == 0.25
 
     asyncio.run(scenario())
+
+
+def test_save_takes_the_value_typed_in_the_field(copy):
+    async def scenario():
+        app = CmrKbApp(load_knowledge(copy))
+        async with app.run_test(size=SIZE) as pilot:
+            await open_edit_tab(app, pilot, "ClSprg")
+            app.query_one("#field-EI").focus()
+            await pilot.press(*"8.25", "ctrl+s")  # no Enter
+            await pilot.pause()
+            assert "saved" in shown(app.query_one("#edit-status"))
+
+    asyncio.run(scenario())
+    kb = load_knowledge(copy)
+    assert kb.effective_slots("ClSprg")["EI"].value == 8.25 and kb.effective_slots("ClSprg")["EI"].origin == "ClSprg"
