@@ -316,8 +316,7 @@ class EditPane(Horizontal):
             return Text("")
         text = Text(str(editor.path), style="bold")
         if editor.read_only:
-            text.append("  read-only: a shipped file; Save as a new file (the path box below), or copy it with "
-                        "`cmr-kb kb new --from default PATH`", style="yellow")
+            text.append("  read-only (a shipped file): Save as a new file, path box below", style="yellow")
         text.append("\n")
         text.append(*(("modified, not saved", "yellow") if editor.modified else ("saved",)))
         if editor.history:

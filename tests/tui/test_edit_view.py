@@ -241,7 +241,8 @@ def test_quit_with_unsaved_edits_asks(copy):
             await open_edit_tab(app, pilot, "ClMass")
             app.query_one("#field-tip_mass").focus()
             await pilot.press("ctrl+u", *"0.07")  # typed, not applied: quitting still asks
-            await pilot.press("ctrl+q")
+            # the app's quit (ctrl+q on textual 8, ctrl+c on 0.86), with the focus in the field
+            await app.run_action("quit")
             await pilot.pause()
             assert "set ClMass: tip_mass" in shown(app.screen.query_one("#dialog-title"))
             await pilot.click("#quit-discard")
