@@ -32,7 +32,7 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
     async def scenario():
         app = CmrKbApp(load_knowledge(default_knowledge_path()))
         async with app.run_test(size=(120, 40)) as pilot:
-            await pilot.press("a")
+            await pilot.press("g")
             await pilot.pause()
             assert app.focused is app.query_one("#run-campaign")
             app.query_one("#campaign-path").value = str(spec)

@@ -15,9 +15,9 @@ from cmr_kb.control import design_controller
 from cmr_kb.identify import identify_cycle
 from cmr_kb.measure import ModalPacket, load_packet, write_packet
 from cmr_kb.structures import modal_response, spec_for_frame
-from tui import CmrKbApp
-from tui.control_view import ControlPane
-from tui.identify_view import IdentifyPane
+from cmr_kb_tui import CmrKbApp
+from cmr_kb_tui.control_view import ControlPane
+from cmr_kb_tui.identify_view import IdentifyPane
 
 
 def test_design_for_it_hands_the_identified_parameters(tmp_path, beams_kb):
