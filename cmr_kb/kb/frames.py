@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from cmr_kb.errors import UnknownFrameError
+from cmr_kb.kb.rulespec import RuleSpec
 from cmr_kb.kb.schema import KnowledgeHeader, MonitoringSettings, ParameterBounds
 
 __all__ = ["Frame", "SlotValue", "KnowledgeBase", "InheritanceCount"]
@@ -88,6 +89,8 @@ class KnowledgeBase:
     monitoring: MonitoringSettings = field(default_factory=MonitoringSettings)
     #: ``[parameters]`` tables: None -> the file's top-level table, frame name -> its own table.
     parameter_tables: dict[str | None, dict[str, ParameterBounds]] = field(default_factory=dict)
+    #: The declarative monitoring rules of the file's ``[[rules]]`` tables, in file order.
+    rules: tuple[RuleSpec, ...] = ()
     _children: dict[str, list[str]] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:

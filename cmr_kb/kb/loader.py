@@ -20,6 +20,7 @@ from pydantic import BaseModel, ValidationError
 from cmr_kb.errors import KnowledgeFileError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text
 from cmr_kb.kb.frames import Frame, KnowledgeBase
+from cmr_kb.kb.rulespec import RuleSpec, parse_rule_tables
 from cmr_kb.kb.schema import (
     FrameSlots,
     KnowledgeHeader,
@@ -34,7 +35,7 @@ __all__ = ["load_knowledge", "parse_knowledge", "check_knowledge", "REQUIRED_MOD
 #: Slots every candidate model must have, own or inherited.
 REQUIRED_MODEL_SLOTS = ("length", "EI", "rhoA", "elements", "sensors_x")
 
-_TOP_LEVEL = ("knowledge", "frames", "monitoring", "parameters")
+_TOP_LEVEL = ("knowledge", "frames", "monitoring", "parameters", "rules")
 
 
 def load_knowledge(path: str | Path) -> KnowledgeBase:
@@ -118,13 +119,21 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
             values = slots.model_dump(exclude_none=True, exclude={"is_a", "doc"})
             frames[name] = Frame(name, slots.is_a, values, slots.doc or "", index.line_of(("frames", name)))
 
+    rules: list[RuleSpec] = []
+    if "rules" in data and header is not None:
+        slots = [s for group in header.characteristic_groups for s in group]
+        rules = parse_rule_tables(data["rules"], text, where, slots, list(raw_frames or {}),
+                                  lambda message, line: problems.append(Problem(message, where,
+                                                                                line or index.line_of(("rules",)) or 1)))
+
     if problems or header is None:
         raise KnowledgeFileError(problems)
 
     _check_structure(frames, problem)
     if problems:
         raise KnowledgeFileError(problems)
-    kb = KnowledgeBase(header, frames, Path(path) if path is not None else None, monitoring, parameter_tables)
+    kb = KnowledgeBase(header, frames, Path(path) if path is not None else None, monitoring, parameter_tables,
+                       tuple(rules))
     _check_models(kb, problem)
     _check_parameters(kb, problem)
     if problems:

@@ -245,6 +245,10 @@ class MonitoringSettings(_Closed):
         packets in a row, with h within tolerance, the parameters have drifted
         within the same form, and parameter identification (not a model search)
         runs, then a redesign.
+    change_window : float
+        The time window [s] over which the ``Changes`` fact counts changes of the identified
+        model and of each characteristic slot (for declarative rules such as "the tip support
+        comes and goes more than N times in a minute").
     """
 
     tolerance: Positive = 2.0
@@ -258,6 +262,7 @@ class MonitoringSettings(_Closed):
     min_modes: Annotated[int, Field(ge=1, le=50)] = 2
     outside_model_space: Literal["keep", "best"] = "keep"
     frequency_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 0.1
+    change_window: Positive = 60.0
 
     @model_validator(mode="after")
     def _outliers_beyond_tolerance(self) -> "MonitoringSettings":

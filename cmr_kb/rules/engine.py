@@ -14,14 +14,14 @@ from typing import Any
 
 from cmr_kb.errors import RuleLoopError
 from cmr_kb.rules.compat import import_experta
-from cmr_kb.rules.facts import (Controller, Design, Drift, Identification, Packet, Pending, Request, Settings,
+from cmr_kb.rules.facts import (Controller, Design, Drift, Hold, Identification, Packet, Pending, Request, Settings,
                                 Tracker)
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 
 experta = import_experta()
 AS, MATCH, NOT, TEST, Rule, P = experta.AS, experta.MATCH, experta.NOT, experta.TEST, experta.Rule, experta.P
 
-__all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT"]
+__all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT", "rule_names"]
 
 DEFAULT_STEP_LIMIT = 200
 
@@ -196,7 +196,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     # -- rules ---------------------------------------------------------------------------
     @Rule(AS.pending << Pending(model=MATCH.model), Packet(t=MATCH.t), Controller(since=MATCH.since),
-          Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), salience=50)
+          Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), NOT(Hold()), salience=50)
     def swap_when_dwell_elapsed(self, pending, model, t, since, dwell_time):
         """The dwell time since the last swap has passed, so the controller designed meanwhile goes in."""
         self.retract(pending)
@@ -385,7 +385,8 @@ class MonitorRules(experta.KnowledgeEngine):
         self.decide("swap_controller", model=model, instability=True)
 
     @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
-          Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), salience=12)
+          Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), NOT(Hold()),
+          salience=12)
     def swap_controller(self, design, model, t, since, dwell_time):
         """A stable controller for the identified model is ready and the dwell time has passed: swap."""
         self.retract(design)
@@ -395,7 +396,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
           Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_not_elapsed),
-          salience=12)
+          NOT(Hold()), salience=12)
     def defer_swap_for_dwell(self, design, model, t, since, dwell_time):
         """The last swap was less than the dwell time ago and nothing is unstable: the new
         controller waits, so switching does not chatter."""
@@ -404,7 +405,28 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Pending(model=model))
         self.decide("defer_swap", model=model, wait_s=dwell_time - (t - since), replaced=replaced)
 
+    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model),
+          Hold(rule=MATCH.hold), salience=13)
+    def hold_swap_for_rule(self, design, model, hold):
+        """A rule of the knowledge file holds controller swaps: the controller designed for the
+        identified model waits as pending until the hold is released (instability is not held)."""
+        self.retract(design)
+        replaced = self._drop_pending()
+        self.declare(Pending(model=model))
+        self.decide("hold_swap", model=model, held_by=hold, replaced=replaced)
 
-RULE_NAMES = tuple(name for name, value in vars(MonitorRules).items() if isinstance(value, Rule))
+
+def rule_names(engine_class: type = MonitorRules) -> tuple[str, ...]:
+    """The rules of ``engine_class``: the built-in ones in definition order, then those a
+    subclass adds (the declarative rules of a knowledge file, in file order)."""
+    names: dict[str, None] = {}
+    for cls in reversed(engine_class.__mro__):
+        for name, value in vars(cls).items():
+            if isinstance(value, Rule):
+                names[name] = None
+    return tuple(names)
+
+
+RULE_NAMES = rule_names(MonitorRules)
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())

@@ -12,7 +12,7 @@ experta = import_experta()
 Fact = experta.Fact
 
 __all__ = ["Settings", "Tracker", "Controller", "Packet", "Drift", "Request", "Identification", "Design", "Pending",
-           "FACT_TYPES", "settings_fact"]
+           "Changes", "Hold", "FACT_TYPES", "settings_fact", "no_changes"]
 
 
 class Settings(Fact):
@@ -61,8 +61,24 @@ class Pending(Fact):
     design replaces it, and packets are judged against it (the model that will be in use)."""
 
 
+class Changes(Fact):
+    """Changes of the identified structure within the last ``change_window`` seconds: ``model``
+    (identifications that returned another model than the one before), and one count per slot
+    of the file's distinguishing characteristics (``right``: how often the tip condition changed).
+    A declarative rule counts with it how often something comes and goes."""
+
+
+class Hold(Fact):
+    """A declarative ``hold_swap`` rule holds controller swaps while its conditions hold: ``rule``."""
+
+
 FACT_TYPES = {cls.__name__: cls for cls in (Settings, Tracker, Controller, Packet, Drift, Request, Identification,
-                                            Design, Pending)}
+                                            Design, Pending, Changes, Hold)}
+
+
+def no_changes(characteristic_slots) -> Changes:
+    """The Changes fact before any identification: every count 0."""
+    return Changes(model=0, **{slot: 0 for slot in characteristic_slots})
 
 
 def settings_fact(monitoring) -> Settings:
@@ -70,4 +86,5 @@ def settings_fact(monitoring) -> Settings:
     m = monitoring
     return Settings(tolerance=m.tolerance, persistence=m.persistence, hysteresis=m.hysteresis,
                     dwell_time=m.dwell_time, outlier_bound=m.outlier_bound, probe_after=m.probe_after,
-                    outside_model_space=m.outside_model_space, frequency_tolerance=m.frequency_tolerance)
+                    outside_model_space=m.outside_model_space, frequency_tolerance=m.frequency_tolerance,
+                    change_window=m.change_window)

@@ -23,12 +23,17 @@ from cmr_kb.errors import CmrKbError, PacketError
 from cmr_kb.identify import ModelEvaluator, frequency_residual, identify_model, identify_parameters
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, packet_from_mapping
-from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision, MonitorRules
+from cmr_kb.rules.declarative import engine_class_for
+from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision
 from cmr_kb.rules.eventlog import EventLog
-from cmr_kb.rules.facts import Controller, Drift, Identification, Packet, Pending, Request, Tracker, settings_fact
+from cmr_kb.rules.facts import (Changes, Controller, Drift, Identification, Packet, Pending, Request, Tracker,
+                                no_changes, settings_fact)
 from cmr_kb.rules.facts import Design as DesignFact
 
 __all__ = ["Monitor", "ControllerInUse", "monitoring_criterion"]
+
+#: The value a model takes for a slot no frame sets (an end is free, a point load 0).
+_UNSET: dict[str, Any] = {"left": "free", "right": "free", "tip_mass": 0.0, "tip_inertia": 0.0}
 
 
 @dataclass
@@ -93,8 +98,13 @@ class Monitor:
         self.seq = 0
         self.identifications = 0
         self.swaps = 0
-        self.engine = MonitorRules()
+        # The built-in rules and the knowledge file's [[rules]].
+        self.engine = engine_class_for(kb)()
         self.engine.reset()
+        self._change_slots = [slot for group in kb.header.characteristic_groups for slot in group]
+        self._changes: list[tuple[float, frozenset[str]]] = []  # (t, what changed) per identified change
+        self._last_identified = model
+        self.engine.declare(no_changes(self._change_slots))
         self.engine.declare(settings_fact(self.settings))
         self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False, drifting=0))
         self.engine.declare(Controller(model=model, since=-1e300))
@@ -143,6 +153,7 @@ class Monitor:
             self._last_packet = packet
             for request in [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] == "probe"]:
                 self.engine.retract(request)  # good data again: the probe request is answered
+        self._count_changes(t)
         first = len(self.engine.decisions)
         first_fired = len(self.engine.fired)
         self._logged = first
@@ -218,12 +229,38 @@ class Monitor:
         pending = self.pending is not None and model == self.pending.model and \
             self._close(found, self.pending.parameters)
         self.identifications += 1
+        self._record_change(model, match, t)
         self.log.write("identification", t=t, model=model, J=J, match=match, evaluations=evaluations,
                        models_in_space=models_in_space, parameters=found)
         cached = self._cached(model, found)
         self.engine.declare(Identification(model=model, J=J, match=match, cached=cached is not None, t=t,
                                            differs_from_in_use=not in_use, differs_from_pending=not pending,
                                            current_unstable=self._current_unstable(model, found)))
+
+    def _record_change(self, model: str, match: bool, t: float) -> None:
+        """Note an identification within epsilon that returned another model than the last one,
+        with the characteristic slots whose values differ (what came or went)."""
+        if not match or model == self._last_identified:
+            return
+        before, after = self.kb.slot_values(self._last_identified), self.kb.slot_values(model)
+        # An unset end is free and an unset tip mass 0: compare the values a model takes.
+        changed = {slot for slot in self._change_slots
+                   if before.get(slot, _UNSET.get(slot)) != after.get(slot, _UNSET.get(slot))}
+        self._changes.append((t, frozenset({"model", *changed})))
+        self._last_identified = model
+        self._count_changes(t)
+
+    def _count_changes(self, t: float) -> None:
+        """Bring the Changes fact to the counts within the change window before ``t`` (a new
+        fact only when a count changes, so rules reading it fire on changes only)."""
+        window = self.settings.change_window
+        self._changes = [(when, what) for when, what in self._changes if t - when < window]
+        counts = {key: sum(key in what for _, what in self._changes) for key in ("model", *self._change_slots)}
+        fact = self._fact(Changes)
+        if fact is None:
+            self.engine.declare(Changes(**counts))
+        elif any(fact.get(k) != v for k, v in counts.items()):
+            self.engine.modify(fact, **counts)
 
     def _parameters_for(self, model: str) -> dict[str, float]:
         """The parameter set last identified for ``model`` (else the controller's in use)."""

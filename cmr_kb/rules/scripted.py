@@ -14,7 +14,8 @@ A rule test is a TOML file::
     outside_model_space = "best"
 
     [[facts]]                   # facts declared before the packets (rules mode)
-    type = "Tracker"            # Settings, Tracker, Controller, Identification, Design, Pending, Request
+    type = "Tracker"            # Settings, Tracker, Controller, Identification, Design, Pending, Request,
+                                # Changes, Hold
     suspect = 2
 
     [[packets]]                 # rules mode: h (and optionally status, reason, t)
@@ -50,8 +51,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from cmr_kb.errors import InputFormatError, KnowledgeFileError
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, MonitorRules
-from cmr_kb.rules.facts import FACT_TYPES, Controller, Drift, Packet, Tracker, settings_fact
+from cmr_kb.kb.rulespec import FACT_FIELDS
+from cmr_kb.rules.declarative import engine_class_for
+from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, rule_names
+from cmr_kb.rules.facts import FACT_TYPES, Controller, Drift, Packet, Tracker, no_changes, settings_fact
 from cmr_kb.rules.monitor import Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
 
@@ -110,13 +113,14 @@ class RuleTestResult:
     failures: list[str] = field(default_factory=list)
     fired: list[str] = field(default_factory=list)
     decisions: list[str] = field(default_factory=list)
+    #: Every rule of the engine the test ran (the built-in ones and its knowledge file's [[rules]]).
+    rules: tuple[str, ...] = RULE_NAMES
 
 
-#: Fact fields the rules use as numbers, and as flags.
-_NUMBER_FIELDS = {"t", "since", "h", "J", "seq", "suspect", "bad", "outlier", "drifting", "residual", "tolerance",
-                  "persistence", "hysteresis", "dwell_time", "outlier_bound", "probe_after", "frequency_tolerance"}
-_FLAG_FIELDS = {"identifying", "match", "cached", "ok", "stable", "current_unstable", "differs_from_in_use",
-                "differs_from_pending", "warning"}
+#: Fact fields the rules use as numbers, and as flags (Changes counts are numbers too).
+_NUMBER_FIELDS = {f for fact, fields in FACT_FIELDS.items() if fact != "Changes"
+                  for f, kind in fields.items() if kind == "number"}
+_FLAG_FIELDS = {f for fields in FACT_FIELDS.values() for f, kind in fields.items() if kind == "flag"} | {"warning"}
 
 
 def load_rule_test(path: str | Path) -> RuleTest:
@@ -132,14 +136,13 @@ def load_rule_test(path: str | Path) -> RuleTest:
             # The rules compare these fields as numbers and flags; a string there would
             # reach a rule's test as a TypeError.
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if fact["type"] == "Changes" and key != "type" and not number:
+                raise InputFormatError(f"facts[{i}].{key} must be a number, not {value!r}", path,
+                                       lines.line_of(("facts",)))
             if (key in _NUMBER_FIELDS and not number) or (key in _FLAG_FIELDS and not isinstance(value, bool)):
                 kind = "a number" if key in _NUMBER_FIELDS else "true or false"
                 raise InputFormatError(f"facts[{i}].{key} must be {kind}, not {value!r}", path,
                                        lines.line_of(("facts",)))
-    for name in (test.expect.fired or []) + test.expect.not_fired:
-        if name not in RULE_NAMES:
-            raise InputFormatError(f"expect: unknown rule '{name}' (rules: {', '.join(RULE_NAMES)})", path,
-                                   lines.line_of(("expect",)))
     for i, p in enumerate(test.packets):
         if test.mode == "rules" and p.h is None and p.status == "ok":
             raise InputFormatError(f"packets[{i}]: a rules-mode packet needs h", path, lines.line_of(("packets",)))
@@ -162,13 +165,15 @@ def _knowledge(test: RuleTest, path: Path):
 
 
 def _run_rules(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
-    engine = MonitorRules()
+    engine = engine_class_for(kb)()
     engine.reset()
     given = {f["type"] for f in test.facts}
     if "Settings" not in given:
         engine.declare(settings_fact(kb.monitoring))
+    slots = [s for group in kb.header.characteristic_groups for s in group]
     defaults = {"Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False, drifting=0),
-                "Controller": dict(model=test.model, since=-1e300)}
+                "Controller": dict(model=test.model, since=-1e300),
+                "Changes": no_changes(slots).as_dict()}
     for fact in test.facts:
         kind = fact["type"]
         values = {k: v for k, v in fact.items() if k != "type"}
@@ -177,6 +182,8 @@ def _run_rules(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
         engine.declare(Tracker(**defaults["Tracker"]))
     if "Controller" not in given:
         engine.declare(Controller(**defaults["Controller"]))
+    if "Changes" not in given:
+        engine.declare(no_changes(slots))
     engine.run(test.step_limit)
     for i, p in enumerate(test.packets):
         t = float(i) if p.t is None else p.t
@@ -222,6 +229,12 @@ def run_rule_test(path: str | Path) -> RuleTestResult:
         raise
     if test.model not in kb.frames:
         raise InputFormatError(f"model: unknown frame '{test.model}'", path)
+    names = rule_names(engine_class_for(kb))
+    for name in (test.expect.fired or []) + test.expect.not_fired:
+        if name not in names:
+            lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)[1]
+            raise InputFormatError(f"expect: unknown rule '{name}' (rules: {', '.join(names)})", path,
+                                   lines.line_of(("expect",)))
     run = _run_monitor if test.mode == "monitor" else _run_rules
     fired, decisions, summary = run(test, kb)
     failures: list[str] = []
@@ -250,7 +263,7 @@ def run_rule_test(path: str | Path) -> RuleTestResult:
             failures.append(f"golden trace {golden} does not exist (write it from the actual trace to start)")
         else:
             compare("trace", golden.read_text().splitlines(), actual)
-    return RuleTestResult(test.name, str(path), not failures, failures, fired, decisions)
+    return RuleTestResult(test.name, str(path), not failures, failures, fired, decisions, names)
 
 
 def run_rule_tests(paths: list[str | Path]) -> list[RuleTestResult]:
@@ -259,6 +272,10 @@ def run_rule_tests(paths: list[str | Path]) -> list[RuleTestResult]:
 
 
 def coverage(results: list[RuleTestResult]) -> list[str]:
-    """The rules that no test fired."""
+    """The rules that no test fired: the built-in ones, and the declarative rules of the
+    knowledge files the tests ran."""
     fired = {r for res in results for r in res.fired}
-    return [name for name in RULE_NAMES if name not in fired]
+    every = dict.fromkeys(RULE_NAMES)
+    for res in results:
+        every.update(dict.fromkeys(res.rules))
+    return [name for name in every if name not in fired]
