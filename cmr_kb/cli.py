@@ -230,12 +230,18 @@ def build_parser() -> argparse.ArgumentParser:
     rtest.add_argument("files", nargs="+", type=Path, help="rule-test files")
     rlist = rules_sub.add_parser("list", help="the rules, their salience and because-text")
     rlist.add_argument("--json", action="store_true", help="print JSON")
+    # dest rules_kb: `rules` reads no knowledge file otherwise, and main refuses a plain --kb there.
+    rlist.add_argument("--kb", type=Path, default=None, dest="rules_kb", metavar="PATH",
+                       help="also list the [[rules]] of this knowledge file (default: the shipped beams.toml)")
     rwhy = rules_sub.add_parser("why-not", help="why a rule did not fire on a packet of a monitor log")
     rwhy.add_argument("rule", help="rule name (see `cmr-kb rules list`)")
     rwhy.add_argument("--log", type=Path, required=True, metavar="FILE",
                       help="event log written by `cmr-kb monitor --log`")
     rwhy.add_argument("--seq", type=int, required=True, metavar="N", help="packet number (from 0)")
     rwhy.add_argument("--json", action="store_true", help="print JSON")
+    rwhy.add_argument("--kb", type=Path, default=None, dest="rules_kb", metavar="PATH",
+                      help="the knowledge file the monitor ran with, for its [[rules]] (default: the shipped "
+                           "beams.toml)")
 
     monitor = sub.add_parser("monitor", help="run the monitor over a sequence of modal packets")
     _kb_option(monitor, top=False)
@@ -743,18 +749,24 @@ def _cmd_rules_test(args: argparse.Namespace) -> int:
     return 0 if passed == len(results) else 1
 
 
-def _cmd_rules_list(args: argparse.Namespace) -> int:
-    from cmr_kb.rules import RULE_NAMES, MonitorRules
+def _rules_engine(args: argparse.Namespace) -> type:
+    """The rule engine of ``rules list`` / ``why-not``: built-in rules and the file's [[rules]]."""
+    from cmr_kb.kb import default_knowledge_path, load_knowledge
+    from cmr_kb.rules.declarative import engine_class_for
 
-    rows = []
-    for name in RULE_NAMES:
-        rule = getattr(MonitorRules, name)
-        rows.append({"rule": name, "salience": rule.salience, "because": " ".join((rule.__doc__ or "").split())})
+    return engine_class_for(load_knowledge(args.rules_kb or default_knowledge_path()))
+
+
+def _cmd_rules_list(args: argparse.Namespace) -> int:
+    from cmr_kb.rules.declarative import rule_table
+
+    rows = rule_table(_rules_engine(args))
     if args.json:
         _print_json(rows)
         return 0
     for row in sorted(rows, key=lambda r: -r["salience"]):
-        print(f"{row['salience']:>4}  {row['rule']:<34} {row['because']}")
+        origin = "" if row["source"] == "built-in" else f" [{row['source']}]"
+        print(f"{row['salience']:>4}  {row['rule']:<34} {row['because']}{origin}")
     return 0
 
 
@@ -762,7 +774,8 @@ def _cmd_rules_why_not(args: argparse.Namespace) -> int:
     from cmr_kb.rules import read_events
     from cmr_kb.rules.explain import explain_logged_packet
 
-    explanation = explain_logged_packet(list(read_events(args.log)), args.rule, args.seq, str(args.log))
+    explanation = explain_logged_packet(list(read_events(args.log)), args.rule, args.seq, str(args.log),
+                                        _rules_engine(args))
     if args.json:
         _print_json({"rule": explanation.rule, "seq": explanation.seq, "fired": explanation.fired,
                      "judged_on": explanation.judged_on, "reasons": list(explanation.reasons)})

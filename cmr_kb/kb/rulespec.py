@@ -193,7 +193,7 @@ class _Checker:
                 raise _Problem(f"unknown fact '{fact}'{hint}; facts: {', '.join(self.fields)}")
             if field not in self.fields[fact]:
                 close = difflib.get_close_matches(field, list(self.fields[fact]), n=1)
-                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                hint = f" (did you mean '{fact}.{close[0]}'?)" if close else ""
                 raise _Problem(f"unknown field '{fact}.{field}'{hint}; {fact} has "
                                f"{', '.join(self.fields[fact])}")
             self.used.append((fact, field))

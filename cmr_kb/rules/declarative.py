@@ -36,13 +36,13 @@ from cmr_kb.errors import KnowledgeFileError, Problem
 from cmr_kb.kb import KnowledgeBase, RuleSpec
 from cmr_kb.kb.rulespec import Condition
 from cmr_kb.rules.compat import import_experta
-from cmr_kb.rules.engine import MonitorRules
+from cmr_kb.rules.engine import MonitorRules, rule_names
 from cmr_kb.rules.facts import FACT_TYPES, Hold, Request
 
 experta = import_experta()
 MATCH, NOT, TEST, AS, Rule = experta.MATCH, experta.NOT, experta.TEST, experta.AS, experta.Rule
 
-__all__ = ["engine_class_for", "compile_rules", "variable_name", "declared_rules"]
+__all__ = ["engine_class_for", "compile_rules", "variable_name", "declared_rules", "rule_table"]
 
 _COMPARE: dict[type, Callable[[Any, Any], bool]] = {
     ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge,
@@ -233,3 +233,16 @@ def declared_rules(engine_class: type) -> dict[str, RuleSpec]:
         if spec.action == "hold_swap":
             out[f"release_{spec.name}"] = spec
     return out
+
+
+def rule_table(engine_class: type = MonitorRules) -> list[dict[str, Any]]:
+    """Every rule of ``engine_class`` as ``{rule, salience, because, source}``; ``source`` is
+    "built-in" or the ``file:line`` of the ``[[rules]]`` table (``cmr-kb rules list``)."""
+    declared = declared_rules(engine_class)
+    rows = []
+    for name in rule_names(engine_class):
+        rule = getattr(engine_class, name)
+        spec = declared.get(name)
+        rows.append({"rule": name, "salience": rule.salience, "because": " ".join((rule.__doc__ or "").split()),
+                     "source": "built-in" if spec is None else f"{spec.file}:{spec.line}"})
+    return rows

@@ -31,7 +31,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from cmr_kb.errors import CmrKbError, InvalidArgumentError
 from cmr_kb.rules.compat import import_experta
-from cmr_kb.rules.engine import RULE_NAMES, MonitorRules
+from cmr_kb.rules.engine import MonitorRules, rule_names
 from cmr_kb.rules.facts import FACT_TYPES, Packet
 
 experta = import_experta()
@@ -121,7 +121,10 @@ def _module_tree(func) -> ast.AST | None:
 
 
 def _test_expression(func) -> str | None:
-    """The expression a named test returns, as written (``h > tolerance``)."""
+    """The expression a named test returns, as written (``h > tolerance``); a declarative
+    rule's condition as the knowledge file writes it."""
+    if isinstance(getattr(func, "condition", None), str):
+        return func.condition
     parsed = _source_tree(func)
     if parsed is None:
         return None
@@ -158,7 +161,9 @@ def _test_function(rule_obj, name: str, engine_class: type):
 
 
 def _say_test(func, name: str, args: Mapping[str, Any]) -> str:
-    values = ", ".join(f"{k}={_fmt(v)}" for k, v in args.items())
+    # A declarative condition's variables are said by the fields they stand for (Changes.right=2).
+    names = getattr(func, "fields", None) or {}
+    values = ", ".join(f"{names.get(k, k)}={_fmt(v)}" for k, v in args.items())
     expression = _test_expression(func) if func is not None else None
     doc = _first_sentence(func.__doc__) if func is not None else ""
     check = f"{expression} is false with {values}" if expression else f"{name}({values}) is false"
@@ -189,8 +194,7 @@ def why_not(facts: Iterable, rule: str, engine_class: type = MonitorRules) -> li
         with the value found and the one the rule needs; a fact the rule
         needs that working memory lacks, with what that fact stands for.
     """
-    if rule not in RULE_NAMES and not hasattr(engine_class, rule):
-        raise UnknownRuleError(f"unknown rule {rule!r}; rules: {', '.join(RULE_NAMES)}")
+    _known(rule, engine_class)
     rule_obj = getattr(engine_class, rule)
     probe_class = type("WhyNot", (experta.KnowledgeEngine,), {rule: rule_obj})
     facts = [f for f in facts if not isinstance(f, experta.engine.InitialFact)]
@@ -239,10 +243,33 @@ def why_not(facts: Iterable, rule: str, engine_class: type = MonitorRules) -> li
             value = _fmt(fact[field]) if fact is not None and field in fact else "missing"
             need = _field_need(_constraint(rule_obj, name, field), field)
             reasons.append(f"{name}.{field} is {value}; the rule needs {need}")
+    reasons += _declarative_conditions(rule_obj, facts)
     if not reasons:
         reasons.append("its conditions hold one by one but not together (a shared variable or a "
                        "NOT(...) condition fails)")
     return list(dict.fromkeys(reasons))
+
+
+def _declarative_conditions(rule_obj, facts: Sequence) -> list[str]:
+    """Every failed condition of a declarative rule, each judged on its own (the matcher stops
+    at the first failed test of a rule, and a file's rule often has several)."""
+    reasons = []
+    for element in rule_obj:
+        func = element[0] if isinstance(element, experta.TEST) else None
+        fields = getattr(func, "fields", None)
+        if not isinstance(fields, dict):
+            continue
+        values = {}
+        for variable, name in fields.items():
+            kind, field = name.split(".", 1)
+            fact = next((f for f in facts if type(f).__name__ == kind and field in f), None)
+            if fact is None:
+                break
+            values[variable] = fact[field]
+        else:
+            if not func(**values):
+                reasons.append(_say_test(func, func.__name__, values))
+    return reasons
 
 
 # -- working memory around a packet ---------------------------------------------------------
@@ -271,9 +298,15 @@ def facts_from_snapshot(snapshot: Sequence[Mapping[str, Any]]) -> list:
     return facts
 
 
+def _known(rule: str, engine_class: type) -> None:
+    names = rule_names(engine_class)
+    if rule not in names:
+        raise UnknownRuleError(f"unknown rule {rule!r}; rules: {', '.join(names)}")
+
+
 def packet_rules(engine_class: type = MonitorRules) -> tuple[str, ...]:
     """The rules that match a Packet fact (they are judged on the memory as a packet arrived)."""
-    return tuple(r for r in RULE_NAMES
+    return tuple(r for r in rule_names(engine_class)
                  if any(isinstance(p, Packet) for p in _patterns(getattr(engine_class, r))))
 
 
@@ -313,7 +346,8 @@ class PacketExplanation:
 
 
 def explain_packet(rule: str, seq: int, before: Sequence[Mapping[str, Any]], packet: Mapping[str, Any],
-                   after: Sequence[Mapping[str, Any]], fired: Iterable[str] = ()) -> PacketExplanation:
+                   after: Sequence[Mapping[str, Any]], fired: Iterable[str] = (),
+                   engine_class: type = MonitorRules) -> PacketExplanation:
     """Why ``rule`` did not fire on packet ``seq``.
 
     Parameters
@@ -328,31 +362,32 @@ def explain_packet(rule: str, seq: int, before: Sequence[Mapping[str, Any]], pac
         The packet fact as the monitor declared it (``seq``, ``t``, ``h``, ``status``, ``reason``).
     fired : iterable of str
         Rules that fired on this packet.
+    engine_class : type
+        The rules (``cmr_kb.rules.declarative.engine_class_for(kb)`` for a knowledge file
+        with ``[[rules]]``).
     """
-    if rule not in RULE_NAMES:
-        raise UnknownRuleError(f"unknown rule {rule!r}; rules: {', '.join(RULE_NAMES)}")
+    _known(rule, engine_class)
     if rule in set(fired):
         return PacketExplanation(rule, seq, True, "arrival", ())
-    if rule in packet_rules():
+    if rule in packet_rules(engine_class):
         fields = {k: packet[k] for k in ("seq", "t", "h", "status", "reason") if k in packet}
         memory = facts_from_snapshot([d for d in before if d.get("__type__") != "Packet"]) + [Packet(**fields)]
         judged = "arrival"
     else:
         memory = facts_from_snapshot(after)
         judged = "settled"
-    return PacketExplanation(rule, seq, False, judged, tuple(why_not(memory, rule)))
+    return PacketExplanation(rule, seq, False, judged, tuple(why_not(memory, rule, engine_class)))
 
 
 def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: int,
-                          source: str = "the log") -> PacketExplanation:
+                          source: str = "the log", engine_class: type = MonitorRules) -> PacketExplanation:
     """:func:`explain_packet` from an event log holding ``memory`` records (``cmr-kb monitor --log``).
 
     The memory before packet ``seq`` is the record written after packet
     ``seq - 1`` (or the initial record, ``seq = -1``); a log of several runs
     is read from the last run that has packet ``seq``.
     """
-    if rule not in RULE_NAMES:
-        raise UnknownRuleError(f"unknown rule {rule!r}; rules: {', '.join(RULE_NAMES)}")
+    _known(rule, engine_class)
     packet = None
     before = after = None
     fired: list[str] = []
@@ -381,4 +416,4 @@ def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: i
     if before is None:
         raise CmrKbError(f"{source}: no working-memory record before packet #{seq}; "
                          f"write the log with `cmr-kb monitor --log`")
-    return explain_packet(rule, seq, before, packet, after, fired)
+    return explain_packet(rule, seq, before, packet, after, fired, engine_class)
