@@ -33,7 +33,7 @@ from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.structures.modal import ModalResponse, modal_response
 from cmr_kb.structures.spec import spec_for_frame
 
-__all__ = ["SEVERITIES", "Finding", "LevelSeparation", "LintReport", "lint_knowledge"]
+__all__ = ["SEVERITIES", "Finding", "LevelSeparation", "LintReport", "lint_knowledge", "shared_frequency_equation"]
 
 #: Finding severities, most severe first.
 SEVERITIES = ("error", "warning", "info")
@@ -178,6 +178,66 @@ def _what_separates(res: _Responses, a: str, b: str) -> str:
     return "; ".join(hints) or "nothing within the first modes: the two models are alike; merge or drop one"
 
 
+#: End conditions (left, right) whose elastic frequency equations coincide for a uniform beam
+#: (Blevins, Formulas for Natural Frequency and Mode Shape, Table 8-1): any two of one class.
+#: A pinned-free beam's rigid-body mode comes on top of its elastic ones.
+_SHARED_EQUATIONS: tuple[tuple[frozenset[tuple[str, str]], str], ...] = (
+    (frozenset({("clamped", "clamped"), ("free", "free")}), "cos(bL) cosh(bL) = 1"),
+    (frozenset({("clamped", "pinned"), ("pinned", "clamped"), ("free", "pinned"), ("pinned", "free")}),
+     "tan(bL) = tanh(bL)"),
+)
+
+#: Relative mismatch of kr L / EI against 1 / mu within which the tip-mass dual is named.
+_DUAL_TOLERANCE = 0.01
+
+
+def _plain_beam(slots: dict[str, Any]) -> bool:
+    """A uniform beam with nothing on it but what the known pairs allow."""
+    return not any(slots.get(k) for k in ("masses", "supports", "EI_zones", "rhoA_zones", "tip_inertia"))
+
+
+def _root_rotational_spring(slots: dict[str, Any]) -> float | None:
+    """kr [N m/rad] of a pinned root held by a rotational spring alone (free tip), else None."""
+    if slots.get("left") != "pinned" or slots.get("right", "free") != "free" or slots.get("tip_mass"):
+        return None
+    springs = slots.get("springs") or []
+    if len(springs) != 1 or springs[0]["x"] != 0.0 or springs[0].get("k", 0.0) or not springs[0].get("kr"):
+        return None
+    return float(springs[0]["kr"])
+
+
+def shared_frequency_equation(kb: KnowledgeBase, a: str, b: str) -> str:
+    """Why two models share their (elastic) frequencies, when they are a known case; else "".
+
+    The known cases: end conditions whose frequency equations coincide (clamped-clamped and
+    free-free; clamped-pinned and free-pinned; pinned-free and clamped-pinned), and a
+    cantilever with tip-mass ratio mu = m / (rhoA L) against a pinned root held by a
+    rotational spring kr with a free tip: both have 1 + cos(bL) cosh(bL) +
+    mu bL (cos(bL) sinh(bL) - sin(bL) cosh(bL)) = 0 when kr L / EI = 1 / mu.
+    """
+    sa, sb = kb.slot_values(a), kb.slot_values(b)
+    if any(sa.get(k) != sb.get(k) for k in ("length", "EI", "rhoA")) or not (_plain_beam(sa) and _plain_beam(sb)):
+        return ""
+    ends = {(sa.get("left", "free"), sa.get("right", "free")), (sb.get("left", "free"), sb.get("right", "free"))}
+    if not (sa.get("tip_mass") or sb.get("tip_mass") or sa.get("springs") or sb.get("springs")):
+        for group, equation in _SHARED_EQUATIONS:
+            if len(ends) == 2 and ends <= group:
+                return f"the frequency equations coincide: {equation}"
+    for mass, spring in ((sa, sb), (sb, sa)):
+        kr = _root_rotational_spring(spring)
+        m = mass.get("tip_mass")
+        if kr is None or not m or mass.get("left") != "clamped" or mass.get("right", "free") != "free" \
+                or mass.get("springs"):
+            continue
+        L, EI, rhoA = mass["length"], mass["EI"], mass["rhoA"]
+        mu, K = m / (rhoA * L), kr * L / EI
+        if abs(mu * K - 1.0) <= _DUAL_TOLERANCE:
+            return (f"the frequency equations coincide: a cantilever with tip-mass ratio mu = {mu:.4g} and a "
+                    f"pinned root with a rotational spring kr L / EI = {K:.4g} = 1 / mu share "
+                    f"1 + cos(bL) cosh(bL) + mu bL (cos(bL) sinh(bL) - sin(bL) cosh(bL)) = 0")
+    return ""
+
+
 def _level_separations(net: DiscriminationNet, res: _Responses) -> list[LevelSeparation]:
     rows = []
     for level in range(1, net.depth + 1):
@@ -231,17 +291,20 @@ def lint_knowledge(kb: KnowledgeBase, net: DiscriminationNet | None = None) -> L
         n = min(nm, len(ra.omega), len(rb.omega))
         rel = np.abs(ra.omega[:n] - rb.omega[:n]) / np.maximum(ra.omega[:n], rb.omega[:n])
         sep = res.separation(a, b)
+        reason = shared_frequency_equation(kb, a, b)
+        because = f"; {reason}" if reason else ""
         if sep <= eps:
             findings.append(Finding(
                 "error", "distinct", (a, b),
                 f"the sensors cannot separate {a} and {b}: J = {sep:.3g} <= epsilon = {eps:g} "
-                f"(frequencies within {100 * rel.max():.2f}%)",
+                f"(frequencies within {100 * rel.max():.2f}%{because})",
                 "would separate them: " + _what_separates(res, a, b)))
         elif rel.max() <= COINCIDENT_FREQUENCY:
             findings.append(Finding(
                 "warning", "distinct", (a, b),
                 f"{a} and {b} share their first {n} elastic frequencies (within {100 * rel.max():.2f}%): only "
-                f"the mode shapes at the sensors separate them (J = {sep:.3g}); a packet without shapes cannot",
+                f"the mode shapes at the sensors separate them (J = {sep:.3g}{because}); a packet without shapes "
+                "cannot",
                 "keep mode shapes in every packet; " + _what_separates(res, a, b)))
 
     least = ordering.least_separation
