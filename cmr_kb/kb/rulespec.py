@@ -65,7 +65,9 @@ PERSISTENT_FACTS = ("Settings", "Tracker", "Controller", "Changes")
 #: The highest salience at which a built-in rule consumes (retracts) each transient fact: a
 #: declarative rule on that fact needs a higher salience to see it.  ``tests/rules`` checks
 #: these against the built-in rules.
-CONSUMED_AT: dict[str, int] = {"Packet": 40, "Drift": 19, "Identification": 14, "Design": 15, "Pending": 50}
+#: (Pending is left out: it stays from one packet to the next until its swap, and a rule that
+#: reads it below salience 50 only misses the packet on which it goes in.)
+CONSUMED_AT: dict[str, int] = {"Packet": 40, "Drift": 19, "Identification": 14, "Design": 15}
 
 #: action -> what it does (the monitor's vocabulary).
 ACTIONS: dict[str, str] = {
@@ -77,7 +79,9 @@ ACTIONS: dict[str, str] = {
                  "forced by instability is never held)",
 }
 
-_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+_NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
+#: A condition is one comparison: a longer text is a mistake (and a deep one would exhaust the parser).
+_LONGEST_CONDITION = 500
 _KEYS = ("name", "salience", "because", "when", "action", "message")
 _OPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!=",
         ast.In: "in", ast.NotIn: "not in"}
@@ -244,7 +248,7 @@ class _Checker:
                         not all(isinstance(e, ast.Constant) for e in right.elts):
                     raise _Problem(f"'{symbol}' needs a list of constants on its right, such as "
                                    f"[\"ClSupp\", \"SprgSupp\"]")
-                kinds = {_kind_of_constant(e.value) for e in right.elts}
+                kinds = {_kind_of_constant(e.value) for e in right.elts if isinstance(e, ast.Constant)}
                 if kinds != {lk}:
                     raise _Problem(f"'{ast.unparse(left)}' is a {lk}, compared with a list of "
                                    f"{' and '.join(sorted(kinds))}s")
@@ -350,18 +354,31 @@ def parse_rule_tables(raw: Any, text: str, where: str, characteristic_slots: Seq
             when = []
         for text_ in when:
             line = _condition_line(text_, body, header or 0, at("when")) if header else at("when")
+            shown = text_ if len(text_) <= 80 else text_[:77] + "..."
+            if len(text_) > _LONGEST_CONDITION:
+                bad = True
+                problem(f"{label}: condition {shown!r}: longer than {_LONGEST_CONDITION} characters", line)
+                continue
             try:
                 tree = ast.parse(text_.strip(), mode="eval")
             except SyntaxError as exc:
                 bad = True
-                problem(f"{label}: condition {text_!r}: not an expression ({exc.msg})", line)
+                problem(f"{label}: condition {shown!r}: not an expression ({exc.msg})", line)
+                continue
+            except (RecursionError, MemoryError):
+                bad = True
+                problem(f"{label}: condition {shown!r}: nested too deeply", line)
                 continue
             checker = _Checker(fields, models)
             try:
                 checker.comparison(tree)
             except _Problem as exc:
                 bad = True
-                problem(f"{label}: condition {text_!r}: {exc}", line)
+                problem(f"{label}: condition {shown!r}: {exc}", line)
+                continue
+            except RecursionError:
+                bad = True
+                problem(f"{label}: condition {shown!r}: nested too deeply", line)
                 continue
             conditions.append(Condition(text_.strip(), tree, tuple(dict.fromkeys(checker.used)), line))
         if bad:

@@ -257,7 +257,7 @@ def _declarative_conditions(rule_obj, facts: Sequence) -> list[str]:
     for element in rule_obj:
         func = element[0] if isinstance(element, experta.TEST) else None
         fields = getattr(func, "fields", None)
-        if not isinstance(fields, dict):
+        if func is None or not isinstance(fields, dict):
             continue
         values = {}
         for variable, name in fields.items():
