@@ -290,6 +290,9 @@ class KnowledgeEditor:
         text = tomlkit.dumps(self._doc)
         header = re.compile(rf'^(\s*\[\s*frames\s*\.\s*)("?){re.escape(old)}\2(\s*\])', re.M)
         text, count = header.subn(rf"\g<1>{new}\g<3>", text)
+        # The frame's own subtables ([frames.OLD.parameters]) follow it.
+        subtable = re.compile(rf'^(\s*\[\s*frames\s*\.\s*)("?){re.escape(old)}\2(\s*\.)', re.M)
+        text = subtable.sub(rf"\g<1>{new}\g<3>", text)
         if count != 1:
             raise KnowledgeFileError(f"frame '{old}' is not declared as a [frames.{old}] table; "
                                      "rename it by hand", self.path)
@@ -297,7 +300,24 @@ class KnowledgeEditor:
         self._record(old, None, old, new)
         for child in children:
             self._assign(self._frame(child), child, "is_a", new)
+        self._rename_in_rules(old, new)
         self.actions.append("rename")
+
+    def _rename_in_rules(self, old: str, new: str) -> None:
+        """Model names quoted in the conditions of ``[[rules]]`` follow a renamed frame."""
+        rules = self._doc.get("rules")
+        if not isinstance(rules, list):
+            return
+        quoted = re.compile(rf"""(['"]){re.escape(old)}\1""")
+        for table in rules:
+            when = table.get("when") if isinstance(table, dict) else None
+            if not isinstance(when, list):
+                continue
+            for i, condition in enumerate(list(when)):
+                if isinstance(condition, str) and quoted.search(condition):
+                    renamed = quoted.sub(lambda m: f"{m.group(1)}{new}{m.group(1)}", condition)
+                    when[i] = renamed
+                    self._record(None, f"rules.{table.get('name')}.when", str(condition), renamed)
 
     # -- writing ----------------------------------------------------------------------
     def text(self) -> str:

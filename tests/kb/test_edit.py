@@ -121,3 +121,24 @@ def test_the_edit_commands_report_located_errors_and_exit_2(copy):
     out = run("add", "ClMassXL", "--is-a", "ClFree", "--set", "tip_mass=0.3", "--json")
     assert out.returncode == 0, out.stderr
     assert load_knowledge(copy).slot_values("ClMassXL")["tip_mass"] == 0.3
+
+
+def test_rename_carries_the_frames_parameter_table_and_the_rules_that_name_it(copy):
+    copy.write_text(copy.read_text() + '\n[[rules]]\nname = "spring_probe"\nsalience = 5\nbecause = "b"\n'
+                    'when = ["Controller.model in [\'SprgFree\', \'ClSupp\']", "Tracker.bad > 2"]\n'
+                    'action = "request_probe"\n')
+    before = copy.read_text()
+    edit_knowledge(copy, lambda e: e.rename("SprgFree", "SpringFree"))
+    after = copy.read_text()
+    # Exactly the lines a textual rename changes: the header, its [parameters] subtable, the
+    # child's is_a and the rule's condition; comments and layout stay.
+    assert changed_lines(before, after) == [(x, x.replace("SprgFree", "SpringFree"))
+                                            for x in before.splitlines() if "SprgFree" in x]
+    kb = load_knowledge(copy)
+    assert "left_k" in kb.declared_parameters("SpringFree")
+    assert kb.rules[-1].conditions[0].text == "Controller.model in ['SpringFree', 'ClSupp']"
+
+
+def test_the_shipped_rules_survive_an_edit(copy):
+    edit_knowledge(copy, lambda e: e.set("ClSprg", {"right_k": 500.0}))
+    assert [r.name for r in load_knowledge(copy).rules] == ["tip_support_chatter"]
