@@ -104,6 +104,7 @@ class Monitor:
         self._change_slots = [slot for group in kb.header.characteristic_groups for slot in group]
         self._changes: list[tuple[float, frozenset[str]]] = []  # (t, what changed) per identified change
         self._last_identified = model
+        self._stale_identifying = False
         self.engine.declare(no_changes(self._change_slots))
         self.engine.declare(settings_fact(self.settings))
         self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False, drifting=0))
@@ -154,6 +155,9 @@ class Monitor:
             for request in [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] == "probe"]:
                 self.engine.retract(request)  # good data again: the probe request is answered
         self._count_changes(t)
+        if self._stale_identifying:
+            self.engine.modify(self._fact(Tracker), identifying=False)
+            self._stale_identifying = False
         first = len(self.engine.decisions)
         first_fired = len(self.engine.fired)
         self._logged = first
@@ -183,10 +187,22 @@ class Monitor:
         self.pending = None if pending is None else self._cached(pending["model"], self._parameters_for(pending["model"]))
 
     def _serve(self, t: float, seq: int) -> None:
+        # One identification per packet: a file's rule whose conditions still hold after an
+        # identification (on Tracker.bad, say) would otherwise ask again at once, forever.
+        identified = False
         while requests := self._requests():
             for request in requests:
                 kind = request["kind"]
                 self.engine.retract(request)
+                if kind in ("identify", "identify_parameters"):
+                    if identified:
+                        self.log.write("request_dropped", t=t, seq=seq, kind=kind, source=request.get("source", ""),
+                                       reason="one identification per packet")
+                        # The tracker stays "identifying" for the rest of this packet (so the rule
+                        # does not ask again at once); the next packet clears it.
+                        self._stale_identifying = True
+                        continue
+                    identified = True
                 if kind == "identify":
                     self._identify(t)
                 elif kind == "identify_parameters":

@@ -284,3 +284,27 @@ def test_the_monitor_counts_tip_support_changes_and_the_shipped_rule_alarms(beam
     monitor.process(packets["ClSupp"].with_noise(0.05, rng), 18.0 + 60.0)
     fact = monitor._fact(Changes)
     assert (fact["model"], fact["right"]) == (0, 0)
+
+
+def test_a_request_rule_whose_conditions_outlast_the_identification_asks_once_per_packet(beams_kb):
+    """`Tracker.bad >= 1` still holds after the identification it requested (which resets the
+    tracker's other counts): the monitor serves one identification per packet and logs the rest."""
+    from cmr_kb.rules import EventLog
+
+    text = (beams_kb.path.read_text() + '\n[[rules]]\nname = "identify_on_bad"\nsalience = 5\nbecause = "b"\n'
+            'when = ["Tracker.bad >= 1"]\naction = "request_identification"\n')
+    kb = parse_knowledge(text, "kb.toml")
+    log = EventLog()
+    monitor = Monitor(kb, "ClFree", log=log)
+    spec = spec_for_frame(kb, "ClFree")
+    r = modal_response(spec, kb.header.modes)
+    good = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x)
+    monitor.process(good, 0.0)
+    kinds = [d.kind for d in monitor.process({"frequencies_hz": [float("nan")]}, 1.0)]
+    assert kinds.count("request_identification") == 2  # asked, identified once, asked again
+    assert monitor.identifications == 1
+    dropped = [e for e in log.events if e["type"] == "request_dropped"]
+    assert len(dropped) == 1 and dropped[0]["source"] == "identify_on_bad"
+    # The next packet clears the stale "identifying": the rule asks (and is served) once more.
+    kinds = [d.kind for d in monitor.process({"frequencies_hz": [float("nan")]}, 2.0)]
+    assert kinds.count("request_identification") == 2 and monitor.identifications == 2
