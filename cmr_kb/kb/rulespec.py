@@ -338,7 +338,9 @@ def parse_rule_tables(raw: Any, text: str, where: str, characteristic_slots: Seq
         if not isinstance(because, str) or not because.strip():
             report("because must be a non-empty text: it explains every decision of the rule", "because")
         action = table.get("action")
-        if action not in ACTIONS:
+        if action is None:
+            report(f"action is missing; actions: {', '.join(ACTIONS)}", "action")
+        elif action not in ACTIONS:
             close = difflib.get_close_matches(str(action), list(ACTIONS), n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             report(f"unknown action {action!r}{hint}; actions: {', '.join(ACTIONS)}", "action")
