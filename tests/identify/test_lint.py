@@ -160,6 +160,7 @@ def test_sensors_near_the_root_cannot_separate_the_tip_mass_from_the_spring_hing
     assert distinct(report) == {("error", frozenset({"ClMass", "PinSpring"}))}
     finding = next(f for f in report.findings if f.check == "distinct")
     assert "tip-mass ratio mu = 0.02" in finding.message and "1 / mu" in finding.message
+    assert "J = 1.54 <= epsilon = 2" in finding.message
 
 
 def test_sensors_near_the_tip_separate_them_by_shapes_alone():
