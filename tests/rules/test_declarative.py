@@ -308,3 +308,25 @@ def test_a_request_rule_whose_conditions_outlast_the_identification_asks_once_pe
     # The next packet clears the stale "identifying": the rule asks (and is served) once more.
     kinds = [d.kind for d in monitor.process({"frequencies_hz": [float("nan")]}, 2.0)]
     assert kinds.count("request_identification") == 2 and monitor.identifications == 2
+
+
+def test_rules_why_not_on_a_monitor_log_explains_the_shipped_rule(tmp_path):
+    from tests.conftest import ROOT
+
+    log = tmp_path / "events.jsonl"
+    packet = str(ROOT / "examples" / "clmass_packet.toml")
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["monitor", packet, packet, "--model", "ClMass", "--log", str(log)]) == 0
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["rules", "why-not", "tip_support_chatter", "--log", str(log), "--seq", "1", "--json"]) == 0
+    answer = json.loads(out.getvalue())
+    assert answer["judged_on"] == "settled" and not answer["fired"]
+    (reason,) = answer["reasons"]
+    assert reason.startswith("Condition 1 of rule tip_support_chatter (") and reason.endswith(
+        "not met, Changes.right > 4 is false with Changes.right=0")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["rules", "why-not", "tip_support_chatter", "--log", str(log), "--seq", "1",
+                     "--kb", str(ROOT / "knowledge" / "lab_beams.toml")])
+    assert code == 2 and "unknown rule 'tip_support_chatter'" in err.getvalue()
