@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import ast
 import operator
+import weakref
 from typing import Any, Callable, Mapping
 
 from cmr_kb.errors import KnowledgeFileError, Problem
@@ -215,14 +216,25 @@ def _release_rule(spec: RuleSpec) -> Any:
                 salience=spec.salience)(release)
 
 
+#: Compiled engine classes per loaded knowledge base (a study builds many monitors on one kb;
+#: experta keeps every test function it has seen, so each class is compiled once).
+_COMPILED: dict[int, type[MonitorRules]] = {}
+
+
 def engine_class_for(kb: KnowledgeBase) -> type[MonitorRules]:
     """The monitor's rule engine for ``kb``: the built-in rules and the file's ``[[rules]]``."""
     if not kb.rules:
         return MonitorRules
+    cached = _COMPILED.get(id(kb))
+    if cached is not None and getattr(cached, "DECLARATIVE", None) == tuple(kb.rules):
+        return cached
     rules = compile_rules(kb.rules)
     name = f"MonitorRules_{kb.header.name}".replace("-", "_")
-    return type(name, (MonitorRules,), {**rules, "DECLARATIVE": tuple(kb.rules),
-                                        "__module__": MonitorRules.__module__})
+    engine = type(name, (MonitorRules,), {**rules, "DECLARATIVE": tuple(kb.rules),
+                                          "__module__": MonitorRules.__module__})
+    _COMPILED[id(kb)] = engine
+    weakref.finalize(kb, _COMPILED.pop, id(kb), None)
+    return engine
 
 
 def declared_rules(engine_class: type) -> dict[str, RuleSpec]:
