@@ -1,7 +1,9 @@
 """Monitoring and decision-making: experta rules, explanations, the event log, scripted rule tests."""
 
 from cmr_kb.rules.compat import import_experta
-from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, Decision, FiredRule, MonitorRules, RuleLoopError
+from cmr_kb.rules.declarative import engine_class_for, rule_table
+from cmr_kb.rules.engine import (DEFAULT_STEP_LIMIT, RULE_NAMES, Decision, FiredRule, MonitorRules, RuleLoopError,
+                                 rule_names)
 from cmr_kb.rules.eventlog import EventLog, format_event, read_events
 from cmr_kb.rules.monitor import ControllerInUse, Monitor, monitoring_criterion
 from cmr_kb.rules.strategy import CompleteDepthStrategy
@@ -17,8 +19,11 @@ __all__ = [
     "Monitor",
     "MonitorRules",
     "RuleLoopError",
+    "engine_class_for",
     "format_event",
     "import_experta",
     "monitoring_criterion",
     "read_events",
+    "rule_names",
+    "rule_table",
 ]
