@@ -223,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
     design.add_argument("--export", type=Path, default=None, metavar="OUT.json",
                         help="write design model and closed loops as arrays")
 
-    # No --kb here: a rule test names its own knowledge file, and the rules are code.
+    # No top-level --kb here: a rule test names its own knowledge file; `list` and `why-not`
+    # take their own --kb for a file's [[rules]].
     rules = sub.add_parser("rules", help="the monitoring and decision rules")
     rules_sub = rules.add_subparsers(dest="rules_command", metavar="ACTION")
     rtest = rules_sub.add_parser("test", help="run scripted rule tests (TOML); exit 1 when any fails")
