@@ -105,10 +105,10 @@ class Monitor:
         self._changes: list[tuple[float, frozenset[str]]] = []  # (t, what changed) per identified change
         self._last_identified = model
         self._stale_identifying = False
-        self.engine.declare(no_changes(self._change_slots))
         self.engine.declare(settings_fact(self.settings))
         self.engine.declare(Tracker(suspect=0, bad=0, outlier=0, identifying=False, drifting=0))
         self.engine.declare(Controller(model=model, since=-1e300))
+        self.engine.declare(no_changes(self._change_slots))
         self._last_packet: ModalPacket | None = None
         self.last_fired: list[str] = []
         self.last_agenda: list[str] = []
