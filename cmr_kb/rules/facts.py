@@ -6,13 +6,15 @@ stays small: one Settings, one Tracker, one Controller, and the transient
 facts of the packet being processed, which the rules retract once handled.
 """
 
+from typing import Sequence
+
 from cmr_kb.rules.compat import import_experta
 
 experta = import_experta()
 Fact = experta.Fact
 
 __all__ = ["Settings", "Tracker", "Controller", "Packet", "Drift", "Request", "Identification", "Design", "Pending",
-           "FACT_TYPES", "settings_fact", "initial_fields", "initial_facts"]
+           "Changes", "Hold", "FACT_TYPES", "settings_fact", "no_changes", "initial_fields", "initial_facts"]
 
 
 class Settings(Fact):
@@ -61,8 +63,24 @@ class Pending(Fact):
     design replaces it, and packets are judged against it (the model that will be in use)."""
 
 
+class Changes(Fact):
+    """Changes of the identified structure within the last ``change_window`` seconds: ``model``
+    (identifications that returned another model than the one before), and one count per slot
+    of the file's distinguishing characteristics (``right``: how often the tip condition changed).
+    A declarative rule counts with it how often something comes and goes."""
+
+
+class Hold(Fact):
+    """A declarative ``hold_swap`` rule holds controller swaps while its conditions hold: ``rule``."""
+
+
 FACT_TYPES = {cls.__name__: cls for cls in (Settings, Tracker, Controller, Packet, Drift, Request, Identification,
-                                            Design, Pending)}
+                                            Design, Pending, Changes, Hold)}
+
+
+def no_changes(characteristic_slots) -> Changes:
+    """The Changes fact before any identification: every count 0."""
+    return Changes(model=0, **{slot: 0 for slot in characteristic_slots})
 
 
 def settings_fact(monitoring) -> Settings:
@@ -70,22 +88,26 @@ def settings_fact(monitoring) -> Settings:
     m = monitoring
     return Settings(tolerance=m.tolerance, persistence=m.persistence, hysteresis=m.hysteresis,
                     dwell_time=m.dwell_time, outlier_bound=m.outlier_bound, probe_after=m.probe_after,
-                    outside_model_space=m.outside_model_space, frequency_tolerance=m.frequency_tolerance)
+                    outside_model_space=m.outside_model_space, frequency_tolerance=m.frequency_tolerance,
+                    change_window=m.change_window)
 
 
-def initial_fields(model: str) -> dict[str, dict]:
+def initial_fields(model: str, change_slots: Sequence[str] = ()) -> dict[str, dict]:
     """The fields of the facts a monitor starts from, by fact type, besides Settings.
 
     A fresh Tracker (nothing suspect, bad or outlying, no identification running,
-    no drift) and the Controller designed for ``model``, in use since before any
-    packet (t = -1e300 s, so the dwell time has passed).
+    no drift), the Controller designed for ``model``, in use since before any
+    packet (t = -1e300 s, so the dwell time has passed), and Changes with every
+    count 0 for the characteristic slots ``change_slots``.
     """
     return {"Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False, drifting=0),
-            "Controller": dict(model=model, since=-1e300)}
+            "Controller": dict(model=model, since=-1e300),
+            "Changes": no_changes(change_slots).as_dict()}
 
 
-def initial_facts(monitoring, model: str) -> list:
+def initial_facts(monitoring, model: str, change_slots: Sequence[str] = ()) -> list:
     """The facts a monitor declares before its first packet, in declaration order:
     Settings from ``monitoring`` (a MonitoringSettings), then those of :func:`initial_fields`."""
-    fields = initial_fields(model)
-    return [settings_fact(monitoring), Tracker(**fields["Tracker"]), Controller(**fields["Controller"])]
+    fields = initial_fields(model, change_slots)
+    return [settings_fact(monitoring), Tracker(**fields["Tracker"]), Controller(**fields["Controller"]),
+            Changes(**fields["Changes"])]

@@ -23,12 +23,17 @@ from cmr_kb.errors import CmrKbError, PacketError
 from cmr_kb.identify import ModelEvaluator, frequency_residual, identify_model, identify_parameters
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, packet_from_mapping
-from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision, MonitorRules
+from cmr_kb.rules.declarative import engine_class_for
+from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision
 from cmr_kb.rules.eventlog import EventLog
-from cmr_kb.rules.facts import Controller, Drift, Identification, Packet, Pending, Request, Tracker, initial_facts
+from cmr_kb.rules.facts import (Changes, Controller, Drift, Identification, Packet, Pending, Request, Tracker,
+                                initial_facts)
 from cmr_kb.rules.facts import Design as DesignFact
 
 __all__ = ["Monitor", "ControllerInUse", "monitoring_criterion"]
+
+#: The value a model takes for a slot no frame sets (an end is free, a point load 0).
+_UNSET: dict[str, Any] = {"left": "free", "right": "free", "tip_mass": 0.0, "tip_inertia": 0.0}
 
 
 @dataclass
@@ -126,9 +131,14 @@ class Monitor:
         self.seq = 0
         self.identifications = 0
         self.swaps = 0
-        self.engine = MonitorRules()
+        # The built-in rules and the knowledge file's [[rules]].
+        self.engine = engine_class_for(kb)()
         self.engine.reset()
-        for fact in initial_facts(self.settings, model):
+        self._change_slots = [slot for group in kb.header.characteristic_groups for slot in group]
+        self._changes: list[tuple[float, frozenset[str]]] = []  # (t, what changed) per identified change
+        self._last_identified = model
+        self._stale_identifying = False
+        for fact in initial_facts(self.settings, model, self._change_slots):
             self.engine.declare(fact)
         self._last_packet: ModalPacket | None = None
         self._last_raw: ModalPacket | None = None  # the last finite packet as it came, every sensor
@@ -186,6 +196,10 @@ class Monitor:
             self._last_packet = packet
             for request in [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] == "probe"]:
                 self.engine.retract(request)  # good data again: the probe request is answered
+        self._count_changes(t)
+        if self._stale_identifying:
+            self.engine.modify(self._fact(Tracker), identifying=False)
+            self._stale_identifying = False
         first = len(self.engine.decisions)
         first_fired = len(self.engine.fired)
         self._logged = first
@@ -265,10 +279,22 @@ class Monitor:
         self.pending = None if pending is None else self._cached(pending["model"], self._parameters_for(pending["model"]))
 
     def _serve(self, t: float, seq: int) -> None:
+        # One identification per packet: a file's rule whose conditions still hold after an
+        # identification (on Tracker.bad, say) would otherwise ask again at once, forever.
+        identified = False
         while requests := self._requests():
             for request in requests:
                 kind = request["kind"]
                 self.engine.retract(request)
+                if kind in ("identify", "identify_parameters"):
+                    if identified:
+                        self.log.write("request_dropped", t=t, seq=seq, kind=kind, source=request.get("source", ""),
+                                       reason="one identification per packet")
+                        # The tracker stays "identifying" for the rest of this packet (so the rule
+                        # does not ask again at once); the next packet clears it.
+                        self._stale_identifying = True
+                        continue
+                    identified = True
                 if kind == "identify":
                     self._identify(t)
                 elif kind == "identify_parameters":
@@ -311,12 +337,38 @@ class Monitor:
         pending = self.pending is not None and model == self.pending.model and \
             self._close(found, self.pending.parameters)
         self.identifications += 1
+        self._record_change(model, match, t)
         self.log.write("identification", t=t, model=model, J=J, match=match, evaluations=evaluations,
                        models_in_space=models_in_space, parameters=found)
         cached = self._cached(model, found)
         self.engine.declare(Identification(model=model, J=J, match=match, cached=cached is not None, t=t,
                                            differs_from_in_use=not in_use, differs_from_pending=not pending,
                                            current_unstable=self._current_unstable(model, found)))
+
+    def _record_change(self, model: str, match: bool, t: float) -> None:
+        """Note an identification within epsilon that returned another model than the last one,
+        with the characteristic slots whose values differ (what came or went)."""
+        if not match or model == self._last_identified:
+            return
+        before, after = self.kb.slot_values(self._last_identified), self.kb.slot_values(model)
+        # An unset end is free and an unset tip mass 0: compare the values a model takes.
+        changed = {slot for slot in self._change_slots
+                   if before.get(slot, _UNSET.get(slot)) != after.get(slot, _UNSET.get(slot))}
+        self._changes.append((t, frozenset({"model", *changed})))
+        self._last_identified = model
+        self._count_changes(t)
+
+    def _count_changes(self, t: float) -> None:
+        """Bring the Changes fact to the counts within the change window before ``t`` (a new
+        fact only when a count changes, so rules reading it fire on changes only)."""
+        window = self.settings.change_window
+        self._changes = [(when, what) for when, what in self._changes if t - when < window]
+        counts = {key: sum(key in what for _, what in self._changes) for key in ("model", *self._change_slots)}
+        fact = self._fact(Changes)
+        if fact is None:
+            self.engine.declare(Changes(**counts))
+        elif any(fact.get(k) != v for k, v in counts.items()):
+            self.engine.modify(fact, **counts)
 
     def _parameters_for(self, model: str) -> dict[str, float]:
         """The parameter set last identified for ``model`` (else the controller's in use)."""
