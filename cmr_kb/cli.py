@@ -15,11 +15,14 @@ from typing import Any, Sequence
 
 from cmr_kb import __version__
 from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError
-from cmr_kb.inputs import check_output_path
+from cmr_kb.inputs import check_output_path, internal_error_line, os_error_line
 
 __all__ = ["main", "build_parser"]
 
 EXIT_USER_ERROR = 2
+#: An internal error (a bug in cmr-kb, not the user's input); an interrupt (128 + SIGINT).
+EXIT_INTERNAL_ERROR = 70
+EXIT_INTERRUPTED = 130
 
 #: Event types ``log show --type`` accepts (``memory``: the monitor's working memory after each packet).
 EVENT_TYPES = ("packet", "decision", "identification", "design", "swap", "memory")
@@ -97,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Controller model replacement for flexible structures: knowledge base, "
                     "model search, identification.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an internal error (a bug), show its Python traceback")
     _kb_option(parser, top=True)
     # Not required: a bare `cmr-kb` (or `cmr-kb kb`) prints its help (see main).
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -378,6 +383,7 @@ def _cmd_kb_lint(args: argparse.Namespace) -> int:
 def _cmd_kb_new(args: argparse.Namespace) -> int:
     from cmr_kb.kb.edit import create_knowledge_file
 
+    check_output_path(args.path, "knowledge file")
     return _report_edit(args, create_knowledge_file(args.path, args.source))
 
 
@@ -955,8 +961,10 @@ def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | Non
 def _cmd_run(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table, decision_lines, write_report
 
-    if args.report is not None and args.report.exists() and not args.report.is_dir():
-        raise CmrKbError(f"--report {args.report}: exists and is not a directory")
+    if args.report is not None:
+        from cmr_kb.inputs import check_output_folder
+
+        check_output_folder(args.report, "report folder")
     result = _run_loop(args, args.scenario, args.method, args.seed)
     files = write_report(result, args.report) if args.report is not None else None
     if args.json:
@@ -1063,7 +1071,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         return 0
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        # The file system refused: an unreadable file, a symlink loop, a directory where a
+        # file is expected, a full disk. The user's to fix, so one located line.
+        print(os_error_line(exc), file=sys.stderr)
+        return EXIT_USER_ERROR
+    except Exception as exc:  # noqa: BLE001 - the last guard: a bug, said in one line
+        if getattr(args, "debug", False):
+            raise
+        print(internal_error_line(exc), file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import re
 import secrets
 import tomllib
 from contextlib import contextmanager
@@ -16,7 +18,9 @@ from cmr_kb.errors import InputFileNotFoundError, InputFormatError, LocatedError
 from cmr_kb.toml_lines import TomlLineIndex, decode_error_line
 
 __all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "atomic_output",
-           "check_output_path", "LARGEST_VALUE"]
+           "check_output_path", "LARGEST_VALUE", "QUOTE_LIMIT", "quote", "os_error_reason", "os_error_line",
+           "internal_error_line", "interrupted", "remove_stale_temporaries", "check_input_file",
+           "check_output_folder"]
 
 #: Largest magnitude a measured value (a sample, a frequency, a mode-shape value) may have:
 #: beyond it the squares that FRF estimation, modal fitting and the model evaluation take
@@ -25,9 +29,80 @@ __all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model",
 LARGEST_VALUE = 1e150
 
 
+#: Characters of a user's input a message quotes at most: a 100,000-character frame name
+#: must not be echoed whole.
+QUOTE_LIMIT = 80
+
+
+def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)``, cut to about ``limit`` characters with the length said."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit - 3]}... ({len(text)} characters)"
+
+
+def os_error_reason(exc: OSError) -> str:
+    """What the file system refused, in words (the file is not named)."""
+    return {errno.ELOOP: "a symbolic link loop (the link points, in the end, to itself)",
+              errno.EACCES: "permission denied (cannot read or write it)",
+              errno.EISDIR: "is a directory, not a file",
+              errno.ENOTDIR: "a part of the path is a file, not a folder",
+              errno.ENOSPC: "no space left on the device"}.get(exc.errno or -1, exc.strerror or str(exc))
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for what the file system refused, naming the file: ``path: reason``."""
+    reason = os_error_reason(exc)
+    where = exc.filename if exc.filename is not None else "cmr-kb"
+    return f"{where}: {reason}"
+
+
+def internal_error_line(exc: BaseException) -> str:
+    """One line for an exception nobody raised on purpose: a bug, with the way to see more."""
+    message = " ".join(str(exc).split())
+    if len(message) > QUOTE_LIMIT:
+        message = message[:QUOTE_LIMIT - 3] + "..."
+    return (f"cmr-kb: internal error, a bug in cmr-kb and not in your input: {type(exc).__name__}"
+            f"{': ' + message if message else ''} (rerun as `cmr-kb --debug ...` for the traceback)")
+
+
+def interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` is, or was raised while handling, a KeyboardInterrupt.
+
+    pyuff catches every exception in its writers with a bare ``except:`` and raises a new
+    ``Exception`` in its place; the interrupt survives only as the new one's context.
+    """
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return True
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return False
+
+
+def check_input_file(path: str | Path, what: str, error: type[LocatedError]) -> Path:
+    """``path`` as a file that can be read: a missing file raises InputFileNotFoundError naming
+    ``what``; a directory, a symlink loop or a file without read permission raises ``error``
+    (for readers, such as numpy's and pyuff's, that would report them as something else)."""
+    path = Path(path)
+    try:
+        with open(path, "rb"):
+            pass
+    except FileNotFoundError:
+        raise InputFileNotFoundError(path, what) from None
+    except IsADirectoryError:
+        raise error(f"is a directory, not a {what}", path) from None
+    except OSError as exc:
+        raise error(os_error_reason(exc) + f" (the {what})", path) from None
+    return path
+
+
 def read_input_text(path: str | Path, what: str, error: type[LocatedError]) -> str:
     """The text of ``path``; a missing file raises InputFileNotFoundError naming ``what``,
-    a directory or non-UTF-8 file raises ``error``."""
+    a directory, an unreadable file, a symlink loop or non-UTF-8 text raises ``error``."""
     path = Path(path)
     try:
         return path.read_text(encoding="utf-8")
@@ -37,6 +112,8 @@ def read_input_text(path: str | Path, what: str, error: type[LocatedError]) -> s
         raise error(f"is a directory, not a {what}", path) from None
     except UnicodeDecodeError as exc:
         raise error(f"not UTF-8 text ({exc.reason})", path) from None
+    except OSError as exc:
+        raise error(os_error_reason(exc) + f" (the {what})", path) from None
 
 
 def parse_toml(text: str, path: str | Path | None, error: type[LocatedError]) -> tuple[dict, TomlLineIndex]:
@@ -85,6 +162,7 @@ def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
     (``.npz``, ``.png``).
     """
     path = Path(path)
+    remove_stale_temporaries(path)
     # A name of its own per run: two runs writing the same output at once must not share a
     # temporary (one run's file then held the other's data); the rename stays atomic.
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{suffix}")
@@ -92,8 +170,47 @@ def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
         yield tmp
         tmp.replace(path)
     finally:
+        # Also on KeyboardInterrupt (SIGINT): the interrupted run leaves nothing behind.
         if tmp.exists():
             tmp.unlink()
+
+
+def remove_stale_temporaries(path: str | Path) -> list[Path]:
+    """Remove the temporaries of ``path`` that a killed run (SIGKILL) left behind.
+
+    A temporary is named ``.NAME.PID.HEX.tmp[SUFFIX]``; it is stale when no process PID
+    runs any more (a live PID, even a reused one, keeps its file: it may be writing).
+    Returns the files removed.
+    """
+    path = Path(path)
+    pattern = re.compile(rf"^\.{re.escape(path.name)}\.(\d+)\.[0-9a-f]{{8}}\.tmp")
+    removed = []
+    try:
+        siblings = list(path.parent.iterdir())
+    except OSError:  # the folder is checked and reported by check_output_path
+        return removed
+    for sibling in siblings:
+        match = pattern.match(sibling.name)
+        if match is None or _process_alive(int(match.group(1))):
+            continue
+        try:
+            sibling.unlink()
+            removed.append(sibling)
+        except OSError:  # another run removed it first, or it is not ours to remove
+            pass
+    return removed
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True  # another user's process, or a PID we cannot judge: leave its file
+    return True
 
 
 def check_output_path(path: str | Path, what: str, suffixes: Sequence[str] | None = None) -> Path:
@@ -106,12 +223,49 @@ def check_output_path(path: str | Path, what: str, suffixes: Sequence[str] | Non
         One line naming ``path`` and what is wrong with it.
     """
     path = Path(path)
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:  # a symlink loop, a path through a file, no permission
+        raise InputFormatError(os_error_reason(exc) + f" (the {what})", path) from None
     if path.is_dir():
         raise InputFormatError(f"is a directory; the {what} needs a file name", path)
     if not path.parent.is_dir():
         raise InputFormatError(f"folder {path.parent} does not exist (the {what} is not written into a new "
                                "folder)", path)
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise InputFormatError(f"folder {path.parent} is not writable (the {what} cannot be written there)", path)
     if suffixes is not None and path.suffix.lower() not in suffixes:
         raise InputFormatError(f"the {what} is written as {', '.join(suffixes)}, not {path.suffix or 'no suffix'!r}",
                                path)
+    return path
+
+
+def check_output_folder(path: str | Path, what: str) -> Path:
+    """Refuse a folder to write into before any work is done: a symlink loop, a file, a folder
+    that cannot be written; a folder that does not exist yet is made later, so its nearest
+    existing parent must be writable.
+
+    Raises
+    ------
+    InputFormatError
+        One line naming ``path`` and what is wrong with it.
+    """
+    path = Path(path)
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise InputFormatError(os_error_reason(exc) + f" (the {what})", path) from None
+    if path.exists() and not path.is_dir():
+        raise InputFormatError(f"exists and is not a directory (the {what})", path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputFormatError(f"{existing} is a file, not a folder (the {what} cannot be made there)", path)
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputFormatError(f"folder {existing} is not writable (the {what} cannot be written there)", path)
     return path

@@ -289,7 +289,8 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
         return Outcome(case, "ok", code, err, "", seconds)
     if not err.strip() and not stdout.getvalue().strip():
         return Outcome(case, "silent", code, err, "", seconds)
-    if "Traceback" in err:
+    if "Traceback" in err or "internal error, a bug" in err:
+        # The CLI's last guard turns an unexpected exception into one line: still a defect.
         return Outcome(case, "traceback", code, err, err, seconds)
     return Outcome(case, "refused", code, err, "", seconds)
 

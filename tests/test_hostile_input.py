@@ -1,6 +1,8 @@
 """Hostile input: each kind of traceback the fuzz run found, and a bounded fuzz campaign."""
 
 import contextlib
+import os
+from pathlib import Path
 import io
 import json
 
@@ -141,3 +143,195 @@ def test_the_second_fuzz_run_s_tracebacks(tmp_path):
 
     text = resolution_warning(0.1, 2.0, 0.0)  # df [Hz], mode at 2 Hz, zeta = 0
     assert text is not None and text.endswith("damping will be overestimated")
+
+
+# -- SIGINT during a write, and what SIGKILL leaves behind ---------------------------------------
+#: Run in a child process: a hook sends the process a real SIGINT at the moment named by HOOK,
+#: then the command runs as `python -m cmr_kb` does.
+_INTERRUPTING_CHILD = """
+import os, pathlib, signal, sys
+hook = sys.argv[1]
+
+def interrupt_then(original):
+    def wrapper(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # handled at the next bytecode, inside the write
+        return original(*args, **kwargs)
+    return wrapper
+
+if hook == "rename":  # every format: the temporary is written in full, the rename not yet made
+    pathlib.Path.replace = interrupt_then(pathlib.Path.replace)
+else:  # inside pyuff's dataset writer, whose bare `except:` turns the interrupt into an Exception
+    import importlib
+    module = importlib.import_module("pyuff.datasets.dataset_" + hook)
+    module._opt_fields = interrupt_then(module._opt_fields)
+from cmr_kb.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.fixture(scope="module")
+def written_inputs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("inputs")
+    assert run("simulate", "ClMass", "--duration", "10", "-o", folder / "sim.npz")[0] == 0
+    assert run("frf", folder / "sim.npz", "-o", folder / "frf.npz")[0] == 0
+    return folder
+
+
+@pytest.mark.parametrize("hook,argv", [
+    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.npz"]),
+    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.csv"]),
+    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
+    ("58", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
+    ("58", ["frf", "{in}/sim.npz", "-o", "{out}.uff"]),
+    ("rename", ["frf", "{in}/sim.npz", "-o", "{out}.npz"]),
+    ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.toml"]),
+    ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.json"]),
+    ("55", ["modal", "{in}/frf.npz", "-o", "{out}.uff"]),
+    ("rename", ["design", "ClMass", "--r", "1", "--export", "{out}.json"]),
+    ("rename", ["identify", str(ROOT / "examples" / "clmass_packet.toml"), "--params", "--mck", "{out}.npz"]),
+])
+def test_sigint_during_a_write_exits_130_and_leaves_nothing(tmp_path, written_inputs, hook, argv):
+    import subprocess
+    import sys
+
+    out = tmp_path / "out" / "result"
+    out.parent.mkdir()
+    argv = [a.replace("{out}", str(out)).replace("{in}", str(written_inputs)) for a in argv]
+    proc = subprocess.run([sys.executable, "-c", _INTERRUPTING_CHILD, hook, *argv], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 130, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    assert list(out.parent.iterdir()) == []  # neither the output nor its temporary
+
+
+def test_a_temporary_left_by_sigkill_does_not_break_the_next_run(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "x.npz"
+    # What a run killed mid-write leaves: its temporary, named after a process that is gone.
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".x.npz.{dead.pid}.0123abcd.tmp.npz"
+    stale.write_bytes(b"PK\x03\x04 half a zip")
+    # A temporary of a run still going (this process) is not touched.
+    live = tmp_path / f".x.npz.{os.getpid()}.89abcdef.tmp.npz"
+    live.write_bytes(b"being written")
+    code, _, err = run("simulate", "ClMass", "--duration", "2", "-o", out)
+    assert code == 0, err
+    assert np.load(out)["responses"].shape[0] == 7  # the shipped ClMass has seven sensors
+    assert not stale.exists() and live.exists()
+    live.unlink()
+    assert [p.name for p in tmp_path.iterdir()] == ["x.npz"]
+
+
+# -- the file system: symlink loops, unreadable files, directories where files belong ---------
+def _symlink_loop(folder, name):
+    a, b = folder / f"{name}.a", folder / name
+    a.symlink_to(b)
+    b.symlink_to(a)
+    return b
+
+
+_INPUT_DOORS = [  # command line with {bad} for the input, file suffix, what the message names
+    (["kb", "check", "{bad}"], ".toml", "knowledge file"),
+    (["--kb", "{bad}", "kb", "tree"], ".toml", "knowledge file"),
+    (["identify", "{bad}"], ".toml", "packet file"),
+    (["identify", "{bad}"], ".json", "packet file"),
+    (["identify", "{bad}"], ".npz", "measurement file"),
+    (["identify", "{bad}"], ".uff", "UFF file"),
+    (["frf", "{bad}", "-o", "{tmp}/f.npz"], ".npz", "measurement file"),
+    (["frf", "{bad}", "-o", "{tmp}/f.npz"], ".csv", "measurement file"),
+    (["modal", "{bad}", "-o", "{tmp}/p.toml"], ".uff", "UFF file"),
+    (["simulate", "{bad}", "-o", "{tmp}/x.npz"], ".toml", "plant file"),
+    (["design", "{bad}"], ".json", "identified-model file"),
+    (["monitor", "{bad}", "--model", "ClFree"], ".toml", "packet file"),
+    (["rules", "test", "{bad}"], ".toml", "rule test"),
+    (["rules", "why-not", "healthy", "--log", "{bad}", "--seq", "0"], ".jsonl", "event log"),
+    (["log", "show", "{bad}"], ".jsonl", "event log"),
+    (["run", "{bad}"], ".toml", "scenario file"),
+]
+
+
+def _bad_input(tmp_path, kind, suffix):
+    if kind == "loop":
+        return _symlink_loop(tmp_path, f"loop{suffix}")
+    if kind == "directory":
+        path = tmp_path / f"folder{suffix}"
+        path.mkdir()
+        return path
+    path = tmp_path / f"locked{suffix}"
+    path.write_text("x = 1\n")
+    path.chmod(0)
+    return path
+
+
+@pytest.mark.parametrize("kind", ["loop", "directory", "unreadable"])
+@pytest.mark.parametrize("argv,suffix,what", _INPUT_DOORS, ids=[" ".join(d[0][:2]) + d[1] for d in _INPUT_DOORS])
+def test_a_bad_input_file_is_one_located_line(tmp_path, monkeypatch, kind, argv, suffix, what):
+    bad = _bad_input(tmp_path, kind, suffix)
+    if kind == "unreadable" and os.geteuid() == 0:
+        # root reads a chmod-000 file anyway: simulate the refusal the file system gives a user.
+        real_open = open
+
+        def refusing_open(file, *args, **kwargs):
+            if os.fspath(file) == str(bad):
+                raise PermissionError(13, "Permission denied", str(bad))
+            return real_open(file, *args, **kwargs)
+
+        import builtins
+        import io as io_module
+        monkeypatch.setattr(builtins, "open", refusing_open)
+        monkeypatch.setattr(io_module, "open", refusing_open)
+    code, _, err = run(*[a.replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path)) for a in argv])
+    line = one_located_line(err if not err.startswith("cmr-kb: ") else err[len("cmr-kb: "):], bad)
+    assert code == 2
+    expected = {"loop": "symbolic link loop", "directory": "is a directory",
+                "unreadable": "permission denied"}[kind]
+    assert expected in line.lower(), line
+
+
+_OUTPUT_DOORS = [
+    ["simulate", "ClMass", "--duration", "2", "-o", "{bad}.npz"],
+    ["frf", "{sim}", "-o", "{bad}.npz"],
+    ["modal", "{frf}", "-o", "{bad}.toml"],
+    ["modal", "{frf}", "-o", "{tmp}/p.toml", "--plot", "{bad}.png"],
+    ["identify", str(ROOT / "examples" / "clmass_packet.toml"), "--params", "--mck", "{bad}.npz"],
+    ["design", "ClMass", "--export", "{bad}.json"],
+    ["design", "ClMass", "--plot", "{bad}.png"],
+    ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClFree", "--log", "{bad}.jsonl"],
+    ["run", "--report", "{bad}"],
+    ["kb", "new", "{bad}.toml"],
+]
+
+
+@pytest.mark.parametrize("kind", ["loop", "directory", "unwritable folder"])
+@pytest.mark.parametrize("argv", _OUTPUT_DOORS, ids=[" ".join(a[:1] + [a[-2]]) for a in _OUTPUT_DOORS])
+def test_a_bad_output_path_is_refused_before_any_work(tmp_path, monkeypatch, written_inputs, kind, argv):
+    suffix = argv[argv.index(next(a for a in argv if a.startswith("{bad}")))].replace("{bad}", "")
+    if kind == "loop":
+        bad = _symlink_loop(tmp_path, "out" + suffix)
+    elif kind == "directory":
+        bad = tmp_path / ("out" + suffix)
+        if argv[-2] == "--report":  # a report is a folder: a file is what does not belong there
+            bad.write_text("a file\n")
+        else:
+            bad.mkdir()
+    else:
+        folder = tmp_path / "locked"
+        folder.mkdir()
+        bad = folder / ("out" + suffix)
+        real_access = os.access
+        monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if Path(p) == folder
+                            else real_access(p, mode, **kw))
+        if os.geteuid() != 0:
+            folder.chmod(0o500)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = [a.replace("{bad}" + suffix, str(bad)).replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path))
+            .replace("{sim}", str(written_inputs / "sim.npz")).replace("{frf}", str(written_inputs / "frf.npz"))
+            for a in argv]
+    code, out, err = run(*argv)
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

@@ -26,8 +26,8 @@ from typing import Union
 
 import numpy as np
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError
-from cmr_kb.inputs import LARGEST_VALUE, atomic_output
+from cmr_kb.errors import InputFormatError
+from cmr_kb.inputs import LARGEST_VALUE, atomic_output, check_input_file
 from cmr_kb.measure.frf import WINDOWS, FRFData
 from cmr_kb.measure.simulate import TimeData
 
@@ -79,8 +79,7 @@ def read_measurement(path: str | Path) -> Measurement:
 
 
 def _read_measurement(path: Path) -> Measurement:
-    if not path.exists():
-        raise InputFileNotFoundError(path, "measurement file")
+    check_input_file(path, "measurement file", InputFormatError)
     if path.suffix.lower() == ".csv":
         return _read_csv(path)
     if path.suffix.lower() in _UFF:

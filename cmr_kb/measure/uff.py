@@ -25,8 +25,8 @@ from typing import Iterable
 
 import numpy as np
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError
-from cmr_kb.inputs import atomic_output
+from cmr_kb.errors import InputFormatError
+from cmr_kb.inputs import atomic_output, check_input_file, interrupted
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.measure.modal_packet import ModalPacket
 from cmr_kb.measure.simulate import TimeData
@@ -107,15 +107,21 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          mode_n=i + 1, freq=float(w / (2 * np.pi)), modal_m=1.0,
                                          modal_damp_vis=zeta, modal_damp_his=0.0, id1=f"mode {i + 1}"))
     with atomic_output(path) as tmp:
-        pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
+        try:
+            pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
+        except Exception as exc:
+            # pyuff's writers turn a KeyboardInterrupt (SIGINT) into a bare Exception; give the
+            # interrupt back, so the run exits 130 with the temporary removed, as for NPZ and CSV.
+            if interrupted(exc):
+                raise KeyboardInterrupt from None
+            raise
 
 
 def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
     """Read a UFF file: time data or FRFs from dataset 58, or a packet from dataset 55."""
     pyuff = _pyuff()
     path = Path(path)
-    if not path.exists():
-        raise InputFileNotFoundError(path, "UFF file")
+    check_input_file(path, "UFF file", InputFormatError)
     try:
         with path.open("rb") as handle:
             handle.seek(max(0, path.stat().st_size - 256))
@@ -129,6 +135,8 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
         uff = pyuff.UFF(str(path))
         sets = uff.read_sets()
     except Exception as exc:  # pyuff raises bare Exceptions and parse errors of every kind
+        if interrupted(exc):  # its readers, too, turn an interrupt into a bare Exception
+            raise KeyboardInterrupt from None
         raise InputFormatError(f"not a readable UFF file ({exc.__class__.__name__}: {str(exc)[:80]})", path) from None
     if isinstance(sets, dict):
         sets = [sets]

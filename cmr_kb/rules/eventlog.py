@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Iterator, TextIO
 
 from cmr_kb.errors import InputFileNotFoundError, InputFormatError
+from cmr_kb.inputs import os_error_reason
 
 __all__ = ["EventLog", "read_events", "format_event"]
 
@@ -89,6 +90,8 @@ def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
         raise InputFileNotFoundError(path, "event log") from None
     except IsADirectoryError:
         raise InputFormatError("is a directory, not an event log", path) from None
+    except OSError as exc:  # a symlink loop, no read permission
+        raise InputFormatError(f"{os_error_reason(exc)} (the event log)", path) from None
     with handle:
         for number, raw in enumerate(handle, start=1):
             try:

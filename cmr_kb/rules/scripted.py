@@ -246,10 +246,12 @@ def run_rule_test(path: str | Path) -> RuleTestResult:
     if e.golden is not None:
         golden = path.parent / e.golden
         actual = json.dumps({"fired": fired, "decisions": decisions}, indent=1).splitlines()
-        if not golden.exists():
+        if not golden.exists() and not golden.is_symlink():
             failures.append(f"golden trace {golden} does not exist (write it from the actual trace to start)")
         else:
-            compare("trace", golden.read_text().splitlines(), actual)
+            # Not UTF-8, a directory, unreadable: an input error naming the golden file.
+            text = read_input_text(golden, "golden trace", InputFormatError)
+            compare("trace", text.splitlines(), actual)
     return RuleTestResult(test.name, str(path), not failures, failures, fired, decisions)
 
 
