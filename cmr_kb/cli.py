@@ -548,6 +548,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         queue = ", ".join(f"{q.model}@{q.level}{'~' if q.bound else ''}={q.J:.3g}" for q in step.queue)
         print(f"step {step.step}: {step.action}\n    queue: {queue}")
     verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}; best found"
+    if result.weak:
+        verdict = (f"WEAK {verdict}: J on {result.modes_used} of the {kb.header.modes} modes, "
+                   "which may not single out one model")
     print(f"model: {result.model}  J = {result.J:.4g}  ({verdict})")
     print(f"{result.search}: {result.evaluations} of {result.models_in_space} models evaluated")
     return 0

@@ -335,3 +335,81 @@ def test_a_bad_output_path_is_refused_before_any_work(tmp_path, monkeypatch, wri
     lines = err.strip().splitlines()
     assert len(lines) == 1 and str(bad) in lines[0], err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+# -- rule tests: a golden file that is not UTF-8, a fact type given as a list -----------------
+def test_a_rule_test_golden_file_that_is_not_utf8_is_located(tmp_path):
+    rule = tmp_path / "rule.toml"
+    rule.write_text((ROOT / "tests" / "rules" / "healthy.toml").read_text()
+                    .replace("[expect]", '[expect]\ngolden = "trace.json"'))
+    golden = tmp_path / "trace.json"
+    golden.write_bytes(b'{"fired": ["healthy"],\n "decisions": ["\xe9"]}\n')  # Latin-1, not UTF-8
+    code, out, err = run("rules", "test", rule)
+    assert code == 2 and "not UTF-8 text (invalid continuation byte)" in one_located_line(err, golden)
+    golden.unlink()
+    golden.mkdir()
+    code, out, err = run("rules", "test", rule)
+    assert code == 2 and "is a directory, not a golden trace" in one_located_line(err, golden)
+
+
+@pytest.mark.parametrize("fact_type", ['["Tracker"]', "{kind = 1}", "7"])
+def test_a_rule_test_fact_type_that_is_not_a_name_is_located(tmp_path, fact_type):
+    rule = tmp_path / "rule.toml"
+    text = (ROOT / "tests" / "rules" / "identification.toml").read_text()
+    assert 'type = "Identification"' in text
+    rule.write_text(text.replace('type = "Identification"', f"type = {fact_type}", 1))
+    code, _, err = run("rules", "test", rule)
+    line = one_located_line(err, f"{rule}:2")  # the first [[facts]] table
+    assert code == 2 and "facts[0]: type must be one of Settings, Tracker" in line
+
+
+# -- identify on a packet with fewer modes than NM ------------------------------------------
+def test_fewer_modes_than_nm_every_search_gives_the_least_j_on_the_modes_present(beams_kb):
+    """Reference: the brute-force minimum of J over all 12 models (exhaustive search)."""
+    from cmr_kb.identify import identify_model
+    from cmr_kb.kb import DiscriminationNet
+    from cmr_kb.measure import ModalPacket
+    from cmr_kb.structures import modal_response, spec_for_frame
+
+    net = DiscriminationNet.from_knowledge(beams_kb)
+    nm = beams_kb.header.modes
+    assert nm == 4
+    checked = 0
+    for frame in beams_kb.candidates():
+        spec = spec_for_frame(beams_kb, frame)
+        r = modal_response(spec, nm)
+        noisy = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x).with_noise(0.1, np.random.default_rng(3))
+        for n in range(1, nm):
+            packet = ModalPacket.from_response(noisy.omega[:n], noisy.shapes[:n], noisy.sensors_x)
+            results = {s: identify_model(beams_kb, packet, s, net=net) for s in ("best-first", "astar", "exhaustive")}
+            least = min(results["exhaustive"].trace[0].queue, key=lambda q: q.J)
+            for search, result in results.items():
+                assert result.weak and result.modes_used == n, search
+                assert result.J == pytest.approx(least.J, abs=1e-12), (frame, n, search, result.model, least.model)
+            checked += 1
+    assert checked == 36
+
+
+def test_a_full_packet_is_not_weak_and_best_first_keeps_its_own_search(beams_kb):
+    from cmr_kb.identify import identify_model
+    from cmr_kb.measure import load_packet
+
+    result = identify_model(beams_kb, load_packet(ROOT / "examples" / "clmass_packet.toml"), "best-first")
+    assert not result.weak and result.modes_used == 4
+    assert result.trace[0].action.startswith("expand") and result.model == "ClMass"
+
+
+def test_identify_on_one_mode_warns_and_says_weak(tmp_path):
+    packet = tmp_path / "one.json"
+    packet.write_text(json.dumps({"frequencies_hz": [2.09151347436091]}))
+    outputs = {}
+    for search in ("best-first", "astar", "exhaustive"):
+        code, out, err = run("identify", packet, "--search", search)
+        assert code == 0
+        assert "warning: 1 mode(s), fewer than the 4 J compares" in err
+        assert "WEAK match: J on 1 of the 4 modes" in out.splitlines()[-2]
+        outputs[search] = out.splitlines()[-2]
+    assert len(set(outputs.values())) == 1, outputs
+    code, out, _ = run("identify", packet, "--json")
+    data = json.loads(out)
+    assert data["weak"] is True and data["modes_used"] == 1 and data["warnings"]

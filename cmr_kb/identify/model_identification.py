@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Mapping
 
 from cmr_kb.errors import InvalidArgumentError
 from cmr_kb.identify.evaluator import ModelEvaluator
-from cmr_kb.identify.search import SEARCHES, SearchResult, astar, best_first, exhaustive
+from cmr_kb.identify.search import SEARCHES, SearchResult, TraceStep, astar, best_first, exhaustive
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet
 from cmr_kb.measure.packet import ModalPacket
@@ -31,14 +32,34 @@ def identify_model(kb: KnowledgeBase, packet: ModalPacket, search: str = "best-f
         A parameter set theta_i: slot values applied to every model.
     net : DiscriminationNet, optional
         A net already built from ``kb``.
+
+    Notes
+    -----
+    A packet with fewer modes than NM gives a *weak* result (``weak``, ``modes_used``):
+    every search compares the modes present, and best-first is answered by A* (see
+    the comment in the code), so the three searches agree; a caller should warn.
     """
     if search not in SEARCHES:
         raise InvalidArgumentError(f"unknown search {search!r}; choose one of {', '.join(SEARCHES)}")
     net = net or DiscriminationNet.from_knowledge(kb)
     evaluator = ModelEvaluator.for_knowledge(kb, packet, parameters)
     epsilon = kb.header.epsilon
-    if search == "best-first":
-        return best_first(net, evaluator.J, epsilon)
-    if search == "astar":
-        return astar(net, evaluator.J, lambda node: evaluator.lower_bound(net, node), epsilon)
-    return exhaustive(net, evaluator.J, epsilon)
+    used = min(evaluator.n_modes, len(packet.omega))
+    weak = used < kb.header.modes
+    if search == "best-first" and not weak:
+        result = best_first(net, evaluator.J, epsilon)
+    elif search in ("best-first", "astar"):
+        result = astar(net, evaluator.J, lambda node: evaluator.lower_bound(net, node), epsilon)
+        if search == "best-first":
+            # Best-first finds the optimum only in a tree well ordered for the J it uses
+            # (Eqs. 22-24); the shipped tree is ordered for J on NM modes, not on fewer
+            # (on 1-3 of the 4 modes of beams.toml, best-first missed the least J in 12 of
+            # 108 packets, 3 even without its early stop at epsilon). So on fewer modes
+            # best-first is answered by A*, which returns the least J for any packet: the
+            # three searches then agree.
+            note = TraceStep(0, (), f"{used} of the {kb.header.modes} modes J compares: best-first's "
+                                    "ordering does not hold, A* searches for the least J instead")
+            result = replace(result, search="best-first", trace=(note, *result.trace))
+    else:
+        result = exhaustive(net, evaluator.J, epsilon)
+    return replace(result, modes_used=used, weak=weak)

@@ -68,6 +68,12 @@ class SearchResult:
         The queue with J at each step.
     epsilon : float
         The error bound used.
+    modes_used : int or None
+        How many measured modes J compared (None: not recorded).
+    weak : bool
+        The packet held fewer modes than NM: J compared ``modes_used`` modes only, the
+        tree's ordering (Eqs. 22-24, established on NM modes) does not hold for it, and
+        a J within epsilon on fewer modes does not single out one model (Eq. 26).
     """
 
     model: str
@@ -78,6 +84,8 @@ class SearchResult:
     search: str
     trace: tuple[TraceStep, ...] = field(repr=False)
     epsilon: float = 0.0
+    modes_used: int | None = None
+    weak: bool = False
 
     def to_dict(self) -> dict:
         """JSON-ready form (``identify --json``)."""
@@ -89,6 +97,8 @@ class SearchResult:
             "evaluations": self.evaluations,
             "models_in_space": self.models_in_space,
             "search": self.search,
+            "modes_used": self.modes_used,
+            "weak": self.weak,
             "trace": [
                 {"step": s.step, "action": s.action, "queue": [asdict(q) for q in s.queue]}
                 for s in self.trace
