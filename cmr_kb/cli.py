@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from cmr_kb import __version__
-from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError
+from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError, shorten_quotes
 from cmr_kb.inputs import check_output_path, internal_error_line, os_error_line
 
 __all__ = ["main", "build_parser"]
@@ -246,7 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
     _kb_option(monitor, top=False)
     monitor.add_argument("packets", nargs="+", type=Path, help="packet files, in time order")
     monitor.add_argument("--model", required=True, help="the model the controller in use was designed for")
-    monitor.add_argument("--period", type=float, default=1.0, help="time between packets [s] (default 1)")
+    monitor.add_argument("--period", type=_positive_number, default=1.0,
+                         help="time between packets [s] (default 1)")
     monitor.add_argument("--sensing", choices=("moment-rate", "disp-vel"), default="moment-rate",
                          help="instrumentation of the controllers the monitor designs")
     monitor.add_argument("--log", type=Path, default=None, metavar="FILE", help="append events to a JSON-lines log")
@@ -1069,7 +1070,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(str(problem), file=sys.stderr)
         return EXIT_USER_ERROR
     except CmrKbError as exc:
-        print(f"cmr-kb: {exc}", file=sys.stderr)
+        print(f"cmr-kb: {shorten_quotes(str(exc))}", file=sys.stderr)
         return EXIT_USER_ERROR
     except BrokenPipeError:
         return 0

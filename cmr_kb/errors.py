@@ -24,9 +24,12 @@ itself as ``file:line: message`` so the CLI can print it on one line.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 __all__ = [
+    "QUOTE_LIMIT",
+    "shorten_quotes",
     "CmrKbError",
     "KnowledgeFileError",
     "PacketError",
@@ -47,6 +50,34 @@ class CmrKbError(Exception):
     """Root of every error the project raises on purpose."""
 
 
+#: Characters of a user's input that a message quotes at most (a 100,000-character frame
+#: name must not be echoed whole).
+QUOTE_LIMIT = 80
+
+# A quoted input is taken without white space: a pattern with spaces could run from the
+# closing quote of one input to the opening quote of the next.
+_QUOTED = re.compile(r"""'[^'\s]{%d,}'|"[^"\s]{%d,}"|[^\s'"]{%d,}"""
+                     % (QUOTE_LIMIT + 1, QUOTE_LIMIT + 1, 2 * QUOTE_LIMIT + 1))
+#: A whole message is cut beyond this (an input with spaces in it, quoted whole).
+MESSAGE_LIMIT = 1000
+
+
+def shorten_quotes(message: str) -> str:
+    """``message`` with every quoted input longer than QUOTE_LIMIT characters (and every
+    unquoted run longer than twice that, such as a number of thousands of digits) cut,
+    saying how long it was."""
+    def cut(match: re.Match[str]) -> str:
+        text = match.group(0)
+        quote = text[0] if text[0] in "'\"" else ""
+        inner = text[1:-1] if quote else text
+        keep = QUOTE_LIMIT - 20
+        return f"{quote}{inner[:keep]}...{quote} ({len(inner)} characters)"
+    message = _QUOTED.sub(cut, message)
+    if len(message) > MESSAGE_LIMIT:
+        message = f"{message[:MESSAGE_LIMIT - 40]}... (message cut at {MESSAGE_LIMIT - 40} characters)"
+    return message
+
+
 class Problem:
     """One located problem in an input file.
 
@@ -63,7 +94,7 @@ class Problem:
     __slots__ = ("message", "file", "line")
 
     def __init__(self, message: str, file: str | Path | None = None, line: int | None = None):
-        self.message = message
+        self.message = shorten_quotes(message)
         self.file = str(file) if file is not None else None
         self.line = line
 

@@ -14,11 +14,11 @@ from typing import Any, Iterator, Sequence
 
 from pydantic import BaseModel, ValidationError
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError, LocatedError
+from cmr_kb.errors import QUOTE_LIMIT, InputFileNotFoundError, InputFormatError, LocatedError, Problem
 from cmr_kb.toml_lines import TomlLineIndex, decode_error_line
 
 __all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "atomic_output",
-           "check_output_path", "LARGEST_VALUE", "QUOTE_LIMIT", "quote", "os_error_reason", "os_error_line",
+           "check_output_path", "LARGEST_VALUE", "os_error_reason", "os_error_line",
            "internal_error_line", "interrupted", "remove_stale_temporaries", "check_input_file",
            "check_output_folder"]
 
@@ -27,19 +27,6 @@ __all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model",
 #: overflow double precision (1e300 gave overflow warnings and infinite spectra). No sensor
 #: reads 1e150 of anything.
 LARGEST_VALUE = 1e150
-
-
-#: Characters of a user's input a message quotes at most: a 100,000-character frame name
-#: must not be echoed whole.
-QUOTE_LIMIT = 80
-
-
-def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
-    """``repr(value)``, cut to about ``limit`` characters with the length said."""
-    text = repr(value)
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit - 3]}... ({len(text)} characters)"
 
 
 def os_error_reason(exc: OSError) -> str:
@@ -144,13 +131,15 @@ def parse_json(text: str, path: str | Path | None, error: type[LocatedError]) ->
 
 def validate_file_model(model: type[BaseModel], data: Any, path: str | Path, lines: TomlLineIndex,
                         error: type[LocatedError]) -> Any:
-    """``model.model_validate(data)``; the first problem raises ``error`` at its TOML line."""
+    """``model.model_validate(data)``; its problems, every one at its TOML line, raise ``error``."""
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = tuple(err["loc"])
-        raise error(f"'{'.'.join(str(p) for p in loc)}': {err['msg']}", path, lines.line_of(loc)) from None
+        problems = []
+        for err in exc.errors():
+            loc = tuple(err["loc"])
+            problems.append(Problem(f"'{'.'.join(str(p) for p in loc)}': {err['msg']}", path, lines.line_of(loc)))
+        raise error(problems) from None
 
 
 @contextmanager

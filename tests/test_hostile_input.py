@@ -413,3 +413,62 @@ def test_identify_on_one_mode_warns_and_says_weak(tmp_path):
     code, out, _ = run("identify", packet, "--json")
     data = json.loads(out)
     assert data["weak"] is True and data["modes_used"] == 1 and data["warnings"]
+
+
+# -- section 2: every problem of a file, inputs quoted short, internal errors one line ------
+def test_every_problem_of_a_knowledge_file_is_reported_in_one_run(tmp_path, beams_text):
+    path = tmp_path / "two.toml"
+    assert 'is_a = "ClFree"' in beams_text and "\nEI = 7.875" in beams_text
+    path.write_text(beams_text.replace('is_a = "ClFree"', 'is_a = "ClFre"', 1).replace("\nEI = 7.875", "\nEJ = 7.875", 1))
+    code, _, err = run("kb", "check", path)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 2, err
+    assert "unknown slot 'EJ'" in lines[0] and "is_a names unknown frame 'ClFre' (did you mean 'ClFree'?)" in lines[1]
+    assert all(line.startswith(f"{path}:") for line in lines)
+
+
+def test_every_problem_of_a_plant_file_and_a_rule_test_is_reported(tmp_path):
+    plant = tmp_path / "plant.toml"
+    text = (ROOT / "examples" / "plant_clmass.toml").read_text()
+    plant.write_text(text.replace("EI = 8.3475 ", "EI = -8.3475").replace("tip_mass = 0.05 ", "tip_mass = -0.05"))
+    code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
+    lines = err.strip().splitlines()
+    assert code == 2 and [line.split(": overrides: slot ")[1].split("'")[1] for line in lines] == ["EI", "tip_mass"]
+    plant.write_text(text.replace("kind = \"acceleration\"", "kind = \"acceleration\"\nbogus = 1")
+                     .replace("damping_ratio = 0.01", "damping_ratio = \"x\""))
+    code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
+    assert code == 2 and len(err.strip().splitlines()) == 2 and "'sensors.bogus'" in err and "'damping_ratio'" in err
+    rule = tmp_path / "rule.toml"
+    rule.write_text((ROOT / "tests" / "rules" / "healthy.toml").read_text()
+                    .replace('not_fired = ["count_beyond_tolerance"]', 'not_fired = ["no_such_rule"]')
+                    .replace("h = 0.5", "t = 1.0"))
+    code, _, err = run("rules", "test", rule)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 2, err
+    assert "unknown rule 'no_such_rule'" in lines[0] and "packets[0]: a rules-mode packet needs h" in lines[1]
+
+
+def test_a_huge_input_is_quoted_at_most_about_80_characters(tmp_path, beams_text):
+    name = "Q" * 100_000
+    code, _, err = run("modes", name)
+    assert code == 2 and len(err) < 200 and "(100000 characters)" in err, err[:300]
+    path = tmp_path / "long.toml"
+    path.write_text(beams_text.replace('is_a = "ClFree"', f'is_a = "{name}"', 1))
+    code, _, err = run("kb", "check", path)
+    line = one_located_line(err, path)
+    assert code == 2 and len(line) < len(str(path)) + 200 and "(100000 characters)" in line
+
+
+def test_an_internal_error_is_one_line_saying_it_is_a_bug(monkeypatch):
+    import cmr_kb.cli as cli
+
+    def broken(args):
+        return 1 / 0
+
+    monkeypatch.setitem(cli._COMMANDS, ("rules", "list"), broken)
+    code, out, err = run("rules", "list")
+    assert code == cli.EXIT_INTERNAL_ERROR == 70 and out == ""
+    assert err.strip() == ("cmr-kb: internal error, a bug in cmr-kb and not in your input: ZeroDivisionError: "
+                           "division by zero (rerun as `cmr-kb --debug ...` for the traceback)")
+    with pytest.raises(ZeroDivisionError):
+        main(["--debug", "rules", "list"])

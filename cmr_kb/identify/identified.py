@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cmr_kb.errors import InputFormatError, UnknownFrameError
+from cmr_kb.errors import InputFormatError, ModelError, UnknownFrameError
 from cmr_kb.inputs import parse_json, read_input_text
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
+from cmr_kb.measure.plant import check_overrides
 from cmr_kb.structures.spec import parse_zone_parameter
 
 __all__ = ["IdentifiedModel", "load_identified"]
@@ -50,4 +51,11 @@ def load_identified(path: str | Path, kb: KnowledgeBase) -> IdentifiedModel:
             raise InputFormatError(f"\"parameters\": '{key}' is not a numeric slot ({', '.join(_NUMERIC_PARAMETERS)})", path)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InputFormatError(f"\"parameters\": '{key}' must be a finite number, not {value!r}", path)
-    return IdentifiedModel(data["model"], {k: float(v) for k, v in params.items()})
+    values = {k: float(v) for k, v in params.items()}
+    try:
+        # The same types and bounds as the knowledge file's (a negative tip mass, a negative
+        # spring were accepted here and failed deep inside the design).
+        check_overrides(values)
+    except ModelError as exc:
+        raise InputFormatError(f"\"parameters\": {exc}", path) from None
+    return IdentifiedModel(data["model"], values)

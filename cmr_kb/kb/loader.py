@@ -19,6 +19,7 @@ from pydantic import BaseModel, ValidationError
 
 from cmr_kb.errors import KnowledgeFileError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text
+from cmr_kb.kb.physics import physical_problems
 from cmr_kb.kb.frames import Frame, KnowledgeBase
 from cmr_kb.kb.schema import (
     FrameSlots,
@@ -119,6 +120,10 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
             frames[name] = Frame(name, slots.is_a, values, slots.doc or "", index.line_of(("frames", name)))
 
     if problems or header is None:
+        # The tree is checked too, so one run reports a misspelled slot and an unknown
+        # parent together; a frame whose slots failed is still a known name.
+        if isinstance(raw_frames, dict) and raw_frames:
+            _check_structure(frames, problem, declared=set(raw_frames))
         raise KnowledgeFileError(problems)
 
     _check_structure(frames, problem)
@@ -195,10 +200,15 @@ def _validate(model: type[BaseModel], raw: dict, prefix: tuple, label: str, prob
         return None
 
 
-def _check_structure(frames: dict[str, Frame], problem: Callable[..., None]) -> None:
+def _check_structure(frames: dict[str, Frame], problem: Callable[..., None],
+                     declared: set[str] | None = None) -> None:
+    """Parents, cycles and the root. ``declared``: every frame name of the file, when some
+    frames failed validation and are missing from ``frames`` (the root checks are left to
+    the run that has them all)."""
+    known = set(frames) if declared is None else declared
     roots = [f.name for f in frames.values() if f.parent is None]
     for frame in frames.values():
-        if frame.parent is not None and frame.parent not in frames:
+        if frame.parent is not None and frame.parent not in known:
             close = difflib.get_close_matches(frame.parent, list(frames), n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             problem(f"frame {frame.name}: is_a names unknown frame '{frame.parent}'{hint}",
@@ -214,6 +224,8 @@ def _check_structure(frames: dict[str, Frame], problem: Callable[..., None]) -> 
         names = [u for u, _ in cycle] + [cycle[0][0]]
         problem(f"frame {cycle[0][1]}: is_a cycle {' -> '.join(reversed(names))}",
                 ("frames", cycle[0][1], "is_a"))
+    if declared is not None:
+        return
     if len(roots) > 1:
         for extra in roots[1:]:
             problem(f"frame {extra}: a second root (no is_a); '{roots[0]}' is already the root",
@@ -223,6 +235,7 @@ def _check_structure(frames: dict[str, Frame], problem: Callable[..., None]) -> 
 
 
 def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:
+    physical_seen: set[tuple[str, str]] = set()
     for name in kb.frames:
         frame = kb.frames[name]
         slots = kb.effective_slots(name)
@@ -246,6 +259,13 @@ def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:
                             at + ((end,) if end in frame.slots else ()))
         if length is None:
             continue
+        if frame.parent is not None:  # a model, not the root's partial description
+            values = {slot: sv.value for slot, sv in slots.items()}
+            for slot, message in physical_problems(values):
+                if (slot, message) in physical_seen:  # inherited: the first model with it reports it
+                    continue
+                physical_seen.add((slot, message))
+                problem(f"frame {name}: slot '{slot}': {message}", at + ((slot,) if slot in frame.slots else ()))
         for slot, positions in _positions(slots):
             # Report where the problem arises: the frame that sets the positions or the length.
             if slot not in frame.slots and "length" not in frame.slots:

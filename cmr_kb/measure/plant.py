@@ -18,7 +18,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from cmr_kb.errors import InputFormatError, ModelError
+from cmr_kb.errors import InputFormatError, ModelError, Problem
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.structures.instruments import (
     Acceleration,
@@ -232,11 +232,14 @@ def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
     spec = validate_file_model(_PlantFile, data, path, lines, InputFormatError)
     if spec.frame not in kb.frames:
         raise InputFormatError(f"frame: unknown frame '{spec.frame}'", path, lines.line_of(("frame",)))
+    problems = []  # every override's problem, not only the first
     for slot in spec.overrides:
         try:
             check_overrides({slot: spec.overrides[slot]})
         except ModelError as exc:
-            raise InputFormatError(f"overrides: {exc}", path, lines.line_of(("overrides", slot))) from None
+            problems.append(Problem(f"overrides: {exc}", path, lines.line_of(("overrides", slot))))
+    if problems:
+        raise InputFormatError(problems)
     try:
         plant = make_plant(kb, spec.frame, spec.overrides, spec.elements, spec.damping_ratio,
                            "acceleration" if spec.sensors.kind == "moment_rate" else spec.sensors.kind,
@@ -247,6 +250,14 @@ def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
     if spec.excitation.kind == "moment_pair":
         if spec.excitation.x1 is None or spec.excitation.x2 is None:
             raise InputFormatError("excitation: a moment_pair needs x1 and x2", path, lines.line_of(("excitation",)))
+        x1, x2 = spec.excitation.x1, spec.excitation.x2
+        if not (0 <= x1 < x2 <= length):
+            # Equal moments at x1 = x2 cancel (the response is zero); x1 > x2 is the pair
+            # reversed, almost surely a slip; either end off the beam acts on nothing.
+            why = ("x1 must be below x2 (equal x cancel, the response is zero)" if x1 >= x2 else
+                   f"x1 and x2 must lie on the beam [0, {length:g}] m")
+            raise InputFormatError(f"excitation: a moment pair between x1 = {x1:g} and x2 = {x2:g} m: {why}", path,
+                                   lines.line_of(("excitation", "x1")))
         plant.actuator = MomentPair(spec.excitation.x1, spec.excitation.x2)
     xs = spec.sensors.x if spec.sensors.x is not None else list(plant.spec.sensors_x)
     if any(not 0 <= x <= length for x in xs):

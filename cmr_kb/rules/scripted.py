@@ -47,7 +47,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from cmr_kb.errors import InputFormatError, KnowledgeFileError
+from cmr_kb.errors import InputFormatError, KnowledgeFileError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, MonitorRules
@@ -124,28 +124,31 @@ def load_rule_test(path: str | Path) -> RuleTest:
     path = Path(path)
     data, lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)
     test = validate_file_model(RuleTest, data, path, lines, InputFormatError)
+    problems: list[Problem] = []  # every problem of the file, not only the first
+
+    def problem(message: str, at: tuple) -> None:
+        problems.append(Problem(message, path, lines.line_of(at)))
+
     for i, fact in enumerate(test.facts):
         if not isinstance(fact.get("type"), str) or fact["type"] not in FACT_TYPES:
-            raise InputFormatError(f"facts[{i}]: type must be one of {', '.join(FACT_TYPES)}", path,
-                                   lines.line_of(("facts",)))
+            problem(f"facts[{i}]: type must be one of {', '.join(FACT_TYPES)}", ("facts",))
         for key, value in fact.items():
             # The rules compare these fields as numbers and flags; a string there would
             # reach a rule's test as a TypeError.
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
             if (key in _NUMBER_FIELDS and not number) or (key in _FLAG_FIELDS and not isinstance(value, bool)):
                 kind = "a number" if key in _NUMBER_FIELDS else "true or false"
-                raise InputFormatError(f"facts[{i}].{key} must be {kind}, not {value!r}", path,
-                                       lines.line_of(("facts",)))
+                problem(f"facts[{i}].{key} must be {kind}, not {value!r}", ("facts",))
     for name in (test.expect.fired or []) + test.expect.not_fired:
         if name not in RULE_NAMES:
-            raise InputFormatError(f"expect: unknown rule '{name}' (rules: {', '.join(RULE_NAMES)})", path,
-                                   lines.line_of(("expect",)))
+            problem(f"expect: unknown rule '{name}' (rules: {', '.join(RULE_NAMES)})", ("expect",))
     for i, p in enumerate(test.packets):
         if test.mode == "rules" and p.h is None and p.status == "ok":
-            raise InputFormatError(f"packets[{i}]: a rules-mode packet needs h", path, lines.line_of(("packets",)))
+            problem(f"packets[{i}]: a rules-mode packet needs h", ("packets",))
         if test.mode == "monitor" and p.frame is None and p.status == "ok":
-            raise InputFormatError(f"packets[{i}]: a monitor-mode packet needs frame", path,
-                                   lines.line_of(("packets",)))
+            problem(f"packets[{i}]: a monitor-mode packet needs frame", ("packets",))
+    if problems:
+        raise InputFormatError(problems)
     return test
 
 

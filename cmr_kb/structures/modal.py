@@ -20,7 +20,7 @@ from cmr_kb.errors import ModelError
 from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
 from cmr_kb.structures.spec import BeamSpec
 
-__all__ = [
+__all__ = ["expected_rigid_body_modes", "LOWEST_ELASTIC_HZ", 
     "ModalSolution",
     "ModalResponse",
     "solve_modes",
@@ -31,6 +31,26 @@ __all__ = [
 
 #: A mode whose omega^2 is below this fraction of EI / (rhoA L^4) is a rigid-body mode.
 RIGID_BODY_TOLERANCE = 1e-6
+#: A model whose first elastic frequency is below this [Hz] is refused: one cycle in
+#: eleven days is no vibration a modal test or a controller can work with.
+LOWEST_ELASTIC_HZ = 1e-6
+
+
+def expected_rigid_body_modes(spec: BeamSpec) -> int:
+    """How many rigid-body modes (w = a + b x) the beam's hard supports leave free: 2 minus
+    the rank of the constraints on (a, b) -- a held displacement at x gives (1, x), a held
+    slope (0, 1). Springs are left out: a soft one legitimately gives a near-rigid mode."""
+    rows = []
+    for end, x in (("left", 0.0), ("right", spec.length)):
+        kind = getattr(spec, end)
+        if kind in ("clamped", "pinned"):
+            rows.append((1.0, x))
+        if kind in ("clamped", "sliding"):
+            rows.append((0.0, 1.0))
+    rows += [(1.0, x) for x in spec.supports]
+    if not rows:
+        return 2
+    return 2 - int(np.linalg.matrix_rank(np.array(rows) / np.array([1.0, max(spec.length, 1e-300)])))
 
 
 @dataclass(frozen=True)
@@ -89,11 +109,16 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
     """
     if n_modes < 1:
         raise ModelError("n_modes must be >= 1")
+    with np.errstate(all="ignore"):
+        scale = spec.EI / (spec.rhoA * spec.length**4)
+    if not (np.isfinite(scale) and scale > 0):
+        # rhoA = 1e-300 or EI = 1e300: omega^2 ~ EI / (rhoA L^4) is beyond double precision.
+        raise ModelError(f"EI / (rhoA L^4) = {spec.EI:g} / ({spec.rhoA:g} x {spec.length:g}^4) is beyond double "
+                         "precision: no eigen-solution can be computed for these slot values")
     asm = assemble(spec)
     Kf, Mf = asm.K_free, asm.M_free
     n_free = Kf.shape[0]
     n = min(n_modes, n_free)
-    scale = spec.EI / (spec.rhoA * spec.length**4)
     # Solve M q = mu (K + sigma M) q and take the largest mu = 1 / (omega^2 + sigma).
     # eigh(K, M) would carry an absolute error of eps * max(K / M), which a stiff
     # end spring on a rotational DOF (whose consistent mass is ~h^3) makes large
@@ -102,14 +127,33 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
     # definite when there are rigid-body modes.
     sigma = scale
     try:
-        mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
+        with np.errstate(all="ignore"):
+            mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ModelError(f"eigenvalue problem failed: {exc}") from None
     mu, q = mu[::-1], q[:, ::-1]
-    lam = 1.0 / mu - sigma
-    q = q / np.sqrt(np.einsum("ij,ij->j", q, Mf @ q))
+    with np.errstate(all="ignore"):
+        lam = 1.0 / mu - sigma
+        q = q / np.sqrt(np.einsum("ij,ij->j", q, Mf @ q))
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(q))):
+        raise ModelError("the eigen-solution is not finite: the slot values are too far apart in scale "
+                         f"(EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, tip_mass = {spec.tip_mass:g})")
     rigid = lam < RIGID_BODY_TOLERANCE * scale
     lam = np.where(rigid, 0.0, lam)
+    expected = expected_rigid_body_modes(spec)
+    if int(rigid.sum()) > expected:
+        # A clamped beam cannot move as a rigid body; a solver that says it does has lost
+        # its accuracy (tip_mass = 1e9 on a 0.4 kg beam: lambda_1 drowns in the round-off
+        # of the shift sigma). Passing the mode on would design for a mode that is not there.
+        raise ModelError(f"the eigen-solution has lost its accuracy: a beam held against rigid motion "
+                         f"({expected} rigid-body mode(s) possible) came out with {int(rigid.sum())}; the masses "
+                         f"are too far apart in scale (rhoA L = {spec.rhoA * spec.length:g} kg, tip_mass = "
+                         f"{spec.tip_mass:g} kg, point masses {sum(m for _, m, _ in spec.masses):g} kg)")
+    elastic = np.sqrt(lam[~rigid]) / (2 * np.pi)
+    if elastic.size and elastic[0] < LOWEST_ELASTIC_HZ:
+        raise ModelError(f"the first elastic frequency is {elastic[0]:.3g} Hz, below {LOWEST_ELASTIC_HZ:g} Hz: "
+                         f"not a structure that vibrates (EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, "
+                         f"length = {spec.length:g})")
     vectors = asm.T @ q
     # A fixed sign convention (largest DOF displacement positive) makes shapes reproducible.
     w = vectors[0::2]

@@ -9,6 +9,7 @@ from typing import Any, Mapping
 
 from cmr_kb.errors import ModelError
 from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.kb.physics import physical_problems
 
 __all__ = ["BeamSpec", "spec_for_frame", "ENDS", "ZONE_SLOTS", "zone_parameter", "parse_zone_parameter",
            "element_zone"]
@@ -118,6 +119,12 @@ class BeamSpec:
                 raise ModelError(f"{name} must hold positive finite factors, not {list(factors)!r}")
             if len(factors) > self.elements:
                 raise ModelError(f"{name} has {len(factors)} zones but the beam only {self.elements} elements")
+        # The same judgement as the knowledge-file loader's, for a spec built from overrides.
+        problems = physical_problems({"length": self.length, "left": self.left, "right": self.right,
+                                      "supports": self.supports, "sensors_x": self.sensors_x,
+                                      "excitation_x": self.excitation_x})
+        if problems:
+            raise ModelError("; ".join(f"slot '{slot}': {message}" for slot, message in problems))
 
     def element_factors(self, slot: str) -> list[float]:
         """Per element, the zone factor on ``slot`` ("EI" or "rhoA"); all 1 when uniform."""
