@@ -472,3 +472,90 @@ def test_an_internal_error_is_one_line_saying_it_is_a_bug(monkeypatch):
                            "division by zero (rerun as `cmr-kb --debug ...` for the traceback)")
     with pytest.raises(ZeroDivisionError):
         main(["--debug", "rules", "list"])
+
+
+# -- section 3: physically impossible input, refused whichever door it comes by --------------
+def _set_key(text: str, header: str, key: str, value: str) -> str:
+    """``key = value`` in the TOML table that starts at ``header`` (replaced, or added)."""
+    import re
+
+    start = text.index(header) + len(header)
+    end = text.find("\n[", start)
+    end = len(text) if end < 0 else end
+    table = text[start:end]
+    line = re.compile(rf"^{re.escape(key)}\s*=.*$", re.M)
+    table = line.sub(f"{key} = {value}", table, count=1) if line.search(table) else f"\n{key} = {value}" + table
+    return text[:start] + table + text[end:]
+
+
+#: slot, value, what the message says; the modal rows pass every slot check and are caught by
+#: the eigen-solution (tip_mass = 1e9 on a 0.4 kg cantilever: a rigid-body mode that a clamped
+#: beam cannot have; rhoA = 1e-300: omega^2 ~ EI / rhoA overflows; EI = 1e-30: f1 ~ 1e-15 Hz).
+_IMPOSSIBLE = [
+    ("EI", "-1", "EI"), ("EI", "0", "EI"), ("rhoA", "0", "rhoA"), ("length", "0", "length"),
+    ("tip_mass", "-0.1", "tip_mass"), ("left_k", "-5", "left_k"), ("elements", "2.5", "elements"),
+    ("damping_ratio", "1.0", "damping_ratio"), ("damping_ratio", "-0.1", "damping_ratio"),
+    ("excitation_x", "0.0", "the response is zero"),
+    ("sensors_x", "[0.0]", "every response is zero"), ("supports", "[0.5, 0.5]", "given twice"),
+    ("supports", "[0.0]", "duplicates the clamped left end"), ("sensors_x", "[0.5, 2.0]", "outside the beam"),
+    ("tip_mass", "1e9", "lost its accuracy"), ("rhoA", "1e-300", "rhoA = 1e-300"),
+    ("EI", "1e-30", "below 1e-06 Hz"),
+]
+_DOORS = ["knowledge file", "--set", "plant file", "identified-model file", "scenario file", "TUI field"]
+
+
+def _through(door, slot, value, folder):
+    """Bring ``slot = value`` in by ``door``; (exit code, stderr, the file it came in, if any)."""
+    listed = value.startswith("[")
+    if listed and door in ("--set", "identified-model file", "TUI field", "plant file"):
+        return None  # these doors take numbers only; a list there is refused as not a number
+    if door == "knowledge file":
+        path = folder / "kb.toml"
+        path.write_text(_set_key(BEAMS.read_text(), "[frames.ClMass]", slot, value))
+        return (*run("--kb", path, "modes", "ClMass")[::2], path)
+    if door == "--set":
+        return (*run("simulate", "ClMass", "--set", f"{slot}={value}", "-o", folder / "x.npz")[::2], None)
+    if door == "plant file":
+        path = folder / "plant.toml"
+        path.write_text(_set_key((ROOT / "examples" / "plant_clmass.toml").read_text(), "[overrides]", slot, value))
+        return (*run("simulate", path, "-o", folder / "x.npz")[::2], path)
+    if door == "identified-model file":
+        path = folder / "ident.json"
+        path.write_text(json.dumps({"model": "ClMass", "parameters": {slot: float(value)}}))
+        return (*run("design", path, "--r", "1")[::2], path)
+    if door == "scenario file":
+        path = folder / "scenario.toml"
+        text = (ROOT / "tests" / "loop" / "short.toml").read_text()
+        text = text.replace('knowledge = "beams.toml"', f'knowledge = "{BEAMS.as_posix()}"')
+        entry = f"{{ {slot} = {value} }}" if slot == "EI" else f"{{ EI = 8.505, {slot} = {value} }}"
+        path.write_text(text.replace("overrides = { EI = 8.505 }", f"overrides = {entry}"))
+        return (*run("run", path, "--method", "fixed")[::2], path)
+    # The Measure tab's overrides field: its text goes to parse_overrides, then simulate_test
+    # in a worker, which shows a CmrKbError's text (tui/measure_view.py).
+    from cmr_kb.errors import CmrKbError
+    from cmr_kb.kb import load_knowledge
+    from cmr_kb.measure import simulate_test
+    from cmr_kb.measure.plant import parse_overrides
+
+    try:
+        overrides = parse_overrides(f"{slot}={value}".split())
+        simulate_test(load_knowledge(BEAMS), "ClMass", overrides, duration=0.5)
+    except CmrKbError as exc:
+        return 2, f"overrides: {exc}", None
+    return 0, "", None
+
+
+@pytest.mark.parametrize("door", _DOORS)
+@pytest.mark.parametrize("slot,value,says", _IMPOSSIBLE, ids=[f"{s}={v}" for s, v, _ in _IMPOSSIBLE])
+def test_physically_impossible_input_is_refused_by_every_door(tmp_path, door, slot, value, says):
+    outcome = _through(door, slot, value, tmp_path)
+    if outcome is None:
+        return  # not a door for a list slot (the row of a number slot covers the door)
+    code, err, path = outcome
+    lines = err.strip().splitlines()
+    assert code == 2 and lines, err
+    assert "Traceback" not in err and "Warning" not in err
+    assert says in lines[0] or says in err, err
+    if path is not None and says == slot:  # a slot's bound: the message names the file it came in
+        assert str(path) in lines[0] or "cmr-kb:" in lines[0], err
+    assert not list(tmp_path.glob("x.npz")) and not list(tmp_path.glob(".x.npz*"))

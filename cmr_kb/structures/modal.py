@@ -147,7 +147,7 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
         # of the shift sigma). Passing the mode on would design for a mode that is not there.
         raise ModelError(f"the eigen-solution has lost its accuracy: a beam held against rigid motion "
                          f"({expected} rigid-body mode(s) possible) came out with {int(rigid.sum())}; the masses "
-                         f"are too far apart in scale (rhoA L = {spec.rhoA * spec.length:g} kg, tip_mass = "
+                         f"are too far apart in scale (rhoA = {spec.rhoA:g} kg/m over length = {spec.length:g} m, tip_mass = "
                          f"{spec.tip_mass:g} kg, point masses {sum(m for _, m, _ in spec.masses):g} kg)")
     elastic = np.sqrt(lam[~rigid]) / (2 * np.pi)
     if elastic.size and elastic[0] < LOWEST_ELASTIC_HZ:
