@@ -47,7 +47,14 @@ __all__ = [
 
 
 class CmrKbError(Exception):
-    """Root of every error the project raises on purpose."""
+    """Root of every error the project raises on purpose.
+
+    A message's quoted inputs are cut to about QUOTE_LIMIT characters (see
+    :func:`shorten_quotes`), wherever the message is shown: CLI, TUI or a log.
+    """
+
+    def __init__(self, *args: object):
+        super().__init__(*(shorten_quotes(a) if isinstance(a, str) else a for a in args))
 
 
 #: Characters of a user's input that a message quotes at most (a 100,000-character frame
@@ -56,7 +63,8 @@ QUOTE_LIMIT = 80
 
 # A quoted input is taken without white space: a pattern with spaces could run from the
 # closing quote of one input to the opening quote of the next.
-_QUOTED = re.compile(r"""'[^'\s]{%d,}'|"[^"\s]{%d,}"|[^\s'"]{%d,}"""
+# A path (it holds "/") is a location, not an input to shorten.
+_QUOTED = re.compile(r"""'[^'\s/\\]{%d,}'|"[^"\s/\\]{%d,}"|[^\s'"/\\]{%d,}"""
                      % (QUOTE_LIMIT + 1, QUOTE_LIMIT + 1, 2 * QUOTE_LIMIT + 1))
 #: A whole message is cut beyond this (an input with spaces in it, quoted whole).
 MESSAGE_LIMIT = 1000
@@ -156,7 +164,8 @@ class InputFileNotFoundError(CmrKbError, FileNotFoundError):
 
     def __init__(self, path: str | Path, what: str = "file"):
         self.path = str(path)
-        super().__init__(f"{self.path}: {what} not found")
+        # Not through CmrKbError's shortening: the message is a location, kept whole.
+        FileNotFoundError.__init__(self, f"{self.path}: {what} not found")
 
     def __str__(self) -> str:
         return self.args[0]

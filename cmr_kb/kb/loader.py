@@ -232,6 +232,10 @@ def _check_structure(frames: dict[str, Frame], problem: Callable[..., None],
                     ("frames", extra))
     elif not roots and not cycle:
         problem("no root frame: exactly one frame must have no is_a", ("frames",))
+    elif len(roots) == 1 and len(frames) == 1:
+        # Only the root: a model space without a model, which every search would fail on.
+        problem(f"frame {roots[0]} is the root and there is no model: add a frame with is_a = \"{roots[0]}\"",
+                ("frames", roots[0]))
 
 
 def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:

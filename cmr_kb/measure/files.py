@@ -20,6 +20,7 @@ Files are written atomically.
 
 from __future__ import annotations
 
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Union
@@ -216,9 +217,14 @@ def _read_csv(path: Path) -> TimeData:
     if meta["sensor_kind"] not in _KINDS:
         raise InputFormatError(f"sensor_kind must be one of {', '.join(_KINDS)}", path)
     try:
-        table = np.loadtxt(path, delimiter=",", skiprows=header_line or 0, ndmin=2)
+        with warnings.catch_warnings():
+            # numpy warns "input contained no data" for a header without rows: refused below.
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(path, delimiter=",", skiprows=header_line or 0, ndmin=2)
     except ValueError as exc:
         raise InputFormatError(f"bad data row ({str(exc)[:60]})", path) from None
+    if table.shape[0] < 2:
+        raise InputFormatError(f"{table.shape[0]} data row(s): time data need at least 2 samples", path)
     if table.shape[1] != 2 + len(sensors_x):
         raise InputFormatError(f"{table.shape[1]} columns, expected t, force and {len(sensors_x)} sensors", path)
     if not np.all(np.isfinite(table)):

@@ -10,6 +10,7 @@ default, with modal damping, a point-force actuator and sensors at the frame's
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
@@ -103,6 +104,12 @@ def check_overrides(overrides: Mapping[str, Any]) -> None:
             close = difflib.get_close_matches(str(slot), known, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ModelError(f"unknown slot '{slot}'{hint}")
+        value = overrides[slot]
+        if parse_zone_parameter(str(slot)) is not None and (
+                isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                or value <= 0):
+            # A zone's EI or rhoA, in the slot's own unit, as the knowledge file's EI_zones factors.
+            raise ModelError(f"slot '{slot}': must be a positive finite number, not {value!r}")
     try:
         FrameSlots.model_validate({k: v for k, v in overrides.items() if k in known})
     except ValidationError as exc:
