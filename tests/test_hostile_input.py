@@ -559,3 +559,24 @@ def test_physically_impossible_input_is_refused_by_every_door(tmp_path, door, sl
     if path is not None and says == slot:  # a slot's bound: the message names the file it came in
         assert str(path) in lines[0] or "cmr-kb:" in lines[0], err
     assert not list(tmp_path.glob("x.npz")) and not list(tmp_path.glob(".x.npz*"))
+
+
+def test_the_third_fuzz_run_s_internal_errors(tmp_path):
+    """benchmarks/fuzz.py --cases 5000 --seed 0 after the CLI's last guard found these two."""
+    # A UFF packet (dataset 55) whose node number is -inf: int() of it overflowed.
+    code, _, _ = run("simulate", "ClMass", "--duration", "10", "-o", tmp_path / "sim.npz")
+    assert code == 0
+    assert run("frf", tmp_path / "sim.npz", "-o", tmp_path / "frf.npz")[0] == 0
+    assert run("modal", tmp_path / "frf.npz", "-o", tmp_path / "packet.uff")[0] == 0
+    text = (tmp_path / "packet.uff").read_text()
+    lines = text.splitlines(keepends=True)
+    node = next(i for i, line in enumerate(lines) if line.strip() == "4" and i > 20)  # a node number of dataset 55
+    bad = tmp_path / "bad.uff"
+    bad.write_text("".join(lines[:node] + ["  -1e309\n"] + lines[node + 1:]))
+    code, _, err = run("identify", bad)
+    assert code == 2 and "internal error" not in err and str(bad) in err, err
+    # An event log whose time is an integer of 400 digits: formatting it as a float overflowed.
+    log = tmp_path / "events.jsonl"
+    log.write_text('{"type": "packet", "seq": 0, "t": ' + "9" * 400 + ', "h": 0.5, "status": "ok"}\n')
+    code, out, err = run("log", "show", log)
+    assert code == 0 and err == "" and "packet #0: ok h=0.5" in out

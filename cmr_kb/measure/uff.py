@@ -21,11 +21,11 @@ from __future__ import annotations
 
 from pathlib import Path
 from types import ModuleType
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
-from cmr_kb.errors import InputFormatError
+from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.inputs import atomic_output, check_input_file, interrupted
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.measure.modal_packet import ModalPacket
@@ -138,6 +138,19 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
         if interrupted(exc):  # its readers, too, turn an interrupt into a bare Exception
             raise KeyboardInterrupt from None
         raise InputFormatError(f"not a readable UFF file ({exc.__class__.__name__}: {str(exc)[:80]})", path) from None
+    try:
+        return _interpret(sets, path)
+    except (ValueError, OverflowError, TypeError, KeyError, IndexError) as exc:
+        # Values pyuff read but that mean nothing: an infinite node or mode number, a
+        # missing field, a text where a number belongs.
+        if isinstance(exc, CmrKbError):  # a located error of the project's own: as it is
+            raise
+        raise InputFormatError(f"a dataset holds a value that cannot be used ({exc.__class__.__name__}: "
+                               f"{str(exc)[:80]})", path) from None
+
+
+def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
+    """Time data, FRFs or a packet from the datasets pyuff read from ``path``."""
     if isinstance(sets, dict):
         sets = [sets]
     nodes: dict[int, float] = {}

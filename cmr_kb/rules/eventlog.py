@@ -111,9 +111,20 @@ def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
             yield event
 
 
+def _is_number(value: Any) -> bool:
+    """A JSON number that formats as a float (an integer of 400 digits does not)."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
+
+
 def _number(value: Any, spec: str) -> str:
     """A number formatted by ``spec``; anything else as it is (a log may hold what it likes)."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if _is_number(value):
         return format(value, spec)
     return "-" if value is None else json.dumps(value)[:40]
 
@@ -122,7 +133,7 @@ def format_event(event: dict[str, Any]) -> str:
     """One readable line for an event; a field of an unexpected type is shown as it is."""
     kind = event.get("type")
     t = event.get("t")
-    stamp = f"t={t:9.3f}s " if isinstance(t, (int, float)) and not isinstance(t, bool) else " " * 13
+    stamp = f"t={t:9.3f}s " if _is_number(t) else " " * 13
     if kind == "packet":
         hs = f"h={_number(event.get('h'), '.4g')}"
         return f"{stamp}packet #{event.get('seq')}: {event.get('status')} {hs} {event.get('reason') or ''}".rstrip()
