@@ -14,12 +14,15 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from cmr_kb import __version__
-from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError
-from cmr_kb.inputs import check_output_path
+from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError, shorten_quotes
+from cmr_kb.inputs import check_output_path, internal_error_line, os_error_line
 
 __all__ = ["main", "build_parser"]
 
 EXIT_USER_ERROR = 2
+#: An internal error (a bug in cmr-kb, not the user's input); an interrupt (128 + SIGINT).
+EXIT_INTERNAL_ERROR = 70
+EXIT_INTERRUPTED = 130
 
 #: Event types ``log show --type`` accepts (``memory``: the monitor's working memory after each packet).
 EVENT_TYPES = ("packet", "decision", "identification", "design", "swap", "memory")
@@ -97,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Controller model replacement for flexible structures: knowledge base, "
                     "model search, identification.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an internal error (a bug), show its Python traceback")
     _kb_option(parser, top=True)
     # Not required: a bare `cmr-kb` (or `cmr-kb kb`) prints its help (see main).
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -294,7 +299,8 @@ def _add_rules_parsers(sub: argparse._SubParsersAction) -> None:
     _kb_option(monitor, top=False)
     monitor.add_argument("packets", nargs="+", type=Path, help="packet files, in time order")
     monitor.add_argument("--model", required=True, help="the model the controller in use was designed for")
-    monitor.add_argument("--period", type=float, default=1.0, help="time between packets [s] (default 1)")
+    monitor.add_argument("--period", type=_positive_number, default=1.0,
+                         help="time between packets [s] (default 1)")
     monitor.add_argument("--sensing", choices=("moment-rate", "disp-vel"), default="moment-rate",
                          help="instrumentation of the controllers the monitor designs")
     monitor.add_argument("--log", type=Path, default=None, metavar="FILE", help="append events to a JSON-lines log")
@@ -465,6 +471,7 @@ def _cmd_kb_lint(args: argparse.Namespace) -> int:
 def _cmd_kb_new(args: argparse.Namespace) -> int:
     from cmr_kb.kb.edit import create_knowledge_file
 
+    check_output_path(args.path, "knowledge file")
     return _report_edit(args, create_knowledge_file(args.path, args.source))
 
 
@@ -628,6 +635,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     for step in result.trace:
         print(f"step {step.step}: {step.action}\n    queue: {step.queue_text}")
     verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}; best found"
+    if result.weak:
+        verdict = (f"WEAK {verdict}: J on {result.modes_used} of the {kb.header.modes} modes, "
+                   "which may not single out one model")
     print(f"model: {result.model}  J = {result.J:.4g}  ({verdict})")
     print(f"{result.search}: {result.evaluations} of {result.models_in_space} models evaluated")
     return 0
@@ -1058,8 +1068,10 @@ def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | Non
 def _cmd_run(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table, decision_lines, write_report
 
-    if args.report is not None and args.report.exists() and not args.report.is_dir():
-        raise CmrKbError(f"--report {args.report}: exists and is not a directory")
+    if args.report is not None:
+        from cmr_kb.inputs import check_output_folder
+
+        check_output_folder(args.report, "report folder")
     result = _run_loop(args, args.scenario, args.method, args.seed)
     files = write_report(result, args.report) if args.report is not None else None
     if args.json:
@@ -1182,12 +1194,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(str(problem), file=sys.stderr)
         return EXIT_USER_ERROR
     except CmrKbError as exc:
-        print(f"cmr-kb: {exc}", file=sys.stderr)
+        print(f"cmr-kb: {shorten_quotes(str(exc))}", file=sys.stderr)
         return EXIT_USER_ERROR
     except BrokenPipeError:
         return 0
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        # The file system refused: an unreadable file, a symlink loop, a directory where a
+        # file is expected, a full disk. The user's to fix, so one located line.
+        print(os_error_line(exc), file=sys.stderr)
+        return EXIT_USER_ERROR
+    except Exception as exc:  # noqa: BLE001 - the last guard: a bug, said in one line
+        if getattr(args, "debug", False):
+            raise
+        print(internal_error_line(exc), file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -24,9 +24,12 @@ itself as ``file:line: message`` so the CLI can print it on one line.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 __all__ = [
+    "QUOTE_LIMIT",
+    "shorten_quotes",
     "CmrKbError",
     "KnowledgeFileError",
     "PacketError",
@@ -44,7 +47,43 @@ __all__ = [
 
 
 class CmrKbError(Exception):
-    """Root of every error the project raises on purpose."""
+    """Root of every error the project raises on purpose.
+
+    A message's quoted inputs are cut to about QUOTE_LIMIT characters (see
+    :func:`shorten_quotes`), wherever the message is shown: CLI, TUI or a log.
+    """
+
+    def __init__(self, *args: object):
+        super().__init__(*(shorten_quotes(a) if isinstance(a, str) else a for a in args))
+
+
+#: Characters of a user's input that a message quotes at most (a 100,000-character frame
+#: name must not be echoed whole).
+QUOTE_LIMIT = 80
+
+# A quoted input is taken without white space: a pattern with spaces could run from the
+# closing quote of one input to the opening quote of the next.
+# A path (it holds "/") is a location, not an input to shorten.
+_QUOTED = re.compile(r"""'[^'\s/\\]{%d,}'|"[^"\s/\\]{%d,}"|[^\s'"/\\]{%d,}"""
+                     % (QUOTE_LIMIT + 1, QUOTE_LIMIT + 1, 2 * QUOTE_LIMIT + 1))
+#: A whole message is cut beyond this (an input with spaces in it, quoted whole).
+MESSAGE_LIMIT = 1000
+
+
+def shorten_quotes(message: str) -> str:
+    """``message`` with every quoted input longer than QUOTE_LIMIT characters (and every
+    unquoted run longer than twice that, such as a number of thousands of digits) cut,
+    saying how long it was."""
+    def cut(match: re.Match[str]) -> str:
+        text = match.group(0)
+        quote = text[0] if text[0] in "'\"" else ""
+        inner = text[1:-1] if quote else text
+        keep = QUOTE_LIMIT - 20
+        return f"{quote}{inner[:keep]}...{quote} ({len(inner)} characters)"
+    message = _QUOTED.sub(cut, message)
+    if len(message) > MESSAGE_LIMIT:
+        message = f"{message[:MESSAGE_LIMIT - 40]}... (message cut at {MESSAGE_LIMIT - 40} characters)"
+    return message
 
 
 class Problem:
@@ -63,7 +102,7 @@ class Problem:
     __slots__ = ("message", "file", "line")
 
     def __init__(self, message: str, file: str | Path | None = None, line: int | None = None):
-        self.message = message
+        self.message = shorten_quotes(message)
         self.file = str(file) if file is not None else None
         self.line = line
 
@@ -125,7 +164,8 @@ class InputFileNotFoundError(CmrKbError, FileNotFoundError):
 
     def __init__(self, path: str | Path, what: str = "file"):
         self.path = str(path)
-        super().__init__(f"{self.path}: {what} not found")
+        # Not through CmrKbError's shortening: the message is a location, kept whole.
+        FileNotFoundError.__init__(self, f"{self.path}: {what} not found")
 
     def __str__(self) -> str:
         return self.args[0]

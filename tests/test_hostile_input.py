@@ -1,6 +1,8 @@
 """Hostile input: each kind of traceback the fuzz run found, and a bounded fuzz campaign."""
 
 import contextlib
+import os
+from pathlib import Path
 import io
 import json
 
@@ -141,3 +143,440 @@ def test_the_second_fuzz_run_s_tracebacks(tmp_path):
 
     text = resolution_warning(0.1, 2.0, 0.0)  # df [Hz], mode at 2 Hz, zeta = 0
     assert text is not None and text.endswith("damping will be overestimated")
+
+
+# -- SIGINT during a write, and what SIGKILL leaves behind ---------------------------------------
+#: Run in a child process: a hook sends the process a real SIGINT at the moment named by HOOK,
+#: then the command runs as `python -m cmr_kb` does.
+_INTERRUPTING_CHILD = """
+import os, pathlib, signal, sys
+hook = sys.argv[1]
+
+def interrupt_then(original):
+    def wrapper(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # handled at the next bytecode, inside the write
+        return original(*args, **kwargs)
+    return wrapper
+
+if hook == "rename":  # every format: the temporary is written in full, the rename not yet made
+    pathlib.Path.replace = interrupt_then(pathlib.Path.replace)
+else:  # inside pyuff's dataset writer, whose bare `except:` turns the interrupt into an Exception
+    import importlib
+    module = importlib.import_module("pyuff.datasets.dataset_" + hook)
+    module._opt_fields = interrupt_then(module._opt_fields)
+from cmr_kb.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.fixture(scope="module")
+def written_inputs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("inputs")
+    assert run("simulate", "ClMass", "--duration", "10", "-o", folder / "sim.npz")[0] == 0
+    assert run("frf", folder / "sim.npz", "-o", folder / "frf.npz")[0] == 0
+    return folder
+
+
+@pytest.mark.parametrize("hook,argv", [
+    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.npz"]),
+    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.csv"]),
+    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
+    ("58", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
+    ("58", ["frf", "{in}/sim.npz", "-o", "{out}.uff"]),
+    ("rename", ["frf", "{in}/sim.npz", "-o", "{out}.npz"]),
+    ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.toml"]),
+    ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.json"]),
+    ("55", ["modal", "{in}/frf.npz", "-o", "{out}.uff"]),
+    ("rename", ["design", "ClMass", "--r", "1", "--export", "{out}.json"]),
+    ("rename", ["identify", str(ROOT / "examples" / "clmass_packet.toml"), "--params", "--mck", "{out}.npz"]),
+])
+def test_sigint_during_a_write_exits_130_and_leaves_nothing(tmp_path, written_inputs, hook, argv):
+    import subprocess
+    import sys
+
+    out = tmp_path / "out" / "result"
+    out.parent.mkdir()
+    argv = [a.replace("{out}", str(out)).replace("{in}", str(written_inputs)) for a in argv]
+    proc = subprocess.run([sys.executable, "-c", _INTERRUPTING_CHILD, hook, *argv], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 130, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    assert list(out.parent.iterdir()) == []  # neither the output nor its temporary
+
+
+def test_a_temporary_left_by_sigkill_does_not_break_the_next_run(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "x.npz"
+    # What a run killed mid-write leaves: its temporary, named after a process that is gone.
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".x.npz.{dead.pid}.0123abcd.tmp.npz"
+    stale.write_bytes(b"PK\x03\x04 half a zip")
+    # A temporary of a run still going (this process) is not touched.
+    live = tmp_path / f".x.npz.{os.getpid()}.89abcdef.tmp.npz"
+    live.write_bytes(b"being written")
+    code, _, err = run("simulate", "ClMass", "--duration", "2", "-o", out)
+    assert code == 0, err
+    assert np.load(out)["responses"].shape[0] == 7  # the shipped ClMass has seven sensors
+    assert not stale.exists() and live.exists()
+    live.unlink()
+    assert [p.name for p in tmp_path.iterdir()] == ["x.npz"]
+
+
+# -- the file system: symlink loops, unreadable files, directories where files belong ---------
+def _symlink_loop(folder, name):
+    a, b = folder / f"{name}.a", folder / name
+    a.symlink_to(b)
+    b.symlink_to(a)
+    return b
+
+
+_INPUT_DOORS = [  # command line with {bad} for the input, file suffix, what the message names
+    (["kb", "check", "{bad}"], ".toml", "knowledge file"),
+    (["--kb", "{bad}", "kb", "tree"], ".toml", "knowledge file"),
+    (["identify", "{bad}"], ".toml", "packet file"),
+    (["identify", "{bad}"], ".json", "packet file"),
+    (["identify", "{bad}"], ".npz", "measurement file"),
+    (["identify", "{bad}"], ".uff", "UFF file"),
+    (["frf", "{bad}", "-o", "{tmp}/f.npz"], ".npz", "measurement file"),
+    (["frf", "{bad}", "-o", "{tmp}/f.npz"], ".csv", "measurement file"),
+    (["modal", "{bad}", "-o", "{tmp}/p.toml"], ".uff", "UFF file"),
+    (["simulate", "{bad}", "-o", "{tmp}/x.npz"], ".toml", "plant file"),
+    (["design", "{bad}"], ".json", "identified-model file"),
+    (["monitor", "{bad}", "--model", "ClFree"], ".toml", "packet file"),
+    (["rules", "test", "{bad}"], ".toml", "rule test"),
+    (["rules", "why-not", "healthy", "--log", "{bad}", "--seq", "0"], ".jsonl", "event log"),
+    (["log", "show", "{bad}"], ".jsonl", "event log"),
+    (["run", "{bad}"], ".toml", "scenario file"),
+]
+
+
+def _bad_input(tmp_path, kind, suffix):
+    if kind == "loop":
+        return _symlink_loop(tmp_path, f"loop{suffix}")
+    if kind == "directory":
+        path = tmp_path / f"folder{suffix}"
+        path.mkdir()
+        return path
+    path = tmp_path / f"locked{suffix}"
+    path.write_text("x = 1\n")
+    path.chmod(0)
+    return path
+
+
+@pytest.mark.parametrize("kind", ["loop", "directory", "unreadable"])
+@pytest.mark.parametrize("argv,suffix,what", _INPUT_DOORS, ids=[" ".join(d[0][:2]) + d[1] for d in _INPUT_DOORS])
+def test_a_bad_input_file_is_one_located_line(tmp_path, monkeypatch, kind, argv, suffix, what):
+    bad = _bad_input(tmp_path, kind, suffix)
+    if kind == "unreadable" and os.geteuid() == 0:
+        # root reads a chmod-000 file anyway: simulate the refusal the file system gives a user.
+        real_open = open
+
+        def refusing_open(file, *args, **kwargs):
+            if os.fspath(file) == str(bad):
+                raise PermissionError(13, "Permission denied", str(bad))
+            return real_open(file, *args, **kwargs)
+
+        import builtins
+        import io as io_module
+        monkeypatch.setattr(builtins, "open", refusing_open)
+        monkeypatch.setattr(io_module, "open", refusing_open)
+    code, _, err = run(*[a.replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path)) for a in argv])
+    line = one_located_line(err if not err.startswith("cmr-kb: ") else err[len("cmr-kb: "):], bad)
+    assert code == 2
+    expected = {"loop": "symbolic link loop", "directory": "is a directory",
+                "unreadable": "permission denied"}[kind]
+    assert expected in line.lower(), line
+
+
+_OUTPUT_DOORS = [
+    ["simulate", "ClMass", "--duration", "2", "-o", "{bad}.npz"],
+    ["frf", "{sim}", "-o", "{bad}.npz"],
+    ["modal", "{frf}", "-o", "{bad}.toml"],
+    ["modal", "{frf}", "-o", "{tmp}/p.toml", "--plot", "{bad}.png"],
+    ["identify", str(ROOT / "examples" / "clmass_packet.toml"), "--params", "--mck", "{bad}.npz"],
+    ["design", "ClMass", "--export", "{bad}.json"],
+    ["design", "ClMass", "--plot", "{bad}.png"],
+    ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClFree", "--log", "{bad}.jsonl"],
+    ["run", "--report", "{bad}"],
+    ["kb", "new", "{bad}.toml"],
+]
+
+
+@pytest.mark.parametrize("kind", ["loop", "directory", "unwritable folder"])
+@pytest.mark.parametrize("argv", _OUTPUT_DOORS, ids=[" ".join(a[:1] + [a[-2]]) for a in _OUTPUT_DOORS])
+def test_a_bad_output_path_is_refused_before_any_work(tmp_path, monkeypatch, written_inputs, kind, argv):
+    suffix = argv[argv.index(next(a for a in argv if a.startswith("{bad}")))].replace("{bad}", "")
+    if kind == "loop":
+        bad = _symlink_loop(tmp_path, "out" + suffix)
+    elif kind == "directory":
+        bad = tmp_path / ("out" + suffix)
+        if argv[-2] == "--report":  # a report is a folder: a file is what does not belong there
+            bad.write_text("a file\n")
+        else:
+            bad.mkdir()
+    else:
+        folder = tmp_path / "locked"
+        folder.mkdir()
+        bad = folder / ("out" + suffix)
+        real_access = os.access
+        monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if Path(p) == folder
+                            else real_access(p, mode, **kw))
+        if os.geteuid() != 0:
+            folder.chmod(0o500)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = [a.replace("{bad}" + suffix, str(bad)).replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path))
+            .replace("{sim}", str(written_inputs / "sim.npz")).replace("{frf}", str(written_inputs / "frf.npz"))
+            for a in argv]
+    code, out, err = run(*argv)
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+# -- rule tests: a golden file that is not UTF-8, a fact type given as a list -----------------
+def test_a_rule_test_golden_file_that_is_not_utf8_is_located(tmp_path):
+    rule = tmp_path / "rule.toml"
+    rule.write_text((ROOT / "tests" / "rules" / "healthy.toml").read_text()
+                    .replace("[expect]", '[expect]\ngolden = "trace.json"'))
+    golden = tmp_path / "trace.json"
+    golden.write_bytes(b'{"fired": ["healthy"],\n "decisions": ["\xe9"]}\n')  # Latin-1, not UTF-8
+    code, out, err = run("rules", "test", rule)
+    assert code == 2 and "not UTF-8 text (invalid continuation byte)" in one_located_line(err, golden)
+    golden.unlink()
+    golden.mkdir()
+    code, out, err = run("rules", "test", rule)
+    assert code == 2 and "is a directory, not a golden trace" in one_located_line(err, golden)
+
+
+@pytest.mark.parametrize("fact_type", ['["Tracker"]', "{kind = 1}", "7"])
+def test_a_rule_test_fact_type_that_is_not_a_name_is_located(tmp_path, fact_type):
+    rule = tmp_path / "rule.toml"
+    text = (ROOT / "tests" / "rules" / "identification.toml").read_text()
+    assert 'type = "Identification"' in text
+    rule.write_text(text.replace('type = "Identification"', f"type = {fact_type}", 1))
+    code, _, err = run("rules", "test", rule)
+    line = one_located_line(err, f"{rule}:2")  # the first [[facts]] table
+    assert code == 2 and "facts[0]: type must be one of Settings, Tracker" in line
+
+
+# -- identify on a packet with fewer modes than NM ------------------------------------------
+def test_fewer_modes_than_nm_every_search_gives_the_least_j_on_the_modes_present(beams_kb):
+    """Reference: the brute-force minimum of J over all 12 models (exhaustive search)."""
+    from cmr_kb.identify import identify_model
+    from cmr_kb.kb import DiscriminationNet
+    from cmr_kb.measure import ModalPacket
+    from cmr_kb.structures import modal_response, spec_for_frame
+
+    net = DiscriminationNet.from_knowledge(beams_kb)
+    nm = beams_kb.header.modes
+    assert nm == 4
+    checked = 0
+    for frame in beams_kb.candidates():
+        spec = spec_for_frame(beams_kb, frame)
+        r = modal_response(spec, nm)
+        noisy = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x).with_noise(0.1, np.random.default_rng(3))
+        for n in range(1, nm):
+            packet = ModalPacket.from_response(noisy.omega[:n], noisy.shapes[:n], noisy.sensors_x)
+            results = {s: identify_model(beams_kb, packet, s, net=net) for s in ("best-first", "astar", "exhaustive")}
+            least = min(results["exhaustive"].trace[0].queue, key=lambda q: q.J)
+            for search, result in results.items():
+                assert result.weak and result.modes_used == n, search
+                assert result.J == pytest.approx(least.J, abs=1e-12), (frame, n, search, result.model, least.model)
+            checked += 1
+    assert checked == 36
+
+
+def test_a_full_packet_is_not_weak_and_best_first_keeps_its_own_search(beams_kb):
+    from cmr_kb.identify import identify_model
+    from cmr_kb.measure import load_packet
+
+    result = identify_model(beams_kb, load_packet(ROOT / "examples" / "clmass_packet.toml"), "best-first")
+    assert not result.weak and result.modes_used == 4
+    assert result.trace[0].action.startswith("expand") and result.model == "ClMass"
+
+
+def test_identify_on_one_mode_warns_and_says_weak(tmp_path):
+    packet = tmp_path / "one.json"
+    packet.write_text(json.dumps({"frequencies_hz": [2.09151347436091]}))
+    outputs = {}
+    for search in ("best-first", "astar", "exhaustive"):
+        code, out, err = run("identify", packet, "--search", search)
+        assert code == 0
+        assert "warning: 1 mode(s), fewer than the 4 J compares" in err
+        assert "WEAK match: J on 1 of the 4 modes" in out.splitlines()[-2]
+        outputs[search] = out.splitlines()[-2]
+    assert len(set(outputs.values())) == 1, outputs
+    code, out, _ = run("identify", packet, "--json")
+    data = json.loads(out)
+    assert data["weak"] is True and data["modes_used"] == 1 and data["warnings"]
+
+
+# -- section 2: every problem of a file, inputs quoted short, internal errors one line ------
+def test_every_problem_of_a_knowledge_file_is_reported_in_one_run(tmp_path, beams_text):
+    path = tmp_path / "two.toml"
+    assert 'is_a = "ClFree"' in beams_text and "\nEI = 7.875" in beams_text
+    path.write_text(beams_text.replace('is_a = "ClFree"', 'is_a = "ClFre"', 1).replace("\nEI = 7.875", "\nEJ = 7.875", 1))
+    code, _, err = run("kb", "check", path)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 2, err
+    assert "unknown slot 'EJ'" in lines[0] and "is_a names unknown frame 'ClFre' (did you mean 'ClFree'?)" in lines[1]
+    assert all(line.startswith(f"{path}:") for line in lines)
+
+
+def test_every_problem_of_a_plant_file_and_a_rule_test_is_reported(tmp_path):
+    plant = tmp_path / "plant.toml"
+    text = (ROOT / "examples" / "plant_clmass.toml").read_text()
+    plant.write_text(text.replace("EI = 8.3475 ", "EI = -8.3475").replace("tip_mass = 0.05 ", "tip_mass = -0.05"))
+    code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
+    lines = err.strip().splitlines()
+    assert code == 2 and [line.split(": overrides: slot ")[1].split("'")[1] for line in lines] == ["EI", "tip_mass"]
+    plant.write_text(text.replace("kind = \"acceleration\"", "kind = \"acceleration\"\nbogus = 1")
+                     .replace("damping_ratio = 0.01", "damping_ratio = \"x\""))
+    code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
+    assert code == 2 and len(err.strip().splitlines()) == 2 and "'sensors.bogus'" in err and "'damping_ratio'" in err
+    rule = tmp_path / "rule.toml"
+    rule.write_text((ROOT / "tests" / "rules" / "healthy.toml").read_text()
+                    .replace('not_fired = ["count_beyond_tolerance"]', 'not_fired = ["no_such_rule"]')
+                    .replace("h = 0.5", "t = 1.0"))
+    code, _, err = run("rules", "test", rule)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 2, err
+    assert "unknown rule 'no_such_rule'" in lines[0] and "packets[0]: a rules-mode packet needs h" in lines[1]
+
+
+def test_a_huge_input_is_quoted_at_most_about_80_characters(tmp_path, beams_text):
+    name = "Q" * 100_000
+    code, _, err = run("modes", name)
+    assert code == 2 and len(err) < 200 and "(100000 characters)" in err, err[:300]
+    path = tmp_path / "long.toml"
+    path.write_text(beams_text.replace('is_a = "ClFree"', f'is_a = "{name}"', 1))
+    code, _, err = run("kb", "check", path)
+    line = one_located_line(err, path)
+    assert code == 2 and len(line) < len(str(path)) + 200 and "(100000 characters)" in line
+
+
+def test_an_internal_error_is_one_line_saying_it_is_a_bug(monkeypatch):
+    import cmr_kb.cli as cli
+
+    def broken(args):
+        return 1 / 0
+
+    monkeypatch.setitem(cli._COMMANDS, ("rules", "list"), broken)
+    code, out, err = run("rules", "list")
+    assert code == cli.EXIT_INTERNAL_ERROR == 70 and out == ""
+    assert err.strip() == ("cmr-kb: internal error, a bug in cmr-kb and not in your input: ZeroDivisionError: "
+                           "division by zero (rerun as `cmr-kb --debug ...` for the traceback)")
+    with pytest.raises(ZeroDivisionError):
+        main(["--debug", "rules", "list"])
+
+
+# -- section 3: physically impossible input, refused whichever door it comes by --------------
+def _set_key(text: str, header: str, key: str, value: str) -> str:
+    """``key = value`` in the TOML table that starts at ``header`` (replaced, or added)."""
+    import re
+
+    start = text.index(header) + len(header)
+    end = text.find("\n[", start)
+    end = len(text) if end < 0 else end
+    table = text[start:end]
+    line = re.compile(rf"^{re.escape(key)}\s*=.*$", re.M)
+    table = line.sub(f"{key} = {value}", table, count=1) if line.search(table) else f"\n{key} = {value}" + table
+    return text[:start] + table + text[end:]
+
+
+#: slot, value, what the message says; the modal rows pass every slot check and are caught by
+#: the eigen-solution (tip_mass = 1e9 on a 0.4 kg cantilever: a rigid-body mode that a clamped
+#: beam cannot have; rhoA = 1e-300: omega^2 ~ EI / rhoA overflows; EI = 1e-30: f1 ~ 1e-15 Hz).
+_IMPOSSIBLE = [
+    ("EI", "-1", "EI"), ("EI", "0", "EI"), ("rhoA", "0", "rhoA"), ("length", "0", "length"),
+    ("tip_mass", "-0.1", "tip_mass"), ("left_k", "-5", "left_k"), ("elements", "2.5", "elements"),
+    ("damping_ratio", "1.0", "damping_ratio"), ("damping_ratio", "-0.1", "damping_ratio"),
+    ("excitation_x", "0.0", "the response is zero"),
+    ("sensors_x", "[0.0]", "every response is zero"), ("supports", "[0.5, 0.5]", "given twice"),
+    ("supports", "[0.0]", "duplicates the clamped left end"), ("sensors_x", "[0.5, 2.0]", "outside the beam"),
+    ("tip_mass", "1e9", "lost its accuracy"), ("rhoA", "1e-300", "rhoA = 1e-300"),
+    ("EI", "1e-30", "below 1e-06 Hz"),
+]
+_DOORS = ["knowledge file", "--set", "plant file", "identified-model file", "scenario file", "TUI field"]
+
+
+def _through(door, slot, value, folder):
+    """Bring ``slot = value`` in by ``door``; (exit code, stderr, the file it came in, if any)."""
+    listed = value.startswith("[")
+    if listed and door in ("--set", "identified-model file", "TUI field", "plant file"):
+        return None  # these doors take numbers only; a list there is refused as not a number
+    if door == "knowledge file":
+        path = folder / "kb.toml"
+        path.write_text(_set_key(BEAMS.read_text(), "[frames.ClMass]", slot, value))
+        return (*run("--kb", path, "modes", "ClMass")[::2], path)
+    if door == "--set":
+        return (*run("simulate", "ClMass", "--set", f"{slot}={value}", "-o", folder / "x.npz")[::2], None)
+    if door == "plant file":
+        path = folder / "plant.toml"
+        path.write_text(_set_key((ROOT / "examples" / "plant_clmass.toml").read_text(), "[overrides]", slot, value))
+        return (*run("simulate", path, "-o", folder / "x.npz")[::2], path)
+    if door == "identified-model file":
+        path = folder / "ident.json"
+        path.write_text(json.dumps({"model": "ClMass", "parameters": {slot: float(value)}}))
+        return (*run("design", path, "--r", "1")[::2], path)
+    if door == "scenario file":
+        path = folder / "scenario.toml"
+        text = (ROOT / "tests" / "loop" / "short.toml").read_text()
+        text = text.replace('knowledge = "beams.toml"', f'knowledge = "{BEAMS.as_posix()}"')
+        entry = f"{{ {slot} = {value} }}" if slot == "EI" else f"{{ EI = 8.505, {slot} = {value} }}"
+        path.write_text(text.replace("overrides = { EI = 8.505 }", f"overrides = {entry}"))
+        return (*run("run", path, "--method", "fixed")[::2], path)
+    # The Measure tab's overrides field: its text goes to parse_overrides, then simulate_test
+    # in a worker, which shows a CmrKbError's text (tui/measure_view.py).
+    from cmr_kb.errors import CmrKbError
+    from cmr_kb.kb import load_knowledge
+    from cmr_kb.measure import simulate_test
+    from cmr_kb.measure.plant import parse_overrides
+
+    try:
+        overrides = parse_overrides(f"{slot}={value}".split())
+        simulate_test(load_knowledge(BEAMS), "ClMass", overrides, duration=0.5)
+    except CmrKbError as exc:
+        return 2, f"overrides: {exc}", None
+    return 0, "", None
+
+
+@pytest.mark.parametrize("door", _DOORS)
+@pytest.mark.parametrize("slot,value,says", _IMPOSSIBLE, ids=[f"{s}={v}" for s, v, _ in _IMPOSSIBLE])
+def test_physically_impossible_input_is_refused_by_every_door(tmp_path, door, slot, value, says):
+    outcome = _through(door, slot, value, tmp_path)
+    if outcome is None:
+        return  # not a door for a list slot (the row of a number slot covers the door)
+    code, err, path = outcome
+    lines = err.strip().splitlines()
+    assert code == 2 and lines, err
+    assert "Traceback" not in err and "Warning" not in err
+    assert says in lines[0] or says in err, err
+    if path is not None and says == slot:  # a slot's bound: the message names the file it came in
+        assert str(path) in lines[0] or "cmr-kb:" in lines[0], err
+    assert not list(tmp_path.glob("x.npz")) and not list(tmp_path.glob(".x.npz*"))
+
+
+def test_the_third_fuzz_run_s_internal_errors(tmp_path):
+    """benchmarks/fuzz.py --cases 5000 --seed 0 after the CLI's last guard found these two."""
+    # A UFF packet (dataset 55) whose node number is -inf: int() of it overflowed.
+    code, _, _ = run("simulate", "ClMass", "--duration", "10", "-o", tmp_path / "sim.npz")
+    assert code == 0
+    assert run("frf", tmp_path / "sim.npz", "-o", tmp_path / "frf.npz")[0] == 0
+    assert run("modal", tmp_path / "frf.npz", "-o", tmp_path / "packet.uff")[0] == 0
+    text = (tmp_path / "packet.uff").read_text()
+    lines = text.splitlines(keepends=True)
+    node = next(i for i, line in enumerate(lines) if line.strip() == "4" and i > 20)  # a node number of dataset 55
+    bad = tmp_path / "bad.uff"
+    bad.write_text("".join(lines[:node] + ["  -1e309\n"] + lines[node + 1:]))
+    code, _, err = run("identify", bad)
+    assert code == 2 and "internal error" not in err and str(bad) in err, err
+    # An event log whose time is an integer of 400 digits: formatting it as a float overflowed.
+    log = tmp_path / "events.jsonl"
+    log.write_text('{"type": "packet", "seq": 0, "t": ' + "9" * 400 + ', "h": 0.5, "status": "ok"}\n')
+    code, out, err = run("log", "show", log)
+    assert code == 0 and err == "" and "packet #0: ok h=0.5" in out

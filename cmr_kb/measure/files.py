@@ -23,14 +23,15 @@ Files are written atomically.
 
 from __future__ import annotations
 
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Union
 
 import numpy as np
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError
-from cmr_kb.inputs import LARGEST_VALUE, atomic_output
+from cmr_kb.errors import InputFormatError
+from cmr_kb.inputs import LARGEST_VALUE, atomic_output, check_input_file
 from cmr_kb.measure.frf import WINDOWS, FRFData
 from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
@@ -85,8 +86,7 @@ def read_measurement(path: str | Path) -> Measurement:
 
 
 def _read_measurement(path: Path) -> Measurement:
-    if not path.exists():
-        raise InputFileNotFoundError(path, "measurement file")
+    check_input_file(path, "measurement file", InputFormatError)
     if path.suffix.lower() == ".csv":
         return _read_csv(path)
     if path.suffix.lower() in _UFF:
@@ -228,9 +228,14 @@ def _read_csv(path: Path) -> TimeData:
     if meta["sensor_kind"] not in SENSOR_KIND_NAMES:
         raise InputFormatError(f"sensor_kind must be one of {', '.join(SENSOR_KIND_NAMES)}", path)
     try:
-        table = np.loadtxt(path, delimiter=",", skiprows=header_line or 0, ndmin=2)
+        with warnings.catch_warnings():
+            # numpy warns "input contained no data" for a header without rows: refused below.
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(path, delimiter=",", skiprows=header_line or 0, ndmin=2)
     except ValueError as exc:
         raise InputFormatError(f"bad data row ({str(exc)[:60]})", path) from None
+    if table.shape[0] < 2:
+        raise InputFormatError(f"{table.shape[0]} data row(s): time data need at least 2 samples", path)
     if table.shape[1] != 2 + len(sensors_x):
         raise InputFormatError(f"{table.shape[1]} columns, expected t, force and {len(sensors_x)} sensors", path)
     if not np.all(np.isfinite(table)):

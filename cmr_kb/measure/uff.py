@@ -27,12 +27,12 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
-from cmr_kb.errors import InputFileNotFoundError, InputFormatError
-from cmr_kb.inputs import atomic_output
+from cmr_kb.errors import CmrKbError, InputFormatError
+from cmr_kb.inputs import atomic_output, check_input_file, interrupted
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.measure.modal_packet import ModalPacket
 from cmr_kb.measure.plant_record import PlantRecord
@@ -144,15 +144,21 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          modal_damp_vis=zeta, modal_damp_his=0.0, id1=f"mode {i + 1}",
                                          **(plant_ids if i == 0 else {})))
     with atomic_output(path) as tmp:
-        pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
+        try:
+            pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
+        except Exception as exc:
+            # pyuff's writers turn a KeyboardInterrupt (SIGINT) into a bare Exception; give the
+            # interrupt back, so the run exits 130 with the temporary removed, as for NPZ and CSV.
+            if interrupted(exc):
+                raise KeyboardInterrupt from None
+            raise
 
 
 def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
     """Read a UFF file: time data or FRFs from dataset 58, or a packet from dataset 55."""
     pyuff = _pyuff()
     path = Path(path)
-    if not path.exists():
-        raise InputFileNotFoundError(path, "UFF file")
+    check_input_file(path, "UFF file", InputFormatError)
     try:
         with path.open("rb") as handle:
             handle.seek(max(0, path.stat().st_size - 256))
@@ -166,7 +172,22 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
         uff = pyuff.UFF(str(path))
         sets = uff.read_sets()
     except Exception as exc:  # pyuff raises bare Exceptions and parse errors of every kind
+        if interrupted(exc):  # its readers, too, turn an interrupt into a bare Exception
+            raise KeyboardInterrupt from None
         raise InputFormatError(f"not a readable UFF file ({exc.__class__.__name__}: {str(exc)[:80]})", path) from None
+    try:
+        return _interpret(sets, path)
+    except (ValueError, OverflowError, TypeError, KeyError, IndexError) as exc:
+        # Values pyuff read but that mean nothing: an infinite node or mode number, a
+        # missing field, a text where a number belongs.
+        if isinstance(exc, CmrKbError):  # a located error of the project's own: as it is
+            raise
+        raise InputFormatError(f"a dataset holds a value that cannot be used ({exc.__class__.__name__}: "
+                               f"{str(exc)[:80]})", path) from None
+
+
+def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
+    """Time data, FRFs or a packet from the datasets pyuff read from ``path``."""
     if isinstance(sets, dict):
         sets = [sets]
     nodes: dict[int, float] = {}

@@ -48,7 +48,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from cmr_kb.errors import InputFormatError, KnowledgeFileError
+from cmr_kb.errors import InputFormatError, KnowledgeFileError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.kb.rulespec import FACT_FIELDS
@@ -128,27 +128,31 @@ def load_rule_test(path: str | Path) -> RuleTest:
     path = Path(path)
     data, lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)
     test = validate_file_model(RuleTest, data, path, lines, InputFormatError)
+    problems: list[Problem] = []  # every problem of the file, not only the first
+
+    def problem(message: str, at: tuple) -> None:
+        problems.append(Problem(message, path, lines.line_of(at)))
+
     for i, fact in enumerate(test.facts):
         if not isinstance(fact.get("type"), str) or fact["type"] not in FACT_TYPES:
-            raise InputFormatError(f"facts[{i}]: type must be one of {', '.join(FACT_TYPES)}", path,
-                                   lines.line_of(("facts",)))
+            problem(f"facts[{i}]: type must be one of {', '.join(FACT_TYPES)}", ("facts",))
         for key, value in fact.items():
             # The rules compare these fields as numbers and flags; a string there would
             # reach a rule's test as a TypeError.
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
             if fact["type"] == "Changes" and key != "type" and not number:
-                raise InputFormatError(f"facts[{i}].{key} must be a number, not {value!r}", path,
-                                       lines.line_of(("facts",)))
+                problem(f"facts[{i}].{key} must be a number, not {value!r}", ("facts",))
+                continue
             if (key in _NUMBER_FIELDS and not number) or (key in _FLAG_FIELDS and not isinstance(value, bool)):
                 kind = "a number" if key in _NUMBER_FIELDS else "true or false"
-                raise InputFormatError(f"facts[{i}].{key} must be {kind}, not {value!r}", path,
-                                       lines.line_of(("facts",)))
+                problem(f"facts[{i}].{key} must be {kind}, not {value!r}", ("facts",))
     for i, p in enumerate(test.packets):
         if test.mode == "rules" and p.h is None and p.status == "ok":
-            raise InputFormatError(f"packets[{i}]: a rules-mode packet needs h", path, lines.line_of(("packets",)))
+            problem(f"packets[{i}]: a rules-mode packet needs h", ("packets",))
         if test.mode == "monitor" and p.frame is None and p.status == "ok":
-            raise InputFormatError(f"packets[{i}]: a monitor-mode packet needs frame", path,
-                                   lines.line_of(("packets",)))
+            problem(f"packets[{i}]: a monitor-mode packet needs frame", ("packets",))
+    if problems:
+        raise InputFormatError(problems)
     return test
 
 
@@ -257,10 +261,12 @@ def run_rule_test(path: str | Path) -> RuleTestResult:
     if e.golden is not None:
         golden = path.parent / e.golden
         actual = json.dumps({"fired": fired, "decisions": decisions}, indent=1).splitlines()
-        if not golden.exists():
+        if not golden.exists() and not golden.is_symlink():
             failures.append(f"golden trace {golden} does not exist (write it from the actual trace to start)")
         else:
-            compare("trace", golden.read_text().splitlines(), actual)
+            # Not UTF-8, a directory, unreadable: an input error naming the golden file.
+            text = read_input_text(golden, "golden trace", InputFormatError)
+            compare("trace", text.splitlines(), actual)
     return RuleTestResult(test.name, str(path), not failures, failures, fired, decisions, names)
 
 
