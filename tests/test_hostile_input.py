@@ -465,7 +465,8 @@ def test_an_internal_error_is_one_line_saying_it_is_a_bug(monkeypatch):
     def broken(args):
         return 1 / 0
 
-    monkeypatch.setitem(cli._COMMANDS, ("rules", "list"), broken)
+    # build_parser names each handler by its module global when main() builds the parser.
+    monkeypatch.setattr(cli, "_cmd_rules_list", broken)
     code, out, err = run("rules", "list")
     assert code == cli.EXIT_INTERNAL_ERROR == 70 and out == ""
     assert err.strip() == ("cmr-kb: internal error, a bug in cmr-kb and not in your input: ZeroDivisionError: "

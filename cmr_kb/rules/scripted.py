@@ -49,6 +49,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from cmr_kb.errors import InputFormatError, KnowledgeFileError, Problem
+from cmr_kb.toml_lines import TomlLineIndex
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.kb.rulespec import FACT_FIELDS
@@ -125,7 +126,14 @@ _FLAG_FIELDS = {f for fields in FACT_FIELDS.values() for f, kind in fields.items
 
 def load_rule_test(path: str | Path) -> RuleTest:
     """Read and validate a rule-test file; errors name the file and line."""
-    path = Path(path)
+    test, problems, _ = _read_rule_test(Path(path))
+    if problems:
+        raise InputFormatError(problems)
+    return test
+
+
+def _read_rule_test(path: Path) -> tuple[RuleTest, list[Problem], TomlLineIndex]:
+    """The rule test and every problem found in it (not only the first), with its line index."""
     data, lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)
     test = validate_file_model(RuleTest, data, path, lines, InputFormatError)
     problems: list[Problem] = []  # every problem of the file, not only the first
@@ -140,7 +148,7 @@ def load_rule_test(path: str | Path) -> RuleTest:
             # The rules compare these fields as numbers and flags; a string there would
             # reach a rule's test as a TypeError.
             number = isinstance(value, (int, float)) and not isinstance(value, bool)
-            if fact["type"] == "Changes" and key != "type" and not number:
+            if fact.get("type") == "Changes" and key != "type" and not number:
                 problem(f"facts[{i}].{key} must be a number, not {value!r}", ("facts",))
                 continue
             if (key in _NUMBER_FIELDS and not number) or (key in _FLAG_FIELDS and not isinstance(value, bool)):
@@ -151,9 +159,7 @@ def load_rule_test(path: str | Path) -> RuleTest:
             problem(f"packets[{i}]: a rules-mode packet needs h", ("packets",))
         if test.mode == "monitor" and p.frame is None and p.status == "ok":
             problem(f"packets[{i}]: a monitor-mode packet needs frame", ("packets",))
-    if problems:
-        raise InputFormatError(problems)
-    return test
+    return test, problems, lines
 
 
 def _knowledge(test: RuleTest, path: Path):
@@ -224,19 +230,18 @@ def _run_monitor(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
 def run_rule_test(path: str | Path) -> RuleTestResult:
     """Run one rule-test file."""
     path = Path(path)
-    test = load_rule_test(path)
-    try:
-        kb = _knowledge(test, path)
-    except KnowledgeFileError:
-        raise
+    test, problems, lines = _read_rule_test(path)
+    kb = _knowledge(test, path)
     if test.model not in kb.frames:
-        raise InputFormatError(f"model: unknown frame '{test.model}'", path)
+        problems.insert(0, Problem(f"model: unknown frame '{test.model}'", path, lines.line_of(("model",))))
+    # The rules a test may name: the built-in ones and its knowledge file's [[rules]].
     names = rule_names(engine_class_for(kb))
     for name in (test.expect.fired or []) + test.expect.not_fired:
         if name not in names:
-            lines = parse_toml(read_input_text(path, "rule test", InputFormatError), path, InputFormatError)[1]
-            raise InputFormatError(f"expect: unknown rule '{name}' (rules: {', '.join(names)})", path,
-                                   lines.line_of(("expect",)))
+            problems.insert(0, Problem(f"expect: unknown rule '{name}' (rules: {', '.join(names)})", path,
+                                       lines.line_of(("expect",))))
+    if problems:
+        raise InputFormatError(problems)
     run = _run_monitor if test.mode == "monitor" else _run_rules
     fired, decisions, summary = run(test, kb)
     failures: list[str] = []
