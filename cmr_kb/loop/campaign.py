@@ -385,9 +385,19 @@ def _batches(trials: list[Trial], size: int) -> Iterator[list[Trial]]:
 
 
 def _batch_size(todo: int, workers: int) -> int:
-    # About 8 batches per worker: enough to balance uneven trials, few enough that the
-    # scheduler's per-task cost (about 1 ms) stays small beside a batch's work.
-    return max(1, min(50, math.ceil(todo / max(1, 8 * workers))))
+    # About 32 batches per worker, at most 20 trials each: the last batches decide when a
+    # campaign ends, and with 8 per worker (32 cycle trials, 15 s each) 504 trials took
+    # 156 s on 2 workers against 236 s in one process (1.52x); the scheduler's cost per
+    # task (about a millisecond) stays small beside a batch's work either way.
+    return max(1, min(20, math.ceil(todo / max(1, 32 * workers))))
+
+
+def _interleaved(trials: list[Trial]) -> list[Trial]:
+    """The trials in a fixed shuffled order, so each batch mixes the grid's plants and noise levels
+    (in grid order a batch held one plant's trials, and plants differ 2x in cost).  Results do
+    not depend on the order: each trial's seed comes from its place in the grid."""
+    order = np.random.default_rng(0).permutation(len(trials))
+    return [trials[i] for i in order]
 
 
 def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2, scheduler: str | None = None,
@@ -413,7 +423,7 @@ def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2
         raise CmrKbError(f"--workers: {workers} is negative (0 runs in this process)")
     directory = Path(directory)
     held = _prepare(directory, loaded)
-    todo = [t for t in loaded.trials() if t.key not in held]
+    todo = _interleaved([t for t in loaded.trials() if t.key not in held])
     total = loaded.trial_count
     records = list(held.values())
     failed = sum(1 for r in records if r.get("error"))

@@ -258,7 +258,9 @@ offset = [0.25]
     from cmr_kb.structures import spec_for_frame
 
     nominal = spec_for_frame(loaded.kb, "ClFree")
-    for trial, record in zip(loaded.trials(), run.records):
+    records = {r["key"]: r for r in run.records}
+    for trial in loaded.trials():
+        record = records[trial.key]
         drawn = _plant_overrides(loaded.kb, "ClFree", 0.25, trial_rng(5, trial))
         # The plant really is off nominal (the prior), by up to 25%:
         assert 0 < abs(drawn["EI"] / nominal.EI - 1) <= 0.25
