@@ -581,3 +581,16 @@ def test_the_third_fuzz_run_s_internal_errors(tmp_path):
     log.write_text('{"type": "packet", "seq": 0, "t": ' + "9" * 400 + ', "h": 0.5, "status": "ok"}\n')
     code, out, err = run("log", "show", log)
     assert code == 0 and err == "" and "packet #0: ok h=0.5" in out
+
+
+def test_a_packet_frequency_below_the_elastic_floor_is_refused_not_overflowed(tmp_path):
+    # Fuzz (5,000 cases, seed 3): a frequency of 1e-320 Hz reached J and leaked an overflow warning.
+    import warnings
+
+    packet = tmp_path / "p.json"
+    packet.write_text('{"frequencies_hz": [1e-320, 9.8, 27.4, 53.7]}')
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        code, out, err = run("monitor", packet, "--model", "ClFree")
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "below 1e-06 Hz" in err and "p.json" in err

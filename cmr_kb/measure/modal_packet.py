@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike
 from cmr_kb.errors import PacketError
 from cmr_kb.inputs import LARGEST_VALUE
 from cmr_kb.measure.plant_record import PlantRecord
+from cmr_kb.structures.modal import LOWEST_ELASTIC_HZ
 from cmr_kb.toml_lines import TomlLineIndex
 
 __all__ = ["ModalPacket", "packet_from_mapping"]
@@ -170,6 +171,12 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
     if np.any(freqs <= 0):
         fail(f"'{field}' must be positive, got {freqs[freqs <= 0][0]:g}", field)
     omega = freqs * (2 * np.pi) if has_hz else freqs
+    # The floor the modal solver holds models to (structures.LOWEST_ELASTIC_HZ): below it a
+    # "frequency" is no elastic mode, and 1e-320 Hz overflowed J's relative errors.
+    if np.any(omega < 2 * np.pi * LOWEST_ELASTIC_HZ):
+        low = float(omega[omega < 2 * np.pi * LOWEST_ELASTIC_HZ][0] / (2 * np.pi))
+        fail(f"'{field}': {low:.3g} Hz is below {LOWEST_ELASTIC_HZ:g} Hz, not an elastic mode of a structure",
+             field)
     n = len(omega)
 
     damping = None
