@@ -180,14 +180,15 @@ def test_add_rename_re_parent_and_remove_frames_with_the_lint_following(copy):
             await pilot.pause()
             await pilot.press("x")
             await pilot.pause()
-            await pilot.click("#dialog-ok")
-            # The refusal's message grows the dialog: let the layout settle, or the next click
-            # lands where the OK button was (on the checkbox, toggling it back).
+            # The button is pressed, not clicked: the refusal's message grows the dialog, and a
+            # click aimed before the layout settles lands on the checkbox and toggles it back.
+            app.screen.query_one("#dialog-ok").press()
             await settle(app, pilot)
             assert "has children" in shown(app.screen.query_one("#dialog-error"))
             app.screen.query_one("#remove-reparent").value = True
             await pilot.pause()
-            await pilot.click("#dialog-ok")
+            assert app.screen.query_one("#remove-reparent").value is True
+            app.screen.query_one("#dialog-ok").press()
             await settle(app, pilot)
             assert "Cantilever" not in pane.kb.frames and pane.kb.frame("ClMass").parent == "Beam"
             assert pane.frame == "Beam"
