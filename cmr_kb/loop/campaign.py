@@ -156,12 +156,9 @@ def _measured_packet(kb: KnowledgeBase, frame: str, overrides: dict, noise: floa
 
     nm = kb.header.modes
     if source == "packets":
-        from cmr_kb.structures import modal_response, spec_for_frame
+        from cmr_kb.structures import spec_for_frame
 
-        spec = spec_for_frame(kb, frame, overrides)
-        r = modal_response(spec, nm)
-        exact = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x,
-                                          np.full(len(r.omega), spec.damping_ratio), source=f"{frame} plant")
+        exact = ModalPacket.of_plant(spec_for_frame(kb, frame, overrides), nm, source=f"{frame} plant")
         return (exact.with_noise(noise, rng) if noise else exact), True
     from cmr_kb.measure.pipeline import modal_analysis, simulate_test
 
@@ -202,15 +199,13 @@ def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.rando
 def _false_alarm(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
     from cmr_kb.measure import ModalPacket
     from cmr_kb.rules import Monitor
-    from cmr_kb.structures import modal_response, spec_for_frame
+    from cmr_kb.structures import spec_for_frame
 
     frame = trial.value("frames")
     tolerance = trial.value("tolerance")
     noise = trial.value("noise")
     kb = ctx.kb_with_tolerance(tolerance)
-    spec = spec_for_frame(kb, frame)
-    r = modal_response(spec, kb.header.modes)
-    exact = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio))
+    exact = ModalPacket.of_plant(spec_for_frame(kb, frame), kb.header.modes)
     settings = payload.false_alarm
     monitor = Monitor(kb, frame)
     beyond = 0

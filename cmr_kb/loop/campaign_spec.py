@@ -31,8 +31,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cmr_kb.errors import InputFormatError
 from cmr_kb.identify import SEARCHES
-from cmr_kb.kb import KnowledgeBase, load_knowledge, shipped_knowledge_dir
+from cmr_kb.kb import KnowledgeBase, load_knowledge
 from cmr_kb.kb.paths import shipped_data_dir
+from cmr_kb.loop.scenario import knowledge_path_for, load_scenario, scenario_path
 
 __all__ = ["CampaignSpec", "LoadedCampaign", "Trial", "STUDIES", "SOURCES", "METRICS", "load_campaign",
            "parse_campaign", "shipped_campaigns_dir", "campaign_path"]
@@ -190,15 +191,6 @@ def campaign_path(name_or_path: str | Path) -> Path:
     return shipped_campaigns_dir() / f"{path}.toml"
 
 
-def _knowledge_path(ref: str, base: Path | None) -> Path:
-    path = Path(ref)
-    if path.is_absolute():
-        return path
-    if base is not None and (base / path).is_file():
-        return base / path
-    return shipped_knowledge_dir() / path
-
-
 def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | None = None) -> LoadedCampaign:
     """Validate campaign text (``path`` for messages and for a relative knowledge file).
 
@@ -248,20 +240,18 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
             raise fail("scenario: a loop campaign names its scenario (a file or a shipped name)", "study")
         if spec.identify != "cycle" or "frames" in data.get("grid", {}):
             raise fail("grid.frames: a loop campaign's plants are its scenario's", "grid")
-        from cmr_kb.loop.scenario import load_scenario, scenario_path
-
         scenario_file = scenario_path(spec.scenario)
         if not scenario_file.is_absolute() and path is not None and (path.parent / scenario_file).is_file():
             scenario_file = path.parent / scenario_file
         loaded = load_scenario(scenario_file, knowledge)
         scenario_text = read_input_text(scenario_file, "scenario file", InputFormatError)
         spec = spec.model_copy(update={"scenario": str(scenario_file)})
-        kb_path = Path(knowledge) if knowledge is not None else _knowledge_path(
+        kb_path = Path(knowledge) if knowledge is not None else knowledge_path_for(
             loaded.scenario.knowledge, scenario_file.parent)
     else:
         if spec.scenario is not None:
             raise fail(f"scenario: only a loop campaign runs a scenario (this is a {spec.study} study)", "scenario")
-        kb_path = Path(knowledge) if knowledge is not None else _knowledge_path(
+        kb_path = Path(knowledge) if knowledge is not None else knowledge_path_for(
             spec.knowledge, path.parent if path else None)
     knowledge_text = read_input_text(kb_path, "knowledge file", InputFormatError)
     kb = load_knowledge(kb_path)

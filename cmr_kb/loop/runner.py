@@ -26,7 +26,6 @@ from cmr_kb.loop.signals import SignalPacket
 from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
-from cmr_kb.structures import modal_response
 
 __all__ = ["GainEpoch", "MethodRun", "LoopRun", "SharedInputs", "run_scenario", "design_options",
            "UNCONTROLLED"]
@@ -156,9 +155,7 @@ def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], times: list[f
     for k in range(period_steps, steps, period_steps):
         form = forms[_form_index(times, k * dt)]
         spec = form.plant.spec
-        r = modal_response(spec, nm)
-        exact = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio),
-                                          source=f"{form.frame} plant at t = {k * dt:.3f} s")
+        exact = ModalPacket.of_plant(spec, nm, source=f"{form.frame} plant at t = {k * dt:.3f} s")
         packets.append((k, exact.with_noise(s.packets.noise, packet_rng) if s.packets.noise else exact))
     return SharedInputs(force, noise, plan.corrupt_packets(packets, dt))
 

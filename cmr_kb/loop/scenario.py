@@ -47,6 +47,7 @@ __all__ = [
     "shipped_scenarios_dir",
     "default_scenario_path",
     "scenario_path",
+    "knowledge_path_for",
     "ACCEPTED_METHODS",
     "PACKET_SOURCES",
 ]
@@ -188,7 +189,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
     return shipped if len(path.parts) == 1 or shipped.is_file() else path
 
 
-def _knowledge_path(ref: str, base: Path | None) -> Path:
+def knowledge_path_for(ref: str, base: Path | None) -> Path:
+    """The knowledge file an input names: absolute, beside the input (``base``), else shipped."""
     path = Path(ref)
     if path.is_absolute():
         return path
@@ -297,7 +299,7 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
             raise InputFormatError("packets.window_s: shorter than packets.period_s (data between windows would "
                                    "never be measured)", path, lines.line_of(("packets", "window_s")))
     kb = load_knowledge(Path(knowledge) if knowledge is not None else
-                        _knowledge_path(scenario.knowledge, path.parent if path else None))
+                        knowledge_path_for(scenario.knowledge, path.parent if path else None))
     c = scenario.controller
     checks = [(("configuration", i, "frame"), cfg.frame, ("configuration", i, "overrides"), cfg.overrides)
               for i, cfg in enumerate(scenario.configuration)]

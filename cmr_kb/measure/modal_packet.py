@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike
 from cmr_kb.errors import PacketError
 from cmr_kb.inputs import LARGEST_VALUE
 from cmr_kb.measure.plant_record import PlantRecord
-from cmr_kb.structures.modal import LOWEST_ELASTIC_HZ
+from cmr_kb.structures.modal import LOWEST_ELASTIC_HZ, modal_response
 from cmr_kb.toml_lines import TomlLineIndex
 
 __all__ = ["ModalPacket", "packet_from_mapping"]
@@ -103,6 +103,14 @@ class ModalPacket:
             shapes=None if shapes is None else np.asarray(shapes, dtype=float)[order],
             source=source,
         )
+
+    @classmethod
+    def of_plant(cls, spec: Any, n_modes: int, source: str = "") -> "ModalPacket":
+        """The exact packet of a plant: its first ``n_modes`` elastic modes at its sensors,
+        mass-normalized, with its modal damping (``spec``: a :class:`cmr_kb.structures.BeamSpec`)."""
+        r = modal_response(spec, n_modes)
+        return cls.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio),
+                                 source)
 
     def with_noise(self, level: float, rng: np.random.Generator) -> "ModalPacket":
         """The packet with multiplicative noise, uniform in [-level, +level], on every
