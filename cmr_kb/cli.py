@@ -1095,15 +1095,18 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     from cmr_kb.loop.campaign_report import summarize, summary_table, write_campaign_report
     from cmr_kb.loop.campaign_spec import load_campaign
 
-    if args.report is not None and args.report.exists() and not args.report.is_dir():
-        raise CmrKbError(f"--report {args.report}: exists and is not a directory")
+    from cmr_kb.inputs import check_output_folder
+
+    if args.report is not None:
+        check_output_folder(args.report, "report folder")
     if args.workers < 0:
         raise CmrKbError(f"--workers: {args.workers} is negative (0 runs in this process)")
     loaded = load_campaign(args.spec, args.kb)
     by = [a.strip() for a in args.by.split(",")] if args.by else None
     if by is not None and any(a not in loaded.axes for a in by):
         raise CmrKbError(f"--by: the axes of a {loaded.spec.study} campaign are {', '.join(loaded.axes)}")
-    out = args.out if args.out is not None else Path(f"{loaded.spec.name}.campaign")
+    out = check_output_folder(args.out if args.out is not None else Path(f"{loaded.spec.name}.campaign"),
+                              "results folder")
 
     def progress(done: int, total: int, failed: int) -> None:
         width = 30

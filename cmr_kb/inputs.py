@@ -202,6 +202,18 @@ def _process_alive(pid: int) -> bool:
     return True
 
 
+def _reachable(path: Path, what: str) -> Path:
+    """``path``, refused when the file system cannot say what is there: a symlink loop, a path
+    through a file, no permission (a path that does not exist yet is fine)."""
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise InputFormatError(os_error_reason(exc) + f" (the {what})", path) from None
+    return path
+
+
 def check_output_path(path: str | Path, what: str, suffixes: Sequence[str] | None = None) -> Path:
     """Refuse an output path before any work is done: a directory, a folder that does not
     exist, or a suffix no writer takes (the errors name the path).
@@ -211,13 +223,7 @@ def check_output_path(path: str | Path, what: str, suffixes: Sequence[str] | Non
     InputFormatError
         One line naming ``path`` and what is wrong with it.
     """
-    path = Path(path)
-    try:
-        os.stat(path)
-    except FileNotFoundError:
-        pass
-    except OSError as exc:  # a symlink loop, a path through a file, no permission
-        raise InputFormatError(os_error_reason(exc) + f" (the {what})", path) from None
+    path = _reachable(Path(path), what)
     if path.is_dir():
         raise InputFormatError(f"is a directory; the {what} needs a file name", path)
     if not path.parent.is_dir():
@@ -241,13 +247,7 @@ def check_output_folder(path: str | Path, what: str) -> Path:
     InputFormatError
         One line naming ``path`` and what is wrong with it.
     """
-    path = Path(path)
-    try:
-        os.stat(path)
-    except FileNotFoundError:
-        pass
-    except OSError as exc:
-        raise InputFormatError(os_error_reason(exc) + f" (the {what})", path) from None
+    path = _reachable(Path(path), what)
     if path.exists() and not path.is_dir():
         raise InputFormatError(f"exists and is not a directory (the {what})", path)
     existing = path

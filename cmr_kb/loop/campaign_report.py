@@ -191,12 +191,18 @@ def _columns(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[s
     return varying, figures
 
 
-def summary_table(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> str:
-    """The summary as an aligned text table (the command's output)."""
+def _cells(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[str], list[list[str]]]:
+    """The summary's header and its rows as text, for the table and for report.md."""
     conditions, figures = _columns(loaded, rows)
     header = conditions + ["trials", "failed"] + figures
     body = [[_fmt(r.conditions[c]) for c in conditions] + [str(r.trials), str(r.failed)]
             + [_fmt(r.figures.get(f)) for f in figures] for r in rows]
+    return header, body
+
+
+def summary_table(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> str:
+    """The summary as an aligned text table (the command's output)."""
+    header, body = _cells(loaded, rows)
     widths = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
     lines += ["  ".join(v.ljust(w) for v, w in zip(b, widths)) for b in body]
@@ -204,13 +210,9 @@ def summary_table(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> str:
 
 
 def _markdown(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> str:
-    conditions, figures = _columns(loaded, rows)
-    header = conditions + ["trials", "failed"] + figures
+    header, body = _cells(loaded, rows)
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for r in rows:
-        cells = [_fmt(r.conditions[c]) for c in conditions] + [str(r.trials), str(r.failed)]
-        cells += [_fmt(r.figures.get(f)) for f in figures]
-        out.append("| " + " | ".join(cells) + " |")
+    out += ["| " + " | ".join(cells) + " |" for cells in body]
     return "\n".join(out)
 
 
