@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import shutil
 import sys
@@ -37,7 +36,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cmr_kb.loop.campaign import read_results, run_campaign  # noqa: E402
+from cmr_kb.loop.campaign import local_cluster, read_results, run_campaign  # noqa: E402
 from cmr_kb.loop.campaign_spec import parse_campaign  # noqa: E402
 
 SPEC = """\
@@ -71,16 +70,12 @@ def main() -> int:
     args = parser.parse_args()
     os.environ["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[1]),
                                                 os.environ.get("PYTHONPATH", "")])
-    from dask.distributed import LocalCluster
-
     loaded = parse_campaign(SPEC.format(replicates=args.replicates, identify=args.identify))
     work = Path(tempfile.mkdtemp(prefix="cmr-kb-campaign-bench-"))
     try:
         alone, alone_wall, alone_cpu = _timed(lambda: run_campaign(loaded, work / "alone", workers=0))
         with_start, start_wall, _ = _timed(lambda: run_campaign(loaded, work / "cluster", workers=args.workers))
-        cluster, cluster_start, _ = _timed(lambda: LocalCluster(n_workers=args.workers, threads_per_worker=1,
-                                                                dashboard_address=None,
-                                                                silence_logs=logging.ERROR))
+        cluster, cluster_start, _ = _timed(lambda: local_cluster(args.workers))
         runs = ["cluster"]
         warm_wall = None
         try:
@@ -103,6 +98,9 @@ def main() -> int:
         "in_process_wall_s": round(alone_wall, 3),
         "in_process_cpu_s": round(alone_cpu, 3),
         "trials_cpu_s": round(alone.trials_cpu_s, 3),
+        # The same trials' CPU inside the workers: above trials_cpu_s, the two workers slow each
+        # other down (shared caches and memory bandwidth), which no campaign code can remove.
+        "cluster_trials_cpu_s": round(with_start.trials_cpu_s, 3),
         "cluster_wall_s": round(start_wall, 3),
         "cluster_start_s": round(cluster_start, 3),
         "cluster_started_wall_s": None if warm_wall is None else round(warm_wall, 3),

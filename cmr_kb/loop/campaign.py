@@ -37,7 +37,7 @@ from cmr_kb.kb import DiscriminationNet, KnowledgeBase, parse_knowledge
 from cmr_kb.loop.campaign_spec import LoadedCampaign, Trial
 
 __all__ = ["CampaignRun", "TrialRecord", "run_campaign", "run_trials", "read_results", "trial_rng",
-           "RESULTS_FILE", "META_FILE", "DASK_HINT"]
+           "local_cluster", "RESULTS_FILE", "META_FILE", "DASK_HINT"]
 
 RESULTS_FILE = "trials.jsonl"
 META_FILE = "campaign.json"
@@ -453,10 +453,38 @@ def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2
                        workers)
 
 
+# The LocalCluster's housekeeping, slowed to what a campaign needs.  At Dask's defaults the
+# scheduler, each nanny and each worker's event loop together used 0.15 of a core per second
+# of a campaign (measured with 2 workers on 2 cores: worker threads besides the task 2.8%,
+# each nanny 3.2%, the scheduler 3.3% of a core), CPU that a 2-worker campaign on 2 cores takes
+# from its trials; with these settings 0.03 (0.5%, 0.6%, 0.7%).  The statistical profiler
+# (every 10 ms) and the system monitor only feed the dashboard, which is not started; the
+# event-loop health tick (20 ms) only warns; memory limits are still checked every second.
+# Work stealing off made no measurable difference and stays on.  A running scheduler given
+# by --scheduler keeps its owner's settings.
+_QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def local_cluster(workers: int) -> Any:
+    """A LocalCluster for campaigns: ``workers`` processes of one thread, no dashboard, quiet
+    housekeeping (``_QUIET_CLUSTER``; the nannies hand the configuration to their workers)."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set(_QUIET_CLUSTER):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=logging.ERROR)
+
+
 def _run_on_dask(payload: Payload, batches: list[list[Trial]], workers: int, scheduler: str | None,
                  write: Callable[[Iterable[TrialRecord]], None]) -> None:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, as_completed
     except ImportError:
         raise CmrKbError(DASK_HINT) from None
     cluster = None
@@ -469,8 +497,7 @@ def _run_on_dask(payload: Payload, batches: list[list[Trial]], workers: int, sch
         else:
             if workers < 1:
                 raise CmrKbError("--workers: a LocalCluster needs at least 1 worker (0 runs in this process)")
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+            cluster = local_cluster(workers)
             client = Client(cluster)
         try:
             shared = client.scatter(payload, broadcast=True)

@@ -17,7 +17,7 @@ import pytest
 from cmr_kb.cli import main
 from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.loop import campaign as campaign_module
-from cmr_kb.loop.campaign import read_results, run_campaign
+from cmr_kb.loop.campaign import local_cluster, read_results, run_campaign
 from cmr_kb.loop.campaign_report import poisson_rate_interval, summarize, wilson_interval
 from cmr_kb.loop.campaign_spec import parse_campaign
 
@@ -148,14 +148,18 @@ def test_two_dask_workers_give_the_results_of_one_process(tmp_path, monkeypatch)
     assert _results(tmp_path / "alone") == _results(tmp_path / "dask")
     workers = {r["worker"] for r in read_results(tmp_path / "dask")}
     assert os.getpid() not in workers and len(workers) == 2
-    # A running cluster, by its scheduler's address (--scheduler), with other batches.
-    import logging
+    # A running cluster, by its scheduler's address (--scheduler), with other batches: the
+    # campaign's own cluster, whose workers must run without Dask's profiler and with its
+    # housekeeping slowed (they took 0.15 of a core per second at the defaults).
+    from dask.distributed import Client
 
-    from dask.distributed import LocalCluster
-
-    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        settings = client.run(lambda dask_worker: (sorted(dask_worker.periodic_callbacks),
+                                                   dask_worker.periodic_callbacks["memory_monitor"].callback_time,
+                                                   dask_worker.periodic_callbacks["tick"].callback_time))
         remote = run_campaign(loaded, tmp_path / "remote", scheduler=cluster.scheduler_address, batch_size=7)
+    (callbacks, memory_ms, tick_ms), = settings.values()
+    assert "profile" not in callbacks and memory_ms == 1000 and tick_ms == 1000
     assert remote.ran == loaded.trial_count
     assert _results(tmp_path / "remote") == _results(tmp_path / "alone")
 
