@@ -4,7 +4,7 @@ For each fault of a run (one method), :func:`fault_outcomes` reads the method's 
 and measures:
 
 - the loop's own detection: the first event the loop itself wrote about the fault (the
-  sensor guard's ``sensor_fault`` and ``sensor_disagree``, the monitor's refused packet or left-out sensor, the
+  sensor guard's ``sensor_fault`` and ``sensor_disagree``, the actuator check's ``actuator_limited``, the monitor's refused packet or left-out sensor, the
   rules' decisions, the knowledge watch), never the injector's ``fault`` events;
 - the actions that followed (identification, swap, alarm, probe request);
 - stability: the largest closed-loop pole magnitude |z| of the sampled loop on the
@@ -127,6 +127,8 @@ def _detects(f: Any, e: dict) -> bool:
         return kind == "decision" and e.get("kind") in ("beyond_tolerance", "frequency_drift", "hold_outlier")
     if f.kind == "knowledge_edit":
         return kind == "knowledge_changed"
+    if f.kind == "actuator_saturation":
+        return kind == "actuator_limited"
     return False
 
 
@@ -139,6 +141,8 @@ def _describe(e: dict) -> str:
         return f"packet refused: {e['reason']}"
     if kind == "sensor_disagree":
         return f"sensor_disagree outputs {e['outputs'][0]}, {e['outputs'][1]}: gain ratio {e['ratio']:.3g}"
+    if kind == "actuator_limited":
+        return f"actuator_limited actuator {e['actuator']}: {e['reason']}"
     if kind == "knowledge_changed":
         return f"knowledge_changed, valid = {e['valid']}" + (f" ({e['error']})" if e.get("error") else "")
     if kind == "decision":
@@ -175,6 +179,10 @@ def _actions(f: Any, events: list[dict], end: float) -> str:
                 out.append(f"{who} back at {e['t']:.2f} s")
         elif kind == "fault" and e.get("phase") == "end" and "saturated_samples" in e and f.kind == "actuator_saturation":
             out.append(f"saturated {e['saturated_samples']} of {e['samples']} samples, peak command "
+                       f"{e['peak_commanded']:.3g} N")
+        elif kind in ("actuator_recovered", "actuator_limited_end") and f.kind == "actuator_saturation":
+            state = "still limited at the end" if kind == "actuator_limited_end" else f"recovered at {e['t']:.2f} s"
+            out.append(f"actuator {e['actuator']} {state}: {e['clipped_samples']} samples clipped, peak command "
                        f"{e['peak_commanded']:.3g} N")
         elif kind == "knowledge_changed" and f.kind == "knowledge_edit" and abs(e["t"] - f.t) < 0.5:
             out.append("kept the loaded knowledge")

@@ -19,6 +19,16 @@ u = -G y uses it:
   the velocity is the derivative of the displacement, so a drifting gain of either shows as
   a ratio of the two away from 1 (``sensor_disagree``, an alarm: the pair cannot say which).
 
+:class:`ActuatorCheck` compares, when the actuators' applied forces are measured (``[controller]
+force_sensor = true``: a load cell in series with each actuator), what each actuator applied with
+what the controller commanded: an actuator that delivers less than it was told (saturation, a
+failing amplifier) is logged as ``actuator_limited`` when it starts and ``actuator_recovered``, with
+the clipped samples and the peak command, after ``ACTUATOR_QUIET_S`` without it.  Without a force
+measurement nothing in the loop's data shows a clipped force (it only damps less), and nothing is
+flagged.  The gain is kept: the loop cannot raise an actuator's limit, and a clipped force keeps
+the commanded sign (it acts like a smaller gain); the events say how much was missing, for the
+engineer who sized the actuator.
+
 :class:`KnowledgeWatch` notices an edit of the knowledge file while the loop runs.  The
 loop keeps working from the knowledge it loaded (the rules' thresholds and the model
 space do not change under a pending identification, and every method of a run is judged
@@ -37,7 +47,8 @@ import numpy as np
 from cmr_kb.errors import CmrKbError
 from cmr_kb.rules import EventLog
 
-__all__ = ["SensorGuard", "PairCheck", "KnowledgeWatch", "GUARD_WINDOW_S", "PAIR_WINDOW_S", "PAIR_BAND_HZ",
+__all__ = ["SensorGuard", "PairCheck", "ActuatorCheck", "KnowledgeWatch", "GUARD_WINDOW_S", "ACTUATOR_QUIET_S",
+           "ACTUATOR_TOLERANCE", "PAIR_WINDOW_S", "PAIR_BAND_HZ",
            "PAIR_RATIO_LIMIT"]
 
 #: Length of the constant-reading test [s] (at least 5 samples): 10 samples at 200 Hz.
@@ -47,6 +58,12 @@ GUARD_WINDOW_S = 0.05
 PAIR_WINDOW_S = 0.25
 PAIR_BAND_HZ = 5.0
 PAIR_RATIO_LIMIT = 1.25
+#: An applied force below the commanded one by more than this fraction of it is limited.  A load
+#: cell reads to better than 0.1% of its range; 1% leaves room for its calibration.
+ACTUATOR_TOLERANCE = 0.01
+#: How long [s] an actuator must apply what it is told before it counts as recovered: the clipping
+#: of a vibrating structure comes and goes with each half-cycle, one episode is one event pair.
+ACTUATOR_QUIET_S = 0.5
 #: A window is informative when the two filtered signals correlate at least this well.
 PAIR_MIN_CORRELATION = 0.95
 
@@ -220,6 +237,60 @@ def _sha256(path: Path) -> str | None:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
         return None
+
+
+class ActuatorCheck:
+    """Applied against commanded actuator forces, sample by sample (see the module doc).
+
+    Parameters
+    ----------
+    actuators : int
+        Number of actuators (columns of B).
+    rate_hz : float
+        Controller sample rate [Hz].
+    log : EventLog
+        Where ``actuator_limited`` and ``actuator_recovered`` events go.
+    unit : str
+        The actuators' unit in the events' reasons: "N" (forces) or "N m" (moment-rate patches).
+    """
+
+    def __init__(self, actuators: int, rate_hz: float, log: EventLog, unit: str = "N"):
+        self.log, self.unit = log, unit
+        self.quiet = max(1, math.ceil(ACTUATOR_QUIET_S * rate_hz - 1e-9))
+        self.limited: dict[int, list[float]] = {}  # actuator -> [clipped samples, peak command, since]
+        self.calm = np.zeros(actuators, int)
+
+    def check(self, t: float, commanded: np.ndarray, applied: np.ndarray) -> None:
+        """Judge one sample: ``commanded`` and measured ``applied`` forces [N] (moments [N m])."""
+        short = np.abs(applied) < np.abs(commanded) * (1.0 - ACTUATOR_TOLERANCE)
+        for i in range(len(commanded)):
+            if short[i]:
+                self.calm[i] = 0
+                held = self.limited.get(i)
+                if held is None:
+                    self.limited[i] = [1, abs(float(commanded[i])), t]
+                    self.log.write("actuator_limited", t=t, actuator=i, commanded=float(commanded[i]),
+                                   applied=float(applied[i]),
+                                   reason=f"applied {abs(float(applied[i])):.3g} of the {abs(float(commanded[i])):.3g} "
+                                          f"{self.unit} commanded",
+                                   action="gain kept: the loop cannot raise the actuator's limit")
+                else:
+                    held[0] += 1
+                    held[1] = max(held[1], abs(float(commanded[i])))
+            elif i in self.limited:
+                self.calm[i] += 1
+                if self.calm[i] >= self.quiet:
+                    clipped, peak, since = self.limited.pop(i)
+                    self.log.write("actuator_recovered", t=t, actuator=i, clipped_samples=int(clipped),
+                                   peak_commanded=peak, since=since,
+                                   reason=f"{self.calm[i]} samples applied as commanded")
+
+    def finish(self, t: float) -> None:
+        """At the end of a run: an actuator still limited gets its summary (``actuator_limited_end``)."""
+        for i, (clipped, peak, since) in sorted(self.limited.items()):
+            self.log.write("actuator_limited_end", t=t, actuator=i, clipped_samples=int(clipped), peak_commanded=peak,
+                           since=since, reason="still limited at the end of the run")
+        self.limited.clear()
 
 
 class KnowledgeWatch:

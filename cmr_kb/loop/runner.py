@@ -19,7 +19,7 @@ import numpy as np
 from cmr_kb.control import DesignReport, design_controller
 from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
-from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
+from cmr_kb.loop.guard import ActuatorCheck, KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.signals import SignalPacket
@@ -242,6 +242,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     pairs = [(i, i + 1) for i in range(0, p, 2)] if s.controller.sensing == "disp-vel" else []
     guard = SensorGuard(p, s.controller.rate_hz, log, pairs=pairs)
     watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
+    forces = (ActuatorCheck(m, s.controller.rate_hz, log, "N m" if s.controller.sensing == "moment-rate" else "N")
+              if s.controller.force_sensor else None)
     cpu0 = time.process_time()
     for k in range(steps):
         t = k * dt
@@ -263,7 +265,10 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G))
             log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G)
         y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
-        u = faults.actuate(t, -G @ (y_prev if delay else y))
+        commanded = -G @ (y_prev if delay else y)
+        u = faults.actuate(t, commanded)
+        if forces is not None:
+            forces.check(t, commanded, u)
         y_prev = y
         velocity[k] = form.velocity_row @ z
         u_log[:, k] = u
@@ -293,6 +298,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             u_log[:, k + 1:] = np.nan
             break
     faults.finish(t)
+    if forces is not None:
+        forces.finish(t)
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
                      time.process_time() - cpu0, guard.history)
 

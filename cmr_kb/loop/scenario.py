@@ -85,6 +85,9 @@ class ControllerSettings(_Closed):
     rate_hz: float = Field(default=500.0, gt=0, le=1e5, allow_inf_nan=False)
     delay: bool = True
     latency_s: float = Field(default=0.5, ge=0, allow_inf_nan=False)
+    #: The actuators' applied forces are measured (a load cell in series with each), so the loop
+    #: sees an actuator that delivers less than commanded (cmr_kb.loop.guard.ActuatorCheck).
+    force_sensor: bool = False
 
 
 class PlantSettings(_Closed):

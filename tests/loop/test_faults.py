@@ -33,6 +33,7 @@ SCENARIOS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
 #: event about it, or None where the loop cannot see the fault in its data (see the README).
 EXPECTED = {
     ("actuator_saturation", 0): None,  # no force measurement: the actuator clips silently
+    ("actuator_saturation_measured", 0): "actuator_limited actuator 0",  # a load cell sees it
     ("change_during_identification", 0): "beyond_tolerance",
     ("crack", 0): None,  # EI x 0.3 over 5% of the span moves h less than the tolerance
     ("free_free", 0): "beyond_tolerance",
@@ -178,6 +179,47 @@ def test_saturated_force_stays_within_the_limit(fault_runs):
     u = run.runs["cmr"].inputs
     assert float(np.nanmax(np.abs(u))) <= limit
     assert np.count_nonzero(np.isclose(np.abs(u), limit)) > 0
+
+
+def test_a_load_cell_sees_the_clipping_and_changes_nothing(fault_runs):
+    silent, _ = fault_runs[0]["actuator_saturation"]
+    seen, _ = fault_runs[0]["actuator_saturation_measured"]
+    # The check only observes: the same run, sample for sample.
+    np.testing.assert_array_equal(seen.runs["cmr"].velocity, silent.runs["cmr"].velocity)
+    np.testing.assert_array_equal(seen.runs["cmr"].inputs, silent.runs["cmr"].inputs)
+    events = list(seen.runs["cmr"].log.events)
+    limited = [e for e in events if e["type"] == "actuator_limited"]
+    end = [e for e in events if e["type"] in ("actuator_recovered", "actuator_limited_end")]
+    injected = next(e for e in events if e["type"] == "fault" and e.get("phase") == "end")
+    # The injector's own count of samples whose command exceeded the limit, against the check's count
+    # of samples applied short by more than 1%: the one command between the limit and limit / 0.99
+    # is the difference at most.
+    assert limited and end
+    assert 0 <= injected["saturated_samples"] - sum(e["clipped_samples"] for e in end) <= len(end)
+    assert max(e["peak_commanded"] for e in end) == pytest.approx(injected["peak_commanded"])
+    assert not [e for e in silent.runs["cmr"].log.events if e["type"].startswith("actuator")]
+
+
+def test_actuator_check_recovers_after_its_quiet_time():
+    from cmr_kb.loop.guard import ACTUATOR_QUIET_S, ActuatorCheck
+
+    log = EventLog(None)
+    rate = 100.0
+    check = ActuatorCheck(1, rate, log)
+    t = np.arange(300) / rate
+    commanded = np.where(t < 1.0, 3.0 * np.sin(2 * np.pi * 2.0 * t), 0.5 * np.sin(2 * np.pi * 2.0 * t))
+    applied = np.clip(commanded, -1.0, 1.0)
+    for k in range(t.size):
+        check.check(float(t[k]), commanded[k:k + 1], applied[k:k + 1])
+    check.finish(float(t[-1]))
+    events = list(log.events)
+    assert [e["type"] for e in events] == ["actuator_limited", "actuator_recovered"]
+    # By brute force: the samples with |3 sin| > 1 before 1 s, and the last of them plus the quiet time.
+    clipped = np.flatnonzero(np.abs(commanded) > 1.0 / 0.99)
+    assert events[1]["clipped_samples"] == clipped.size
+    assert events[0]["t"] == pytest.approx(t[clipped[0]])
+    assert events[1]["t"] == pytest.approx(t[clipped[-1]] + ACTUATOR_QUIET_S)
+    assert events[1]["peak_commanded"] == pytest.approx(np.abs(commanded).max())
 
 
 def test_change_falls_inside_the_pending_window(fault_runs):
