@@ -18,7 +18,7 @@ from cmr_kb.rules.facts import (Controller, Design, Drift, Hold, Identification,
                                 Tracker)
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 
-experta = import_experta()
+experta: Any = import_experta()  # no type information: its classes are only known at run time
 AS, MATCH, NOT, TEST, Rule, P = experta.AS, experta.MATCH, experta.NOT, experta.TEST, experta.Rule, experta.P
 
 __all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT", "rule_names"]
@@ -67,76 +67,76 @@ class Decision:
                 "facts": list(self.facts), "bindings": self.bindings, "details": self.details}
 
 
-def _plain(fact) -> dict:
+def _plain(fact: Any) -> dict[str, Any]:
     data = {k: v for k, v in fact.as_dict().items() if not str(k).startswith("__")}
     data["__type__"] = type(fact).__name__
     return data
 
 
 # Named tests: "why not" shows these names with the values they were given.
-def bad_packets_persist(bad, probe_after):
+def bad_packets_persist(bad: int, probe_after: int) -> bool:
     """Bad packets have come `probe_after` times in a row."""
     return bad >= probe_after
 
 
-def gross_outlier(h, outlier_bound):
+def gross_outlier(h: float, outlier_bound: float) -> bool:
     """h is beyond the gross-outlier bound."""
     return h > outlier_bound
 
 
-def beyond_tolerance(h, tolerance):
+def beyond_tolerance(h: float, tolerance: float) -> bool:
     """h (the packet's model evaluation J against the current model) is beyond tolerance."""
     return h > tolerance
 
 
-def within_tolerance(h, tolerance):
+def within_tolerance(h: float, tolerance: float) -> bool:
     """h is within tolerance."""
     return h <= tolerance
 
 
-def within_hysteresis_band(h, tolerance, hysteresis):
+def within_hysteresis_band(h: float, tolerance: float, hysteresis: float) -> bool:
     """h is within tolerance, but by less than the hysteresis margin."""
     return tolerance * (1 - hysteresis) < h <= tolerance
 
 
-def clearly_within_tolerance(h, tolerance, hysteresis):
+def clearly_within_tolerance(h: float, tolerance: float, hysteresis: float) -> bool:
     """h is within tolerance by at least the hysteresis margin."""
     return h <= tolerance * (1 - hysteresis)
 
 
-def suspicion_persists(suspect, persistence):
+def suspicion_persists(suspect: int, persistence: int) -> bool:
     """h has been beyond tolerance for `persistence` packets in a row."""
     return suspect >= persistence
 
 
-def frequency_drift(residual, frequency_tolerance, h, tolerance):
+def frequency_drift(residual: float, frequency_tolerance: float, h: float, tolerance: float) -> bool:
     """h is within tolerance (the form matches) but the frequencies are off the model in use
     by more than the frequency tolerance."""
     return h <= tolerance and abs(residual) > frequency_tolerance
 
 
-def frequency_within(residual, frequency_tolerance):
+def frequency_within(residual: float, frequency_tolerance: float) -> bool:
     """The packet's frequencies are within the frequency tolerance of the model in use."""
     return abs(residual) <= frequency_tolerance
 
 
-def drift_not_counted(residual, frequency_tolerance, h, tolerance):
+def drift_not_counted(residual: float, frequency_tolerance: float, h: float, tolerance: float) -> bool:
     """Nothing to count: the frequencies match, or h is beyond tolerance (a change of form,
     which the tolerance rules judge)."""
     return not (h <= tolerance and abs(residual) > frequency_tolerance)
 
 
-def drift_persists(drifting, persistence):
+def drift_persists(drifting: int, persistence: int) -> bool:
     """The frequency residual has been beyond its tolerance for `persistence` packets in a row."""
     return drifting >= persistence
 
 
-def dwell_elapsed(t, since, dwell_time):
+def dwell_elapsed(t: float, since: float, dwell_time: float) -> bool:
     """The dwell time has passed since the last swap."""
     return t - since >= dwell_time
 
 
-def dwell_not_elapsed(t, since, dwell_time):
+def dwell_not_elapsed(t: float, since: float, dwell_time: float) -> bool:
     """The dwell time since the last swap has not passed yet."""
     return t - since < dwell_time
 
@@ -197,14 +197,14 @@ class MonitorRules(experta.KnowledgeEngine):
     # -- rules ---------------------------------------------------------------------------
     @Rule(AS.pending << Pending(model=MATCH.model), Packet(t=MATCH.t), Controller(since=MATCH.since),
           Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), NOT(Hold()), salience=50)
-    def swap_when_dwell_elapsed(self, pending, model, t, since, dwell_time):
+    def swap_when_dwell_elapsed(self, pending: Pending, model: str, t: float, since: float, dwell_time: float) -> None:
         """The dwell time since the last swap has passed, so the controller designed meanwhile goes in."""
         self.retract(pending)
         self.declare(Request(kind="swap", model=model, source="pending"))
         self.decide("swap_controller", model=model, waited_s=t - since)
 
     @Rule(AS.packet << Packet(status="bad", reason=MATCH.reason), AS.tracker << Tracker(bad=MATCH.bad), salience=40)
-    def ignore_bad_packet(self, packet, reason, tracker, bad):
+    def ignore_bad_packet(self, packet: Packet, reason: str, tracker: Tracker, bad: int) -> None:
         """A bad packet (NaN, missing modes, low coherence) says nothing about the structure:
         no identification on it."""
         self.retract(packet)
@@ -213,7 +213,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(Tracker(bad=MATCH.bad), Settings(probe_after=MATCH.probe_after), TEST(bad_packets_persist),
           NOT(Request(kind="probe")), salience=39)
-    def request_probe(self, bad, probe_after):
+    def request_probe(self, bad: int, probe_after: int) -> None:
         """Bad packets persist: the responses cannot be measured from the disturbances alone,
         so a probing signal is needed."""
         self.declare(Request(kind="probe"))
@@ -221,7 +221,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(outlier_bound=MATCH.outlier_bound),
           TEST(gross_outlier), AS.tracker << Tracker(suspect=0, outlier=0), salience=30)
-    def hold_gross_outlier(self, packet, h, outlier_bound, tracker):
+    def hold_gross_outlier(self, packet: Packet, h: float, outlier_bound: float, tracker: Tracker) -> None:
         """A single gross outlier is more likely a measurement fault than a model change:
         wait for the next packet to confirm it."""
         self.retract(packet)
@@ -230,7 +230,8 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(tolerance=MATCH.tolerance), TEST(beyond_tolerance),
           AS.tracker << Tracker(suspect=MATCH.suspect, outlier=MATCH.outlier), salience=20)
-    def count_beyond_tolerance(self, packet, h, tolerance, tracker, suspect, outlier):
+    def count_beyond_tolerance(self, packet: Packet, h: float, tolerance: float, tracker: Tracker, suspect: int,
+                               outlier: int) -> None:
         """The current model no longer matches this packet (h beyond tolerance); a change is
         suspected once it persists."""
         self.retract(packet)
@@ -241,7 +242,8 @@ class MonitorRules(experta.KnowledgeEngine):
     @Rule(AS.packet << Packet(status="ok", h=MATCH.h),
           Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis), TEST(within_hysteresis_band),
           AS.tracker << Tracker(suspect=P(lambda k: k > 0)), salience=20)
-    def hold_suspicion_in_hysteresis(self, packet, h, tolerance, hysteresis, tracker):
+    def hold_suspicion_in_hysteresis(self, packet: Packet, h: float, tolerance: float, hysteresis: float,
+                                     tracker: Tracker) -> None:
         """h is back within tolerance but not clearly: hysteresis keeps the suspicion until it is."""
         self.retract(packet)
         self.modify(tracker, outlier=0, bad=0)
@@ -249,7 +251,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(tolerance=MATCH.tolerance),
           TEST(within_tolerance), AS.tracker << Tracker(suspect=0), salience=20)
-    def healthy(self, packet, h, tolerance, tracker):
+    def healthy(self, packet: Packet, h: float, tolerance: float, tracker: Tracker) -> None:
         """h is within tolerance: the structure matches the current model."""
         self.retract(packet)
         self.modify(tracker, outlier=0, bad=0)
@@ -258,7 +260,7 @@ class MonitorRules(experta.KnowledgeEngine):
     @Rule(AS.packet << Packet(status="ok", h=MATCH.h),
           Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis), TEST(clearly_within_tolerance),
           AS.tracker << Tracker(suspect=P(lambda k: k > 0)), salience=20)
-    def clear_suspicion(self, packet, h, tolerance, hysteresis, tracker):
+    def clear_suspicion(self, packet: Packet, h: float, tolerance: float, hysteresis: float, tracker: Tracker) -> None:
         """h is clearly back within tolerance (below it by the hysteresis): the suspicion is cleared."""
         self.retract(packet)
         self.modify(tracker, suspect=0, outlier=0, bad=0)
@@ -266,7 +268,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.tracker << Tracker(suspect=MATCH.suspect, identifying=False), Settings(persistence=MATCH.persistence),
           TEST(suspicion_persists), salience=10)
-    def request_identification(self, tracker, suspect, persistence):
+    def request_identification(self, tracker: Tracker, suspect: int, persistence: int) -> None:
         """h has stayed beyond tolerance for `persistence` packets: the change is real, so the
         identification cycle runs."""
         self.modify(tracker, identifying=True)
@@ -276,7 +278,8 @@ class MonitorRules(experta.KnowledgeEngine):
     @Rule(AS.drift << Drift(residual=MATCH.residual, h=MATCH.h),
           Settings(frequency_tolerance=MATCH.frequency_tolerance, tolerance=MATCH.tolerance),
           TEST(frequency_drift), AS.tracker << Tracker(drifting=MATCH.drifting), salience=19)
-    def count_frequency_drift(self, drift, residual, h, frequency_tolerance, tolerance, tracker, drifting):
+    def count_frequency_drift(self, drift: Drift, residual: float, h: float, frequency_tolerance: float,
+                              tolerance: float, tracker: Tracker, drifting: int) -> None:
         """The form matches (h within tolerance) but the frequencies are off the model in use by
         more than their tolerance, which J's shape term can hide (a uniform stiffness loss keeps
         the shapes): drift within the same form is suspected once it persists."""
@@ -286,7 +289,8 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.drift << Drift(residual=MATCH.residual), Settings(frequency_tolerance=MATCH.frequency_tolerance),
           TEST(frequency_within), AS.tracker << Tracker(drifting=P(lambda k: k > 0)), salience=19)
-    def clear_frequency_drift(self, drift, residual, frequency_tolerance, tracker):
+    def clear_frequency_drift(self, drift: Drift, residual: float, frequency_tolerance: float,
+                              tracker: Tracker) -> None:
         """The frequencies are back within their tolerance: the drift suspicion is cleared."""
         self.retract(drift)
         self.modify(tracker, drifting=0)
@@ -295,14 +299,15 @@ class MonitorRules(experta.KnowledgeEngine):
     @Rule(AS.drift << Drift(residual=MATCH.residual, h=MATCH.h),
           Settings(frequency_tolerance=MATCH.frequency_tolerance, tolerance=MATCH.tolerance),
           TEST(drift_not_counted), Tracker(drifting=0), salience=18)
-    def frequencies_not_drifting(self, drift, residual, h, frequency_tolerance, tolerance):
+    def frequencies_not_drifting(self, drift: Drift, residual: float, h: float, frequency_tolerance: float,
+                                 tolerance: float) -> None:
         """No drift to count: the frequencies match the model in use, or h is beyond tolerance
         and a change of form is judged instead."""
         self.retract(drift)
 
     @Rule(AS.tracker << Tracker(drifting=MATCH.drifting, suspect=0, identifying=False),
           Settings(persistence=MATCH.persistence), TEST(drift_persists), salience=9)
-    def request_parameter_identification(self, tracker, drifting, persistence):
+    def request_parameter_identification(self, tracker: Tracker, drifting: int, persistence: int) -> None:
         """The frequencies have stayed off the model in use for `persistence` packets while h
         is within tolerance: the form still matches but its parameters have drifted, so
         parameter identification runs on the form in use (not a model search), then a redesign."""
@@ -312,7 +317,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J),
           Settings(outside_model_space="keep"), salience=14)
-    def keep_controller_outside_model_space(self, ident, model, J):
+    def keep_controller_outside_model_space(self, ident: Identification, model: str, J: float) -> None:
         """No model of R is within epsilon: the plant may not be in the model space, and a
         controller designed for a model the data do not match may do worse than the one in
         use. The controller in use stays, and an alarm is raised."""
@@ -321,7 +326,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.ident << Identification(model=MATCH.model, J=MATCH.J, match=MATCH.match, differs_from_in_use=False),
           Controller(model=MATCH.model), salience=13)
-    def identified_model_in_use(self, ident, model, J, match):
+    def identified_model_in_use(self, ident: Identification, model: str, J: float, match: bool) -> None:
         """The identification returns the model the controller in use was designed for, at
         parameters within the cache tolerance of its own: nothing new is scheduled, and a
         controller waiting for the dwell time is dropped."""
@@ -331,7 +336,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.ident << Identification(model=MATCH.model, J=MATCH.J, differs_from_pending=False),
           Pending(model=MATCH.model), salience=13)
-    def identified_model_pending(self, ident, model, J):
+    def identified_model_pending(self, ident: Identification, model: str, J: float) -> None:
         """The identification returns the model whose controller already waits for the dwell
         time, at parameters within the cache tolerance of its own: nothing new is scheduled."""
         self.retract(ident)
@@ -339,7 +344,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.ident << Identification(match=True, cached=True, model=MATCH.model, t=MATCH.t,
                                      current_unstable=MATCH.current_unstable), salience=12)
-    def reuse_cached_gain(self, ident, model, t, current_unstable):
+    def reuse_cached_gain(self, ident: Identification, model: str, t: float, current_unstable: bool) -> None:
         """A gain precomputed for this model and a parameter set within the cache tolerance is
         stored with the model: reuse it instead of redesigning."""
         self.retract(ident)
@@ -348,7 +353,7 @@ class MonitorRules(experta.KnowledgeEngine):
         self.decide("reuse_cached_gain", model=model)
 
     @Rule(AS.ident << Identification(match=True, cached=False, model=MATCH.model, J=MATCH.J), salience=10)
-    def request_design(self, ident, model, J):
+    def request_design(self, ident: Identification, model: str, J: float) -> None:
         """The identified model matches within epsilon: design a new controller for it."""
         self.retract(ident)
         self.declare(Request(kind="design", model=model))
@@ -356,7 +361,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J),
           Settings(outside_model_space="best"), salience=10)
-    def warn_outside_model_space(self, ident, model, J):
+    def warn_outside_model_space(self, ident: Identification, model: str, J: float) -> None:
         """No model of R is within epsilon, and the knowledge file asks for the best model
         found (outside_model_space = "best"): it is used, with a warning."""
         self.retract(ident)
@@ -364,20 +369,20 @@ class MonitorRules(experta.KnowledgeEngine):
         self.decide("outside_model_space", model=model, J=J, warning=True, action="design")
 
     @Rule(AS.design << Design(ok=False, model=MATCH.model, reason=MATCH.reason), salience=15)
-    def keep_controller_design_failed(self, design, model, reason):
+    def keep_controller_design_failed(self, design: Design, model: str, reason: str) -> None:
         """The design failed: the previous controller stays, and an alarm is raised."""
         self.retract(design)
         self.decide("keep_previous_controller", model=model, reason=reason, alarm=True)
 
     @Rule(AS.design << Design(ok=True, stable=False, model=MATCH.model), salience=15)
-    def keep_controller_unstable_design(self, design, model):
+    def keep_controller_unstable_design(self, design: Design, model: str) -> None:
         """The new closed loop is predicted unstable on the identified model: the previous
         controller stays, and an alarm is raised."""
         self.retract(design)
         self.decide("keep_previous_controller", model=model, reason="new closed loop unstable", alarm=True)
 
     @Rule(AS.design << Design(ok=True, stable=True, current_unstable=True, model=MATCH.model), salience=14)
-    def swap_on_instability(self, design, model):
+    def swap_on_instability(self, design: Design, model: str) -> None:
         """The controller in use is unstable on the identified model: swap at once, dwell time or not."""
         self.retract(design)
         self._drop_pending()
@@ -387,7 +392,7 @@ class MonitorRules(experta.KnowledgeEngine):
     @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
           Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), NOT(Hold()),
           salience=12)
-    def swap_controller(self, design, model, t, since, dwell_time):
+    def swap_controller(self, design: Design, model: str, t: float, since: float, dwell_time: float) -> None:
         """A stable controller for the identified model is ready and the dwell time has passed: swap."""
         self.retract(design)
         self._drop_pending()
@@ -397,7 +402,7 @@ class MonitorRules(experta.KnowledgeEngine):
     @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
           Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_not_elapsed),
           NOT(Hold()), salience=12)
-    def defer_swap_for_dwell(self, design, model, t, since, dwell_time):
+    def defer_swap_for_dwell(self, design: Design, model: str, t: float, since: float, dwell_time: float) -> None:
         """The last swap was less than the dwell time ago and nothing is unstable: the new
         controller waits, so switching does not chatter."""
         self.retract(design)
@@ -407,7 +412,7 @@ class MonitorRules(experta.KnowledgeEngine):
 
     @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model),
           Hold(rule=MATCH.hold), salience=13)
-    def hold_swap_for_rule(self, design, model, hold):
+    def hold_swap_for_rule(self, design: Design, model: str, hold: str) -> None:
         """A rule of the knowledge file holds controller swaps: the controller designed for the
         identified model waits as pending until the hold is released (instability is not held)."""
         self.retract(design)

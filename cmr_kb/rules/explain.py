@@ -61,7 +61,7 @@ class _Collect(logging.Handler):
         self.messages.append(record.getMessage())
 
 
-def _patterns(element) -> Iterable:
+def _patterns(element: Any) -> Iterable[Any]:
     if isinstance(element, experta.Fact):
         yield element
     elif isinstance(element, (tuple, list)) and not isinstance(element, experta.NOT):
@@ -74,7 +74,7 @@ def _first_sentence(doc: str | None) -> str:
     return re.split(r"\. |: ", text)[0].rstrip(".")
 
 
-def _source_tree(func) -> tuple[ast.AST, int] | None:
+def _source_tree(func: Any) -> tuple[ast.AST, int] | None:
     """The parsed source lines holding ``func`` and the file line of their first line."""
     try:
         lines, start = inspect.getsourcelines(func)
@@ -97,7 +97,7 @@ class _Rename(ast.NodeTransformer):
         return ast.Name(self.new, node.ctx) if node.id == self.old else node
 
 
-def _predicate_text(func, field: str) -> str:
+def _predicate_text(func: Any, field: str) -> str:
     """``suspect > 0`` for ``P(lambda k: k > 0)`` on field ``suspect``: the test as written in the rule."""
     if func.__name__ != "<lambda>":
         return _first_sentence(func.__doc__) or f"{func.__name__}({field})"
@@ -112,15 +112,18 @@ def _predicate_text(func, field: str) -> str:
     return f"a test on {field}"
 
 
-def _module_tree(func) -> ast.AST | None:
+def _module_tree(func: Any) -> ast.AST | None:
     """The parsed source file of ``func`` (a lambda's own source lines are rarely a whole statement)."""
+    module = inspect.getmodule(func)
+    if module is None:
+        return None
     try:
-        return ast.parse(inspect.getsource(inspect.getmodule(func)))
+        return ast.parse(inspect.getsource(module))
     except (OSError, TypeError, SyntaxError):
         return None
 
 
-def _test_expression(func) -> str | None:
+def _test_expression(func: Any) -> str | None:
     """The expression a named test returns, as written (``h > tolerance``); a declarative
     rule's condition as the knowledge file writes it."""
     if isinstance(getattr(func, "condition", None), str):
@@ -146,21 +149,21 @@ def _field_need(constraint: Any, field: str) -> str:
     return f"{field} to match {text}"
 
 
-def _constraint(rule_obj, fact_type: str, field: str) -> Any:
+def _constraint(rule_obj: Any, fact_type: str, field: str) -> Any:
     for pattern in _patterns(rule_obj):
         if type(pattern).__name__ == fact_type and field in pattern:
             return pattern[field]
     return None
 
 
-def _test_function(rule_obj, name: str, engine_class: type):
+def _test_function(rule_obj: Any, name: str, engine_class: type) -> Any:
     for element in rule_obj:
         if isinstance(element, experta.TEST) and getattr(element[0], "__name__", None) == name:
             return element[0]
     return getattr(sys.modules.get(engine_class.__module__), name, None)
 
 
-def _say_test(func, name: str, args: Mapping[str, Any]) -> str:
+def _say_test(func: Any, name: str, args: Mapping[str, Any]) -> str:
     # A declarative condition's variables are said by the fields they stand for (Changes.right=2).
     names = getattr(func, "fields", None) or {}
     values = ", ".join(f"{names.get(k, k)}={_fmt(v)}" for k, v in args.items())
@@ -250,7 +253,7 @@ def why_not(facts: Iterable, rule: str, engine_class: type = MonitorRules) -> li
     return list(dict.fromkeys(reasons))
 
 
-def _declarative_conditions(rule_obj, facts: Sequence) -> list[str]:
+def _declarative_conditions(rule_obj: Any, facts: Sequence[Any]) -> list[str]:
     """Every failed condition of a declarative rule, each judged on its own (the matcher stops
     at the first failed test of a rule, and a file's rule often has several)."""
     reasons = []
@@ -392,7 +395,7 @@ def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: i
     before = after = None
     fired: list[str] = []
     last_memory = None
-    answer = None
+    answer: tuple[Any, Any, Any, list[str]] | None = None  # the records as the log holds them
     for event in events:
         kind = event.get("type")
         if kind == MEMORY_EVENT:

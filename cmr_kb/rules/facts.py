@@ -6,12 +6,14 @@ stays small: one Settings, one Tracker, one Controller, and the transient
 facts of the packet being processed, which the rules retract once handled.
 """
 
-from typing import Sequence
+from typing import Any, Sequence
 
+from cmr_kb.kb.schema import MonitoringSettings
 from cmr_kb.rules.compat import import_experta
 
 experta = import_experta()
-Fact = experta.Fact
+# experta ships no type information: its Fact is a class only known at run time.
+Fact: Any = experta.Fact
 
 __all__ = ["Settings", "Tracker", "Controller", "Packet", "Drift", "Request", "Identification", "Design", "Pending",
            "Changes", "Hold", "FACT_TYPES", "settings_fact", "no_changes", "initial_fields", "initial_facts"]
@@ -78,12 +80,12 @@ FACT_TYPES = {cls.__name__: cls for cls in (Settings, Tracker, Controller, Packe
                                             Design, Pending, Changes, Hold)}
 
 
-def no_changes(characteristic_slots) -> Changes:
+def no_changes(characteristic_slots: Sequence[str]) -> Changes:
     """The Changes fact before any identification: every count 0."""
     return Changes(model=0, **{slot: 0 for slot in characteristic_slots})
 
 
-def settings_fact(monitoring) -> Settings:
+def settings_fact(monitoring: MonitoringSettings) -> Settings:
     """The Settings fact of a knowledge file's ``[monitoring]`` table (a MonitoringSettings)."""
     m = monitoring
     return Settings(tolerance=m.tolerance, persistence=m.persistence, hysteresis=m.hysteresis,
@@ -92,7 +94,7 @@ def settings_fact(monitoring) -> Settings:
                     change_window=m.change_window)
 
 
-def initial_fields(model: str, change_slots: Sequence[str] = ()) -> dict[str, dict]:
+def initial_fields(model: str, change_slots: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
     """The fields of the facts a monitor starts from, by fact type, besides Settings.
 
     A fresh Tracker (nothing suspect, bad or outlying, no identification running,
@@ -105,7 +107,7 @@ def initial_fields(model: str, change_slots: Sequence[str] = ()) -> dict[str, di
             "Changes": no_changes(change_slots).as_dict()}
 
 
-def initial_facts(monitoring, model: str, change_slots: Sequence[str] = ()) -> list:
+def initial_facts(monitoring: MonitoringSettings, model: str, change_slots: Sequence[str] = ()) -> list[Any]:
     """The facts a monitor declares before its first packet, in declaration order:
     Settings from ``monitoring`` (a MonitoringSettings), then those of :func:`initial_fields`."""
     fields = initial_fields(model, change_slots)

@@ -150,7 +150,7 @@ class Monitor:
         self._logged = 0
 
     # -- facts -----------------------------------------------------------------------------
-    def _fact(self, cls):
+    def _fact(self, cls: type) -> Any:
         return next((f for f in self.engine.facts.values() if isinstance(f, cls)), None)
 
     @property

@@ -51,7 +51,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from cmr_kb.errors import InputFormatError, KnowledgeFileError, Problem
 from cmr_kb.toml_lines import TomlLineIndex
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
-from cmr_kb.kb import default_knowledge_path, load_knowledge
+from cmr_kb.kb import KnowledgeBase, default_knowledge_path, load_knowledge
 from cmr_kb.kb.rulespec import FACT_FIELDS
 from cmr_kb.rules.declarative import engine_class_for
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, rule_names
@@ -162,7 +162,7 @@ def _read_rule_test(path: Path) -> tuple[RuleTest, list[Problem], TomlLineIndex]
     return test, problems, lines
 
 
-def _knowledge(test: RuleTest, path: Path):
+def _knowledge(test: RuleTest, path: Path) -> KnowledgeBase:
     source = default_knowledge_path() if test.knowledge == "default" else (path.parent / test.knowledge)
     kb = load_knowledge(source)
     if test.settings:
@@ -174,7 +174,7 @@ def _knowledge(test: RuleTest, path: Path):
     return kb
 
 
-def _run_rules(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
+def _run_rules(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str], dict[str, Any]]:
     engine = engine_class_for(kb)()
     engine.reset()
     given = {f["type"] for f in test.facts}
@@ -203,7 +203,7 @@ def _run_rules(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
     return [f.rule for f in engine.fired], [d.kind for d in engine.decisions], {}
 
 
-def _run_monitor(test: RuleTest, kb) -> tuple[list[str], list[str], dict]:
+def _run_monitor(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str], dict[str, Any]]:
     from cmr_kb.measure import ModalPacket
 
     monitor = Monitor(kb, test.model, design_options=test.design, step_limit=test.step_limit)

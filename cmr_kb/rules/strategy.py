@@ -12,10 +12,12 @@ whole run of equal keys.
 from __future__ import annotations
 
 import bisect
+from typing import Any
 
 from cmr_kb.rules.compat import import_experta
 
-experta = import_experta()
+# experta ships no type information: its classes are only known at run time.
+experta: Any = import_experta()
 
 __all__ = ["CompleteDepthStrategy"]
 
@@ -23,7 +25,7 @@ __all__ = ["CompleteDepthStrategy"]
 class CompleteDepthStrategy(experta.strategies.DepthStrategy):
     """Depth-first conflict resolution, as experta's, with a complete removal search."""
 
-    def _update_agenda(self, agenda, added, removed):
+    def _update_agenda(self, agenda: Any, added: Any, removed: Any) -> None:
         activations = agenda.activations
         for act in removed:
             act.key = self.get_key(act)
