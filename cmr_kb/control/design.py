@@ -120,7 +120,7 @@ class DesignReport:
 
     def barely_damped_modes(self) -> list[int]:
         """Orders of the design modes whose closed-loop damping is within 10 % of open loop."""
-        return [row["order"] for row in self.added_damping() if row["barely"]]
+        return [int(row["order"]) for row in self.added_damping() if row["barely"]]
 
     @property
     def G(self) -> np.ndarray:
@@ -146,7 +146,7 @@ class DesignReport:
         return {"A": (ss.A - ss.B @ self.G @ ss.C).tolist(), "B": ss.B.tolist(), "C": ss.C.tolist(),
                 "inputs": [a.label() for a in ss.actuators], "outputs": [s.label() for s in ss.sensors]}
 
-    def closed_loop_control(self, on: str = "plant"):
+    def closed_loop_control(self, on: str = "plant") -> Any:
         """The closed loop as a python-control ``StateSpace`` (needs the ``control`` extra)."""
         ss = self.plant if on == "plant" else self.design
         try:
@@ -272,17 +272,17 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         A bad r or damping_ratio, an unknown slot, or an r so small that Moerder-Calise
         cannot converge (the message names r and what it did).
     """
-    r_given = r is not None and not (isinstance(r, str) and r == "auto")
-    if r_given:
+    r_given: float | None = None  # the control weight asked for; None for r = auto
+    if r is not None and not (isinstance(r, str) and r == "auto"):
         try:
-            r = float(r)
+            r_given = float(r)
         except (TypeError, ValueError):
             raise DesignError(f"r must be a positive number or 'auto', not {r!r}") from None
-        if not (np.isfinite(r) and r > 0):
-            raise DesignError(f"r must be a positive number, not {r!r}")
-        if not R_RANGE[0] <= r <= R_RANGE[1]:
+        if not (np.isfinite(r_given) and r_given > 0):
+            raise DesignError(f"r must be a positive number, not {r_given!r}")
+        if not R_RANGE[0] <= r_given <= R_RANGE[1]:
             raise DesignError(
-                f"r = {r:g} is outside [{R_RANGE[0]:g}, {R_RANGE[1]:g}], where the fixed-point gain (which "
+                f"r = {r_given:g} is outside [{R_RANGE[0]:g}, {R_RANGE[1]:g}], where the fixed-point gain (which "
                 "scales as 1/r) and its Lyapunov solutions lose their digits; use r = auto or a value inside")
     damping_ratio = renamed_keyword("design_controller", "zeta", zeta, "damping_ratio", damping_ratio)
     if damping_ratio is not None and not 0 <= damping_ratio < 1:
@@ -295,13 +295,14 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
     kept = design.n_modes
     Q = state_weight(q, design.omega)
     choice = None
-    if r_given:
-        R = r * np.eye(design.B.shape[1])
+    if r_given is not None:
+        r_used = r_given
+        R = r_used * np.eye(design.B.shape[1])
         feedback = output_feedback(design.A, design.B, design.C, Q, R, G0=G0)
-        _refuse_unconverged(feedback, r)
+        _refuse_unconverged(feedback, r_used)
     else:
         choice = choose_control_weight(design, Q, target_damping, G0=G0)
-        r, feedback = choice.r, choice.feedback
+        r_used, feedback = choice.r, choice.feedback
 
     if damping_ratio is not None:
         plant_overrides["damping_ratio"] = damping_ratio
@@ -319,7 +320,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         open_loop=modal_loop_modes(design.omega, design.zeta),
         design_loop=loop_modes(design.A - design.B @ G @ design.C),
         plant_loop=loop_modes(plant.A - plant.B @ G @ plant.C),
-        settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r,
+        settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r_used,
                   "r_choice": choice.describe() if choice else "given",
                   "target_damping": choice.target if choice else None,
                   "zeta": float(design.zeta[0]), "design_modes": kept,

@@ -152,7 +152,8 @@ class _Point:
         return float(np.linalg.norm(self.G_bar - self.G) / (1 + np.linalg.norm(self.G)))
 
 
-def _evaluate(A, B, C, Q, R, X0, G, Rinv=None) -> _Point:
+def _evaluate(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray, G: np.ndarray,
+              Rinv: np.ndarray | None = None) -> _Point:
     Ac = A - B @ G @ C
     if not np.all(np.isfinite(Ac)):
         return _Point(G, float("inf"), np.zeros_like(G), None)
@@ -326,7 +327,7 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
         When no gain found reaches a negative spectral abscissa.
     """
     m, p = B.shape[1], C.shape[0]
-    target = -(margin if margin is not None else 1e-6 * max(1.0, np.linalg.norm(A, 2)))
+    target = -(margin if margin is not None else 1e-6 * max(1.0, float(np.linalg.norm(A, 2))))
 
     def objective(g: np.ndarray) -> float:
         return spectral_abscissa(A - B @ g.reshape(m, p) @ C)
@@ -339,7 +340,7 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
     if lqr is not None:
         candidates.append(lqr)
     CB = C @ B
-    scale = np.linalg.norm(A, 2) / max(np.linalg.norm(CB, 2), 1e-300)
+    scale = np.linalg.norm(A, 2) / max(float(np.linalg.norm(CB, 2)), 1e-300)
     candidates += [g * scale * CB.T for g in np.logspace(-4, 1, 11)]
     values = [objective(c.ravel()) for c in candidates]
     best_i = int(np.argmin(values))
@@ -475,7 +476,8 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
 _SLOW_WINDOW = 20
 
 
-def _gradient_hessian(A, B, C, Q, R, X0, here: _Point, Rinv) -> np.ndarray | None:
+def _gradient_hessian(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray,
+                      here: _Point, Rinv: np.ndarray | None) -> np.ndarray | None:
     """d2J/dG2 by central differences of the analytic gradient (2 m p evaluations); None if a
     probe leaves the stable set.  The step eps^(1/3) balances truncation and round-off."""
     g = here.G.ravel()
@@ -493,7 +495,9 @@ def _gradient_hessian(A, B, C, Q, R, X0, here: _Point, Rinv) -> np.ndarray | Non
     return (H + H.T) / 2
 
 
-def _newton_polish(A, B, C, Q, R, X0, here: _Point, Rinv, tol: float, max_steps: int = 20):
+def _newton_polish(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray,
+                   here: _Point, Rinv: np.ndarray | None, tol: float,
+                   max_steps: int = 20) -> tuple[_Point, int, float | None, bool]:
     """Newton's method on dJ/dG = 0 from the Moerder-Calise end point.
 
     Near the optimum J is flat to round-off, so J cannot rank the last steps;

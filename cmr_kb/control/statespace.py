@@ -16,7 +16,7 @@ The instrumentation types live in :mod:`cmr_kb.structures.instruments`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -114,7 +114,7 @@ class ModalStateSpace:
             "inputs": [a.label() for a in self.actuators], "outputs": [s.label() for s in self.sensors],
         }
 
-    def to_control(self):
+    def to_control(self) -> Any:
         """The model as a python-control ``StateSpace`` (needs the ``control`` extra)."""
         try:
             import control

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cmr_kb.control.analysis import Pole
+from cmr_kb.control.analysis import LoopModes, Pole
 from cmr_kb.control.design import DesignReport
 
 __all__ = ["TableRow", "loop_table", "format_pole", "format_loop_table"]
@@ -42,7 +42,7 @@ def loop_table(report: DesignReport) -> list[TableRow]:
     rows = []
     n = len(report.design_loop.poles)
     for i in range(max(len(report.open_loop.poles), n)):
-        def pick(loop, i=i):
+        def pick(loop: LoopModes, i: int = i) -> Pole | None:
             return loop.poles[i] if i < len(loop.poles) else None
         rows.append(TableRow(i + 1, pick(report.uncontrolled), pick(report.design_loop), pick(report.plant_loop),
                              pick(report.open_loop)))

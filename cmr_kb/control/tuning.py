@@ -110,7 +110,7 @@ def choose_control_weight(design: ModalStateSpace, Q: np.ndarray, target: float 
     m = design.B.shape[1]
     count = 0
 
-    def solve(log_r: float, G_start):
+    def solve(log_r: float, G_start: np.ndarray | None) -> tuple[tuple[OutputFeedbackResult, float], np.ndarray]:
         # Any stabilizing gain is a valid warm start at any r: pass the last one on.
         nonlocal count
         count += 1
