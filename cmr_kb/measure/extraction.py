@@ -37,7 +37,17 @@ from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.structures.mac import mac_matrix
 
-__all__ = ["ExtractedMode", "ModalExtraction", "extract_modes", "real_normal_mode"]
+__all__ = ["ExtractedMode", "ModalExtraction", "StabilizationDiagram", "extract_modes", "real_normal_mode"]
+
+
+@dataclass(frozen=True)
+class StabilizationDiagram:
+    """Poles per model order: rows of (order, frequency [Hz], damping, stable)."""
+
+    rows: tuple[tuple[int, float, float, bool], ...]
+
+    def at_order(self, order: int) -> list[tuple[float, float, bool]]:
+        return [(f, z, s) for o, f, z, s in self.rows if o == order]
 
 
 @dataclass(frozen=True)
@@ -58,7 +68,7 @@ class ModalExtraction:
     modes: list[ExtractedMode]
     sensors_x: tuple[float, ...]
     warnings: list[str] = field(default_factory=list)
-    stabilization: object | None = None  # the LSCF stabilization diagram, when LSCF was used
+    stabilization: StabilizationDiagram | None = None  # the LSCF stabilization diagram, when LSCF was used
     plant: PlantRecord | None = None  # the simulated plant the FRFs came from, when known
 
     @property
@@ -118,10 +128,10 @@ def real_normal_mode(residues: np.ndarray, sensors_x: tuple[float, ...],
     return shape, mpc
 
 
-def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float):
+def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float) -> tuple[float, float, np.ndarray, float]:
     """Variable-projection fit of one mode + constant on a window; returns w_r, zeta, residues, cost."""
 
-    def solve(params):
+    def solve(params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         wr, z = params
         # One mode, and the other modes as a residual C + D (w / w_r)^2 over the window.
         basis = np.stack([1.0 / (wr**2 - w**2 + 2j * z * wr * w), np.ones_like(w, dtype=complex),
@@ -129,7 +139,7 @@ def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float):
         coef, *_ = np.linalg.lstsq(basis, H.T, rcond=None)  # (3, p)
         return coef, H.T - basis @ coef
 
-    def residual(params):
+    def residual(params: np.ndarray) -> np.ndarray:
         _, r = solve(params)
         return np.concatenate([r.real.ravel(), r.imag.ravel()]) / max(np.abs(H).max(), 1e-300)
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import warnings
 import zipfile
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 
@@ -58,8 +58,9 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
         return
     if path.suffix.lower() != ".npz":
         raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz, .csv or .uff)", path)
-    common = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
-                  excitation_x=np.array(data.excitation_x))
+    # Any: np.savez's stubs would match a dict of arrays against its allow_pickle keyword.
+    common: dict[str, Any] = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
+                                  excitation_x=np.array(data.excitation_x))
     if data.plant is not None:
         common["plant"] = np.array(data.plant.to_json())
     with atomic_output(path, ".npz") as tmp:
@@ -93,10 +94,10 @@ def _read_measurement(path: Path) -> Measurement:
         from cmr_kb.measure.packet import ModalPacket
         from cmr_kb.measure.uff import read_uff
 
-        data = read_uff(path)
-        if isinstance(data, ModalPacket):
+        read = read_uff(path)
+        if isinstance(read, ModalPacket):
             raise InputFormatError("holds modal data (dataset 55), not time data or FRFs", path)
-        return data
+        return read
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}

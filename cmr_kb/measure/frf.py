@@ -150,7 +150,7 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
     t = np.arange(block) / data.fs
     decay = np.log(1 / end_level) / t[-1]  # the window falls to end_level at the end of each block
     exp_window = np.exp(-decay * t)
-    S_ff = 0.0
+    S_ff: float | np.ndarray = 0.0  # the force's auto-spectrum, summed over the hits
     S_fy = np.zeros((data.responses.shape[0], block // 2 + 1), dtype=complex)
     S_yy = np.zeros(S_fy.shape)
     for start in hits:

@@ -28,29 +28,21 @@ LSCF is the reference the tests compare against (tests/measure).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import scipy.linalg
 
 from cmr_kb.errors import ModelError
-from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, real_normal_mode
+# StabilizationDiagram is defined beside ModalExtraction, which holds one, and re-exported here.
+from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, StabilizationDiagram, real_normal_mode
 from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning, window_warning
 
 __all__ = ["StabilizationDiagram", "lscf_poles", "extract_modes_lscf"]
 
 
-@dataclass(frozen=True)
-class StabilizationDiagram:
-    """Poles per model order: rows of (order, frequency [Hz], damping, stable)."""
-
-    rows: tuple[tuple[int, float, float, bool], ...]
-
-    def at_order(self, order: int) -> list[tuple[float, float, bool]]:
-        return [(f, z, s) for o, f, z, s in self.rows if o == order]
-
-
-def _poles_for_order(R, S, T, n):
+def _poles_for_order(R: Sequence[np.ndarray], S: Sequence[np.ndarray], T: Sequence[np.ndarray],
+                     n: int) -> np.ndarray:
     M = np.zeros((n + 1, n + 1))
     for Ro, So, To in zip(R, S, T):
         Ro_n, So_n, To_n = Ro[: n + 1, : n + 1], So[: n + 1, : n + 1], To[: n + 1, : n + 1]
@@ -154,8 +146,8 @@ def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | No
             message = window_warning(m.frequency_hz, m.damping, frf.window_decay)
             if message:
                 warnings.append(message)
-            w, z = remove_window_decay(2 * np.pi * m.frequency_hz, m.damping, frf.window_decay)
-            corrected.append(ExtractedMode(w / (2 * np.pi), z, m.shape, m.mpc, m.coherence))
+            w_r, z_r = remove_window_decay(2 * np.pi * m.frequency_hz, m.damping, frf.window_decay)
+            corrected.append(ExtractedMode(w_r / (2 * np.pi), z_r, m.shape, m.mpc, m.coherence))
         modes = corrected
     for m in modes:
         message = resolution_warning(frf.df, m.frequency_hz, m.damping, frf.transient, frf.window)

@@ -120,7 +120,7 @@ def check_overrides(overrides: Mapping[str, Any]) -> None:
     except ValidationError as exc:
         err = exc.errors()[0]
         where = ".".join(str(p) for p in err["loc"])
-        raise ModelError(f"slot '{where}': {err['msg']}, not {overrides.get(err['loc'][0])!r}") from None
+        raise ModelError(f"slot '{where}': {err['msg']}, not {overrides.get(str(err['loc'][0]))!r}") from None
 
 
 def parse_assignments(items: Iterable[str]) -> dict[str, float]:
