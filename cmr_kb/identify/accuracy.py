@@ -116,7 +116,7 @@ def summarize_accuracy(trials: Sequence[AccuracyTrial]) -> dict[str, Any]:
              if p in t.errors_pct]
     local = [abs(e) <= 10.0 for t in right for p, e in t.errors_pct.items()
              if p not in ("EI", "rhoA", "damping_ratio") and t.identifiable.get(p)]
-    worst = {}
+    worst: dict[str, float] = {}
     for t in right:
         for p, e in [*t.errors_pct.items(), ("sqrt(EI/rhoA)", t.ratio_error_pct)]:
             if math.isfinite(e) and abs(e) > abs(worst.get(p, 0.0)):

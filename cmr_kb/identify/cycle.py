@@ -212,7 +212,7 @@ def identify_cycle(kb: KnowledgeBase, packet: ModalPacket, *, search: str = "bes
         if settled:
             converged = True
             break
-    assert fit is not None
+    assert fit is not None and previous_model is not None  # the loop runs at least once
     return CycleResult(previous_model, dict(fit.parameters), fit.J, fit.J <= kb.header.epsilon, records, fit,
                        converged, kb.header.epsilon, time.process_time() - started, sensitivity)
 

@@ -69,7 +69,7 @@ class ReducedModel:
 
 def reduced_model(kb: KnowledgeBase, frame: str, parameters: Mapping[str, Any] | None = None,
                   n_modes: int | None = None, sensors_x: Sequence[float] | None = None,
-                  damping: Sequence[float] | None = None) -> ReducedModel:
+                  damping: Sequence[float] | np.ndarray | None = None) -> ReducedModel:
     """The MCKID model of ``frame`` at ``parameters``.
 
     Parameters
@@ -80,7 +80,7 @@ def reduced_model(kb: KnowledgeBase, frame: str, parameters: Mapping[str, Any] |
         NM (default the knowledge file's ``modes``).
     sensors_x : sequence of float, optional
         Candidate DOF positions [m] (default the frame's sensors); NM of them are used.
-    damping : sequence of float, optional
+    damping : sequence or ndarray of float, optional
         Modal damping ratio per mode (default the model's ``damping_ratio`` for all).
     """
     nm = int(n_modes or kb.header.modes)

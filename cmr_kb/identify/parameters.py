@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, cast
 
 import numpy as np
 import scipy.optimize
@@ -301,7 +301,8 @@ def _slot_value(spec: BeamSpec, name: str) -> float:
 def _bounds_of(slot: str, bounds: ParameterBounds, ref: float, prior: float) -> tuple[float, float]:
     if bounds.scale is not None:
         return bounds.scale[0] * prior / ref, bounds.scale[1] * prior / ref
-    return bounds.bounds[0] / ref, bounds.bounds[1] / ref
+    lo, hi = cast(list[float], bounds.bounds)  # a free parameter has scale or bounds (ParameterBounds checks)
+    return lo / ref, hi / ref
 
 
 def _report(problem: _Problem, x: np.ndarray, r: np.ndarray, J: np.ndarray, values: dict[str, float]
@@ -418,7 +419,8 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
         raise CmrKbError(f"frame {frame} has no free parameter")
 
     def declared_bounds(n: str) -> ParameterBounds:
-        slot = parse_zone_parameter(n)[0] if parse_zone_parameter(n) else n
+        zone = parse_zone_parameter(n)
+        slot = zone[0] if zone else n
         return declared[slot][0] if slot in declared else ParameterBounds(scale=[0.25, 4.0])
 
     # A slot declared with zones = N is identified as N zone values EI@zone1 ... EI@zoneN.
@@ -436,8 +438,9 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
     for n in names:
         if bounds_of[n].scale is not None and prior_values[n] == 0:
             raise CmrKbError(f"'{n}' has scale bounds but its a priori value in frame {frame} is 0")
-    ref = np.array([prior_values[n] if prior_values[n] != 0 else
-                    (bounds_of[n].bounds[1] - bounds_of[n].bounds[0]) for n in names])
+    # A parameter without a prior value has bounds (scale bounds on 0 were refused above).
+    spans = {n: cast(list[float], bounds_of[n].bounds) for n in names if prior_values[n] == 0}
+    ref = np.array([prior_values[n] if prior_values[n] != 0 else (spans[n][1] - spans[n][0]) for n in names])
     lo, hi = np.array([_bounds_of(n, bounds_of[n], ref[m], prior_values[n]) for m, n in enumerate(names)]).T
     if packet.shapes is not None and packet.sensors_x is None:
         # As model identification does: shapes without positions are at the model's sensors.

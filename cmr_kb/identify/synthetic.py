@@ -120,6 +120,7 @@ def regular_space(branching: int, depth: int, n_modes: int = 3, sensors: int = 6
         if code in raw:
             continue
         parent = _parent(code)
+        assert parent is not None  # every level-1 code is in raw already
         level = max(i for i, v in enumerate(code) if v)
         omega_p, shapes_p = raw[parent]
         size = 0.5 * shrink ** level

@@ -69,8 +69,8 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     index = TomlLineIndex.from_text(text)
     duplicates = [d for d in index.duplicate_tables if d[0][0] == "frames" and len(d[0]) == 2]
     if duplicates:
-        table, first, second = duplicates[0]
-        raise KnowledgeFileError(f"duplicate frame '{table[1]}' (first declared at line {first})", where, second)
+        frame_key, first, second = duplicates[0]
+        raise KnowledgeFileError(f"duplicate frame '{frame_key[1]}' (first declared at line {first})", where, second)
     data, index = parse_toml(text, where, KnowledgeFileError)
 
     problems: list[Problem] = []
@@ -146,7 +146,8 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     return kb
 
 
-def _parameter_table(raw: Any, at: tuple[str, ...], label: str, problem) -> dict[str, ParameterBounds]:
+def _parameter_table(raw: Any, at: tuple[str, ...], label: str,
+                     problem: Callable[[str, tuple[Any, ...]], None]) -> dict[str, ParameterBounds]:
     found = parameter_table_problems(raw)
     for message, key in found:
         problem(f"{label}: {message}", at + key)
@@ -155,7 +156,7 @@ def _parameter_table(raw: Any, at: tuple[str, ...], label: str, problem) -> dict
     return {slot: ParameterBounds.model_validate(entry) for slot, entry in raw.items()}
 
 
-def _check_parameters(kb: KnowledgeBase, problem) -> None:
+def _check_parameters(kb: KnowledgeBase, problem: Callable[[str, tuple[Any, ...]], None]) -> None:
     """Parameters must act on the model: a scale needs a nonzero prior, a spring needs a spring end."""
     reported: set[tuple[str | None, str]] = set()
     for name in kb.candidates():

@@ -33,7 +33,7 @@ spring end without a spring) run in the second pass, in :mod:`cmr_kb.kb.loader`.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -313,7 +313,9 @@ class ParameterBounds(_Closed):
         if (self.scale is None) == (self.bounds is None):
             raise ValueError("give exactly one of scale = [lo, hi] (factors on the prior) or "
                              "bounds = [lo, hi] (slot units)")
-        lo, hi = self.scale if self.scale is not None else self.bounds
+        span = self.scale if self.scale is not None else self.bounds
+        assert span is not None  # exactly one of the two is given (checked above)
+        lo, hi = span
         if not lo < hi:
             raise ValueError(f"the lower bound {lo:g} must be below the upper bound {hi:g}")
         if self.scale is not None and not lo <= 1.0 <= hi:
@@ -325,7 +327,7 @@ def parameter_table_problems(raw: object) -> list[tuple[str, tuple[str, ...]]]:
     """Problems in one raw ``[parameters]`` table: (message, key path inside the table)."""
     if not isinstance(raw, dict):
         return [("must be a table of slot = { scale = [lo, hi] } or { bounds = [lo, hi] }", ())]
-    problems = []
+    problems: list[tuple[str, tuple[str, ...]]] = []
     for slot, entry in raw.items():
         if slot not in IDENTIFIABLE_SLOTS:
             import difflib
@@ -341,7 +343,8 @@ def parameter_table_problems(raw: object) -> list[tuple[str, tuple[str, ...]]]:
         try:
             bounds = ParameterBounds.model_validate(entry)
         except Exception as exc:  # pydantic.ValidationError: one line per error
-            for err in getattr(exc, "errors", lambda: [{"loc": (), "msg": str(exc)}])():
+            failures: list[Any] = getattr(exc, "errors", lambda: [{"loc": (), "msg": str(exc)}])()
+            for err in failures:
                 where = ".".join(str(p) for p in err["loc"] if not isinstance(p, int))
                 key = f"{slot}.{where}" if where else slot
                 problems.append((f"'{key}': {err['msg'].replace('Value error, ', '').replace('Input should be', 'must be')}",
