@@ -11,11 +11,17 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence
 
 from cmr_kb import __version__
 from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError, shorten_quotes
 from cmr_kb.inputs import check_output_path, internal_error_line, os_error_line
+
+if TYPE_CHECKING:  # the commands import the library where they use it (a fast --help)
+    from cmr_kb.kb import KnowledgeBase
+    from cmr_kb.kb.edit import EditResult
+    from cmr_kb.loop import Study
+    from cmr_kb.measure import ModalPacket
 
 __all__ = ["main", "build_parser"]
 
@@ -39,7 +45,7 @@ def _positive_number(text: str) -> float:
     return value
 
 
-def _whole_number(low: int, high: int | None, meaning: str):
+def _whole_number(low: int, high: int | None, meaning: str) -> Callable[[str], int]:
     """argparse type: a whole number in [low, high] (high None: no upper bound)."""
     def parse(text: str) -> int:
         try:
@@ -68,7 +74,7 @@ def _kb_option(parser: argparse.ArgumentParser, top: bool) -> None:
 class _Parser(argparse.ArgumentParser):
     """argparse, with a usage error said in one line (exit 2) like every other user mistake."""
 
-    def error(self, message: str):
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USER_ERROR, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
@@ -412,7 +418,7 @@ def _knowledge_path(args: argparse.Namespace) -> Path:
     return args.kb if args.kb is not None else default_knowledge_path()
 
 
-def _load(args: argparse.Namespace):
+def _load(args: argparse.Namespace) -> KnowledgeBase:
     from cmr_kb.kb import load_knowledge
 
     return load_knowledge(_knowledge_path(args))
@@ -500,7 +506,7 @@ def _cmd_kb_edit(args: argparse.Namespace) -> int:
     return _report_edit(args, editor.save())
 
 
-def _report_edit(args: argparse.Namespace, result) -> int:
+def _report_edit(args: argparse.Namespace, result: EditResult) -> int:
     if args.json:
         _print_json(result.to_dict())
         return 0
@@ -652,7 +658,8 @@ def _design_r(text: str) -> float | str:
         raise CmrKbError(f"--r {text!r}: expected a positive number or 'auto'") from None
 
 
-def _identify_parameters(args: argparse.Namespace, kb, packet, mass_normalized: bool) -> int:
+def _identify_parameters(args: argparse.Namespace, kb: KnowledgeBase, packet: ModalPacket,
+                         mass_normalized: bool) -> int:
     """``identify --params`` (the cycle) or ``identify --est`` (EST), printed or as JSON."""
     from cmr_kb.identify import estimate_est, identify_cycle, reduced_model, write_reduced_model
 
@@ -711,11 +718,11 @@ def _identify_parameters(args: argparse.Namespace, kb, packet, mass_normalized: 
     correlated = "; ".join(f"{a} ~ {b} ({rho:+.3f})" for a, b, rho in ident.correlated) or "none"
     print(f"identifiability: rank {ident.rank} of {len(fit.free)}, condition "
           f"{ident.condition:.3g}; correlated above 0.95: {correlated}")
-    for name, (value, err) in ident.combinations.items():
-        print(f"{name} = {value:.6g} +- {err:.2g}")
+    for name, (value, spread) in ident.combinations.items():
+        print(f"{name} = {value:.6g} +- {spread:.2g}")
     for note in ident.notes:
         print(f"note: {note}")
-    if data.get("param_errors_pct"):
+    if packet.plant is not None and data.get("param_errors_pct"):  # the errors come only with a plant
         overrides = ", ".join(f"{k}={v:g}" for k, v in packet.plant.overrides.items())
         print(f"errors against the simulated plant ({packet.plant.frame}{', ' + overrides if overrides else ''}): "
               + ", ".join(f"{k} {v:+.3g}%" for k, v in data["param_errors_pct"].items()))
@@ -782,7 +789,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
           f"zeta = {settings['zeta']:g}")
     print(f"r: {settings['r_choice']}")
 
-    def _params(values):
+    def _params(values: Mapping[str, Any]) -> str:
         return ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in values.items()) \
             or "the frame's own slot values"
     print(f"design model: {model}, {settings['design_modes']} modes; parameters: "
@@ -938,7 +945,7 @@ def _cmd_log_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _progress(label: str):
+def _progress(label: str) -> Callable[[int, int], None]:
     """A progress callback that rewrites one stderr line: 'label 3/12'."""
     def report(done: int, total: int) -> None:
         print(f"\r{label} {done}/{total}", end="", file=sys.stderr, flush=True)
@@ -1047,7 +1054,7 @@ def _cmd_modal(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | None, seed: int | None):
+def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | None, seed: int | None) -> Study:
     from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study
 
     loaded = load_scenario(scenario if scenario is not None else default_scenario_path(), knowledge=args.kb)

@@ -10,14 +10,14 @@ import secrets
 import tomllib
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator, Protocol, Sequence
 
 from pydantic import BaseModel, ValidationError
 
 from cmr_kb.errors import QUOTE_LIMIT, InputFileNotFoundError, InputFormatError, LocatedError, Problem
 from cmr_kb.toml_lines import TomlLineIndex, decode_error_line
 
-__all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "atomic_output",
+__all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "LineLookup", "atomic_output",
            "check_output_path", "LARGEST_VALUE", "os_error_reason", "os_error_line",
            "internal_error_line", "interrupted", "remove_stale_temporaries", "check_input_file",
            "check_output_folder"]
@@ -129,7 +129,14 @@ def parse_json(text: str, path: str | Path | None, error: type[LocatedError]) ->
         raise error(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
 
 
-def validate_file_model(model: type[BaseModel], data: Any, path: str | Path, lines: TomlLineIndex,
+class LineLookup(Protocol):
+    """What :func:`validate_file_model` needs of a line index (a TomlLineIndex, or a reader's own
+    index that numbers arrays of tables)."""
+
+    def line_of(self, path: tuple[Any, ...]) -> int | None: ...
+
+
+def validate_file_model(model: type[BaseModel], data: Any, path: str | Path, lines: LineLookup,
                         error: type[LocatedError]) -> Any:
     """``model.model_validate(data)``; its problems, every one at its TOML line, raise ``error``."""
     try:

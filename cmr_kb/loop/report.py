@@ -196,8 +196,8 @@ def _figures(st: Study, directory: Path) -> list[str]:
         t, h = run.runs[m].h
         ok = np.isfinite(h) & (h > 0)
         ax.semilogy(t[ok], h[ok], ".-", ms=3, lw=0.6, label=m)
-    for t in s.switch_times:
-        ax.axvline(t, color="k", ls="--", lw=0.8)
+    for t_switch in s.switch_times:
+        ax.axvline(t_switch, color="k", ls="--", lw=0.8)
     tolerance = run.loaded.kb.monitoring.tolerance
     ax.axhline(tolerance, color="tab:gray", lw=0.8, label=f"tolerance {tolerance:g}")
     ax.set_xlabel("time [s]")
@@ -215,8 +215,8 @@ def _figures(st: Study, directory: Path) -> list[str]:
             r = run.runs[m]
             y = r.velocity if row is None else r.inputs[row]
             ax.plot(r.t, y, lw=0.6)
-            for t in s.switch_times:
-                ax.axvline(t, color="k", ls="--", lw=0.8)
+            for t_switch in s.switch_times:
+                ax.axvline(t_switch, color="k", ls="--", lw=0.8)
             for e in r.epochs[1:]:
                 ax.axvline(e.t, color="tab:red", ls=":", lw=1.0)
             ax.set_ylabel(m)

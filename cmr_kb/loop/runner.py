@@ -281,9 +281,9 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         if controller is not None and k in packets:
             if watch is not None:
                 watch.check(t)
-            change = controller.on_packet(packets[k], t)
-            if change is not None:
-                pending.append((k + latency, change, t))
+            decided_change = controller.on_packet(packets[k], t)
+            if decided_change is not None:
+                pending.append((k + latency, decided_change, t))
             if progress is not None:
                 progress(k)
         if not np.all(np.isfinite(z)) or float(np.abs(z).max()) > 1e12:

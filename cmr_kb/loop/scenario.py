@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -36,6 +36,9 @@ from cmr_kb.kb.paths import shipped_data_dir
 from cmr_kb.kb.schema import FrameSlots
 from cmr_kb.loop.faults import Fault, check_faults
 from cmr_kb.toml_lines import TomlLineIndex
+
+if TYPE_CHECKING:  # imported where used, as the loop's other structure imports are
+    from cmr_kb.structures import BeamSpec
 
 __all__ = [
     "Scenario",
@@ -199,7 +202,7 @@ def knowledge_path_for(ref: str, base: Path | None) -> Path:
     return shipped_knowledge_dir() / path
 
 
-def _check_positions(spec) -> None:
+def _check_positions(spec: BeamSpec) -> None:
     """Every position of the plant or model on the beam (as the knowledge-file check does)."""
     positions = [("sensors_x", x) for x in spec.sensors_x] + [("actuators_x", x) for x in spec.actuators_x]
     positions += [("supports", x) for x in spec.supports] + [("masses", m[0]) for m in spec.masses]
@@ -242,7 +245,7 @@ def check_methods(methods: list[str], origin: str = "methods", path: Path | None
     From a file (``path``) the error is an InputFormatError at ``path:line``; from
     the command line (``origin="--method"``) a CmrKbError naming the option.
     """
-    def fail(message: str):
+    def fail(message: str) -> CmrKbError:
         if path is None:
             return CmrKbError(f"{origin}: {message}")
         return InputFormatError(f"{origin}: {message}", path, line)
@@ -301,8 +304,9 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     kb = load_knowledge(Path(knowledge) if knowledge is not None else
                         knowledge_path_for(scenario.knowledge, path.parent if path else None))
     c = scenario.controller
-    checks = [(("configuration", i, "frame"), cfg.frame, ("configuration", i, "overrides"), cfg.overrides)
-              for i, cfg in enumerate(scenario.configuration)]
+    checks: list[tuple[tuple[str | int, ...], Any, tuple[str | int, ...], Any]] = [
+        (("configuration", i, "frame"), cfg.frame, ("configuration", i, "overrides"), cfg.overrides)
+        for i, cfg in enumerate(scenario.configuration)]
     checks.append((("controller", "initial_model"), c.initial_model, ("controller", "initial_parameters"),
                    c.initial_parameters))
     for key, frame, slots_where, overrides in checks:

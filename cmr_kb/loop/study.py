@@ -190,6 +190,7 @@ def study(run: LoopRun) -> Study:
         for i, (cfg, start, end) in enumerate(zip(s.configuration, starts, ends)):
             form = run.forms[i]
             epoch = mrun.epoch_at(end - 0.5 * run.dt)
+            assert epoch.G is not None  # a method's run always has a gain (only the uncontrolled run has none)
             ideal = run.ideal[i].G
             poles = loop_poles(form, epoch.G, s.controller.delay)
             identified, count = _last_identified(mrun, start, end)
