@@ -12,6 +12,7 @@ from cmr_kb.control.design import (
 )
 from cmr_kb.control.output_feedback import (
     OutputFeedbackResult,
+    balance_problem,
     check_design_assumptions,
     check_stabilizable,
     find_stabilizing_gain,
@@ -58,6 +59,7 @@ __all__ = [
     "PointForce",
     "Pole",
     "Velocity",
+    "balance_problem",
     "check_design_assumptions",
     "check_stabilizable",
     "design_controller",

@@ -37,6 +37,7 @@ from cmr_kb.errors import DesignError, NotStabilizableError
 
 __all__ = [
     "OutputFeedbackResult",
+    "balance_problem",
     "output_feedback",
     "output_feedback_cost",
     "check_design_assumptions",
@@ -360,6 +361,25 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
         f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0] + 0.0:.4g} 1/s")
 
 
+def balance_problem(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray,
+                    X0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The design problem in balanced states z = T z_b, as :func:`output_feedback` solves it.
+
+    A diagonal similarity T changes neither G (y = C T z_b) nor J = tr(P X0) of
+    Eq. (16), but a structure's modal states differ in scale by omega (eta
+    against eta_dot), which costs the Lyapunov solves several digits.  T is
+    scipy's balancing of A in exact powers of two, so the scaling rounds nothing.
+
+    Returns
+    -------
+    A_b, B_b, C_b, Q_b, X0_b : ndarray
+        T^-1 A T, T^-1 B, C T, T Q T and T^-1 X0 T^-1.
+    """
+    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return (A * (1 / t)[:, None] * t[None, :], B / t[:, None], C * t[None, :],
+            Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :])
+
+
 def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
                     X0: np.ndarray | None = None, G0: np.ndarray | None = None, tol: float = 1e-10,
                     max_iter: int = 2000, armijo: float = 0.1) -> OutputFeedbackResult:
@@ -401,17 +421,11 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     X0 = np.eye(n) if X0 is None else np.atleast_2d(np.asarray(X0, dtype=float))
     _check_shapes_and_values(A, B, C, Q, R, X0)
-    # A diagonal similarity z = T z_b changes neither G (y = C T z_b) nor
-    # J = tr(P X0), but a structure's modal states differ in scale by omega
-    # (eta against eta_dot), which costs the Lyapunov solves several digits.
-    # Balance with exact powers of two.
-    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    A_b = A * (1 / t)[:, None] * t[None, :]
+    balanced = balance_problem(A, B, C, Q, X0)
     # The eigenvalues once, for the detectability check and the start.
-    eigenvalues = np.linalg.eigvals(A_b)
+    eigenvalues = np.linalg.eigvals(balanced[0])
     check_design_assumptions(A, B, C, Q, R, X0, eigenvalues)
-    A, B, C = A_b, B / t[:, None], C * t[None, :]
-    Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
+    A, B, C, Q, X0 = balanced
     if G0 is not None:
         G = np.atleast_2d(np.asarray(G0, dtype=float))
         if G.shape != (m, p):

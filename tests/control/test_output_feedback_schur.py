@@ -13,6 +13,7 @@ import pytest
 import scipy.linalg
 
 from cmr_kb.control import (
+    balance_problem,
     design_controller,
     energy_weight,
     instrumentation,
@@ -24,7 +25,8 @@ from cmr_kb.structures import solve_modes, spec_for_frame
 
 
 def beam_problem(kb, modes):
-    """The MIMO ClMass problem of benchmarks/design.py: moment-rate pairs, zeta = 0.005, Q = energy, X0 = I."""
+    """The MIMO ClMass problem of benchmarks/design.py: moment-rate pairs, zeta = 0.005, Q = energy, X0 = I,
+    balanced as output_feedback balances it."""
     overrides = {"damping_ratio": 0.005}
     if modes > 20:
         overrides["elements"] = modes
@@ -32,10 +34,7 @@ def beam_problem(kb, modes):
     sol = solve_modes(spec, modes)
     acts, sens = instrumentation("moment-rate", spec.actuators_x)
     ss = modal_state_space(sol, acts, sens)
-    A, B, C, Q, X0 = ss.A, ss.B, ss.C, energy_weight(ss.omega), np.eye(ss.n_states)
-    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    A, B, C = A / t[:, None] * t[None, :], B / t[:, None], C * t[None, :]
-    Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
+    A, B, C, Q, X0 = balance_problem(ss.A, ss.B, ss.C, energy_weight(ss.omega), np.eye(ss.n_states))
     return A, B, C, Q, np.eye(len(acts)), X0
 
 
