@@ -411,12 +411,16 @@ class FaultInjector:
             detail = {k: v for k, v in f.model_dump().items() if k not in ("t", "t_end", "kind") and v is not None}
             self.log.write("fault", t=t, kind=f.kind, phase="start", source="injector", **detail)
         if f.t_end is not None and i in self._started and i not in self._ended and t >= f.t_end - 1e-12:
-            self._ended.add(i)
-            extra = {}
-            if i in self._saturated:
-                n, total, peak = self._saturated.pop(i)
-                extra = {"saturated_samples": int(n), "samples": int(total), "peak_commanded": peak}
-            self.log.write("fault", t=t, kind=f.kind, phase="end", source="injector", **extra)
+            self._end(i, f, t)
+
+    def _end(self, i: int, f: Any, t: float) -> None:
+        """Log the end of fault ``i`` at ``t`` [s], with its saturation summary when it clipped."""
+        self._ended.add(i)
+        extra = {}
+        if i in self._saturated:
+            n, total, peak = self._saturated.pop(i)
+            extra = {"saturated_samples": int(n), "samples": int(total), "peak_commanded": peak}
+        self.log.write("fault", t=t, kind=f.kind, phase="end", source="injector", **extra)
 
     def step(self, k: int, t: float) -> None:
         """Time events: log starts and ends, edit the knowledge file."""
@@ -486,9 +490,4 @@ class FaultInjector:
         """Close the faults still active at the end of the run (their summaries go to the log)."""
         for i, f in enumerate(self.plan.faults):
             if i in self._started and i not in self._ended and f.kind not in _PERMANENT:
-                self._ended.add(i)
-                extra = {}
-                if i in self._saturated:
-                    n, total, peak = self._saturated.pop(i)
-                    extra = {"saturated_samples": int(n), "samples": int(total), "peak_commanded": peak}
-                self.log.write("fault", t=t, kind=f.kind, phase="end", source="injector", **extra)
+                self._end(i, f, t)
