@@ -29,7 +29,7 @@ Two force models:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Callable, Iterator, Literal
 
 import numpy as np
 import scipy.linalg
@@ -120,16 +120,23 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
     return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x, plant=plant.record())
 
 
+def _driven_modes(modes: list[tuple[int, int]], b: np.ndarray,
+                  progress: Callable[[int, int], None] | None) -> Iterator[int]:
+    """The indices of ``modes`` ((count so far, mode index) pairs) that the force drives
+    (b_i != 0), reporting ``progress`` for every mode as it comes, driven or not."""
+    for done, i in modes:
+        if progress is not None:
+            progress(done, len(modes))
+        if b[i] != 0:
+            yield i
+
+
 def _zoh_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta: float, force: np.ndarray, fs: float,
                    modes: list[tuple[int, int]], progress: Callable[[int, int], None] | None) -> np.ndarray:
     """Sensor responses, shape (p, k), to the force held over each sample (exact ZOH discretization)."""
     dt = 1.0 / fs
     out = np.zeros((len(coefs), len(force)))
-    for done, i in modes:
-        if progress is not None:
-            progress(done, len(modes))
-        if b[i] == 0:
-            continue
+    for i in _driven_modes(modes, b, progress):
         w = float(omega[i])
         Ad, Bd = _zoh_mode(w, zeta, dt)
         num, den = scipy.signal.ss2tf(Ad, Bd, np.eye(2), np.zeros((2, 1)))
@@ -190,11 +197,7 @@ def _band_limited_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta:
     free = np.zeros((len(coefs), k))
     jw = 1j * w_line
     powers = (np.ones_like(jw), jw, jw * jw)  # d^k/dt^k on a line
-    for done, i in modes:
-        if progress is not None:
-            progress(done, len(modes))
-        if b[i] == 0:
-            continue
+    for i in _driven_modes(modes, b, progress):
         w = float(omega[i])
         if w == 0:
             _add_rigid_body_mode(spectra, free, b[i], F, w_line, powers, [(c[i], order) for c, order in coefs], t)
