@@ -8,7 +8,7 @@ from typing import Any
 from cmr_kb.errors import CmrKbError
 from cmr_kb.inputs import atomic_output
 
-__all__ = ["pyplot", "save_png"]
+__all__ = ["pyplot", "save_png", "save_report_png"]
 
 
 def pyplot(error: type[CmrKbError]) -> Any:
@@ -32,3 +32,11 @@ def save_png(fig: Any, path: str | Path) -> None:
             fig.savefig(tmp, dpi=110)
     finally:
         plt.close(fig)
+
+
+def save_report_png(fig: Any, directory: Path, name: str, written: list[str]) -> None:
+    """Lay ``fig`` out tight, save it as ``directory / name`` (:func:`save_png`) and add ``name``
+    to ``written``, the list of figures a report links."""
+    fig.tight_layout()
+    save_png(fig, directory / name)
+    written.append(name)

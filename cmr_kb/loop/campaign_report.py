@@ -238,11 +238,11 @@ def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str,
 
 def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path,
              records: Sequence[dict[str, Any]]) -> list[str]:
-    from cmr_kb.plotting import pyplot, save_png
+    from cmr_kb.plotting import pyplot, save_report_png
 
     plt = pyplot(CmrKbError)
     study = loaded.spec.study
-    written = []
+    written: list[str] = []
     if study in ("identification", "parameters"):
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for frame, series in _series(rows, "frames").items():
@@ -250,9 +250,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_xlabel("noise [%]")
         ax.set_ylabel("true form identified [%] (95% Wilson interval)")
         ax.legend(fontsize=7, ncol=3)
-        fig.tight_layout()
-        save_png(fig, directory / "accuracy.png")
-        written.append("accuracy.png")
+        save_report_png(fig, directory, "accuracy.png", written)
     if study == "false-alarm":
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for tolerance, series in _series(rows, "tolerance").items():
@@ -260,9 +258,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_xlabel("noise [%]")
         ax.set_ylabel("false alarms per hour (95% Poisson interval)")
         ax.legend()
-        fig.tight_layout()
-        save_png(fig, directory / "false_alarms.png")
-        written.append("false_alarms.png")
+        save_report_png(fig, directory, "false_alarms.png", written)
     if study == "parameters":
         names = ("EI_error_pct", "rhoA_error_pct", "wave_speed_error_pct")
         fig, axes = plt.subplots(1, 3, figsize=(11, 3.8))
@@ -275,9 +271,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
             ax.set_xticks(range(1, len(noises) + 1), [f"{100 * n:g}" for n in noises])
             ax.set_xlabel("noise [%]")
             ax.set_ylabel(f"{name.replace('_error_pct', '')} error [%]")
-        fig.tight_layout()
-        save_png(fig, directory / "parameter_errors.png")
-        written.append("parameter_errors.png")
+        save_report_png(fig, directory, "parameter_errors.png", written)
     if study == "loop":
         fig, ax = plt.subplots(figsize=(8, 4))
         for method, series in _series(rows, "method").items():
@@ -288,9 +282,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_xlabel("packet noise [%]")
         ax.set_ylabel("first-mode damping after the changes (mean, std)")
         ax.legend()
-        fig.tight_layout()
-        save_png(fig, directory / "loop_damping.png")
-        written.append("loop_damping.png")
+        save_report_png(fig, directory, "loop_damping.png", written)
     return written
 
 

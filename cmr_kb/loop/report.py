@@ -170,7 +170,7 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
 
 
 def _figures(st: Study, directory: Path) -> list[str]:
-    from cmr_kb.plotting import pyplot, save_png
+    from cmr_kb.plotting import pyplot, save_report_png
 
     plt = pyplot(CmrKbError)
     run = st.run
@@ -179,7 +179,7 @@ def _figures(st: Study, directory: Path) -> list[str]:
     labels = [f"{i}: {c.frame}" for i, c in enumerate(s.configuration)]
     x = np.arange(len(labels))
     width = 0.8 / max(1, len(methods))
-    written = []
+    written: list[str] = []
     for name, attr, ylabel in (("parameter_errors.png", "param_error_pct", "mean parameter error [%]"),
                                ("gain_errors.png", "gain_error_pct", "mean gain error [% of ideal], Eq. (62)")):
         fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -188,9 +188,7 @@ def _figures(st: Study, directory: Path) -> list[str]:
         ax.set_xticks(x + width * (len(methods) - 1) / 2, labels)
         ax.set_ylabel(ylabel)
         ax.legend()
-        fig.tight_layout()
-        save_png(fig, directory / name)
-        written.append(name)
+        save_report_png(fig, directory, name, written)
     fig, ax = plt.subplots(figsize=(8, 3))
     for m in methods:
         t, h = run.runs[m].h
@@ -204,9 +202,7 @@ def _figures(st: Study, directory: Path) -> list[str]:
     ax.set_ylabel("h, Eq. (56)")
     ax.set_title("monitoring criterion h: J of each packet against the model in use")
     ax.legend()
-    fig.tight_layout()
-    save_png(fig, directory / "monitoring_h.png")
-    written.append("monitoring_h.png")
+    save_report_png(fig, directory, "monitoring_h.png", written)
     shown = [UNCONTROLLED] + methods
     for name, row, ylabel in (("tip_velocity.png", None, "tip velocity [m/s]"),
                               ("control_input.png", -1, "control input (outer actuator)")):
@@ -222,9 +218,7 @@ def _figures(st: Study, directory: Path) -> list[str]:
             ax.set_ylabel(m)
         axes[0, 0].set_title(f"{ylabel}: switches dashed, swaps dotted")
         axes[-1, 0].set_xlabel("time [s]")
-        fig.tight_layout()
-        save_png(fig, directory / name)
-        written.append(name)
+        save_report_png(fig, directory, name, written)
     return written
 
 
