@@ -344,20 +344,20 @@ class KnowledgeEditor:
 
     def undo(self) -> str | None:
         """Take back the last edit; returns its label, None when there is nothing to undo."""
-        if not self._undo:
-            return None
-        step = self._undo.pop()
-        self._restore(step.before)
-        self._redo.append(step)
-        return step.label
+        return self._replay(self._undo, self._redo, forward=False)
 
     def redo(self) -> str | None:
         """Apply again the last edit undone; returns its label, None when there is none."""
-        if not self._redo:
+        return self._replay(self._redo, self._undo, forward=True)
+
+    def _replay(self, source: list[EditStep], target: list[EditStep], forward: bool) -> str | None:
+        """Move the last step of ``source`` to ``target``, restoring the state after it
+        (``forward``) or before it; its label, None when ``source`` is empty."""
+        if not source:
             return None
-        step = self._redo.pop()
-        self._restore(step.after)
-        self._undo.append(step)
+        step = source.pop()
+        self._restore(step.after if forward else step.before)
+        target.append(step)
         return step.label
 
     @property
