@@ -111,11 +111,17 @@ def test_kb_order_text(capsys):
     (["identify", "missing.json"], "missing.json: packet file not found"),
     (["--kb", "nope.toml", "kb", "tree"], "nope.toml: knowledge file not found"),
     (["modes", "ClFree", "--modes", "0"], "--modes must be at least 1"),
+    # The measurement commands, which must also leave no output behind.
+    (["simulate", "ClFree", "--set", "EJ=3", "-o", "x.npz"], "--set: unknown slot 'EJ'"),
+    (["simulate", "ClFree", "--set", "EI", "-o", "x.npz"], "expected SLOT=NUMBER"),
+    (["frf", "missing.npz", "-o", "f.npz"], "missing.npz: measurement file not found"),
+    (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml, .json or .uff"),
 ])
 def test_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, args, fragment):
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, *args)
     assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.npz").exists()
 
 
 def test_nan_packet_through_the_real_command(tmp_path):
@@ -306,19 +312,6 @@ def test_simulate_frf_modal_identify_through_the_command(tmp_path, capsys):
     for source in (t, packet):
         code, out, _ = run(capsys, "identify", str(source), "--json")
         assert code == 0 and json.loads(out)["model"] == "SprgSupp"
-
-
-@pytest.mark.parametrize("args,fragment", [
-    (["simulate", "ClFree", "--set", "EJ=3", "-o", "x.npz"], "--set: unknown slot 'EJ'"),
-    (["simulate", "ClFree", "--set", "EI", "-o", "x.npz"], "expected SLOT=NUMBER"),
-    (["frf", "missing.npz", "-o", "f.npz"], "missing.npz: measurement file not found"),
-    (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml, .json or .uff"),
-])
-def test_measurement_commands_refuse_bad_input(tmp_path, monkeypatch, capsys, args, fragment):
-    monkeypatch.chdir(tmp_path)
-    code, _, err = run(capsys, *args)
-    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "x.npz").exists()
 
 
 def test_modal_plot_and_sample_rate_too_low(tmp_path, capsys):
