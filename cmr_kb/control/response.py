@@ -24,6 +24,7 @@ import scipy.linalg
 __all__ = ["ImpulseResponse", "impulse_response", "settling_time"]
 
 
+# Alike in shape only to FRFData (dataclass and numpy docstring): no shared logic.
 @dataclass(frozen=True)
 class ImpulseResponse:
     """Sampled outputs of a free closed-loop response.

@@ -80,6 +80,7 @@ class CycleRecord:
                 "competing": dict(self.competing), "change": self.change if math.isfinite(self.change) else None}
 
 
+# Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
 @dataclass(frozen=True)
 class CycleResult:
     """The outcome of the identification cycle.

@@ -25,6 +25,7 @@ from cmr_kb.measure.packet import ModalPacket
 __all__ = ["FrequencyResidual", "frequency_residual"]
 
 
+# Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
 @dataclass(frozen=True)
 class FrequencyResidual:
     """Frequency-only residual of a packet against one model.

@@ -27,6 +27,7 @@ from cmr_kb.structures.spec import spec_for_frame
 __all__ = ["OrderingRow", "OrderingReport", "check_ordering", "check_net_ordering"]
 
 
+# Its docstring opens as PlantRecord's and every record's does (numpy style): shape, not shared logic.
 @dataclass(frozen=True)
 class OrderingRow:
     """Best-first on one model's own response.
@@ -66,6 +67,7 @@ class OrderingReport:
     rows: tuple[OrderingRow, ...]
     epsilon: float
 
+    # One-line summaries over the rows, alike in shape to LoopModes' over its poles: other quantities.
     @property
     def well_ordered(self) -> bool:
         return all(r.ok for r in self.rows)

@@ -102,6 +102,7 @@ class Identifiability:
                 "combinations": {k: {"value": v, "stderr": e} for k, (v, e) in self.combinations.items()}}
 
 
+# Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
 @dataclass(frozen=True)
 class ParameterFit:
     """The result of parameter identification on one form.

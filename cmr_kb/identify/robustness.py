@@ -29,6 +29,7 @@ from cmr_kb.structures.spec import spec_for_frame
 __all__ = ["ParameterBound", "parameter_error_bounds"]
 
 
+# Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
 @dataclass(frozen=True)
 class ParameterBound:
     """delta of Theorem 2 for one model, each side, and the model taken beyond it.

@@ -130,6 +130,7 @@ def _detects(f: Any, e: dict) -> bool:
     return False
 
 
+# One line per event kind, alike in shape to report.format_loop_event: other kinds, other words.
 def _describe(e: dict) -> str:
     kind = e["type"]
     if kind == "sensor_fault":

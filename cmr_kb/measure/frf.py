@@ -43,6 +43,7 @@ __all__ = ["FRFData", "estimate_frf", "fast_segment_length", "resolution_warning
 WINDOWS = ("hann", "exponential")
 
 
+# Its docstring repeats TimeData's (simulate.py) for the fields both measurements carry: text, not logic.
 @dataclass(frozen=True)
 class FRFData:
     """FRFs of every sensor to one input.

@@ -65,6 +65,7 @@ EI = { scale = [0.8, 0.9] }
     assert any(p.startswith(f"{path}:27:") and "must contain 1" in p for p in found)
 
 
+# Alike in shape to the test above: another table and other findings (the model, not the entry).
 def test_parameters_that_do_not_enter_the_model_are_refused(tmp_path):
     text = BASE + """
 [frames.Clamped.parameters]

@@ -6,6 +6,7 @@ import json
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb_tui import CmrKbApp
 
+# A smaller false-alarm campaign than test_campaign.py's FALSE_ALARM (3 trials of 20 packets): its own spec.
 SPEC = """\
 name = "tab_test"
 study = "false-alarm"
@@ -51,6 +52,7 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
                 header = [str(c.label) for c in app.query_one("#campaign-table").columns.values()]
                 assert row[header.index("alarms")] == str(alarms)
             assert "6 of 6 trials recorded (6 run now" in str(app.query_one("#campaign-status").render())
+            # Click, then wait for the worker: the Pilot idiom of tests/tui (a shared helper would touch them).
             # A rerun into the same folder resumes: nothing to run.
             await pilot.click("#run-campaign")
             await pilot.pause()
