@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_kb_parsers(sub: argparse._SubParsersAction) -> None:
+def _add_kb_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`kb`: check, tree, show, order, lint and the knowledge-file edits."""
     kb = sub.add_parser("kb", help="inspect and check knowledge files")
     _kb_option(kb, top=False)
@@ -159,7 +159,7 @@ def _add_kb_parsers(sub: argparse._SubParsersAction) -> None:
     lint.set_defaults(func=_cmd_kb_lint)
 
 
-def _add_modes_parser(sub: argparse._SubParsersAction) -> None:
+def _add_modes_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`modes`: a model's natural frequencies and mode shapes."""
     modes = sub.add_parser("modes", help="natural frequencies and mode shapes of a model")
     _kb_option(modes, top=False)
@@ -169,7 +169,7 @@ def _add_modes_parser(sub: argparse._SubParsersAction) -> None:
     modes.set_defaults(func=_cmd_modes)
 
 
-def _add_measure_parsers(sub: argparse._SubParsersAction) -> None:
+def _add_measure_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     """The measurement commands: `simulate`, `frf`, `modal`."""
     sim = sub.add_parser("simulate", help="simulate a modal test of a plant made from a frame")
     _kb_option(sim, top=False)
@@ -220,7 +220,7 @@ def _add_measure_parsers(sub: argparse._SubParsersAction) -> None:
     modal.set_defaults(func=_cmd_modal)
 
 
-def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
+def _add_identify_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`identify`: the model search, the identification cycle, EST."""
     ident = sub.add_parser("identify", help="find the model that best matches a modal packet or a measurement")
     _kb_option(ident, top=False)
@@ -245,7 +245,7 @@ def _add_identify_parser(sub: argparse._SubParsersAction) -> None:
     ident.set_defaults(func=_cmd_identify)
 
 
-def _add_design_parser(sub: argparse._SubParsersAction) -> None:
+def _add_design_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`design`: the output-feedback gain."""
     design = sub.add_parser("design", help="design an optimal output-feedback gain and judge it on the plant")
     _kb_option(design, top=False)
@@ -279,7 +279,7 @@ def _add_design_parser(sub: argparse._SubParsersAction) -> None:
     design.set_defaults(func=_cmd_design)
 
 
-def _add_rules_parsers(sub: argparse._SubParsersAction) -> None:
+def _add_rules_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`rules` (test, list, why-not) and `monitor`."""
     # No top-level --kb here: a rule test names its own knowledge file; `list` and `why-not`
     # take their own --kb for a file's [[rules]].
@@ -318,7 +318,7 @@ def _add_rules_parsers(sub: argparse._SubParsersAction) -> None:
     monitor.set_defaults(func=_cmd_monitor)
 
 
-def _add_loop_parsers(sub: argparse._SubParsersAction) -> None:
+def _add_loop_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     """The adaptive loop: `run`, `demo`, `campaign`."""
     runp = sub.add_parser("run", help="the adaptive loop in time: CMR vs EST vs Fixed on a scenario (the main job)")
     _kb_option(runp, top=False)
@@ -353,7 +353,7 @@ def _add_loop_parsers(sub: argparse._SubParsersAction) -> None:
     camp.set_defaults(func=_cmd_campaign)
 
 
-def _add_log_parsers(sub: argparse._SubParsersAction) -> None:
+def _add_log_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`log show`: event logs."""
     logp = sub.add_parser("log", help="event logs")
     log_sub = logp.add_subparsers(dest="log_command", metavar="ACTION")
@@ -364,7 +364,7 @@ def _add_log_parsers(sub: argparse._SubParsersAction) -> None:
     show.set_defaults(func=_cmd_log_show)
 
 
-def _add_tui_parser(sub: argparse._SubParsersAction) -> None:
+def _add_tui_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     """`tui`: the terminal user interface."""
     tui = sub.add_parser("tui", help="open the terminal user interface")
     _kb_option(tui, top=False)
@@ -372,7 +372,7 @@ def _add_tui_parser(sub: argparse._SubParsersAction) -> None:
     tui.set_defaults(func=_cmd_tui)
 
 
-def _add_edit_parsers(kb_sub: argparse._SubParsersAction) -> None:
+def _add_edit_parsers(kb_sub: argparse._SubParsersAction[_Parser]) -> None:
     """The knowledge-file edit commands: new, add, set, unset, rm, mv, rename."""
     new = kb_sub.add_parser("new", help="write a new knowledge file: minimal, or a copy (--from default|FILE)")
     new.add_argument("path", type=Path, help="file to create (never overwritten)")

@@ -103,7 +103,7 @@ def read_input_text(path: str | Path, what: str, error: type[LocatedError]) -> s
         raise error(os_error_reason(exc) + f" (the {what})", path) from None
 
 
-def parse_toml(text: str, path: str | Path | None, error: type[LocatedError]) -> tuple[dict, TomlLineIndex]:
+def parse_toml(text: str, path: str | Path | None, error: type[LocatedError]) -> tuple[dict[str, Any], TomlLineIndex]:
     """TOML data and its line index; a syntax error raises ``error`` at its line."""
     lines = TomlLineIndex.from_text(text)
     try:

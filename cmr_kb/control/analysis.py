@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ class LoopModes:
     def least_damping(self) -> float:
         return min(p.damping for p in self.poles)
 
-    def to_dict(self, first: int | None = None) -> dict:
+    def to_dict(self, first: int | None = None) -> dict[str, Any]:
         poles = self.poles if first is None else self.poles[:first]
         return {
             "eigenvalues": [[p.re, p.im] for p in poles],

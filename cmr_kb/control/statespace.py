@@ -79,8 +79,8 @@ class ModalStateSpace:
     C: np.ndarray
     omega: np.ndarray
     zeta: np.ndarray
-    actuators: tuple
-    sensors: tuple
+    actuators: tuple[Any, ...]  # MomentPair or PointForce
+    sensors: tuple[Any, ...]  # MomentRate, Velocity or Displacement
     solution: ModalSolution
 
     @property
@@ -106,7 +106,7 @@ class ModalStateSpace:
         """Input column of a point force at x (a disturbance, not an actuator)."""
         return np.concatenate([np.zeros(self.n_modes), self.modal_vector("displacement", x)])
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain arrays for JSON."""
         return {
             "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),

@@ -186,7 +186,8 @@ def _check_parameters(kb: KnowledgeBase, problem: Callable[[str, tuple[Any, ...]
                 reported.add((origin, slot))
 
 
-def _validate(model: type[BaseModel], raw: dict, prefix: tuple, label: str, problem: Callable[..., None]) -> Any:
+def _validate(model: type[BaseModel], raw: dict[str, Any], prefix: tuple[Any, ...], label: str,
+              problem: Callable[..., None]) -> Any:
     try:
         return model.model_validate(raw)
     except ValidationError as exc:

@@ -181,7 +181,7 @@ class KnowledgeHeader(_Closed):
 
     @field_validator("characteristics")
     @classmethod
-    def _known_unique(cls, value: list) -> list:
+    def _known_unique(cls, value: list[Any]) -> list[Any]:
         slots = [s for group in value for s in ([group] if isinstance(group, str) else group)]
         unknown = [v for v in slots if v not in SLOT_NAMES]
         if unknown:

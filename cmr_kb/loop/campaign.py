@@ -143,7 +143,7 @@ def _plant_overrides(kb: KnowledgeBase, frame: str, offset: float, rng: np.rando
     return {"EI": float(spec.EI) * (1 + float(u[0])), "rhoA": float(spec.rhoA) * (1 + float(u[1]))}
 
 
-def _measured_packet(kb: KnowledgeBase, frame: str, overrides: dict, noise: float, source: str,
+def _measured_packet(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], noise: float, source: str,
                      rng: np.random.Generator) -> tuple[Any, bool]:
     """The modal data of a trial and whether its shapes are mass-normalized.
 

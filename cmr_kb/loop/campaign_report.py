@@ -60,7 +60,7 @@ def _pct(values: list[float], q: float) -> float | None:
     return float(np.percentile(np.abs(values), q)) if values else None
 
 
-def _identification(ok: list[dict]) -> dict[str, Any]:
+def _identification(ok: list[dict[str, Any]]) -> dict[str, Any]:
     n = len(ok)
     k = sum(1 for r in ok if r["correct"])
     low, high = wilson_interval(k, n) if n else (None, None)
@@ -74,7 +74,7 @@ def _identification(ok: list[dict]) -> dict[str, Any]:
             "evaluations": float(np.mean([r["evaluations"] for r in ok])) if n else None}
 
 
-def _false_alarm(ok: list[dict]) -> dict[str, Any]:
+def _false_alarm(ok: list[dict[str, Any]]) -> dict[str, Any]:
     hours = sum(r["hours"] for r in ok)
     alarms = sum(r["alarms"] for r in ok)
     swaps = sum(r["swaps"] for r in ok)
@@ -86,7 +86,7 @@ def _false_alarm(ok: list[dict]) -> dict[str, Any]:
             "beyond_tolerance": sum(r["beyond_tolerance"] for r in ok) / packets if packets else None}
 
 
-def _parameters(ok: list[dict]) -> dict[str, Any]:
+def _parameters(ok: list[dict[str, Any]]) -> dict[str, Any]:
     right = [r for r in ok if r["correct"]]
     n = len(ok)
     k = len(right)
@@ -99,7 +99,7 @@ def _parameters(ok: list[dict]) -> dict[str, Any]:
     return out
 
 
-def _loop(ok: list[dict], method: str) -> dict[str, Any]:
+def _loop(ok: list[dict[str, Any]], method: str) -> dict[str, Any]:
     rows = [r[method] for r in ok if method in r]
     out: dict[str, Any] = {}
     for name in ("first_mode_damping", "gain_error_pct", "param_error_pct"):
@@ -124,7 +124,7 @@ def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
     def point(coordinates: dict[str, Any]) -> str:
         return _point({a: coordinates[a] for a in axes})
 
-    groups: dict[str, list[dict]] = {}
+    groups: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         groups.setdefault(point(r["coordinates"]), []).append(r)
     rows = []

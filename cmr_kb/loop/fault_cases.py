@@ -110,7 +110,7 @@ def _label(f: Any) -> str:
     return f.kind
 
 
-def _detects(f: Any, e: dict) -> bool:
+def _detects(f: Any, e: dict[str, Any]) -> bool:
     kind = e["type"]
     if f.kind in ("sensor_dropout", "stuck_sensor", "sensor_drift"):
         if kind == "sensor_disagree" and f.target == "feedback":
@@ -131,7 +131,7 @@ def _detects(f: Any, e: dict) -> bool:
 
 
 # One line per event kind, alike in shape to report.format_loop_event: other kinds, other words.
-def _describe(e: dict) -> str:
+def _describe(e: dict[str, Any]) -> str:
     kind = e["type"]
     if kind == "sensor_fault":
         who = f"output {e['output']}" if "output" in e else f"x = {e['x']:g} m"
@@ -148,7 +148,7 @@ def _describe(e: dict) -> str:
     return kind
 
 
-def _actions(f: Any, events: list[dict], end: float) -> str:
+def _actions(f: Any, events: list[dict[str, Any]], end: float) -> str:
     # A recovery is reported up to 1 s after the window (the guard needs samples to see it).
     window = [e for e in events if f.t - 1e-12 <= e.get("t", -1) <= end + 1e-12
               or (e["type"] in ("sensor_recovered", "sensor_agree") and f.t <= e.get("t", -1) <= end + 1.0)]

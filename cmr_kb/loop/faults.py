@@ -166,7 +166,7 @@ def crack_zones(length: float, x: float, width: float, elements: int) -> tuple[i
     return zones, j, (j * length / zones, (j + 1) * length / zones)
 
 
-def _crack_overrides(base: dict, crack: Crack, length: float, elements: int) -> dict:
+def _crack_overrides(base: dict[str, Any], crack: Crack, length: float, elements: int) -> dict[str, Any]:
     zones, j, _ = crack_zones(length, crack.x, crack.width, elements)
     factors = [1.0] * zones
     factors[j] = crack.ei_factor
@@ -181,7 +181,7 @@ class PlantChange:
 
     t: float
     frame: str
-    overrides: dict
+    overrides: dict[str, Any]
     cause: str
 
 
@@ -221,7 +221,8 @@ def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[Pl
 
 
 def check_faults(scenario: Any, *, length: float, packet_sensors: Sequence[float], outputs: int, plant_elements: int,
-                 fail: Callable[[str, tuple], Exception], check_form: Callable[[int, str, dict], None]) -> None:
+                 fail: Callable[[str, tuple[Any, ...]], Exception],
+                 check_form: Callable[[int, str, dict[str, Any]], None]) -> None:
     """Refuse impossible faults: times outside the run, unknown sensors, a gain through zero, ...
 
     ``fail(message, key_path)`` makes the located error; ``check_form(i, frame, overrides)``
@@ -284,7 +285,7 @@ class FaultPlan:
     """The scenario's faults, ready to run: packet corruption (shared by every method), a private
     copy of the knowledge file when it is to be edited, and a fresh injector per method run."""
 
-    faults: list
+    faults: list[Any]  # the scenario's Fault models
     knowledge_source: Path | None
     workdir: Path | None = None
 

@@ -32,7 +32,7 @@ from cmr_kb.control import DesignReport
 from cmr_kb.identify import estimate_est, identify_cycle
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
-from cmr_kb.rules import EventLog, Monitor
+from cmr_kb.rules import Decision, EventLog, Monitor
 
 __all__ = ["MethodContext", "GainChange", "LoopController", "FixedController", "MonitorController",
            "ParametricIdentification", "METHODS", "make_cmr", "make_est", "make_fixed"]
@@ -106,7 +106,7 @@ class MonitorController:
         c = self.monitor.controller
         return GainChange(c.model, dict(c.parameters), np.array(c.G))
 
-    def _fallback(self, decisions: list, t: float) -> GainChange | None:
+    def _fallback(self, decisions: list[Decision], t: float) -> GainChange | None:
         """Rate feedback when the plant has left the model space and the gain in use is unstable on
         the best model found.
 

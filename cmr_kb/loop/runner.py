@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -43,7 +43,7 @@ class GainEpoch:
     t: float
     decided: float
     model: str
-    parameters: dict
+    parameters: dict[str, Any]
     G: np.ndarray | None
 
 
@@ -123,7 +123,7 @@ class LoopRun:
         return [m for m in self.runs if m != UNCONTROLLED]
 
 
-def design_options(scenario: Scenario) -> dict:
+def design_options(scenario: Scenario) -> dict[str, Any]:
     """Keyword arguments of :func:`cmr_kb.control.design_controller` for every design of the run."""
     c = scenario.controller
     out = {"sensing": c.sensing, "pairs": c.pairs, "q": c.q, "r": c.r, "damping_ratio": scenario.damping_ratio}
@@ -218,7 +218,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     s = loaded.scenario
     steps = inputs.force.shape[1]
     switch_steps = {round(t / dt): i for i, t in enumerate(times) if i > 0}
-    impulses: dict[int, list] = {}
+    impulses: dict[int, list[Any]] = {}
     for imp in s.disturbance.impulse:
         impulses.setdefault(round(imp.t / dt), []).append(imp)
     packets = dict(inputs.packets)
@@ -328,7 +328,7 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
     dist_x = [rf.x for rf in s.disturbance.random_force]
     built: dict[str, PlantForm] = {}
 
-    def form_of(frame: str, overrides: dict) -> PlantForm:
+    def form_of(frame: str, overrides: dict[str, Any]) -> PlantForm:
         # A plant form is built once per (frame, overrides): the faults' timeline reuses the configurations'.
         key = repr((frame, sorted(overrides.items())))
         if key not in built:

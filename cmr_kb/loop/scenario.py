@@ -219,7 +219,7 @@ _SET_ELSEWHERE = {"elements": "[plant] elements", "damping_ratio": "the top-leve
                   "is_a": None, "doc": None}
 
 
-def _check_slots(slots: dict, where: tuple, path: Path | None, lines: "_ScenarioLines") -> None:
+def _check_slots(slots: dict[str, Any], where: tuple[Any, ...], path: Path | None, lines: "_ScenarioLines") -> None:
     """Slot overrides are slots of the knowledge format, with its types and bounds."""
     from pydantic import ValidationError
 
@@ -370,10 +370,10 @@ def _check_fault_tables(scenario: Scenario, kb: KnowledgeBase, path: Path | None
     outputs = len(instrumentation(c.sensing, spec.actuators_x, c.pairs)[1])
     elements = scenario.plant.elements or 4 * spec.elements
 
-    def fail(message: str, key: tuple) -> InputFormatError:
+    def fail(message: str, key: tuple[Any, ...]) -> InputFormatError:
         return InputFormatError(message, path, lines.line_of(key))
 
-    def check_form(i: int, frame: str, overrides: dict) -> None:
+    def check_form(i: int, frame: str, overrides: dict[str, Any]) -> None:
         key = ("fault", max(i, 0))
         label = f"fault[{i}]" if i >= 0 else "fault"
         if frame not in kb.frames or frame not in kb.candidates():
@@ -417,7 +417,7 @@ class _ScenarioLines:
             elif current is not None and "=" in stripped:
                 current.setdefault(stripped.split("=")[0].strip(), number)
 
-    def line_of(self, path: tuple) -> int | None:
+    def line_of(self, path: tuple[Any, ...]) -> int | None:
         blocks = self.arrays.get(str(path[0])) if path else None
         if blocks is not None and len(path) >= 2 and isinstance(path[1], int) and path[1] < len(blocks):
             header, keys = blocks[path[1]]

@@ -33,7 +33,7 @@ the simulation keeps is reported.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -77,7 +77,7 @@ class PlantForm:
     """
 
     frame: str
-    overrides: dict
+    overrides: dict[str, Any]
     plant: Plant
     ss: ModalStateSpace
     W: np.ndarray
@@ -114,7 +114,7 @@ def response_point(length: float, right_end: str, actuators_x: Sequence[float], 
     return max(actuators_x) if right_end in ("pinned", "clamped") else float(length)
 
 
-def build_plant_form(kb: KnowledgeBase, frame: str, overrides: dict, *, sensing: str, pairs: int | None,
+def build_plant_form(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], *, sensing: str, pairs: int | None,
                      damping_ratio: float, dt: float, modes_below_hz: float, elements: int | None = None,
                      disturbance_x: Sequence[float] = (), response_x: float | None = None) -> PlantForm:
     """The actual plant of one configuration, discretized for a controller sampling every ``dt`` [s]."""
@@ -176,7 +176,7 @@ class EnergyAccount:
     def after(self) -> float:
         return self.kinetic_after + self.potential_after
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"t": self.t, "from": self.from_form, "to": self.to_form, "energy_before_J": self.before,
                 "energy_projected_J": self.projected, "energy_after_J": self.after,
                 "removed_by_change_J": self.before - self.projected,

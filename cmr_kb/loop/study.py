@@ -39,7 +39,7 @@ def gain_error_pct(G: np.ndarray, ideal: np.ndarray) -> float:
         return float(100.0 * np.mean(np.abs(G - ideal) / np.abs(ideal)))
 
 
-def _effective(kb: KnowledgeBase, frame: str, overrides: dict) -> dict[str, float]:
+def _effective(kb: KnowledgeBase, frame: str, overrides: dict[str, Any]) -> dict[str, float]:
     from cmr_kb.structures import spec_for_frame
 
     spec = spec_for_frame(kb, frame, overrides)
@@ -51,8 +51,8 @@ def _effective(kb: KnowledgeBase, frame: str, overrides: dict) -> dict[str, floa
     return values
 
 
-def parameter_error_pct(kb: KnowledgeBase, model: str, parameters: dict, true_frame: str,
-                        true_overrides: dict) -> float:
+def parameter_error_pct(kb: KnowledgeBase, model: str, parameters: dict[str, Any], true_frame: str,
+                        true_overrides: dict[str, Any]) -> float:
     """Mean relative error [%] of the design model's physical parameters against the plant's.
 
     Over the slots of PARAMETER_SLOTS whose true value is not zero; a parameter

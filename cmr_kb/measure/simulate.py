@@ -131,7 +131,8 @@ def _driven_modes(modes: list[tuple[int, int]], b: np.ndarray,
             yield i
 
 
-def _zoh_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta: float, force: np.ndarray, fs: float,
+def _zoh_responses(omega: np.ndarray, b: np.ndarray, coefs: list[tuple[np.ndarray, int]], zeta: float,
+                   force: np.ndarray, fs: float,
                    modes: list[tuple[int, int]], progress: Callable[[int, int], None] | None) -> np.ndarray:
     """Sensor responses, shape (p, k), to the force held over each sample (exact ZOH discretization)."""
     dt = 1.0 / fs
@@ -177,7 +178,8 @@ def _add_rigid_body_mode(spectra: np.ndarray, free: np.ndarray, b: float, F: np.
             free[row] += c * derivatives[order]
 
 
-def _band_limited_responses(omega: np.ndarray, b: np.ndarray, coefs: list, zeta: float, force: np.ndarray,
+def _band_limited_responses(omega: np.ndarray, b: np.ndarray, coefs: list[tuple[np.ndarray, int]], zeta: float,
+                            force: np.ndarray,
                             fs: float, modes: list[tuple[int, int]],
                             progress: Callable[[int, int], None] | None) -> np.ndarray:
     """Sensor responses, shape (p, k), to the band-limited force of these samples, from rest at t = 0.

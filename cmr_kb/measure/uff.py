@@ -70,7 +70,7 @@ def _plant_ids(plant: PlantRecord | None) -> dict[str, str]:
     return {}
 
 
-def _plant_of(sets: list[dict], path: Path) -> PlantRecord | None:
+def _plant_of(sets: list[dict[str, Any]], path: Path) -> PlantRecord | None:
     """The plant record in the ID lines of the first set that has one."""
     for s in sets:
         # pyuff reads an unset ID line as "NONE".

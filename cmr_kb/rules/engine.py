@@ -31,7 +31,7 @@ class FiredRule:
     """One rule firing: its name, the facts it matched (as dicts) and the variables bound."""
 
     rule: str
-    facts: tuple[dict, ...]
+    facts: tuple[dict[str, Any], ...]
     bindings: dict[str, Any]
 
 
@@ -58,7 +58,7 @@ class Decision:
     kind: str
     rule: str
     because: str
-    facts: tuple[dict, ...] = ()
+    facts: tuple[dict[str, Any], ...] = ()
     bindings: dict[str, Any] = field(default_factory=dict)
     details: dict[str, Any] = field(default_factory=dict)
 

@@ -179,7 +179,7 @@ def _fmt(value: Any) -> str:
     return repr(value)
 
 
-def why_not(facts: Iterable, rule: str, engine_class: type = MonitorRules) -> list[str]:
+def why_not(facts: Iterable[Any], rule: str, engine_class: type = MonitorRules) -> list[str]:
     """Reasons ``rule`` does not fire on ``facts``, in words; empty when it would fire.
 
     Parameters
@@ -276,7 +276,7 @@ def _declarative_conditions(rule_obj: Any, facts: Sequence[Any]) -> list[str]:
 
 
 # -- working memory around a packet ---------------------------------------------------------
-def memory_snapshot(facts: Iterable) -> list[dict[str, Any]]:
+def memory_snapshot(facts: Iterable[Any]) -> list[dict[str, Any]]:
     """Working memory as plain dicts (``__type__`` names the fact class), for a log or a later why-not."""
     out = []
     for f in facts:
@@ -288,7 +288,7 @@ def memory_snapshot(facts: Iterable) -> list[dict[str, Any]]:
     return out
 
 
-def facts_from_snapshot(snapshot: Sequence[Mapping[str, Any]]) -> list:
+def facts_from_snapshot(snapshot: Sequence[Mapping[str, Any]]) -> list[Any]:
     """The facts of a :func:`memory_snapshot` record (an unknown fact type is an error)."""
     if not isinstance(snapshot, (list, tuple)) or not all(isinstance(d, Mapping) for d in snapshot):
         raise CmrKbError("working memory record: \"facts\" must be a list of facts")

@@ -159,7 +159,7 @@ class Monitor:
         design is ready, else the one in use."""
         return self.pending or self.controller
 
-    def _requests(self) -> list:
+    def _requests(self) -> list[Any]:
         return [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] != "probe"]
 
     # -- the stream ------------------------------------------------------------------------

@@ -138,7 +138,7 @@ def _read_rule_test(path: Path) -> tuple[RuleTest, list[Problem], TomlLineIndex]
     test = validate_file_model(RuleTest, data, path, lines, InputFormatError)
     problems: list[Problem] = []  # every problem of the file, not only the first
 
-    def problem(message: str, at: tuple) -> None:
+    def problem(message: str, at: tuple[Any, ...]) -> None:
         problems.append(Problem(message, path, lines.line_of(at)))
 
     for i, fact in enumerate(test.facts):
