@@ -175,6 +175,7 @@ def _crack_overrides(base: dict[str, Any], crack: Crack, length: float, elements
     return out
 
 
+# Field declarations alike in shape to accuracy.AccuracyTrial's: a different record.
 @dataclass(frozen=True)
 class PlantChange:
     """The actual plant from ``t`` on: a frame and slot overrides, and what brought it (``cause``)."""
