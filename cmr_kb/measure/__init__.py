@@ -49,18 +49,27 @@ _EXPORTS = {
     "write_packet": "cmr_kb.measure.packet",
 }
 
-if TYPE_CHECKING:
-    from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, extract_modes
-    from cmr_kb.measure.files import read_measurement, write_measurement
-    from cmr_kb.measure.frf import (WINDOWS, FRFData, estimate_frf, fast_segment_length, is_impulse_record,
-                                    remove_window_decay, resolution_warning, window_warning)
-    from cmr_kb.measure.packet import ModalPacket, load_packet, packet_from_mapping, write_packet
-    from cmr_kb.measure.lscf import StabilizationDiagram, extract_modes_lscf, lscf_poles
-    from cmr_kb.measure.pipeline import (METHODS, SAMPLES_PER_CYCLE, modal_analysis, mode_count_warning,
-                                         sample_rate_warning, simulate_test)
-    from cmr_kb.measure.plant import SENSOR_KINDS, Plant, load_plant, make_plant
-    from cmr_kb.measure.plant_record import PlantRecord
-    from cmr_kb.measure.simulate import FORCE_MODELS, TimeData, simulate_plant
+if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load lazily at run time)
+    from cmr_kb.measure.extraction import (ExtractedMode as ExtractedMode, ModalExtraction as ModalExtraction,
+                                           extract_modes as extract_modes)
+    from cmr_kb.measure.files import read_measurement as read_measurement, write_measurement as write_measurement
+    from cmr_kb.measure.frf import (WINDOWS as WINDOWS, FRFData as FRFData, estimate_frf as estimate_frf,
+                                    fast_segment_length as fast_segment_length,
+                                    is_impulse_record as is_impulse_record,
+                                    remove_window_decay as remove_window_decay,
+                                    resolution_warning as resolution_warning, window_warning as window_warning)
+    from cmr_kb.measure.packet import (ModalPacket as ModalPacket, load_packet as load_packet,
+                                       packet_from_mapping as packet_from_mapping, write_packet as write_packet)
+    from cmr_kb.measure.lscf import (StabilizationDiagram as StabilizationDiagram,
+                                     extract_modes_lscf as extract_modes_lscf, lscf_poles as lscf_poles)
+    from cmr_kb.measure.pipeline import (METHODS as METHODS, SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE,
+                                         modal_analysis as modal_analysis, mode_count_warning as mode_count_warning,
+                                         sample_rate_warning as sample_rate_warning, simulate_test as simulate_test)
+    from cmr_kb.measure.plant import (SENSOR_KINDS as SENSOR_KINDS, Plant as Plant, load_plant as load_plant,
+                                      make_plant as make_plant)
+    from cmr_kb.measure.plant_record import PlantRecord as PlantRecord
+    from cmr_kb.measure.simulate import (FORCE_MODELS as FORCE_MODELS, TimeData as TimeData,
+                                         simulate_plant as simulate_plant)
 
 __all__ = sorted([*_EXPORTS, "EXCITATIONS", "add_noise", "excitation"])
 
