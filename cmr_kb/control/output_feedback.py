@@ -37,6 +37,7 @@ from cmr_kb.errors import DesignError, NotStabilizableError
 
 __all__ = [
     "OutputFeedbackResult",
+    "balance_problem",
     "output_feedback",
     "output_feedback_cost",
     "check_design_assumptions",
@@ -152,7 +153,8 @@ class _Point:
         return float(np.linalg.norm(self.G_bar - self.G) / (1 + np.linalg.norm(self.G)))
 
 
-def _evaluate(A, B, C, Q, R, X0, G, Rinv=None) -> _Point:
+def _evaluate(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray, G: np.ndarray,
+              Rinv: np.ndarray | None = None) -> _Point:
     Ac = A - B @ G @ C
     if not np.all(np.isfinite(Ac)):
         return _Point(G, float("inf"), np.zeros_like(G), None)
@@ -326,7 +328,7 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
         When no gain found reaches a negative spectral abscissa.
     """
     m, p = B.shape[1], C.shape[0]
-    target = -(margin if margin is not None else 1e-6 * max(1.0, np.linalg.norm(A, 2)))
+    target = -(margin if margin is not None else 1e-6 * max(1.0, float(np.linalg.norm(A, 2))))
 
     def objective(g: np.ndarray) -> float:
         return spectral_abscissa(A - B @ g.reshape(m, p) @ C)
@@ -339,7 +341,7 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
     if lqr is not None:
         candidates.append(lqr)
     CB = C @ B
-    scale = np.linalg.norm(A, 2) / max(np.linalg.norm(CB, 2), 1e-300)
+    scale = np.linalg.norm(A, 2) / max(float(np.linalg.norm(CB, 2)), 1e-300)
     candidates += [g * scale * CB.T for g in np.logspace(-4, 1, 11)]
     values = [objective(c.ravel()) for c in candidates]
     best_i = int(np.argmin(values))
@@ -357,6 +359,25 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
             return res.x.reshape(m, p)
     raise NotStabilizableError(
         f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0] + 0.0:.4g} 1/s")
+
+
+def balance_problem(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray,
+                    X0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The design problem in balanced states z = T z_b, as :func:`output_feedback` solves it.
+
+    A diagonal similarity T changes neither G (y = C T z_b) nor J = tr(P X0) of
+    Eq. (16), but a structure's modal states differ in scale by omega (eta
+    against eta_dot), which costs the Lyapunov solves several digits.  T is
+    scipy's balancing of A in exact powers of two, so the scaling rounds nothing.
+
+    Returns
+    -------
+    A_b, B_b, C_b, Q_b, X0_b : ndarray
+        T^-1 A T, T^-1 B, C T, T Q T and T^-1 X0 T^-1.
+    """
+    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return (A * (1 / t)[:, None] * t[None, :], B / t[:, None], C * t[None, :],
+            Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :])
 
 
 def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
@@ -400,17 +421,11 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     X0 = np.eye(n) if X0 is None else np.atleast_2d(np.asarray(X0, dtype=float))
     _check_shapes_and_values(A, B, C, Q, R, X0)
-    # A diagonal similarity z = T z_b changes neither G (y = C T z_b) nor
-    # J = tr(P X0), but a structure's modal states differ in scale by omega
-    # (eta against eta_dot), which costs the Lyapunov solves several digits.
-    # Balance with exact powers of two.
-    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    A_b = A * (1 / t)[:, None] * t[None, :]
+    balanced = balance_problem(A, B, C, Q, X0)
     # The eigenvalues once, for the detectability check and the start.
-    eigenvalues = np.linalg.eigvals(A_b)
+    eigenvalues = np.linalg.eigvals(balanced[0])
     check_design_assumptions(A, B, C, Q, R, X0, eigenvalues)
-    A, B, C = A_b, B / t[:, None], C * t[None, :]
-    Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
+    A, B, C, Q, X0 = balanced
     if G0 is not None:
         G = np.atleast_2d(np.asarray(G0, dtype=float))
         if G.shape != (m, p):
@@ -475,7 +490,8 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
 _SLOW_WINDOW = 20
 
 
-def _gradient_hessian(A, B, C, Q, R, X0, here: _Point, Rinv) -> np.ndarray | None:
+def _gradient_hessian(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray,
+                      here: _Point, Rinv: np.ndarray | None) -> np.ndarray | None:
     """d2J/dG2 by central differences of the analytic gradient (2 m p evaluations); None if a
     probe leaves the stable set.  The step eps^(1/3) balances truncation and round-off."""
     g = here.G.ravel()
@@ -493,7 +509,9 @@ def _gradient_hessian(A, B, C, Q, R, X0, here: _Point, Rinv) -> np.ndarray | Non
     return (H + H.T) / 2
 
 
-def _newton_polish(A, B, C, Q, R, X0, here: _Point, Rinv, tol: float, max_steps: int = 20):
+def _newton_polish(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray,
+                   here: _Point, Rinv: np.ndarray | None, tol: float,
+                   max_steps: int = 20) -> tuple[_Point, int, float | None, bool]:
     """Newton's method on dJ/dG = 0 from the Moerder-Calise end point.
 
     Near the optimum J is flat to round-off, so J cannot rank the last steps;

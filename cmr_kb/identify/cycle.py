@@ -80,6 +80,7 @@ class CycleRecord:
                 "competing": dict(self.competing), "change": self.change if math.isfinite(self.change) else None}
 
 
+# Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
 @dataclass(frozen=True)
 class CycleResult:
     """The outcome of the identification cycle.
@@ -212,7 +213,7 @@ def identify_cycle(kb: KnowledgeBase, packet: ModalPacket, *, search: str = "bes
         if settled:
             converged = True
             break
-    assert fit is not None
+    assert fit is not None and previous_model is not None  # the loop runs at least once
     return CycleResult(previous_model, dict(fit.parameters), fit.J, fit.J <= kb.header.epsilon, records, fit,
                        converged, kb.header.epsilon, time.process_time() - started, sensitivity)
 

@@ -60,7 +60,7 @@ def _pct(values: list[float], q: float) -> float | None:
     return float(np.percentile(np.abs(values), q)) if values else None
 
 
-def _identification(ok: list[dict]) -> dict[str, Any]:
+def _identification(ok: list[dict[str, Any]]) -> dict[str, Any]:
     n = len(ok)
     k = sum(1 for r in ok if r["correct"])
     low, high = wilson_interval(k, n) if n else (None, None)
@@ -74,7 +74,7 @@ def _identification(ok: list[dict]) -> dict[str, Any]:
             "evaluations": float(np.mean([r["evaluations"] for r in ok])) if n else None}
 
 
-def _false_alarm(ok: list[dict]) -> dict[str, Any]:
+def _false_alarm(ok: list[dict[str, Any]]) -> dict[str, Any]:
     hours = sum(r["hours"] for r in ok)
     alarms = sum(r["alarms"] for r in ok)
     swaps = sum(r["swaps"] for r in ok)
@@ -86,7 +86,7 @@ def _false_alarm(ok: list[dict]) -> dict[str, Any]:
             "beyond_tolerance": sum(r["beyond_tolerance"] for r in ok) / packets if packets else None}
 
 
-def _parameters(ok: list[dict]) -> dict[str, Any]:
+def _parameters(ok: list[dict[str, Any]]) -> dict[str, Any]:
     right = [r for r in ok if r["correct"]]
     n = len(ok)
     k = len(right)
@@ -99,7 +99,7 @@ def _parameters(ok: list[dict]) -> dict[str, Any]:
     return out
 
 
-def _loop(ok: list[dict], method: str) -> dict[str, Any]:
+def _loop(ok: list[dict[str, Any]], method: str) -> dict[str, Any]:
     rows = [r[method] for r in ok if method in r]
     out: dict[str, Any] = {}
     for name in ("first_mode_damping", "gain_error_pct", "param_error_pct"):
@@ -124,7 +124,7 @@ def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
     def point(coordinates: dict[str, Any]) -> str:
         return _point({a: coordinates[a] for a in axes})
 
-    groups: dict[str, list[dict]] = {}
+    groups: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         groups.setdefault(point(r["coordinates"]), []).append(r)
     rows = []
@@ -238,11 +238,11 @@ def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str,
 
 def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path,
              records: Sequence[dict[str, Any]]) -> list[str]:
-    from cmr_kb.plotting import pyplot, save_png
+    from cmr_kb.plotting import pyplot, save_report_png
 
     plt = pyplot(CmrKbError)
     study = loaded.spec.study
-    written = []
+    written: list[str] = []
     if study in ("identification", "parameters"):
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for frame, series in _series(rows, "frames").items():
@@ -250,9 +250,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_xlabel("noise [%]")
         ax.set_ylabel("true form identified [%] (95% Wilson interval)")
         ax.legend(fontsize=7, ncol=3)
-        fig.tight_layout()
-        save_png(fig, directory / "accuracy.png")
-        written.append("accuracy.png")
+        save_report_png(fig, directory, "accuracy.png", written)
     if study == "false-alarm":
         fig, ax = plt.subplots(figsize=(8, 4.5))
         for tolerance, series in _series(rows, "tolerance").items():
@@ -260,9 +258,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_xlabel("noise [%]")
         ax.set_ylabel("false alarms per hour (95% Poisson interval)")
         ax.legend()
-        fig.tight_layout()
-        save_png(fig, directory / "false_alarms.png")
-        written.append("false_alarms.png")
+        save_report_png(fig, directory, "false_alarms.png", written)
     if study == "parameters":
         names = ("EI_error_pct", "rhoA_error_pct", "wave_speed_error_pct")
         fig, axes = plt.subplots(1, 3, figsize=(11, 3.8))
@@ -275,9 +271,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
             ax.set_xticks(range(1, len(noises) + 1), [f"{100 * n:g}" for n in noises])
             ax.set_xlabel("noise [%]")
             ax.set_ylabel(f"{name.replace('_error_pct', '')} error [%]")
-        fig.tight_layout()
-        save_png(fig, directory / "parameter_errors.png")
-        written.append("parameter_errors.png")
+        save_report_png(fig, directory, "parameter_errors.png", written)
     if study == "loop":
         fig, ax = plt.subplots(figsize=(8, 4))
         for method, series in _series(rows, "method").items():
@@ -288,9 +282,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_xlabel("packet noise [%]")
         ax.set_ylabel("first-mode damping after the changes (mean, std)")
         ax.legend()
-        fig.tight_layout()
-        save_png(fig, directory / "loop_damping.png")
-        written.append("loop_damping.png")
+        save_report_png(fig, directory, "loop_damping.png", written)
     return written
 
 

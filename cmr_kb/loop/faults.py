@@ -166,7 +166,7 @@ def crack_zones(length: float, x: float, width: float, elements: int) -> tuple[i
     return zones, j, (j * length / zones, (j + 1) * length / zones)
 
 
-def _crack_overrides(base: dict, crack: Crack, length: float, elements: int) -> dict:
+def _crack_overrides(base: dict[str, Any], crack: Crack, length: float, elements: int) -> dict[str, Any]:
     zones, j, _ = crack_zones(length, crack.x, crack.width, elements)
     factors = [1.0] * zones
     factors[j] = crack.ei_factor
@@ -175,13 +175,14 @@ def _crack_overrides(base: dict, crack: Crack, length: float, elements: int) -> 
     return out
 
 
+# Field declarations alike in shape to accuracy.AccuracyTrial's: a different record.
 @dataclass(frozen=True)
 class PlantChange:
     """The actual plant from ``t`` on: a frame and slot overrides, and what brought it (``cause``)."""
 
     t: float
     frame: str
-    overrides: dict
+    overrides: dict[str, Any]
     cause: str
 
 
@@ -221,7 +222,8 @@ def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[Pl
 
 
 def check_faults(scenario: Any, *, length: float, packet_sensors: Sequence[float], outputs: int, plant_elements: int,
-                 fail: Callable[[str, tuple], Exception], check_form: Callable[[int, str, dict], None]) -> None:
+                 fail: Callable[[str, tuple[Any, ...]], Exception],
+                 check_form: Callable[[int, str, dict[str, Any]], None]) -> None:
     """Refuse impossible faults: times outside the run, unknown sensors, a gain through zero, ...
 
     ``fail(message, key_path)`` makes the located error; ``check_form(i, frame, overrides)``
@@ -284,7 +286,7 @@ class FaultPlan:
     """The scenario's faults, ready to run: packet corruption (shared by every method), a private
     copy of the knowledge file when it is to be edited, and a fresh injector per method run."""
 
-    faults: list
+    faults: list[Any]  # the scenario's Fault models
     knowledge_source: Path | None
     workdir: Path | None = None
 
@@ -411,12 +413,16 @@ class FaultInjector:
             detail = {k: v for k, v in f.model_dump().items() if k not in ("t", "t_end", "kind") and v is not None}
             self.log.write("fault", t=t, kind=f.kind, phase="start", source="injector", **detail)
         if f.t_end is not None and i in self._started and i not in self._ended and t >= f.t_end - 1e-12:
-            self._ended.add(i)
-            extra = {}
-            if i in self._saturated:
-                n, total, peak = self._saturated.pop(i)
-                extra = {"saturated_samples": int(n), "samples": int(total), "peak_commanded": peak}
-            self.log.write("fault", t=t, kind=f.kind, phase="end", source="injector", **extra)
+            self._end(i, f, t)
+
+    def _end(self, i: int, f: Any, t: float) -> None:
+        """Log the end of fault ``i`` at ``t`` [s], with its saturation summary when it clipped."""
+        self._ended.add(i)
+        extra = {}
+        if i in self._saturated:
+            n, total, peak = self._saturated.pop(i)
+            extra = {"saturated_samples": int(n), "samples": int(total), "peak_commanded": peak}
+        self.log.write("fault", t=t, kind=f.kind, phase="end", source="injector", **extra)
 
     def step(self, k: int, t: float) -> None:
         """Time events: log starts and ends, edit the knowledge file."""
@@ -486,9 +492,4 @@ class FaultInjector:
         """Close the faults still active at the end of the run (their summaries go to the log)."""
         for i, f in enumerate(self.plan.faults):
             if i in self._started and i not in self._ended and f.kind not in _PERMANENT:
-                self._ended.add(i)
-                extra = {}
-                if i in self._saturated:
-                    n, total, peak = self._saturated.pop(i)
-                    extra = {"saturated_samples": int(n), "samples": int(total), "peak_commanded": peak}
-                self.log.write("fault", t=t, kind=f.kind, phase="end", source="injector", **extra)
+                self._end(i, f, t)

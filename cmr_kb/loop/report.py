@@ -170,7 +170,7 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
 
 
 def _figures(st: Study, directory: Path) -> list[str]:
-    from cmr_kb.plotting import pyplot, save_png
+    from cmr_kb.plotting import pyplot, save_report_png
 
     plt = pyplot(CmrKbError)
     run = st.run
@@ -179,7 +179,7 @@ def _figures(st: Study, directory: Path) -> list[str]:
     labels = [f"{i}: {c.frame}" for i, c in enumerate(s.configuration)]
     x = np.arange(len(labels))
     width = 0.8 / max(1, len(methods))
-    written = []
+    written: list[str] = []
     for name, attr, ylabel in (("parameter_errors.png", "param_error_pct", "mean parameter error [%]"),
                                ("gain_errors.png", "gain_error_pct", "mean gain error [% of ideal], Eq. (62)")):
         fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -188,25 +188,21 @@ def _figures(st: Study, directory: Path) -> list[str]:
         ax.set_xticks(x + width * (len(methods) - 1) / 2, labels)
         ax.set_ylabel(ylabel)
         ax.legend()
-        fig.tight_layout()
-        save_png(fig, directory / name)
-        written.append(name)
+        save_report_png(fig, directory, name, written)
     fig, ax = plt.subplots(figsize=(8, 3))
     for m in methods:
         t, h = run.runs[m].h
         ok = np.isfinite(h) & (h > 0)
         ax.semilogy(t[ok], h[ok], ".-", ms=3, lw=0.6, label=m)
-    for t in s.switch_times:
-        ax.axvline(t, color="k", ls="--", lw=0.8)
+    for t_switch in s.switch_times:
+        ax.axvline(t_switch, color="k", ls="--", lw=0.8)
     tolerance = run.loaded.kb.monitoring.tolerance
     ax.axhline(tolerance, color="tab:gray", lw=0.8, label=f"tolerance {tolerance:g}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("h, Eq. (56)")
     ax.set_title("monitoring criterion h: J of each packet against the model in use")
     ax.legend()
-    fig.tight_layout()
-    save_png(fig, directory / "monitoring_h.png")
-    written.append("monitoring_h.png")
+    save_report_png(fig, directory, "monitoring_h.png", written)
     shown = [UNCONTROLLED] + methods
     for name, row, ylabel in (("tip_velocity.png", None, "tip velocity [m/s]"),
                               ("control_input.png", -1, "control input (outer actuator)")):
@@ -215,16 +211,14 @@ def _figures(st: Study, directory: Path) -> list[str]:
             r = run.runs[m]
             y = r.velocity if row is None else r.inputs[row]
             ax.plot(r.t, y, lw=0.6)
-            for t in s.switch_times:
-                ax.axvline(t, color="k", ls="--", lw=0.8)
+            for t_switch in s.switch_times:
+                ax.axvline(t_switch, color="k", ls="--", lw=0.8)
             for e in r.epochs[1:]:
                 ax.axvline(e.t, color="tab:red", ls=":", lw=1.0)
             ax.set_ylabel(m)
         axes[0, 0].set_title(f"{ylabel}: switches dashed, swaps dotted")
         axes[-1, 0].set_xlabel("time [s]")
-        fig.tight_layout()
-        save_png(fig, directory / name)
-        written.append(name)
+        save_report_png(fig, directory, name, written)
     return written
 
 

@@ -150,7 +150,7 @@ class Monitor:
         self._logged = 0
 
     # -- facts -----------------------------------------------------------------------------
-    def _fact(self, cls):
+    def _fact(self, cls: type) -> Any:
         return next((f for f in self.engine.facts.values() if isinstance(f, cls)), None)
 
     @property
@@ -159,7 +159,7 @@ class Monitor:
         design is ready, else the one in use."""
         return self.pending or self.controller
 
-    def _requests(self) -> list:
+    def _requests(self) -> list[Any]:
         return [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] != "probe"]
 
     # -- the stream ------------------------------------------------------------------------
