@@ -1,5 +1,10 @@
 """Identification: the heuristic J of Eq. (56) and the searches of the discrimination net."""
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.heuristic import (
     Evaluation,
@@ -16,18 +21,56 @@ from cmr_kb.identify.heuristic import (
 )
 from cmr_kb.identify.identified import IdentifiedModel, load_identified
 from cmr_kb.identify.model_identification import identify_model
-from cmr_kb.identify.lint import Finding, LevelSeparation, LintReport, lint_knowledge
-from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_net_ordering, check_ordering
-from cmr_kb.identify.synthetic import SyntheticSpace, regular_space
 from cmr_kb.identify.search import SEARCHES, QueueEntry, SearchResult, TraceStep, astar, best_first, exhaustive
-# Parameter identification, the cycle of Corollary 3, EST, MCKID (issue 8).
-from cmr_kb.identify.cycle import CycleRecord, CycleResult, estimate_est, identify_cycle, shared_parameters
-from cmr_kb.identify.drift import FrequencyResidual, frequency_residual
-from cmr_kb.identify.mckid import ReducedModel, reduced_model, write_reduced_model
-from cmr_kb.identify.parameters import Identifiability, ParameterFit, identify_parameters, parameter_errors
-from cmr_kb.identify.plant_errors import plant_parameter_errors, true_parameter_values
-from cmr_kb.identify.robustness import ParameterBound, parameter_error_bounds
-from cmr_kb.identify.sensitivity import ModalSensitivity, modal_sensitivities
+
+# The rest loads on first use (PEP 562): `cmr-kb identify PACKET` needs the searches above only,
+# and importing parameter identification with them pulled scipy.optimize (through
+# `parameters`, `cycle`, `plant_errors`) into every start-up.
+_EXPORTS = {
+    "Finding": "cmr_kb.identify.lint",
+    "LevelSeparation": "cmr_kb.identify.lint",
+    "LintReport": "cmr_kb.identify.lint",
+    "lint_knowledge": "cmr_kb.identify.lint",
+    "OrderingReport": "cmr_kb.identify.ordering",
+    "OrderingRow": "cmr_kb.identify.ordering",
+    "check_net_ordering": "cmr_kb.identify.ordering",
+    "check_ordering": "cmr_kb.identify.ordering",
+    "SyntheticSpace": "cmr_kb.identify.synthetic",
+    "regular_space": "cmr_kb.identify.synthetic",
+    "CycleRecord": "cmr_kb.identify.cycle",
+    "CycleResult": "cmr_kb.identify.cycle",
+    "estimate_est": "cmr_kb.identify.cycle",
+    "identify_cycle": "cmr_kb.identify.cycle",
+    "shared_parameters": "cmr_kb.identify.cycle",
+    "FrequencyResidual": "cmr_kb.identify.drift",
+    "frequency_residual": "cmr_kb.identify.drift",
+    "ReducedModel": "cmr_kb.identify.mckid",
+    "reduced_model": "cmr_kb.identify.mckid",
+    "write_reduced_model": "cmr_kb.identify.mckid",
+    "Identifiability": "cmr_kb.identify.parameters",
+    "ParameterFit": "cmr_kb.identify.parameters",
+    "identify_parameters": "cmr_kb.identify.parameters",
+    "parameter_errors": "cmr_kb.identify.parameters",
+    "plant_parameter_errors": "cmr_kb.identify.plant_errors",
+    "true_parameter_values": "cmr_kb.identify.plant_errors",
+    "ParameterBound": "cmr_kb.identify.robustness",
+    "parameter_error_bounds": "cmr_kb.identify.robustness",
+    "ModalSensitivity": "cmr_kb.identify.sensitivity",
+    "modal_sensitivities": "cmr_kb.identify.sensitivity",
+}
+
+if TYPE_CHECKING:
+    from cmr_kb.identify.lint import Finding, LevelSeparation, LintReport, lint_knowledge
+    from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_net_ordering, check_ordering
+    from cmr_kb.identify.synthetic import SyntheticSpace, regular_space
+    from cmr_kb.identify.cycle import CycleRecord, CycleResult, estimate_est, identify_cycle, shared_parameters
+    from cmr_kb.identify.drift import FrequencyResidual, frequency_residual
+    from cmr_kb.identify.mckid import ReducedModel, reduced_model, write_reduced_model
+    from cmr_kb.identify.parameters import Identifiability, ParameterFit, identify_parameters, parameter_errors
+    from cmr_kb.identify.plant_errors import plant_parameter_errors, true_parameter_values
+    from cmr_kb.identify.robustness import ParameterBound, parameter_error_bounds
+    from cmr_kb.identify.sensitivity import ModalSensitivity, modal_sensitivities
+
 
 __all__ = [
     "SEARCHES",
@@ -83,3 +126,17 @@ __all__ = [
     "plant_parameter_errors",
     "true_parameter_values",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

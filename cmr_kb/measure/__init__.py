@@ -36,7 +36,7 @@ _EXPORTS = {
     "lscf_poles": "cmr_kb.measure.lscf",
     "make_plant": "cmr_kb.measure.plant",
     "modal_analysis": "cmr_kb.measure.pipeline",
-    "mode_count_warning": "cmr_kb.measure.pipeline",
+    "mode_count_warning": "cmr_kb.measure.mode_count",
     "packet_from_mapping": "cmr_kb.measure.packet",
     "read_measurement": "cmr_kb.measure.files",
     "remove_window_decay": "cmr_kb.measure.frf",
@@ -56,8 +56,9 @@ if TYPE_CHECKING:
                                     remove_window_decay, resolution_warning, window_warning)
     from cmr_kb.measure.packet import ModalPacket, load_packet, packet_from_mapping, write_packet
     from cmr_kb.measure.lscf import StabilizationDiagram, extract_modes_lscf, lscf_poles
-    from cmr_kb.measure.pipeline import (METHODS, SAMPLES_PER_CYCLE, modal_analysis, mode_count_warning,
-                                         sample_rate_warning, simulate_test)
+    from cmr_kb.measure.mode_count import mode_count_warning
+    from cmr_kb.measure.pipeline import (METHODS, SAMPLES_PER_CYCLE, modal_analysis, sample_rate_warning,
+                                         simulate_test)
     from cmr_kb.measure.plant import SENSOR_KINDS, Plant, load_plant, make_plant
     from cmr_kb.measure.plant_record import PlantRecord
     from cmr_kb.measure.simulate import FORCE_MODELS, TimeData, simulate_plant

@@ -11,6 +11,7 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.measure.excitation import add_noise, excitation
 from cmr_kb.measure.extraction import ModalExtraction, extract_modes
 from cmr_kb.measure.frf import FRFData, estimate_frf, fast_segment_length
+from cmr_kb.measure.mode_count import mode_count_warning  # re-exported: defined apart, so identify loads no scipy.signal
 from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 from cmr_kb.structures.threads import with_single_blas_thread
@@ -46,18 +47,6 @@ def sample_rate_warning(fs: float, frequencies_hz: np.ndarray) -> str | None:
     return (f"fs = {fs:g} Hz is too low for the {frequencies_hz.size} modes J compares (up to {top:.4g} Hz): "
             f"{below} of them lie below fs / {SAMPLES_PER_CYCLE:g} = {fs / SAMPLES_PER_CYCLE:.4g} Hz; "
             f"use fs >= {SAMPLES_PER_CYCLE * top:.4g} Hz")
-
-
-def mode_count_warning(found: int, needed: int, top_hz: float | None = None) -> str | None:
-    """A warning when a packet holds fewer modes (``found``) than J compares (``needed``).
-
-    ``top_hz``: the highest frequency measured [Hz], when known (the band the modes were sought in).
-    """
-    if found >= needed:
-        return None
-    band = f" up to {top_hz:.4g} Hz, the highest frequency measured" if top_hz is not None else ""
-    return (f"{found} mode(s){band}, fewer than the {needed} J compares (the knowledge file's modes): "
-            f"the sample rate or the band is too low, and J on {found} mode(s) can match the wrong model")
 
 
 def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str, Any] | None = None,
