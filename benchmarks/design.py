@@ -40,6 +40,12 @@ the implementation before issue 12), and "evaluation" times one evaluation
 each way.  "well_tuned_bfgs_own_stop" is the same BFGS stopped by its own
 gradient test, the loosest gtol whose result is within the accuracy (what a
 user without the reference gain gets).
+
+Each sweep point reports ``goal``, ``measured`` (the CPU-time ratio BFGS /
+Moerder-Calise), ``met`` and, when missed, a ``reason`` computed from the counts:
+the ratio factors exactly into (BFGS evaluations / Moerder-Calise evaluations) x
+(BFGS time per evaluation / Moerder-Calise time per evaluation).  ``goals`` at the
+top collects every goal of issue 12 this script checks.
 """
 
 from __future__ import annotations
@@ -248,7 +254,34 @@ def sweep_point(modes: int, accuracy: float, repeats: int) -> dict:
         "speedup_vs_bfgs_scipy_solvers": scipy_bfgs["cpu_s"] / mc["cpu_s"] if mc and scipy_bfgs else None,
         "speedup_vs_bfgs_own_stop": own_stop["cpu_s"] / mc["cpu_s"] if mc and own_stop else None,
         "evaluation": {"schur_s": new_s / calls, "scipy_solvers_s": old_s / calls, "speedup": old_s / new_s},
+        **speedup_goal(mc, bfgs, "the well-tuned BFGS"),
     }
+
+
+#: Issue 12: Moerder-Calise at least this many times faster than BFGS (plain, and well-tuned per state count).
+GOAL_SPEEDUP = 3.0
+
+
+def speedup_goal(mc: dict | None, bfgs: dict | None, against: str) -> dict:
+    """``goal``, ``measured``, ``met`` and, when missed, the ``reason`` from the evaluation counts."""
+    out: dict = {"goal": f"Moerder-Calise >= {GOAL_SPEEDUP:g}x faster than {against} (CPU time)"}
+    if not (mc and bfgs):
+        missing = "Moerder-Calise" if not mc else against
+        return {**out, "measured": None, "met": False,
+                "reason": f"{missing} did not reach the accuracy, so there is no ratio"}
+    ratio = bfgs["cpu_s"] / mc["cpu_s"]
+    out.update({"measured": ratio, "met": ratio >= GOAL_SPEEDUP})
+    if not out["met"]:
+        count_ratio = bfgs["evaluations"] / mc["evaluations"]
+        per_mc, per_bfgs = mc["cpu_s"] / mc["evaluations"], bfgs["cpu_s"] / bfgs["evaluations"]
+        out["reason"] = (
+            f"{against} needs {bfgs['evaluations']} evaluations and Moerder-Calise {mc['evaluations']} "
+            f"(ratio {count_ratio:.2f}); per evaluation {against} takes {per_bfgs * 1e3:.3g} ms and "
+            f"Moerder-Calise {per_mc * 1e3:.3g} ms (ratio {per_bfgs / per_mc:.2f}); the speed-up "
+            f"{ratio:.2f} = {count_ratio:.2f} x {per_bfgs / per_mc:.2f}, and reaching {GOAL_SPEEDUP:g}x at this "
+            f"evaluation count ratio would need {against} to cost {GOAL_SPEEDUP / count_ratio:.2f}x "
+            "Moerder-Calise's time per evaluation")
+    return out
 
 
 def main(argv=None) -> int:
@@ -286,8 +319,9 @@ def main(argv=None) -> int:
     for tol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
         seconds, result = cpu_median(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), args.repeats)
         if error(result.G) <= target:
-            mc = {"seconds": seconds, "iterations": result.iterations, "tolerance": tol,
-                  "gain_error": error(result.G), "J": result.J}
+            evaluations = count_evaluations(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol))
+            mc = {"seconds": seconds, "iterations": result.iterations, "evaluations": evaluations,
+                  "tolerance": tol, "gain_error": error(result.G), "J": result.J}
             break
     bfgs = None
     for gtol in gtols:
@@ -296,7 +330,15 @@ def main(argv=None) -> int:
             bfgs = {"seconds": seconds, "iterations": int(res.nit), "evaluations": int(res.nfev), "gtol": gtol,
                     "gain_error": error(res.x.reshape(m, p)), "J": float(res.fun), "message": res.message}
             break
+    sweep = [sweep_point(k, args.accuracy, args.repeats) for k in args.sweep_modes]
+    plain = speedup_goal({"cpu_s": mc["seconds"], "evaluations": mc["evaluations"]} if mc else None,
+                         {"cpu_s": bfgs["seconds"], "evaluations": bfgs["evaluations"]} if bfgs else None,
+                         "plain BFGS")
     out = {
+        "goals": {"plain_bfgs": {"states": A.shape[0], **plain},
+                  **{f"well_tuned_bfgs_{point['states']}_states":
+                     {key: point[key] for key in ("goal", "measured", "met", "reason") if key in point}
+                     for point in sweep}},
         "states": A.shape[0], "inputs": m, "outputs": p, "requested_accuracy": args.accuracy,
         "bfgs_best_accuracy": reachable, "compared_at_accuracy": target,
         "reference": {"J": ref.J, "iterations": ref.iterations, "residual": ref.residual},
@@ -304,7 +346,7 @@ def main(argv=None) -> int:
         "speedup": (bfgs["seconds"] / mc["seconds"]) if mc and bfgs else None,
         "goal_speedup": 3.0,
         "blas_threads": os.environ.get("OMP_NUM_THREADS"),
-        "states_sweep": [sweep_point(k, args.accuracy, args.repeats) for k in args.sweep_modes],
+        "states_sweep": sweep,
         "goal_sweep_speedup": 3.0,
         "impulse_response": impulse_benchmark(args.repeats, args.impulse_window),
         "default_r": default_r_benchmark(args.repeats),

@@ -10,9 +10,15 @@ packets of a changed plant (the scenario's second form), identifies the new form
 designs its gain (no impulse simulation) and swaps; the median of --repeats fresh
 monitors (``cycle_wall_s``: the least wall time of the same calls).  Its parts are
 timed alone on that packet: ``identify_s`` (best-first model identification, as the
-monitor runs it) and ``design_s`` (``design_controller`` without simulation), of which
-``design_plant_evaluation_s`` is the closing of the gain around the "actual" plant,
-the family meshed 4x finer with all its modes (FE solve and closed-loop eigenvalues).
+monitor runs it) and ``design_s`` (``design_controller`` without simulation).
+
+``verify_actual_s``: the closing of the gain around the "actual" plant, the family
+meshed 4x finer with all its modes (FE solve, the 320-state closed loop's eigenvalues
+and the open loop's), which ``DesignReport`` computes on first use.  The actual plant
+is a simulation's truth that a real controller never sees, so it is not part of
+packet -> identify -> design: the monitor's design step no longer asks for it (it did,
+for a log field, 35-47 ms of every cycle), and the loop verifies each gain on the
+plant it enters instead (``actual_stable`` of its ``gain_active`` events).
 
 ``cycle_signals_s``: from a window of sensor data to a gain: H1 FRFs and modal
 extraction (``modal_analysis``, the default test of ``simulate_test``: 4.5
@@ -22,7 +28,8 @@ accelerometers, 10% sensor noise), the packet, model identification and the desi
 
 ``first_mode_period_s``: T1 = 2 pi / omega_1 of the shipped cantilever (ClFree of the
 shipped knowledge file), with the ratios ``cycle_over_T1`` (goal <= 0.1) and
-``cycle_signals_over_T1`` (goal <= 0.5).
+``cycle_signals_over_T1`` (goal <= 0.5); ``goals`` gives each with ``goal``, ``measured``,
+``met`` and, when not met, a ``reason`` made from the measured parts.
 
 The library runs a design and a modal analysis with one BLAS thread (``cmr_kb.structures.threads``) unless
 OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or MKL_NUM_THREADS is set: run with
@@ -32,6 +39,7 @@ OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or MKL_NUM_THREADS is set: run with
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -40,8 +48,7 @@ import time
 
 import numpy as np
 
-from cmr_kb.control import design_controller, loop_modes, modal_state_space
-from cmr_kb.structures.threads import single_blas_thread
+from cmr_kb.control import design_controller
 from cmr_kb.identify import identify_model
 from cmr_kb.kb import DiscriminationNet
 from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study
@@ -94,17 +101,27 @@ def cycle_parts(loaded, packet: ModalPacket, repeats: int) -> dict:
     identify_s, result = cpu_median(lambda: identify_model(kb, packet, "best-first", net=net), repeats)
     design_s, report = cpu_median(lambda: design_controller(kb, result.model, simulate=False, **options), repeats)
 
-    def plant_evaluation():
-        spec = report.plant.solution.spec
-        plant = modal_state_space(solve_modes(spec, 2 * (spec.elements + 1)), list(report.design.actuators),
-                                  list(report.design.sensors))
-        return loop_modes(plant.A - plant.B @ report.G @ plant.C), loop_modes(plant.A)
+    def verify_actual():
+        fresh = dataclasses.replace(report)  # a copy without the report's cached actual-plant figures
+        return fresh.plant_loop.stable, fresh.plant_open_loop
 
-    with single_blas_thread():  # as inside design_controller
-        plant_s, _ = cpu_median(plant_evaluation, repeats)
+    verify_s, (stable, _) = cpu_median(verify_actual, repeats)
     return {"identified": result.model, "identify_s": identify_s, "design_s": design_s,
-            "design_plant_evaluation_s": plant_s, "plant_states": int(report.plant.A.shape[0]),
+            "verify_actual_s": verify_s, "actual_stable": stable, "plant_states": int(report.plant.A.shape[0]),
             "design_states": int(report.design.A.shape[0])}
+
+
+def _goal(name: str, measured: float, goal: float, parts: dict[str, float], T1: float) -> dict:
+    """A goal of issue 12 as ``goal``, ``measured``, ``met`` and, when missed, the ``reason`` in numbers."""
+    out = {"goal": f"{name} <= {goal:g}", "measured": round(measured, 4), "met": measured <= goal}
+    if not out["met"]:
+        total = sum(parts.values())
+        largest = max(parts, key=parts.__getitem__)
+        out["reason"] = (f"{name} = {measured:.3g} (T1 = {T1 * 1e3:.0f} ms); the parts: "
+                         + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in parts.items())
+                         + f"; the largest, {largest}, is {parts[largest] / total:.0%} of them, "
+                         f"and alone {parts[largest] / T1:.3g} T1")
+    return out
 
 
 def signals_cycle(loaded, repeats: int) -> dict:
@@ -162,16 +179,25 @@ def main(argv=None) -> int:
     T1 = first_mode_period(loaded.kb)
     cycle_s = statistics.median(c[0] for c in cycles)
     signals = signals_cycle(loaded, args.repeats)
+    parts = cycle_parts(loaded, cycles[0][2], args.repeats)
     out.update({
         "cycle_s": round(cycle_s, 4),
+        "verify_actual_s": round(parts["verify_actual_s"], 4),
         "cycle_wall_s": round(min(c[1] for c in cycles), 4),
         "cycle_wall_s_max": round(max(c[1] for c in cycles), 4),
-        "cycle_parts": cycle_parts(loaded, cycles[0][2], args.repeats),
+        "cycle_parts": parts,
         "cycle_signals_s": round(signals["cycle_signals_s"], 4),
         "cycle_signals_parts": signals,
         "first_mode_period_s": round(T1, 4),
         "cycle_over_T1": round(cycle_s / T1, 3), "goal_cycle_over_T1": 0.1,
         "cycle_signals_over_T1": round(signals["cycle_signals_s"] / T1, 3), "goal_cycle_signals_over_T1": 0.5,
+        "goals": {
+            "cycle": _goal("cycle_s / first_mode_period_s", cycle_s / T1, 0.1,
+                           {"identify_s": parts["identify_s"], "design_s": parts["design_s"],
+                            "monitor_rest_s": max(cycle_s - parts["identify_s"] - parts["design_s"], 0.0)}, T1),
+            "cycle_signals": _goal("cycle_signals_s / first_mode_period_s", signals["cycle_signals_s"] / T1, 0.5,
+                                   {k: signals[k] for k in ("frf_modal_s", "identify_s", "design_s")}, T1),
+        },
         "blas_threads_env": {k: v for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
                              if (v := os.environ.get(k))},
     })

@@ -10,6 +10,7 @@ all of its modes, where spillover into the residual modes and model error show.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Mapping
 
 import numpy as np
@@ -26,7 +27,7 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
 from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
-from cmr_kb.structures.threads import with_single_blas_thread
+from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 
 __all__ = ["DesignReport", "design_controller", "design_model", "SETTLING_LEVEL", "IMPULSE_BAND",
            "BARELY_DAMPED", "MAX_WINDOW_S", "R_RANGE"]
@@ -62,12 +63,19 @@ class DesignReport:
         Gain, J, iterations.
     design : ModalStateSpace
         The design model.
+    plant_spec : BeamSpec
+        The actual plant's beam (finer mesh).
     plant : ModalStateSpace
-        The actual plant (finer mesh, all modes).
+        The actual plant (``plant_spec`` with all its modes), built on first use.
     open_loop, design_loop, plant_loop : LoopModes
-        Eigenvalues of the uncontrolled design model and of both closed loops.
-    plant_open_loop : LoopModes or None
-        Eigenvalues of the uncontrolled actual plant (the "uncontrolled" column).
+        Eigenvalues of the uncontrolled design model and of both closed loops
+        (``plant_loop`` computed on first use).
+    plant_open_loop : LoopModes
+        Eigenvalues of the uncontrolled actual plant (the "uncontrolled" column), on first use.
+
+    The actual plant is a simulation's truth, unknown to a real controller: the gain
+    does not depend on it, so it is solved only when asked for (its 320-state closed
+    loop was 80 % of a design's CPU time, issue 12), with one BLAS thread as the design.
     response : ImpulseResponse or None
         Plant response to a unit impulse force at ``response_x`` (band-limited
         to IMPULSE_BAND times the highest design frequency): rows are the
@@ -87,22 +95,39 @@ class DesignReport:
     model: str
     feedback: OutputFeedbackResult
     design: ModalStateSpace
-    plant: ModalStateSpace
+    plant_spec: BeamSpec
     open_loop: LoopModes
     design_loop: LoopModes
-    plant_loop: LoopModes
     response: ImpulseResponse | None = None
     response_x: float = 0.0
     settling_time_s: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
-    plant_open_loop: LoopModes | None = None
     settling_bound_s: float | None = None
     r_choice: ControlWeightChoice | None = None
+
+    @cached_property
+    def plant(self) -> ModalStateSpace:
+        """The actual plant: ``plant_spec`` with all its modes and the design's instruments."""
+        with single_blas_thread():
+            solution = solve_modes(self.plant_spec, 2 * (self.plant_spec.elements + 1))
+            return modal_state_space(solution, list(self.design.actuators), list(self.design.sensors))
+
+    @cached_property
+    def plant_loop(self) -> LoopModes:
+        """Eigenvalues of the gain's closed loop on the actual plant."""
+        plant = self.plant
+        with single_blas_thread():
+            return loop_modes(plant.A - plant.B @ self.G @ plant.C)
+
+    @cached_property
+    def plant_open_loop(self) -> LoopModes:
+        """Eigenvalues of the uncontrolled actual plant (in closed form from its modes)."""
+        return modal_loop_modes(self.plant.omega, self.plant.zeta)
 
     @property
     def uncontrolled(self) -> LoopModes:
         """The uncontrolled structure the table shows: the actual plant's open loop."""
-        return self.plant_open_loop if self.plant_open_loop is not None else self.open_loop
+        return self.plant_open_loop
 
     def added_damping(self) -> list[dict[str, float]]:
         """Per design mode (in order of |s|): open-loop and closed-loop damping on the actual plant and
@@ -291,7 +316,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
     plant_overrides = _check_slots(plant_parameters, "plant parameters")
     design = design_model(kb, frame, sensing, pairs, design_parameters, damping_ratio, n_modes)
     spec = design.solution.spec
-    actuators, sensors = list(design.actuators), list(design.sensors)
+    actuators = list(design.actuators)
     kept = design.n_modes
     Q = state_weight(q, design.omega)
     choice = None
@@ -307,18 +332,15 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         plant_overrides["damping_ratio"] = damping_ratio
     plant_overrides["elements"] = plant_elements or 4 * spec.elements
     plant_spec = spec_for_frame(kb, plant_frame or frame, plant_overrides)
-    plant_solution = solve_modes(plant_spec, 2 * (plant_spec.elements + 1))
-    plant = modal_state_space(plant_solution, actuators, sensors)
 
     G = feedback.G
     report = DesignReport(
         model=frame,
         feedback=feedback,
         design=design,
-        plant=plant,
+        plant_spec=plant_spec,
         open_loop=modal_loop_modes(design.omega, design.zeta),
         design_loop=loop_modes(design.A - design.B @ G @ design.C),
-        plant_loop=loop_modes(plant.A - plant.B @ G @ plant.C),
         settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r,
                   "r_choice": choice.describe() if choice else "given",
                   "target_damping": choice.target if choice else None,
@@ -326,7 +348,6 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                   "design_parameters": {k: v for k, v in design_parameters.items()},
                   "plant_frame": plant_frame or frame, "plant_elements": plant_spec.elements,
                   "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"}},
-        plant_open_loop=modal_loop_modes(plant.omega, plant.zeta),
         r_choice=choice,
     )
     if simulate:

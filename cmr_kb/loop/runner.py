@@ -16,7 +16,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from cmr_kb.control import DesignReport, design_controller
+from cmr_kb.control import DesignReport, design_controller, spectral_abscissa
 from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
 from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
@@ -242,6 +242,16 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     pairs = [(i, i + 1) for i in range(0, p, 2)] if s.controller.sensing == "disp-vel" else []
     guard = SensorGuard(p, s.controller.rate_hz, log, pairs=pairs)
     watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
+    # The loop's verification of each gain on the actual plant it enters (a simulation's truth, which
+    # the controller never sees: the monitor's design step no longer checks it, issue 12), per (form, G).
+    verified: dict[tuple[int, bytes], float] = {}
+
+    def actual_abscissa(form: PlantForm, G: np.ndarray) -> float:
+        key = (id(form), G.tobytes())
+        if key not in verified:
+            verified[key] = spectral_abscissa(form.ss.A - form.ss.B @ G @ form.ss.C)
+        return verified[key]
+
     cpu0 = time.process_time()
     for k in range(steps):
         t = k * dt
@@ -261,7 +271,9 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             _, change, decided = pending.pop(0)
             G = change.G
             epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G))
-            log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G)
+            abscissa = actual_abscissa(form, G)
+            log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G,
+                      actual_stable=abscissa < 0, actual_abscissa=abscissa)
         y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
         u = faults.actuate(t, -G @ (y_prev if delay else y))
         y_prev = y

@@ -410,7 +410,7 @@ class Monitor:
             return
         stable = report.design_loop.stable
         self.log.write("design", t=t, model=model, ok=True, stable=stable, J=report.feedback.J,
-                       converged=report.feedback.converged, plant_stable=report.plant_loop.stable)
+                       converged=report.feedback.converged)
         if stable:
             self.gain_cache.append(ControllerInUse(model, dict(params), report.G))
         self.engine.declare(DesignFact(model=model, ok=True, stable=stable,
