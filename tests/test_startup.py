@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Modules the identify path must not import (each with its top-level package's submodules).
-FORBIDDEN = ("scipy.optimize", "scipy.signal", "scipy.stats", "experta", "textual", "matplotlib", "dask")
+FORBIDDEN = ("scipy.optimize", "scipy.signal", "scipy.stats", "experta", "textual", "matplotlib", "dask", "tomlkit")
 
 _PROBE = """
 import contextlib, io, json, sys
