@@ -36,7 +36,7 @@ _EXPORTS = {
     "lscf_poles": "cmr_kb.measure.lscf",
     "make_plant": "cmr_kb.measure.plant",
     "modal_analysis": "cmr_kb.measure.pipeline",
-    "mode_count_warning": "cmr_kb.measure.pipeline",
+    "mode_count_warning": "cmr_kb.measure.mode_count",
     "packet_from_mapping": "cmr_kb.measure.packet",
     "read_measurement": "cmr_kb.measure.files",
     "remove_window_decay": "cmr_kb.measure.frf",
@@ -62,8 +62,9 @@ if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load 
                                        packet_from_mapping as packet_from_mapping, write_packet as write_packet)
     from cmr_kb.measure.lscf import (StabilizationDiagram as StabilizationDiagram,
                                      extract_modes_lscf as extract_modes_lscf, lscf_poles as lscf_poles)
+    from cmr_kb.measure.mode_count import mode_count_warning as mode_count_warning
     from cmr_kb.measure.pipeline import (METHODS as METHODS, SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE,
-                                         modal_analysis as modal_analysis, mode_count_warning as mode_count_warning,
+                                         modal_analysis as modal_analysis,
                                          sample_rate_warning as sample_rate_warning, simulate_test as simulate_test)
     from cmr_kb.measure.plant import (SENSOR_KINDS as SENSOR_KINDS, Plant as Plant, load_plant as load_plant,
                                       make_plant as make_plant)
