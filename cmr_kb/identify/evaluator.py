@@ -9,6 +9,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from cmr_kb.errors import PacketError
+from cmr_kb.errors import ModelError
+from cmr_kb.identify.astar_bound import bracket_spread_ratios, rayleigh_bracket
 from cmr_kb.identify.heuristic import (
     Evaluation,
     SubtreeSpread,
@@ -26,6 +28,9 @@ from cmr_kb.structures.spec import spec_for_frame
 __all__ = ["ModelEvaluator"]
 
 ResponseSource = Callable[[str], ModalResponse]
+#: ``(node, models below it) -> (heavy-soft, light-stiff) frequencies [rad/s]`` of the
+#: family's Rayleigh bracket, or None where the theorem does not apply (astar_bound).
+BracketSource = Callable[[SearchNode, frozenset[str]], "tuple[np.ndarray, np.ndarray] | None"]
 
 # What the evaluators of one knowledge base share, kept for the life of its object:
 # - the branch spreads of A*, which depend on the a-priori responses only (parameter set,
@@ -78,6 +83,13 @@ class ModelEvaluator:
     spreads : dict, optional
         Branch spreads for :meth:`lower_bound`; evaluators over the same
         a-priori responses may share one.
+    bracket_of : callable, optional
+        A branch's Rayleigh bracket (:mod:`cmr_kb.identify.astar_bound`): with it,
+        :meth:`lower_bound` bounds a branch whose responses are not all known
+        with two solves instead of one per model below it.
+    known : set, optional
+        Names whose responses ``response_of`` has given already (shared like
+        ``spreads``): a branch made of known models gets the exact bound.
 
     Attributes
     ----------
@@ -92,6 +104,8 @@ class ModelEvaluator:
     evaluations: int = 0
     _cache: dict[str, Evaluation] = field(default_factory=dict, repr=False)
     spreads: dict[SearchNode, SubtreeSpread] = field(default_factory=dict, repr=False)
+    bracket_of: BracketSource | None = field(default=None, repr=False)
+    known: set[str] = field(default_factory=set, repr=False)
 
     @classmethod
     def for_knowledge(cls, kb: KnowledgeBase, packet: ModalPacket,
@@ -116,13 +130,41 @@ class ModelEvaluator:
             raise PacketError(f"'sensors_x' reaches {max(packet.sensors_x):g} m, beyond the beam length "
                               f"{length:g} m of the knowledge base", packet.path)
 
-        def response_of(name: str) -> ModalResponse:
-            return modal_response(spec_for_frame(kb, name, params), count, packet.sensors_x)
-
         response_set = (repr(sorted(params.items())), packet.sensors_x, count)
+        known: set[str] = _memo(kb).setdefault(("known", response_set), set())
+        brackets: dict[SearchNode, tuple[np.ndarray, np.ndarray] | None] = _memo(kb).setdefault(
+            ("brackets", response_set), {})
+
+        def response_of(name: str) -> ModalResponse:
+            response = modal_response(spec_for_frame(kb, name, params), count, packet.sensors_x)
+            known.add(name)
+            return response
+
+        def bracket_of(node: SearchNode, below: frozenset[str]) -> tuple[np.ndarray, np.ndarray] | None:
+            # Solved at the packet's sensors, so that an extreme that is a model of the
+            # file (the heaviest payload) shares that model's cached response.
+            if node not in brackets:
+                bracket = rayleigh_bracket(spec_for_frame(kb, node[0], params),
+                                           (kb.frames[name].slots for name in below), params.keys())
+                omegas = None
+                try:
+                    if bracket is not None:
+                        low = modal_response(bracket.heavy_soft, count, packet.sensors_x)
+                        high = modal_response(bracket.light_stiff, count, packet.sensors_x)
+                        # Elastic mode j is the same eigenvalue index in every member only when
+                        # both extremes have as many rigid-body modes (astar_bound's notes).
+                        if (low.rigid_body_modes == high.rigid_body_modes
+                                and min(len(low.omega), len(high.omega)) >= count):
+                            omegas = (low.omega, high.omega)
+                except ModelError:
+                    pass  # an extreme the solver refuses: the exact bound instead
+                brackets[node] = omegas
+            return brackets[node]
+
         return cls(packet, response_of, nm,
                    Weights(kb.header.frequency_weight, kb.header.shape_weight, kb.header.skip_penalty),
-                   spreads=_memo(kb).setdefault(("spreads", response_set), {}))
+                   spreads=_memo(kb).setdefault(("spreads", response_set), {}),
+                   bracket_of=bracket_of, known=known)
 
     @property
     def measured(self) -> tuple[np.ndarray, np.ndarray | None]:
@@ -147,13 +189,51 @@ class ModelEvaluator:
     def lower_bound(self, net: DiscriminationNet, node: SearchNode) -> float:
         """A* bound on J over the models below ``node`` other than its own.
 
-        Needs the a-priori responses of those models (not their J); they are
-        solved once per parameter set and cached, so repeated identifications
-        at one parameter set pay for them once.
+        The exact bound needs the a-priori responses of those models (not their
+        J); they are solved once per parameter set and cached, so repeated
+        identifications at one parameter set pay for them once.  A branch with
+        a model not solved yet gets the frequency-only Rayleigh bound of
+        :mod:`cmr_kb.identify.astar_bound` instead where its family admits one
+        (two solves); :meth:`refined_bound` gives the exact one when A* needs it.
         """
         below = net.descendants_below(node)
         if not below:
             return float("inf")
+        if node not in self.spreads and self.bracket_of is not None and not below <= self.known:
+            bound = self._rayleigh_bound(node, below)
+            if bound is not None:
+                return bound
+        return self._exact_bound(node, below)
+
+    def refined_bound(self, net: DiscriminationNet, node: SearchNode) -> float | None:
+        """The exact bound of a branch that :meth:`lower_bound` bounded by Rayleigh's theorem,
+        when it costs no more solves than expanding the branch would (the models below not
+        solved yet are at most its children); None otherwise (A* then expands the branch).
+
+        The exact bound adds the shape terms, which the Rayleigh bound leaves out: on the
+        1,099-model space of ``benchmarks/search.py`` it prunes the payload branches of the
+        right configuration that the frequencies alone cannot tell apart.
+        """
+        below = net.descendants_below(node)
+        if not below:
+            return None
+        if node in self.spreads or len(below - self.known) <= len(net.expand(node)):
+            return self._exact_bound(node, below)
+        return None
+
+    def _rayleigh_bound(self, node: SearchNode, below: frozenset[str]) -> float | None:
+        assert self.bracket_of is not None
+        omegas = self.bracket_of(node, below)
+        if omegas is None:
+            return None
+        ref = self.response_of(node[0])
+        low, high = bracket_spread_ratios(ref.omega, *omegas)
+        omega, _ = self.measured
+        # The shape spread at a right angle makes every shape term 0: J >= its frequency terms.
+        return lower_bound_j(omega, None, ref.omega, None,
+                             SubtreeSpread(low, high, np.full(len(low), np.pi / 2)), self.weights)
+
+    def _exact_bound(self, node: SearchNode, below: frozenset[str]) -> float:
         ref = self.response_of(node[0])
         spread = self.spreads.get(node)
         if spread is None:

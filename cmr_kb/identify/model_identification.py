@@ -49,7 +49,8 @@ def identify_model(kb: KnowledgeBase, packet: ModalPacket, search: str = "best-f
     if search == "best-first" and not weak:
         result = best_first(net, evaluator.J, epsilon)
     elif search in ("best-first", "astar"):
-        result = astar(net, evaluator.J, lambda node: evaluator.lower_bound(net, node), epsilon)
+        result = astar(net, evaluator.J, lambda node: evaluator.lower_bound(net, node), epsilon,
+                       refine=lambda node: evaluator.refined_bound(net, node))
         if search == "best-first":
             # Best-first finds the optimum only in a tree well ordered for the J it uses
             # (Eqs. 22-24); the shipped tree is ordered for J on NM modes, not on fewer

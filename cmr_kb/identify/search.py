@@ -25,6 +25,7 @@ __all__ = ["QueueEntry", "TraceStep", "SearchResult", "best_first", "astar", "ex
 
 Evaluate = Callable[[str], float]
 Bound = Callable[[SearchNode], float]
+Refine = Callable[[SearchNode], "float | None"]
 
 
 @dataclass(frozen=True)
@@ -176,7 +177,8 @@ def best_first(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> Se
                         net.models_in_space, "best-first", tuple(trace), epsilon)
 
 
-def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float) -> SearchResult:
+def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float,
+          refine: Refine | None = None) -> SearchResult:
     """A* search for the model with the least J in R.
 
     Parameters
@@ -194,23 +196,35 @@ def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilo
     epsilon : float
         Reported as ``match``; A* does not stop early at epsilon, it returns the
         optimum.
+    refine : callable, optional
+        ``search node -> a tighter admissible bound for the same branch, or None``.
+        With it, ``lower_bound`` may be a cheap, loose bound: a branch that comes
+        off the frontier is first refined (once) and goes back with the larger of
+        its two bounds, and is expanded only if it comes off again.  A branch
+        whose cheap bound already exceeds the optimum costs no refinement.
 
     Notes
     -----
     The frontier holds two kinds of entries: a model with its exact J, and the
     unexplored part of a branch with its bound.  When a model comes off the
-    frontier first, no unexplored model can beat it.
+    frontier first, no unexplored model can beat it.  Both bounds being
+    admissible, so is their maximum, and the search still returns the least J.
     """
     J = _Counter(evaluate)
     tie = itertools.count()
     frontier: list[tuple[float, int, str, SearchNode]] = []
 
-    def push(node: SearchNode) -> None:
-        heapq.heappush(frontier, (J(node[0]), next(tie), "model", node))
+    branch = "coarse" if refine is not None else "branch"
+
+    def push_branch(node: SearchNode) -> None:
         if net.expand(node):
             bound = lower_bound(node)
             if bound != float("inf"):
-                heapq.heappush(frontier, (bound, next(tie), "branch", node))
+                heapq.heappush(frontier, (bound, next(tie), branch, node))
+
+    def push(node: SearchNode) -> None:
+        heapq.heappush(frontier, (J(node[0]), next(tie), "model", node))
+        push_branch(node)
 
     seen: set[str] = set()
     for node in net.first_level():
@@ -220,21 +234,25 @@ def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilo
     step = 0
     while True:
         step += 1
-        entries = tuple(QueueEntry(n[0], n[1], value, kind == "branch")
+        entries = tuple(QueueEntry(n[0], n[1], value, kind != "model")
                         for value, _, kind, n in sorted(frontier))
         value, _, kind, node = heapq.heappop(frontier)
         if kind == "model":
             trace.append(TraceStep(step, entries, f"optimum: {node[0]} has J below every bound left"))
             best = node[0]
             break
+        if kind == "coarse" and refine is not None:
+            tighter = refine(node)
+            if tighter is not None and tighter > value:
+                trace.append(TraceStep(step, entries, f"refine the bound of {node[0]} at level {node[1]}: "
+                                                      f"{value:.4g} -> {tighter:.4g}"))
+                heapq.heappush(frontier, (tighter, next(tie), "branch", node))
+                continue
         trace.append(TraceStep(step, entries, f"expand {node[0]} at level {node[1]} (bound {value:.4g})"))
         for child in net.expand(node):
             if child[0] == node[0]:
                 # The propagated copy: its own J is on the frontier already; only its branch is new.
-                if net.expand(child):
-                    bound = lower_bound(child)
-                    if bound != float("inf"):
-                        heapq.heappush(frontier, (bound, next(tie), "branch", child))
+                push_branch(child)
                 continue
             if child[0] not in seen:
                 seen.add(child[0])
