@@ -9,6 +9,7 @@ tests/structures/reference_values.py).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -93,20 +94,41 @@ class BeamAssembly:
         conditions and supports.
     spec : BeamSpec
         The specification assembled.
+    free : ndarray of int or None
+        When T only selects DOFs (no support between nodes), the DOFs it keeps:
+        T = I[:, free].  None when T holds a null-space basis.
     """
 
     K: np.ndarray
     M: np.ndarray
     T: np.ndarray
     spec: BeamSpec
+    free: np.ndarray | None = None
 
-    @property
+    # Cached: each is asked for more than once per modal analysis and sensitivity.
+    # Where T selects DOFs, T'KT is K[free][:, free] exactly (the products only add
+    # zeros), and index slicing is 0.27 ms against 3.7 ms for the dense product at
+    # 160 elements (one BLAS thread; benchmarks/fe.py).
+    @cached_property
     def K_free(self) -> np.ndarray:
-        return self.T.T @ self.K @ self.T
+        return self._reduce(self.K)
 
-    @property
+    @cached_property
     def M_free(self) -> np.ndarray:
-        return self.T.T @ self.M @ self.T
+        return self._reduce(self.M)
+
+    def _reduce(self, A: np.ndarray) -> np.ndarray:
+        if self.free is not None:
+            return A[np.ix_(self.free, self.free)]
+        return self.T.T @ A @ self.T
+
+    def expand(self, q: np.ndarray) -> np.ndarray:
+        """u = T q: free coordinates (n_free, ...) to all DOFs (n_dof, ...)."""
+        if self.free is not None:
+            u = np.zeros((self.T.shape[0], *q.shape[1:]), dtype=np.result_type(q, float))
+            u[self.free] = q
+            return u
+        return self.T @ q
 
     def element_dofs(self, e: int) -> slice:
         return slice(2 * e, 2 * e + 4)
@@ -128,11 +150,15 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
     ke = element_stiffness(spec.EI, h)
     me = element_mass(spec.rhoA, h)
     # Zonal factors (EI_zones, rhoA_zones) scale the elements of each zone.
-    fk, fm = spec.element_factors("EI"), spec.element_factors("rhoA")
-    for e in range(n_el):
-        s = slice(2 * e, 2 * e + 4)
-        K[s, s] += fk[e] * ke
-        M[s, s] += fm[e] * me
+    fk, fm = np.asarray(spec.element_factors("EI")), np.asarray(spec.element_factors("rhoA"))
+    # All elements in one scatter: np.add.at adds the contributions to an entry in
+    # element order, as a loop over elements does, so K and M are the same to the bit
+    # (a loop cost 1.6 ms at 160 elements).
+    rows = 2 * np.arange(n_el)[:, None, None] + np.arange(4)[None, :, None]
+    cols = 2 * np.arange(n_el)[:, None, None] + np.arange(4)[None, None, :]
+    rows, cols = np.broadcast_arrays(rows, cols)
+    np.add.at(K, (rows, cols), fk[:, None, None] * ke)
+    np.add.at(M, (rows, cols), fm[:, None, None] * me)
 
     last = 2 * n_el
     M[last, last] += spec.tip_mass
@@ -172,9 +198,11 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
 
     free = np.setdiff1d(np.arange(n_dof), np.array(sorted(set(fixed)), dtype=int))
     T = np.eye(n_dof)[:, free]
+    selected: np.ndarray | None = free
     if off_node:
         C = np.array(off_node) @ T
         T = T @ scipy.linalg.null_space(C)
+        selected = None
     if T.shape[1] == 0:
         raise ModelError("the constraints leave no free degree of freedom")
-    return BeamAssembly(K, M, T, spec)
+    return BeamAssembly(K, M, T, spec, selected)

@@ -1,8 +1,9 @@
 """Modal analysis of beam models and their responses at sensors.
 
 The generalized symmetric eigenproblem K phi = omega^2 M phi is solved with
-``scipy.linalg.eigh``; the eigenvectors come back mass-normalized,
-phi' M phi = I.  Rigid-body modes (pinned-free, free-free) appear as
+``scipy.linalg.eigh`` (dense) or, on fine meshes, ``scipy.sparse.linalg.eigsh``
+in shift-invert mode (the matrices are banded: 4 non-zeros a row); the
+eigenvectors come back mass-normalized, phi' M phi = I.  Rigid-body modes (pinned-free, free-free) appear as
 eigenvalues at zero and are counted apart from the elastic modes.
 """
 
@@ -15,6 +16,8 @@ from typing import Iterable
 import numpy as np
 from numpy.typing import ArrayLike
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
 
 from cmr_kb.errors import ModelError
 from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
@@ -27,6 +30,8 @@ __all__ = ["expected_rigid_body_modes", "LOWEST_ELASTIC_HZ",
     "modal_response",
     "clear_response_cache",
     "RIGID_BODY_TOLERANCE",
+    "SPARSE_FROM_ELEMENTS",
+    "EIGENSOLVERS",
 ]
 
 #: A mode whose omega^2 is below this fraction of EI / (rhoA L^4) is a rigid-body mode.
@@ -34,6 +39,22 @@ RIGID_BODY_TOLERANCE = 1e-6
 #: A model whose first elastic frequency is below this [Hz] is refused: one cycle in
 #: eleven days is no vibration a modal test or a controller can work with.
 LOWEST_ELASTIC_HZ = 1e-6
+#: From this many elements on, the few lowest modes come from a sparse shift-invert
+#: Lanczos solve instead of the dense one. Measured by benchmarks/fe.py (one BLAS
+#: thread, 8 modes, median CPU per solve of the cantilever with a 40 g tip mass, on
+#: the 2-core machine at load 6.6): dense / sparse 1.23 / 3.49 ms at 40 elements,
+#: 3.22 / 4.73 at 80, 7.32 / 5.58 at 120, 11.7 / 8.56 at 160 (ARPACK's set-up
+#: dominates on small meshes). The two agree to 6e-12 relative in omega at 40
+#: elements and 3.5e-10 at 80; from 120 on they differ by up to 9e-9 (1.0e-7 on
+#: mode 1 of the pinned-free beam at 160, tests/structures/test_eigensolver.py), and both
+#: are that far from the exact eigenvalues of the same matrices (a long-double
+#: refinement, which matches the analytic simply supported beam to 1e-10): the dense
+#: solve is off by 1.5e-8 (120 elements) to 1.4e-7 (160) on mode 1 of a spring-root
+#: beam, the sparse one by 5.3e-9 to 1.4e-7. The shipped files mesh 20-24 elements
+#: and their simulated plants 4x that, so none of their results changes.
+SPARSE_FROM_ELEMENTS = 120
+#: The eigen-solvers :func:`solve_modes` may be told to use ("auto" chooses by size).
+EIGENSOLVERS = ("auto", "dense", "sparse")
 
 
 def expected_rigid_body_modes(spec: BeamSpec) -> int:
@@ -97,7 +118,7 @@ class ModalSolution:
         return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=True)
 
 
-def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
+def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> ModalSolution:
     """The first ``n_modes`` modes of a beam, rigid-body modes included.
 
     Parameters
@@ -106,9 +127,14 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
         The beam.
     n_modes : int
         How many modes (clipped to the number of free DOFs).
+    eigensolver : {"auto", "dense", "sparse"}
+        "auto": sparse shift-invert from :data:`SPARSE_FROM_ELEMENTS` elements on
+        (when at most a quarter of the free DOFs are asked for), dense below.
     """
     if n_modes < 1:
         raise ModelError("n_modes must be >= 1")
+    if eigensolver not in EIGENSOLVERS:
+        raise ModelError(f"eigensolver must be one of {', '.join(EIGENSOLVERS)}, not {eigensolver!r}")
     with np.errstate(all="ignore"):
         scale = spec.EI / (spec.rhoA * spec.length**4)
     if not (np.isfinite(scale) and scale > 0):
@@ -126,14 +152,21 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
     # and come out with relative accuracy.  The shift keeps K + sigma M positive
     # definite when there are rigid-body modes.
     sigma = scale
+    sparse = eigensolver == "sparse" or (eigensolver == "auto" and spec.elements >= SPARSE_FROM_ELEMENTS
+                                         and 4 * n <= n_free)
+    if sparse and n >= n_free - 1:
+        sparse = False  # ARPACK needs k < n_free - 1
     try:
         with np.errstate(all="ignore"):
-            mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
-    except (np.linalg.LinAlgError, ValueError) as exc:
+            if sparse:
+                lam, q = _sparse_lowest(Kf, Mf, n, sigma)
+            else:
+                mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
+                mu, q = mu[::-1], q[:, ::-1]
+                lam = 1.0 / mu - sigma
+    except (np.linalg.LinAlgError, ValueError, RuntimeError) as exc:
         raise ModelError(f"eigenvalue problem failed: {exc}") from None
-    mu, q = mu[::-1], q[:, ::-1]
     with np.errstate(all="ignore"):
-        lam = 1.0 / mu - sigma
         q = q / np.sqrt(np.einsum("ij,ij->j", q, Mf @ q))
     if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(q))):
         raise ModelError("the eigen-solution is not finite: the slot values are too far apart in scale "
@@ -154,7 +187,7 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
         raise ModelError(f"the first elastic frequency is {elastic[0]:.3g} Hz, below {LOWEST_ELASTIC_HZ:g} Hz: "
                          f"not a structure that vibrates (EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, "
                          f"length = {spec.length:g})")
-    vectors = asm.T @ q
+    vectors = asm.expand(q)
     # A fixed sign convention (largest DOF displacement positive) makes shapes reproducible.
     w = vectors[0::2]
     idx = np.argmax(np.abs(w), axis=0)
@@ -162,6 +195,21 @@ def solve_modes(spec: BeamSpec, n_modes: int) -> ModalSolution:
     signs[signs == 0] = 1.0
     vectors = vectors * signs
     return ModalSolution(np.sqrt(lam), vectors, int(rigid.sum()), asm)
+
+
+def _sparse_lowest(Kf: np.ndarray, Mf: np.ndarray, n: int, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n`` lowest eigenpairs of Kf q = lambda Mf q by shift-invert Lanczos (ARPACK).
+
+    The operator is (Kf + sigma Mf)^-1 Mf, the one the dense solve uses: its largest
+    eigenvalues 1 / (lambda + sigma) are the lowest modes, found to relative accuracy.
+    A fixed start vector makes the result the same on every run (ARPACK's own is random).
+    """
+    K = scipy.sparse.csc_matrix(Kf)
+    M = scipy.sparse.csc_matrix(Mf)
+    v0 = np.random.default_rng(0).standard_normal(Kf.shape[0])
+    lam, q = scipy.sparse.linalg.eigsh(K, k=n, M=M, sigma=-sigma, which="LM", v0=v0, tol=0.0)
+    order = np.argsort(lam)
+    return lam[order], q[:, order]
 
 
 @dataclass(frozen=True)
