@@ -15,6 +15,16 @@ shipped one with 7 boundary configurations x P tip masses x P tip inertias
 (7 + 7P + 7P^2 models, 1,099 at P = 12) and times each search in CPU seconds:
 cold (every response solved anew) and warm (a second packet, as the monitor
 sees it), with the ratio to best-first.
+
+``--real`` times the three searches on finite-element knowledge files side by
+side: the shipped file and the payload space above (``--fe-payloads``, 12 by
+default: 1,099 models).  Cold: a freshly loaded knowledge file and no cached
+response (the first identification after start-up); warm: every response solved
+before (a monitor's steady state).  Per search, wall and CPU seconds (medians
+over ``--packets`` packets, the same packets for each), evaluations, CPU per
+evaluation, and the ratios of A* to best-first and to exhaustive, with the
+issue-12 goal for A* on the large file (``goal``, ``measured``, ``met``,
+``reason``).
 """
 
 from __future__ import annotations
@@ -28,6 +38,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cmr_kb.identify import astar, best_first, exhaustive, identify_model, regular_space
 from cmr_kb.kb import DiscriminationNet, default_knowledge_path, load_knowledge
@@ -115,6 +127,120 @@ def run_fe(payloads: int, seed: int, noise: float) -> dict:
     return out
 
 
+SEARCH_KEYS = ("best-first", "astar", "exhaustive")
+GOAL_TO_BEST_FIRST = 3.0
+GOAL_TO_EXHAUSTIVE = 0.2
+
+
+def _packets(kb, count: int, seed: int, noise: float) -> list[tuple[str, ModalPacket]]:
+    """Noisy responses of random models of ``kb``."""
+    rng = np.random.default_rng(seed)
+    names = kb.candidates()
+    out = []
+    for _ in range(count):
+        truth = names[int(rng.integers(len(names)))]
+        sensors = tuple(kb.slot_values(truth)["sensors_x"])
+        r = modal_response(spec_for_frame(kb, truth), kb.header.modes, sensors)
+        out.append((truth, ModalPacket(omega=r.omega * rng.uniform(1 - noise, 1 + noise, len(r.omega)),
+                                       shapes=r.shapes * rng.uniform(1 - noise, 1 + noise, r.shapes.shape),
+                                       sensors_x=sensors)))
+    return out
+
+
+def _timed(kb, packet: ModalPacket, search: str, net: DiscriminationNet) -> dict:
+    w0, c0 = time.perf_counter(), time.process_time()
+    result = identify_model(kb, packet, search, net=net)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    return {"model": result.model, "J": result.J, "evaluations": result.evaluations, "cpu": cpu, "wall": wall}
+
+
+def _summary(runs: list[dict]) -> dict:
+    cpu = float(np.median([r["cpu"] for r in runs]))
+    evaluations = float(np.median([r["evaluations"] for r in runs]))
+    return {"wall_seconds": float(np.median([r["wall"] for r in runs])), "cpu_seconds": cpu,
+            "evaluations": evaluations, "cpu_per_evaluation_s": cpu / evaluations,
+            "models": [r["model"] for r in runs]}
+
+
+def run_real_space(path: Path, packets: int, seed: int, noise: float) -> dict:
+    """Cold and warm timings of the three searches on one knowledge file."""
+    kb = load_knowledge(path)
+    net = DiscriminationNet.from_knowledge(kb)
+    clear_response_cache()
+    sample = _packets(kb, packets, seed, noise)
+    out: dict = {"file": path.name, "models": net.models_in_space, "packets": packets}
+    cold: dict[str, list[dict]] = {key: [] for key in SEARCH_KEYS}
+    for _, packet in sample:
+        for key in SEARCH_KEYS:  # interleaved, so that load changes touch every search alike
+            fresh = load_knowledge(path)
+            fresh_net = DiscriminationNet.from_knowledge(fresh)
+            clear_response_cache()
+            cold[key].append(_timed(fresh, packet, key, fresh_net))
+    # Warm: one untimed pass solves every response; then every search on every packet.
+    clear_response_cache()
+    for _, packet in sample:
+        identify_model(kb, packet, "exhaustive", net=net)
+        identify_model(kb, packet, "astar", net=net)
+    warm: dict[str, list[dict]] = {key: [] for key in SEARCH_KEYS}
+    for _, packet in sample:
+        for key in SEARCH_KEYS:
+            warm[key].append(_timed(kb, packet, key, net))
+    astar_optimal = all(a["J"] == e["J"] for runs in (cold, warm) for a, e in zip(runs["astar"], runs["exhaustive"]))
+    out["astar_finds_exhaustives_optimum"] = astar_optimal
+    out["true_models"] = [truth for truth, _ in sample]
+    for when, runs in (("cold", cold), ("warm", warm)):
+        table = {key.replace("-", "_"): _summary(runs[key]) for key in SEARCH_KEYS}
+        for key in ("astar", "exhaustive"):
+            for unit in ("wall", "cpu"):
+                table[key][f"{unit}_ratio_to_best_first"] = (table[key][f"{unit}_seconds"]
+                                                            / table["best_first"][f"{unit}_seconds"])
+        for unit in ("wall", "cpu"):
+            table["astar"][f"{unit}_ratio_to_exhaustive"] = (table["astar"][f"{unit}_seconds"]
+                                                           / table["exhaustive"][f"{unit}_seconds"])
+        out[when] = table
+    return out
+
+
+def _goal(space: dict) -> dict:
+    """The issue-12 goal for A* on a 1,000-model file, judged on CPU time (wall time alike)."""
+    verdict = {}
+    for when in ("cold", "warm"):
+        a = space[when]["astar"]
+        bf, ex = space[when]["best_first"], space[when]["exhaustive"]
+        to_bf, to_ex = a["cpu_ratio_to_best_first"], a["cpu_ratio_to_exhaustive"]
+        met = to_bf <= GOAL_TO_BEST_FIRST and to_ex <= GOAL_TO_EXHAUSTIVE
+        if met:
+            reason = ""
+        else:
+            parts = []
+            if to_bf > GOAL_TO_BEST_FIRST:
+                parts.append(
+                    f"A* evaluated {a['evaluations']:.0f} models (median) against best-first's "
+                    f"{bf['evaluations']:.0f}: best-first stops at the first model within epsilon, A* must "
+                    f"prove the least J, and the payload families hold many models of nearly equal J; "
+                    f"per evaluation A* costs {a['cpu_per_evaluation_s'] * 1e3:.2f} ms against "
+                    f"{bf['cpu_per_evaluation_s'] * 1e3:.2f} ms")
+            if to_ex > GOAL_TO_EXHAUSTIVE:
+                parts.append(f"{to_ex:.2f}x exhaustive's CPU with {a['evaluations']:.0f} of "
+                             f"{ex['evaluations']:.0f} evaluations")
+            reason = "; ".join(parts)
+        verdict[when] = {"goal": f"A* <= {GOAL_TO_BEST_FIRST:g}x best-first and <= {GOAL_TO_EXHAUSTIVE:g}x "
+                                 f"exhaustive (CPU) on a {space['models']}-model file",
+                         "measured": {"to_best_first": to_bf, "to_exhaustive": to_ex},
+                         "met": met, "reason": reason}
+    return verdict
+
+
+def run_real(payloads: int, packets: int, seed: int, noise: float) -> dict:
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as folder:
+        out["shipped"] = run_real_space(default_knowledge_path(), packets, seed, noise)
+        big = run_real_space(fe_knowledge_file(payloads, Path(folder)), packets, seed, noise)
+    big["goal"] = _goal(big)
+    out["payloads"] = big
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--branching", type=int, default=4, help="n, children per model (default 4)")
@@ -123,14 +249,25 @@ def main(argv=None) -> int:
     parser.add_argument("--noise", type=float, default=0.01, help="uniform multiplicative noise on the packet")
     parser.add_argument("--fe-payloads", type=int, default=0, metavar="P",
                         help="also time a finite-element space of 7 + 7P + 7P^2 models (default 0: skip)")
+    parser.add_argument("--real", action="store_true",
+                        help="time the searches on finite-element files (shipped, and the payload space of "
+                             "--fe-payloads P, 12 if not given), cold and warm, side by side")
+    parser.add_argument("--packets", type=int, default=5, help="packets per space with --real (default 5)")
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
+    if args.packets < 1:
+        print("search.py: --packets must be >= 1", file=sys.stderr)
+        return 2
     if args.branching < 2 or args.depth < 1:
         print("search.py: --branching must be >= 2 and --depth >= 1", file=sys.stderr)
         return 2
     if args.fe_payloads < 0:
         print("search.py: --fe-payloads must be >= 0", file=sys.stderr)
         return 2
+    if args.real:
+        out = {"real": run_real(args.fe_payloads or 12, args.packets, args.seed, max(args.noise, 0.05))}
+        print(json.dumps(out, indent=2))
+        return 0
     out = {"synthetic": run(args.branching, args.depth, args.seed, args.noise)}
     if args.fe_payloads:
         out["finite_element"] = run_fe(args.fe_payloads, args.seed, max(args.noise, 0.05))
