@@ -102,12 +102,15 @@ class ModalSolution:
     def _interpolate(self, x: np.ndarray, derivative: bool) -> np.ndarray:
         spec = self.spec
         h = spec.length / spec.elements
-        out = np.empty((len(x), self.vectors.shape[1]))
-        for i, xi_global in enumerate(x):
-            e, xi = locate(float(xi_global), spec.length, spec.elements)
-            N, dN = hermite_shape(xi, h)
-            out[i] = (dN if derivative else N) @ self.vectors[2 * e:2 * e + 4]
-        return out
+        if len(x) == 0:
+            return np.empty((0, self.vectors.shape[1]))
+        # All positions at once: a shape-function call per sensor was a fifth of the CPU
+        # of an exhaustive search over 1,099 models (20 elements, 7 sensors).
+        located = [locate(float(xg), spec.length, spec.elements) for xg in x]
+        elements = np.array([e for e, _ in located])
+        N, dN = hermite_shape(np.array([xi for _, xi in located]), h)
+        dofs = 2 * elements[:, None] + np.arange(4)[None, :]
+        return np.einsum("kd,kdm->km", dN if derivative else N, self.vectors[dofs])
 
     def displacement_at(self, x: ArrayLike) -> np.ndarray:
         """Mode shape values w_i(x) [m per unit modal coordinate], shape (len(x), n)."""
