@@ -159,7 +159,7 @@ def _summary(runs: list[dict]) -> dict:
     evaluations = float(np.median([r["evaluations"] for r in runs]))
     return {"wall_seconds": float(np.median([r["wall"] for r in runs])), "cpu_seconds": cpu,
             "evaluations": evaluations, "cpu_per_evaluation_s": cpu / evaluations,
-            "models": [r["model"] for r in runs]}
+            "evaluations_per_packet": [r["evaluations"] for r in runs], "models": [r["model"] for r in runs]}
 
 
 def run_real_space(path: Path, packets: int, seed: int, noise: float) -> dict:
@@ -217,7 +217,9 @@ def _goal(space: dict) -> dict:
                 parts.append(
                     f"A* evaluated {a['evaluations']:.0f} models (median) against best-first's "
                     f"{bf['evaluations']:.0f}: best-first stops at the first model within epsilon, A* must "
-                    f"prove the least J, and the payload families hold many models of nearly equal J; "
+                    f"prove the least J (per packet {a['evaluations_per_packet']} against "
+                    f"{bf['evaluations_per_packet']}), and a family with a pinned tip holds 12 models of "
+                    f"each response (a tip mass on a held DOF changes nothing), all of which A* must see; "
                     f"per evaluation A* costs {a['cpu_per_evaluation_s'] * 1e3:.2f} ms against "
                     f"{bf['cpu_per_evaluation_s'] * 1e3:.2f} ms")
             if to_ex > GOAL_TO_EXHAUSTIVE:
