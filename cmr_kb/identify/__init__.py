@@ -1,6 +1,7 @@
 """Identification: the heuristic J of Eq. (56) and the searches of the discrimination net."""
 
 from cmr_kb.identify.evaluator import ModelEvaluator
+from cmr_kb.identify.astar_bound import RayleighBracket, rayleigh_bracket
 from cmr_kb.identify.heuristic import (
     Evaluation,
     SubtreeSpread,
@@ -82,4 +83,6 @@ __all__ = [
     "parameter_errors",
     "plant_parameter_errors",
     "true_parameter_values",
+    "RayleighBracket",
+    "rayleigh_bracket",
 ]

@@ -9,7 +9,9 @@ from cmr_kb.structures.beam_fe import (
     locate,
 )
 from cmr_kb.structures.modal import (
+    EIGENSOLVERS,
     RIGID_BODY_TOLERANCE,
+    SPARSE_FROM_ELEMENTS,
     ModalResponse,
     ModalSolution,
     clear_response_cache,
@@ -58,6 +60,8 @@ __all__ = [
     "sensor_kind",
     "PHYSICS_DEFAULTS",
     "RIGID_BODY_TOLERANCE",
+    "EIGENSOLVERS",
+    "SPARSE_FROM_ELEMENTS",
     "BeamAssembly",
     "BeamSpec",
     "ModalResponse",
