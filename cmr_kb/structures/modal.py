@@ -22,6 +22,7 @@ import scipy.sparse.linalg
 from cmr_kb.errors import ModelError
 from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
 from cmr_kb.structures.spec import BeamSpec
+from cmr_kb.structures.threads import with_single_blas_thread
 
 __all__ = ["expected_rigid_body_modes", "LOWEST_ELASTIC_HZ", 
     "ModalSolution",
@@ -121,6 +122,12 @@ class ModalSolution:
         return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=True)
 
 
+# One BLAS thread (threads.py): identification solves hundreds of these small problems
+# outside any other limit. Identifying a packet on the shipped file meshed with 160
+# elements took 4.6 s CPU with the default two threads under load against 0.17 s with
+# one (benchmarks/fe.py, OPENBLAS_NUM_THREADS=1 against the default); the limit costs
+# 15 us a call.
+@with_single_blas_thread
 def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> ModalSolution:
     """The first ``n_modes`` modes of a beam, rigid-body modes included.
 
