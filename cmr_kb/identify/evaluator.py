@@ -8,8 +8,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from cmr_kb.errors import PacketError
-from cmr_kb.errors import ModelError
+from cmr_kb.errors import ModelError, PacketError
 from cmr_kb.identify.astar_bound import bracket_spread_ratios, rayleigh_bracket
 from cmr_kb.identify.heuristic import (
     Evaluation,
@@ -89,7 +88,9 @@ class ModelEvaluator:
         with two solves instead of one per model below it.
     known : set, optional
         Names whose responses ``response_of`` has given already (shared like
-        ``spreads``): a branch made of known models gets the exact bound.
+        ``spreads``): a branch made of known models gets the exact bound.  Only a
+        cost estimate: after ``clear_response_cache`` it may name models whose
+        responses are solved again, never a wrong bound.
 
     Attributes
     ----------
