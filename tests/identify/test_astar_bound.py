@@ -169,3 +169,21 @@ def test_spring_family_bracket_against_member_solves():
     for k in np.geomspace(40.0, 4e4, 9):
         w = modal_response(base.with_changes(right_k=float(k)), 6, ()).omega
         assert np.all(w >= low * (1 - 1e-12)) and np.all(w <= high * (1 + 1e-12))
+
+
+def test_astar_with_a_loose_bound_refined_on_demand():
+    """A* given the trivial bound 0 and the exact bound as refinement: exhaustive's optimum,
+    with refinements in the trace and fewer evaluations than exhaustive (synthetic tree)."""
+    from cmr_kb.identify import astar, exhaustive, regular_space
+
+    space = regular_space(3, 4, seed=2)
+    rng = np.random.default_rng(5)
+    for truth in space.bottom_models[::9]:
+        packet = space.packet(truth, 0.02, rng)
+        ev = space.evaluator(packet)
+        result = astar(space.net, ev.J, lambda node: 0.0, space.epsilon,
+                       refine=lambda node: ev.lower_bound(space.net, node))
+        reference = exhaustive(space.net, space.evaluator(packet).J, space.epsilon)
+        assert (result.model, result.J) == (reference.model, reference.J)
+        assert any(step.action.startswith("refine the bound") for step in result.trace)
+        assert result.evaluations < reference.evaluations
