@@ -6,6 +6,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from cmr_kb.identify.evaluator import ModelEvaluator
+from cmr_kb.identify.astar_bound import RayleighBracket, rayleigh_bracket
 from cmr_kb.identify.heuristic import (
     Evaluation,
     SubtreeSpread,
@@ -125,6 +126,8 @@ __all__ = [
     "parameter_errors",
     "plant_parameter_errors",
     "true_parameter_values",
+    "RayleighBracket",
+    "rayleigh_bracket",
 ]
 
 
