@@ -19,6 +19,7 @@ from cmr_kb.rules.facts import (Controller, Design, Drift, Hold, Identification,
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 
 experta = import_experta()
+unfreeze = experta.utils.unfreeze
 AS, MATCH, NOT, TEST, Rule, P = experta.AS, experta.MATCH, experta.NOT, experta.TEST, experta.Rule, experta.P
 
 __all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT", "rule_names"]
@@ -67,8 +68,18 @@ class Decision:
                 "facts": list(self.facts), "bindings": self.bindings, "details": self.details}
 
 
+#: Field values ``Fact.as_dict`` hands back as they are (it unfreezes only frozen containers).
+_AS_IS = (str, int, float, bool, type(None))
+
+
 def _plain(fact) -> dict:
-    data = {k: v for k, v in fact.as_dict().items() if not str(k).startswith("__")}
+    """The fields of ``fact`` without experta's own (``__factid__``), and its type as ``__type__``.
+
+    As ``fact.as_dict()`` filtered, without its per-field dispatch for the scalar fields
+    that make up nearly every fact (two to three of these a rule firing).
+    """
+    data = {k: (v if isinstance(v, _AS_IS) else unfreeze(v)) for k, v in fact.items()
+            if not (isinstance(k, str) and k.startswith("__"))}
     data["__type__"] = type(fact).__name__
     return data
 
@@ -150,16 +161,23 @@ class MonitorRules(experta.KnowledgeEngine):
         self.decisions: list[Decision] = []
         self.fired: list[FiredRule] = []
         self._current: FiredRule | None = None
+        self._because_texts: dict[str, str] = {}
 
     # -- bookkeeping -------------------------------------------------------------------
     def decide(self, kind: str, **details: Any) -> None:
         """Record a decision of the rule now firing."""
         current = self._current
-        doc = getattr(type(self), current.rule).__doc__ if current else ""
-        because = " ".join((doc or "").split())
+        because = self._because(current.rule) if current else ""
         self.decisions.append(Decision(kind, current.rule if current else "", because,
                                        current.facts if current else (), dict(current.bindings) if current else {},
                                        details))
+
+    def _because(self, rule: str) -> str:
+        """The because-text of ``rule``: its docstring on one line (made once per rule)."""
+        text = self._because_texts.get(rule)
+        if text is None:
+            text = self._because_texts[rule] = " ".join((getattr(type(self), rule).__doc__ or "").split())
+        return text
 
     def _drop_pending(self) -> list[str]:
         """Retract every Pending fact (a controller waiting for the dwell time); their models."""

@@ -19,8 +19,11 @@ __all__ = ["EventLog", "read_events", "format_event"]
 
 
 def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
+    """``value`` as JSON can hold it: lists for tuples and arrays, "nan" and "inf" as text."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else str(value)
+    if value is None or isinstance(value, (str, int)):  # most of an event: nothing to change
+        return value
     if isinstance(value, dict):
         return {str(k): _clean(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -148,6 +148,8 @@ class Monitor:
         self.last_fired: list[str] = []
         self.last_agenda: list[str] = []
         self._logged = 0
+        self._response_key: tuple | None = None  # (parameter set, sensors) of the responses kept
+        self._responses: dict[str, Any] = {}  # model -> its response at that parameter set and sensors
 
     # -- facts -----------------------------------------------------------------------------
     def _fact(self, cls):
@@ -187,6 +189,7 @@ class Monitor:
                 reference = self.judged_against
                 # One evaluation of the model serves h and the frequency residual.
                 evaluator = ModelEvaluator.for_knowledge(self.kb, packet, reference.parameters)
+                evaluator.response_of = self._kept_responses(evaluator.response_of, reference, packet)
                 h = evaluator.J(reference.model)
                 drift = frequency_residual(self.kb, reference.model, packet, reference.parameters, evaluator).mean
         except PacketError as exc:
@@ -219,6 +222,27 @@ class Monitor:
         self.engine.decisions.clear()
         return decisions
 
+    def _kept_responses(self, response_of: Callable[[str], Any], reference: ControllerInUse,
+                        packet: ModalPacket) -> Callable[[str], Any]:
+        """``response_of`` with the responses kept while the parameter set and sensors stay.
+
+        The model judged against changes only on a swap or a design, yet resolving its
+        slots into a beam spec took a fifth of the monitor's own per-packet work (twice a
+        packet: for h and for the frequency residual); the response itself is the same
+        object ``modal_response`` caches.
+        """
+        key = (repr(sorted(reference.parameters.items())), packet.sensors_x)
+        if key != self._response_key:
+            self._response_key, self._responses = key, {}
+        kept = self._responses
+
+        def response(name: str) -> Any:
+            found = kept.get(name)
+            if found is None:
+                found = kept[name] = response_of(name)
+            return found
+        return response
+
     def _screen_sensors(self, packet: ModalPacket, t: float) -> ModalPacket:
         """The packet without the sensors its own data show dead or stuck; changes are logged.
 
@@ -234,20 +258,31 @@ class Monitor:
         shapes = np.asarray(packet.shapes, float)
         xs = list(packet.sensors_x)
         found: dict[float, tuple[str, str]] = {}
+        # The packet is finite here, so "every value is 0" is "no value is nonzero".
+        live = shapes.any(axis=0).tolist()
         for j, x in enumerate(xs):
             # Where a model of R holds the beam, a zero in every mode is a support, not a dead sensor.
-            if np.all(shapes[:, j] == 0) and not any(abs(x - h) < 1e-9 for h in self._held_at):
+            if not live[j] and not any(abs(x - h) < 1e-9 for h in self._held_at):
                 found[x] = ("dead", "its shape value is exactly 0 in every mode")
         if previous is not None and previous.shapes is not None and previous.sensors_x is not None:
-            old = {x: np.asarray(previous.shapes, float)[:, j] for j, x in enumerate(previous.sensors_x)}
-            n = min(shapes.shape[0], np.asarray(previous.shapes).shape[0])
+            before = np.asarray(previous.shapes, float)
+            n = min(shapes.shape[0], before.shape[0])
             # A column of zeros repeats under any noise: it is a support or a dead sensor (above),
             # and says nothing about whether the live sensors' data changed.
-            live = {x: bool(np.any(shapes[:, j])) for j, x in enumerate(xs)}
-            repeats = {x: x in old and np.array_equal(old[x][:n], shapes[:n, j]) for j, x in enumerate(xs)}
-            if any(live[x] and x in old and not repeats[x] for x in xs):
-                for x in xs:
-                    if live[x] and repeats[x] and x not in found:
+            if tuple(previous.sensors_x) == tuple(xs) and len(set(xs)) == len(xs):
+                # The same sensors as before (the usual case): one comparison of the two arrays.
+                known = [True] * len(xs)
+                repeats = np.all(before[:n] == shapes[:n], axis=0).tolist()
+            else:  # per position, the last column at a position standing for it
+                old = {x: before[:, j] for j, x in enumerate(previous.sensors_x)}
+                live_at = {x: live[j] for j, x in enumerate(xs)}
+                repeats_at = {x: x in old and np.array_equal(old[x][:n], shapes[:n, j]) for j, x in enumerate(xs)}
+                known = [x in old for x in xs]
+                live = [live_at[x] for x in xs]
+                repeats = [repeats_at[x] for x in xs]
+            if any(live[j] and known[j] and not repeats[j] for j in range(len(xs))):
+                for j, x in enumerate(xs):
+                    if live[j] and repeats[j] and x not in found:
                         found[x] = ("stuck", "its column repeats the previous packet's exactly while other "
                                              "sensors' changed")
         self._known_sensors.update(xs)
