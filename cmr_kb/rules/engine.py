@@ -27,6 +27,38 @@ __all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES
 DEFAULT_STEP_LIMIT = 200
 
 
+def _unchecked_tokens(token_cls: type, fact_cls: type) -> None:
+    """Make experta's Rete tokens without re-checking their contents on every copy.
+
+    experta 1.9.4's ``Token`` asserts on each construction that its tag is a tag and,
+    through a generator, that each item of its data is a Fact; every node activation
+    copies the token through those checks.  That was a fifth of the time the Rete network
+    takes per monitored packet (1.1 of 1.6 ms per packet are inside experta).  The Rete
+    makes every token itself, from facts the engine checked when they were declared, so
+    the checks never fail there.  The replacement keeps experta's data handling (a fact
+    or an iterable of facts becomes a set, no context an empty dict) and its copy (new
+    set and dict); only the assertions go.  Applied to the version it was written for.
+    """
+    make = tuple.__new__
+
+    def __new__(cls, tag, data, context=None):
+        return make(cls, (tag, {data} if isinstance(data, fact_cls) else set(data),
+                          {} if context is None else context))
+
+    def copy(self):
+        return make(type(self), (self.tag, self.data.copy(), self.context.copy()))
+
+    token_cls.__new__ = __new__
+    token_cls.copy = copy
+
+
+if getattr(experta, "__version__", None) == "1.9.4":
+    from experta.matchers.rete.token import Token as _Token
+
+    if _Token._fields == ("tag", "data", "context"):
+        _unchecked_tokens(_Token, experta.Fact)
+
+
 @dataclass(frozen=True)
 class FiredRule:
     """One rule firing: its name, the facts it matched (as dicts) and the variables bound."""
