@@ -41,22 +41,20 @@ def _unchecked_tokens(token_cls: type, fact_cls: type) -> None:
     """
     make = tuple.__new__
 
-    def __new__(cls, tag, data, context=None):
+    def __new__(cls: type, tag: Any, data: Any, context: Any = None) -> Any:
         return make(cls, (tag, {data} if isinstance(data, fact_cls) else set(data),
                           {} if context is None else context))
 
-    def copy(self):
+    def copy(self: Any) -> Any:
         return make(type(self), (self.tag, self.data.copy(), self.context.copy()))
 
-    token_cls.__new__ = __new__
-    token_cls.copy = copy
+    setattr(token_cls, "__new__", __new__)
+    setattr(token_cls, "copy", copy)
 
 
-if getattr(experta, "__version__", None) == "1.9.4":
-    from experta.matchers.rete.token import Token as _Token
-
-    if _Token._fields == ("tag", "data", "context"):
-        _unchecked_tokens(_Token, experta.Fact)
+_Token = experta.matchers.rete.token.Token
+if getattr(experta, "__version__", None) == "1.9.4" and _Token._fields == ("tag", "data", "context"):
+    _unchecked_tokens(_Token, experta.Fact)
 
 
 @dataclass(frozen=True)

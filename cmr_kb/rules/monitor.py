@@ -259,7 +259,7 @@ class Monitor:
         xs = list(packet.sensors_x)
         found: dict[float, tuple[str, str]] = {}
         # The packet is finite here, so "every value is 0" is "no value is nonzero".
-        live = shapes.any(axis=0).tolist()
+        live: list[bool] = shapes.any(axis=0).tolist()
         for j, x in enumerate(xs):
             # Where a model of R holds the beam, a zero in every mode is a support, not a dead sensor.
             if not live[j] and not any(abs(x - h) < 1e-9 for h in self._held_at):
@@ -272,7 +272,7 @@ class Monitor:
             if tuple(previous.sensors_x) == tuple(xs) and len(set(xs)) == len(xs):
                 # The same sensors as before (the usual case): one comparison of the two arrays.
                 known = [True] * len(xs)
-                repeats = np.all(before[:n] == shapes[:n], axis=0).tolist()
+                repeats: list[bool] = np.all(before[:n] == shapes[:n], axis=0).tolist()
             else:  # per position, the last column at a position standing for it
                 old = {x: before[:, j] for j, x in enumerate(previous.sensors_x)}
                 live_at = {x: live[j] for j, x in enumerate(xs)}
