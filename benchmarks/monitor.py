@@ -20,10 +20,10 @@ file (12 models) and on the 1,099-model finite-element space of ``benchmarks/sea
 --fe-payloads 12`` (its generator, ``fe_knowledge_file``), the median of --repeats
 interleaved runs, with the ratio.
 
-``memory``: tracemalloc's peak and current size of a fresh monitor logging to a file
-(the event log streams every event to its sink and keeps a bounded window in memory)
-after each N of --memory-packets, with the slope between the last two N
-(bytes per packet) and the size it gives at 1,000,000 packets.
+``memory``: tracemalloc's current and peak size of one monitor logging to a file (the
+event log streams every event to its sink and keeps a bounded window in memory) after
+each N of --memory-packets, with the slope of the current size between the last two N
+(bytes per packet) and the size it gives at 1,000,000 packets.  --sections runs a part.
 
 ``goals``: each goal of issue 12 with ``goal``, ``measured``, ``met`` and, when it is not
 met, ``reason`` (built from the measurement).
@@ -160,67 +160,85 @@ def scaling(small, large, packets: int, repeats: int, seed: int) -> dict:
 
 
 def memory(kb, counts: list[int], seed: int) -> dict:
+    """One monitor logging to a file, its traced memory at each count of packets."""
     rng = np.random.default_rng(seed)
     base = source(kb, "ClMass")
     rows = []
     with tempfile.TemporaryDirectory() as folder:
+        tracemalloc.start()
+        log = EventLog(Path(folder) / "events.jsonl")
+        monitor = Monitor(kb, "ClMass", log=log)
+        done = 0
         for n in counts:
-            tracemalloc.start()
-            log = EventLog(Path(folder) / f"events_{n}.jsonl")
-            monitor = Monitor(kb, "ClMass", log=log)
-            for i in range(n):
+            for i in range(done, n):
                 monitor.process(base.with_noise(0.10, rng), t=float(i))  # made on the fly: the stream is not held
+            done = n
             current, peak = tracemalloc.get_traced_memory()
-            tracemalloc.stop()
             rows.append({"packets": n, "current_bytes": current, "peak_bytes": peak,
-                         "events_in_memory": len(log.events), "events_written": log.written})
-            log.close()
-            del monitor, log
+                         "events_in_memory": len(log.events), "events_written": log.written,
+                         "facts_in_working_memory": len(monitor.engine.facts)})
+        tracemalloc.stop()
+        log.close()
     out: dict = {"runs": rows, "window_events": rows[-1]["events_in_memory"]}
     if len(rows) >= 2:
         a, b = rows[-2], rows[-1]
-        slope = (b["peak_bytes"] - a["peak_bytes"]) / (b["packets"] - a["packets"])
+        # Growth of what is held (current), not of the peak, which never falls.
+        slope = (b["current_bytes"] - a["current_bytes"]) / (b["packets"] - a["packets"])
         out["slope_bytes_per_packet"] = slope
-        out["peak_bytes_at_1e6_packets"] = b["peak_bytes"] + slope * (1_000_000 - b["packets"])
+        out["current_bytes_at_1e6_packets"] = b["current_bytes"] + max(slope, 0.0) * (1_000_000 - b["packets"])
     return out
 
 
 def goals(out: dict) -> dict:
-    steady = out["throughput"]["steady"]
+    result: dict = {}
+    if "throughput" in out:
+        result["monitor_throughput"] = throughput_goal(out["throughput"]["steady"])
+    if "scaling" in out:
+        result["monitor_scaling"] = scaling_goal(out["scaling"])
+    if "memory" in out and "slope_bytes_per_packet" in out["memory"]:
+        result["monitor_memory"] = memory_goal(out["memory"])
+    return result
+
+
+def throughput_goal(steady: dict) -> dict:
     experta_floor = 1e3 / steady["experta_ms_per_packet"]
     rate = steady["packets_per_second"]
-    throughput_goal = {"goal": ">= 1,000 packets/s (CPU) on the shipped file, unchanged plant",
-                       "measured": rate, "met": rate >= 1000}
-    if not throughput_goal["met"]:
-        throughput_goal["reason"] = (
+    goal = {"goal": ">= 1,000 packets/s (CPU) on the shipped file, unchanged plant", "measured": rate,
+            "met": rate >= 1000}
+    if not goal["met"]:
+        goal["reason"] = (
             f"{steady['experta_ms_per_packet']:.3f} of {steady['ms_per_packet']:.3f} ms per packet "
             f"({100 * steady['experta_fraction']:.0f}%) are spent inside experta's Rete network and agenda "
             f"(about 6 fact changes per packet: a Packet and a Drift declared and retracted, the Tracker "
             f"replaced), which alone caps the monitor at {experta_floor:.0f} packets/s on this machine; "
-            f"the rest (h, sensor screening, the log) is {steady['ms_per_packet'] - steady['experta_ms_per_packet']:.3f} ms")
-    ratio = out["scaling"]["ratio"]
-    scaling_goal = {"goal": "per-packet cost within 1.5x from 12 to 1,000 models",
-                    "measured": ratio, "met": ratio <= 1.5,
-                    "models": [out["scaling"]["small"]["models"], out["scaling"]["large"]["models"]]}
-    if not scaling_goal["met"]:
-        scaling_goal["reason"] = (f"{out['scaling']['large']['ms_per_packet']:.3f} ms per packet at "
-                                  f"{out['scaling']['large']['models']} models against "
-                                  f"{out['scaling']['small']['ms_per_packet']:.3f} ms at 12")
-    result = {"monitor_throughput": throughput_goal, "monitor_scaling": scaling_goal}
-    mem = out.get("memory")
-    if mem and "slope_bytes_per_packet" in mem:
-        last = mem["runs"][-1]
-        grows = mem["slope_bytes_per_packet"]
-        bounded = mem["peak_bytes_at_1e6_packets"] <= 1.1 * last["peak_bytes"]
-        memory_goal = {"goal": "bounded memory over 1,000,000 packets (the log streams to its sink)",
-                       "measured": {"peak_bytes": last["peak_bytes"], "slope_bytes_per_packet": grows,
-                                    "peak_bytes_at_1e6_packets": mem["peak_bytes_at_1e6_packets"]},
-                       "met": bounded}
-        if not bounded:
-            memory_goal["reason"] = (f"the peak grows by {grows:.1f} bytes per packet between "
-                                     f"{mem['runs'][-2]['packets']} and {last['packets']} packets")
-        result["monitor_memory"] = memory_goal
-    return result
+            f"the rest (h, sensor screening, the log) is "
+            f"{steady['ms_per_packet'] - steady['experta_ms_per_packet']:.3f} ms")
+    return goal
+
+
+def scaling_goal(scaling: dict) -> dict:
+    ratio = scaling["ratio"]
+    goal = {"goal": "per-packet cost within 1.5x from 12 to 1,000 models", "measured": ratio, "met": ratio <= 1.5,
+            "models": [scaling["small"]["models"], scaling["large"]["models"]]}
+    if not goal["met"]:
+        goal["reason"] = (f"{scaling['large']['ms_per_packet']:.3f} ms per packet at {scaling['large']['models']} "
+                          f"models against {scaling['small']['ms_per_packet']:.3f} ms at 12")
+    return goal
+
+
+def memory_goal(mem: dict) -> dict:
+    last = mem["runs"][-1]
+    grows = mem["slope_bytes_per_packet"]
+    bounded = mem["current_bytes_at_1e6_packets"] <= 1.1 * last["current_bytes"]
+    goal = {"goal": "bounded memory over 1,000,000 packets (the log streams to its sink)",
+            "measured": {"current_bytes": last["current_bytes"], "peak_bytes": last["peak_bytes"],
+                         "slope_bytes_per_packet": grows,
+                         "current_bytes_at_1e6_packets": mem["current_bytes_at_1e6_packets"]},
+            "met": bounded}
+    if not bounded:
+        goal["reason"] = (f"what the monitor holds grows by {grows:.1f} bytes per packet between "
+                          f"{mem['runs'][-2]['packets']} and {last['packets']} packets")
+    return goal
 
 
 def main(argv=None) -> int:
@@ -233,6 +251,8 @@ def main(argv=None) -> int:
                         help="the large space: 7 + 7P + 7P^2 models (default 12: 1,099)")
     parser.add_argument("--memory-packets", default="1000,10000,30000",
                         help="comma-separated packet counts for the memory runs ('' to skip)")
+    parser.add_argument("--sections", default="throughput,scaling,memory",
+                        help="which of throughput, scaling, memory to run (default all)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
@@ -246,12 +266,19 @@ def main(argv=None) -> int:
         print("monitor.py: --packets, --change-every, --repeats, --fe-payloads must be >= 1 and "
               "--memory-packets increasing counts >= 1", file=sys.stderr)
         return 2
+    sections = {s.strip() for s in args.sections.split(",") if s.strip()}
+    if not sections or sections - {"throughput", "scaling", "memory"}:
+        print(f"monitor.py: --sections: throughput, scaling or memory, not {args.sections!r}", file=sys.stderr)
+        return 2
     small = load_knowledge(default_knowledge_path())
-    with tempfile.TemporaryDirectory() as folder:
-        large = load_knowledge(fe_knowledge_file(args.fe_payloads, Path(folder)))
-    out: dict = {"throughput": throughput(small, args.packets, args.change_every, args.seed),
-                 "scaling": scaling(small, large, args.packets, args.repeats, args.seed)}
-    if counts:
+    out: dict = {}
+    if "throughput" in sections:
+        out["throughput"] = throughput(small, args.packets, args.change_every, args.seed)
+    if "scaling" in sections:
+        with tempfile.TemporaryDirectory() as folder:
+            large = load_knowledge(fe_knowledge_file(args.fe_payloads, Path(folder)))
+        out["scaling"] = scaling(small, large, args.packets, args.repeats, args.seed)
+    if counts and "memory" in sections:
         out["memory"] = memory(small, counts, args.seed)
     out["goals"] = goals(out)
     print(json.dumps(out, indent=2))
