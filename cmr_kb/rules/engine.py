@@ -19,11 +19,42 @@ from cmr_kb.rules.facts import (Controller, Design, Drift, Hold, Identification,
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 
 experta: Any = import_experta()  # no type information: its classes are only known at run time
+unfreeze = experta.utils.unfreeze
 AS, MATCH, NOT, TEST, Rule, P = experta.AS, experta.MATCH, experta.NOT, experta.TEST, experta.Rule, experta.P
 
 __all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT", "rule_names"]
 
 DEFAULT_STEP_LIMIT = 200
+
+
+def _unchecked_tokens(token_cls: type, fact_cls: type) -> None:
+    """Make experta's Rete tokens without re-checking their contents on every copy.
+
+    experta 1.9.4's ``Token`` asserts on each construction that its tag is a tag and,
+    through a generator, that each item of its data is a Fact; every node activation
+    copies the token through those checks.  That was a fifth of the time the Rete network
+    takes per monitored packet (1.1 of 1.6 ms per packet are inside experta).  The Rete
+    makes every token itself, from facts the engine checked when they were declared, so
+    the checks never fail there.  The replacement keeps experta's data handling (a fact
+    or an iterable of facts becomes a set, no context an empty dict) and its copy (new
+    set and dict); only the assertions go.  Applied to the version it was written for.
+    """
+    make = tuple.__new__
+
+    def __new__(cls: type, tag: Any, data: Any, context: Any = None) -> Any:
+        return make(cls, (tag, {data} if isinstance(data, fact_cls) else set(data),
+                          {} if context is None else context))
+
+    def copy(self: Any) -> Any:
+        return make(type(self), (self.tag, self.data.copy(), self.context.copy()))
+
+    setattr(token_cls, "__new__", __new__)
+    setattr(token_cls, "copy", copy)
+
+
+_Token = experta.matchers.rete.token.Token
+if getattr(experta, "__version__", None) == "1.9.4" and _Token._fields == ("tag", "data", "context"):
+    _unchecked_tokens(_Token, experta.Fact)
 
 
 @dataclass(frozen=True)
@@ -67,8 +98,18 @@ class Decision:
                 "facts": list(self.facts), "bindings": self.bindings, "details": self.details}
 
 
+#: Field values ``Fact.as_dict`` hands back as they are (it unfreezes only frozen containers).
+_AS_IS = (str, int, float, bool, type(None))
+
+
 def _plain(fact: Any) -> dict[str, Any]:
-    data = {k: v for k, v in fact.as_dict().items() if not str(k).startswith("__")}
+    """The fields of ``fact`` without experta's own (``__factid__``), and its type as ``__type__``.
+
+    As ``fact.as_dict()`` filtered, without its per-field dispatch for the scalar fields
+    that make up nearly every fact (two to three of these a rule firing).
+    """
+    data = {k: (v if isinstance(v, _AS_IS) else unfreeze(v)) for k, v in fact.items()
+            if not (isinstance(k, str) and k.startswith("__"))}
     data["__type__"] = type(fact).__name__
     return data
 
@@ -150,16 +191,23 @@ class MonitorRules(experta.KnowledgeEngine):
         self.decisions: list[Decision] = []
         self.fired: list[FiredRule] = []
         self._current: FiredRule | None = None
+        self._because_texts: dict[str, str] = {}
 
     # -- bookkeeping -------------------------------------------------------------------
     def decide(self, kind: str, **details: Any) -> None:
         """Record a decision of the rule now firing."""
         current = self._current
-        doc = getattr(type(self), current.rule).__doc__ if current else ""
-        because = " ".join((doc or "").split())
+        because = self._because(current.rule) if current else ""
         self.decisions.append(Decision(kind, current.rule if current else "", because,
                                        current.facts if current else (), dict(current.bindings) if current else {},
                                        details))
+
+    def _because(self, rule: str) -> str:
+        """The because-text of ``rule``: its docstring on one line (made once per rule)."""
+        text = self._because_texts.get(rule)
+        if text is None:
+            text = self._because_texts[rule] = " ".join((getattr(type(self), rule).__doc__ or "").split())
+        return text
 
     def _drop_pending(self) -> list[str]:
         """Retract every Pending fact (a controller waiting for the dwell time); their models."""
