@@ -53,9 +53,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import sys
-import time
 
 # One BLAS thread unless the caller says otherwise: on these small matrices
 # threads cost more CPU than they give, and their spinning swamps CPU-time ratios
@@ -68,6 +66,7 @@ import scipy.linalg
 import scipy.optimize
 
 from cmr_kb.control import (
+    balance_problem,
     design_controller,
     energy_weight,
     impulse_response,
@@ -78,6 +77,9 @@ from cmr_kb.control import (
 )
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.structures import solve_modes, spec_for_frame
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _timing import cpu_median  # noqa: E402
 
 
 def problem(modes: int):
@@ -95,21 +97,8 @@ def problem(modes: int):
     sol = solve_modes(spec, modes)
     acts, sens = instrumentation("moment-rate", spec.actuators_x)
     ss = modal_state_space(sol, acts, sens)
-    A, B, C, Q, X0 = ss.A, ss.B, ss.C, energy_weight(ss.omega), np.eye(ss.n_states)
-    _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    A, B, C = A / t[:, None] * t[None, :], B / t[:, None], C * t[None, :]
-    Q, X0 = Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :]
+    A, B, C, Q, X0 = balance_problem(ss.A, ss.B, ss.C, energy_weight(ss.omega), np.eye(ss.n_states))
     return A, B, C, Q, np.eye(len(acts)), X0
-
-
-def cpu_median(fn, repeats: int):
-    """Median process CPU time of ``repeats`` calls [s], and the last result."""
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.process_time()
-        out = fn()
-        times.append(time.process_time() - t0)
-    return statistics.median(times), out
 
 
 def pointwise_impulse_response(A_c, z0, rows, t):

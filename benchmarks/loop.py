@@ -57,15 +57,8 @@ from cmr_kb.measure import ModalPacket, modal_analysis, simulate_test
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 
-
-def cpu_median(fn, repeats: int):
-    """Median process CPU time of ``repeats`` calls [s], and the last result."""
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.process_time()
-        out = fn()
-        times.append(time.process_time() - t0)
-    return statistics.median(times), out
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _timing import cpu_median  # noqa: E402
 
 
 def _cycle(loaded, seed: int) -> tuple[float, float, ModalPacket]:

@@ -54,7 +54,7 @@ elastic mode beyond the open loop's 0.005:
 (True, True)
 """
 
-import importlib
+from cmr_kb.lazy import export_names, load_export
 from typing import Any
 
 from cmr_kb.errors import (
@@ -129,12 +129,8 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
-        globals()[name] = value  # later look-ups skip this function
-        return value
-    raise AttributeError(f"module 'cmr_kb' has no attribute {name!r}")
+    return load_export(globals(), _EXPORTS, name)
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+    return export_names(globals(), _EXPORTS)

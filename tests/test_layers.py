@@ -22,7 +22,7 @@ BASE_THIRD_PARTY = frozenset({"numpy", "scipy", "pydantic", "matplotlib"})
 
 LAYERS = [
     Layer("base", ("cmr_kb.errors", "cmr_kb.inputs", "cmr_kb.toml_lines", "cmr_kb.plotting",
-                   "cmr_kb.deprecation"),
+                   "cmr_kb.deprecation", "cmr_kb.lazy"),
           BASE_THIRD_PARTY),
     Layer("kb", ("cmr_kb.kb",)),
     Layer("structures", ("cmr_kb.structures",)),

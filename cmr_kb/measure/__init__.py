@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib
+from cmr_kb.lazy import export_names, load_export
 from typing import TYPE_CHECKING, Any
 
 # The names load on first use (PEP 562): identification reads packets only, and importing
@@ -76,14 +76,8 @@ __all__ = sorted([*_EXPORTS, "EXCITATIONS", "add_noise", "excitation"])
 
 
 def __getattr__(name: str) -> Any:
-    try:
-        module = _EXPORTS[name]
-    except KeyError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+    return load_export(globals(), _EXPORTS, name)
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+    return export_names(globals(), _EXPORTS)

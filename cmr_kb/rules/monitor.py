@@ -340,14 +340,19 @@ class Monitor:
                     self._swap(request["model"], t)
                 self._run(t, seq)
 
+    def _begin_identification(self) -> ModalPacket | None:
+        """Clear the tracker's counts for the identification now starting; the last good packet
+        to identify from (None when none is held)."""
+        self.engine.modify(self._fact(Tracker), suspect=0, identifying=False, drifting=0)
+        return self._last_packet
+
     def _identify(self, t: float) -> None:
         """Identify the model of the last good packet: the one place identification happens."""
-        tracker = self._fact(Tracker)
-        self.engine.modify(tracker, suspect=0, identifying=False, drifting=0)
-        if self._last_packet is None:
+        packet = self._begin_identification()
+        if packet is None:
             return
         params = self.controller.parameters
-        result = self.identify(self.kb, self._last_packet, "best-first", parameters=params, net=self.net)
+        result = self.identify(self.kb, packet, "best-first", parameters=params, net=self.net)
         # An identification that fits parameters too (the cycle, EST) hands them over; model
         # identification alone keeps the parameter set it searched at.
         found = dict(getattr(result, "parameters", None) or params)
@@ -356,12 +361,11 @@ class Monitor:
 
     def _identify_parameters(self, t: float) -> None:
         """Parameter identification on the form in use (the frequencies drifted, the form holds)."""
-        tracker = self._fact(Tracker)
-        self.engine.modify(tracker, suspect=0, identifying=False, drifting=0)
-        if self._last_packet is None:
+        packet = self._begin_identification()
+        if packet is None:
             return
         model = self.controller.model
-        fit = identify_parameters(self.kb, model, self._last_packet, prior=self.controller.parameters or None)
+        fit = identify_parameters(self.kb, model, packet, prior=self.controller.parameters or None)
         self._declare_identification(model, fit.J, fit.J <= self.kb.header.epsilon, dict(fit.parameters), 0,
                                      self.net.models_in_space, t)
 

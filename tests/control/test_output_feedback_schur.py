@@ -27,8 +27,8 @@ from cmr_kb.structures import solve_modes, spec_for_frame
 def beam_problem(kb, modes):
     """The MIMO ClMass problem of benchmarks/design.py: moment-rate pairs, zeta = 0.005, Q = energy, X0 = I,
     balanced as output_feedback balances it."""
-    # The same construction as benchmarks/design.py's problem() (owned elsewhere this session):
-    # a library builder of this problem would serve both.
+    # The same construction as benchmarks/design.py's problem(), kept here because the suite
+    # does not import benchmark scripts (they are not installed; CI runs them as scripts).
     overrides = {"damping_ratio": 0.005}
     if modes > 20:
         overrides["elements"] = modes
