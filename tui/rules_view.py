@@ -25,6 +25,12 @@ __all__ = ["RulesPane"]
 class RulesPane(Vertical):
     """Rule tests on top; the monitor below (feed packets, watch the rules decide)."""
 
+    # The detail beside the test table takes what the table leaves (a Static alone would
+    # take the row's full width and run off the screen).
+    DEFAULT_CSS = """
+    RulesPane #rule-test-detail { width: 1fr; }
+    """
+
     def __init__(self, kb: KnowledgeBase, **kwargs):
         super().__init__(**kwargs)
         self.kb = kb
@@ -69,7 +75,8 @@ class RulesPane(Vertical):
         log.add_column("#", width=3)
         log.add_column("decision", width=18)
         log.add_column("rule", width=24)
-        log.add_column("because", width=max(20, width - 3 - 18 - 24 - 10))
+        # 10: one cell of padding each side of the four columns, and the scrollbar of a long log.
+        log.add_column("because", width=max(12, width - 3 - 18 - 24 - 10))
 
     # -- rule tests --------------------------------------------------------------------
     def on_button_pressed(self, event: Button.Pressed) -> None:

@@ -1,0 +1,144 @@
+"""Every tab at 120x40 fits its terminal: no table cuts columns, no text is cut.
+
+Asserted from the laid-out widgets, independent of the snapshot pictures: for the
+active tab (in the state of tests/tui/tab_states.py) and for the app's frame around
+it (header, tab bar, footer),
+
+- every DataTable's columns fit its region: the sum of the columns' rendered widths
+  (content width plus cell padding) is at most the width the table has for them, and
+  in a column of fixed width no one-line cell and no heading is wider than the column;
+- every Static (Label, the tab bar's tabs), Button and footer key shows all of its
+  text: it is not clipped by the screen or by a container that does not scroll, and
+  the lines its text needs at its width fit its height (and, for a Button or footer
+  key, whose text does not wrap, the text's width fits its width).
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+from rich.cells import cell_len
+from rich.text import Text
+from textual.errors import NoWidget
+from textual.geometry import Size
+from textual.widget import Widget
+from textual.widgets import Button, DataTable, Static, TabbedContent
+
+from .tab_states import ROOT, SIZE, TABS, make_app
+
+try:  # the footer's key widget (textual >= 0.63)
+    from textual.widgets._footer import FooterKey
+except ImportError:  # pragma: no cover - an older textual has no key widgets
+    FooterKey = ()
+
+
+def _text_width(value: object) -> int:
+    """Cells of the widest line of a table cell or heading."""
+    text = value if isinstance(value, Text) else Text(str(value))
+    return max((cell_len(line.plain) for line in text.split("\n")), default=0)
+
+
+def _shown(widget: Widget) -> bool:
+    """Whether the widget is on screen at all (displayed, in the layout, with a size)."""
+    node: Widget | None = widget
+    while isinstance(node, Widget):
+        if not node.display or not node.visible:
+            return False
+        node = node.parent if isinstance(node.parent, Widget) else None
+    return widget.size.width > 0 and widget.size.height > 0
+
+
+def _clipped_by_a_fixed_container(widget: Widget) -> bool:
+    """Whether part of ``widget`` lies outside what the screen shows, not reachable by scrolling."""
+    try:
+        geometry = widget.screen.find_widget(widget)
+    except NoWidget:
+        return True
+    if geometry.region.intersection(geometry.clip) == geometry.region:
+        return False
+    # Clipped: acceptable only inside a container the user can scroll to the rest.
+    node = widget.parent
+    while isinstance(node, Widget):
+        if node.allow_vertical_scroll or node.allow_horizontal_scroll:
+            return False
+        node = node.parent
+    return True
+
+
+def table_problems(table: DataTable) -> list[str]:
+    """Columns of ``table`` that do not fit (empty when every column and cell shows whole)."""
+    problems = []
+    name = f"DataTable #{table.id}"
+    available = table.scrollable_content_region.width
+    widths = {key: column.get_render_width(table) for key, column in table.columns.items()}
+    if sum(widths.values()) > available:
+        problems.append(f"{name}: columns need {sum(widths.values())} cells, the table has {available} "
+                        f"({', '.join(f'{c.label.plain or repr(c.label.plain)}={widths[k]}' for k, c in table.columns.items())})")
+    for key, column in table.columns.items():
+        if column.auto_width:
+            continue  # sized to its widest cell and heading
+        if _text_width(column.label) > column.width:
+            problems.append(f"{name}: heading {column.label.plain!r} is wider than its column ({column.width})")
+        for row_key, row in table.rows.items():
+            if row.height != 1:
+                continue  # a row of height auto wraps its cells
+            cell = table.get_cell(row_key, key)
+            if _text_width(cell) > column.width:
+                problems.append(f"{name}: cell {str(cell)!r} of column {column.label.plain!r} is cut "
+                                f"({_text_width(cell)} > {column.width})")
+    if _clipped_by_a_fixed_container(table):
+        problems.append(f"{name}: the table is clipped by the screen or its container")
+    return problems
+
+
+def text_problems(widget: Widget) -> list[str]:
+    """How the text of a Static, Button or footer key is cut (empty when it shows whole)."""
+    name = f"{type(widget).__name__}" + (f" #{widget.id}" if widget.id else "")
+    box = widget.content_region.size
+    problems = []
+    if _clipped_by_a_fixed_container(widget):
+        problems.append(f"{name}: clipped by the screen or its container")
+    if isinstance(widget, Static):
+        needed = widget.get_content_height(box, widget.app.size, box.width)
+        if needed > box.height:
+            problems.append(f"{name}: its text needs {needed} lines at width {box.width}, it has {box.height}")
+    else:  # a Button's or footer key's text does not wrap
+        needed_width = widget.get_content_width(Size(10_000, box.height), widget.app.size)
+        if needed_width > box.width:
+            problems.append(f"{name}: its text needs {needed_width} cells, it has {box.width}")
+    if problems:
+        problems[-1] += f": {str(widget.render())[:80]!r}"
+    return problems
+
+
+def layout_problems(app) -> list[str]:
+    """Everything cut on the active tab and around it (header, tab bar, footer)."""
+    active = app.query_one(TabbedContent).active_pane
+    problems = []
+    for widget in app.screen.query("*"):
+        if not _shown(widget):
+            continue
+        in_other_tab = active not in widget.ancestors_with_self and any(
+            pane in widget.ancestors_with_self for pane in app.query("TabPane"))
+        if in_other_tab:
+            continue
+        if isinstance(widget, DataTable):
+            problems += table_problems(widget)
+        elif isinstance(widget, (Static, Button)) or (FooterKey and isinstance(widget, FooterKey)):
+            problems += text_problems(widget)
+    return problems
+
+
+@pytest.mark.parametrize("tab", list(TABS))
+def test_tab_fits_120x40(tab, monkeypatch):
+    monkeypatch.chdir(ROOT)
+
+    async def scenario():
+        app = make_app()
+        async with app.run_test(size=SIZE) as pilot:
+            await TABS[tab](pilot)
+            assert app.query_one(TabbedContent).active == tab
+            return layout_problems(app)
+
+    assert asyncio.run(scenario()) == []
