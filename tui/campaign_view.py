@@ -34,7 +34,7 @@ class CampaignPane(BusyPane, Vertical):
     #campaign-name { width: 26; }
     #campaign-path { width: 1fr; }
     #campaign-workers { width: 9; }
-    #campaign-out { width: 24; }
+    #campaign-out { width: 36; }
     #campaign-status { height: auto; margin: 1 0 0 0; }
     #campaign-table { height: 1fr; }
     #campaign-plot { height: 1fr; }

@@ -42,7 +42,9 @@ class ControlPane(BusyPane, Vertical):
             yield Select([("Q = energy", "energy"), ("Q = inverse-eig", "inverse-eig")], value="energy",
                          allow_blank=False, id="design-q")
             yield Input(value="auto", placeholder="r (auto)", id="design-r")
-            yield Input(value="", placeholder="zeta (model's)", id="design-zeta")
+            # 10 cells at 120 columns: the placeholder is the name, the tooltip says what empty means.
+            yield Input(value="", placeholder="zeta", id="design-zeta",
+                        tooltip="damping ratio of the design (empty: the model's)")
             yield Button("Design", id="run-design", variant="primary")
         with Horizontal(id="control-controls-2"):
             yield Input(value="", placeholder="pairs (all)", id="design-pairs")

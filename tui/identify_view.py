@@ -53,7 +53,7 @@ class IdentifyPane(BusyPane, Vertical):
         with Horizontal(id="identify-controls"):
             preset = (self.packet.path or "") if self.packet is not None else ""
             yield Input(value=preset,
-                        placeholder="packet file (.toml, .json or .uff)", id="packet-path")
+                        placeholder="packet file (.toml/.json/.uff)", id="packet-path")
             yield Select([(s, s) for s in SEARCHES], value="best-first", allow_blank=False, id="search-kind")
             yield Select(list(IDENTIFICATIONS), value="search", allow_blank=False, id="identification-kind")
             yield Button("Run search", id="run-search", variant="primary")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
@@ -80,8 +81,9 @@ class LoopPane(BusyPane, Vertical):
             yield RichLog(id="loop-log", wrap=True, markup=False)
             table = DataTable(id="loop-table", zebra_stripes=True)
             # Short headings: the nine columns fit beside the log at 120 columns.
-            table.add_columns("t [s]", "true form", "method", "found", "gain err%", "stable", "zeta_1",
-                              "settle s", "swap s")
+            # Text, not str: a str heading is read as markup, and "[s]" (strike) ate the unit of "t [s]".
+            table.add_columns(*map(Text, ("t [s]", "true form", "method", "found", "gain err%", "stable", "zeta_1",
+                                          "settle s", "swap s")))
             yield table
         with Horizontal(id="loop-plots"):
             yield PlotextPlot(id="loop-h")

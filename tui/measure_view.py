@@ -46,7 +46,9 @@ class MeasurePane(BusyPane, Vertical):
         models = self.kb.candidates()
         with Horizontal(classes="measure-controls"):
             yield Select([(m, m) for m in models], value=models[0], allow_blank=False, id="plant-frame")
-            yield Input(placeholder="overrides, e.g. EI=8.27 tip_mass=0.05", id="plant-overrides")
+            # The placeholder fits the field's 26 cells at 120 columns; the tooltip has the full example.
+            yield Input(placeholder="overrides, e.g. EI=8.27", id="plant-overrides",
+                        tooltip="slot overrides of the plant, e.g. EI=8.27 tip_mass=0.05")
             yield Input(value="0.1", placeholder="noise", id="plant-noise")
             yield Select([(e, e) for e in EXCITATIONS], value="random", allow_blank=False, id="plant-excitation")
             yield Button("Simulate", id="run-measure", variant="primary")

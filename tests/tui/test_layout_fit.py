@@ -20,10 +20,12 @@ import asyncio
 import pytest
 from rich.cells import cell_len
 from rich.text import Text
+from textual.app import App, ComposeResult
+from textual.containers import Vertical
 from textual.errors import NoWidget
 from textual.geometry import Size
 from textual.widget import Widget
-from textual.widgets import Button, DataTable, Static, TabbedContent
+from textual.widgets import Button, DataTable, Input, Static, TabbedContent
 
 from .tab_states import ROOT, SIZE, TABS, make_app
 
@@ -112,19 +114,32 @@ def text_problems(widget: Widget) -> list[str]:
     return problems
 
 
+def placeholder_problems(field: Input) -> list[str]:
+    """The placeholder of an empty Input, when it is wider than the field's text area."""
+    if field.value or not field.placeholder:
+        return []
+    needed, width = cell_len(str(field.placeholder)), field.content_region.width
+    if needed > width:
+        return [f"Input #{field.id}: placeholder {field.placeholder!r} needs {needed} cells, it has {width}"]
+    return []
+
+
 def layout_problems(app) -> list[str]:
     """Everything cut on the active tab and around it (header, tab bar, footer)."""
-    active = app.query_one(TabbedContent).active_pane
+    tabs = app.screen.query(TabbedContent)
+    active = tabs.first().active_pane if tabs else None
     problems = []
     for widget in app.screen.query("*"):
         if not _shown(widget):
             continue
-        in_other_tab = active not in widget.ancestors_with_self and any(
+        in_other_tab = active is not None and active not in widget.ancestors_with_self and any(
             pane in widget.ancestors_with_self for pane in app.query("TabPane"))
         if in_other_tab:
             continue
         if isinstance(widget, DataTable):
             problems += table_problems(widget)
+        elif isinstance(widget, Input):
+            problems += placeholder_problems(widget)
         elif isinstance(widget, (Static, Button)) or (FooterKey and isinstance(widget, FooterKey)):
             problems += text_problems(widget)
     return problems
@@ -142,3 +157,73 @@ def test_tab_fits_120x40(tab, monkeypatch):
             return layout_problems(app)
 
     assert asyncio.run(scenario()) == []
+
+
+def test_every_tab_fits_120x40_as_it_opens(monkeypatch):
+    # The tabs before their main action (empty tables, the fields' placeholders), in one app.
+    monkeypatch.chdir(ROOT)
+
+    async def scenario():
+        app = make_app()
+        found = {}
+        async with app.run_test(size=SIZE) as pilot:
+            for tab in TABS:
+                app.action_show_tab(tab)
+                await pilot.pause()
+                await app.workers.wait_for_complete()
+                await pilot.pause()
+                found[tab] = layout_problems(app)
+        return found
+
+    assert asyncio.run(scenario()) == {tab: [] for tab in TABS}
+
+
+class _Cuts(App):
+    """Made to cut: three 10-cell columns (12 with padding) in 30 cells, a 1-line box for 3 lines of
+    text, a 10-cell button for a 19-cell label, a 14-cell field (8 or 10 for text, by
+    the textual version's padding) for a 21-cell placeholder;
+    and the same widgets where they fit."""
+
+    CSS = """
+    #narrow { width: 30; height: 4; }  #wide { width: 40; height: 4; }
+    #box { height: 1; width: 20; }  #roomy { height: 3; width: 20; }
+    Button { min-width: 0; }  #tight { width: 10; }  #loose { width: 25; }
+    #field { width: 14; }  #broad { width: 30; }
+    Vertical { height: auto; }
+    """
+
+    def compose(self) -> ComposeResult:
+        with Vertical():
+            yield DataTable(id="narrow")
+            yield DataTable(id="wide")
+            yield Static("one two three four five six seven eight nine ten eleven", id="box")
+            yield Static("one two three four five six seven eight nine ten eleven", id="roomy")
+            yield Button("A long button label", id="tight")
+            yield Button("A long button label", id="loose")
+            yield Input(placeholder="what the field is for", id="field")
+            yield Input(placeholder="what the field is for", id="broad")
+
+    def on_mount(self) -> None:
+        for table in self.query(DataTable):
+            for name in "abc":
+                table.add_column(name, width=10)
+            table.add_row("x" * 10, "y" * 12, "z")
+
+
+def test_the_check_finds_what_is_cut_and_only_that():
+    async def scenario():
+        app = _Cuts()
+        async with app.run_test(size=(60, 30)) as pilot:
+            await pilot.pause()
+            return layout_problems(app)
+
+    problems = asyncio.run(scenario())
+    # Expected from the sizes set above: 3 x (10 + 2) = 36 > 30; 'yyyyyyyyyyyy' 12 > 10 in both
+    # tables; 55 cells of text need 3 lines at 20; a 19-cell label > 10; 21 > 14 - border - padding.
+    assert len(problems) == 6, problems
+    assert problems[0].startswith("DataTable #narrow: columns need 36 cells, the table has 30")
+    assert problems[1] == "DataTable #narrow: cell 'yyyyyyyyyyyy' of column 'b' is cut (12 > 10)"
+    assert problems[2] == "DataTable #wide: cell 'yyyyyyyyyyyy' of column 'b' is cut (12 > 10)"
+    assert problems[3].startswith("Static #box: its text needs 3 lines at width 20, it has 1")
+    assert problems[4].startswith("Button #tight: its text needs")
+    assert problems[5].startswith("Input #field: placeholder 'what the field is for' needs 21 cells, it has ")
