@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import asyncio
 
-import pytest
 from rich.cells import cell_len
 from rich.text import Text
 from textual.app import App, ComposeResult
@@ -145,37 +144,31 @@ def layout_problems(app) -> list[str]:
     return problems
 
 
-@pytest.mark.parametrize("tab", list(TABS))
-def test_tab_fits_120x40(tab, monkeypatch):
+def test_every_tab_fits_120x40_as_it_opens_and_after_its_main_action(monkeypatch):
+    # One app (each start costs about 0.8 s of CPU): every tab as it opens (empty tables, the
+    # fields' placeholders), then every tab in the state of tab_states.py, which the snapshot
+    # pictures show.
     monkeypatch.chdir(ROOT)
 
     async def scenario():
         app = make_app()
-        async with app.run_test(size=SIZE) as pilot:
-            await TABS[tab](pilot)
-            assert app.query_one(TabbedContent).active == tab
-            return layout_problems(app)
-
-    assert asyncio.run(scenario()) == []
-
-
-def test_every_tab_fits_120x40_as_it_opens(monkeypatch):
-    # The tabs before their main action (empty tables, the fields' placeholders), in one app.
-    monkeypatch.chdir(ROOT)
-
-    async def scenario():
-        app = make_app()
-        found = {}
+        opened, acted = {}, {}
         async with app.run_test(size=SIZE) as pilot:
             for tab in TABS:
                 app.action_show_tab(tab)
                 await pilot.pause()
                 await app.workers.wait_for_complete()
                 await pilot.pause()
-                found[tab] = layout_problems(app)
-        return found
+                opened[tab] = layout_problems(app)
+            for tab, bring_to_state in TABS.items():
+                await bring_to_state(pilot)
+                assert app.query_one(TabbedContent).active == tab
+                acted[tab] = layout_problems(app)
+        return opened, acted
 
-    assert asyncio.run(scenario()) == {tab: [] for tab in TABS}
+    opened, acted = asyncio.run(scenario())
+    assert opened == {tab: [] for tab in TABS}
+    assert acted == {tab: [] for tab in TABS}
 
 
 class _Cuts(App):
