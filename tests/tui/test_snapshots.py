@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 from pytest_textual_snapshot import SVGImageExtension
 from syrupy import SnapshotAssertion
+from syrupy.extensions.base import AbstractSyrupyExtension
 from syrupy.location import PyTestLocation
 
 from .tab_states import ROOT, SIZE, TABS, make_app
@@ -48,7 +49,7 @@ class TextualVersionSVGExtension(SVGImageExtension):
 class _TextualVersionAssertion(SnapshotAssertion):
     """``snap_compare`` asks for the plugin's SVG extension; give it the per-version one."""
 
-    def use_extension(self, extension_class=None):
+    def use_extension(self, extension_class: type[AbstractSyrupyExtension] | None = None) -> SnapshotAssertion:
         if extension_class is SVGImageExtension:
             extension_class = TextualVersionSVGExtension
         return super().use_extension(extension_class)
@@ -63,11 +64,12 @@ def snapshot(snapshot: SnapshotAssertion) -> SnapshotAssertion:
 
 
 @pytest.mark.parametrize("tab", list(TABS))
-def test_tab_at_120x40(tab, snap_compare, snapshot, monkeypatch, request):
+def test_tab_at_120x40(tab, snap_compare, snapshot, monkeypatch):
     monkeypatch.chdir(ROOT)
     recorded = Path(TextualVersionSVGExtension.dirname(test_location=snapshot.test_location))
     if not snapshot.update_snapshots:
         assert recorded.is_dir(), (
             f"no pictures recorded for textual {TEXTUAL_VERSION} ({recorded}): record them with "
             f"`python -m pytest {Path(__file__).relative_to(ROOT)} --snapshot-update` and review them")
-    assert snap_compare(make_app(), terminal_size=SIZE, run_before=TABS[tab])
+    assert snap_compare(make_app(), terminal_size=SIZE, run_before=TABS[tab]), (
+        f"the {tab} tab differs from its reviewed picture (textual {TEXTUAL_VERSION}): see snapshot_report.html")
