@@ -194,8 +194,10 @@ class EditPane(Horizontal):
     """
 
     BINDINGS = [
-        Binding("ctrl+z", "undo", "Undo"),
-        Binding("ctrl+y", "redo", "Redo"),
+        # Undo and redo are on the pane's buttons ("Undo ^z", "Redo ^y"), not in the footer: at
+        # 120 columns the three keys with the app's nine ran the footer's Quit under ^p palette.
+        Binding("ctrl+z", "undo", "Undo", show=False),
+        Binding("ctrl+y", "redo", "Redo", show=False),
         Binding("ctrl+s", "save", "Save"),
         Binding("a", "add_frame", "Add frame", show=False),
         Binding("f2", "rename_frame", "Rename", show=False),

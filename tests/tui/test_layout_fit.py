@@ -10,7 +10,9 @@ it (header, tab bar, footer),
 - every Static (Label, the tab bar's tabs), Button and footer key shows all of its
   text: it is not clipped by the screen or by a container that does not scroll, and
   the lines its text needs at its width fit its height (and, for a Button or footer
-  key, whose text does not wrap, the text's width fits its width).
+  key, whose text does not wrap, the text's width fits its width), and no footer key
+  is under another (the command palette's key is docked over the footer's right end);
+- every empty Input shows its whole placeholder (what the field is for).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from textual.containers import Vertical
 from textual.errors import NoWidget
 from textual.geometry import Size
 from textual.widget import Widget
-from textual.widgets import Button, DataTable, Input, Static, TabbedContent
+from textual.widgets import Button, DataTable, Footer, Input, Static, TabbedContent
 
 from .tab_states import ROOT, SIZE, TABS, make_app
 
@@ -58,10 +60,11 @@ def _clipped_by_a_fixed_container(widget: Widget) -> bool:
         return True
     if geometry.region.intersection(geometry.clip) == geometry.region:
         return False
-    # Clipped: acceptable only inside a container the user can scroll to the rest.
+    # Clipped: acceptable only inside a container the user can scroll to the rest. Not the
+    # footer: it scrolls only as textual's fallback, and a key run off its end is not seen.
     node = widget.parent
     while isinstance(node, Widget):
-        if node.allow_vertical_scroll or node.allow_horizontal_scroll:
+        if (node.allow_vertical_scroll or node.allow_horizontal_scroll) and not isinstance(node, Footer):
             return False
         node = node.parent
     return True
@@ -141,6 +144,12 @@ def layout_problems(app) -> list[str]:
             problems += placeholder_problems(widget)
         elif isinstance(widget, (Static, Button)) or (FooterKey and isinstance(widget, FooterKey)):
             problems += text_problems(widget)
+    # The command-palette key is docked over the footer's right end: a key under it is hidden.
+    keys = [key for key in app.screen.query(FooterKey)] if FooterKey else []
+    for i, key in enumerate(keys):
+        for other in keys[i + 1:]:
+            if key.region.overlaps(other.region):
+                problems.append(f"footer keys {str(key.render())!r} and {str(other.render())!r} overlap")
     return problems
 
 
