@@ -462,6 +462,9 @@ def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2
 # event-loop health tick (20 ms) only warns; memory limits are still checked every second.
 # Work stealing off made no measurable difference and stays on.  A running scheduler given
 # by --scheduler keeps its owner's settings.
+#: What Dask's nannies write into the environment of the process that starts them.
+_NANNY_ENVIRONMENT = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_")
+
 _QUIET_CLUSTER = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -476,9 +479,20 @@ def local_cluster(workers: int) -> Any:
     import dask
     from dask.distributed import LocalCluster
 
-    with dask.config.set(_QUIET_CLUSTER):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=logging.ERROR)
+    # The nannies set OMP_NUM_THREADS and the like to 1 in this process's environment for the
+    # workers they spawn; put back what the user had, so that processes this one starts later
+    # inherit the user's settings, not Dask's.
+    held = {name: os.environ.get(name) for name in _NANNY_ENVIRONMENT}
+    try:
+        with dask.config.set(_QUIET_CLUSTER):
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        for name, value in held.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _run_on_dask(payload: Payload, batches: list[list[Trial]], workers: int, scheduler: str | None,

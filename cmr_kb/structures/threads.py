@@ -14,7 +14,12 @@ the lowest that does numerical work, so that measure and control both use it.
 The limit is applied with threadpoolctl around the public entry points
 (:func:`cmr_kb.control.design_controller`, :func:`cmr_kb.measure.modal_analysis`).  A user who sets the thread count
 in the environment (``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or
-``MKL_NUM_THREADS``) keeps it: the limit then does nothing.
+``MKL_NUM_THREADS``) keeps it: the limit then does nothing.  The environment is read once,
+when this module is imported: a BLAS library reads these variables when it loads, so one set
+later changes nothing in this process's pool.  Dask's LocalCluster, for one, sets all three to 1
+in the process that starts it (for its workers); read at each call, that had switched the
+limit off for the rest of the process, and the results of a simulated test then depended on
+whether a campaign had run before it (the extracted frequency of mode 2 moved 3e-7).
 """
 
 from __future__ import annotations
@@ -24,10 +29,13 @@ import functools
 import os
 from typing import Any, Callable, ContextManager, TypeVar
 
-__all__ = ["single_blas_thread", "with_single_blas_thread", "THREAD_VARIABLES"]
+__all__ = ["single_blas_thread", "with_single_blas_thread", "THREAD_VARIABLES", "USER_THREAD_SETTINGS"]
 
 #: Environment variables that, when set, mean the user chose the BLAS thread count.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+#: The thread counts the user set when the process started (the variables read at import).
+USER_THREAD_SETTINGS: dict[str, str] = {name: os.environ[name] for name in THREAD_VARIABLES if os.environ.get(name)}
 
 _controller: Any = None
 
@@ -46,7 +54,7 @@ def _get_controller() -> Any:
 
 def single_blas_thread() -> ContextManager[Any]:
     """A context in which BLAS uses one thread; a no-op when the user set a thread count."""
-    if any(os.environ.get(name) for name in THREAD_VARIABLES):
+    if USER_THREAD_SETTINGS:
         return contextlib.nullcontext()
     return _get_controller().limit(limits=1, user_api="blas")
 

@@ -153,7 +153,10 @@ def test_two_dask_workers_give_the_results_of_one_process(tmp_path, monkeypatch)
     # housekeeping slowed (they took 0.15 of a core per second at the defaults).
     from dask.distributed import Client
 
+    before = {name: os.environ.get(name) for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
     with local_cluster(1) as cluster, Client(cluster) as client:
+        # The nannies' OMP_NUM_THREADS=1 stays theirs: this process keeps its own environment.
+        assert {name: os.environ.get(name) for name in before} == before
         settings = client.run(lambda dask_worker: (sorted(dask_worker.periodic_callbacks),
                                                    dask_worker.periodic_callbacks["memory_monitor"].callback_time,
                                                    dask_worker.periodic_callbacks["tick"].callback_time))
