@@ -113,6 +113,7 @@ _EXPORTS = {
     "comparison_table": "cmr_kb.loop",
 }
 
+# One name a line, as every package's __all__: alike in shape, other names.
 __all__ = [
     "CmrKbError",
     "DesignError",

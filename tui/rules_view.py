@@ -85,6 +85,7 @@ class RulesPane(Vertical):
         elif event.button.id == "feed-packet":
             self.feed_packet()
 
+    # Enter in a field runs the tab's action, as in the Identify tab: textual's event handlers, per tab.
     def on_input_submitted(self, event: Input.Submitted) -> None:
         if event.input.id == "rule-files":
             self.run_tests()

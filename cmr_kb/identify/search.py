@@ -179,6 +179,7 @@ def best_first(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> Se
 
 def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float,
           refine: Refine | None = None) -> SearchResult:
+    # Its parameters are documented as best_first's are (the same net and evaluate): docstrings alike.
     """A* search for the model with the least J in R.
 
     Parameters

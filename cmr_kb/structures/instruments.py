@@ -44,6 +44,8 @@ class MomentPair:
         return f"moment[{self.x1:g},{self.x2:g}]"
 
 
+# The sensors below are declared like the actuators above (a position and a label): alike in
+# shape, each its own kind (one vocabulary: SENSOR_KINDS).
 @dataclass(frozen=True)
 class Displacement:
     """Displacement sensor at x [m]; output in m."""

@@ -5,6 +5,7 @@ import json
 
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb_tui import CmrKbApp
+from tests.tui.steps import settle
 
 # A smaller false-alarm campaign than test_campaign.py's FALSE_ALARM (3 trials of 20 packets): its own spec.
 SPEC = """\
@@ -39,9 +40,7 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
             app.query_one("#campaign-path").value = str(spec)
             app.query_one("#campaign-out").value = str(out)
             await pilot.click("#run-campaign")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await settle(app, pilot)
             rows = cells(app.query_one("#campaign-table"))
             records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
             assert len(records) == 6
@@ -52,12 +51,9 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
                 header = [str(c.label) for c in app.query_one("#campaign-table").columns.values()]
                 assert row[header.index("alarms")] == str(alarms)
             assert "6 of 6 trials recorded (6 run now" in str(app.query_one("#campaign-status").render())
-            # Click, then wait for the worker: the Pilot idiom of tests/tui (a shared helper would touch them).
             # A rerun into the same folder resumes: nothing to run.
             await pilot.click("#run-campaign")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await settle(app, pilot)
             assert "(0 run now" in str(app.query_one("#campaign-status").render())
             assert len((out / "trials.jsonl").read_text().splitlines()) == 6
             # Bad fields are refused in place.

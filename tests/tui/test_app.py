@@ -10,6 +10,7 @@ from scipy.optimize import brentq
 from cmr_kb.measure import ModalPacket, write_packet
 from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 from cmr_kb_tui import CmrKbApp
+from tests.tui.steps import identify_in_tab, settle
 
 
 def cells(table):
@@ -60,6 +61,7 @@ def test_net_tree_and_frame_details(beams_kb):
     asyncio.run(scenario())
 
 
+# Each tab's test writes its packet and drives its own widgets: alike in shape to the Rules tab's test.
 def test_identify_tab_runs_the_search_in_a_worker(tmp_path, beams_kb):
     spec = spec_for_frame(beams_kb, "SprgMass")
     r = modal_response(spec, 4)
@@ -166,9 +168,7 @@ def test_rules_tab_runs_rule_tests_and_the_monitor(tmp_path, beams_kb):
             await pilot.pause()
             app.query_one("#rule-files").value = str(rules_dir / "healthy.toml") + " " + str(rules_dir / "outlier.toml")
             await pilot.click("#run-rule-tests")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await settle(app, pilot)
             table = cells(app.query_one("#rule-test-table"))
             assert [row[0] for row in table] == ["PASS", "PASS"]
             assert "2 passed, 0 failed" in str(app.query_one("#rule-test-summary").render())
@@ -178,9 +178,7 @@ def test_rules_tab_runs_rule_tests_and_the_monitor(tmp_path, beams_kb):
             app.query_one("#monitor-packet").focus()
             for _ in range(3):
                 await pilot.press("enter")
-                await pilot.pause()
-                await app.workers.wait_for_complete()
-                await pilot.pause()
+                await settle(app, pilot)
             log = cells(app.query_one("#decision-log"))
             assert [row[1] for row in log][:3] == ["beyond_tolerance"] * 3
             assert "request_identification" in [row[1] for row in log]
@@ -202,9 +200,7 @@ def test_measure_tab_simulates_extracts_and_sends_to_identify(beams_kb):
             app.query_one("#plant-frame").value = "ClSprg"
             app.query_one("#plant-overrides").value = "EI=8.2"
             await pilot.click("#run-measure")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await settle(app, pilot)
             from cmr_kb_tui.measure_view import MeasurePane
 
             assert app.query_one(MeasurePane).extraction is not None
@@ -217,9 +213,7 @@ def test_measure_tab_simulates_extracts_and_sends_to_identify(beams_kb):
             np.testing.assert_allclose([float(row[1]) for row in rows[:4]], truth / (2 * np.pi), rtol=1e-3)
             assert "modes" in str(app.query_one("#measure-summary").render())
             await pilot.click("#send-packet")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await settle(app, pilot)
             assert "ClSprg" in str(app.query_one("#search-result").render())
 
     asyncio.run(scenario())
@@ -239,14 +233,7 @@ def test_identify_tab_runs_the_cycle_and_est_with_a_parameter_table(tmp_path, be
     async def scenario():
         app = CmrKbApp(beams_kb)
         async with app.run_test(size=(120, 40)) as pilot:
-            await pilot.press("i")
-            await pilot.pause()
-            app.query_one("#packet-path").value = str(path)
-            app.query_one("#identification-kind").value = "cycle"
-            await pilot.click("#run-search")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await identify_in_tab(app, pilot, path, "cycle")
             result = str(app.query_one("#search-result").render())
             # (str of a rendered Static differs between textual versions: test substrings)
             assert "ClMass  model evaluation J" in result and "cycle:" in result
@@ -255,9 +242,7 @@ def test_identify_tab_runs_the_cycle_and_est_with_a_parameter_table(tmp_path, be
             assert ratio == pytest.approx(math.sqrt(1.1 * 7.875 / 0.405), rel=1e-3)
             app.query_one("#identification-kind").value = "est"
             await pilot.click("#run-search")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await settle(app, pilot)
             assert "ClFree  model evaluation J" in str(app.query_one("#search-result").render())
             assert "EST" in str(app.query_one("#search-result").render())
 

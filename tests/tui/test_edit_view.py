@@ -13,6 +13,7 @@ from cmr_kb.kb import load_knowledge
 from tests.conftest import BEAMS
 from cmr_kb_tui import CmrKbApp
 from cmr_kb_tui.edit_view import EditDialog, EditPane, QuitDialog
+from tests.tui.steps import settle
 
 SIZE = (120, 40)
 
@@ -33,12 +34,6 @@ def copy(tmp_path):
 
 def comments(text: str) -> list[str]:
     return [line.split("#", 1)[1] for line in text.splitlines() if "#" in line]
-
-
-async def settle(app, pilot):
-    await pilot.pause()
-    await app.workers.wait_for_complete()
-    await pilot.pause()
 
 
 async def lint_text(app, pilot) -> str:
@@ -128,6 +123,7 @@ def test_edit_a_slot_refuse_a_bad_value_undo_redo_and_save(copy):
     assert changed == [("right_k = 400.0           # N/m", "right_k = 500           # N/m")]
 
 
+# Opens the Edit tab like the slot-edit test above (the Pilot idiom); other edits follow.
 def test_add_rename_re_parent_and_remove_frames_with_the_lint_following(copy):
     original = copy.read_text()
 

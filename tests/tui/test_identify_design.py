@@ -18,6 +18,7 @@ from cmr_kb.structures import modal_response, spec_for_frame
 from cmr_kb_tui import CmrKbApp
 from cmr_kb_tui.control_view import ControlPane
 from cmr_kb_tui.identify_view import IdentifyPane
+from tests.tui.steps import identify_in_tab
 
 
 def test_design_for_it_hands_the_identified_parameters(tmp_path, beams_kb):
@@ -35,14 +36,7 @@ def test_design_for_it_hands_the_identified_parameters(tmp_path, beams_kb):
     async def scenario():
         app = CmrKbApp(beams_kb)
         async with app.run_test(size=(140, 45)) as pilot:
-            await pilot.press("i")
-            await pilot.pause()
-            app.query_one("#packet-path").value = str(path)
-            app.query_one("#identification-kind").value = "cycle"
-            await pilot.click("#run-search")
-            await pilot.pause()
-            await app.workers.wait_for_complete()
-            await pilot.pause()
+            await identify_in_tab(app, pilot, path, "cycle")
             pane = app.query_one(IdentifyPane)
             assert pane.chosen() == ("ClMass", identified.parameters)
             app.query_one("#trace-table").focus()

@@ -13,6 +13,7 @@ import numpy as np
 from cmr_kb.measure import ModalPacket, simulate_test, write_packet
 from cmr_kb.structures import modal_response, spec_for_frame
 from cmr_kb_tui import CmrKbApp
+from tests.tui.steps import settle
 
 SIZE = (120, 40)
 
@@ -33,12 +34,6 @@ def packet_file(kb, frame, path, scale=1.0):
     r = modal_response(spec, 4)
     write_packet(ModalPacket(r.omega * scale, None, spec.sensors_x, r.shapes), path)
     return path
-
-
-async def settle(app, pilot):
-    await pilot.pause()
-    await app.workers.wait_for_complete()
-    await pilot.pause()
 
 
 def test_live_monitor_first_packet_without_a_why_not_rule(tmp_path, beams_kb, monkeypatch):
@@ -201,6 +196,7 @@ def test_measure_refuses_a_misspelt_override_as_the_cli_does(tmp_path, beams_kb,
     assert not (tmp_path / "x.npz").exists()
 
 
+# Fills its tab's fields like the Identify-to-Control test above (the Pilot idiom); other fields.
 def test_measure_takes_duration_seed_and_sensor(beams_kb):
     async def scenario():
         app = CmrKbApp(beams_kb)
