@@ -5,7 +5,7 @@ import json
 
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb_tui import CmrKbApp
-from tests.tui.steps import settle
+from tests.tui.steps import settle, shown_eventually
 
 # A smaller false-alarm campaign than test_campaign.py's FALSE_ALARM (3 trials of 20 packets): its own spec.
 SPEC = """\
@@ -59,12 +59,11 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
             # Bad fields are refused in place.
             app.query_one("#campaign-workers").value = "two"
             await pilot.click("#run-campaign")
-            await pilot.pause()
-            assert "workers: 'two' is not a whole number" in str(app.query_one("#campaign-status").render())
+            message = "workers: 'two' is not a whole number"
+            assert message in await shown_eventually(app, pilot, "#campaign-status", message)
             app.query_one("#campaign-workers").value = "0"
             spec.write_text(SPEC.replace("noise = [0.0, 0.2]", "noise = [2.0]"))
             await pilot.click("#run-campaign")
-            await pilot.pause()
-            assert "grid.noise" in str(app.query_one("#campaign-status").render())
+            assert "grid.noise" in await shown_eventually(app, pilot, "#campaign-status", "grid.noise")
 
     asyncio.run(scenario())

@@ -15,7 +15,11 @@ identification, packets no model matches, and a knowledge file with a declarativ
 ``hold_swap`` rule.  Every event of the log, the decisions each packet returns, the rules
 that fired, the agenda each packet raised and the final working memory are compared;
 numbers to 1e-9 relative (the design's own J, computed by the control layer, to 1e-6: the
-BLAS builds of the CI's floors differ there by up to 6.5e-7 on larger gains).
+BLAS builds of the CI's floors differ there by up to 6.5e-7 on larger gains).  That holds at
+the numpy and scipy the expectation was recorded with (``RECORDED_WITH``); at other versions
+numbers are compared to 1e-5: at the CI's floors (numpy 2.0, scipy 1.13) the parameter fit of
+the stiffness drift lands 1.13e-6 from the recorded EI (a least-squares optimum within its
+tolerance), and the h and residuals after it follow; events, decisions and firings stay exact.
 """
 
 from __future__ import annotations
@@ -173,6 +177,17 @@ def _differences(a, b, path="", rel=1e-9):
     return [f"{path}: {a!r} against {b!r}"]
 
 
+#: The versions the expectation was recorded with (/work/venv of the session that recorded it).
+RECORDED_WITH = {"numpy": "2.4.6", "scipy": "1.17.1"}
+
+
+def _tolerance() -> float:
+    import numpy
+    import scipy
+
+    return 1e-9 if {"numpy": numpy.__version__, "scipy": scipy.__version__} == RECORDED_WITH else 1e-5
+
+
 def test_a_recorded_stream_gives_the_same_events_decisions_and_firings():
     expected = json.loads(EXPECTED.read_text())
     got = record()
@@ -181,7 +196,7 @@ def test_a_recorded_stream_gives_the_same_events_decisions_and_firings():
     assert {"request_probe", "swap", "defer_swap", "sensor_fault", "sensor_recovered", "hold_outlier",
             "request_parameter_identification", "outside_model_space"} <= kinds, kinds
     assert {"hold_swap_on", "hold_swap_off"} <= {e.get("kind") for e in got["hold_while_bad"]["events"]}
-    problems = _differences(got, expected)
+    problems = _differences(got, expected, rel=_tolerance())
     assert not problems, "\n".join(problems[:20])
 
 

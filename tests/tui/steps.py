@@ -22,3 +22,15 @@ async def identify_in_tab(app: Any, pilot: Any, packet: Path, kind: str | None =
         app.query_one("#identification-kind").value = kind
     await pilot.click("#run-search")
     await settle(app, pilot)
+
+
+async def shown_eventually(app: Any, pilot: Any, selector: str, text: str, pauses: int = 100) -> str:
+    """The rendered text of ``selector`` once it holds ``text`` (or after ``pauses`` pauses, for the
+    assertion to show): a click's handler runs after the click returns, later on a loaded machine."""
+    shown = ""
+    for _ in range(pauses):
+        await pilot.pause()
+        shown = str(app.query_one(selector).render())
+        if text in shown:
+            break
+    return shown
