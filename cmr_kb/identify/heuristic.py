@@ -102,7 +102,7 @@ def pairing_costs(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, 
     e = frequency_error(np.asarray(model_omega, dtype=float)[None, :],
                         np.asarray(measured_omega, dtype=float)[:, None])
     freq = weights.a * e**2
-    if measured_shapes is None:
+    if measured_shapes is None or model_shapes is None:
         return freq, freq, None
     M = mac_matrix(measured_shapes, model_shapes)
     return freq + weights.b * (1.0 - M), freq, M
@@ -260,7 +260,7 @@ def lower_bound_j(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, 
     e_high = frequency_error(w * spread.ratio_high[None, :], wm)
     gap = np.maximum(0.0, np.maximum(e_low, -e_high))
     bound = weights.a * gap**2
-    if measured_shapes is not None:
+    if measured_shapes is not None and reference_shapes is not None:
         M = mac_matrix(measured_shapes, reference_shapes)
         theta = np.arccos(np.sqrt(M))
         bound = bound + weights.b * np.sin(np.maximum(0.0, theta - spread.angle[None, :])) ** 2

@@ -17,7 +17,7 @@ from __future__ import annotations
 import heapq
 import itertools
 from dataclasses import asdict, dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 from cmr_kb.kb.net import DiscriminationNet, SearchNode
 
@@ -98,7 +98,7 @@ class SearchResult:
     modes_used: int | None = None
     weak: bool = False
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (``identify --json``)."""
         return {
             "model": self.model,

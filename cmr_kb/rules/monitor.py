@@ -196,6 +196,7 @@ class Monitor:
             status, reason = "bad", str(exc).split(": ", 1)[-1]
         self.log.write("packet", seq=seq, t=t, h=h, status=status, reason=reason, frequency_residual=drift)
         if status == "ok":
+            assert isinstance(packet, ModalPacket)  # "ok" only once packet_from_mapping made it one
             self._last_packet = packet
             for request in [f for f in self.engine.facts.values() if isinstance(f, Request) and f["kind"] == "probe"]:
                 self.engine.retract(request)  # good data again: the probe request is answered
@@ -259,7 +260,7 @@ class Monitor:
         xs = list(packet.sensors_x)
         found: dict[float, tuple[str, str]] = {}
         # The packet is finite here, so "every value is 0" is "no value is nonzero".
-        live: list[bool] = shapes.any(axis=0).tolist()
+        live = [bool(v) for v in np.any(shapes, axis=0).ravel()]
         for j, x in enumerate(xs):
             # Where a model of R holds the beam, a zero in every mode is a support, not a dead sensor.
             if not live[j] and not any(abs(x - h) < 1e-9 for h in self._held_at):

@@ -175,7 +175,7 @@ def spec_for_frame(kb: KnowledgeBase, name: str, overrides: Mapping[str, Any] | 
     if overrides:
         plain = {k: v for k, v in overrides.items() if parse_zone_parameter(k) is None}
         slots.update(plain)
-        zonal = [(parse_zone_parameter(k), float(v)) for k, v in overrides.items() if parse_zone_parameter(k)]
+        zonal = [(zone, float(v)) for k, v in overrides.items() if (zone := parse_zone_parameter(k)) is not None]
         for slot, list_slot in ZONE_SLOTS.items():
             mine = [(z, v) for (s_, z), v in zonal if s_ == slot]
             if not mine:
