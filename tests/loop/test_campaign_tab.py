@@ -31,6 +31,8 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
     spec.write_text(SPEC)
     out = tmp_path / "results"
 
+    # The button is pressed, not clicked: a click aims at where the layout last put it, and after a
+    # refusal re-laid the status line, at textual 0.86 it missed (the status kept the old message).
     async def scenario():
         app = CmrKbApp(load_knowledge(default_knowledge_path()))
         async with app.run_test(size=(120, 40)) as pilot:
@@ -39,7 +41,7 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
             assert app.focused is app.query_one("#run-campaign")
             app.query_one("#campaign-path").value = str(spec)
             app.query_one("#campaign-out").value = str(out)
-            await pilot.click("#run-campaign")
+            app.query_one("#run-campaign").press()
             await settle(app, pilot)
             rows = cells(app.query_one("#campaign-table"))
             records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
@@ -52,18 +54,18 @@ def test_campaign_tab_runs_resumes_and_refuses_bad_fields(tmp_path):
                 assert row[header.index("alarms")] == str(alarms)
             assert "6 of 6 trials recorded (6 run now" in str(app.query_one("#campaign-status").render())
             # A rerun into the same folder resumes: nothing to run.
-            await pilot.click("#run-campaign")
+            app.query_one("#run-campaign").press()
             await settle(app, pilot)
             assert "(0 run now" in str(app.query_one("#campaign-status").render())
             assert len((out / "trials.jsonl").read_text().splitlines()) == 6
             # Bad fields are refused in place.
             app.query_one("#campaign-workers").value = "two"
-            await pilot.click("#run-campaign")
+            app.query_one("#run-campaign").press()
             message = "workers: 'two' is not a whole number"
             assert message in await shown_eventually(app, pilot, "#campaign-status", message)
             app.query_one("#campaign-workers").value = "0"
             spec.write_text(SPEC.replace("noise = [0.0, 0.2]", "noise = [2.0]"))
-            await pilot.click("#run-campaign")
+            app.query_one("#run-campaign").press()
             assert "grid.noise" in await shown_eventually(app, pilot, "#campaign-status", "grid.noise")
 
     asyncio.run(scenario())
