@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Pole", "LoopModes", "loop_modes", "modal_loop_modes"]
+__all__ = ["Pole", "LoopModes", "loop_modes", "loop_modes_of", "modal_loop_modes"]
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class LoopModes:
 
 def loop_modes(A: np.ndarray) -> LoopModes:
     """Eigenvalues of A, one per conjugate pair, sorted by |s| then by real part."""
-    return _loop_modes_of(np.linalg.eigvals(A))
+    return loop_modes_of(np.linalg.eigvals(A))
 
 
 def modal_loop_modes(omega: np.ndarray, zeta: np.ndarray) -> LoopModes:
@@ -73,10 +73,11 @@ def modal_loop_modes(omega: np.ndarray, zeta: np.ndarray) -> LoopModes:
     z = np.broadcast_to(np.asarray(zeta, dtype=float), w.shape)
     root = w * np.sqrt(z * z - 1 + 0j)
     eig = np.concatenate([-z * w + root, -z * w - root])
-    return _loop_modes_of(eig)
+    return loop_modes_of(eig)
 
 
-def _loop_modes_of(eig: np.ndarray) -> LoopModes:
+def loop_modes_of(eig: np.ndarray) -> LoopModes:
+    """Poles from eigenvalues [1/s]: one per conjugate pair, sorted by |s| then by real part."""
     scale = max(1.0, float(np.abs(eig).max()))
     kept = [s for s in eig if s.imag > 1e-12 * scale or abs(s.imag) <= 1e-12 * scale]
     poles = sorted((Pole(float(s.real), abs(float(s.imag)) if abs(s.imag) > 1e-12 * scale else 0.0)

@@ -16,10 +16,18 @@ from typing import Any, Mapping
 import numpy as np
 
 from cmr_kb.control.analysis import LoopModes, loop_modes, modal_loop_modes
+from cmr_kb.control.margins import LoopMargins, evaluation_model, loop_margins, sampled_loop, sampled_loop_modes
 from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback, spectral_abscissa
-from cmr_kb.control.response import ImpulseResponse, impulse_response, settling_time
+from cmr_kb.control.response import ImpulseResponse, impulse_response, sampled_response, settling_time
+from cmr_kb.control.sampled import sampled_output_feedback
 from cmr_kb.control.statespace import ModalStateSpace, instrumentation, modal_state_space
-from cmr_kb.control.tuning import TARGET_DAMPING, ControlWeightChoice, choose_control_weight
+from cmr_kb.control.tuning import (
+    TARGET_DAMPING,
+    ControlWeightChoice,
+    SampledWeightChoice,
+    choose_control_weight,
+    choose_sampled_control_weight,
+)
 from cmr_kb.control.weights import state_weight
 from cmr_kb.deprecation import renamed_keyword
 from cmr_kb.errors import DesignError
@@ -88,8 +96,15 @@ class DesignReport:
     settling_bound_s : float or None
         The simulated window [s] when the response had not settled by its end:
         the settling time is then only known to exceed it.
-    r_choice : ControlWeightChoice or None
+    r_choice : ControlWeightChoice, SampledWeightChoice or None
         How the default r was chosen (None when r was given).
+    rate_hz : float or None
+        The controller's sample rate [Hz] of a sampled-data design; None for the continuous design.
+    delay : bool
+        A sampled design's one-sample computation delay (u[k] = -G y[k-1]).
+    margins : LoopMargins or None
+        A sampled design's gain on its evaluation model (all modes of the design mesh,
+        sampled and delayed): stability, gain and delay margins, first-mode damping.
     """
 
     model: str
@@ -103,7 +118,19 @@ class DesignReport:
     settling_time_s: float | None = None
     settings: dict[str, Any] = field(default_factory=dict)
     settling_bound_s: float | None = None
-    r_choice: ControlWeightChoice | None = None
+    r_choice: ControlWeightChoice | SampledWeightChoice | None = None
+    rate_hz: float | None = None
+    delay: bool = False
+    margins: LoopMargins | None = None
+
+    @property
+    def dt(self) -> float | None:
+        """The sample time [s] of a sampled design (None when continuous)."""
+        return None if self.rate_hz is None else 1.0 / self.rate_hz
+
+    @property
+    def delay_samples(self) -> float:
+        return 1.0 if self.delay else 0.0
 
     @cached_property
     def plant(self) -> ModalStateSpace:
@@ -114,9 +141,12 @@ class DesignReport:
 
     @cached_property
     def plant_loop(self) -> LoopModes:
-        """Eigenvalues of the gain's closed loop on the actual plant."""
+        """Eigenvalues of the gain's closed loop on the actual plant (sampled and delayed as designed,
+        as continuous equivalents s = ln(z) / T)."""
         plant = self.plant
         with single_blas_thread():
+            if self.dt is not None:
+                return sampled_loop_modes(plant, self.G, self.dt, self.delay_samples)
             return loop_modes(plant.A - plant.B @ self.G @ plant.C)
 
     @cached_property
@@ -210,6 +240,10 @@ class DesignReport:
             "peak_input": self.peak_input,
             "control_effort": self.control_effort,
             "settings": self.settings,
+            "sampling": None if self.rate_hz is None else {"rate_hz": self.rate_hz, "delay": self.delay},
+            "margins": None if self.margins is None else self.margins.to_dict(),
+            "gain_margin_db": None if self.margins is None else self.margins.gain_margin_db,
+            "delay_margin_samples": None if self.margins is None else self.margins.delay_margin_samples,
         }
 
 
@@ -254,6 +288,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                       plant_frame: str | None = None, plant_parameters: Mapping[str, Any] | None = None,
                       plant_elements: int | None = None, G0: np.ndarray | None = None,
                       simulate: bool = True, target_damping: float = TARGET_DAMPING, *,
+                      rate_hz: float | None = None, delay: bool = True,
                       zeta: float | None = None) -> DesignReport:
     """Design the optimal output-feedback gain for a model and evaluate it on the plant.
 
@@ -290,6 +325,15 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         Compute the impulse response and settling time.
     target_damping : float
         First-mode closed-loop damping ratio the default r aims for.
+    rate_hz : float, optional
+        The controller's sample rate [Hz]: a sampled-data design (the model sampled
+        with a zero-order hold, see :mod:`cmr_kb.control.sampled`), checked on the
+        evaluation model (all modes of the design mesh, sampled and delayed; see
+        :mod:`cmr_kb.control.margins`); r = auto then aims ``target_damping`` at
+        that model's first elastic mode, keeping a 6 dB gain margin and one sample
+        of delay margin.  None: the continuous design of Sec. III.
+    delay : bool
+        With ``rate_hz``: one sample of computation delay, u[k] = -G y[k-1].
 
     Raises
     ------
@@ -319,8 +363,36 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
     actuators = list(design.actuators)
     kept = design.n_modes
     Q = state_weight(q, design.omega)
-    choice = None
-    if r_given is not None:
+    choice: ControlWeightChoice | SampledWeightChoice | None = None
+    margins = None
+    residual_in_design = 0
+    if rate_hz is not None:
+        if not (np.isfinite(rate_hz) and 0 < rate_hz <= 1e5):
+            raise DesignError(f"rate_hz must be in (0, 1e5] Hz, not {rate_hz!r}")
+        dt, d = 1.0 / rate_hz, (1.0 if delay else 0.0)
+        evaluation = evaluation_model(design)
+        if r_given is not None:
+            r_used = r_given
+            feedback, _ = sampled_output_feedback(design, Q, r_used, dt, delay, G0=G0)
+            _refuse_unconverged(feedback, r_used)
+        else:
+            choice = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0)
+            below_nyquist = int(np.count_nonzero(evaluation.omega < np.pi * rate_hz))
+            if choice.limited_by == "unstable" and below_nyquist > design.n_modes:
+                # The design modes alone leave a residual mode below the Nyquist rate
+                # destabilized at every r (collocated feedback through the hold and the
+                # delay): those modes join the design model, weighted by Q like the rest.
+                wider = design_model(kb, frame, sensing, pairs, design_parameters, damping_ratio,
+                                     below_nyquist - design.solution.rigid_body_modes)
+                second = choose_sampled_control_weight(wider, state_weight(q, wider.omega), evaluation, dt, delay,
+                                                       target_damping)
+                if second.limited_by != "unstable":
+                    residual_in_design = wider.n_modes - design.n_modes
+                    design, Q, choice = wider, state_weight(q, wider.omega), second
+            r_used, feedback = choice.r, choice.feedback
+        margins = loop_margins(evaluation, feedback.G, dt, d)
+        kept = design.n_modes
+    elif r_given is not None:
         r_used = r_given
         R = r_used * np.eye(design.B.shape[1])
         feedback = output_feedback(design.A, design.B, design.C, Q, R, G0=G0)
@@ -341,15 +413,18 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         design=design,
         plant_spec=plant_spec,
         open_loop=modal_loop_modes(design.omega, design.zeta),
-        design_loop=loop_modes(design.A - design.B @ G @ design.C),
+        design_loop=(loop_modes(design.A - design.B @ G @ design.C) if rate_hz is None
+                     else sampled_loop_modes(design, G, 1.0 / rate_hz, 1.0 if delay else 0.0)),
         settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r_used,
                   "r_choice": choice.describe() if choice else "given",
                   "target_damping": choice.target if choice else None,
                   "zeta": float(design.zeta[0]), "design_modes": kept,
                   "design_parameters": {k: v for k, v in design_parameters.items()},
                   "plant_frame": plant_frame or frame, "plant_elements": plant_spec.elements,
-                  "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"}},
-        r_choice=choice,
+                  "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"},
+                  "rate_hz": rate_hz, "delay": bool(delay) if rate_hz is not None else None,
+                  "residual_modes_in_design": residual_in_design},
+        r_choice=choice, rate_hz=rate_hz, delay=bool(delay) if rate_hz is not None else False, margins=margins,
     )
     if simulate:
         _simulate(report, plant_spec)
@@ -371,7 +446,7 @@ def _refuse_unconverged(feedback: OutputFeedbackResult, r: float) -> None:
 
 def _simulate(report: DesignReport, plant_spec: BeamSpec) -> None:
     plant, G = report.plant, report.G
-    A_c = plant.A - plant.B @ G @ plant.C
+    A_c = plant.A - plant.B @ G @ plant.C if report.dt is None else np.zeros((0, 0))
     x = _response_point(plant_spec)
     w_top = float(report.design.omega.max())
     # A unit impulse force [N s] at x, band-limited to twice the design band: a
@@ -392,9 +467,26 @@ def _simulate(report: DesignReport, plant_spec: BeamSpec) -> None:
     else:
         t_end = 20 * period
     t_end = float(min(max(t_end, 10 * period), MAX_WINDOW_S, _MAX_SAMPLES * dt))
-    t = np.arange(0.0, t_end, dt)
-    rows = np.vstack([plant.velocity_row(x), -G @ plant.C])
-    report.response = impulse_response(A_c, z0, rows, t)
+    if report.dt is not None:
+        # The sampled loop itself: outputs at the controller's samples, thinned to about dt.
+        T = report.dt
+        M = sampled_loop(plant, G, T, report.delay_samples)
+        x0 = np.concatenate([z0, np.zeros(M.shape[0] - z0.shape[0])])
+        every = max(1, int(dt // T))
+        steps = int(min(t_end, _MAX_SAMPLES * every * T) / T)
+        n2, m, size = plant.n_states, G.shape[0], M.shape[0]
+        rows_d = np.zeros((1 + m, size))
+        rows_d[0, :n2] = plant.velocity_row(x)
+        if report.delay:
+            rows_d[1:, n2:n2 + m] = np.eye(m)  # the held command applied in this sample
+        else:
+            rows_d[1:, :n2] = -G @ plant.C
+        report.response = sampled_response(M, x0, rows_d, T, steps, every)
+        t = report.response.t
+    else:
+        t = np.arange(0.0, t_end, dt)
+        rows = np.vstack([plant.velocity_row(x), -G @ plant.C])
+        report.response = impulse_response(A_c, z0, rows, t)
     report.response_x = x
     report.settling_time_s = settling_time(t, report.response.outputs[0], SETTLING_LEVEL) \
         if report.plant_loop.stable else None

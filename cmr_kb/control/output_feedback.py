@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import scipy.linalg
@@ -442,18 +443,31 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
         G, start = find_stabilizing_gain(A, B, C), "search"
 
     Rinv = np.linalg.inv(R)
-    here = _evaluate(A, B, C, Q, R, X0, G, Rinv)
+    return descend(lambda gain: _evaluate(A, B, C, Q, R, X0, gain, Rinv), G, start, tol, max_iter, armijo)
+
+
+def descend(evaluate: Callable[[np.ndarray], _Point], G: np.ndarray, start: str, tol: float = 1e-10,
+            max_iter: int = 2000, armijo: float = 0.1) -> OutputFeedbackResult:
+    """Moerder-Calise steps G <- G + alpha (G_bar - G) with backtracking, then a Newton polish.
+
+    ``evaluate(G)`` returns J, its gradient and the fixed-point gain G_bar at G
+    (J = inf where the closed loop is unstable); the continuous design of
+    :func:`output_feedback` and the sampled-data design of
+    :mod:`cmr_kb.control.sampled` share this iteration and differ only there.
+    """
+    here = evaluate(G)
     history = [here.J]
     residuals = [here.residual]
     iterations = 0
     converged = here.residual <= tol
     stalled = False
     while not converged and iterations < max_iter:
+        assert here.G_bar is not None  # a finite J comes with its fixed-point gain
         D = here.G_bar - here.G
         slope = float(np.sum(here.grad * D))  # directional derivative of J along D, < 0
         alpha = 1.0
         while alpha > 1e-12:
-            trial = _evaluate(A, B, C, Q, R, X0, here.G + alpha * D, Rinv)
+            trial = evaluate(here.G + alpha * D)
             if -slope * alpha > 10 * here.noise:
                 # J can still tell progress: Armijo sufficient decrease.
                 if trial.J <= here.J + armijo * alpha * slope:
@@ -480,7 +494,7 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
             break
     polish_steps, gain_error = 0, None
     if not converged:
-        here, polish_steps, gain_error, converged = _newton_polish(A, B, C, Q, R, X0, here, Rinv, tol)
+        here, polish_steps, gain_error, converged = _newton_polish(evaluate, here, tol)
         history.append(here.J)
     return OutputFeedbackResult(here.G, here.J, iterations, converged, here.residual, tuple(history), start,
                                 stalled, polish_steps, gain_error)
@@ -490,8 +504,7 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
 _SLOW_WINDOW = 20
 
 
-def _gradient_hessian(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray,
-                      here: _Point, Rinv: np.ndarray | None) -> np.ndarray | None:
+def _gradient_hessian(evaluate: Callable[[np.ndarray], _Point], here: _Point) -> np.ndarray | None:
     """d2J/dG2 by central differences of the analytic gradient (2 m p evaluations); None if a
     probe leaves the stable set.  The step eps^(1/3) balances truncation and round-off."""
     g = here.G.ravel()
@@ -501,16 +514,15 @@ def _gradient_hessian(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray
     for j in range(k):
         e = np.zeros(k)
         e[j] = h
-        up = _evaluate(A, B, C, Q, R, X0, (g + e).reshape(here.G.shape), Rinv)
-        down = _evaluate(A, B, C, Q, R, X0, (g - e).reshape(here.G.shape), Rinv)
+        up = evaluate((g + e).reshape(here.G.shape))
+        down = evaluate((g - e).reshape(here.G.shape))
         if not (np.isfinite(up.J) and np.isfinite(down.J)):
             return None
         H[:, j] = (up.grad - down.grad).ravel() / (2 * h)
     return (H + H.T) / 2
 
 
-def _newton_polish(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray,
-                   here: _Point, Rinv: np.ndarray | None, tol: float,
+def _newton_polish(evaluate: Callable[[np.ndarray], _Point], here: _Point, tol: float,
                    max_steps: int = 20) -> tuple[_Point, int, float | None, bool]:
     """Newton's method on dJ/dG = 0 from the Moerder-Calise end point.
 
@@ -524,7 +536,7 @@ def _newton_polish(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R
     """
     steps, gain_error = 0, None
     for _ in range(max_steps):
-        H = _gradient_hessian(A, B, C, Q, R, X0, here, Rinv)
+        H = _gradient_hessian(evaluate, here)
         if H is None:
             break
         w = np.linalg.eigvalsh(H)
@@ -533,13 +545,13 @@ def _newton_polish(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R
         step = -np.linalg.solve(H, here.grad.ravel()).reshape(here.G.shape)
         gain_error = float(np.linalg.norm(step) / (1 + np.linalg.norm(here.G)))
         if gain_error <= tol:
-            trial = _evaluate(A, B, C, Q, R, X0, here.G + step, Rinv)
+            trial = evaluate(here.G + step)
             if np.isfinite(trial.J) and np.linalg.norm(trial.grad) <= np.linalg.norm(here.grad):
                 here, steps = trial, steps + 1
             return here, steps, gain_error, True
         alpha, accepted = 1.0, False
         while alpha >= 1 / 64:
-            trial = _evaluate(A, B, C, Q, R, X0, here.G + alpha * step, Rinv)
+            trial = evaluate(here.G + alpha * step)
             if np.isfinite(trial.J) and np.linalg.norm(trial.grad) < np.linalg.norm(here.grad):
                 accepted = True
                 break

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-__all__ = ["ImpulseResponse", "impulse_response", "settling_time"]
+__all__ = ["ImpulseResponse", "impulse_response", "sampled_response", "settling_time"]
 
 
 # Alike in shape only to FRFData (dataclass and numpy docstring): no shared logic.
@@ -53,25 +53,7 @@ def impulse_response(A_c: np.ndarray, z0: np.ndarray, rows: np.ndarray, t: np.nd
             # Re(sum over pairs) = Re(sum over Im >= 0 of w_k e^(lambda_k t) times 1 or 2).
             keep = lam.imag >= 0
             lam, weights = lam[keep], weights[:, keep] * np.where(lam[keep].imag > 0, 2.0, 1.0)
-        if len(t) > 1:
-            dt = t[1] - t[0]
-            uniform = np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0)
-        else:
-            dt, uniform = 0.0, True
-        out = np.empty((rows.shape[0], len(t)))
-        if uniform:
-            block = min(len(t), _BLOCK)
-            table = np.exp(np.outer(lam, dt * np.arange(block)))  # (n, B), reused by every block
-            for start in range(0, len(t), block):
-                stop = min(start + block, len(t))
-                w = weights * np.exp(lam * (t[0] + start * dt))[None, :]
-                out[:, start:stop] = (w @ table[:, :stop - start]).real
-            return ImpulseResponse(t, out)
-        chunk = max(1, 2_000_000 // max(1, len(lam)))
-        for start in range(0, len(t), chunk):
-            tt = t[start:start + chunk]
-            out[:, start:start + chunk] = (weights @ np.exp(np.outer(lam, tt))).real
-        return ImpulseResponse(t, out)
+        return ImpulseResponse(t, _superpose(lam, weights, t, rows.shape[0]))
     dt = t[1] - t[0]
     Ad = scipy.linalg.expm(A_c * dt)
     z = z0.astype(float).copy()
@@ -79,6 +61,64 @@ def impulse_response(A_c: np.ndarray, z0: np.ndarray, rows: np.ndarray, t: np.nd
     for k in range(len(t)):
         out[:, k] = rows @ z
         z = Ad @ z
+    return ImpulseResponse(t, out)
+
+
+def _superpose(lam: np.ndarray, weights: np.ndarray, t: np.ndarray, outputs: int) -> np.ndarray:
+    """Re(sum_k weights[:, k] e^(lam_k t)) at the times t, by blocks on a uniform grid."""
+    if len(t) > 1:
+        dt = t[1] - t[0]
+        uniform = np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0)
+    else:
+        dt, uniform = 0.0, True
+    out = np.empty((outputs, len(t)))
+    if uniform:
+        block = min(len(t), _BLOCK)
+        table = np.exp(np.outer(lam, dt * np.arange(block)))  # (n, B), reused by every block
+        for start in range(0, len(t), block):
+            stop = min(start + block, len(t))
+            w = weights * np.exp(lam * (t[0] + start * dt))[None, :]
+            out[:, start:stop] = (w @ table[:, :stop - start]).real
+        return out
+    chunk = max(1, 2_000_000 // max(1, len(lam)))
+    for start in range(0, len(t), chunk):
+        tt = t[start:start + chunk]
+        out[:, start:start + chunk] = (weights @ np.exp(np.outer(lam, tt))).real
+    return out
+
+
+def sampled_response(M: np.ndarray, x0: np.ndarray, rows: np.ndarray, dt: float, steps: int,
+                     every: int = 1) -> ImpulseResponse:
+    """Outputs ``rows @ x[k]`` of the sampled loop x[k+1] = M x[k] at k = 0, every, 2 every, ... < steps.
+
+    By modal superposition as :func:`impulse_response`: x[k] = V mu^k V^-1 x0, with
+    mu^k = e^(k ln mu) so that the same block evaluation serves; conjugate pairs are
+    taken on mu (a negative real mu is its own pair).  Eigenvalues at 0 contribute only
+    at k = 0.  Falls back to stepping when V is badly conditioned.
+    """
+    rows = np.atleast_2d(rows)
+    k = np.arange(0, steps, every)
+    t = k * dt
+    mu, V = np.linalg.eig(M)
+    if np.linalg.cond(V) < 1e10:
+        coef = np.linalg.solve(V, x0.astype(complex))
+        weights = rows @ V * coef[None, :]
+        keep = mu.imag >= 0
+        mu, weights = mu[keep], weights[:, keep] * np.where(mu[keep].imag > 0, 2.0, 1.0)
+        alive = np.abs(mu) > 1e-300
+        out = np.zeros((rows.shape[0], len(k)))
+        if np.any(alive):
+            lam = np.log(mu[alive].astype(complex)) / dt
+            out = _superpose(lam, weights[:, alive], t, rows.shape[0])
+        if len(k) and np.any(~alive):
+            out[:, 0] += weights[:, ~alive].sum(axis=1).real
+        return ImpulseResponse(t, out)
+    out = np.empty((rows.shape[0], len(k)))
+    x = x0.astype(float).copy()
+    Mj = np.linalg.matrix_power(M, every)
+    for i in range(len(k)):
+        out[:, i] = rows @ x
+        x = Mj @ x
     return ImpulseResponse(t, out)
 
 

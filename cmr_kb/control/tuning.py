@@ -16,6 +16,7 @@ the best first-mode damping is used and the choice says so.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from cmr_kb.control.statespace import ModalStateSpace
 from cmr_kb.errors import DesignError
 
 __all__ = ["TARGET_DAMPING", "R_SEARCH_DECADES", "ControlWeightChoice", "choose_control_weight",
-           "first_mode_damping"]
+           "first_mode_damping", "SampledWeightChoice", "choose_sampled_control_weight", "MAX_SAMPLED_DESIGNS"]
 
 #: Closed-loop damping ratio of the first elastic mode the default r aims for (5 % of critical:
 #: ten times the paper's structural 0.005, five times the shipped frames' 0.01).
@@ -145,3 +146,150 @@ def choose_control_weight(design: ModalStateSpace, Q: np.ndarray, target: float 
     if prev[2] >= target:  # met even at the largest r searched
         return ControlWeightChoice(10.0 ** prev[0], target, True, prev[2], count, replace(prev[1], start=first_start))
     return ControlWeightChoice(10.0 ** best[0], target, False, best[2], count, replace(best[1], start=first_start))
+
+
+#: Most Moerder-Calise solves one sampled r search may take.
+MAX_SAMPLED_DESIGNS = 30
+
+
+@dataclass(frozen=True)
+class SampledWeightChoice:
+    """The r the sampled-data default picked, and the evaluation that decided it.
+
+    Attributes
+    ----------
+    r, target, reached, designs, feedback :
+        As for :class:`ControlWeightChoice`; ``first_mode_damping`` is on the
+        sampled, delayed evaluation model (all modes of the design mesh).
+    margins_met : bool
+        Whether the gain at r has the margins of :data:`cmr_kb.control.margins.MARGIN_GOALS`.
+    limited_by : str
+        "target" (the largest r reaching the target), "margins" (the target needs more
+        authority than the margins allow: the smallest r that keeps them), or
+        "unstable" (no r searched keeps the margins; the largest r is used).
+    """
+
+    r: float
+    target: float
+    reached: bool
+    first_mode_damping: float
+    designs: int
+    feedback: OutputFeedbackResult
+    margins_met: bool
+    limited_by: str
+
+    def describe(self) -> str:
+        if self.limited_by == "target":
+            return (f"auto: the largest r whose sampled loop on the evaluation model damps the first mode to "
+                    f">= {self.target:g} with the margins kept ({self.first_mode_damping:.4f})")
+        if self.limited_by == "margins":
+            return (f"auto: target {self.target:g} NOT reached within the margins; the smallest r that keeps "
+                    f"them gives {self.first_mode_damping:.4f}")
+        return (f"auto: no r from 1e{R_SEARCH_DECADES[-1]} to 1e{R_SEARCH_DECADES[0]} keeps the margins on the "
+                f"evaluation model; r = 1e{R_SEARCH_DECADES[0]} (first-mode damping {self.first_mode_damping:.4f})")
+
+
+def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evaluation: ModalStateSpace, dt: float,
+                                  delay: bool, target: float = TARGET_DAMPING,
+                                  G0: np.ndarray | None = None) -> SampledWeightChoice:
+    """Search r for the sampled-data design: the largest r whose gain damps the first elastic mode of
+    the evaluation model to ``target`` while keeping the margins.
+
+    The search assumes what every shipped case shows: as r falls, the first-mode damping
+    rises and the margins shrink.  It steps by decades outward from r = 1 to the decade
+    where the deciding test flips, then bisects on log r (6 steps, r to 3.7 %); at most
+    :data:`MAX_SAMPLED_DESIGNS` designs.
+
+    Parameters
+    ----------
+    design : ModalStateSpace
+        The design model.
+    Q : ndarray
+        The state weight.
+    evaluation : ModalStateSpace
+        The design mesh with all its modes (:func:`cmr_kb.control.margins.evaluation_model`).
+    dt : float
+        Sample time [s].
+    delay : bool
+        One sample of computation delay.
+    target : float
+        First-mode damping ratio to reach, in (0, 1).
+    G0 : ndarray, optional
+        Warm start.
+    """
+    from cmr_kb.control.margins import first_elastic_damping, meets_margins, sampled_loop_modes
+    from cmr_kb.control.sampled import sampled_output_feedback
+
+    if not 0 < target < 1:
+        raise DesignError(f"target damping must be in (0, 1), not {target!r}")
+    if not np.any(design.omega > 0):
+        raise DesignError("the design model has no elastic mode to aim the control weight at")
+    d = 1.0 if delay else 0.0
+    count = 0
+    cache: dict[float, tuple[OutputFeedbackResult, bool, float]] = {}
+    last_G: list[np.ndarray | None] = [G0]
+
+    def judge(log_r: float) -> tuple[OutputFeedbackResult, bool, float]:
+        nonlocal count
+        if log_r not in cache:
+            count += 1
+            fb, _ = sampled_output_feedback(design, Q, 10.0**log_r, dt, delay, G0=last_G[0])
+            last_G[0] = fb.G
+            ok = meets_margins(evaluation, fb.G, dt, d)
+            zeta1 = first_elastic_damping(sampled_loop_modes(evaluation, fb.G, dt, d), evaluation)
+            cache[log_r] = (fb, ok, zeta1)
+        return cache[log_r]
+
+    def good(log_r: float) -> bool:
+        _, ok, zeta1 = judge(log_r)
+        return ok and zeta1 >= target
+
+    def bisect(holds: float, fails: float, test: Any) -> float:
+        # test(holds) is true and test(fails) false; the end of the bracket where it holds, narrowed.
+        a, b = holds, fails
+        for _ in range(_BISECTIONS):
+            if count >= MAX_SAMPLED_DESIGNS:
+                break
+            mid = (a + b) / 2
+            if test(mid):
+                a = mid
+            else:
+                b = mid
+        return a
+
+    def result(log_r: float, limited_by: str) -> SampledWeightChoice:
+        fb, ok, zeta1 = judge(log_r)
+        return SampledWeightChoice(10.0**log_r, target, ok and zeta1 >= target, zeta1, count, fb, ok, limited_by)
+
+    top, bottom = float(R_SEARCH_DECADES[0]), float(R_SEARCH_DECADES[-1])
+
+    def ok_at(log_r: float) -> bool:
+        return judge(log_r)[1]
+
+    log_r = 0.0
+    if good(log_r):
+        # Up while the target is still met; the largest r meeting it is between two decades.
+        while log_r + 1 <= top and good(log_r + 1):
+            log_r += 1
+        if log_r + 1 > top:
+            return result(log_r, "target")
+        return result(bisect(log_r, log_r + 1, good), "target")
+    if not ok_at(log_r):
+        # Too much authority already: up until the margins hold.
+        while log_r + 1 <= top and not ok_at(log_r + 1):
+            log_r += 1
+        if log_r + 1 > top:
+            return result(top, "unstable")
+        return result(bisect(log_r + 1, log_r, ok_at), "margins")
+    # Margins kept, target not reached: down until it is, or the margins go.
+    while log_r - 1 >= bottom:
+        fb, ok, zeta1 = judge(log_r - 1)
+        if not ok:
+            edge = bisect(log_r, log_r - 1, ok_at)  # the most authority the margins allow
+            if not good(edge):
+                return result(edge, "margins")
+            return result(bisect(edge, log_r, good), "target")
+        if zeta1 >= target:
+            return result(bisect(log_r - 1, log_r, good), "target")
+        log_r -= 1
+    return result(log_r, "margins")

@@ -29,6 +29,7 @@ from typing import Any, Callable, Mapping, Protocol
 import numpy as np
 
 from cmr_kb.control import DesignReport
+from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import estimate_est, identify_cycle
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
@@ -123,6 +124,7 @@ class MonitorController:
         in_use = monitor.controller
         if self.sensing != "disp-vel" or in_use.G is None:
             return None
+        options = monitor.design_options
         for d in decisions:
             if d.kind != "outside_model_space" or d.details.get("action") != "keep":
                 continue
@@ -132,13 +134,47 @@ class MonitorController:
             G = np.array(in_use.G, float)
             if not np.any(G[:, 0::2]):
                 return None  # already rate feedback
-            G[:, 0::2] = 0.0
+            G = _rate_feedback(G, monitor, best, options)
             monitor.controller = replace(in_use, G=G, since=in_use.since)
             self.log.write("fallback", t=t, model=in_use.model, best=best,
                            reason=f"no model matches and the gain in use is unstable on the best model found "
-                                  f"({best})", action="rate feedback: the displacement columns of G set to 0")
+                                  f"({best})", action="rate feedback: each pair's own velocity gain, no "
+                                                      "displacement; halved until the sampled loop on the best "
+                                                      "model is stable", G=G)
             return GainChange(in_use.model, dict(in_use.parameters), G)
         return None
+
+
+def _rate_feedback(G: np.ndarray, monitor: Monitor, best: str, options: Mapping[str, Any]) -> np.ndarray:
+    """Collocated rate feedback from a disp-vel gain: pair i's velocity gain |G[i, 2i+1]| alone.
+
+    Continuous collocated velocity feedback with a positive gain only takes energy out of
+    a passive structure.  Sampled and delayed it can pump a mode near the Nyquist rate,
+    and an optimal sampled gain may carry a negative velocity term that its displacement
+    term compensates; so the sign is made passive and, for a sampled controller, the gain
+    is halved until the sampled, delayed loop on the best model's evaluation model (all its
+    modes) has no pole outside the unit circle (a rigid-body mode may stay on it), at most 10 times.
+    """
+    from cmr_kb.control import design_model
+    from cmr_kb.control.margins import evaluation_model, is_stable
+
+    rate = np.zeros_like(G)
+    for i in range(G.shape[0]):
+        rate[i, 2 * i + 1] = abs(G[i, 2 * i + 1])
+    if options.get("rate_hz") is None:
+        return rate
+    keys = ("sensing", "pairs", "damping_ratio", "n_modes")
+    try:
+        ev = evaluation_model(design_model(monitor.kb, best, parameters=monitor._parameters_for(best),
+                                           **{k: v for k, v in options.items() if k in keys}))
+    except CmrKbError:
+        return rate
+    dt, delay = 1.0 / float(options["rate_hz"]), 1.0 if options.get("delay", True) else 0.0
+    for _ in range(10):
+        if is_stable(ev, rate, dt, delay, marginal=True):
+            break
+        rate = rate / 2
+    return rate
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,7 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     c = s.controller
     lines = [f"# Loop study: {s.name}", "", s.description, "",
              f"Knowledge file: `{run.loaded.kb.path}`.  Controller: {c.sensing}, "
-             f"{run.initial.G.shape[0]} input(s), {run.initial.G.shape[1]} output(s), Q = {c.q}, r = {c.r:g}, "
+             f"{run.initial.G.shape[0]} input(s), {run.initial.G.shape[1]} output(s), Q = {c.q}, r = {run.initial.settings['r']:.4g} ({c.r}), "
              f"sampled at {c.rate_hz:g} Hz{' with a one-sample delay' if c.delay else ''}, redesign latency "
              f"{c.latency_s:g} s.  Structural damping zeta = {s.damping_ratio:g}.  Packets every "
              f"{s.packets.period_s:g} s with {s.packets.noise:.0%} uniform noise.  Plant modes kept below "

@@ -16,14 +16,14 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from cmr_kb.control import DesignReport, design_controller, spectral_abscissa
+from cmr_kb.control import DesignReport, design_controller
 from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
 from cmr_kb.loop.guard import ActuatorCheck, KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.signals import SignalPacket
-from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over
+from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over, loop_poles
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
@@ -126,7 +126,10 @@ class LoopRun:
 def design_options(scenario: Scenario) -> dict[str, Any]:
     """Keyword arguments of :func:`cmr_kb.control.design_controller` for every design of the run."""
     c = scenario.controller
-    out = {"sensing": c.sensing, "pairs": c.pairs, "q": c.q, "r": c.r, "damping_ratio": scenario.damping_ratio}
+    out = {"sensing": c.sensing, "pairs": c.pairs, "q": c.q, "r": c.r, "damping_ratio": scenario.damping_ratio,
+           "target_damping": c.damping_target}
+    if c.design == "sampled":
+        out["rate_hz"], out["delay"] = c.rate_hz, c.delay
     if c.n_modes is not None:
         out["n_modes"] = c.n_modes
     return out
@@ -249,9 +252,10 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     verified: dict[tuple[int, bytes], float] = {}
 
     def actual_abscissa(form: PlantForm, G: np.ndarray) -> float:
+        # The loop as it runs, sampled and delayed: the largest real part of s = ln(z) / dt.
         key = (id(form), G.tobytes())
         if key not in verified:
-            verified[key] = spectral_abscissa(form.ss.A - form.ss.B @ G @ form.ss.C)
+            verified[key] = float(np.max(loop_poles(form, G, delay).real))
         return verified[key]
 
     cpu0 = time.process_time()

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -81,7 +81,14 @@ class ControllerSettings(_Closed):
     sensing: Literal["disp-vel", "moment-rate"] = "disp-vel"
     pairs: int | None = Field(default=None, ge=1)
     q: Literal["energy", "inverse-eig"] = "energy"
-    r: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    #: R = r I; "auto": the largest r whose sampled loop damps the first mode to ``damping_target``
+    #: on the evaluation model within the margins (cmr_kb.control.tuning).
+    r: Annotated[float, Field(gt=0, allow_inf_nan=False)] | Literal["auto"] = Field(
+        default="auto", union_mode="left_to_right")
+    damping_target: float = Field(default=0.05, gt=0, lt=1, allow_inf_nan=False)
+    #: "sampled": the design at the controller's own rate_hz and delay (cmr_kb.control.sampled);
+    #: "continuous": the continuous design of Sec. III, run sampled.
+    design: Literal["sampled", "continuous"] = "sampled"
     n_modes: int | None = Field(default=None, ge=1, le=20)
     initial_model: str
     initial_parameters: dict[str, Any] = Field(default_factory=dict)

@@ -19,6 +19,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from cmr_kb.control import design_controller, design_model, spectral_abscissa
+from cmr_kb.control.margins import evaluation_model, is_stable
 from cmr_kb.errors import CmrKbError, PacketError
 from cmr_kb.identify import ModelEvaluator, frequency_residual, identify_model, identify_parameters
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
@@ -437,6 +438,11 @@ class Monitor:
             return False
         if ss.B.shape[1] != G.shape[0] or ss.C.shape[0] != G.shape[1]:
             return False
+        rate = self.design_options.get("rate_hz")
+        if rate is not None:
+            # The controller runs sampled and delayed: judge the gain so, on all the model's modes.
+            delay = 1.0 if self.design_options.get("delay", True) else 0.0
+            return not is_stable(evaluation_model(ss), G, 1.0 / rate, delay)
         return spectral_abscissa(ss.A - ss.B @ G @ ss.C) >= 0
 
     def _design(self, model: str, t: float) -> None:
@@ -449,8 +455,13 @@ class Monitor:
                                            reason=str(exc)))
             return
         stable = report.design_loop.stable
+        authority = {} if report.margins is None else {
+            "r": report.settings["r"], "target_damping": report.settings["target_damping"],
+            "gain_margin_db": report.margins.gain_margin_db,
+            "delay_margin_samples": report.margins.delay_margin_samples,
+            "first_mode_damping": report.margins.first_mode_damping, "margins_met": report.margins.meets_goals}
         self.log.write("design", t=t, model=model, ok=True, stable=stable, J=report.feedback.J,
-                       converged=report.feedback.converged)
+                       converged=report.feedback.converged, **authority)
         if stable:
             self.gain_cache.append(ControllerInUse(model, dict(params), report.G))
         self.engine.declare(DesignFact(model=model, ok=True, stable=stable,
