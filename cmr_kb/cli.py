@@ -259,6 +259,12 @@ def _add_design_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     design.add_argument("--r", default="auto", metavar="VALUE",
                         help="control weight, R = VALUE I; 'auto' (default): the largest r whose closed loop damps "
                              "the first mode to 0.05 (see README, Controller design)")
+    design.add_argument("--rate-hz", default="500", metavar="HZ",
+                        help="the controller's sample rate: a sampled-data design at HZ, judged on all modes of "
+                             "the model's mesh with its gain and delay margins; 'continuous' for the continuous "
+                             "design (default 500, as a scenario's controller)")
+    design.add_argument("--delay", action=argparse.BooleanOptionalAction, default=True,
+                        help="one sample of computation delay, u[k] = -G y[k-1] (default on)")
     design.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
                         help="modal damping ratio (default: the model's)")
     # The old spelling, kept working (one name per quantity: damping_ratio).
@@ -754,6 +760,12 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if args.plant is not None:
         kb.frame(args.plant)
     r = _design_r(args.r)
+    from cmr_kb.control import rate_from_text
+
+    try:
+        rate_hz = rate_from_text(args.rate_hz)
+    except CmrKbError as exc:
+        raise CmrKbError(f"--rate-hz: {exc}") from None
     from cmr_kb.measure.plant import parse_overrides
 
     try:
@@ -764,7 +776,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
         report = design_controller(kb, model, sensing=args.sensing, pairs=args.pairs, q=args.q, r=r,
                                    damping_ratio=args.damping_ratio, parameters=parameters, n_modes=args.modes,
                                    plant_frame=args.plant, plant_parameters=plant_parameters,
-                                   plant_elements=args.plant_elements)
+                                   plant_elements=args.plant_elements, rate_hz=rate_hz, delay=args.delay)
     except CmrKbError as exc:
         message = str(exc)
         if message.startswith("plant parameters:"):
@@ -789,6 +801,17 @@ def _cmd_design(args: argparse.Namespace) -> int:
     print(f"{model}: {args.sensing}, {settings['pairs']} pair(s), Q = {args.q}, R = {settings['r']:.4g} I, "
           f"zeta = {settings['zeta']:g}")
     print(f"r: {settings['r_choice']}")
+    if report.margins is not None:
+        m = report.margins
+        gm = (">= " if m.gain_margin_is_bound else "") + f"{m.gain_margin_db:.1f}"
+        dm = (">= " if m.delay_margin_is_bound else "") + f"{m.delay_margin_samples:.2f}"
+        print(f"sampled at {report.rate_hz:g} Hz{', one-sample delay' if report.delay else ', no delay'}; on the "
+              f"evaluation model ({m.modes} modes of the design mesh): "
+              f"{'stable' if m.stable else 'UNSTABLE'}, first-mode damping {m.first_mode_damping:.4f}, gain margin "
+              f"{gm} dB, delay margin {dm} samples"
+              f"{'' if m.meets_goals else ' (SHORT of 6 dB and 1 sample)'}")
+    else:
+        print("continuous design (no sampling or delay)")
 
     def _params(values: Mapping[str, Any]) -> str:
         return ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in values.items()) \

@@ -8,7 +8,7 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Static
 from textual_plotext import PlotextPlot
 
-from cmr_kb.control import DesignReport, design_controller, loop_table
+from cmr_kb.control import DesignReport, design_controller, loop_table, rate_from_text
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from .busy import BusyPane
@@ -18,6 +18,19 @@ __all__ = ["ControlPane"]
 
 #: Plot at most this many points per curve (the response has tens of thousands of samples).
 _PLOT_POINTS = 800
+
+
+def _authority(report: DesignReport) -> str:
+    """The authority used and, for a sampled design, the margins on the evaluation model."""
+    text = f"; r = {report.settings['r']:.4g}"
+    m = report.margins
+    if m is None:
+        return text + " (continuous design)"
+    gm = (">=" if m.gain_margin_is_bound else "") + f"{m.gain_margin_db:.1f}"
+    dm = (">=" if m.delay_margin_is_bound else "") + f"{m.delay_margin_samples:.2f}"
+    short = "" if m.meets_goals else " [red]margins SHORT[/red]"
+    return (f"{text} at {report.rate_hz:g} Hz{' with delay' if report.delay else ''}: evaluation model "
+            f"zeta_1 {m.first_mode_damping:.4f}, gain margin {gm} dB, delay margin {dm} samples{short}")
 
 
 class ControlPane(BusyPane, Vertical):
@@ -50,6 +63,10 @@ class ControlPane(BusyPane, Vertical):
             yield Input(value="", placeholder="pairs (all)", id="design-pairs")
             yield Input(value="", placeholder="modes (NM)", id="design-modes")
             yield Select([(f"plant: {m}", m) for m in models], prompt="plant: the model", id="design-plant")
+            yield Input(value="500", placeholder="rate Hz", id="design-rate",
+                        tooltip="the controller's sample rate [Hz]; 'continuous' for the continuous design")
+            yield Select([("delay: 1 sample", True), ("delay: none", False)], value=True, allow_blank=False,
+                         id="design-delay")
         yield ProgressBar(total=None, show_eta=False, id="design-progress")
         yield Static("Choose a model and press Design.", id="design-summary")
         # Stacked, not side by side: the three loops' columns need the full width at 120 columns.
@@ -104,7 +121,8 @@ class ControlPane(BusyPane, Vertical):
             zeta = self._number("#design-zeta", float, "zeta")
             pairs = self._number("#design-pairs", int, "pairs")
             n_modes = self._number("#design-modes", int, "modes")
-        except ValueError as exc:
+            rate_hz = rate_from_text(self.query_one("#design-rate", Input).value)
+        except (ValueError, CmrKbError) as exc:
             summary.update(f"[red]{exc}[/red]")
             return
         if n_modes is not None and n_modes < 1:
@@ -115,7 +133,8 @@ class ControlPane(BusyPane, Vertical):
             frame=str(self.query_one("#design-model", Select).value),
             sensing=str(self.query_one("#design-sensing", Select).value),
             q=str(self.query_one("#design-q", Select).value), r=r, damping_ratio=zeta, pairs=pairs, n_modes=n_modes,
-            plant_frame=None if plant.is_blank() else str(plant.value))
+            plant_frame=None if plant.is_blank() else str(plant.value), rate_hz=rate_hz,
+            delay=bool(self.query_one("#design-delay", Select).value))
         if self.identified is not None and self.identified[0] == settings["frame"]:
             settings["parameters"] = dict(self.identified[1])
         self.set_busy(True, f"designing for {settings['frame']} ...")
@@ -143,7 +162,8 @@ class ControlPane(BusyPane, Vertical):
             at = " at the identified " + ", ".join(f"{k} = {v:.5g}" for k, v in self.identified[1].items())
         self.query_one("#design-summary", Static).update(
             f"[b]{report.model}[/b]{at}: quadratic cost J = {fb.J:.5g} ({state}, {fb.iterations} steps); actual plant "
-            f"({report.plant.n_states} states) {plant}; {settle}; peak input {report.peak_input:.3g}")
+            f"({report.plant.n_states} states) {plant}; {settle}; peak input {report.peak_input:.3g}"
+            + _authority(report))
         gain = self.query_one("#gain-table", DataTable)
         gain.clear(columns=True)
         gain.add_columns("G", *[s.label() for s in report.design.sensors])

@@ -3,13 +3,16 @@
 from cmr_kb.control.analysis import LoopModes, Pole, loop_modes, modal_loop_modes
 from cmr_kb.control.design import (
     BARELY_DAMPED,
+    DEFAULT_RATE_HZ,
     MAX_WINDOW_S,
     R_RANGE,
     SETTLING_LEVEL,
     DesignReport,
     design_controller,
     design_model,
+    rate_from_text,
 )
+from cmr_kb.control.margins import MARGIN_GOALS, LoopMargins, evaluation_model, loop_margins
 from cmr_kb.control.output_feedback import (
     OutputFeedbackResult,
     balance_problem,
@@ -38,6 +41,12 @@ from cmr_kb.control.weights import Q_CHOICES, energy_weight, inverse_eigenvalue_
 
 __all__ = [
     "BARELY_DAMPED",
+    "DEFAULT_RATE_HZ",
+    "LoopMargins",
+    "MARGIN_GOALS",
+    "evaluation_model",
+    "loop_margins",
+    "rate_from_text",
     "MAX_WINDOW_S",
     "R_RANGE",
     "TARGET_DAMPING",

@@ -38,7 +38,7 @@ from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 
 __all__ = ["DesignReport", "design_controller", "design_model", "SETTLING_LEVEL", "IMPULSE_BAND",
-           "BARELY_DAMPED", "MAX_WINDOW_S", "R_RANGE"]
+           "BARELY_DAMPED", "MAX_WINDOW_S", "R_RANGE", "DEFAULT_RATE_HZ", "rate_from_text"]
 
 #: Settling means |tip velocity| stays below this fraction of its peak.
 SETTLING_LEVEL = 0.05
@@ -245,6 +245,31 @@ class DesignReport:
             "gain_margin_db": None if self.margins is None else self.margins.gain_margin_db,
             "delay_margin_samples": None if self.margins is None else self.margins.delay_margin_samples,
         }
+
+
+#: The controller's sample rate [Hz] and delay when none are given (a scenario's defaults).
+DEFAULT_RATE_HZ = 500.0
+
+
+def rate_from_text(text: str | float | None) -> float | None:
+    """A sample rate as the CLI and the TUI take it: a number of Hz, or "continuous" (None).
+
+    Raises
+    ------
+    DesignError
+        Neither a number in (0, 1e5] nor "continuous".
+    """
+    if text is None or (isinstance(text, str) and text.strip() == ""):
+        return DEFAULT_RATE_HZ
+    if isinstance(text, str) and text.strip().lower() == "continuous":
+        return None
+    try:
+        rate = float(text)
+    except (TypeError, ValueError):
+        raise DesignError(f"the sample rate must be a number of Hz or 'continuous', not {text!r}") from None
+    if not (np.isfinite(rate) and 0 < rate <= 1e5):
+        raise DesignError(f"the sample rate must be in (0, 1e5] Hz, not {rate:g}")
+    return rate
 
 
 def _response_point(spec: BeamSpec) -> float:

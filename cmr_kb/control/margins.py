@@ -114,9 +114,14 @@ def is_stable(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: floa
 def sampled_loop_modes(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float) -> LoopModes:
     """Closed-loop poles of the sampled loop as continuous equivalents s = ln(z) / dt [1/s].
 
-    Poles at z = 0 (the delay line of a zero gain) have no continuous equivalent and are left out.
+    The delay line adds one pole per input and sample of delay, at z = 0 for a zero gain; these
+    (the smallest |z|) are left out, so that the poles listed are the structure's modes.
     """
-    zs = np.linalg.eigvals(sampled_loop(ss, G, dt, delay_samples))
+    M = sampled_loop(ss, G, dt, delay_samples)
+    zs = np.linalg.eigvals(M)
+    extra = M.shape[0] - ss.n_states
+    if extra:
+        zs = zs[np.argsort(np.abs(zs))[extra:]]
     zs = zs[np.abs(zs) > 1e-300]
     return loop_modes_of(np.log(zs.astype(complex)) / dt)
 

@@ -3,7 +3,7 @@
 The packet is a ClMass plant 10% stiffer and 5% heavier than the knowledge file;
 after the cycle, key d on the Identify tab designs on the Control tab, and its gain
 must equal ``design_controller`` called directly with the cycle's parameters (the
-Control tab's default settings: moment-rate sensing, Q = energy, r = auto), and
+Control tab's default settings: moment-rate sensing, Q = energy, r = auto, 500 Hz with the delay), and
 differ from the design at the file's values (the parameters reached it).
 """
 
@@ -29,8 +29,9 @@ def test_design_for_it_hands_the_identified_parameters(tmp_path, beams_kb):
     identified = identify_cycle(beams_kb, load_packet(path))  # the packet as the tab reads it
     assert identified.model == "ClMass"
     direct = design_controller(beams_kb, "ClMass", sensing="moment-rate", q="energy", r="auto",
-                               parameters=identified.parameters)
-    nominal = design_controller(beams_kb, "ClMass", sensing="moment-rate", q="energy", r="auto")
+                               parameters=identified.parameters, rate_hz=500.0, delay=True)
+    nominal = design_controller(beams_kb, "ClMass", sensing="moment-rate", q="energy", r="auto",
+                                rate_hz=500.0, delay=True)
     assert not np.allclose(direct.G, nominal.G, rtol=1e-3)
 
     async def scenario():
