@@ -24,10 +24,18 @@ support the new form adds:
   instead leaves a kink one element long at the support, whose strain energy grows
   with the mesh (24x the beam's energy at ClMass -> ClSupp in the default scenario).
 
-Where the new form has rigid-body modes (T' K T singular), K is shifted by 1e-9 of
-the first-mode scale times M.  An admissible field is left unchanged by either
-projection.  The energy before, after the projection (all modes) and in the modes
-the simulation keeps is reported.
+Where the new form has rigid-body modes (T' K T singular), the stiffness does not fix
+the displacement's rigid-body part: it is taken from the mass inner product (the limit
+of the projection in K + s M as s -> 0), by the bordered system
+
+    [[T' K T, T' M R], [R' M T, 0]] [q; lambda] = [T' K u; R' M u],   u_new = T q,
+
+with R the new form's rigid-body modes.  Solving with K + s M for a small s instead
+leaves that part to round-off (the system's condition number is about 1/s): after a
+release into a pinned-free form it differed by more than its own size between one and
+two BLAS threads.  An admissible field is left unchanged by either projection.  The
+energy before, after the projection (all modes) and in the modes the simulation keeps
+is reported.
 """
 
 from __future__ import annotations
@@ -194,11 +202,14 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
     v = old.Phi @ z[n_old:]
     Phi_all = new.plant.solution.vectors
     omega_all = new.plant.solution.omega
-    spec = new.plant.spec
-    shift = 1e-9 * spec.EI / (spec.rhoA * spec.length**4)
-    # With no constraint at all (a free-free form) every field is admissible: nothing to project,
-    # and K + shift M is numerically singular for the shift that keeps the projection exact.
-    u_new = u if new.T.shape[0] == new.T.shape[1] else _project(new.T, new.K + shift * new.M, u)
+    rigid = new.plant.solution.rigid_body_modes
+    # With no constraint at all (a free-free form) every field is admissible: nothing to project.
+    if new.T.shape[0] == new.T.shape[1]:
+        u_new = u
+    elif rigid:
+        u_new = _project_with_rigid_body(new.T, new.K, new.M, Phi_all[:, :rigid], u)
+    else:
+        u_new = _project(new.T, new.K, u)
     # Modal coordinates of admissible fields: eta = Phi' M x (Phi' M Phi = I over all modes).
     eta_all = Phi_all.T @ (new.M @ u_new)
     eta_dot_all = Phi_all.T @ (new.M @ v)
@@ -214,6 +225,24 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
 def _project(T: np.ndarray, W: np.ndarray, x: np.ndarray) -> np.ndarray:
     """The W-orthogonal projection of x onto range(T)."""
     return T @ np.linalg.solve(T.T @ W @ T, T.T @ (W @ x))
+
+
+def _project_with_rigid_body(T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.ndarray,
+                             x: np.ndarray) -> np.ndarray:
+    """The K-orthogonal projection of x onto range(T), its rigid-body part that of the M-orthogonal one.
+
+    ``R`` holds the rigid-body modes (all DOFs, in range(T), mass-normalized), along which
+    T' K T is singular; the bordered system fixes their coordinates R' M x_new to R' M x.
+    The constraint rows are scaled to the stiffness block so that the system's condition
+    number is that of T' K T on its elastic part.
+    """
+    A = T.T @ K @ T
+    B = T.T @ M @ R
+    scale = float(np.abs(A).max()) / max(float(np.abs(B).max()), 1e-300)
+    r = R.shape[1]
+    bordered = np.block([[A, scale * B], [scale * B.T, np.zeros((r, r))]])
+    rhs = np.concatenate([T.T @ (K @ x), scale * (R.T @ (M @ x))])
+    return T @ np.linalg.solve(bordered, rhs)[:A.shape[0]]
 
 
 def discrete_loop(form: PlantForm, G: np.ndarray | None, delay: bool) -> np.ndarray:

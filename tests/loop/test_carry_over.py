@@ -12,7 +12,7 @@ SETTINGS = dict(sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1 / 500, mo
 @pytest.fixture(scope="module")
 def forms(beams_kb):
     return {name: build_plant_form(beams_kb, name, {"EI": 8.505}, **SETTINGS)
-            for name in ("ClFree", "ClMass", "ClSupp", "Supported")}
+            for name in ("ClFree", "ClMass", "ClSupp", "Supported", "PinFree")}
 
 
 def _state(form, seed=0):
@@ -94,3 +94,28 @@ def test_an_added_payload_moves_with_the_tip(forms):
     tip = 2 * 80
     assert account.kinetic_projected - account.kinetic_before == pytest.approx(0.5 * 0.04 * v[tip] ** 2, rel=1e-7)
     assert account.potential_projected == pytest.approx(account.potential_before, rel=1e-9)
+
+
+def test_a_form_with_a_rigid_body_mode_takes_the_rigid_part_of_the_fields_from_the_mass(forms):
+    """Unlocking the root and freeing the tip (ClSupp -> PinFree): the stiffness does not fix the
+    rotation about the pin, so the displacement's rigid-body coordinate is that of the mass
+    projection, as the velocity's is.  Reference: the rotation about the pin built from the node
+    positions (w = x, slope 1 at every node), mass-normalized, not the solver's mode."""
+    old, new = forms["ClSupp"], forms["PinFree"]
+    assert new.plant.solution.rigid_body_modes == 1
+    z = _state(old, seed=4)
+    u, v = _fields(old, z)
+    z_new, account = carry_over(old, z, new)
+    nodes = new.M.shape[0] // 2
+    rotation = np.zeros(new.M.shape[0])
+    rotation[0::2] = np.linspace(0.0, new.plant.spec.length, nodes)
+    rotation[1::2] = 1.0
+    rotation /= np.sqrt(rotation @ new.M @ rotation)
+    sign = np.sign(rotation @ new.M @ new.plant.solution.vectors[:, 0])
+    # The solver's rigid-body mode is the rotation to round-off, so the coordinates agree to
+    # about 1e-11 (measured); the old fields are admissible in the new form.
+    assert z_new[0] == pytest.approx(sign * rotation @ new.M @ u, rel=1e-9)
+    assert z_new[new.n_modes] == pytest.approx(sign * rotation @ new.M @ v, rel=1e-9)
+    # Nothing is removed from an admissible field; the modal sum over the solver's modes (mass
+    # orthonormal to about 1e-6 in this form) holds its energy to 1e-8 (measured 6e-9).
+    assert account.projected == pytest.approx(account.before, rel=1e-7)
