@@ -54,11 +54,13 @@ class MethodContext:
 
 @dataclass(frozen=True)
 class GainChange:
-    """A new controller: the model and parameters it was designed for, and its gain."""
+    """A new controller: the model and parameters it was designed for, its gain and its design."""
 
     model: str
     parameters: dict[str, Any]
     G: np.ndarray
+    #: The design the gain came from (its settings: r, the target damping).
+    design: DesignReport | None = None
 
 
 class LoopController(Protocol):
@@ -97,6 +99,7 @@ class MonitorController:
         self.sensing = ctx.design_options.get("sensing", "disp-vel")
         self.monitor = Monitor(ctx.kb, ctx.initial_model, ctx.initial_parameters, G=ctx.initial.G,
                                design_options=ctx.design_options, log=ctx.log, identify=identify)
+        self.monitor.controller.design = ctx.initial
 
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
         swaps = self.monitor.swaps
@@ -104,7 +107,7 @@ class MonitorController:
         if self.monitor.swaps == swaps:
             return self._fallback(decisions, t)
         c = self.monitor.controller
-        return GainChange(c.model, dict(c.parameters), np.array(c.G))
+        return GainChange(c.model, dict(c.parameters), np.array(c.G), c.design)
 
     def _fallback(self, decisions: list[Decision], t: float) -> GainChange | None:
         """Rate feedback when the plant has left the model space and the gain in use is unstable on
@@ -137,7 +140,8 @@ class MonitorController:
             self.log.write("fallback", t=t, model=in_use.model, best=best,
                            reason=f"no model matches and the gain in use is unstable on the best model found "
                                   f"({best})", action="rate feedback: the displacement columns of G set to 0")
-            return GainChange(in_use.model, dict(in_use.parameters), G)
+            # The authority reported stays that of the design the displacement columns were taken from.
+            return GainChange(in_use.model, dict(in_use.parameters), G, in_use.design)
         return None
 
 

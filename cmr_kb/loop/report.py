@@ -20,9 +20,10 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.inputs import atomic_output
 from cmr_kb.loop.runner import UNCONTROLLED, LoopRun
 from cmr_kb.loop.simulation import loop_poles
-from cmr_kb.loop.study import Study, uncontrolled_settling
+from cmr_kb.loop.study import ChangeResult, Study, uncontrolled_settling
 
-__all__ = ["comparison_table", "decision_lines", "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles"]
+__all__ = ["comparison_table", "decision_lines", "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles",
+           "stability_mark", "authority_text", "divergence_lines", "DIVERGED", "NOT_REACHED"]
 
 #: PNG files a report writes (with matplotlib).
 FIGURES = ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png", "control_input.png")
@@ -36,17 +37,43 @@ def _num(value: float | None, fmt: str = ".3g") -> str:
     return format(value, fmt)
 
 
+#: What a diverged configuration's effort and settling read (and its stability cell).
+DIVERGED = "diverged"
+#: The stability cell of a configuration the run never reached (it diverged before).
+NOT_REACHED = "not reached"
+
+
+def stability_mark(r: ChangeResult) -> str:
+    """The stability cell of a result: yes, NO, diverged (in this configuration) or not reached."""
+    if not r.reached:
+        return NOT_REACHED
+    if r.diverged:
+        return DIVERGED
+    return "yes" if r.stable else "NO"
+
+
+def _after_divergence(r: ChangeResult, value: float | None, fmt: str = ".3g") -> str:
+    # Effort and settling of a diverged configuration depend on round-off, not on the method.
+    return DIVERGED if r.diverged else _num(value, fmt)
+
+
 def comparison_table(st: Study) -> str:
-    """One row per change and method, as plain text."""
-    header = ["t [s]", "true form", "method", "identified", "param err %", "gain err %", "cost +%", "stable", "zeta_1",
-              "settle [s]", "peak u", "rms u", "swap delay [s]"]
+    """One row per change and method, as plain text.
+
+    ``r`` and ``target`` are the authority of the design whose gain is in the loop at the
+    configuration's end: the control weight R = r I and the first-mode damping r was chosen for
+    ("-" where r was given).
+    """
+    header = ["t [s]", "true form", "method", "identified", "r", "target", "param err %", "gain err %", "cost +%",
+              "stable", "zeta_1", "settle [s]", "peak u", "rms u", "swap delay [s]"]
     rows = []
     for i, cfg in enumerate(st.run.scenario.configuration):
         for method, results in st.results.items():
             r = results[i]
-            rows.append([f"{r.t:g}", r.true_form, method, r.identified_form, _num(r.param_error_pct),
-                         _num(r.gain_error_pct), _num(r.cost_increase_pct), "yes" if r.stable else "NO", _num(r.first_mode_damping, ".4f"),
-                         _num(r.settling_time_s), _num(r.peak_input), _num(r.rms_input), _num(r.swap_delay_s)])
+            rows.append([f"{r.t:g}", r.true_form, method, r.identified_form, _num(r.r), _num(r.target_damping),
+                         _num(r.param_error_pct), _num(r.gain_error_pct), _num(r.cost_increase_pct), stability_mark(r),
+                         _num(r.first_mode_damping, ".4f"), _after_divergence(r, r.settling_time_s),
+                         _after_divergence(r, r.peak_input), _after_divergence(r, r.rms_input), _num(r.swap_delay_s)])
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
@@ -71,7 +98,8 @@ def format_loop_event(event: dict[str, Any]) -> str:
     if kind == "no_packet":
         return f"{stamp}no packet from the sensor window: {event['reason']}"
     if kind == "diverged":
-        return f"{stamp}the loop diverged; the simulation stops here"
+        why = f" ({event['reason']})" if event.get("reason") else ""
+        return f"{stamp}the loop diverged{why}; the simulation stops here"
     return format_event(event).split("\n")[0]
 
 
@@ -106,6 +134,34 @@ def _orders(poles: np.ndarray, count: int) -> list[complex]:
     return sorted(kept, key=lambda s: (abs(s), s.real))[:count]
 
 
+def authority_text(settings: dict[str, Any]) -> str:
+    """The authority of a design, from its ``settings``: "r = 0.0025 for zeta_1 = 0.05" or "r = 1, given"."""
+    r, target = settings.get("r"), settings.get("target_damping")
+    if r is None:
+        return "r unknown"
+    return f"r = {float(r):.3g}" + (f" for zeta_1 = {float(target):.3g}" if target is not None else ", given")
+
+
+def divergence_lines(st: Study) -> list[str]:
+    """One line per method whose run diverged: when, in which configuration, what followed."""
+    out = []
+    for method, rows in st.results.items():
+        diverged = [r for r in rows if r.diverged]
+        if not diverged:
+            continue
+        first = diverged[0]
+        later = len(diverged) - 1
+        out.append(f"{method}: diverged at t = {first.diverged_at_s:.4g} s on {first.true_form} (configuration "
+                   f"{first.index}); the simulation stopped there"
+                   + ("" if not later else ", and the later configuration was not reached" if later == 1 else
+                      f", and the {later} later configurations were not reached"))
+    return out
+
+
+def _setting(value: Any) -> str:
+    return value if isinstance(value, str) else f"{value:g}"
+
+
 def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     """report.md: the comparison, then per change the gains, eigenvalues and damping (Tables 1-3)."""
     run: LoopRun = st.run
@@ -113,12 +169,20 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     c = s.controller
     lines = [f"# Loop study: {s.name}", "", s.description, "",
              f"Knowledge file: `{run.loaded.kb.path}`.  Controller: {c.sensing}, "
-             f"{run.initial.G.shape[0]} input(s), {run.initial.G.shape[1]} output(s), Q = {c.q}, r = {c.r:g}, "
+             f"{run.initial.G.shape[0]} input(s), {run.initial.G.shape[1]} output(s), Q = {c.q}, r = {_setting(c.r)} "
+             f"(initial design: {authority_text(run.initial.settings)}), "
              f"sampled at {c.rate_hz:g} Hz{' with a one-sample delay' if c.delay else ''}, redesign latency "
              f"{c.latency_s:g} s.  Structural damping zeta = {s.damping_ratio:g}.  Packets every "
              f"{s.packets.period_s:g} s with {s.packets.noise:.0%} uniform noise.  Plant modes kept below "
              f"{(s.plant.modes_below_hz or 0.45 * c.rate_hz):g} Hz.  CPU time {run.cpu_s:.1f} s.", "",
              "## Comparison", "", "```", comparison_table(st), "```", "",
+             *([*divergence_lines(st), ""] if divergence_lines(st) else []),
+             "r, target: the control weight R = r I of the design whose gain is in the loop at the end of the "
+             "configuration, and the first-mode damping that r was chosen for ('-': r given).  "
+             "Stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; "
+             "'diverged': the loop diverged in the configuration and the simulation stopped, so its settling and "
+             "effort read 'diverged' (what the record holds past that point is not physical); 'not reached': the "
+             "run had diverged before the configuration began.  "
              "zeta_1: damping ratio of the closed loop's first elastic mode on the actual plant (sampled loop).  "
              "Settling: |tip velocity| below 5% of its peak after the last knock of the configuration ('-': not "
              "within the configuration).  Gain error: Eq. (62) against the gain designed for the true form and "
@@ -136,6 +200,8 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
         gain_rows = []
         for (a, b), g in np.ndenumerate(ideal):
             gain_rows.append([f"g{a + 1}{b + 1}", f"{g:.4e}"] + [f"{st.results[m][i].gain[a, b]:.4e}" for m in methods])
+        lines += ["Authority of the gain in the loop at the end of the configuration: "
+                  + "; ".join(f"{m} {_authority_cell(st.results[m][i])}" for m in methods) + ".", ""]
         lines += [f"Gains (Table 1 layout):", "", _md_table(["G", "ideal"] + methods, gain_rows), ""]
         order_count = 5
         free = _orders(loop_poles(form, None, c.delay), order_count)
@@ -152,14 +218,13 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
                   "Closed-loop damping ratios (Table 3 layout):", "",
                   _md_table(["order", "uncontrolled"] + methods, damp_rows), "",
                   f"Uncontrolled settling time: {_num(free_settle[i])} s.", ""]
-    energy = run.runs[run.methods[0]].energy if run.methods else []
-    if energy:
+    energy_rows = _energy_rows(run)
+    if energy_rows:
         lines += ["## Energy at the switches", "",
-                  _md_table(["t [s]", "from", "to", "before [J]", "projected [J]", "kept modes [J]"],
-                            [[f"{a.t:g}", a.from_form, a.to_form, f"{a.before:.4g}", f"{a.projected:.4g}",
-                              f"{a.after:.4g}"] for a in energy]), "",
-                  f"(method {run.methods[0]}; displacement projected in the new stiffness, velocity in the "
-                  "new mass inner product)", ""]
+                  _md_table(["t [s]", "from", "to", "method", "before [J]", "projected [J]", "kept modes [J]"],
+                            energy_rows), "",
+                  "(displacement projected in the new stiffness, velocity in the new mass inner product; "
+                  "'diverged': the method's run had diverged before the switch)", ""]
     for method in run.methods:
         lines += [f"## Decision log ({method})", "", "```", *decision_lines(run, method), "```", ""]
     if figures:
@@ -167,6 +232,32 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     if note:
         lines += [f"Figures not written: {note}", ""]
     return "\n".join(lines)
+
+
+def _authority_cell(r: ChangeResult) -> str:
+    text = f"r = {_num(r.r)}" + (f" (for zeta_1 = {_num(r.target_damping)})" if r.target_damping is not None else "")
+    if r.diverged:
+        text += f", diverged at t = {r.diverged_at_s:.4g} s" if r.reached else ", not reached (diverged before)"
+    return text
+
+
+def _energy_rows(run: LoopRun) -> list[list[str]]:
+    """Per switch of the plant and method: the energy account, or 'diverged' where the run had stopped."""
+    switches = list(zip(run.timeline, run.timeline[1:]))
+    rows = []
+    for before, after in switches:
+        k = round(after.t / run.dt)
+        for method in run.methods:
+            found = [a for a in run.runs[method].energy if round(a.t / run.dt) == k]
+            if found:
+                a = found[0]
+                rows.append([f"{a.t:g}", a.from_form, a.to_form, method, f"{a.before:.4g}", f"{a.projected:.4g}",
+                             f"{a.after:.4g}"])
+            else:
+                stopped = run.runs[method].diverged_at
+                mark = DIVERGED if stopped is not None and stopped < after.t else "-"
+                rows.append([f"{after.t:g}", before.frame, after.frame, method, mark, mark, mark])
+    return rows
 
 
 def _figures(st: Study, directory: Path) -> list[str]:

@@ -23,28 +23,46 @@ from cmr_kb.loop.guard import ActuatorCheck, KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.signals import SignalPacket
-from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over
+from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over, discrete_loop
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
 __all__ = ["GainEpoch", "MethodRun", "LoopRun", "SharedInputs", "run_scenario", "design_options",
-           "UNCONTROLLED"]
+           "UNCONTROLLED", "DIVERGENCE_GROWTH", "DIVERGENCE_LIMIT"]
 
 #: Name of the reference run without control.
 UNCONTROLLED = "uncontrolled"
+
+#: A controlled run has diverged once its state's largest modal coordinate exceeds this many times the
+#: largest the uncontrolled run reaches under the same disturbances, while the gain in the loop is
+#: unstable on the plant form it acts on (the sampled, delayed loop has a pole on or outside |z| = 1).
+#: Only an unstable gain counts, so a stable loop's transient never does; at 100x the uncontrolled
+#: amplitude (10^4 x its energy) the controller has lost the structure, and the time an unstable loop
+#: crosses the bound is set by its growth rate, not by round-off.
+DIVERGENCE_GROWTH = 100.0
+
+#: Any run whose state exceeds this (or is not finite) has diverged, whatever its gain: the check that
+#: holds where the growth bound has no reference (no disturbance at all) or the loop's faults make a
+#: nominally stable gain unstable.
+DIVERGENCE_LIMIT = 1e12
 
 Progress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
 class GainEpoch:
-    """A controller in the loop from ``t`` [s] on (decided at ``decided``)."""
+    """A controller in the loop from ``t`` [s] on (decided at ``decided``).
+
+    ``design`` is the design the gain came from (its ``settings`` hold the authority: r and the
+    target damping); None for the uncontrolled run.
+    """
 
     t: float
     decided: float
     model: str
     parameters: dict[str, Any]
     G: np.ndarray | None
+    design: DesignReport | None = None
 
 
 @dataclass
@@ -61,6 +79,11 @@ class MethodRun:
     cpu_s: float = 0.0
     #: From each time [s] on, the outputs the loop's sensor guard kept in the loop (1) or took out (0).
     sensor_mask: list[tuple[float, np.ndarray]] = field(default_factory=list)
+    #: When the run diverged [s] (the time of its last recorded sample, after which the simulation
+    #: stopped: ``velocity`` and ``inputs`` are NaN from the next sample on); None when it did not.
+    diverged_at: float | None = None
+    #: The largest |modal coordinate| of the state over the run (up to divergence).
+    peak_state: float = 0.0
 
     def epoch_at(self, t: float) -> GainEpoch:
         """The controller in the loop at time ``t``."""
@@ -214,7 +237,14 @@ def _form_index(times: list[float], t: float) -> int:
 
 def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: list[float], inputs: SharedInputs,
               dt: float, controller: LoopController | None, initial: GainEpoch, log: EventLog,
-              progress: Callable[[int], None] | None, plan: FaultPlan) -> MethodRun:
+              progress: Callable[[int], None] | None, plan: FaultPlan,
+              reference_state: float | None = None) -> MethodRun:
+    """Step the sampled loop of one method over the whole record.
+
+    ``reference_state`` is the uncontrolled run's largest |modal coordinate|; the run stops as
+    diverged when its state exceeds :data:`DIVERGENCE_GROWTH` times it with an unstable gain in
+    the loop, or :data:`DIVERGENCE_LIMIT` whatever the gain.
+    """
     s = loaded.scenario
     steps = inputs.force.shape[1]
     switch_steps = {round(t / dt): i for i, t in enumerate(times) if i > 0}
@@ -254,6 +284,20 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             verified[key] = spectral_abscissa(form.ss.A - form.ss.B @ G @ form.ss.C)
         return verified[key]
 
+    # Whether the sampled loop (with its delay) of a gain on a form has a pole on or outside |z| = 1,
+    # per (form, G): what makes growth over the uncontrolled run a divergence and not a transient.
+    sampled_unstable: dict[tuple[int, bytes], bool] = {}
+
+    def unstable_in_loop(form: PlantForm, G: np.ndarray) -> bool:
+        key = (id(form), G.tobytes())
+        if key not in sampled_unstable:
+            sampled_unstable[key] = bool(np.max(np.abs(np.linalg.eigvals(discrete_loop(form, G, delay)))) >= 1.0)
+        return sampled_unstable[key]
+
+    growth_bound = DIVERGENCE_GROWTH * reference_state if reference_state else math.inf
+    peak_state = 0.0
+    diverged_at: float | None = None
+
     cpu0 = time.process_time()
     for k in range(steps):
         t = k * dt
@@ -272,7 +316,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         while pending and pending[0][0] <= k:
             _, change, decided = pending.pop(0)
             G = change.G
-            epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G))
+            epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G, change.design))
             abscissa = actual_abscissa(form, G)
             log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G,
                       actual_stable=abscissa < 0, actual_abscissa=abscissa)
@@ -303,17 +347,23 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
                 pending.append((k + latency, decided_change, t))
             if progress is not None:
                 progress(k)
-        if not np.all(np.isfinite(z)) or float(np.abs(z).max()) > 1e12:
+        size = float(np.abs(z).max()) if np.all(np.isfinite(z)) else math.inf
+        if size > DIVERGENCE_LIMIT or (size > growth_bound and controller is not None and unstable_in_loop(form, G)):
             # An unstable loop: stop integrating, the rest of the record is not physical.
-            log.write("diverged", t=t)
+            diverged_at = t
+            log.write("diverged", t=t, state=size, uncontrolled_peak=reference_state,
+                      reason=(f"the state passed {DIVERGENCE_LIMIT:g}" if size > DIVERGENCE_LIMIT else
+                              f"the state grew past {DIVERGENCE_GROWTH:g} x the uncontrolled run's peak "
+                              "with a gain unstable on the plant"))
             velocity[k + 1:] = np.nan
             u_log[:, k + 1:] = np.nan
             break
+        peak_state = max(peak_state, size)
     faults.finish(t)
     if forces is not None:
         forces.finish(t)
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-                     time.process_time() - cpu0, guard.history)
+                     time.process_time() - cpu0, guard.history, diverged_at, peak_state)
 
 
 def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, seed: int | None = None,
@@ -370,9 +420,10 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
         packet_steps = [k for k, _ in inputs.packets] or list(inputs.signal_steps)
         total = len(packet_steps) * len(names)
         runs: dict[str, MethodRun] = {}
-        first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G)
+        first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G, initial)
         runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
                                        GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan)
+        reference = runs[UNCONTROLLED].peak_state
         per_packet = {k: i for i, k in enumerate(packet_steps)}
         for j, name in enumerate(names):
             log = log_for(name) if log_for is not None else EventLog()
@@ -383,7 +434,8 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
             if progress is not None:
                 def tick(k: int, j: int = j) -> None:
                     progress(j * len(packet_steps) + per_packet[k] + 1, total)
-            runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan)
+            runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan,
+                                   reference)
             if progress is not None:
                 progress((j + 1) * len(packet_steps), total)
         return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms,

@@ -9,22 +9,32 @@ the configuration.  The mean gain error is Eq. (62),
 where g* is the ideal gain: designed for the true form and parameters with the
 same model order and settings (the paper: "the optimal gains obtained for the
 actual model").
+
+A run that diverged (:data:`cmr_kb.loop.runner.DIVERGENCE_GROWTH`) stopped at
+``diverged_at``: the configuration it diverged in and every later one, which the
+run never reached, are not stable, and their effort and settling are None
+(null in JSON): what the record holds after the loop left its physical range
+depends on round-off, not on the method.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from cmr_kb.control import SETTLING_LEVEL, DesignReport, output_feedback_cost, state_weight
 from cmr_kb.kb import KnowledgeBase
-from cmr_kb.loop.runner import UNCONTROLLED, LoopRun, MethodRun
+from cmr_kb.loop.runner import UNCONTROLLED, GainEpoch, LoopRun, MethodRun
 from cmr_kb.loop.simulation import PlantForm, loop_poles
 
 __all__ = ["ChangeResult", "Study", "study", "gain_error_pct", "cost_increase_pct", "uncontrolled_settling", "parameter_error_pct", "first_mode_damping",
-           "settling_after", "PARAMETER_SLOTS"]
+           "settling_after", "reported_poles", "PARAMETER_SLOTS", "POLE_BAND_FACTOR"]
+
+#: ``closed_loop_poles`` lists the poles up to this many times the highest mode frequency of the true
+#: form's design model (and every pole with re >= 0 wherever it is).
+POLE_BAND_FACTOR = 2.0
 
 #: The physical parameters compared for the parameter error (where the true value is not 0).
 PARAMETER_SLOTS = ("EI", "rhoA", "length", "tip_mass", "left_k", "left_kr", "right_k", "right_kr")
@@ -108,10 +118,28 @@ def settling_after(t: np.ndarray, signal: np.ndarray, start: float, end: float,
     return float(t[sel][last + 1] - start)
 
 
+def reported_poles(poles: np.ndarray, band: float) -> np.ndarray:
+    """The closed-loop poles worth reporting: one per conjugate pair (im >= 0), |s| <= ``band``
+    [rad/s] or re >= 0, sorted by |s| (then by re).
+
+    Parameters
+    ----------
+    poles : ndarray of complex
+        Continuous-equivalent poles s = ln(z) / T [1/s] of the sampled loop.
+    band : float
+        Largest |s| [rad/s] kept among the stable poles.
+    """
+    poles = np.asarray(poles, complex)
+    kept = poles[(poles.imag >= 0) & ((np.abs(poles) <= band) | (poles.real >= 0))]
+    return np.array(sorted(kept, key=lambda p: (abs(p), p.real)), complex)
+
+
 def _finite(value: Any) -> Any:
     # JSON has no inf or NaN: an unbounded error or a diverged run's effort is null.
     if isinstance(value, dict):
         return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value
@@ -119,7 +147,15 @@ def _finite(value: Any) -> Any:
 
 @dataclass
 class ChangeResult:
-    """One configuration of the plant under one method."""
+    """One configuration of the plant under one method.
+
+    ``poles`` are all the sampled loop's continuous-equivalent poles s = ln(z) / T [1/s] with the
+    gain in the loop at the configuration's end on the actual plant form; ``closed_loop_poles``
+    those :func:`reported_poles` keeps.  ``stable`` holds when every pole has re < 0 and the run
+    did not diverge in or before the configuration.  ``peak_input``, ``rms_input`` and
+    ``settling_time_s`` are None where it did (``diverged``).  ``r`` and ``target_damping`` are
+    the authority of the design the gain came from (``target_damping`` None when r was given).
+    """
 
     index: int
     t: float
@@ -137,10 +173,26 @@ class ChangeResult:
     first_mode_damping: float
     settling_time_s: float | None
     settling_from: float
-    peak_input: float
-    rms_input: float
+    peak_input: float | None
+    rms_input: float | None
     swap_delay_s: float | None
     identifications: int
+    #: Whether the run reached the configuration (False: it diverged before its start).
+    reached: bool = True
+    #: When the run diverged [s], for the configuration it diverged in and every later one; else None.
+    diverged_at_s: float | None = None
+    closed_loop_poles: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
+    r: float | None = None
+    target_damping: float | None = None
+    #: Margins of the gain on the evaluation model of its design: gain margin [dB], delay margin
+    #: [samples beyond the design delay]; None where not computed (see :func:`_margins`).
+    gain_margin_db: float | None = None
+    delay_margin_samples: float | None = None
+
+    @property
+    def diverged(self) -> bool:
+        """The run diverged in this configuration or before it."""
+        return self.diverged_at_s is not None
 
     def to_dict(self) -> dict[str, Any]:
         """The entry of the ``run --json`` document (the issue's contract); a non-finite number is null."""
@@ -150,11 +202,19 @@ class ChangeResult:
             "identified_form": self.identified_form,
             "param_error_pct": self.param_error_pct,
             "gain_error_pct": self.gain_error_pct,
+            "cost_increase_pct": self.cost_increase_pct,
             "stable": self.stable,
+            "reached": self.reached,
+            "diverged_at_s": self.diverged_at_s,
             "first_mode_damping": self.first_mode_damping,
+            "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
             "settling_time_s": self.settling_time_s,
             "control_effort": {"peak": self.peak_input, "rms": self.rms_input},
             "swap_delay_s": self.swap_delay_s,
+            "r": self.r,
+            "target_damping": self.target_damping,
+            "gain_margin_db": self.gain_margin_db,
+            "delay_margin_samples": self.delay_margin_samples,
         })
 
 
@@ -174,6 +234,21 @@ class Study:
 def _last_identified(run: MethodRun, start: float, end: float) -> tuple[str | None, int]:
     found = [e for e in run.log.events if e["type"] == "identification" and start <= e["t"] < end]
     return (found[-1]["model"] if found else None), len(found)
+
+
+def _authority(epoch: GainEpoch) -> tuple[float | None, float | None]:
+    """r and the target first-mode damping of the design the epoch's gain came from."""
+    settings = epoch.design.settings if epoch.design is not None else {}
+    r, target = settings.get("r"), settings.get("target_damping")
+    return (None if r is None else float(r)), (None if target is None else float(target))
+
+
+def _margins(run: LoopRun, epoch: GainEpoch) -> tuple[float | None, float | None]:
+    """Gain margin [dB] and delay margin [samples] of the epoch's gain on its design's evaluation model.
+
+    Not computed here: (None, None).  The place for the control layer's margins of a design.
+    """
+    return None, None
 
 
 def study(run: LoopRun) -> Study:
@@ -200,21 +275,28 @@ def study(run: LoopRun) -> Study:
             settle_from = knocks[-1] if knocks else start
             sel = (mrun.t >= start) & (mrun.t < end)
             u = mrun.inputs[:, sel]
-            finite = np.all(np.isfinite(u))
+            # The configuration the run diverged in and every later one (never reached).
+            diverged = mrun.diverged_at is not None and mrun.diverged_at < end
+            reached = mrun.diverged_at is None or mrun.diverged_at >= start
+            r, target = _authority(epoch)
+            gain_margin, delay_margin = _margins(run, epoch)
+            band = POLE_BAND_FACTOR * float(np.max(run.ideal[i].design.omega))
             rows.append(ChangeResult(
                 index=i, t=start, end=end, true_form=cfg.frame,
                 identified_form=identified or epoch.model, controller_model=epoch.model,
                 param_error_pct=parameter_error_pct(kb, epoch.model, epoch.parameters, cfg.frame, cfg.overrides),
                 gain=np.asarray(epoch.G), ideal_gain=ideal, gain_error_pct=gain_error_pct(epoch.G, ideal),
                 cost_increase_pct=cost_increase_pct(epoch.G, run.ideal[i]),
-                poles=poles, stable=bool(np.max(poles.real) < 0),
+                poles=poles, stable=bool(np.max(poles.real) < 0) and not diverged,
                 first_mode_damping=first_mode_damping(poles, form),
-                settling_time_s=settling_after(mrun.t, mrun.velocity, settle_from, end),
+                settling_time_s=None if diverged else settling_after(mrun.t, mrun.velocity, settle_from, end),
                 settling_from=settle_from,
-                peak_input=float(np.abs(u).max()) if finite else float("inf"),
-                rms_input=float(np.sqrt(np.mean(np.sum(u**2, axis=0)))) if finite else float("inf"),
+                peak_input=None if diverged else float(np.abs(u).max()),
+                rms_input=None if diverged else float(np.sqrt(np.mean(np.sum(u**2, axis=0)))),
                 swap_delay_s=(swaps[0] - start) if swaps and i > 0 else None,
-                identifications=count))
+                identifications=count, reached=reached, diverged_at_s=mrun.diverged_at if diverged else None,
+                closed_loop_poles=reported_poles(poles, band), r=r, target_damping=target,
+                gain_margin_db=gain_margin, delay_margin_samples=delay_margin))
         results[name] = rows
     return Study(run, results)
 

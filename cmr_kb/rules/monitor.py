@@ -38,12 +38,17 @@ _UNSET: dict[str, Any] = {"left": "free", "right": "free", "tip_mass": 0.0, "tip
 
 @dataclass
 class ControllerInUse:
-    """The controller in use: the model it was designed for, its parameter set and gain."""
+    """The controller in use: the model it was designed for, its parameter set and gain.
+
+    ``design`` is the :class:`cmr_kb.control.DesignReport` the gain came from (None for a gain
+    handed in from outside): what the loop reports of its authority (r, the target damping).
+    """
 
     model: str
     parameters: dict[str, float] = field(default_factory=dict)
     G: np.ndarray | None = None
     since: float = float("-inf")
+    design: Any = None
 
 
 def monitoring_criterion(kb: KnowledgeBase, packet: ModalPacket, model: str,
@@ -452,7 +457,7 @@ class Monitor:
         self.log.write("design", t=t, model=model, ok=True, stable=stable, J=report.feedback.J,
                        converged=report.feedback.converged)
         if stable:
-            self.gain_cache.append(ControllerInUse(model, dict(params), report.G))
+            self.gain_cache.append(ControllerInUse(model, dict(params), report.G, design=report))
         self.engine.declare(DesignFact(model=model, ok=True, stable=stable,
                                        current_unstable=self._current_unstable(model, params), t=t, reason=""))
 
@@ -466,7 +471,7 @@ class Monitor:
                 (new.G is None and old.G is None) or (new.G is not None and old.G is not None
                                                       and np.array_equal(new.G, old.G))):
             return  # the same controller: not a swap
-        self.controller = ControllerInUse(new.model, dict(new.parameters), new.G, since=t)
+        self.controller = ControllerInUse(new.model, dict(new.parameters), new.G, since=t, design=new.design)
         self.swaps += 1
         self.engine.modify(self._fact(Controller), model=self.controller.model, since=t)
         self.log.write("swap", t=t, **{"from": old.model, "to": self.controller.model, "source": "rules"})

@@ -2,14 +2,18 @@
 
 import json
 
+import numpy as np
 import pytest
+import scipy.linalg
 
 from cmr_kb.cli import main
+from cmr_kb.control import state_weight
 from cmr_kb.loop import write_report
-from tests.loop.conftest import SHORT
+from tests.loop.conftest import SHORT, sampled_delayed_poles
 
-CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "stable",
-               "first_mode_damping", "settling_time_s", "control_effort", "swap_delay_s"}
+CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "cost_increase_pct",
+               "stable", "reached", "diverged_at_s", "first_mode_damping", "closed_loop_poles", "settling_time_s",
+               "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples"}
 
 
 def _check_contract(doc):
@@ -24,6 +28,10 @@ def _check_contract(doc):
             assert set(c["control_effort"]) == {"peak", "rms"}
             assert c["settling_time_s"] is None or c["settling_time_s"] >= 0
             assert 0 < c["first_mode_damping"] < 1
+            assert c["reached"] is True and c["diverged_at_s"] is None
+            assert all(len(p) == 2 and p[1] >= 0 for p in c["closed_loop_poles"])
+            assert c["r"] == 1.0 and c["target_damping"] is None
+            assert c["gain_margin_db"] is None and c["delay_margin_samples"] is None
 
 
 def test_run_json_and_report(tmp_path, capsys):
@@ -42,6 +50,71 @@ def test_run_json_and_report(tmp_path, capsys):
     for name in ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png",
                  "control_input.png"):
         assert (tmp_path / "rep" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _quadratic_cost(design, G, q, r):
+    """J = tr(P) of Eq. (16) with X0 = I: (A - BGC)' P + P (A - BGC) + Q + C' G' R G C = 0,
+    solved here with scipy's Lyapunov solver."""
+    A, B, C = design.A, design.B, design.C
+    Q = state_weight(q, design.omega)
+    R = r * np.eye(B.shape[1])
+    Ac = A - B @ G @ C
+    P = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + C.T @ G.T @ R @ G @ C))
+    return float(np.trace(P))
+
+
+def test_run_json_cost_increase_and_poles_against_independent_computations(short_study):
+    doc = short_study.to_dict()
+    run = short_study.run
+    dt = run.dt
+    for method, rows in short_study.results.items():
+        for i, (r, c) in enumerate(zip(rows, doc["methods"][method]["changes"])):
+            ideal = run.ideal[i]
+            # The design cost of the gain in the loop against the ideal gain's, on the true
+            # form's design model (Q energy, R = r I).  The closed loop's modes are lightly damped
+            # (zeta about 0.008), which costs the Lyapunov solutions a few digits: two solvers'
+            # costs agree to about 1e-9 relative (measured 8e-10), so the percentage is compared
+            # to 1e-6 % absolutely (near 0 it is a small difference of nearly equal costs).
+            J = _quadratic_cost(ideal.design, r.gain, "energy", 1.0)
+            J_ideal = _quadratic_cost(ideal.design, ideal.G, "energy", 1.0)
+            assert c["cost_increase_pct"] == pytest.approx(100 * (J - J_ideal) / J_ideal, rel=1e-6, abs=1e-6)
+            # The sampled loop on the actual plant, one pole per pair, up to twice the true form's
+            # highest design mode (and any unstable one), sorted by |s|.  Eigenvalues of the same
+            # loop built from another discretization agree to about 1e-10 relative to |s|.
+            band = 2 * float(np.max(ideal.design.omega))
+            poles = sampled_delayed_poles(run.forms[i], r.gain, dt)
+            expected = sorted((p for p in poles if p.imag >= 0 and (abs(p) <= band or p.real >= 0)), key=abs)
+            listed = [complex(re, im) for re, im in c["closed_loop_poles"]]
+            assert len(listed) == len(expected) >= 3
+            for got, want in zip(listed, expected):
+                assert abs(got - want) <= 1e-8 * abs(want)
+            # The first elastic mode's damping is that of the listed pole nearest its frequency.
+            w1 = run.forms[i].first_elastic_omega
+            nearest = min(listed, key=lambda p: abs(abs(p) - w1))
+            assert c["first_mode_damping"] == pytest.approx(-nearest.real / abs(nearest), rel=1e-9)
+
+
+def test_the_authority_is_that_of_the_design_in_the_loop(short_loaded):
+    """With r chosen per design ("auto"), each gain carries its own r: the initial cantilever
+    design's before the swap, the payload design's after (CMR), the cantilever's throughout (Fixed)."""
+    from cmr_kb.control import design_controller
+    from cmr_kb.loop import run_scenario, study
+    from cmr_kb.loop.runner import design_options
+
+    s = short_loaded.scenario
+    auto = s.model_copy(update={"controller": s.controller.model_copy(update={"r": "auto"})})
+    loaded = type(short_loaded)(auto, short_loaded.kb, None)
+    st = study(run_scenario(loaded, ["cmr", "fixed"]))
+    options = design_options(auto)
+    initial = design_controller(short_loaded.kb, "ClFree", simulate=False, **options).settings
+    found = next(e for e in st.run.runs["cmr"].log.events if e["type"] == "identification")["parameters"]
+    swapped = design_controller(short_loaded.kb, "ClMass", parameters=found, simulate=False, **options).settings
+    assert initial["r"] != pytest.approx(swapped["r"], rel=1e-3)  # auto chooses per model
+    doc = st.to_dict()["methods"]
+    assert [c["r"] for c in doc["fixed"]["changes"]] == [initial["r"], initial["r"]]
+    assert [c["r"] for c in doc["cmr"]["changes"]] == [initial["r"], swapped["r"]]
+    for rows in doc.values():
+        assert all(c["target_damping"] == initial["target_damping"] is not None for c in rows["changes"])
 
 
 def test_report_without_matplotlib_says_how_to_install(short_study, tmp_path, monkeypatch):
