@@ -23,6 +23,7 @@ from cmr_kb.loop import (
     shipped_scenarios_dir,
     study,
 )
+from cmr_kb.loop.report import DIVERGED, stability_mark
 from cmr_kb.rules import EventLog
 from .busy import BusyPane
 from .plots import draw_lines
@@ -31,6 +32,21 @@ __all__ = ["LoopPane"]
 
 #: Plot at most this many points per curve.
 _PLOT_POINTS = 800
+
+
+def _short(value: float) -> str:
+    """A percentage in at most 5 cells: 3 significant digits, whole numbers from 1000 on."""
+    if not np.isfinite(value):
+        return "inf" if value > 0 else "nan"
+    return f"{value:.0f}" if abs(value) >= 1000 else f"{value:.3g}"
+
+
+def _targets(rows) -> str:
+    """The first-mode damping the designs' r was chosen for, or that r was given."""
+    targets = sorted({r.target_damping for r in rows if r.target_damping is not None})
+    if not targets:
+        return "r given"
+    return "r for zeta_1 = " + ", ".join(f"{t:g}" for t in targets)
 
 
 class _LiveLog(EventLog):
@@ -60,7 +76,7 @@ class LoopPane(BusyPane, Vertical):
     #loop-path { width: 1fr; }
     #loop-status { height: auto; margin: 1 0 0 0; }
     #loop-upper { height: 1fr; }
-    #loop-log { width: 30%; }
+    #loop-log { width: 25%; }
     #loop-plots { height: 1fr; }
     """
 
@@ -81,9 +97,9 @@ class LoopPane(BusyPane, Vertical):
         with Horizontal(id="loop-upper"):
             yield RichLog(id="loop-log", wrap=True, markup=False)
             table = DataTable(id="loop-table", zebra_stripes=True)
-            # Short headings: the nine columns fit beside the log at 120 columns.
-            # Text, not str: a str heading is read as markup, and "[s]" (strike) ate the unit of "t [s]".
-            table.add_columns(*map(Text, ("t [s]", "true form", "method", "found", "gain err%", "stable", "zeta_1",
+            # Short headings: the ten columns fit beside the log at 120 columns.
+            # Text, not str: a str heading is read as markup, and "[s]" (strike) ate a unit in brackets.
+            table.add_columns(*map(Text, ("t s", "true form", "method", "found", "r", "gain%", "stable", "zeta_1",
                                           "settle s", "swap s")))
             yield table
         with Horizontal(id="loop-plots"):
@@ -132,18 +148,23 @@ class LoopPane(BusyPane, Vertical):
     def _show(self, result: Study) -> None:
         self.result = result
         run = result.run
-        stable = all(r.stable for rows in result.results.values() for r in rows)
+        rows_all = [r for rows in result.results.values() for r in rows]
+        stable = all(r.stable for r in rows_all)
+        diverged = [m for m, rows in result.results.items() if any(r.diverged for r in rows)]
+        verdict = ("every loop stable" if stable else
+                   f"DIVERGED: {', '.join(diverged)} (see the table)" if diverged else "an UNSTABLE loop (see the table)")
         self.set_busy(False, f"[b]{run.scenario.name}[/b]: {len(run.scenario.configuration)} configurations, "
-                             f"methods {', '.join(result.results)}; CPU {run.cpu_s:.1f} s; "
-                             f"{'every loop stable' if stable else 'an UNSTABLE loop (see the table)'}")
+                             f"methods {', '.join(result.results)}; {_targets(rows_all)}; CPU {run.cpu_s:.1f} s; "
+                             f"{verdict}")
         table = self.query_one("#loop-table", DataTable)
         table.clear()
         for i in range(len(run.scenario.configuration)):
             for method, rows in result.results.items():
                 r = rows[i]
-                table.add_row(f"{r.t:g}", r.true_form, method, r.identified_form, f"{r.gain_error_pct:.3g}",
-                              "yes" if r.stable else "NO", f"{r.first_mode_damping:.4f}",
-                              "-" if r.settling_time_s is None else f"{r.settling_time_s:.3g}",
+                table.add_row(f"{r.t:g}", r.true_form, method, r.identified_form,
+                              "-" if r.r is None else f"{r.r:.2g}", _short(r.gain_error_pct), stability_mark(r),
+                              f"{r.first_mode_damping:.4f}",
+                              DIVERGED if r.diverged else "-" if r.settling_time_s is None else f"{r.settling_time_s:.3g}",
                               "-" if r.swap_delay_s is None else f"{r.swap_delay_s:.3g}")
         self._plot(result)
 
@@ -154,7 +175,8 @@ class LoopPane(BusyPane, Vertical):
             t, h = run.runs[method].h
             # plotext's log axis fails on re-render: plot log10 h on a linear axis.
             ok = np.isfinite(h) & (h > 0)
-            series.append((t[ok], np.log10(h[ok]), method))
+            if np.any(ok):  # a run that diverged before its first packet has no h (plotext fails on an empty legend entry)
+                series.append((t[ok], np.log10(h[ok]), method))
         plot_h = self.query_one("#loop-h", PlotextPlot)
         if series:
             plot_h.plt.clear_data()
@@ -168,8 +190,10 @@ class LoopPane(BusyPane, Vertical):
         first = run.runs[shown[0]]
         step = max(1, len(first.t) // _PLOT_POINTS)
         plot_v = self.query_one("#loop-velocity", PlotextPlot)
+        diverged = any(run.runs[m].diverged_at is not None for m in shown)
         draw_lines(plot_v, first.t[::step].tolist(),
                    [(np.nan_to_num(run.runs[m].velocity[::step]).tolist(), m) for m in shown],
+                   "tip velocity [m/s]: switches, swaps and divergence marked" if diverged else
                    "tip velocity [m/s]: switches and swaps marked", "t [s]")
         self._markers(plot_v, result)
 
@@ -179,4 +203,6 @@ class LoopPane(BusyPane, Vertical):
         for method in result.results:
             for epoch in result.run.runs[method].epochs[1:]:
                 plot.plt.vline(epoch.t, "green")
+            if result.run.runs[method].diverged_at is not None:
+                plot.plt.vline(result.run.runs[method].diverged_at, "magenta")
         plot.refresh()

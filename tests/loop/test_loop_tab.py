@@ -2,7 +2,7 @@
 
 import asyncio
 
-from tests.loop.conftest import SHORT
+from tests.loop.conftest import DIVERGING, SHORT
 from cmr_kb_tui import CmrKbApp
 
 
@@ -30,11 +30,24 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             assert [r[:4] for r in rows] == [["0", "ClFree", "cmr", "ClFree"], ["0", "ClFree", "est", "ClFree"],
                                             ["0", "ClFree", "fixed", "ClFree"], ["1.5", "ClMass", "cmr", "ClMass"],
                                             ["1.5", "ClMass", "est", "ClFree"], ["1.5", "ClMass", "fixed", "ClFree"]]
-            assert rows[3][8] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
+            assert rows[3][9] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
+            assert [r[4] for r in rows] == ["1"] * 6  # the authority: r of the design in the loop
             log = "\n".join(str(line.text) for line in app.query_one("#loop-log").lines)
             assert "[cmr]" in log and "identified ClMass" in log and "controller swap: ClFree -> ClMass" in log
             assert "plant changes form: ClFree -> ClMass" in log
             assert "every loop stable" in str(app.query_one("#loop-status").render())
+            assert "r given" in str(app.query_one("#loop-status").render())
+            # A loop that diverges: marked in the table and the status line.
+            app.query_one("#loop-path").value = str(DIVERGING)
+            await pilot.click("#run-loop")
+            await pilot.pause()
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            rows = cells(app.query_one("#loop-table"))
+            assert [(r[1], r[2], r[6], r[8]) for r in rows[3:6]] == [
+                ("ClSupp", m, "diverged", "diverged") for m in ("cmr", "est", "fixed")]
+            assert [r[6] for r in rows[6:]] == ["not reached"] * 3
+            assert "DIVERGED: cmr, est, fixed" in str(app.query_one("#loop-status").render())
             # A bad scenario is reported in place; the app keeps running.
             bad = tmp_path / "bad.toml"
             bad.write_text(SHORT.read_text().replace('frame = "ClMass"', 'frame = "ClMas"'))
