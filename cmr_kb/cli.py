@@ -1075,6 +1075,7 @@ def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | Non
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table, decision_lines, write_report
+    from cmr_kb.loop.report import divergence_lines
 
     if args.report is not None:
         from cmr_kb.inputs import check_output_folder
@@ -1090,6 +1091,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             for line in decision_lines(result.run, method):
                 print(f"  {line}")
         print(comparison_table(result))
+        for line in divergence_lines(result):
+            print(line)
         print(f"CPU time {result.run.cpu_s:.1f} s")
     if files is not None:
         print(f"wrote {', '.join(files.files)} in {files.directory}", file=sys.stderr)

@@ -60,11 +60,11 @@ def _after_divergence(r: ChangeResult, value: float | None, fmt: str = ".3g") ->
 def comparison_table(st: Study) -> str:
     """One row per change and method, as plain text.
 
-    ``r`` and ``target`` are the authority of the design whose gain is in the loop at the
+    ``r`` and ``target zeta_1`` are the authority of the design whose gain is in the loop at the
     configuration's end: the control weight R = r I and the first-mode damping r was chosen for
     ("-" where r was given).
     """
-    header = ["t [s]", "true form", "method", "identified", "r", "target", "param err %", "gain err %", "cost +%",
+    header = ["t [s]", "true form", "method", "identified", "r", "target zeta_1", "param err %", "gain err %", "cost +%",
               "stable", "zeta_1", "settle [s]", "peak u", "rms u", "swap delay [s]"]
     rows = []
     for i, cfg in enumerate(st.run.scenario.configuration):
@@ -177,7 +177,7 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
              f"{(s.plant.modes_below_hz or 0.45 * c.rate_hz):g} Hz.  CPU time {run.cpu_s:.1f} s.", "",
              "## Comparison", "", "```", comparison_table(st), "```", "",
              *([*divergence_lines(st), ""] if divergence_lines(st) else []),
-             "r, target: the control weight R = r I of the design whose gain is in the loop at the end of the "
+             "r, target zeta_1: the control weight R = r I of the design whose gain is in the loop at the end of the "
              "configuration, and the first-mode damping that r was chosen for ('-': r given).  "
              "Stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; "
              "'diverged': the loop diverged in the configuration and the simulation stopped, so its settling and "

@@ -4,8 +4,8 @@ A BLAS library reads its thread count once, when it loads, and so does the proje
 (cmr_kb.structures.threads): each count runs in its own process, started with
 OPENBLAS_NUM_THREADS set and the other thread variables unset.  The run is a shipped-style
 scenario of three forms in 4.5 s, one with a rigid-body mode (the unlocked joint of PinFree,
-where the carried-over state once depended on round-off), on which CMR's loop is stable
-throughout, and the diverging scenario of tests/loop/diverging.toml, whose divergence must
+whose rigid-body part of the carried-over state the stiffness does not fix), on which CMR's
+loop is stable throughout, and the diverging scenario of tests/loop/diverging.toml, whose divergence must
 come at the same sample.
 """
 

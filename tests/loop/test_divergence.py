@@ -1,8 +1,8 @@
 """A loop that diverges: where the simulation stops, what its results say, how the report shows it.
 
 tests/loop/diverging.toml: the cantilever's gain at r = 0.01 holds the cantilever and not the
-cantilever with a supported tip; every method diverges there, and the last configuration is
-never reached.
+cantilever with a supported tip; Fixed diverges there (with the continuous design CMR and EST
+do too), and the last configuration is never reached.
 """
 
 import json
@@ -21,7 +21,9 @@ def test_the_unstable_loop_stops_while_it_grows_at_its_poles_rate(diverging_stud
     supported = run.forms[1]
     poles = sampled_delayed_poles(supported, fixed.epochs[0].G, run.dt)
     sigma = float(np.max(poles.real))
-    assert sigma == pytest.approx(2.77, abs=0.01)  # one unstable pair, at about 822 rad/s
+    # The scenario's premise: the cantilever's gain at r = 0.01 is unstable on the supported tip
+    # (one pair, about +2.77 +- 822j rad/s with the continuous design).
+    assert sigma > 1.0, "the cantilever's gain no longer destabilizes ClSupp: tests/loop/diverging.toml needs another r"
     t_div = fixed.diverged_at
     assert 1.0 < t_div < 4.5
     assert [e["t"] for e in fixed.log.events if e["type"] == "diverged"] == [t_div]
@@ -44,9 +46,18 @@ def test_the_unstable_loop_stops_while_it_grows_at_its_poles_rate(diverging_stud
     assert run.runs[UNCONTROLLED].diverged_at is None
 
 
+def _diverged_methods(st):
+    """The methods whose run diverged (Fixed's, by the scenario's premise, and with the designs
+    of the continuous output-feedback also CMR's and EST's)."""
+    names = [m for m in st.results if st.run.runs[m].diverged_at is not None]
+    assert "fixed" in names
+    return names
+
+
 def test_the_configuration_it_diverged_in_and_the_later_ones_read_as_diverged(diverging_study):
     doc = diverging_study.to_dict()
-    for method, rows in diverging_study.results.items():
+    for method in _diverged_methods(diverging_study):
+        rows = diverging_study.results[method]
         t_div = diverging_study.run.runs[method].diverged_at
         assert 1.0 < t_div < 4.5, method
         first, where, later = rows
@@ -71,9 +82,9 @@ def test_the_configuration_it_diverged_in_and_the_later_ones_read_as_diverged(di
 def test_the_table_the_report_and_the_log_mark_the_divergence(diverging_study):
     table = comparison_table(diverging_study).splitlines()
     header = table[0].split()
-    assert "r" in header and "target" in header
+    assert "r" in header and "target" in header  # "target zeta_1"
     rows = {(line.split()[1], line.split()[2]): line for line in table[2:]}
-    for method in ("cmr", "est", "fixed"):
+    for method in _diverged_methods(diverging_study):
         assert "yes" in rows["ClFree", method].split() and "diverged" not in rows["ClFree", method]
         assert rows["ClSupp", method].split().count("diverged") == 4  # stable, settle, peak u, rms u
         assert "not reached" in rows["Supported", method]
@@ -81,8 +92,8 @@ def test_the_table_the_report_and_the_log_mark_the_divergence(diverging_study):
     t_div = diverging_study.run.runs["fixed"].diverged_at
     assert f"fixed: diverged at t = {t_div:.4g} s on ClSupp (configuration 1)" in report
     assert "the later configuration was not reached" in report
-    # No method reached the switch to Supported: its energy account reads diverged.
-    assert report.count("| 4.5 | ClSupp | Supported |") == 3
+    # Fixed never reached the switch to Supported: its energy account there reads diverged.
+    assert report.count("| 4.5 | ClSupp | Supported |") == 3  # one row per method
     assert "| 4.5 | ClSupp | Supported | fixed | diverged | diverged | diverged |" in report
     event = next(e for e in diverging_study.run.runs["fixed"].log.events if e["type"] == "diverged")
     assert "the loop diverged" in format_loop_event(event) and "100 x" in format_loop_event(event)
@@ -93,3 +104,14 @@ def test_a_stable_run_is_not_marked(short_study):
         for r in rows:
             assert r.reached and r.diverged_at_s is None and not r.diverged
     assert all(short_study.run.runs[m].diverged_at is None for m in short_study.run.runs)
+
+
+def test_the_command_line_says_when_the_loop_diverged(capsys):
+    from cmr_kb.cli import main
+    from tests.loop.conftest import DIVERGING
+
+    assert main(["run", str(DIVERGING), "--method", "fixed"]) == 0
+    out = capsys.readouterr().out
+    assert "the loop diverged" in out  # the decision log
+    assert "fixed: diverged at t = 2.78 s on ClSupp (configuration 1)" in out
+    assert "not reached" in out

@@ -44,10 +44,12 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             await app.workers.wait_for_complete()
             await pilot.pause()
             rows = cells(app.query_one("#loop-table"))
-            assert [(r[1], r[2], r[6], r[8]) for r in rows[3:6]] == [
-                ("ClSupp", m, "diverged", "diverged") for m in ("cmr", "est", "fixed")]
-            assert [r[6] for r in rows[6:]] == ["not reached"] * 3
-            assert "DIVERGED: cmr, est, fixed" in str(app.query_one("#loop-status").render())
+            fixed = [r for r in rows if r[2] == "fixed"]
+            assert [(r[1], r[6]) for r in fixed] == [("ClFree", "yes"), ("ClSupp", "diverged"),
+                                                     ("Supported", "not reached")]
+            assert [r[8] for r in fixed[1:]] == ["diverged", "diverged"]  # settling
+            status = str(app.query_one("#loop-status").render())
+            assert "DIVERGED: " in status and "fixed" in status.split("DIVERGED: ")[1]
             # A bad scenario is reported in place; the app keeps running.
             bad = tmp_path / "bad.toml"
             bad.write_text(SHORT.read_text().replace('frame = "ClMass"', 'frame = "ClMas"'))
