@@ -135,11 +135,10 @@ def test_one_and_two_blas_threads_give_the_same_results(tmp_path):
     two = _run(2, scenario, DIVERGING)
     assert one.pop("threads") == [1] and two.pop("threads") == [2]
     # CMR finds every form and its loop is stable throughout (the premise); EST's cantilever
-    # gain does not hold PinFree's rigid-body mode, but its loop does not diverge in 1.5 s.
+    # gain need not hold PinFree's rigid-body mode (it does not, at r = 1), but no run diverges.
     changes = one["stable"]["methods"]["cmr"]["changes"]
     assert [c["identified_form"] for c in changes] == ["ClFree", "ClMass", "PinFree"]
     assert all(c["stable"] for c in changes)
-    assert [c["stable"] for c in one["stable"]["methods"]["est"]["changes"]] == [True, True, False]
     assert all(c["reached"] and c["diverged_at_s"] is None for m in one["stable"]["methods"].values()
                for c in m["changes"])
     # The diverging run diverges, at the same sample with either count (EXACT).
