@@ -24,6 +24,7 @@ from cmr_kb.loop import (
     study,
 )
 from cmr_kb.loop.report import DIVERGED, stability_mark
+from cmr_kb.loop.study import ChangeResult
 from cmr_kb.rules import EventLog
 from .busy import BusyPane
 from .plots import draw_lines
@@ -41,7 +42,7 @@ def _short(value: float) -> str:
     return f"{value:.0f}" if abs(value) >= 1000 else f"{value:.3g}"
 
 
-def _targets(rows) -> str:
+def _targets(rows: list[ChangeResult]) -> str:
     """The first-mode damping the designs' r was chosen for, or that r was given."""
     targets = sorted({r.target_damping for r in rows if r.target_damping is not None})
     if not targets:
