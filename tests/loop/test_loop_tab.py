@@ -2,7 +2,7 @@
 
 import asyncio
 
-from tests.loop.conftest import SHORT
+from tests.loop.conftest import DIVERGING, SHORT
 from cmr_kb_tui import CmrKbApp
 
 
@@ -30,11 +30,26 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             assert [r[:4] for r in rows] == [["0", "ClFree", "cmr", "ClFree"], ["0", "ClFree", "est", "ClFree"],
                                             ["0", "ClFree", "fixed", "ClFree"], ["1.5", "ClMass", "cmr", "ClMass"],
                                             ["1.5", "ClMass", "est", "ClFree"], ["1.5", "ClMass", "fixed", "ClFree"]]
-            assert rows[3][8] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
+            assert rows[3][9] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
+            assert [r[4] for r in rows] == ["1"] * 6  # the authority: r of the design in the loop
             log = "\n".join(str(line.text) for line in app.query_one("#loop-log").lines)
             assert "[cmr]" in log and "identified ClMass" in log and "controller swap: ClFree -> ClMass" in log
             assert "plant changes form: ClFree -> ClMass" in log
             assert "every loop stable" in str(app.query_one("#loop-status").render())
+            assert "r given" in str(app.query_one("#loop-status").render())
+            # A loop that diverges: marked in the table and the status line.
+            app.query_one("#loop-path").value = str(DIVERGING)
+            await pilot.click("#run-loop")
+            await pilot.pause()
+            await app.workers.wait_for_complete()
+            await pilot.pause()
+            rows = cells(app.query_one("#loop-table"))
+            fixed = [r for r in rows if r[2] == "fixed"]
+            assert [(r[1], r[6]) for r in fixed] == [("ClFree", "yes"), ("ClSupp", "diverged"),
+                                                     ("Supported", "not reached")]
+            assert [r[8] for r in fixed[1:]] == ["diverged", "diverged"]  # settling
+            status = str(app.query_one("#loop-status").render())
+            assert "DIVERGED: " in status and "fixed" in status.split("DIVERGED: ")[1]
             # A bad scenario is reported in place; the app keeps running.
             bad = tmp_path / "bad.toml"
             bad.write_text(SHORT.read_text().replace('frame = "ClMass"', 'frame = "ClMas"'))
