@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from cmr_kb.control import evaluation_model, loop_margins, SETTLING_LEVEL, DesignReport, output_feedback_cost, state_weight
+from cmr_kb.control import (SETTLING_LEVEL, DesignReport, evaluation_model, loop_margins, output_feedback_cost,
+                            state_weight)
+from cmr_kb.control.sampled import discrete_output_feedback_cost, sampled_problem
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.loop.runner import UNCONTROLLED, GainEpoch, LoopRun, MethodRun
 from cmr_kb.loop.simulation import PlantForm, loop_poles
@@ -79,11 +81,18 @@ def cost_increase_pct(G: np.ndarray, ideal: DesignReport) -> float:
 
     Evaluated on the ideal design's model (true form and parameters, the same
     order, Q, R and X0 = I): the quantity every design minimizes; inf when G does
-    not stabilize that model.
+    not stabilize that model.  For a sampled design the cost is the sampled one
+    (the continuous cost integrated over the held samples, with the delay;
+    :mod:`cmr_kb.control.sampled`), at the ideal design's r.
     """
     d = ideal.design
     Q = state_weight(ideal.settings["q"], d.omega)
     R = ideal.settings["r"] * np.eye(d.B.shape[1])
+    if ideal.dt is not None:
+        problem = sampled_problem(d, Q, R, ideal.dt, ideal.delay)
+        J, _ = discrete_output_feedback_cost(problem, np.asarray(G))
+        J_ideal, _ = discrete_output_feedback_cost(problem, ideal.G)
+        return float(100.0 * (J - J_ideal) / J_ideal)
     J, _ = output_feedback_cost(d.A, d.B, d.C, Q, R, np.eye(d.A.shape[0]), np.asarray(G))
     J_ideal, _ = output_feedback_cost(d.A, d.B, d.C, Q, R, np.eye(d.A.shape[0]), ideal.G)
     return float(100.0 * (J - J_ideal) / J_ideal)

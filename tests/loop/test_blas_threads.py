@@ -51,6 +51,9 @@ overrides = { EI = 8.505 }
 [controller]
 sensing = "disp-vel"
 pairs = 2
+# Little authority, so that no method's run diverges (at r = auto EST and Fixed lose PinFree).
+r = 1.0
+design = "continuous"
 initial_model = "ClFree"
 rate_hz = 500.0
 delay = true

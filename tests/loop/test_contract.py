@@ -30,8 +30,9 @@ def _check_contract(doc):
             assert 0 < c["first_mode_damping"] < 1
             assert c["reached"] is True and c["diverged_at_s"] is None
             assert all(len(p) == 2 and p[1] >= 0 for p in c["closed_loop_poles"])
-            assert c["r"] == 1.0 and c["target_damping"] is None
-            assert c["gain_margin_db"] is None and c["delay_margin_samples"] is None
+            # r = auto (the default), sampled at the controller's rate: each gain's own r, its margins.
+            assert c["r"] > 0 and c["target_damping"] == 0.05
+            assert c["gain_margin_db"] >= 0 and c["delay_margin_samples"] >= 0
 
 
 def test_run_json_and_report(tmp_path, capsys):
@@ -52,15 +53,19 @@ def test_run_json_and_report(tmp_path, capsys):
         assert (tmp_path / "rep" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def _quadratic_cost(design, G, q, r):
-    """J = tr(P) of Eq. (16) with X0 = I: (A - BGC)' P + P (A - BGC) + Q + C' G' R G C = 0,
-    solved here with scipy's Lyapunov solver."""
-    A, B, C = design.A, design.B, design.C
-    Q = state_weight(q, design.omega)
-    R = r * np.eye(B.shape[1])
-    Ac = A - B @ G @ C
-    P = scipy.linalg.solve_continuous_lyapunov(Ac.T, -(Q + C.T @ G.T @ R @ G @ C))
-    return float(np.trace(P))
+def _quadratic_cost(ideal, G):
+    """J = tr(P X0) of the sampled design problem at the ideal design's r and rate: P = Ac' P Ac + Qc,
+    solved here with scipy's discrete Lyapunov solver (the problem's matrices from the library)."""
+    from cmr_kb.control.sampled import sampled_problem
+
+    d = ideal.design
+    R = ideal.settings["r"] * np.eye(d.B.shape[1])
+    pr = sampled_problem(d, state_weight("energy", d.omega), R, ideal.dt, ideal.delay)
+    Ac = pr.A - pr.B @ G @ pr.C
+    GC = G @ pr.C
+    Qc = pr.Q - pr.N @ GC - GC.T @ pr.N.T + GC.T @ pr.R @ GC
+    P = scipy.linalg.solve_discrete_lyapunov(Ac.T, Qc)
+    return float(np.trace(P @ pr.X0))
 
 
 def test_run_json_cost_increase_and_poles_against_independent_computations(short_study):
@@ -71,12 +76,12 @@ def test_run_json_cost_increase_and_poles_against_independent_computations(short
         for i, (r, c) in enumerate(zip(rows, doc["methods"][method]["changes"])):
             ideal = run.ideal[i]
             # The design cost of the gain in the loop against the ideal gain's, on the true
-            # form's design model (Q energy, R = r I).  The closed loop's modes are lightly damped
+            # form's design model (Q energy, R = r I, sampled with its delay).  The closed loop's modes are lightly damped
             # (zeta about 0.008), which costs the Lyapunov solutions a few digits: two solvers'
             # costs agree to about 1e-9 relative (measured 8e-10), so the percentage is compared
             # to 1e-6 % absolutely (near 0 it is a small difference of nearly equal costs).
-            J = _quadratic_cost(ideal.design, r.gain, "energy", 1.0)
-            J_ideal = _quadratic_cost(ideal.design, ideal.G, "energy", 1.0)
+            J = _quadratic_cost(ideal, r.gain)
+            J_ideal = _quadratic_cost(ideal, ideal.G)
             assert c["cost_increase_pct"] == pytest.approx(100 * (J - J_ideal) / J_ideal, rel=1e-6, abs=1e-6)
             # The sampled loop on the actual plant, one pole per pair, up to twice the true form's
             # highest design mode (and any unstable one), sorted by |s|.  Eigenvalues of the same

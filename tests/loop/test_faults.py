@@ -101,23 +101,13 @@ def test_table_of_cases_and_outcomes(outcomes):
     assert len(table.strip().splitlines()) == 2 + len(EXPECTED)
 
 
-#: Cases whose fault takes the displacement output (output 0) out of the loop for a while.
-DISPLACEMENT_OUT = ("sensor_dropout", "stuck_sensor")
-
-
 def test_controller_stays_stable(outcomes, fault_runs):
     runs, _ = fault_runs
     for stem, rows in outcomes.items():
         for o in rows:
             assert not o.diverged, (stem, o.fault)
             assert np.all(np.isfinite(runs[stem][0].runs["cmr"].velocity)), stem
-            if stem in DISPLACEMENT_OUT:
-                # With authority the sampled optimum at 200 Hz pairs a large negative displacement gain
-                # with a negative velocity gain (measured G = [-124, -0.52] for ClFree); while the guard
-                # holds the displacement output out of the loop, the velocity gain acts alone and pumps
-                # the first mode (max |z| 1.0022, measured). Reported as it is; stable once it is back.
-                assert o.final_pole < 1.0, (stem, o.fault, o.final_pole)
-            elif o.rigid_modes == 0:
+            if o.rigid_modes == 0:
                 assert o.max_pole < 1.0, (stem, o.fault, o.max_pole)
             else:
                 # A free-free beam has two rigid-body modes; the single actuator cannot hold the
@@ -132,8 +122,8 @@ def test_free_free_falls_back_to_rate_feedback(fault_runs, outcomes):
     fallback = [e for e in events if e["type"] == "fallback"]
     assert len(fallback) == 1 and "unstable on the best model" in fallback[0]["reason"]
     G = run.runs["cmr"].epochs[-1].G
-    # Displacement column off; the velocity gain made passive (positive): the sampled optimum's own
-    # velocity term is negative (measured -0.52), compensated by its displacement term.
+    # Displacement column off; the velocity gain made passive (positive), at most the design's: a
+    # sampled optimum's velocity term can be negative where its displacement term compensates.
     assert G[0, 0] == 0.0 and 0 < G[0, 1] <= abs(run.initial.G[0, 1])
     # Before the fallback, the clamped design's displacement gain drove a rigid-body mode out of the
     # unit circle: measured, reported in the table.

@@ -31,12 +31,14 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
                                             ["0", "ClFree", "fixed", "ClFree"], ["1.5", "ClMass", "cmr", "ClMass"],
                                             ["1.5", "ClMass", "est", "ClFree"], ["1.5", "ClMass", "fixed", "ClFree"]]
             assert rows[3][9] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
-            assert [r[4] for r in rows] == ["1"] * 6  # the authority: r of the design in the loop
+            # The authority: r of the design in the loop (r = auto, each design its own).
+            results = [pane.result.results[m][i] for i in (0, 1) for m in ("cmr", "est", "fixed")]
+            assert [r[4] for r in rows] == [f"{c.r:.2g}" for c in results]
             log = "\n".join(str(line.text) for line in app.query_one("#loop-log").lines)
             assert "[cmr]" in log and "identified ClMass" in log and "controller swap: ClFree -> ClMass" in log
             assert "plant changes form: ClFree -> ClMass" in log
             assert "every loop stable" in str(app.query_one("#loop-status").render())
-            assert "r given" in str(app.query_one("#loop-status").render())
+            assert "r for zeta_1 = 0.05" in str(app.query_one("#loop-status").render())
             # A loop that diverges: marked in the table and the status line.
             app.query_one("#loop-path").value = str(DIVERGING)
             await pilot.click("#run-loop")
