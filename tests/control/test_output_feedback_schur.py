@@ -1,11 +1,12 @@
-"""One Schur form per evaluation (issue 12): the same J, gradient and gains as before.
+"""One Schur form per evaluation: the same J, gradient and gains as the textbook evaluation.
 
 The reference evaluation is the textbook one with scipy's solvers: the
 eigenvalues of A - BGC by numpy, and the two Lyapunov equations by
 scipy.linalg.solve_continuous_lyapunov, each with its own Schur form.  The
-reference gains are the outputs of cmr_kb before the change (commit f762cea,
-recorded with one BLAS thread), which the new evaluation must reproduce within
-1e-9 relative.
+reference gain is where that evaluation's gradient vanishes (Newton's method on
+it), and the designed gain must lie within the distance the design's stopping
+rule and the problem's curvature allow.  The gains recorded from an earlier
+implementation are compared as recorded only under ``--golden``.
 """
 
 import numpy as np
@@ -20,11 +21,12 @@ from cmr_kb.control import (
     modal_state_space,
     output_feedback,
     output_feedback_cost,
+    state_weight,
 )
 from cmr_kb.structures import solve_modes, spec_for_frame
 
 
-def beam_problem(kb, modes):
+def beam_problem(kb, modes, perturb=None):
     """The MIMO ClMass problem of benchmarks/design.py: moment-rate pairs, zeta = 0.005, Q = energy, X0 = I,
     balanced as output_feedback balances it."""
     # The same construction as benchmarks/design.py's problem(), kept here because the suite
@@ -32,6 +34,9 @@ def beam_problem(kb, modes):
     overrides = {"damping_ratio": 0.005}
     if modes > 20:
         overrides["elements"] = modes
+    if perturb:
+        slots = kb.slot_values("ClMass")
+        overrides |= {"EI": perturb(float(slots["EI"])), "rhoA": perturb(float(slots["rhoA"]))}
     spec = spec_for_frame(kb, "ClMass", overrides)
     sol = solve_modes(spec, modes)
     acts, sens = instrumentation("moment-rate", spec.actuators_x)
@@ -52,8 +57,8 @@ def reference_cost(A, B, C, Q, R, X0, G):
 
 
 @pytest.mark.parametrize("modes", [10, 40])
-def test_cost_and_gradient_match_scipys_lyapunov_solver(beams_kb, modes):
-    A, B, C, Q, R, X0 = beam_problem(beams_kb, modes)
+def test_cost_and_gradient_match_scipys_lyapunov_solver(beams_kb, modes, perturb):
+    A, B, C, Q, R, X0 = beam_problem(beams_kb, modes, perturb)
     rng = np.random.default_rng(modes)
     for scale in (0.0, 1e-4, 1e-3):
         G = scale * (np.eye(2) + 0.3 * rng.standard_normal((2, 2)))
@@ -76,7 +81,8 @@ def test_an_unstable_closed_loop_costs_infinity():
     assert np.isfinite(J) and J == pytest.approx(J_ref, rel=1e-12)
 
 
-# Gains before the change (one Schur form per Lyapunov solve and an eigvals call per evaluation).
+# Gains of an earlier implementation (one Schur form per Lyapunov solve and an eigvals call per
+# evaluation), by number of modes; the start of the reference's Newton iteration.
 BEFORE = {
     10: [[0.011033281434721888, 0.0002659098708947336], [0.0003230314338487949, 0.011515614009056756]],
     20: [[0.004037254726705844, 0.0002111268777645684], [3.3356732379197134e-05, 0.0036256276509249313]],
@@ -89,27 +95,119 @@ DESIGNS_BEFORE = {
     "ClFree": [[0.08832103346277426, 0.012341541792077183], [0.03763757853865011, 0.06760846913643571]],
 }
 
-
-# At 160 states the gain before the change was itself reproducible to 1.2e-7 only: the
-# same code in the same process gave 0 or 1.2e-7 relative difference depending on whether
-# scipy.optimize had been imported before the problem was built (round-off of the BLAS
-# kernels, amplified where J is flat).  Old and new evaluations in one process state
-# agree to 4.7e-13 there; the test allows the old code's own spread.  The references were
-# made at numpy 2.4 / scipy 1.17; at the floors (numpy 2.0, scipy 1.13, the CI's lowest run)
-# the 80-state gain came out 6.5e-7 from them (another LAPACK build), so 80 states allow the
-# spread measured across the supported versions, as 160 states allow the spread within one.
-RTOL = {10: 1e-9, 20: 1e-9, 40: 1e-6, 80: 3e-7}
+#: output_feedback's default stopping tolerance, which the designs below use.
+TOL = 1e-10
+EPS = np.finfo(float).eps
 
 
-@pytest.mark.parametrize("modes", [10, 20, 40, 80])
-def test_gains_unchanged_on_20_to_160_states(beams_kb, modes):
-    A, B, C, Q, R, X0 = beam_problem(beams_kb, modes)
-    result = output_feedback(A, B, C, Q, R, X0, tol=1e-10)
+def reference_hessian(A, B, C, Q, R, X0, G):
+    """d2J/dG2 (G flattened row by row) by central differences of the textbook gradient;
+    the step eps^(1/3) |G| balances truncation against round-off."""
+    g = G.ravel()
+    h = EPS ** (1 / 3) * np.linalg.norm(g)
+    H = np.empty((g.size, g.size))
+    for j in range(g.size):
+        e = np.zeros(g.size)
+        e[j] = h
+        up = reference_cost(A, B, C, Q, R, X0, (g + e).reshape(G.shape))[1]
+        down = reference_cost(A, B, C, Q, R, X0, (g - e).reshape(G.shape))[1]
+        H[:, j] = (up - down).ravel() / (2 * h)
+    return (H + H.T) / 2
+
+
+def reference_optimum(A, B, C, Q, R, X0, G0):
+    """The gain where the textbook gradient vanishes, by Newton's method from G0, and the
+    Hessian of J at G0, which serves every step (G0 is within 1e-9 of the optimum)."""
+    G = np.array(G0, dtype=float)
+    H = reference_hessian(A, B, C, Q, R, X0, G)
+    last = np.inf
+    for _ in range(6):
+        step = -np.linalg.solve(H, reference_cost(A, B, C, Q, R, X0, G)[1].ravel()).reshape(G.shape)
+        if np.linalg.norm(step) >= last / 2:
+            break  # at the gradient's round-off floor
+        G, last = G + step, np.linalg.norm(step)
+    return G, H
+
+
+def gain_bound(A, B, C, Q, R, X0, G, H):
+    """How far from the optimum G* a gain may lie that output_feedback accepts with TOL.
+
+    It stops when |G_bar - G|_F <= TOL (1 + |G|_F), and G_bar - G = -R^-1 grad (C S C')^-1 / 2,
+    so the gradient left is at most 2 |R|_2 |C S C'|_2 TOL (1 + |G|_F); near the optimum
+    grad = H (G - G*), so |G - G*|_F <= |grad|_F / lambda_min(H).  (2 |R|_2 |C S C'|_2 /
+    lambda_min(H) is close to cond(H), 1.8 to 20 for these problems: the Moerder-Calise step
+    is the gradient scaled by R and C S C'.)  The Newton polish stops instead when its step,
+    |G - G*| to first order, is below TOL (1 + |G|_F).  A factor 2 covers the second-order
+    terms.  Added: the round-off of the reference itself, its gradient's error
+    eps kappa_L |2 R G C S C'|_2 over lambda_min(H), where kappa_L = |Ac|_2 / min |lambda_i +
+    lambda_j| is the condition number of the Lyapunov operator of the (nearly normal) closed
+    loop Ac.  That is 2e-14..1e-12 here, against 4e-10..4e-9 for the stopping rule: the gains
+    are limited by the design's tolerance, not by round-off, and the bound does not depend on
+    the machine's BLAS (gains of two builds differ by about 1e-13).
+    """
+    Ac = A - B @ G @ C
+    S = scipy.linalg.solve_continuous_lyapunov(Ac, -X0)
+    CSC = C @ S @ C.T
+    lam_min = float(np.linalg.eigvalsh(H)[0])
+    assert lam_min > 0, "the reference is not a strict minimum"
+    size = 1 + np.linalg.norm(G)
+    stopping = 2 * TOL * size * max(2 * np.linalg.norm(R, 2) * np.linalg.norm(CSC, 2) / lam_min, 1.0)
+    poles = np.linalg.eigvals(Ac)
+    kappa_lyapunov = np.linalg.norm(Ac, 2) / np.abs(poles[:, None] + poles[None, :]).min()
+    roundoff = EPS * kappa_lyapunov * 2 * np.linalg.norm(R @ G @ CSC, 2) / lam_min
+    return stopping + roundoff
+
+
+def assert_optimal(A, B, C, Q, R, X0, G, start):
+    G_ref, H = reference_optimum(A, B, C, Q, R, X0, start)
+    bound = gain_bound(A, B, C, Q, R, X0, G_ref, H)
+    # The bound must say something: well below the gain itself.
+    assert bound < 1e-5 * np.linalg.norm(G_ref)
+    assert np.linalg.norm(G - G_ref) <= bound, (
+        f"|G - G*|_F = {np.linalg.norm(G - G_ref):.3g} > {bound:.3g} (|G*|_F = {np.linalg.norm(G_ref):.3g})")
+
+
+# Two states per mode: 20 to 160 states.
+@pytest.mark.parametrize("states", [20, 40, 80, 160])
+def test_gains_are_optimal_on_20_to_160_states(beams_kb, states, perturb):
+    A, B, C, Q, R, X0 = beam_problem(beams_kb, states // 2, perturb)
+    assert A.shape == (states, states)
+    result = output_feedback(A, B, C, Q, R, X0, tol=TOL)
     assert result.converged
-    np.testing.assert_allclose(result.G, BEFORE[modes], rtol=RTOL[modes], atol=0)
+    assert_optimal(A, B, C, Q, R, X0, result.G, BEFORE[states // 2])
 
 
 @pytest.mark.parametrize("frame", sorted(DESIGNS_BEFORE))
-def test_designs_unchanged(beams_kb, frame):
+def test_designs_are_optimal(beams_kb, frame, perturb):
+    slots = beams_kb.slot_values(frame)
+    parameters = {"EI": perturb(float(slots["EI"])), "rhoA": perturb(float(slots["rhoA"]))} if perturb else None
+    report = design_controller(beams_kb, frame, parameters=parameters, simulate=False)
+    assert report.feedback.converged
+    design = report.design
+    Q = state_weight(report.settings["q"], design.omega)
+    R = report.settings["r"] * np.eye(design.B.shape[1])
+    # The problem as output_feedback solves it: balancing changes neither G nor J, only round-off.
+    A, B, C, Q, X0 = balance_problem(design.A, design.B, design.C, Q, np.eye(design.n_states))
+    assert_optimal(A, B, C, Q, R, X0, np.atleast_2d(report.G), DESIGNS_BEFORE[frame])
+
+
+# The recorded gains themselves, entry by entry, to the spread the recording machine showed:
+# 1e-9 up to 40 states; at 80 and 160 states 1e-6 and 3e-7, where the same code gave gains
+# 1.2e-7 apart depending on whether scipy.optimize had been imported before the problem was
+# built.  Another BLAS build moves small entries further (3e-9 at 40 states): only --golden runs these.
+GOLDEN_RTOL = {10: 1e-9, 20: 1e-9, 40: 1e-6, 80: 3e-7}
+
+
+@pytest.mark.golden
+@pytest.mark.parametrize("modes", sorted(BEFORE))
+def test_gains_as_recorded(beams_kb, modes):
+    A, B, C, Q, R, X0 = beam_problem(beams_kb, modes)
+    result = output_feedback(A, B, C, Q, R, X0, tol=TOL)
+    np.testing.assert_allclose(result.G, BEFORE[modes], rtol=GOLDEN_RTOL[modes], atol=0)
+
+
+@pytest.mark.golden
+@pytest.mark.parametrize("frame", sorted(DESIGNS_BEFORE))
+def test_designs_as_recorded(beams_kb, frame):
     report = design_controller(beams_kb, frame, simulate=False)
     np.testing.assert_allclose(np.atleast_2d(report.G), DESIGNS_BEFORE[frame], rtol=1e-9, atol=0)
