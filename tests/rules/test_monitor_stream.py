@@ -1,9 +1,6 @@
-"""A recorded stream of packets gives the same events, decisions and firings as before the
-monitor's speed-up (issue 12).
+"""A recorded stream of packets gives the same events, decisions and firings as recorded.
 
-The expectation, ``monitor_stream.json`` beside this file, was recorded from main's monitor
-(commit e50913c, before the per-packet path was made faster; its four design events then lost
-their ``plant_stable`` key, which the monitor no longer computes, issue 12) with
+The expectation, ``monitor_stream.json`` beside this file, was recorded with
 
     python -m tests.rules.test_monitor_stream --record
 
@@ -13,13 +10,10 @@ swapped, a second change deferred for the dwell time, a dead, a stuck and a miss
 and their recovery, a gross outlier, a stiffness drift that leads to parameter
 identification, packets no model matches, and a knowledge file with a declarative
 ``hold_swap`` rule.  Every event of the log, the decisions each packet returns, the rules
-that fired, the agenda each packet raised and the final working memory are compared;
-numbers to 1e-9 relative (the design's own J, computed by the control layer, to 1e-6: the
-BLAS builds of the CI's floors differ there by up to 6.5e-7 on larger gains).  That holds at
-the numpy and scipy the expectation was recorded with (``RECORDED_WITH``); at other versions
-numbers are compared to 1e-5: at the CI's floors (numpy 2.0, scipy 1.13) the parameter fit of
-the stiffness drift lands 1.13e-6 from the recorded EI (a least-squares optimum within its
-tolerance), and the h and residuals after it follow; events, decisions and firings stay exact.
+that fired, the agenda each packet raised and the final working memory are compared:
+event types and kinds, decisions, rules, models, counts, flags and texts exactly, numbers
+at the tolerances derived in ``stream_tolerances`` from the conditioning of what computes
+them, so that the comparison holds on any BLAS build.
 """
 
 from __future__ import annotations
@@ -32,10 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cmr_kb.identify.parameters import REGULARIZATION_WEIGHT
 from cmr_kb.kb import load_knowledge
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog, Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
+
+from ..roundoff import Perturbation
 
 HERE = Path(__file__).resolve().parent
 EXPECTED = HERE / "monitor_stream.json"
@@ -43,10 +40,12 @@ BEAMS = HERE.parents[1] / "knowledge" / "beams.toml"
 HOLD = HERE / "knowledge" / "hold_while_bad.toml"
 
 
-def _source(kb, frame, **overrides):
+def _source(kb, frame, perturb, **overrides):
+    """The modes of ``frame`` as a packet, the numbers a BLAS build computes (perturbed under
+    --perturb-ulps: the noisy packets, the stuck sensor's repeats included, follow from them)."""
     spec = spec_for_frame(kb, frame, overrides)
     r = modal_response(spec, kb.header.modes)
-    return ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x)
+    return ModalPacket.from_response(perturb(r.omega), perturb(r.shapes), spec.sensors_x)
 
 
 def _with_column(packet: ModalPacket, j: int, column) -> ModalPacket:
@@ -61,11 +60,11 @@ def _without_sensor(packet: ModalPacket, j: int) -> ModalPacket:
                        sensors_x=tuple(packet.sensors_x[k] for k in keep))
 
 
-def shipped_stream(kb):
+def shipped_stream(kb, perturb=Perturbation()):
     """(t, packet) of the shipped knowledge file's stream, 1 s apart unless said."""
     rng = np.random.default_rng(12)
-    free, mass, sprg = _source(kb, "ClFree"), _source(kb, "ClMass"), _source(kb, "ClSprg")
-    weak = _source(kb, "ClFree", EI=0.5 * 7.875)
+    free, mass, sprg = _source(kb, "ClFree", perturb), _source(kb, "ClMass", perturb), _source(kb, "ClSprg", perturb)
+    weak = _source(kb, "ClFree", perturb, EI=0.5 * 7.875)
     out = []
     t = 0.0
 
@@ -106,9 +105,9 @@ def shipped_stream(kb):
     return out
 
 
-def hold_stream(kb):
+def hold_stream(kb, perturb=Perturbation()):
     rng = np.random.default_rng(5)
-    free, supp = _source(kb, "ClFree"), _source(kb, "ClSupp")
+    free, supp = _source(kb, "ClFree", perturb), _source(kb, "ClSupp", perturb)
     out, t = [], 0.0
     for packet in ([free.with_noise(0.10, rng) for _ in range(2)] + [supp.with_noise(0.10, rng) for _ in range(3)]
                    + [{"frequencies_hz": [2.4]}] + [supp.with_noise(0.10, rng) for _ in range(4)]):
@@ -143,61 +142,127 @@ def record_run(kb, model, stream, design_options=None):
                    "swaps": monitor.swaps, "pending": None if monitor.pending is None else monitor.pending.model})
 
 
-def record() -> dict:
+def knowledge():
+    """The two model spaces of the streams: the shipped file, and the one with the declarative rule."""
     beams, hold = load_knowledge(BEAMS), load_knowledge(HOLD)
     # J saturates at 200 on the shipped file, its outlier bound: a lower bound lets the stream
     # reach the gross-outlier rule.
     beams = dataclasses.replace(beams, monitoring=beams.monitoring.model_copy(update={"outlier_bound": 100.0}))
-    return {"shipped": record_run(beams, "ClFree", shipped_stream(beams), {"sensing": "disp-vel"}),
-            "hold_while_bad": record_run(hold, "ClFree", hold_stream(hold))}
+    return {"shipped": beams, "hold_while_bad": hold}
+
+
+def record(perturb=Perturbation()) -> dict:
+    kbs = knowledge()
+    return {"shipped": record_run(kbs["shipped"], "ClFree", shipped_stream(kbs["shipped"], perturb),
+                                  {"sensing": "disp-vel"}),
+            "hold_while_bad": record_run(kbs["hold_while_bad"], "ClFree", hold_stream(kbs["hold_while_bad"], perturb))}
+
+
+#: The stopping tolerance of identify_parameters' least-squares fit on the relative decrease of its cost.
+FIT_FTOL = 1e-12
+EPS = float(np.finfo(float).eps)
+
+
+def stream_tolerances(kb, run) -> tuple[float, float, float | None]:
+    """(before, after, t_fit): the relative tolerance of the numbers of ``run`` (the expected
+    record of one stream) before its first parameter fit and from it on, and that fit's time.
+
+    Before: every number (h, J of a search or a design, frequency residuals) is computed
+    from the model's modes, which the shifted inverse eigenproblem gives to a relative
+    error of eps (w_n / w_1)^2 for mode n (its dominant eigenvalue is the first mode's).
+    J's normalized frequency error e = w/w~ - w~/w turns a relative error d of w~ into
+    2 d, so h moves by at most 4 d / |e| relative, and 1 - MAC by d / sqrt(1 - MAC): below
+    1e3 d for the stream's noisy packets.  A design's J is stationary in the gain, so its
+    stopping tolerance enters only squared.  Hence eps kappa 1e3, kappa the largest
+    (w_n / w_1)^2 of the file's models (at most 1.9e3: 4e-10).
+
+    After: the fit fixes sqrt(EI / rhoA), which the frequencies see; EI and rhoA apart only
+    the Tikhonov term holds, a curvature of w_reg in the parameters scaled by their priors.
+    Least squares cannot tell apart points whose costs differ by less than FIT_FTOL times
+    the cost F = J / 2, a region reaching sqrt(2 FIT_FTOL F / w_reg) = sqrt(FIT_FTOL J / w_reg)
+    along that direction: relative to a parameter, times prior / value (9e-5 for the
+    stream's drift).  The numbers that follow from the fitted parameters (h, residuals, the
+    redesign's J) move with them by no more than the parameters do.
+    """
+    kappa = max(float((w[-1] / w[0]) ** 2) for w in
+                (modal_response(spec_for_frame(kb, frame, {}), kb.header.modes).omega for frame in kb.candidates()))
+    before = EPS * kappa * 1e3
+    fits = [e for e in run["events"] if e["type"] == "identification" and e["parameters"]]
+    if not fits:
+        return before, before, None
+    fit = fits[0]
+    prior = kb.slot_values(fit["model"])
+    reach = math.sqrt(FIT_FTOL * fit["J"] / REGULARIZATION_WEIGHT)
+    after = max(reach * float(prior[k]) / v for k, v in fit["parameters"].items())
+    return before, max(before, after), fit["t"]
 
 
 def _differences(a, b, path="", rel=1e-9):
-    """Where ``a`` and ``b`` differ (numbers beyond ``rel`` relative)."""
+    """Where ``a`` and ``b`` differ: anything but a float exactly, floats beyond ``rel``
+    relative (and ``rel`` absolute: residuals and J are dimensionless, some near 0)."""
     if isinstance(a, dict) and isinstance(b, dict):
         if set(a) != set(b):
             return [f"{path}: keys {sorted(set(a) ^ set(b))}"]
-        out = []
-        for k in a:
-            # The design's J comes from the control layer, not the monitor (see the docstring).
-            tol = 1e-6 if (k == "J" and a.get("type") == "design") else rel
-            out += _differences(a[k], b[k], f"{path}.{k}", tol)
-        return out
+        return [d for k in a for d in _differences(a[k], b[k], f"{path}.{k}", rel)]
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return [f"{path}: {len(a)} items against {len(b)}"]
         return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]", rel)]
     if isinstance(a, float) or isinstance(b, float):
         if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool) \
-                and not isinstance(b, bool) and (math.isclose(a, b, rel_tol=rel, abs_tol=1e-300)
+                and not isinstance(b, bool) and (math.isclose(a, b, rel_tol=rel, abs_tol=rel)
                                                  or (math.isnan(a) and math.isnan(b))):
             return []
-    elif a == b:
+    elif a == b and type(a) is type(b):
         return []
     return [f"{path}: {a!r} against {b!r}"]
 
 
-#: The versions the expectation was recorded with (/work/venv of the session that recorded it).
-RECORDED_WITH = {"numpy": "2.4.6", "scipy": "1.17.1"}
+def run_differences(kb, got, expected, times):
+    """Where one stream's record differs from the expected one; ``times`` are its packets' times."""
+    before, after, t_fit = stream_tolerances(kb, expected)
+
+    def tolerance(t):
+        return after if t_fit is not None and t >= t_fit else before
+
+    problems = []
+    for key in set(got) | set(expected):
+        if key not in got or key not in expected:
+            problems.append(f".{key}: in one record only")
+        elif key == "events" and len(got[key]) == len(expected[key]):
+            problems += [d for i, (x, y) in enumerate(zip(got[key], expected[key]))
+                         for d in _differences(x, y, f".events[{i}]", tolerance(y["t"]))]
+        elif key == "packets" and len(got[key]) == len(expected[key]) == len(times):
+            problems += [d for i, (x, y) in enumerate(zip(got[key], expected[key]))
+                         for d in _differences(x, y, f".packets[{i}]", tolerance(times[i]))]
+        else:  # the final state, and lists whose lengths already differ
+            problems += _differences(got[key], expected[key], f".{key}", after)
+    return problems
 
 
-def _tolerance() -> float:
-    import numpy
-    import scipy
-
-    return 1e-9 if {"numpy": numpy.__version__, "scipy": scipy.__version__} == RECORDED_WITH else 1e-5
-
-
-def test_a_recorded_stream_gives_the_same_events_decisions_and_firings():
+def test_a_recorded_stream_gives_the_same_events_decisions_and_firings(perturb):
     expected = json.loads(EXPECTED.read_text())
-    got = record()
+    got = record(perturb)
     # The stream does reach the paths it is meant to (so the comparison means something).
     kinds = {e.get("kind") or e["type"] for e in got["shipped"]["events"]}
     assert {"request_probe", "swap", "defer_swap", "sensor_fault", "sensor_recovered", "hold_outlier",
             "request_parameter_identification", "outside_model_space"} <= kinds, kinds
     assert {"hold_swap_on", "hold_swap_off"} <= {e.get("kind") for e in got["hold_while_bad"]["events"]}
-    problems = _differences(got, expected, rel=_tolerance())
+    kbs = knowledge()
+    streams = {"shipped": shipped_stream(kbs["shipped"]), "hold_while_bad": hold_stream(kbs["hold_while_bad"])}
+    assert set(got) == set(expected) == set(streams)
+    problems = [f"{name}{d}" for name in streams
+                for d in run_differences(kbs[name], got[name], expected[name], [t for t, _ in streams[name]])]
     assert not problems, "\n".join(problems[:20])
+
+
+def test_the_tolerances_are_those_derived():
+    """The tolerances stay what the reasoning in stream_tolerances makes of this stream."""
+    expected = json.loads(EXPECTED.read_text())
+    kbs = knowledge()
+    before, after, t_fit = stream_tolerances(kbs["shipped"], expected["shipped"])
+    assert 1e-10 < before < 1e-9 and 5e-5 < after < 2e-4 and t_fit == 98.0
+    assert stream_tolerances(kbs["hold_while_bad"], expected["hold_while_bad"])[2] is None
 
 
 if __name__ == "__main__":
