@@ -22,6 +22,12 @@ __all__ = ["MeasurePane"]
 
 _PLOT_POINTS = 1500
 
+#: The modes table's formats: the digits the extraction determines.  Each mode's fit window is
+#: bounded by half-power lines, so round-off that moves one line in or out of it moves the
+#: frequency by up to about 2e-6 and the damping ratio and the MAC by up to about 1e-3,
+#: relative; the digits beyond would differ from one machine to the next.
+FREQUENCY_FORMAT, DAMPING_FORMAT, QUALITY_FORMAT = "#.5g", ".4f", ".3f"
+
 
 class MeasurePane(BusyPane, Vertical):
     """Plant, overrides, noise and excitation; Simulate; FRF and coherence plots; the modes table."""
@@ -131,8 +137,8 @@ class MeasurePane(BusyPane, Vertical):
         table = self.query_one("#modes-table", DataTable)
         table.clear()
         for i, (m, nm) in enumerate(zip(extraction.modes, extraction.neighbour_mac), start=1):
-            table.add_row(str(i), f"{m.frequency_hz:.4f}", f"{m.damping:.5f}", f"{m.mpc:.3f}", f"{m.coherence:.3f}",
-                          f"{nm:.3f}")
+            table.add_row(str(i), format(m.frequency_hz, FREQUENCY_FORMAT), format(m.damping, DAMPING_FORMAT),
+                          *(format(v, QUALITY_FORMAT) for v in (m.mpc, m.coherence, nm)))
         step = max(1, len(frf.f) // _PLOT_POINTS)
         f = frf.f[1::step].tolist()
         # log10 on a linear axis: plotext's log-scale axis crashes on re-render.
