@@ -170,11 +170,12 @@ def stream_tolerances(kb, run) -> tuple[float, float, float | None]:
     Before: every number (h, J of a search or a design, frequency residuals) is computed
     from the model's modes, which the shifted inverse eigenproblem gives to a relative
     error of eps (w_n / w_1)^2 for mode n (its dominant eigenvalue is the first mode's).
-    J's normalized frequency error e = w/w~ - w~/w turns a relative error d of w~ into
-    2 d, so h moves by at most 4 d / |e| relative, and 1 - MAC by d / sqrt(1 - MAC): below
-    1e3 d for the stream's noisy packets.  A design's J is stationary in the gain, so its
-    stopping tolerance enters only squared.  Hence eps kappa 1e3, kappa the largest
-    (w_n / w_1)^2 of the file's models (at most 1.9e3: 4e-10).
+    J's normalized frequency error e_i = w_i/w~_i - w~_i/w_i turns a relative error d of w~_i
+    into 2 d, so its sum of squares over N modes moves by at most 4 d N / max|e_i| relative,
+    and a shape term 1 - MAC by 2 d / sqrt(1 - MAC): below 1e3 d for packets with 10% noise
+    (max|e_i| ~ 0.1, 1 - MAC ~ 1e-3); residuals near 0 move by d absolute.  A design's J is
+    stationary in the gain, so its stopping tolerance enters only squared.  Hence
+    eps kappa 1e3, kappa the largest (w_n / w_1)^2 of the file's models (1.9e3: 4e-10).
 
     After: the fit fixes sqrt(EI / rhoA), which the frequencies see; EI and rhoA apart only
     the Tikhonov term holds, a curvature of w_reg in the parameters scaled by their priors.
@@ -197,7 +198,7 @@ def stream_tolerances(kb, run) -> tuple[float, float, float | None]:
     return before, max(before, after), fit["t"]
 
 
-def _differences(a, b, path="", rel=1e-9):
+def _differences(a, b, path, rel):
     """Where ``a`` and ``b`` differ: anything but a float exactly, floats beyond ``rel``
     relative (and ``rel`` absolute: residuals and J are dimensionless, some near 0)."""
     if isinstance(a, dict) and isinstance(b, dict):
