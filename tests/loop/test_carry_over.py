@@ -28,6 +28,22 @@ def _fields(form, z):
     return form.Phi @ z[:n], form.Phi @ z[n:]
 
 
+def _modal_sum_rtol(form, u):
+    """The relative round-off of an energy summed over all modes of ``form`` for the field ``u``.
+
+    The shifted inverse eigenproblem gives lambda_i = omega_i^2 to eps (omega_i / omega_1)^2
+    relative, up to 1e9 eps for the highest modes of an 80-element beam; weighted by the
+    field's strain energy per mode that is eps times the energy-weighted mean of
+    (omega_i / omega_1)^2 (4e-10 for ClSupp -> Supported), and a factor 10 covers the
+    eigenvectors' part in the modal coordinates.
+    """
+    solution = form.plant.solution
+    omega = solution.omega[solution.rigid_body_modes:]
+    eta = solution.vectors[:, solution.rigid_body_modes:].T @ (form.M @ u)
+    energy = omega**2 * eta**2
+    return 10 * np.finfo(float).eps * float(energy @ (omega / omega[0]) ** 2 / energy.sum())
+
+
 def _constrained_dofs(form):
     """DOFs the form holds at zero (the columns of T select the free ones)."""
     return np.nonzero(~np.any(np.abs(form.T) > 0, axis=1))[0]
@@ -75,7 +91,8 @@ def test_a_released_constraint_keeps_the_fields_and_the_energy(forms):
     z = _state(old, seed=1)
     u, v = _fields(old, z)
     z_new, account = carry_over(old, z, new)
-    assert account.projected == pytest.approx(account.before, rel=1e-9)
+    # The energy after projection is summed over all the new form's modes.
+    assert account.projected == pytest.approx(account.before, rel=_modal_sum_rtol(new, u))
     u_new, v_new = _fields(new, z_new)
     # The fields themselves carry over, up to the new modes above the simulated band: what
     # those miss is M-orthogonal to what the kept modes hold (Pythagoras in the energy norm).
@@ -93,7 +110,7 @@ def test_an_added_payload_moves_with_the_tip(forms):
     _, account = carry_over(old, z, new)
     tip = 2 * 80
     assert account.kinetic_projected - account.kinetic_before == pytest.approx(0.5 * 0.04 * v[tip] ** 2, rel=1e-7)
-    assert account.potential_projected == pytest.approx(account.potential_before, rel=1e-9)
+    assert account.potential_projected == pytest.approx(account.potential_before, rel=_modal_sum_rtol(new, u))
 
 
 def test_a_form_with_a_rigid_body_mode_takes_the_rigid_part_of_the_fields_from_the_mass(forms):
