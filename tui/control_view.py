@@ -65,7 +65,7 @@ class ControlPane(BusyPane, Vertical):
             yield Select([(f"plant: {m}", m) for m in models], prompt="plant: the model", id="design-plant")
             yield Input(value="500", placeholder="rate Hz", id="design-rate",
                         tooltip="the controller's sample rate [Hz]; 'continuous' for the continuous design")
-            yield Select([("delay: 1 sample", True), ("delay: none", False)], value=True, allow_blank=False,
+            yield Select([("1-sample delay", True), ("no delay", False)], value=True, allow_blank=False,
                          id="design-delay")
         yield ProgressBar(total=None, show_eta=False, id="design-progress")
         yield Static("Choose a model and press Design.", id="design-summary")
