@@ -24,6 +24,11 @@ reused exp(lambda dt j) table, and their largest difference relative to the
 peak.  The "default_r" entry times design_controller with the default r
 search against an explicit r, both without simulation.
 
+The "sampled_auto_r" entry (--auto-r-modes, default 4 8 16 32) times r = auto of the
+sampled design (500 Hz, one-sample delay) at each design order, once each (CPU time):
+designs per search (goal at most 30) and the exponent of CPU time in the order (goal at
+most 2).
+
 The "states_sweep" entry (--sweep-modes, default 10 20 40 80: 20 to 160
 states) compares Moerder-Calise with a well-tuned BFGS at equal gain accuracy,
 CPU time, medians of --repeats.  The BFGS starts where Moerder-Calise does
@@ -139,6 +144,38 @@ def default_r_benchmark(repeats: int) -> dict:
                                                       simulate=False), repeats)
     return {"auto_cpu_s": auto_s, "given_r_cpu_s": given_s, "ratio": auto_s / given_s,
             "r": auto.settings["r"], "solves": auto.r_choice.designs}
+
+
+def sampled_auto_r_benchmark(modes: list[int], repeats: int) -> dict:
+    """r = auto of the sampled design (500 Hz, one-sample delay, ClMass, moment-rate, 2 pairs) at
+    each design order: CPU time, designs per search, and the cost exponent in the order."""
+    kb = load_knowledge(default_knowledge_path())
+    points = []
+    for n in modes:
+        seconds, report = cpu_median(lambda n=n: design_controller(kb, "ClMass", damping_ratio=0.005, n_modes=n,
+                                                                   rate_hz=500.0, delay=True, simulate=False),
+                                     repeats)
+        points.append({"modes": n, "cpu_s": seconds, "designs": report.r_choice.designs, "r": report.settings["r"],
+                       "limited_by": report.r_choice.limited_by,
+                       "first_mode_damping": report.margins.first_mode_damping,
+                       "gain_margin_db": report.margins.gain_margin_db,
+                       "delay_margin_samples": report.margins.delay_margin_samples})
+    most = max(p["designs"] for p in points)
+    exponent = None
+    if len(points) > 1:
+        x = np.log([p["modes"] for p in points])
+        y = np.log([p["cpu_s"] for p in points])
+        exponent = float(np.polyfit(x, y, 1)[0])
+    goals = {
+        "designs_per_search": {"goal": 30, "measured": most, "met": most <= 30},
+        "cost_exponent_in_order": {"goal": 2.0, "measured": exponent, "met": exponent is not None and exponent <= 2.0},
+    }
+    if not goals["cost_exponent_in_order"]["met"] and exponent is not None:
+        per_design = [p["cpu_s"] / p["designs"] for p in points]
+        goals["cost_exponent_in_order"]["reason"] = (
+            f"CPU per design grows from {per_design[0]:.3g} s to {per_design[-1]:.3g} s "
+            f"({len(points)} orders); the designs per search stay within {most}")
+    return {"points": points, "goals": goals}
 
 
 def textbook_cost(A, B, C, Q, R, X0, G):
@@ -281,6 +318,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     parser.add_argument("--impulse-window", type=float, default=60.0, metavar="S",
                         help="simulated window of the impulse-response timing [s]")
+    parser.add_argument("--auto-r-modes", type=int, nargs="*", default=[4, 8, 16, 32], metavar="N",
+                        help="design orders of the sampled r = auto benchmark (none: skip it)")
     parser.add_argument("--sweep-modes", type=int, nargs="*", default=[10, 20, 40, 80], metavar="N",
                         help="modes of the states sweep against the well-tuned BFGS (none: no sweep)")
     args = parser.parse_args(argv)
@@ -339,7 +378,10 @@ def main(argv=None) -> int:
         "goal_sweep_speedup": 3.0,
         "impulse_response": impulse_benchmark(args.repeats, args.impulse_window),
         "default_r": default_r_benchmark(args.repeats),
+        "sampled_auto_r": sampled_auto_r_benchmark(args.auto_r_modes, 1) if args.auto_r_modes else None,
     }
+    if out["sampled_auto_r"] is not None:
+        out["goals"].update({f"sampled_auto_r_{k}": v for k, v in out["sampled_auto_r"]["goals"].items()})
     print(json.dumps(out, indent=2))
     return 0
 

@@ -63,7 +63,11 @@ def test_the_loop_verifies_each_gain_on_the_plant_it_enters():
                             elements=s.plant.elements, disturbance_x=[rf.x for rf in s.disturbance.random_force],
                             response_x=s.response_x)
     G = np.asarray(active[0]["G"], dtype=float)
-    abscissa = float(scipy.linalg.eigvals(form.ss.A - form.ss.B @ G @ form.ss.C).real.max())
+    # The loop as it runs: sampled with the one-sample delay (state [z; u held]), s = ln(z) / dt.
+    m = G.shape[0]
+    loop = np.block([[form.Ad, form.Bd], [-G @ form.ss.C, np.zeros((m, m))]])
+    zs = scipy.linalg.eigvals(loop)
+    abscissa = float((np.log(zs[np.abs(zs) > 1e-300].astype(complex)) * c.rate_hz).real.max())
     assert active[0]["actual_abscissa"] == pytest.approx(abscissa, rel=1e-9)
     assert active[0]["actual_stable"] is (abscissa < 0) and abscissa < 0
     # The same gain as designed for the identified parameters (the loop changes no result).

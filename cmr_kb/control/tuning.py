@@ -166,7 +166,8 @@ class SampledWeightChoice:
     limited_by : str
         "target" (the largest r reaching the target), "margins" (the target needs more
         authority than the margins allow: the smallest r that keeps them), or
-        "unstable" (no r searched keeps the margins; the largest r is used).
+        "unstable" (no r searched keeps the margins; the largest r is used), or "floor" (the
+        margins hold down to the smallest r searched and the target is still not reached).
     """
 
     r: float
@@ -185,6 +186,9 @@ class SampledWeightChoice:
         if self.limited_by == "margins":
             return (f"auto: target {self.target:g} NOT reached within the margins; the smallest r that keeps "
                     f"them gives {self.first_mode_damping:.4f}")
+        if self.limited_by == "floor":
+            return (f"auto: target {self.target:g} NOT reached down to r = 1e{R_SEARCH_DECADES[-1]} "
+                    f"(first-mode damping {self.first_mode_damping:.4f}); that r is used")
         return (f"auto: no r from 1e{R_SEARCH_DECADES[-1]} to 1e{R_SEARCH_DECADES[0]} keeps the margins on the "
                 f"evaluation model; r = 1e{R_SEARCH_DECADES[0]} (first-mode damping {self.first_mode_damping:.4f})")
 
@@ -292,4 +296,4 @@ def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evalua
         if zeta1 >= target:
             return result(bisect(log_r - 1, log_r, good), "target")
         log_r -= 1
-    return result(log_r, "margins")
+    return result(log_r, "floor")

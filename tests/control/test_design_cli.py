@@ -31,9 +31,14 @@ def test_design_echoes_parameters_and_plant_set(tmp_path, capsys):
 
 
 def test_design_default_r_and_added_damping_in_text(capsys):
+    code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005", "--rate-hz", "continuous")
+    assert code == 0 and "r: auto: the largest r" in out and "added" in out.splitlines()[10]
+    # The default is sampled (500 Hz, one-sample delay): r and the margins on the evaluation model.
     code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005")
-    assert code == 0 and "r: auto: the largest r" in out and "added" in out.splitlines()[9]
-    code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005", "--q", "inverse-eig", "--r", "1")
+    assert code == 0 and "sampled at 500 Hz, one-sample delay" in out and "gain margin" in out
+    assert "delay margin" in out and "evaluation model (40 modes of the design mesh)" in out
+    code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005", "--q", "inverse-eig", "--r", "1",
+                       "--rate-hz", "continuous")
     assert "note: mode(s) 2, 3 (*): closed-loop damping within 10% of open loop" in out
 
 
