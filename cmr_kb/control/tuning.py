@@ -84,6 +84,13 @@ def first_mode_damping(design: ModalStateSpace, G: np.ndarray) -> float:
     return nearest.damping
 
 
+def _check_target(design: ModalStateSpace, target: float) -> None:
+    if not 0 < target < 1:
+        raise DesignError(f"target damping must be in (0, 1), not {target!r}")
+    if not np.any(design.omega > 0):
+        raise DesignError("the design model has no elastic mode to aim the control weight at")
+
+
 def choose_control_weight(design: ModalStateSpace, Q: np.ndarray, target: float = TARGET_DAMPING,
                           G0: np.ndarray | None = None) -> ControlWeightChoice:
     """Search r for the default R = r I (see the module docstring).
@@ -104,10 +111,7 @@ def choose_control_weight(design: ModalStateSpace, Q: np.ndarray, target: float 
     DesignError
         ``target`` outside (0, 1), or the model has no elastic mode.
     """
-    if not 0 < target < 1:
-        raise DesignError(f"target damping must be in (0, 1), not {target!r}")
-    if not np.any(design.omega > 0):
-        raise DesignError("the design model has no elastic mode to aim the control weight at")
+    _check_target(design, target)
     m = design.B.shape[1]
     count = 0
 
@@ -153,7 +157,7 @@ MAX_SAMPLED_DESIGNS = 30
 
 
 @dataclass(frozen=True)
-class SampledWeightChoice:
+class SampledWeightChoice(ControlWeightChoice):
     """The r the sampled-data default picked, and the evaluation that decided it.
 
     Attributes
@@ -170,12 +174,6 @@ class SampledWeightChoice:
         margins hold down to the smallest r searched and the target is still not reached).
     """
 
-    r: float
-    target: float
-    reached: bool
-    first_mode_damping: float
-    designs: int
-    feedback: OutputFeedbackResult
     margins_met: bool
     limited_by: str
 
@@ -224,10 +222,7 @@ def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evalua
     from cmr_kb.control.margins import first_elastic_damping, meets_margins, sampled_loop_modes
     from cmr_kb.control.sampled import sampled_output_feedback
 
-    if not 0 < target < 1:
-        raise DesignError(f"target damping must be in (0, 1), not {target!r}")
-    if not np.any(design.omega > 0):
-        raise DesignError("the design model has no elastic mode to aim the control weight at")
+    _check_target(design, target)
     d = 1.0 if delay else 0.0
     count = 0
     cache: dict[float, tuple[OutputFeedbackResult, bool, float]] = {}
