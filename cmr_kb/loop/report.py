@@ -62,16 +62,18 @@ def comparison_table(st: Study) -> str:
 
     ``r`` and ``target zeta_1`` are the authority of the design whose gain is in the loop at the
     configuration's end: the control weight R = r I and the first-mode damping r was chosen for
-    ("-" where r was given).
+    ("-" where r was given); ``GM`` and ``DM`` that gain's gain margin and delay margin (samples
+    beyond the design delay) on its design's evaluation model ("-" for a continuous design).
     """
-    header = ["t [s]", "true form", "method", "identified", "r", "target zeta_1", "param err %", "gain err %", "cost +%",
-              "stable", "zeta_1", "settle [s]", "peak u", "rms u", "swap delay [s]"]
+    header = ["t [s]", "true form", "method", "identified", "r", "target zeta_1", "GM [dB]", "DM [samples]",
+              "param err %", "gain err %", "cost +%", "stable", "zeta_1", "settle [s]", "peak u", "rms u",
+              "swap delay [s]"]
     rows = []
     for i, cfg in enumerate(st.run.scenario.configuration):
         for method, results in st.results.items():
             r = results[i]
             rows.append([f"{r.t:g}", r.true_form, method, r.identified_form, _num(r.r), _num(r.target_damping),
-                         _num(r.param_error_pct), _num(r.gain_error_pct), _num(r.cost_increase_pct), stability_mark(r),
+                         _num(r.gain_margin_db, ".1f"), _num(r.delay_margin_samples, ".2f"), _num(r.param_error_pct), _num(r.gain_error_pct), _num(r.cost_increase_pct), stability_mark(r),
                          _num(r.first_mode_damping, ".4f"), _after_divergence(r, r.settling_time_s),
                          _after_divergence(r, r.peak_input), _after_divergence(r, r.rms_input), _num(r.swap_delay_s)])
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
@@ -178,7 +180,9 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
              "## Comparison", "", "```", comparison_table(st), "```", "",
              *([*divergence_lines(st), ""] if divergence_lines(st) else []),
              "r, target zeta_1: the control weight R = r I of the design whose gain is in the loop at the end of the "
-             "configuration, and the first-mode damping that r was chosen for ('-': r given).  "
+             "configuration, and the first-mode damping that r was chosen for ('-': r given).  GM, DM: that gain's "
+             "gain margin [dB] and delay margin [samples beyond the design delay] on its design's evaluation model "
+             "(all modes of the design mesh, sampled and delayed; '-': a continuous design).  "
              "Stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; "
              "'diverged': the loop diverged in the configuration and the simulation stopped, so its settling and "
              "effort read 'diverged' (what the record holds past that point is not physical); 'not reached': the "
