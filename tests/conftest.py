@@ -73,6 +73,10 @@ def pytest_addoption(parser):
 def pytest_configure(config):
     if config.getoption("--perturb-ulps") < 0:
         raise pytest.UsageError("--perturb-ulps must be >= 0")
+    if config.getoption("--perturb-ulps") and hasattr(config.option, "warn_unused_snapshots"):
+        # The perturbed run pictures only the screens it can perturb; the other recorded
+        # pictures are unused there by design, which must not fail the run.
+        config.option.warn_unused_snapshots = True
 
 
 def pytest_report_header(config):
