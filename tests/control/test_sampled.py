@@ -52,8 +52,10 @@ def clmass(beams_kb):
 
 @pytest.mark.parametrize("tau", [1e-3, 2e-3, 0.05])
 def test_modal_zoh_matches_expm(clmass, tau):
-    # The closed form per mode against expm of the whole model; expm's own accuracy
-    # is ~1e-13 relative on these 8 states (|A tau| <= 25 at tau = 0.05).
+    # The closed form per mode against expm of the whole model.  expm's error is of
+    # order eps |A tau| relative to the largest entry: |A| ~ w_4^2 = 2.4e5, so 2.6e-12
+    # at tau = 0.05 (the closed form's own, a few eps per entry, is far smaller); 1e-11
+    # is four times that bound.
     Phi, Gamma = modal_zoh(clmass, tau)
     Phi_ref, Gamma_ref = _expm_zoh(clmass.A, clmass.B, tau)
     np.testing.assert_allclose(Phi, Phi_ref, rtol=0, atol=1e-11 * np.abs(Phi_ref).max())
