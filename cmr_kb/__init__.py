@@ -113,7 +113,6 @@ _EXPORTS = {
     "comparison_table": "cmr_kb.loop",
 }
 
-# One name a line, as every package's __all__: alike in shape, other names.
 __all__ = [
     "CmrKbError",
     "DesignError",

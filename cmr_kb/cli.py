@@ -151,7 +151,6 @@ def _add_kb_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     _kb_option(lint, top=False)
     lint.add_argument("--json", action="store_true", help="print JSON")
     _add_edit_parsers(kb_sub)
-    # Each command group ends with its own dispatch (set_defaults): alike in shape, other commands.
     check.set_defaults(func=_cmd_kb_check)
     tree.set_defaults(func=_cmd_kb_tree)
     show.set_defaults(func=_cmd_kb_show)

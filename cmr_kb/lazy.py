@@ -3,7 +3,7 @@
 ``cmr_kb``, ``cmr_kb.identify`` and ``cmr_kb.measure`` map each public name to the module
 that defines it, so that importing the package does not import every module behind it
 (``cmr-kb identify`` would otherwise load scipy.optimize, scipy.signal and scipy.stats,
-which it never uses: issue 12's start-up goal, kept by tests/test_startup.py).
+which it never uses: the start-up goal, kept by tests/test_startup.py).
 """
 
 from __future__ import annotations

@@ -95,7 +95,6 @@ class CmrKbApp(App):
         ("Campaign tab", "many trials: identification accuracy, false alarms", "show_tab('campaign')"),
         ("Edit tab", "author the knowledge file: frames, own slots, undo, lint, save", "show_tab('edit')"),
         ("Simulate a test", "run the Measure tab's test with its settings", "run('measure')"),
-        # The palette's entries (title, help, action): a table, alike in shape to other tables.
         ("Run the search", "identify the Identify tab's packet", "run('identify')"),
         ("Design the controller", "design with the Control tab's settings", "run('control')"),
         ("Design for the identified model", "send the Identify tab's result to Control and design",

@@ -68,7 +68,6 @@ class _LiveLog(EventLog):
 class LoopPane(BusyPane, Vertical):
     """Scenario (shipped or a path), Run; the decision log, the plots and the table fill in as it runs."""
 
-    # Layout alike in shape to the Campaign tab's (controls, progress, table, plot): other widgets.
     PROGRESS, BUTTON, STATUS = "#loop-progress", "#run-loop", "#loop-status"
 
     DEFAULT_CSS = """

@@ -69,7 +69,6 @@ class MeasurePane(BusyPane, Vertical):
         with Horizontal(id="measure-plots"):
             yield PlotextPlot(id="frf-plot")
             yield PlotextPlot(id="coherence-plot")
-        # A table under the inputs, as the Control tab composes its own: alike in shape, other columns.
         table = DataTable(id="modes-table", zebra_stripes=True)
         table.add_columns("mode", "f [Hz]", "zeta", "MPC", "coherence", "MAC to neighbours")
         yield table

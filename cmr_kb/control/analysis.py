@@ -67,7 +67,7 @@ def modal_loop_modes(omega: np.ndarray, zeta: np.ndarray) -> LoopModes:
 
     The same poles as :func:`loop_modes` of A = [[0, I], [-W^2, -2 Z W]] (to
     round-off), without its eigenvalue solve: the open loop of a 320-state
-    plant cost 5.5 ms of a 39 ms design (issue 12).
+    plant cost 5.5 ms of a 39 ms design.
     """
     w = np.asarray(omega, dtype=float)
     z = np.broadcast_to(np.asarray(zeta, dtype=float), w.shape)

@@ -83,7 +83,7 @@ class DesignReport:
 
     The actual plant is a simulation's truth, unknown to a real controller: the gain
     does not depend on it, so it is solved only when asked for (its 320-state closed
-    loop was 80 % of a design's CPU time, issue 12), with one BLAS thread as the design.
+    loop was 80 % of a design's CPU time), with one BLAS thread as the design.
     response : ImpulseResponse or None
         Plant response to a unit impulse force at ``response_x`` (band-limited
         to IMPULSE_BAND times the highest design frequency): rows are the

@@ -161,7 +161,7 @@ def _evaluate(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.
         return _Point(G, float("inf"), np.zeros_like(G), None)
     # One real Schur form Ac = U T U' serves the stability check (its eigenvalues
     # come with it) and both Lyapunov solves; scipy's solver and an eigvals call
-    # computed three (issue 12).
+    # computed three.
     T, U, lam = _real_schur(Ac)
     # A pole within round-off of the imaginary axis counts as unstable: J is
     # unbounded there, and the Lyapunov solver warns about lambda_i + lambda_j ~ 0.

@@ -101,7 +101,7 @@ def accuracy_study(kb: KnowledgeBase, families: Sequence[str] | None = None, tri
 def summarize_accuracy(trials: Sequence[AccuracyTrial]) -> dict[str, Any]:
     """Shares of the study's goals met, and the worst errors, as a JSON-ready mapping.
 
-    Goals (issue 8): the true form in >= 95% of trials; sqrt(EI/rhoA) within 2%;
+    Goals: the true form in >= 95% of trials; sqrt(EI/rhoA) within 2%;
     EI and rhoA each within 3% with mass-normalized shapes; tip mass and
     springs within 10% where the report calls them identifiable.
     """

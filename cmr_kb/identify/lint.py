@@ -74,7 +74,6 @@ class Finding:
                 "message": self.message, "remedy": self.remedy}
 
 
-# Field declarations alike in shape to accuracy.AccuracyTrial's: a different record.
 @dataclass(frozen=True)
 class LevelSeparation:
     """Delta h of Eq. (22) between the models of each branch on one level.
@@ -110,7 +109,6 @@ class LintReport:
     def warnings(self) -> int:
         return sum(f.severity == "warning" for f in self.findings)
 
-    # Alike in shape to OrderingReport.to_dict (both report epsilon and the least separation): other reports.
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (``kb lint --json``)."""
         return {

@@ -67,7 +67,6 @@ class OrderingReport:
     rows: tuple[OrderingRow, ...]
     epsilon: float
 
-    # One-line summaries over the rows, alike in shape to LoopModes' over its poles: other quantities.
     @property
     def well_ordered(self) -> bool:
         return all(r.ok for r in self.rows)

@@ -104,7 +104,6 @@ class PointSpring(_Closed):
     kr: NonNegative = 0.0
 
 
-# Pydantic field declarations, one per slot: alike in shape line to line, each its own slot.
 class FrameSlots(_Closed):
     """The keys a ``[frames.<Name>]`` table may hold; every slot is optional (inherited)."""
 

@@ -132,7 +132,6 @@ def _detects(f: Any, e: dict[str, Any]) -> bool:
     return False
 
 
-# One line per event kind, alike in shape to report.format_loop_event: other kinds, other words.
 def _describe(e: dict[str, Any]) -> str:
     kind = e["type"]
     if kind == "sensor_fault":

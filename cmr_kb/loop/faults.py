@@ -1,6 +1,6 @@
 """Fault injection for the adaptive loop: the scenario's ``[[fault]]`` tables and what they do.
 
-A fault is a scenario option (issue 15, section 2)::
+A fault is a scenario option::
 
     [[fault]]
     kind = "stuck_sensor"     # what goes wrong
@@ -175,7 +175,6 @@ def _crack_overrides(base: dict[str, Any], crack: Crack, length: float, elements
     return out
 
 
-# Field declarations alike in shape to accuracy.AccuracyTrial's: a different record.
 @dataclass(frozen=True)
 class PlantChange:
     """The actual plant from ``t`` on: a frame and slot overrides, and what brought it (``cause``)."""

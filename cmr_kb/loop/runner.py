@@ -279,7 +279,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     forces = (ActuatorCheck(m, s.controller.rate_hz, log, "N m" if s.controller.sensing == "moment-rate" else "N")
               if s.controller.force_sensor else None)
     # The loop's verification of each gain on the actual plant it enters (a simulation's truth, which
-    # the controller never sees: the monitor's design step no longer checks it, issue 12), per (form, G).
+    # the controller never sees: the monitor's design step does not check it), per (form, G).
     verified: dict[tuple[int, bytes], float] = {}
 
     def actual_abscissa(form: PlantForm, G: np.ndarray) -> float:

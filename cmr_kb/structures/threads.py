@@ -1,4 +1,4 @@
-"""One BLAS thread for the small dense work of a design and of a modal analysis (issue 12).
+"""One BLAS thread for the small dense work of a design and of a modal analysis.
 
 The matrices of a design are small (8 to 320 states): a BLAS thread pool
 costs more in start-up and spinning than it gives, and on a shared machine its

@@ -31,7 +31,6 @@ SCENARIOS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
 
 #: The documented outcome of each fault (scenario, fault index): the start of the loop's own first
 #: event about it, or None where the loop cannot see the fault in its data (see the README).
-# Data, one entry per fault: alike in shape only.
 EXPECTED = {
     ("actuator_saturation", 0): None,  # no force measurement: the actuator clips silently
     ("actuator_saturation_measured", 0): "actuator_limited actuator 0",  # a load cell sees it

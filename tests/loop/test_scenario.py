@@ -20,7 +20,6 @@ def _line_of(text, needle, occurrence=1):
     raise AssertionError(needle)
 
 
-# One row per refused input: alike in shape, each its own case.
 CASES = [
     # (replace, with, the text of the line the error must point at, occurrence, message part)
     ('frame = "ClMass"', 'frame = "ClMas"', 'frame = "ClMas"', 1, "unknown model 'ClMas'"),

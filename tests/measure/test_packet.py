@@ -32,7 +32,6 @@ def test_round_trip_toml_and_json(tmp_path):
         assert back.sensors_x == packet.sensors_x and back.source == "test"
 
 
-# One row per bad packet file: data alike in shape to tui/app.py's command table, nothing shared.
 @pytest.mark.parametrize("content,suffix,expected", [
     ('{"frequencies_hz": [2.4, NaN, 40]}', ".json", "p.json: 'frequencies_hz[1]' is nan; values must be finite"),
     ('frequencies_hz = [2.4, -15.0]\n', ".toml", "p.toml:1: 'frequencies_hz' must be positive, got -15"),

@@ -50,7 +50,6 @@ async def _net(pilot: Pilot) -> None:
     await _settle(pilot)
 
 
-# One function per tab, alike in shape: each opens its tab and runs that tab's own action.
 async def _measure(pilot: Pilot) -> None:
     await pilot.press("m")
     await pilot.pause()

@@ -61,7 +61,6 @@ def test_net_tree_and_frame_details(beams_kb):
     asyncio.run(scenario())
 
 
-# Each tab's test writes its packet and drives its own widgets: alike in shape to the Rules tab's test.
 def test_identify_tab_runs_the_search_in_a_worker(tmp_path, beams_kb):
     spec = spec_for_frame(beams_kb, "SprgMass")
     r = modal_response(spec, 4)
