@@ -118,8 +118,11 @@ def sampled_loop_modes(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samp
     (the smallest |z|) are left out, so that the poles listed are the structure's modes.
     """
     M = sampled_loop(ss, G, dt, delay_samples)
-    zs = np.linalg.eigvals(M)
-    extra = M.shape[0] - ss.n_states
+    return _structural_modes(np.linalg.eigvals(M), M.shape[0] - ss.n_states, dt)
+
+
+def _structural_modes(zs: np.ndarray, extra: int, dt: float) -> LoopModes:
+    """The loop's poles s = ln(z) / dt without the ``extra`` delay-line poles (the smallest |z|)."""
     if extra:
         zs = zs[np.argsort(np.abs(zs))[extra:]]
     zs = zs[np.abs(zs) > 1e-300]
@@ -225,9 +228,10 @@ def meets_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: 
 def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float) -> LoopMargins:
     """Stability, gain margin, delay margin and first-mode damping of G on the sampled model ``ss``."""
     M = sampled_loop(ss, G, dt, delay_samples)
-    radius = _radius(M)
+    zs = np.linalg.eigvals(M)
+    radius = float(np.max(np.abs(zs)))
     stable = radius < 1 - _STABILITY_TOL
-    poles = sampled_loop_modes(ss, G, dt, delay_samples)
+    poles = _structural_modes(zs, M.shape[0] - ss.n_states, dt)
     damping = first_elastic_damping(poles, ss)
     if stable:
         gm, gm_bound = _boundary(lambda db: is_stable(ss, G, dt, delay_samples, 10 ** (db / 20)),
