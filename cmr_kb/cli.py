@@ -264,6 +264,10 @@ def _add_design_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
                              "design (default 500, as a scenario's controller)")
     design.add_argument("--delay", action=argparse.BooleanOptionalAction, default=True,
                         help="one sample of computation delay, u[k] = -G y[k-1] (default on)")
+    design.add_argument("--rolloff", default=None, metavar="FACTOR|none",
+                        help="sampled designs: a first-order low-pass on every output with its corner at FACTOR "
+                             "times the model's first elastic frequency, the gain designed on the filtered "
+                             "outputs (default 3); 'none' for the outputs themselves")
     design.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
                         help="modal damping ratio (default: the model's)")
     # The old spelling, kept working (one name per quantity: damping_ratio).
@@ -765,6 +769,12 @@ def _cmd_design(args: argparse.Namespace) -> int:
         rate_hz = rate_from_text(args.rate_hz)
     except CmrKbError as exc:
         raise CmrKbError(f"--rate-hz: {exc}") from None
+    from cmr_kb.control import ROLLOFF_FACTOR, rolloff_from_text
+
+    try:
+        rolloff = ROLLOFF_FACTOR if args.rolloff is None else rolloff_from_text(args.rolloff)
+    except ValueError as exc:
+        raise CmrKbError(f"--rolloff: {exc}") from None
     from cmr_kb.measure.plant import parse_overrides
 
     try:
@@ -775,7 +785,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         report = design_controller(kb, model, sensing=args.sensing, pairs=args.pairs, q=args.q, r=r,
                                    damping_ratio=args.damping_ratio, parameters=parameters, n_modes=args.modes,
                                    plant_frame=args.plant, plant_parameters=plant_parameters,
-                                   plant_elements=args.plant_elements, rate_hz=rate_hz, delay=args.delay)
+                                   plant_elements=args.plant_elements, rate_hz=rate_hz, delay=args.delay,
+                                   rolloff=rolloff)
     except CmrKbError as exc:
         message = str(exc)
         if message.startswith("plant parameters:"):
@@ -809,6 +820,9 @@ def _cmd_design(args: argparse.Namespace) -> int:
               f"{'stable' if m.stable else 'UNSTABLE'}, first-mode damping {m.first_mode_damping:.4f}, gain margin "
               f"{gm} dB, delay margin {dm} samples"
               f"{'' if m.meets_goals else ' (SHORT of 6 dB and 1 sample)'}")
+        if report.rolloff_rad_s is not None:
+            print(f"roll-off filter on every output: first-order low-pass, corner {report.rolloff_rad_s:.4g} rad/s "
+                  f"({settings['rolloff_factor']:g} x the first elastic mode); G acts on the filtered outputs")
     else:
         print("continuous design (no sampling or delay)")
 

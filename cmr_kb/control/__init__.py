@@ -24,6 +24,7 @@ from cmr_kb.control.output_feedback import (
     spectral_abscissa,
 )
 from cmr_kb.control.response import ImpulseResponse, impulse_response, settling_time
+from cmr_kb.control.rolloff import ROLLOFF_FACTOR, rolloff_from_text, rolloff_pole
 from cmr_kb.control.statespace import (
     SENSING_SCHEMES,
     Displacement,
@@ -41,6 +42,9 @@ from cmr_kb.control.weights import Q_CHOICES, energy_weight, inverse_eigenvalue_
 
 __all__ = [
     "BARELY_DAMPED",
+    "ROLLOFF_FACTOR",
+    "rolloff_from_text",
+    "rolloff_pole",
     "DEFAULT_RATE_HZ",
     "LoopMargins",
     "MARGIN_GOALS",

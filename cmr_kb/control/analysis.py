@@ -83,3 +83,26 @@ def loop_modes_of(eig: np.ndarray) -> LoopModes:
     poles = sorted((Pole(float(s.real), abs(float(s.imag)) if abs(s.imag) > 1e-12 * scale else 0.0)
                     for s in kept), key=lambda p: (p.frequency, p.re))
     return LoopModes(tuple(poles))
+
+
+def matched_poles(reference: LoopModes, loop: LoopModes) -> list[Pole | None]:
+    """For each pole of ``reference``, the pole of ``loop`` assigned to it (None when none is left).
+
+    The assignment is one-to-one and minimizes the summed distance |s - s_ref| / |s_ref|
+    (Hungarian method), so a mode the feedback moves keeps its row while a pole the
+    controller adds (a filter's, an aliased one) stays out of it, where matching by
+    order of |s| shifts every later row.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    ref, got = reference.poles, loop.poles
+    if not ref or not got:
+        return [None] * len(ref)
+    a = np.array([complex(p.re, p.im) for p in ref])
+    b = np.array([complex(p.re, p.im) for p in got])
+    cost = np.abs(a[:, None] - b[None, :]) / np.maximum(np.abs(a), 1e-12)[:, None]
+    rows, cols = linear_sum_assignment(cost)
+    out: list[Pole | None] = [None] * len(ref)
+    for i, j in zip(rows, cols):
+        out[int(i)] = got[int(j)]
+    return out

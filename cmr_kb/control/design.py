@@ -15,9 +15,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cmr_kb.control.analysis import LoopModes, loop_modes, modal_loop_modes
+from cmr_kb.control.analysis import LoopModes, loop_modes, matched_poles, modal_loop_modes
 from cmr_kb.control.margins import LoopMargins, evaluation_model, loop_margins, sampled_loop, sampled_loop_modes
 from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback, spectral_abscissa
+from cmr_kb.control.rolloff import ROLLOFF_FACTOR, rolloff_pole
 from cmr_kb.control.response import ImpulseResponse, impulse_response, sampled_response, settling_time
 from cmr_kb.control.sampled import sampled_output_feedback
 from cmr_kb.control.statespace import ModalStateSpace, instrumentation, modal_state_space
@@ -105,6 +106,9 @@ class DesignReport:
     margins : LoopMargins or None
         A sampled design's gain on its evaluation model (all modes of the design mesh,
         sampled and delayed): stability, gain and delay margins, first-mode damping.
+    rolloff_rad_s : float or None
+        Corner of a sampled design's roll-off filter on every output [rad/s]
+        (:mod:`cmr_kb.control.rolloff`); None: the gain acts on the outputs themselves.
     """
 
     model: str
@@ -122,11 +126,17 @@ class DesignReport:
     rate_hz: float | None = None
     delay: bool = False
     margins: LoopMargins | None = None
+    rolloff_rad_s: float | None = None
 
     @property
     def dt(self) -> float | None:
         """The sample time [s] of a sampled design (None when continuous)."""
         return None if self.rate_hz is None else 1.0 / self.rate_hz
+
+    @property
+    def rolloff_pole(self) -> float:
+        """The roll-off filter's discrete pole a (Eq. 1 of :mod:`cmr_kb.control.rolloff`; 0: none)."""
+        return 0.0 if self.dt is None else rolloff_pole(self.rolloff_rad_s, self.dt)
 
     @property
     def delay_samples(self) -> float:
@@ -146,7 +156,7 @@ class DesignReport:
         plant = self.plant
         with single_blas_thread():
             if self.dt is not None:
-                return sampled_loop_modes(plant, self.G, self.dt, self.delay_samples)
+                return sampled_loop_modes(plant, self.G, self.dt, self.delay_samples, self.rolloff_pole)
             return loop_modes(plant.A - plant.B @ self.G @ plant.C)
 
     @cached_property
@@ -160,14 +170,16 @@ class DesignReport:
         return self.plant_open_loop
 
     def added_damping(self) -> list[dict[str, float]]:
-        """Per design mode (in order of |s|): open-loop and closed-loop damping on the actual plant and
+        """Per design mode: open-loop and closed-loop damping on the actual plant (the closed-loop pole
+        assigned to the mode, :func:`cmr_kb.control.analysis.matched_poles`) and
         the difference; ``barely`` when the closed loop is within BARELY_DAMPED of the open loop."""
         rows = []
         base = self.uncontrolled.poles
-        for i in range(len(self.design_loop.poles)):
-            if i >= len(base) or i >= len(self.plant_loop.poles):
+        closed = matched_poles(self.uncontrolled, self.plant_loop)
+        for i in range(len(self.open_loop.poles)):
+            if i >= len(base) or closed[i] is None:
                 break
-            z_open, z_closed = base[i].damping, self.plant_loop.poles[i].damping
+            z_open, z_closed = base[i].damping, closed[i].damping
             rows.append({"order": i + 1, "open_loop": z_open, "closed_loop": z_closed,
                          "added": z_closed - z_open,
                          "barely": bool(abs(z_closed - z_open) <= BARELY_DAMPED * abs(z_open))})
@@ -240,7 +252,8 @@ class DesignReport:
             "peak_input": self.peak_input,
             "control_effort": self.control_effort,
             "settings": self.settings,
-            "sampling": None if self.rate_hz is None else {"rate_hz": self.rate_hz, "delay": self.delay},
+            "sampling": None if self.rate_hz is None else {"rate_hz": self.rate_hz, "delay": self.delay,
+                                                           "rolloff_rad_s": self.rolloff_rad_s},
             "margins": None if self.margins is None else self.margins.to_dict(),
             "gain_margin_db": None if self.margins is None else self.margins.gain_margin_db,
             "delay_margin_samples": None if self.margins is None else self.margins.delay_margin_samples,
@@ -314,6 +327,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                       plant_elements: int | None = None, G0: np.ndarray | None = None,
                       simulate: bool = True, target_damping: float = TARGET_DAMPING, *,
                       rate_hz: float | None = None, delay: bool = True,
+                      rolloff: float | None = ROLLOFF_FACTOR,
                       zeta: float | None = None) -> DesignReport:
     """Design the optimal output-feedback gain for a model and evaluate it on the plant.
 
@@ -359,6 +373,10 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         of delay margin.  None: the continuous design of Sec. III.
     delay : bool
         With ``rate_hz``: one sample of computation delay, u[k] = -G y[k-1].
+    rolloff : float or None
+        With ``rate_hz``: the controller filters every output with a first-order low-pass
+        whose corner is ``rolloff`` times the design model's first elastic frequency, and
+        the gain acts on the filtered outputs (:mod:`cmr_kb.control.rolloff`); None: no filter.
 
     Raises
     ------
@@ -391,17 +409,24 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
     choice: ControlWeightChoice | SampledWeightChoice | None = None
     margins = None
     residual_in_design = 0
+    rolloff_rad_s: float | None = None
     if rate_hz is not None:
         if not (np.isfinite(rate_hz) and 0 < rate_hz <= 1e5):
             raise DesignError(f"rate_hz must be in (0, 1e5] Hz, not {rate_hz!r}")
         dt, d = 1.0 / rate_hz, (1.0 if delay else 0.0)
+        if rolloff is not None:
+            if not (np.isfinite(rolloff) and rolloff > 0):
+                raise DesignError(f"the roll-off factor must be a positive number or none, not {rolloff!r}")
+            rolloff_rad_s = float(rolloff * design.omega[design.omega > 0][0])
+        a = rolloff_pole(rolloff_rad_s, dt)
         evaluation = evaluation_model(design)
         if r_given is not None:
             r_used = r_given
-            feedback, _ = sampled_output_feedback(design, Q, r_used, dt, delay, G0=G0)
+            feedback, _ = sampled_output_feedback(design, Q, r_used, dt, delay, G0=G0, rolloff_pole=a)
             _refuse_unconverged(feedback, r_used)
         else:
-            choice = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0)
+            choice = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0,
+                                                   rolloff_pole=a)
             below_nyquist = int(np.count_nonzero(evaluation.omega < np.pi * rate_hz))
             if choice.limited_by == "unstable" and below_nyquist > design.n_modes:
                 # The design modes alone leave a residual mode below the Nyquist rate
@@ -410,12 +435,12 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                 wider = design_model(kb, frame, sensing, pairs, design_parameters, damping_ratio,
                                      below_nyquist - design.solution.rigid_body_modes)
                 second = choose_sampled_control_weight(wider, state_weight(q, wider.omega), evaluation, dt, delay,
-                                                       target_damping)
+                                                       target_damping, rolloff_pole=a)
                 if second.limited_by != "unstable":
                     residual_in_design = wider.n_modes - design.n_modes
                     design, Q, choice = wider, state_weight(q, wider.omega), second
             r_used, feedback = choice.r, choice.feedback
-        margins = loop_margins(evaluation, feedback.G, dt, d)
+        margins = loop_margins(evaluation, feedback.G, dt, d, a)
         kept = design.n_modes
     elif r_given is not None:
         r_used = r_given
@@ -439,7 +464,8 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         plant_spec=plant_spec,
         open_loop=modal_loop_modes(design.omega, design.zeta),
         design_loop=(loop_modes(design.A - design.B @ G @ design.C) if rate_hz is None
-                     else sampled_loop_modes(design, G, 1.0 / rate_hz, 1.0 if delay else 0.0)),
+                     else sampled_loop_modes(design, G, 1.0 / rate_hz, 1.0 if delay else 0.0,
+                                             rolloff_pole(rolloff_rad_s, 1.0 / rate_hz))),
         settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r_used,
                   "r_choice": choice.describe() if choice else "given",
                   "target_damping": choice.target if choice else None,
@@ -448,8 +474,10 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                   "plant_frame": plant_frame or frame, "plant_elements": plant_spec.elements,
                   "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"},
                   "rate_hz": rate_hz, "delay": bool(delay) if rate_hz is not None else None,
-                  "residual_modes_in_design": residual_in_design},
+                  "residual_modes_in_design": residual_in_design,
+                  "rolloff_factor": rolloff if rate_hz is not None else None},
         r_choice=choice, rate_hz=rate_hz, delay=bool(delay) if rate_hz is not None else False, margins=margins,
+        rolloff_rad_s=rolloff_rad_s,
     )
     if simulate:
         _simulate(report, plant_spec)
@@ -495,15 +523,19 @@ def _simulate(report: DesignReport, plant_spec: BeamSpec) -> None:
     if report.dt is not None:
         # The sampled loop itself: outputs at the controller's samples, thinned to about dt.
         T = report.dt
-        M = sampled_loop(plant, G, T, report.delay_samples)
+        a = report.rolloff_pole
+        M = sampled_loop(plant, G, T, report.delay_samples, rolloff_pole=a)
         x0 = np.concatenate([z0, np.zeros(M.shape[0] - z0.shape[0])])
         every = max(1, int(dt // T))
         steps = int(min(t_end, _MAX_SAMPLES * every * T) / T)
         n2, m, size = plant.n_states, G.shape[0], M.shape[0]
+        nx = n2 + (plant.C.shape[0] if a > 0 else 0)  # plant and filter states
         rows_d = np.zeros((1 + m, size))
         rows_d[0, :n2] = plant.velocity_row(x)
         if report.delay:
-            rows_d[1:, n2:n2 + m] = np.eye(m)  # the held command applied in this sample
+            rows_d[1:, nx:nx + m] = np.eye(m)  # the held command applied in this sample
+        elif a > 0:
+            rows_d[1:, :nx] = -G @ np.hstack([(1 - a) * plant.C, a * np.eye(plant.C.shape[0])])
         else:
             rows_d[1:, :n2] = -G @ plant.C
         report.response = sampled_response(M, x0, rows_d, T, steps, every)

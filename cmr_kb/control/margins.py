@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from cmr_kb.control.analysis import LoopModes, loop_modes_of
+from cmr_kb.control.rolloff import filtered_blocks
 from cmr_kb.control.sampled import modal_zoh
 from cmr_kb.control.statespace import ModalStateSpace, modal_state_space
 from cmr_kb.structures.modal import solve_modes
@@ -59,31 +60,39 @@ def evaluation_model(design: ModalStateSpace) -> ModalStateSpace:
 
 
 def sampled_loop(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float = 1.0,
-                 gain: float = 1.0) -> np.ndarray:
-    """State matrix of u = -gain G y sampled every ``dt`` with ``delay_samples`` of computation delay.
+                 gain: float = 1.0, rolloff_pole: float = 0.0) -> np.ndarray:
+    """State matrix of u = -gain G f sampled every ``dt`` with ``delay_samples`` of computation delay.
 
-    The state is [z[k]; u[k-1]; ...; u[k-L]] with L the whole samples of input history the delay needs.
+    f is y through the controller's roll-off filter of pole ``rolloff_pole``
+    (:mod:`cmr_kb.control.rolloff`; 0: f = y).  The state is [z[k]; (f[k-1]); u[k-1]; ...;
+    u[k-L]] with L the whole samples of input history the delay needs.
     """
     if delay_samples < 0:
         raise ValueError("the delay must be non-negative")
-    n2, m = ss.B.shape
+    m = ss.B.shape[1]
     whole = int(math.floor(delay_samples + 1e-12))
     frac = delay_samples - whole
     frac = 0.0 if frac < 1e-12 else frac
     Ad, Bd = modal_zoh(ss, dt)
     if frac:
         _, Gamma0 = modal_zoh(ss, (1 - frac) * dt)
-        Gamma1 = Bd - Gamma0
+        Gamma1: np.ndarray | None = Bd - Gamma0
     else:
         Gamma0, Gamma1 = Bd, None
+    C = ss.C
+    if rolloff_pole > 0.0:
+        Ad, E, C = filtered_blocks(Ad, ss.C, rolloff_pole)
+        Gamma0 = E @ Gamma0
+        Gamma1 = None if Gamma1 is None else E @ Gamma1
+    n2 = Ad.shape[0]
     history = whole + (1 if frac else 0)
-    K = gain * np.asarray(G, dtype=float) @ ss.C  # u[k] = -K z[k]
+    K = gain * np.asarray(G, dtype=float) @ C  # u[k] = -K x[k]
     size = n2 + history * m
     M = np.zeros((size, size))
     M[:n2, :n2] = Ad
 
     def feed(lag: int, Gamma: np.ndarray) -> None:
-        # z+ gets Gamma u[k - lag]: u[k] = -K z[k]; u[k - j] is history slot j (j >= 1).
+        # x+ gets Gamma u[k - lag]: u[k] = -K x[k]; u[k - j] is history slot j (j >= 1).
         if lag == 0:
             M[:n2, :n2] -= Gamma @ K
         else:
@@ -99,26 +108,32 @@ def sampled_loop(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: f
     return M
 
 
+def _delay_states(ss: ModalStateSpace, M: np.ndarray, rolloff_pole: float) -> int:
+    """States of the delay line in a :func:`sampled_loop` matrix (the filter's are real poles and stay)."""
+    return M.shape[0] - ss.n_states - (ss.C.shape[0] if rolloff_pole > 0.0 else 0)
+
+
 def _radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 0.0
 
 
 def is_stable(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float, gain: float = 1.0,
-              marginal: bool = False) -> bool:
+              marginal: bool = False, rolloff_pole: float = 0.0) -> bool:
     """Whether the sampled loop is stable: spectral radius below 1, or with ``marginal`` at most 1
     (a rigid-body mode that the feedback leaves at z = 1, as velocity feedback leaves a free rotation)."""
-    radius = _radius(sampled_loop(ss, G, dt, delay_samples, gain))
+    radius = _radius(sampled_loop(ss, G, dt, delay_samples, gain, rolloff_pole))
     return radius <= 1 + _STABILITY_TOL if marginal else radius < 1 - _STABILITY_TOL
 
 
-def sampled_loop_modes(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float) -> LoopModes:
+def sampled_loop_modes(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
+                       rolloff_pole: float = 0.0) -> LoopModes:
     """Closed-loop poles of the sampled loop as continuous equivalents s = ln(z) / dt [1/s].
 
     The delay line adds one pole per input and sample of delay, at z = 0 for a zero gain; these
     (the smallest |z|) are left out, so that the poles listed are the structure's modes.
     """
-    M = sampled_loop(ss, G, dt, delay_samples)
-    return _structural_modes(np.linalg.eigvals(M), M.shape[0] - ss.n_states, dt)
+    M = sampled_loop(ss, G, dt, delay_samples, rolloff_pole=rolloff_pole)
+    return _structural_modes(np.linalg.eigvals(M), _delay_states(ss, M, rolloff_pole), dt)
 
 
 def _structural_modes(zs: np.ndarray, extra: int, dt: float) -> LoopModes:
@@ -186,6 +201,8 @@ class LoopMargins:
         The controller's sample rate [Hz].
     delay_samples : float
         The design delay [samples].
+    rolloff_pole : float
+        The controller's roll-off filter pole a (Eq. 1 of :mod:`cmr_kb.control.rolloff`; 0: none).
     """
 
     stable: bool
@@ -200,6 +217,7 @@ class LoopMargins:
     modes: int
     rate_hz: float
     delay_samples: float
+    rolloff_pole: float = 0.0
 
     @property
     def meets_goals(self) -> bool:
@@ -214,31 +232,34 @@ class LoopMargins:
                 "delay_margin_is_bound": self.delay_margin_is_bound,
                 "first_mode_damping": self.first_mode_damping, "meets_goals": self.meets_goals,
                 "goals": dict(MARGIN_GOALS), "evaluation_modes": self.modes, "evaluation_states": self.states,
-                "rate_hz": self.rate_hz, "delay_samples": self.delay_samples}
+                "rate_hz": self.rate_hz, "delay_samples": self.delay_samples, "rolloff_pole": self.rolloff_pole}
 
 
-def meets_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float) -> bool:
+def meets_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
+                  rolloff_pole: float = 0.0) -> bool:
     """A quick test of MARGIN_GOALS: stable at G, 1.5 G and 2 G, and with 0.5 and 1 extra samples."""
     k2 = 10 ** (MARGIN_GOALS["gain_margin_db"] / 20)
     extra = MARGIN_GOALS["delay_margin_samples"]
-    return (all(is_stable(ss, G, dt, delay_samples, k) for k in (1.0, (1 + k2) / 2, k2))
-            and all(is_stable(ss, G, dt, delay_samples + e) for e in (extra / 2, extra)))
+    return (all(is_stable(ss, G, dt, delay_samples, k, rolloff_pole=rolloff_pole) for k in (1.0, (1 + k2) / 2, k2))
+            and all(is_stable(ss, G, dt, delay_samples + e, rolloff_pole=rolloff_pole) for e in (extra / 2, extra)))
 
 
-def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float) -> LoopMargins:
+def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
+                 rolloff_pole: float = 0.0) -> LoopMargins:
     """Stability, gain margin, delay margin and first-mode damping of G on the sampled model ``ss``."""
-    M = sampled_loop(ss, G, dt, delay_samples)
+    M = sampled_loop(ss, G, dt, delay_samples, rolloff_pole=rolloff_pole)
     zs = np.linalg.eigvals(M)
     radius = float(np.max(np.abs(zs)))
     stable = radius < 1 - _STABILITY_TOL
-    poles = _structural_modes(zs, M.shape[0] - ss.n_states, dt)
+    poles = _structural_modes(zs, _delay_states(ss, M, rolloff_pole), dt)
     damping = first_elastic_damping(poles, ss)
     if stable:
-        gm, gm_bound = _boundary(lambda db: is_stable(ss, G, dt, delay_samples, 10 ** (db / 20)),
-                                 0.0, _GAIN_SEARCH_DB, 1.0)
-        dm, dm_bound = _boundary(lambda tau: is_stable(ss, G, dt, delay_samples + tau),
+        gm, gm_bound = _boundary(
+            lambda db: is_stable(ss, G, dt, delay_samples, 10 ** (db / 20), rolloff_pole=rolloff_pole),
+            0.0, _GAIN_SEARCH_DB, 1.0)
+        dm, dm_bound = _boundary(lambda tau: is_stable(ss, G, dt, delay_samples + tau, rolloff_pole=rolloff_pole),
                                  0.0, _DELAY_SEARCH_SAMPLES, 0.125)
     else:
         gm, gm_bound, dm, dm_bound = 0.0, False, 0.0, False
     return LoopMargins(stable, radius, gm, gm_bound, dm, dm_bound, damping, poles, M.shape[0], ss.n_modes,
-                       1.0 / dt, delay_samples)
+                       1.0 / dt, delay_samples, rolloff_pole)

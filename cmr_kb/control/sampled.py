@@ -53,6 +53,7 @@ from cmr_kb.control.output_feedback import (
     descend,
     output_feedback,
 )
+from cmr_kb.control.rolloff import filtered_blocks
 from cmr_kb.control.statespace import ModalStateSpace
 from cmr_kb.errors import DesignError, NotStabilizableError
 
@@ -159,20 +160,47 @@ class SampledProblem:
 
 
 def sampled_problem(design: ModalStateSpace, Q: np.ndarray, R: np.ndarray, dt: float,
-                    delay: bool) -> SampledProblem:
-    """The design model sampled every ``dt`` [s] with a zero-order hold, with or without the delay."""
+                    delay: bool, rolloff_pole: float = 0.0) -> SampledProblem:
+    """The design model sampled every ``dt`` [s] with a zero-order hold, with or without the delay.
+
+    With ``rolloff_pole`` a > 0 the controller's roll-off filter (:mod:`cmr_kb.control.rolloff`,
+    Eq. 1) is state after the plant's, x = [z; f[k-1]; (u_held)], the gain acts on the
+    filtered outputs f[k] = (1 - a) C z[k] + a f[k-1], and the filter's states carry
+    no cost and start at zero.
+    """
     if not (np.isfinite(dt) and dt > 0):
         raise DesignError(f"the sample time must be positive, not {dt!r}")
+    if not 0.0 <= rolloff_pole < 1.0:
+        raise DesignError(f"the roll-off filter pole must be in [0, 1), not {rolloff_pole!r}")
     n, m = design.B.shape
     Ad, Bd = modal_zoh(design, dt)
     Wd = sampled_cost_weight(design.A, design.B, Q, R, dt)
+    C_plant = design.C
+    Bd_plant = Bd
+    if rolloff_pole > 0.0:
+        Ad, E, C_plant = filtered_blocks(Ad, design.C, rolloff_pole)
+        Bd_plant = E @ Bd
+        p = design.C.shape[0]
+        Wd = _pad_weight(Wd, n, p)
+    nx = Ad.shape[0]
+    X0_plant = scipy.linalg.block_diag(np.eye(n), np.zeros((nx - n, nx - n)))
     if not delay:
-        return SampledProblem(Ad, Bd, design.C.copy(), Wd[:n, :n], Wd[:n, n:], Wd[n:, n:], np.eye(n), dt, False, n)
-    A = np.block([[Ad, Bd], [np.zeros((m, n)), np.zeros((m, m))]])
-    B = np.vstack([np.zeros((n, m)), np.eye(m)])
-    C = np.hstack([design.C, np.zeros((design.C.shape[0], m))])
-    X0 = scipy.linalg.block_diag(np.eye(n), np.zeros((m, m)))
-    return SampledProblem(A, B, C, Wd, np.zeros((n + m, m)), np.zeros((m, m)), X0, dt, True, n)
+        return SampledProblem(Ad, Bd_plant, C_plant.copy(), Wd[:nx, :nx], Wd[:nx, nx:], Wd[nx:, nx:], X0_plant,
+                              dt, False, n)
+    A = np.block([[Ad, Bd_plant], [np.zeros((m, nx)), np.zeros((m, m))]])
+    B = np.vstack([np.zeros((nx, m)), np.eye(m)])
+    C = np.hstack([C_plant, np.zeros((C_plant.shape[0], m))])
+    X0 = scipy.linalg.block_diag(X0_plant, np.zeros((m, m)))
+    return SampledProblem(A, B, C, Wd, np.zeros((nx + m, m)), np.zeros((m, m)), X0, dt, True, n)
+
+
+def _pad_weight(Wd: np.ndarray, n: int, p: int) -> np.ndarray:
+    """The [z; u] cost weight on [z; f; u]: zero rows and columns for the filter's p states."""
+    m = Wd.shape[0] - n
+    out = np.zeros((n + p + m, n + p + m))
+    keep = np.r_[0:n, n + p:n + p + m]
+    out[np.ix_(keep, keep)] = Wd
+    return out
 
 
 def _evaluate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, N: np.ndarray, R: np.ndarray,
@@ -284,11 +312,13 @@ def discrete_output_feedback(problem: SampledProblem, G0: np.ndarray | None = No
 
 
 def sampled_output_feedback(design: ModalStateSpace, Q: np.ndarray, r: float, dt: float, delay: bool,
-                            G0: np.ndarray | None = None) -> tuple[OutputFeedbackResult, SampledProblem]:
-    """The sampled-data design of a modal model for R = r I (continuous weights, sampled exactly)."""
+                            G0: np.ndarray | None = None,
+                            rolloff_pole: float = 0.0) -> tuple[OutputFeedbackResult, SampledProblem]:
+    """The sampled-data design of a modal model for R = r I (continuous weights, sampled exactly),
+    on the outputs through the roll-off filter of pole ``rolloff_pole`` (0: unfiltered)."""
     m = design.B.shape[1]
     R = r * np.eye(m)
-    problem = sampled_problem(design, Q, R, dt, delay)
+    problem = sampled_problem(design, Q, R, dt, delay, rolloff_pole)
     zero = np.zeros((m, problem.C.shape[0]))
     fallback = None
     if spectral_radius(problem.closed_loop(zero)) >= 1 - 1e-12 and (

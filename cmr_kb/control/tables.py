@@ -1,6 +1,6 @@
 """Closed-loop tables in the layout of the paper's Tables 2 and 3.
 
-One row per mode order: the eigenvalue (re +/- im, one per conjugate pair) and
+One row per mode of the design model: the eigenvalue (re +/- im, one per conjugate pair) and
 damping ratio of the uncontrolled structure (the actual plant's open loop, so
 that with ``--plant`` the columns compare like with like), of the closed loop
 on the design model, and of the closed loop on the actual plant.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cmr_kb.control.analysis import LoopModes, Pole
+from cmr_kb.control.analysis import Pole, matched_poles
 from cmr_kb.control.design import DesignReport
 
 __all__ = ["TableRow", "loop_table", "format_pole", "format_loop_table"]
@@ -38,14 +38,16 @@ def format_pole(p: Pole | None) -> str:
 
 
 def loop_table(report: DesignReport) -> list[TableRow]:
-    """Rows for the design model's modes; the plant's poles matched by order of |s|."""
+    """Rows for the design model's modes: each closed loop's pole assigned to the uncontrolled mode it
+    moved from (:func:`cmr_kb.control.analysis.matched_poles`), the design model's to its open loop,
+    the actual plant's to the plant's."""
+    design_rows = matched_poles(report.open_loop, report.design_loop)
+    plant_rows = matched_poles(report.uncontrolled, report.plant_loop)
     rows = []
-    n = len(report.design_loop.poles)
-    for i in range(max(len(report.open_loop.poles), n)):
-        def pick(loop: LoopModes, i: int = i) -> Pole | None:
-            return loop.poles[i] if i < len(loop.poles) else None
-        rows.append(TableRow(i + 1, pick(report.uncontrolled), pick(report.design_loop), pick(report.plant_loop),
-                             pick(report.open_loop)))
+    for i, p_open in enumerate(report.open_loop.poles):
+        plant_open = report.uncontrolled.poles[i] if i < len(report.uncontrolled.poles) else None
+        rows.append(TableRow(i + 1, plant_open, design_rows[i], plant_rows[i] if i < len(plant_rows) else None,
+                             p_open))
     return rows
 
 

@@ -193,7 +193,7 @@ class SampledWeightChoice(ControlWeightChoice):
 
 def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evaluation: ModalStateSpace, dt: float,
                                   delay: bool, target: float = TARGET_DAMPING,
-                                  G0: np.ndarray | None = None) -> SampledWeightChoice:
+                                  G0: np.ndarray | None = None, rolloff_pole: float = 0.0) -> SampledWeightChoice:
     """Search r for the sampled-data design: the largest r whose gain damps the first elastic mode of
     the evaluation model to ``target`` while keeping the margins.
 
@@ -218,6 +218,9 @@ def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evalua
         First-mode damping ratio to reach, in (0, 1).
     G0 : ndarray, optional
         Warm start.
+    rolloff_pole : float
+        The controller's roll-off filter pole (:mod:`cmr_kb.control.rolloff`; 0: none), in the
+        design and in the evaluation.
     """
     from cmr_kb.control.margins import first_elastic_damping, meets_margins, sampled_loop_modes
     from cmr_kb.control.sampled import sampled_output_feedback
@@ -232,10 +235,11 @@ def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evalua
         nonlocal count
         if log_r not in cache:
             count += 1
-            fb, _ = sampled_output_feedback(design, Q, 10.0**log_r, dt, delay, G0=last_G[0])
+            fb, _ = sampled_output_feedback(design, Q, 10.0**log_r, dt, delay, G0=last_G[0],
+                                            rolloff_pole=rolloff_pole)
             last_G[0] = fb.G
-            ok = meets_margins(evaluation, fb.G, dt, d)
-            zeta1 = first_elastic_damping(sampled_loop_modes(evaluation, fb.G, dt, d), evaluation)
+            ok = meets_margins(evaluation, fb.G, dt, d, rolloff_pole)
+            zeta1 = first_elastic_damping(sampled_loop_modes(evaluation, fb.G, dt, d, rolloff_pole), evaluation)
             cache[log_r] = (fb, ok, zeta1)
         return cache[log_r]
 
