@@ -240,8 +240,9 @@ def meets_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: 
     """A quick test of MARGIN_GOALS: stable at G, 1.5 G and 2 G, and with 0.5 and 1 extra samples."""
     k2 = 10 ** (MARGIN_GOALS["gain_margin_db"] / 20)
     extra = MARGIN_GOALS["delay_margin_samples"]
-    return (all(is_stable(ss, G, dt, delay_samples, k, rolloff_pole=rolloff_pole) for k in (1.0, (1 + k2) / 2, k2))
-            and all(is_stable(ss, G, dt, delay_samples + e, rolloff_pole=rolloff_pole) for e in (extra / 2, extra)))
+    a = rolloff_pole
+    return (all(is_stable(ss, G, dt, delay_samples, k, rolloff_pole=a) for k in (1.0, (1 + k2) / 2, k2))
+            and all(is_stable(ss, G, dt, delay_samples + e, rolloff_pole=a) for e in (extra / 2, extra)))
 
 
 def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
@@ -257,8 +258,9 @@ def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: f
         gm, gm_bound = _boundary(
             lambda db: is_stable(ss, G, dt, delay_samples, 10 ** (db / 20), rolloff_pole=rolloff_pole),
             0.0, _GAIN_SEARCH_DB, 1.0)
-        dm, dm_bound = _boundary(lambda tau: is_stable(ss, G, dt, delay_samples + tau, rolloff_pole=rolloff_pole),
-                                 0.0, _DELAY_SEARCH_SAMPLES, 0.125)
+        dm, dm_bound = _boundary(
+            lambda tau: is_stable(ss, G, dt, delay_samples + tau, rolloff_pole=rolloff_pole),
+            0.0, _DELAY_SEARCH_SAMPLES, 0.125)
     else:
         gm, gm_bound, dm, dm_bound = 0.0, False, 0.0, False
     return LoopMargins(stable, radius, gm, gm_bound, dm, dm_bound, damping, poles, M.shape[0], ss.n_modes,

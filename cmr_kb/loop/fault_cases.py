@@ -70,12 +70,13 @@ def max_pole_magnitude(run: LoopRun, method: str) -> tuple[float, float, float, 
     rigid = 0
     for t in _times_of_change(run, m):
         form = run.plant_forms[max(i for i, start in enumerate(times) if start <= t + 1e-12)]
-        G = m.epoch_at(t).G
+        epoch = m.epoch_at(t)
+        G = epoch.G
         if G is not None:
             p = form.ss.C.shape[0]
             scale = (run.faults.dynamic_gain(t, p) if run.faults is not None else np.ones(p)) * _mask_at(m, t, p)
             G = np.asarray(G) * scale[None, :]
-        z = np.abs(np.linalg.eigvals(discrete_loop(form, G, run.scenario.controller.delay)))
+        z = np.abs(np.linalg.eigvals(discrete_loop(form, G, run.scenario.controller.delay, epoch.rolloff_pole)))
         last = float(z.max())
         if last > worst:
             worst, when = last, t

@@ -62,6 +62,8 @@ class GainChange:
     G: np.ndarray
     #: The design the gain came from (its settings: r, the target damping).
     design: DesignReport | None = None
+    #: The controller's roll-off filter pole (cmr_kb.control.rolloff; 0: G acts on the outputs).
+    rolloff_pole: float = 0.0
 
 
 class LoopController(Protocol):
@@ -101,6 +103,7 @@ class MonitorController:
         self.monitor = Monitor(ctx.kb, ctx.initial_model, ctx.initial_parameters, G=ctx.initial.G,
                                design_options=ctx.design_options, log=ctx.log, identify=identify)
         self.monitor.controller.design = ctx.initial
+        self.monitor.controller.rolloff_pole = ctx.initial.rolloff_pole
 
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
         swaps = self.monitor.swaps
@@ -108,7 +111,7 @@ class MonitorController:
         if self.monitor.swaps == swaps:
             return self._fallback(decisions, t)
         c = self.monitor.controller
-        return GainChange(c.model, dict(c.parameters), np.array(c.G), c.design)
+        return GainChange(c.model, dict(c.parameters), np.array(c.G), c.design, c.rolloff_pole)
 
     def _fallback(self, decisions: list[Decision], t: float) -> GainChange | None:
         """Rate feedback when the plant has left the model space and the gain in use is unstable on
@@ -138,14 +141,14 @@ class MonitorController:
             if not np.any(G[:, 0::2]):
                 return None  # already rate feedback
             G = _rate_feedback(G, monitor, best, options)
-            monitor.controller = replace(in_use, G=G, since=in_use.since)
+            monitor.controller = replace(in_use, G=G, since=in_use.since, rolloff_pole=0.0)
             self.log.write("fallback", t=t, model=in_use.model, best=best,
                            reason=f"no model matches and the gain in use is unstable on the best model found "
                                   f"({best})", action="rate feedback: each pair's own velocity gain, no "
                                                       "displacement; halved until the sampled loop on the best "
-                                                      "model is stable", G=G)
+                                                      "model is stable; unfiltered", G=G)
             # The authority reported stays that of the design the displacement columns were taken from.
-            return GainChange(in_use.model, dict(in_use.parameters), G, in_use.design)
+            return GainChange(in_use.model, dict(in_use.parameters), G, in_use.design, 0.0)
         return None
 
 

@@ -55,7 +55,8 @@ class GainEpoch:
     """A controller in the loop from ``t`` [s] on (decided at ``decided``).
 
     ``design`` is the design the gain came from (its ``settings`` hold the authority: r and the
-    target damping); None for the uncontrolled run.
+    target damping); None for the uncontrolled run.  ``rolloff_pole`` is the pole a of the
+    controller's roll-off filter (:mod:`cmr_kb.control.rolloff`; 0: G acts on the outputs).
     """
 
     t: float
@@ -64,6 +65,7 @@ class GainEpoch:
     parameters: dict[str, Any]
     G: np.ndarray | None
     design: DesignReport | None = None
+    rolloff_pole: float = 0.0
 
 
 @dataclass
@@ -263,12 +265,13 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     z = np.zeros(form.Ad.shape[0])
     m = form.Bd.shape[1]
     G = np.zeros((m, form.ss.C.shape[0])) if initial.G is None else initial.G
+    a = initial.rolloff_pole
     pending: list[tuple[int, GainChange, float]] = []
     epochs = [initial]
     energy: list[EnergyAccount] = []
     velocity = np.empty(steps)
     u_log = np.empty((m, steps))
-    y_prev = np.zeros(form.ss.C.shape[0])
+    f_prev = np.zeros(form.ss.C.shape[0])  # the filtered outputs of the last sample (Eq. 1 of control.rolloff)
     delay = s.controller.delay
     # Faults corrupt the data; the guard and the watch judge it without being told (cmr_kb.loop.guard).
     faults = plan.injector(log)
@@ -280,23 +283,23 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
               if s.controller.force_sensor else None)
     # The loop's verification of each gain on the actual plant it enters (a simulation's truth, which
     # the controller never sees: the monitor's design step does not check it), per (form, G).
-    verified: dict[tuple[int, bytes], float] = {}
+    verified: dict[tuple[int, bytes, float], float] = {}
 
-    def actual_abscissa(form: PlantForm, G: np.ndarray) -> float:
+    def actual_abscissa(form: PlantForm, G: np.ndarray, a: float) -> float:
         # The loop as it runs, sampled and delayed: the largest real part of s = ln(z) / dt.
-        key = (id(form), G.tobytes())
+        key = (id(form), G.tobytes(), a)
         if key not in verified:
-            verified[key] = float(np.max(loop_poles(form, G, delay).real))
+            verified[key] = float(np.max(loop_poles(form, G, delay, a).real))
         return verified[key]
 
     # Whether the sampled loop (with its delay) of a gain on a form has a pole on or outside |z| = 1,
     # per (form, G): what makes growth over the uncontrolled run a divergence and not a transient.
-    sampled_unstable: dict[tuple[int, bytes], bool] = {}
+    sampled_unstable: dict[tuple[int, bytes, float], bool] = {}
 
-    def unstable_in_loop(form: PlantForm, G: np.ndarray) -> bool:
-        key = (id(form), G.tobytes())
+    def unstable_in_loop(form: PlantForm, G: np.ndarray, a: float) -> bool:
+        key = (id(form), G.tobytes(), a)
         if key not in sampled_unstable:
-            sampled_unstable[key] = bool(np.max(np.abs(np.linalg.eigvals(discrete_loop(form, G, delay)))) >= 1.0)
+            sampled_unstable[key] = bool(np.max(np.abs(np.linalg.eigvals(discrete_loop(form, G, delay, a)))) >= 1.0)
         return sampled_unstable[key]
 
     growth_bound = DIVERGENCE_GROWTH * reference_state if reference_state else math.inf
@@ -320,17 +323,18 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             log.write("impulse", t=t, x=imp.x, amplitude=imp.amplitude)
         while pending and pending[0][0] <= k:
             _, change, decided = pending.pop(0)
-            G = change.G
-            epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G, change.design))
-            abscissa = actual_abscissa(form, G)
+            G, a = change.G, change.rolloff_pole
+            epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G, change.design, a))
+            abscissa = actual_abscissa(form, G, a)
             log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G,
                       actual_stable=abscissa < 0, actual_abscissa=abscissa)
         y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
-        commanded = -G @ (y_prev if delay else y)
+        f = a * f_prev + (1.0 - a) * y
+        commanded = -G @ (f_prev if delay else f)
         u = faults.actuate(t, commanded)
         if forces is not None:
             forces.check(t, commanded, u)
-        y_prev = y
+        f_prev = f
         velocity[k] = form.velocity_row @ z
         u_log[:, k] = u
         if signals is not None:
@@ -353,7 +357,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             if progress is not None:
                 progress(k)
         size = float(np.abs(z).max()) if np.all(np.isfinite(z)) else math.inf
-        if size > DIVERGENCE_LIMIT or (size > growth_bound and controller is not None and unstable_in_loop(form, G)):
+        if size > DIVERGENCE_LIMIT or (size > growth_bound and controller is not None and unstable_in_loop(form, G, a)):
             # An unstable loop: stop integrating, the rest of the record is not physical.
             diverged_at = t
             log.write("diverged", t=t, state=size, uncontrolled_peak=reference_state,
@@ -425,7 +429,8 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
         packet_steps = [k for k, _ in inputs.packets] or list(inputs.signal_steps)
         total = len(packet_steps) * len(names)
         runs: dict[str, MethodRun] = {}
-        first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G, initial)
+        first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G, initial,
+                          initial.rolloff_pole)
         runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
                                        GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan)
         reference = runs[UNCONTROLLED].peak_state

@@ -47,6 +47,7 @@ import numpy as np
 import scipy.linalg
 
 from cmr_kb.control import ModalStateSpace, instrumentation, modal_state_space
+from cmr_kb.control.rolloff import filtered_blocks
 from cmr_kb.errors import ModelError
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import Plant, make_plant
@@ -245,19 +246,25 @@ def _project_with_rigid_body(T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.
     return T @ np.linalg.solve(bordered, rhs)[:A.shape[0]]
 
 
-def discrete_loop(form: PlantForm, G: np.ndarray | None, delay: bool) -> np.ndarray:
-    """State matrix of the sampled closed loop (with the held input as extra state under a delay)."""
-    n2, m = form.Ad.shape[0], form.Bd.shape[1]
+def discrete_loop(form: PlantForm, G: np.ndarray | None, delay: bool, rolloff_pole: float = 0.0) -> np.ndarray:
+    """State matrix of the sampled closed loop: the plant, the controller's roll-off filter when
+    ``rolloff_pole`` > 0 (:mod:`cmr_kb.control.rolloff`), and the held input under a delay."""
+    m = form.Bd.shape[1]
     Gm = np.zeros((m, form.ss.C.shape[0])) if G is None else np.asarray(G)
+    if rolloff_pole > 0.0:
+        Ad, E, F = filtered_blocks(form.Ad, form.ss.C, rolloff_pole)
+        Bd = E @ form.Bd
+    else:
+        Ad, Bd, F = form.Ad, form.Bd, form.ss.C
     if not delay:
-        return form.Ad - form.Bd @ Gm @ form.ss.C
-    top = np.hstack([form.Ad, form.Bd])
-    bottom = np.hstack([-Gm @ form.ss.C, np.zeros((m, m))])
+        return Ad - Bd @ Gm @ F
+    top = np.hstack([Ad, Bd])
+    bottom = np.hstack([-Gm @ F, np.zeros((m, m))])
     return np.vstack([top, bottom])
 
 
-def loop_poles(form: PlantForm, G: np.ndarray | None, delay: bool) -> np.ndarray:
+def loop_poles(form: PlantForm, G: np.ndarray | None, delay: bool, rolloff_pole: float = 0.0) -> np.ndarray:
     """Closed-loop poles s = ln(z) / dt [1/s] of the sampled loop (poles at z = 0 left out)."""
-    zs = np.linalg.eigvals(discrete_loop(form, G, delay))
+    zs = np.linalg.eigvals(discrete_loop(form, G, delay, rolloff_pole))
     zs = zs[np.abs(zs) > 1e-12]
     return np.log(zs.astype(complex)) / form.dt

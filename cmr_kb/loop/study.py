@@ -76,22 +76,25 @@ def parameter_error_pct(kb: KnowledgeBase, model: str, parameters: dict[str, Any
     return float(100.0 * np.mean(errors))
 
 
-def cost_increase_pct(G: np.ndarray, ideal: DesignReport) -> float:
+def cost_increase_pct(G: np.ndarray, ideal: DesignReport, rolloff_pole: float = 0.0) -> float:
     """How much more the design cost J = tr(P X0) of Eq. (16) is with ``G`` than with the ideal gain [%].
 
     Evaluated on the ideal design's model (true form and parameters, the same
     order, Q, R and X0 = I): the quantity every design minimizes; inf when G does
     not stabilize that model.  For a sampled design the cost is the sampled one
     (the continuous cost integrated over the held samples, with the delay;
-    :mod:`cmr_kb.control.sampled`), at the ideal design's r.
+    :mod:`cmr_kb.control.sampled`), at the ideal design's r, each gain behind its own
+    controller's roll-off filter (``rolloff_pole`` for G; the filters' states start at rest
+    and carry no cost, so the two costs weigh the same plant response).
     """
     d = ideal.design
     Q = state_weight(ideal.settings["q"], d.omega)
     R = ideal.settings["r"] * np.eye(d.B.shape[1])
     if ideal.dt is not None:
-        problem = sampled_problem(d, Q, R, ideal.dt, ideal.delay)
-        J, _ = discrete_output_feedback_cost(problem, np.asarray(G))
-        J_ideal, _ = discrete_output_feedback_cost(problem, ideal.G)
+        J, _ = discrete_output_feedback_cost(sampled_problem(d, Q, R, ideal.dt, ideal.delay, rolloff_pole),
+                                             np.asarray(G))
+        J_ideal, _ = discrete_output_feedback_cost(
+            sampled_problem(d, Q, R, ideal.dt, ideal.delay, ideal.rolloff_pole), ideal.G)
         return float(100.0 * (J - J_ideal) / J_ideal)
     J, _ = output_feedback_cost(d.A, d.B, d.C, Q, R, np.eye(d.A.shape[0]), np.asarray(G))
     J_ideal, _ = output_feedback_cost(d.A, d.B, d.C, Q, R, np.eye(d.A.shape[0]), ideal.G)
@@ -262,9 +265,10 @@ def _margins(run: LoopRun, epoch: GainEpoch) -> tuple[float | None, float | None
     design = epoch.design
     if design is None or design.margins is None or epoch.G is None or design.dt is None:
         return None, None
-    if np.array_equal(np.asarray(epoch.G), design.G):
+    if np.array_equal(np.asarray(epoch.G), design.G) and epoch.rolloff_pole == design.rolloff_pole:
         return design.margins.gain_margin_db, design.margins.delay_margin_samples
-    m = loop_margins(evaluation_model(design.design), np.asarray(epoch.G), design.dt, design.delay_samples)
+    m = loop_margins(evaluation_model(design.design), np.asarray(epoch.G), design.dt, design.delay_samples,
+                     epoch.rolloff_pole)
     return m.gain_margin_db, m.delay_margin_samples
 
 
@@ -284,7 +288,7 @@ def study(run: LoopRun) -> Study:
             epoch = mrun.epoch_at(end - 0.5 * run.dt)
             assert epoch.G is not None  # a method's run always has a gain (only the uncontrolled run has none)
             ideal = run.ideal[i].G
-            poles = loop_poles(form, epoch.G, s.controller.delay)
+            poles = loop_poles(form, epoch.G, s.controller.delay, epoch.rolloff_pole)
             identified, count = _last_identified(mrun, start, end)
             swaps = [e.t for e in mrun.epochs[1:] if start <= e.t < end]
             # Settling after the last knock of the configuration (after any swap), else from its start.
@@ -303,7 +307,7 @@ def study(run: LoopRun) -> Study:
                 identified_form=identified or epoch.model, controller_model=epoch.model,
                 param_error_pct=parameter_error_pct(kb, epoch.model, epoch.parameters, cfg.frame, cfg.overrides),
                 gain=np.asarray(epoch.G), ideal_gain=ideal, gain_error_pct=gain_error_pct(epoch.G, ideal),
-                cost_increase_pct=cost_increase_pct(epoch.G, run.ideal[i]),
+                cost_increase_pct=cost_increase_pct(epoch.G, run.ideal[i], epoch.rolloff_pole),
                 poles=poles, stable=bool(np.max(poles.real) < 0) and not diverged,
                 first_mode_damping=first_mode_damping(poles, form),
                 settling_time_s=None if diverged else settling_after(mrun.t, mrun.velocity, settle_from, end),

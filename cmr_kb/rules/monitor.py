@@ -43,6 +43,8 @@ class ControllerInUse:
 
     ``design`` is the :class:`cmr_kb.control.DesignReport` the gain came from (None for a gain
     handed in from outside): what the loop reports of its authority (r, the target damping).
+    ``rolloff_pole`` is the discrete pole of the controller's roll-off filter on its outputs
+    (:mod:`cmr_kb.control.rolloff`; 0: G acts on the outputs themselves).
     """
 
     model: str
@@ -50,6 +52,7 @@ class ControllerInUse:
     G: np.ndarray | None = None
     since: float = float("-inf")
     design: Any = None
+    rolloff_pole: float = 0.0
 
 
 def monitoring_criterion(kb: KnowledgeBase, packet: ModalPacket, model: str,
@@ -447,7 +450,8 @@ class Monitor:
         if rate is not None:
             # The controller runs sampled and delayed: judge the gain so, on all the model's modes.
             delay = 1.0 if self.design_options.get("delay", True) else 0.0
-            return not is_stable(evaluation_model(ss), G, 1.0 / rate, delay)
+            return not is_stable(evaluation_model(ss), G, 1.0 / rate, delay,
+                                 rolloff_pole=self.controller.rolloff_pole)
         return spectral_abscissa(ss.A - ss.B @ G @ ss.C) >= 0
 
     def _design(self, model: str, t: float) -> None:
@@ -468,7 +472,8 @@ class Monitor:
         self.log.write("design", t=t, model=model, ok=True, stable=stable, J=report.feedback.J,
                        converged=report.feedback.converged, **authority)
         if stable:
-            self.gain_cache.append(ControllerInUse(model, dict(params), report.G, design=report))
+            self.gain_cache.append(ControllerInUse(model, dict(params), report.G, design=report,
+                                                   rolloff_pole=report.rolloff_pole))
         self.engine.declare(DesignFact(model=model, ok=True, stable=stable,
                                        current_unstable=self._current_unstable(model, params), t=t, reason=""))
 
@@ -482,7 +487,8 @@ class Monitor:
                 (new.G is None and old.G is None) or (new.G is not None and old.G is not None
                                                       and np.array_equal(new.G, old.G))):
             return  # the same controller: not a swap
-        self.controller = ControllerInUse(new.model, dict(new.parameters), new.G, since=t, design=new.design)
+        self.controller = ControllerInUse(new.model, dict(new.parameters), new.G, since=t, design=new.design,
+                                          rolloff_pole=new.rolloff_pole)
         self.swaps += 1
         self.engine.modify(self._fact(Controller), model=self.controller.model, since=t)
         self.log.write("swap", t=t, **{"from": old.model, "to": self.controller.model, "source": "rules"})

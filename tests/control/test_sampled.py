@@ -116,29 +116,38 @@ def test_discrete_design_tends_to_the_continuous_one(clmass):
     assert gaps[2] < 1e-3 and cost_gaps[2] < 1e-3 and cost_gaps[0] > cost_gaps[1]
 
 
-def _fine_loop(form, G, delay_samples, gain=1.0):
-    """The sampled loop of a plant form (expm discretization) with a fractional delay, built independently."""
+def _fine_loop(form, G, delay_samples, gain=1.0, a=0.0):
+    """The sampled loop of a plant form (expm discretization) with a fractional delay and the
+    controller's first-order output filter f[k] = a f[k-1] + (1 - a) y[k], v[k] = -G f[k], built
+    independently of the design's code: state [z; f[k-1]; v[k-1]; ...; v[k-L]]."""
     ss, dt = form.ss, form.dt
     n2, m = ss.B.shape
+    p = ss.C.shape[0]
     whole = int(math.floor(delay_samples + 1e-12))
     frac = delay_samples - whole
     Ad, Bd = form.Ad, form.Bd
     _, G0 = _expm_zoh(ss.A, ss.B, (1 - frac) * dt)
     G1 = Bd - G0
     L = whole + 1
-    size = n2 + L * m
+    h = n2 + p  # first slot of the input history
+    size = h + L * m
+    # v[k] = -(Kz z[k] + Kf f[k-1])
+    Kz = gain * G @ ((1 - a) * ss.C)
+    Kf = gain * a * G
     M = np.zeros((size, size))
     M[:n2, :n2] = Ad
-    K = gain * G @ ss.C
-    blocks = {whole: G0, whole + 1: G1}
-    for lag, Gam in blocks.items():
+    M[n2:h, :n2] = (1 - a) * ss.C
+    M[n2:h, n2:h] = a * np.eye(p)
+    for lag, Gam in {whole: G0, whole + 1: G1}.items():
         if lag == 0:
-            M[:n2, :n2] -= Gam @ K
+            M[:n2, :n2] -= Gam @ Kz
+            M[:n2, n2:h] -= Gam @ Kf
         else:
-            M[:n2, n2 + (lag - 1) * m:n2 + lag * m] += Gam
-    M[n2:n2 + m, :n2] = -K
+            M[:n2, h + (lag - 1) * m:h + lag * m] += Gam
+    M[h:h + m, :n2] = -Kz
+    M[h:h + m, n2:h] = -Kf
     for j in range(1, L):
-        M[n2 + j * m:n2 + (j + 1) * m, n2 + (j - 1) * m:n2 + j * m] = np.eye(m)
+        M[h + j * m:h + (j + 1) * m, h + (j - 1) * m:h + j * m] = np.eye(m)
     return np.abs(np.linalg.eigvals(M)).max() < 1 - 1e-10
 
 
@@ -163,12 +172,17 @@ def test_gain_holds_on_a_finer_mesh_of_the_same_form(beams_kb, rate, delay):
                             dt=1 / rate, modes_below_hz=1e9)
     G = report.G
     d = 1.0 if delay else 0.0
-    assert _fine_loop(form, G, d)
+    # The controller filters its outputs with its corner at 3x the first elastic mode (Eq. 1 of
+    # control.rolloff, pole exp(-omega_c T)); the corner from the design model's own omega_1.
+    w1 = float(report.design.omega[report.design.omega > 0][0])
+    assert report.rolloff_rad_s == pytest.approx(3 * w1, rel=1e-12)
+    a = math.exp(-3 * w1 / rate)
+    assert _fine_loop(form, G, d, a=a)
     if not m.gain_margin_is_bound:
-        k = _margin(lambda db: _fine_loop(form, G, d, 10 ** (db / 20)), 0.0, m.gain_margin_db * 2 + 1)
+        k = _margin(lambda db: _fine_loop(form, G, d, 10 ** (db / 20), a), 0.0, m.gain_margin_db * 2 + 1)
         assert k == pytest.approx(m.gain_margin_db, rel=0.10)
     if not m.delay_margin_is_bound:
-        tau = _margin(lambda x: _fine_loop(form, G, d + x), 0.0, m.delay_margin_samples * 2 + 0.5)
+        tau = _margin(lambda x: _fine_loop(form, G, d + x, a=a), 0.0, m.delay_margin_samples * 2 + 0.5)
         assert tau == pytest.approx(m.delay_margin_samples, rel=0.10)
 
 
@@ -186,11 +200,12 @@ def test_auto_r_keeps_the_margins_and_reports_them(beams_kb):
     ev = evaluation_model(report.design)
     if not m.gain_margin_is_bound:
         k = 10 ** ((m.gain_margin_db + 0.2) / 20)
-        assert np.abs(np.linalg.eigvals(sampled_loop(ev, report.G, 1 / 500, 1.0, k))).max() >= 1
+        assert np.abs(np.linalg.eigvals(sampled_loop(ev, report.G, 1 / 500, 1.0, k,
+                                                     report.rolloff_pole))).max() >= 1
     data = report.to_dict()
     assert data["gain_margin_db"] == m.gain_margin_db
     assert data["delay_margin_samples"] == m.delay_margin_samples
-    assert data["sampling"] == {"rate_hz": 500.0, "delay": True}
+    assert data["sampling"] == {"rate_hz": 500.0, "delay": True, "rolloff_rad_s": report.rolloff_rad_s}
 
 
 def test_moment_rate_spillover_is_found_on_the_evaluation_model(beams_kb, clmass):
@@ -201,3 +216,79 @@ def test_moment_rate_spillover_is_found_on_the_evaluation_model(beams_kb, clmass
     ev = evaluation_model(clmass)
     assert not loop_margins(ev, G, 1 / 500, 1.0).stable
     assert loop_margins(ev, G, 1 / 500, 1.0).gain_margin_db == 0.0
+
+
+@pytest.mark.parametrize("delay", [False, True])
+def test_filtered_optimum_matches_a_general_optimizer(clmass, delay):
+    """The design behind the roll-off filter minimizes the cost of the filtered loop built here:
+    x = [z; f[k-1]; (u_held)], f[k] = (1 - a) C z[k] + a f[k-1], v[k] = -G f[k]."""
+    Q = energy_weight(clmass.omega)
+    rate, r = 500.0, 0.05
+    a = math.exp(-3 * float(clmass.omega[0]) / rate)
+    fb, _ = sampled_output_feedback(clmass, Q, r, 1 / rate, delay, rolloff_pole=a)
+    assert fb.converged
+    plain = sampled_problem(clmass, Q, r * np.eye(2), 1 / rate, delay=False)  # Ad, Bd and the [z; u] weight
+    n, m, p = clmass.n_states, 2, clmass.C.shape[0]
+    Ad, Bd, C = plain.A, plain.B, clmass.C
+    W = np.block([[plain.Q, plain.N], [plain.N.T, plain.R]])  # on [z; u]
+    if delay:
+        size = n + p + m
+        A = np.zeros((size, size))
+        A[:n, :n], A[:n, n + p:] = Ad, Bd
+        A[n:n + p, :n], A[n:n + p, n:n + p] = (1 - a) * C, a * np.eye(p)
+        B = np.zeros((size, m))
+        B[n + p:] = np.eye(m)
+        Cf = np.hstack([(1 - a) * C, a * np.eye(p), np.zeros((p, m))])
+        Qx = np.zeros((size, size))
+        idx = np.r_[0:n, n + p:size]
+        Qx[np.ix_(idx, idx)] = W
+        N, R = np.zeros((size, m)), np.zeros((m, m))
+    else:
+        size = n + p
+        A = np.zeros((size, size))
+        A[:n, :n] = Ad
+        A[n:, :n], A[n:, n:] = (1 - a) * C, a * np.eye(p)
+        B = np.vstack([Bd, np.zeros((p, m))])
+        Cf = np.hstack([(1 - a) * C, a * np.eye(p)])
+        Qx = np.zeros((size, size))
+        Qx[:n, :n] = plain.Q
+        N = np.vstack([plain.N, np.zeros((p, m))])
+        R = plain.R
+    X0 = np.zeros((size, size))
+    X0[:n, :n] = np.eye(n)
+
+    class Problem:
+        pass
+
+    pr = Problem()
+    pr.A, pr.B, pr.C, pr.Q, pr.N, pr.R, pr.X0 = A, B, Cf, Qx, N, R, X0
+    assert fb.J == pytest.approx(_stein_cost(pr, fb.G), rel=1e-8)
+    res = scipy.optimize.minimize(lambda g: _stein_cost(pr, g.reshape(fb.G.shape)), np.zeros(fb.G.size),
+                                  method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 40000})
+    if delay:
+        # Not below the iteration's J beyond the two Stein solvers' agreement (1e-8, above).
+        assert res.fun >= fb.J * (1 - 1e-8)
+        assert res.fun == pytest.approx(fb.J, rel=1e-8)
+    else:
+        # Output feedback is not convex: without the delay the filtered cost has two minima
+        # here, and Nelder-Mead from G = 0 finds the lower one (J 18003 against the iteration's
+        # 21749, measured).  Both are stationary: the iteration started at Nelder-Mead's point
+        # stays there.
+        assert res.fun <= fb.J
+        there, _ = sampled_output_feedback(clmass, Q, r, 1 / rate, delay, G0=res.x.reshape(fb.G.shape),
+                                           rolloff_pole=a)
+        assert there.J == pytest.approx(res.fun, rel=1e-8)
+        np.testing.assert_allclose(there.G, res.x.reshape(fb.G.shape), rtol=0, atol=1e-3 * np.abs(there.G).max())
+
+
+def test_rolloff_lets_the_moment_rate_design_reach_the_target_within_the_margins(beams_kb):
+    # Without the filter, spillover through the hold and the delay into the residual modes
+    # (moment-rate sensing weighs mode n by its curvature) limits the first mode to about
+    # 0.009 at the 6 dB margin (measured); with the corner at 3 omega_1 the target is met.
+    kw = dict(sensing="moment-rate", pairs=2, q="inverse-eig", damping_ratio=0.005, rate_hz=500.0, delay=True,
+              simulate=False)
+    bare = design_controller(beams_kb, "ClFree", rolloff=None, **kw)
+    filtered = design_controller(beams_kb, "ClFree", **kw)
+    assert bare.r_choice.limited_by == "margins" and bare.margins.first_mode_damping < 0.02
+    assert filtered.r_choice.limited_by == "target" and filtered.margins.meets_goals
+    assert filtered.margins.first_mode_damping >= 0.05
