@@ -63,9 +63,15 @@ def test_the_loop_verifies_each_gain_on_the_plant_it_enters():
                             elements=s.plant.elements, disturbance_x=[rf.x for rf in s.disturbance.random_force],
                             response_x=s.response_x)
     G = np.asarray(active[0]["G"], dtype=float)
-    # The loop as it runs: sampled with the one-sample delay (state [z; u held]), s = ln(z) / dt.
-    m = G.shape[0]
-    loop = np.block([[form.Ad, form.Bd], [-G @ form.ss.C, np.zeros((m, m))]])
+    # The loop as it runs: sampled with the one-sample delay and the controller's output filter
+    # f[k] = a f[k-1] + (1 - a) y[k], a = exp(-omega_c T) from the logged corner (state [z; f[k-1];
+    # u held]), s = ln(z) / dt.
+    m, p = G.shape
+    a = np.exp(-active[0]["rolloff_rad_s"] / c.rate_hz)
+    n = form.Ad.shape[0]
+    loop = np.block([[form.Ad, np.zeros((n, p)), form.Bd],
+                     [(1 - a) * form.ss.C, a * np.eye(p), np.zeros((p, m))],
+                     [-(1 - a) * G @ form.ss.C, -a * G, np.zeros((m, m))]])
     zs = scipy.linalg.eigvals(loop)
     abscissa = float((np.log(zs[np.abs(zs) > 1e-300].astype(complex)) * c.rate_hz).real.max())
     assert active[0]["actual_abscissa"] == pytest.approx(abscissa, rel=1e-9)

@@ -8,7 +8,14 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Static
 from textual_plotext import PlotextPlot
 
-from cmr_kb.control import DesignReport, design_controller, loop_table, rate_from_text
+from cmr_kb.control import (
+    ROLLOFF_FACTOR,
+    DesignReport,
+    design_controller,
+    loop_table,
+    rate_from_text,
+    rolloff_from_text,
+)
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from .busy import BusyPane
@@ -29,7 +36,9 @@ def _authority(report: DesignReport) -> str:
     gm = (">=" if m.gain_margin_is_bound else "") + f"{m.gain_margin_db:.1f}"
     dm = (">=" if m.delay_margin_is_bound else "") + f"{m.delay_margin_samples:.2f}"
     short = "" if m.meets_goals else " [red]margins SHORT[/red]"
-    return (f"{text} at {report.rate_hz:g} Hz{' with delay' if report.delay else ''}: evaluation model "
+    rolloff = ("" if report.rolloff_rad_s is None else
+               f", roll-off {report.rolloff_rad_s:.4g} rad/s")
+    return (f"{text} at {report.rate_hz:g} Hz{' with delay' if report.delay else ''}{rolloff}: evaluation model "
             f"zeta_1 {m.first_mode_damping:.4f}, gain margin {gm} dB, delay margin {dm} samples{short}")
 
 
@@ -67,6 +76,9 @@ class ControlPane(BusyPane, Vertical):
                         tooltip="the controller's sample rate [Hz]; 'continuous' for the continuous design")
             yield Select([("1-sample delay", True), ("no delay", False)], value=True, allow_blank=False,
                          id="design-delay")
+            yield Input(value="3", placeholder="roll-off", id="design-rolloff",
+                        tooltip="sampled designs: the output filter's corner as a multiple of the first elastic "
+                                "frequency; 'none' for no filter")
         yield ProgressBar(total=None, show_eta=False, id="design-progress")
         yield Static("Choose a model and press Design.", id="design-summary")
         # Stacked, not side by side: the three loops' columns need the full width at 120 columns.
@@ -122,6 +134,11 @@ class ControlPane(BusyPane, Vertical):
             pairs = self._number("#design-pairs", int, "pairs")
             n_modes = self._number("#design-modes", int, "modes")
             rate_hz = rate_from_text(self.query_one("#design-rate", Input).value)
+            rolloff_text = self.query_one("#design-rolloff", Input).value.strip()
+            try:
+                rolloff = ROLLOFF_FACTOR if not rolloff_text else rolloff_from_text(rolloff_text)
+            except ValueError as exc:
+                raise ValueError(f"roll-off: {exc}") from None
         except (ValueError, CmrKbError) as exc:
             summary.update(f"[red]{exc}[/red]")
             return
@@ -134,7 +151,7 @@ class ControlPane(BusyPane, Vertical):
             sensing=str(self.query_one("#design-sensing", Select).value),
             q=str(self.query_one("#design-q", Select).value), r=r, damping_ratio=zeta, pairs=pairs, n_modes=n_modes,
             plant_frame=None if plant.is_blank() else str(plant.value), rate_hz=rate_hz,
-            delay=bool(self.query_one("#design-delay", Select).value))
+            delay=bool(self.query_one("#design-delay", Select).value), rolloff=rolloff)
         if self.identified is not None and self.identified[0] == settings["frame"]:
             settings["parameters"] = dict(self.identified[1])
         self.set_busy(True, f"designing for {settings['frame']} ...")

@@ -156,6 +156,7 @@ def design_options(scenario: Scenario) -> dict[str, Any]:
            "target_damping": c.damping_target}
     if c.design == "sampled":
         out["rate_hz"], out["delay"] = c.rate_hz, c.delay
+        out["rolloff"] = None if c.rolloff == "none" else c.rolloff
     if c.n_modes is not None:
         out["n_modes"] = c.n_modes
     return out
@@ -327,6 +328,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G, change.design, a))
             abscissa = actual_abscissa(form, G, a)
             log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G,
+                      rolloff_rad_s=-math.log(a) / dt if a > 0 else None,
                       actual_stable=abscissa < 0, actual_abscissa=abscissa)
         y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
         f = a * f_prev + (1.0 - a) * y

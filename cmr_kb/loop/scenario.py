@@ -89,6 +89,10 @@ class ControllerSettings(_Closed):
     #: "sampled": the design at the controller's own rate_hz and delay (cmr_kb.control.sampled);
     #: "continuous": the continuous design of Sec. III, run sampled.
     design: Literal["sampled", "continuous"] = "sampled"
+    #: Sampled designs: the roll-off filter's corner on every output, as a multiple of the design
+    #: model's first elastic frequency (cmr_kb.control.rolloff); "none": G acts on the outputs.
+    rolloff: Annotated[float, Field(ge=0.1, le=1000, allow_inf_nan=False)] | Literal["none"] = Field(
+        default=3.0, union_mode="left_to_right")
     n_modes: int | None = Field(default=None, ge=1, le=20)
     initial_model: str
     initial_parameters: dict[str, Any] = Field(default_factory=dict)

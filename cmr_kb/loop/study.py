@@ -19,6 +19,7 @@ depends on round-off, not on the method.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -200,6 +201,10 @@ class ChangeResult:
     #: [samples beyond the design delay]; None where not computed (see :func:`_margins`).
     gain_margin_db: float | None = None
     delay_margin_samples: float | None = None
+    #: The controller's roll-off filter on its outputs: the discrete pole a of f[k] = a f[k-1] +
+    #: (1 - a) y[k] (cmr_kb.control.rolloff; 0: none) and its corner -ln(a) / T [rad/s].
+    rolloff_pole: float = 0.0
+    rolloff_rad_s: float | None = None
 
     @property
     def diverged(self) -> bool:
@@ -227,6 +232,7 @@ class ChangeResult:
             "target_damping": self.target_damping,
             "gain_margin_db": self.gain_margin_db,
             "delay_margin_samples": self.delay_margin_samples,
+            "rolloff_rad_s": self.rolloff_rad_s,
         })
 
 
@@ -317,7 +323,9 @@ def study(run: LoopRun) -> Study:
                 swap_delay_s=(swaps[0] - start) if swaps and i > 0 else None,
                 identifications=count, reached=reached, diverged_at_s=mrun.diverged_at if diverged else None,
                 closed_loop_poles=reported_poles(poles, band), r=r, target_damping=target,
-                gain_margin_db=gain_margin, delay_margin_samples=delay_margin))
+                gain_margin_db=gain_margin, delay_margin_samples=delay_margin,
+                rolloff_pole=epoch.rolloff_pole,
+                rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None))
         results[name] = rows
     return Study(run, results)
 

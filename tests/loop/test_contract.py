@@ -1,6 +1,7 @@
 """The run --json contract, the report files, and the command line."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -13,7 +14,8 @@ from tests.loop.conftest import SHORT, sampled_delayed_poles
 
 CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "cost_increase_pct",
                "stable", "reached", "diverged_at_s", "first_mode_damping", "closed_loop_poles", "settling_time_s",
-               "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples"}
+               "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples",
+               "rolloff_rad_s"}
 
 
 def _check_contract(doc):
@@ -53,14 +55,14 @@ def test_run_json_and_report(tmp_path, capsys):
         assert (tmp_path / "rep" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def _quadratic_cost(ideal, G):
+def _quadratic_cost(ideal, G, a=0.0):
     """J = tr(P X0) of the sampled design problem at the ideal design's r and rate: P = Ac' P Ac + Qc,
     solved here with scipy's discrete Lyapunov solver (the problem's matrices from the library)."""
     from cmr_kb.control.sampled import sampled_problem
 
     d = ideal.design
     R = ideal.settings["r"] * np.eye(d.B.shape[1])
-    pr = sampled_problem(d, state_weight("energy", d.omega), R, ideal.dt, ideal.delay)
+    pr = sampled_problem(d, state_weight("energy", d.omega), R, ideal.dt, ideal.delay, a)
     Ac = pr.A - pr.B @ G @ pr.C
     GC = G @ pr.C
     Qc = pr.Q - pr.N @ GC - GC.T @ pr.N.T + GC.T @ pr.R @ GC
@@ -80,14 +82,17 @@ def test_run_json_cost_increase_and_poles_against_independent_computations(short
             # (zeta about 0.008), which costs the Lyapunov solutions a few digits: two solvers'
             # costs agree to about 1e-9 relative (measured 8e-10), so the percentage is compared
             # to 1e-6 % absolutely (near 0 it is a small difference of nearly equal costs).
-            J = _quadratic_cost(ideal, r.gain)
-            J_ideal = _quadratic_cost(ideal, ideal.G)
+            # Each gain behind its own controller's roll-off filter (pole exp(-omega_c T) from the
+            # corner the JSON reports).
+            a = math.exp(-c["rolloff_rad_s"] * dt) if c["rolloff_rad_s"] is not None else 0.0
+            J = _quadratic_cost(ideal, r.gain, a)
+            J_ideal = _quadratic_cost(ideal, ideal.G, ideal.rolloff_pole)
             assert c["cost_increase_pct"] == pytest.approx(100 * (J - J_ideal) / J_ideal, rel=1e-6, abs=1e-6)
             # The sampled loop on the actual plant, one pole per pair, up to twice the true form's
             # highest design mode (and any unstable one), sorted by |s|.  Eigenvalues of the same
             # loop built from another discretization agree to about 1e-10 relative to |s|.
             band = 2 * float(np.max(ideal.design.omega))
-            poles = sampled_delayed_poles(run.forms[i], r.gain, dt)
+            poles = sampled_delayed_poles(run.forms[i], r.gain, dt, a)
             expected = sorted((p for p in poles if p.imag >= 0 and (abs(p) <= band or p.real >= 0)), key=abs)
             listed = [complex(re, im) for re, im in c["closed_loop_poles"]]
             assert len(listed) == len(expected) >= 3

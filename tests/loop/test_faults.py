@@ -194,10 +194,11 @@ def test_a_load_cell_sees_the_clipping_and_changes_nothing(fault_runs):
     end = [e for e in events if e["type"] in ("actuator_recovered", "actuator_limited_end")]
     injected = next(e for e in events if e["type"] == "fault" and e.get("phase") == "end")
     # The injector's own count of samples whose command exceeded the limit, against the check's count
-    # of samples applied short by more than 1%: the one command between the limit and limit / 0.99
-    # is the difference at most.
+    # of samples applied short by more than 1%: the difference is the commands between the limit and
+    # limit / 0.99, one as an episode enters saturation and one as it leaves (the command moves by
+    # more than 1% of the limit per sample there: measured 2 for the one episode).
     assert limited and end
-    assert 0 <= injected["saturated_samples"] - sum(e["clipped_samples"] for e in end) <= len(end)
+    assert 0 <= injected["saturated_samples"] - sum(e["clipped_samples"] for e in end) <= 2 * len(end)
     assert max(e["peak_commanded"] for e in end) == pytest.approx(injected["peak_commanded"])
     assert not [e for e in silent.runs["cmr"].log.events if e["type"].startswith("actuator")]
 

@@ -46,7 +46,7 @@ def test_the_modes_of_a_sensor_window_are_the_closed_loops_eigenvalues(tmp_path,
     run = run_scenario(loaded, methods=["fixed"])
     assert len(seen) == 1 and seen[0].packet is not None
     packet = seen[0].packet
-    poles = loop_poles(run.forms[0], run.initial.G, loaded.scenario.controller.delay)
+    poles = loop_poles(run.forms[0], run.initial.G, loaded.scenario.controller.delay, run.initial.rolloff_pole)
     structural = sorted((p for p in poles if p.imag > 0 and abs(p.imag) < 2 * np.pi * 90),
                         key=lambda p: p.imag)
     expected_hz = np.array([abs(p) / (2 * np.pi) for p in structural[:len(packet.omega)]])
