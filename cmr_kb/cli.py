@@ -519,6 +519,8 @@ def _report_edit(args: argparse.Namespace, result: EditResult) -> int:
     if result.action == "new":
         print(f"wrote {result.path} ({'a copy of ' + result.changes[0]['new'] if args.source else 'minimal'})")
         return 0
+    if result.through is not None:
+        print(f"{result.through} is a symbolic link: edited the file it points to, {result.path}")
     for change in result.changes:
         where = ".".join(str(p) for p in (change["frame"], change["key"]) if p is not None)
         print(f"{result.path}: {result.action} {where}: {change['old']!r} -> {change['new']!r}")

@@ -6,7 +6,7 @@ import errno
 import json
 import os
 import re
-import secrets
+import tempfile
 import tomllib
 from contextlib import contextmanager
 from pathlib import Path
@@ -18,7 +18,7 @@ from cmr_kb.errors import QUOTE_LIMIT, InputFileNotFoundError, InputFormatError,
 from cmr_kb.toml_lines import TomlLineIndex, decode_error_line
 
 __all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "LineLookup", "atomic_output",
-           "check_output_path", "LARGEST_VALUE", "os_error_reason", "os_error_line",
+           "atomic_write", "check_output_path", "LARGEST_VALUE", "os_error_reason", "os_error_line",
            "internal_error_line", "interrupted", "remove_stale_temporaries", "check_input_file",
            "check_output_folder"]
 
@@ -149,37 +149,116 @@ def validate_file_model(model: type[BaseModel], data: Any, path: str | Path, lin
         raise error(problems) from None
 
 
+def _default_mode() -> int:
+    """The permissions a new file gets under this process's umask (``mkstemp`` makes 0600)."""
+    # Linux tells the umask without changing it; elsewhere it can only be read by setting it
+    # (and set back at once), which another thread could see for that moment.
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (a crash after it must not bring the old name back)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return  # a folder that cannot be opened for reading: the rename itself is done
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems do not sync folders; the data itself was synced
+    finally:
+        os.close(fd)
+
+
+def _fsync_path(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextmanager
-def atomic_output(path: str | Path, suffix: str = "") -> Iterator[Path]:
+def atomic_output(path: str | Path, suffix: str = "", mode: int | None = None,
+                  exclusive: bool = False) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; it replaces ``path`` only when the block
     succeeds, and is removed when it fails, so nothing is ever half written.
 
-    ``suffix`` is appended to the temporary name for writers that choose a format by it
-    (``.npz``, ``.png``).
+    The temporary is created by :func:`tempfile.mkstemp` (``O_CREAT | O_EXCL``, an
+    unpredictable name): a symbolic link or any file planted at a temporary name is never
+    followed or overwritten. The data is synced before the rename, and the rename replaces
+    what is at ``path`` (a symbolic link there is replaced, its target is left alone).
+
+    Parameters
+    ----------
+    path : path
+        The file to write.
+    suffix : str
+        Appended to the temporary name, for writers that choose a format by it (``.npz``, ``.png``).
+    mode : int, optional
+        Permissions of the written file (default: what a new file gets under the umask).
+    exclusive : bool
+        Never replace an existing ``path`` (a hard link, which fails when anything, a
+        symbolic link too, is there); raises FileExistsError then.
     """
     path = Path(path)
     remove_stale_temporaries(path)
-    # A name of its own per run: two runs writing the same output at once must not share a
-    # temporary (one run's file then held the other's data); the rename stays atomic.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{suffix}")
+    # The PID in the name lets a later run tell a killed run's leftover from a live one's.
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=f".tmp{suffix}",
+                                dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
     try:
+        os.chmod(tmp, _default_mode() if mode is None else mode)
         yield tmp
-        tmp.replace(path)
+        _fsync_path(tmp)
+        if exclusive:
+            os.link(tmp, path)
+        else:
+            os.replace(tmp, path)
+        _fsync_folder(path.parent)
     finally:
         # Also on KeyboardInterrupt (SIGINT): the interrupted run leaves nothing behind.
-        if tmp.exists():
+        # lexists, not exists: the temporary is ours, whatever a writer put at its name.
+        if os.path.lexists(tmp):
             tmp.unlink()
+
+
+def atomic_write(path: str | Path, data: bytes | str, mode: int | None = None,
+                 exclusive: bool = False) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` through :func:`atomic_output`; returns ``path``.
+
+    The file holds the old content or the new, never a part: on a full disk (ENOSPC) or
+    any failure the OSError is raised and ``path`` is as it was.
+    """
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    path = Path(path)
+    with atomic_output(path, mode=mode, exclusive=exclusive) as tmp:
+        # O_NOFOLLOW: the temporary is the regular file mkstemp made; never a link.
+        fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0))
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(raw)
+    return path
 
 
 def remove_stale_temporaries(path: str | Path) -> list[Path]:
     """Remove the temporaries of ``path`` that a killed run (SIGKILL) left behind.
 
-    A temporary is named ``.NAME.PID.HEX.tmp[SUFFIX]``; it is stale when no process PID
+    A temporary is named ``.NAME.PID.XXXXXXXX.tmp[SUFFIX]``; it is stale when no process PID
     runs any more (a live PID, even a reused one, keeps its file: it may be writing).
     Returns the files removed.
     """
     path = Path(path)
-    pattern = re.compile(rf"^\.{re.escape(path.name)}\.(\d+)\.[0-9a-f]{{8}}\.tmp")
+    pattern = re.compile(rf"^\.{re.escape(path.name)}\.(\d+)\.[a-z0-9_]{{8}}\.tmp")
     removed: list[Path] = []
     try:
         siblings = list(path.parent.iterdir())

@@ -585,7 +585,9 @@ class EditPane(Horizontal):
             return str(exc)
         self._saved_history = self.editor.history
         self._refresh()
-        self._status(self._describe_state(f"previous version kept as {result.backup}"))
+        through = (f"{result.through} is a symbolic link: saved the file it points to, {result.path}; "
+                   if result.through is not None else "")
+        self._status(self._describe_state(f"{through}previous version kept as {result.backup}"))
         self.post_message(self.KnowledgeChanged(self.kb))
         return None
 

@@ -26,7 +26,7 @@ import tomlkit
 from tomlkit.items import Table
 
 from cmr_kb.errors import KnowledgeFileError
-from cmr_kb.inputs import read_input_text
+from cmr_kb.inputs import atomic_write, os_error_reason, read_input_text
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.loader import parse_knowledge
 from cmr_kb.kb.paths import default_knowledge_path, shipped_knowledge_dir
@@ -99,17 +99,21 @@ class EditResult:
         where there was or is no value).
     backup : Path or None
         The previous version, ``PATH.bak``.
+    through : Path or None
+        The symbolic link the edit was made through (``path`` is then the file it points to).
     """
 
     path: Path
     action: str
     changes: list[dict[str, Any]] = field(default_factory=list)
     backup: Path | None = None
+    through: Path | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (``kb ... --json``)."""
         return {"path": str(self.path), "action": self.action, "changes": self.changes,
-                "backup": str(self.backup) if self.backup else None}
+                "backup": str(self.backup) if self.backup else None,
+                "through": str(self.through) if self.through else None}
 
 
 def parse_slot_assignment(text: str) -> tuple[str, Any]:
@@ -127,8 +131,15 @@ def parse_slot_assignment(text: str) -> tuple[str, Any]:
     slot, raw = slot.strip(), raw.strip()
     if not sep or not slot or not raw:
         raise KnowledgeFileError(f"{text!r}: expected SLOT=VALUE")
+    if "\n" in text or "\r" in text:
+        # The value is read as one TOML line: a second line would be another key of it,
+        # silently dropped.
+        raise KnowledgeFileError(f"{text!r}: SLOT=VALUE is one line; give each slot its own SLOT=VALUE")
     try:
-        return slot, tomllib.loads(f"value = {raw}")["value"]
+        parsed = tomllib.loads(f"value = {raw}")
+        if set(parsed) != {"value"}:
+            raise KnowledgeFileError(f"{text!r}: VALUE holds more than one value")
+        return slot, parsed["value"]
     except tomllib.TOMLDecodeError:
         if _BARE_WORD.fullmatch(raw):
             return slot, raw
@@ -205,10 +216,11 @@ def create_knowledge_file(path: str | Path, source: str | Path | None = None) ->
     if not path.parent.is_dir():
         raise KnowledgeFileError(f"folder {path.parent} does not exist", path)
     try:
-        with path.open("x", encoding="utf-8") as handle:
-            handle.write(text)
+        atomic_write(path, text, exclusive=True)
     except FileExistsError:
         raise KnowledgeFileError("exists already; `kb new` never overwrites a file", path) from None
+    except OSError as exc:
+        raise KnowledgeFileError(f"{os_error_reason(exc)}; nothing written", path) from None
     return EditResult(path, "new", [{"frame": None, "key": None, "old": None, "new": str(source or "minimal")}])
 
 
@@ -542,9 +554,9 @@ class KnowledgeEditor:
             raise
         return text
 
-    def _result(self, path: Path, backup: Path | None) -> EditResult:
+    def _result(self, path: Path, backup: Path | None, through: Path | None = None) -> EditResult:
         action = self.actions[-1] if len(set(self.actions)) == 1 else "+".join(self.actions)
-        return EditResult(path, action, list(self.changes), backup)
+        return EditResult(path, action, list(self.changes), backup, through)
 
     def save_as(self, path: str | Path) -> EditResult:
         """Validate the edited file and write it to a new file ``path``, which the editor then edits.
@@ -563,21 +575,24 @@ class KnowledgeEditor:
         text = self._validated_text()
         if not path.parent.is_dir():
             raise KnowledgeFileError(f"folder {path.parent} does not exist", path)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         try:
-            tmp.write_text(text, encoding="utf-8")
-            # A hard link appears whole or not at all, and never replaces an existing file.
-            os.link(tmp, path)
+            # A hard link appears whole or not at all, and never replaces an existing file
+            # (a symbolic link there included: its target is not written).
+            atomic_write(path, text, exclusive=True)
         except FileExistsError:
             raise KnowledgeFileError("exists already; saving to a new file never overwrites one", path) from None
-        finally:
-            if tmp.exists():
-                tmp.unlink()
+        except OSError as exc:
+            raise KnowledgeFileError(f"{os_error_reason(exc)}; nothing written", path) from None
         self.path, self.read_only, self._original = path, False, text
         return self._result(path, None)
 
     def save(self) -> EditResult:
         """Validate the whole edited file, then write it atomically with ``PATH.bak``.
+
+        The backup and the file are each written to a temporary of an unpredictable name,
+        synced, and renamed into place, so a full disk or a kill leaves both whole. Saved
+        through a symbolic link, the file it points to is edited (the link stays) and the
+        result's ``through`` names the link.
 
         Raises
         ------
@@ -591,29 +606,40 @@ class KnowledgeEditor:
                                      "file instead, or copy it first with `cmr-kb kb new --from default PATH` "
                                      "and edit the copy", self.path)
         text = self._validated_text()
-        backup = self.path.with_name(self.path.name + ".bak")
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        with self.path.open("rb") as locked:
+        # Through a symbolic link the real file is edited (replacing the link by a copy
+        # would leave the file it points to unedited), and its backup lies beside it.
+        through = self.path if self.path.is_symlink() else None
+        real = self.path.resolve() if through is not None else self.path
+        if real.is_relative_to(_PACKAGE_DIR):
+            raise KnowledgeFileError("is a knowledge file shipped inside the installed package; copy it first "
+                                     "with `cmr-kb kb new --from default PATH` and edit the copy", self.path)
+        backup = real.with_name(real.name + ".bak")
+        try:
+            locked = real.open("rb")
+        except OSError as exc:
+            raise KnowledgeFileError(f"{os_error_reason(exc)}; nothing written", real) from None
+        with locked:
             # Serializes concurrent edits of one file: the second waits here, then sees
             # that the file is no longer the one it read, and refuses.
             fcntl.flock(locked, fcntl.LOCK_EX)
             try:
-                current = self.path.read_bytes()
+                current = real.read_bytes()
                 if current != self._original.encode("utf-8"):
                     raise KnowledgeFileError("changed on disk since this edit read it; nothing written, "
                                              "run the edit again", self.path)
+                mode = os.stat(real).st_mode & 0o777
                 try:
-                    tmp.write_text(text, encoding="utf-8")
-                    os.chmod(tmp, os.stat(self.path).st_mode & 0o777)
-                    backup.write_bytes(current)
-                    tmp.replace(self.path)
-                finally:
-                    if tmp.exists():
-                        tmp.unlink()
+                    # The backup first, itself atomic: a full disk leaves the old backup whole,
+                    # and a kill between the two renames leaves the file and a backup of it.
+                    atomic_write(backup, current, mode=mode)
+                    atomic_write(real, text, mode=mode)
+                except OSError as exc:
+                    raise KnowledgeFileError(f"{os_error_reason(exc)}; the edit is refused, the file is "
+                                             "unchanged", real) from None
             finally:
                 fcntl.flock(locked, fcntl.LOCK_UN)
         self._original = text
-        return self._result(self.path, backup)
+        return self._result(real, backup, through)
 
 
 def edit_knowledge(path: str | Path, edit: Callable[[KnowledgeEditor], None]) -> EditResult:
