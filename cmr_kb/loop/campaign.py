@@ -8,6 +8,9 @@ millisecond; a packet trial costs a few): the results are written by this
 process, one line per trial, as each batch comes back, and flushed, so a
 campaign killed at any point loses at most the batches in flight.  A rerun reads
 the file, drops a torn last line, and runs only the trials it does not hold.
+A run first claims its folder (an flock on ``.campaign.lock``, so a second run on
+the same folder is refused) and checks its marker, ``campaign.json``, before it
+changes anything there; a results file without one is not its own.
 
 The knowledge base, its discrimination net and the model caches live in a
 per-process context keyed by the campaign's fingerprint: built once per worker,
@@ -320,12 +323,64 @@ def read_results(directory: str | Path) -> list[dict[str, Any]]:
     return out
 
 
+#: The lock file a running campaign holds (flock) on its results folder.
+LOCK_FILE = ".campaign.lock"
+
+
+def _refuse_link(path: Path) -> None:
+    if path.is_symlink():
+        raise InputFormatError("is a symbolic link; a campaign writes only files of its own folder, "
+                               "never through a link: choose another --out", path)
+
+
+def _claim(directory: Path) -> int:
+    """Lock ``directory`` for one campaign run; returns the lock's file descriptor (closing it
+    releases the lock, as does the process's end, a kill included).
+
+    Raises
+    ------
+    InputFormatError
+        Another run holds the folder, or the lock file is not a plain file of its own.
+    """
+    import fcntl
+
+    lock = directory / LOCK_FILE
+    _refuse_link(lock)
+    try:
+        # O_NOFOLLOW: a link planted at the lock's name is refused, never opened.
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        from cmr_kb.inputs import os_error_reason
+
+        raise InputFormatError(f"{os_error_reason(exc)} (the campaign's lock file)", lock) from None
+    try:
+        import stat
+
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise InputFormatError("is not a plain file (the campaign's lock file)", lock)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputFormatError("another campaign run is writing into this folder; wait for it to end, or "
+                                   "choose another --out", directory) from None
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
 def _prepare(directory: Path, loaded: LoadedCampaign) -> dict[str, dict[str, Any]]:
-    """The results directory, made or checked against the campaign; the records it holds by key."""
-    if directory.exists() and not directory.is_dir():
-        raise InputFormatError("--out: exists and is not a directory", directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    """The results directory, checked against the campaign; the records it holds by key.
+
+    Called with the folder claimed (:func:`_claim`). Nothing in it is changed until the
+    folder is known to be this campaign's: its ``campaign.json`` (the marker) names this
+    campaign, or the folder holds no results file yet. A ``trials.jsonl`` without a
+    marker is someone else's file and is refused untouched; so is any link.
+    """
     meta_path = directory / META_FILE
+    path = directory / RESULTS_FILE
+    _refuse_link(meta_path)
+    _refuse_link(path)
     meta = {"name": loaded.spec.name, "study": loaded.spec.study, "fingerprint": loaded.fingerprint,
             "trials": loaded.trial_count}
     if meta_path.exists():
@@ -337,13 +392,16 @@ def _prepare(directory: Path, loaded: LoadedCampaign) -> dict[str, dict[str, Any
             raise InputFormatError(f"holds the results of another campaign ({held.get('name') if isinstance(held, dict) else '?'}, "
                                    "or this one before its file or knowledge changed): choose another --out",
                                    meta_path)
+    elif path.exists():
+        raise InputFormatError(f"has no {META_FILE} beside it, so it is not a campaign's results file; it is "
+                               "left untouched: choose another --out", path)
     else:
-        from cmr_kb.inputs import atomic_output
+        from cmr_kb.inputs import atomic_write
 
-        with atomic_output(meta_path) as tmp:
-            tmp.write_text(json.dumps(meta, indent=2) + "\n")
-    path = directory / RESULTS_FILE
+        atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
     if path.exists():
+        if not path.is_file():
+            raise InputFormatError("is not a plain file (the campaign's results)", path)
         data = path.read_bytes()
         if data and not data.endswith(b"\n"):
             # Drop the torn line a kill left, so the next record starts on its own line.
@@ -417,6 +475,19 @@ def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2
     if workers < 0:
         raise CmrKbError(f"--workers: {workers} is negative (0 runs in this process)")
     directory = Path(directory)
+    if directory.is_symlink() or (directory.exists() and not directory.is_dir()):
+        raise InputFormatError("--out: exists and is not a directory of its own (a file or a link)", directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    lock = _claim(directory)
+    try:
+        return _run_claimed(loaded, directory, workers, scheduler, progress, batch_size)
+    finally:
+        os.close(lock)
+
+
+def _run_claimed(loaded: LoadedCampaign, directory: Path, workers: int, scheduler: str | None,
+                 progress: Progress | None, batch_size: int | None) -> CampaignRun:
+    """:func:`run_campaign` on a folder this run has claimed."""
     held = _prepare(directory, loaded)
     todo = _interleaved([t for t in loaded.trials() if t.key not in held])
     total = loaded.trial_count
@@ -430,7 +501,10 @@ def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2
     ran = 0
     if progress is not None:
         progress(done, total, failed)
-    with open(directory / RESULTS_FILE, "a", encoding="utf-8") as out:
+    # O_NOFOLLOW: the results file was checked to be a plain file of this folder; a link put
+    # there since is refused, not written through.
+    append = os.open(directory / RESULTS_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    with open(append, "a", encoding="utf-8") as out:
         def write(batch_records: Iterable[TrialRecord]) -> None:
             nonlocal done, failed, cpu, ran
             for rec in batch_records:
