@@ -10,8 +10,9 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence, TextIO
 
 from cmr_kb import __version__
 from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError, shorten_quotes
@@ -1210,6 +1211,16 @@ def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse
     return parser
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
+    """The library's own warnings (a torn log line left out) as one ``warning:`` line on stderr;
+    any other warning as Python shows it."""
+    if category.__module__.startswith("cmr_kb"):
+        print(f"warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cmr-kb``; returns the exit code."""
     parser = build_parser()
@@ -1226,7 +1237,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         _subparser(parser, args.command).print_help()
         return 0
     try:
-        return handler(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return handler(args)
     except (KnowledgeFileError, PacketError, InputFormatError) as exc:
         for problem in exc.problems:
             print(str(problem), file=sys.stderr)

@@ -1,13 +1,19 @@
 """The event log: JSON lines, one event per packet, decision, identification and swap.
 
 Each line is written and flushed at once, so nothing is lost if the process
-dies.  ``cmr-kb log show FILE`` prints a log readably.
+dies.  A kill or a full disk can still tear the last line: appending repairs
+such a tail first (it is cut off, as a campaign cuts its own), and the reader
+skips it with a warning, so the complete events stay readable.
+``cmr-kb log show FILE`` prints a log readably.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import stat
+import warnings
 from collections import deque
 from pathlib import Path
 from typing import Any, Iterator, TextIO
@@ -15,7 +21,58 @@ from typing import Any, Iterator, TextIO
 from cmr_kb.errors import InputFileNotFoundError, InputFormatError
 from cmr_kb.inputs import os_error_reason
 
-__all__ = ["EventLog", "read_events", "format_event"]
+__all__ = ["EventLog", "read_events", "format_event", "TornLogWarning"]
+
+
+class TornLogWarning(UserWarning):
+    """An event log's last line is torn (a kill or a full disk cut it); it was left out."""
+
+
+#: How every event line begins (``json.dumps`` of a dict whose first key is "type"): a torn
+#: tail that begins so is a cut event; anything else is not this project's line.
+_EVENT_START = b'{"type": '
+
+
+def _open_for_append(path: Path) -> TextIO:
+    """``path`` opened to append events, its torn last line cut off first.
+
+    Raises
+    ------
+    InputFormatError
+        ``path`` is not a plain file (a FIFO with no reader would block for ever, a device
+        is not a log), or its last line is torn and is not a cut event (the file is not an
+        event log, and nothing of it is changed).
+    """
+    try:
+        # O_NONBLOCK: opening a FIFO with no reader fails at once instead of blocking.
+        fd = os.open(path, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        raise InputFormatError(f"{os_error_reason(exc)} (the event log)", path) from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise InputFormatError("is not a plain file (a FIFO or a device); the event log is written to a "
+                                   "file", path)
+        os.set_blocking(fd, True)
+        size = os.fstat(fd).st_size
+        if size:
+            tail_start = max(0, size - 65536)
+            tail = os.pread(fd, size - tail_start, tail_start)
+            if not tail.endswith(b"\n"):
+                cut = tail.rfind(b"\n")
+                torn = tail[cut + 1:]
+                if cut < 0 and tail_start > 0:
+                    raise InputFormatError("its last line is longer than 64 KiB and has no end; not an event "
+                                           "log this program wrote, left unchanged", path)
+                if not torn.startswith(_EVENT_START):
+                    raise InputFormatError("its last line has no end and is not an event; not an event log "
+                                           "this program wrote, left unchanged", path)
+                os.ftruncate(fd, tail_start + cut + 1)
+                warnings.warn(f"{path}: its torn last line ({len(torn)} bytes, a cut event) was removed "
+                              "before appending", TornLogWarning, stacklevel=3)
+        return os.fdopen(fd, "a", encoding="utf-8")
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def _clean(value: Any) -> Any:
@@ -60,7 +117,7 @@ class EventLog:
         self.written = 0
         self._file: TextIO | None = None
         if self.path is not None:
-            self._file = self.path.open("a", encoding="utf-8")
+            self._file = _open_for_append(self.path)
 
     def write(self, event_type: str, **data: Any) -> dict[str, Any]:
         """Record one event; returns it."""
@@ -85,7 +142,12 @@ class EventLog:
 
 
 def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
-    """Events of a log file; a malformed line is an error naming file and line."""
+    """Events of a log file; a malformed line is an error naming file and line.
+
+    A last line with no newline that is not an event is a write a kill or a full disk
+    tore: it is left out with a :class:`TornLogWarning` naming file and line, and the
+    complete events before it are read.
+    """
     path = Path(path)
     try:
         handle = path.open("rb")
@@ -97,21 +159,33 @@ def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
         raise InputFormatError(f"{os_error_reason(exc)} (the event log)", path) from None
     with handle:
         for number, raw in enumerate(handle, start=1):
+            torn = not raw.endswith(b"\n")  # only the last line can end without one
             try:
                 line = raw.decode("utf-8")
             except UnicodeDecodeError as exc:
+                if torn:
+                    _warn_torn(path, number)
+                    return
                 raise InputFormatError(f"not UTF-8 text ({exc.reason})", path, number) from None
             if not line.strip():
                 continue
             try:
                 event = json.loads(line)
             except json.JSONDecodeError as exc:
+                if torn:
+                    _warn_torn(path, number)
+                    return
                 raise InputFormatError(f"not a JSON event: {exc.msg}", path, number) from None
             except RecursionError:
                 raise InputFormatError("JSON nested too deeply for this reader", path, number) from None
             if not isinstance(event, dict) or not isinstance(event.get("type"), str):
                 raise InputFormatError("an event needs a \"type\" (text)", path, number)
             yield event
+
+
+def _warn_torn(path: Path, number: int) -> None:
+    warnings.warn(f"{path}:{number}: the last line is torn (no end, not a whole event); left out",
+                  TornLogWarning, stacklevel=3)
 
 
 def _is_number(value: Any) -> bool:
