@@ -925,6 +925,9 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     kb.frame(args.model)
     if not (args.period > 0):
         raise CmrKbError("--period must be positive")
+    if not math.isfinite(args.period * max(0, len(args.packets) - 1)):
+        raise CmrKbError(f"--period {args.period:g}: the last packet's time, {len(args.packets) - 1} x "
+                         f"{args.period:g} s, is beyond the largest number (about 1.8e308)")
     packets = [load_packet(p) for p in args.packets]  # all read first: nothing runs on a bad file
     if args.log is not None:
         check_output_path(args.log, "event log")

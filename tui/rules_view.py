@@ -6,13 +6,15 @@ import glob
 import json
 from pathlib import Path
 
+from rich.markup import escape
 from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Static
 
-from cmr_kb.errors import CmrKbError
+from cmr_kb.errors import QUOTE_LIMIT, CmrKbError
+from cmr_kb.inputs import os_error_line
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import load_packet
 from cmr_kb.rules import RULE_NAMES, Monitor
@@ -20,6 +22,13 @@ from cmr_kb.rules.explain import explain_packet, memory_snapshot
 from cmr_kb.rules.scripted import RuleTestResult, coverage, run_rule_test
 
 __all__ = ["RulesPane"]
+
+
+def _internal_error(path: str, exc: BaseException) -> str:
+    """One line for an exception nobody raised on purpose while feeding ``path``: a bug."""
+    message = " ".join(str(exc).split())[:QUOTE_LIMIT]
+    return (f"{path}: internal error, a bug in cmr-kb and not in your packet: {type(exc).__name__}"
+            f"{': ' + message if message else ''}")
 
 
 class RulesPane(Vertical):
@@ -172,7 +181,14 @@ class RulesPane(Vertical):
             first_event = m.log.written
             decisions = m.process(packet)
         except CmrKbError as exc:
-            self.app.call_from_thread(self._set_monitor_busy, False, f"[red]{exc}[/red]")
+            self.app.call_from_thread(self._set_monitor_busy, False, f"[red]{escape(str(exc))}[/red]")
+            return
+        except OSError as exc:
+            self.app.call_from_thread(self._set_monitor_busy, False, f"[red]{escape(os_error_line(exc))}[/red]")
+            return
+        except Exception as exc:  # noqa: BLE001 -- a bug must not take the app down with a traceback
+            self.app.call_from_thread(self._set_monitor_busy, False,
+                                      f"[red]{escape(_internal_error(path, exc))}[/red]")
             return
         # The log keeps its latest events only; `written` counts them all.
         events = list(m.log.events)[len(m.log.events) - (m.log.written - first_event):]

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import ast
 import difflib
+import math
 import re
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -173,6 +174,21 @@ def _kind_of_constant(value: Any) -> str:
     return "text"
 
 
+def _has_float_value(value: int | float) -> bool:
+    """Whether ``value`` is a finite double (``1e999`` reads as inf, an integer of 400 digits
+    has no double at all)."""
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _digits(value: int | float) -> str:
+    if isinstance(value, int):
+        return f"of {len(str(abs(value)))} digits"
+    return repr(value)
+
+
 class _Checker:
     """Checks one condition's tree: names, fields and the kinds compared."""
 
@@ -183,6 +199,11 @@ class _Checker:
 
     def kind(self, node: ast.AST) -> str:
         if isinstance(node, ast.Constant) and isinstance(node.value, (bool, int, float, str)):
+            if isinstance(node.value, (int, float)) and not isinstance(node.value, bool) \
+                    and not _has_float_value(node.value):
+                # A fact field is a float: arithmetic with this constant overflows.
+                raise _Problem(f"constant {_digits(node.value)} is beyond the range of a number "
+                               "(at most about 1.8e308 in magnitude)")
             return _kind_of_constant(node.value)
         if isinstance(node, ast.Name):
             if node.id in ("true", "false", "True", "False"):

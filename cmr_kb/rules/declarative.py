@@ -91,6 +91,10 @@ def _holds(condition: Condition, values: Mapping[str, Any]) -> bool:
                    for op, a, b in zip(node.ops, operands, operands[1:]))
     except TypeError:
         return False  # a missing value (None) in a comparison: the condition does not hold
+    except ArithmeticError:
+        # A term with no number as its value (a product beyond the largest double, an
+        # integer too large to be one): no comparison with it holds, as with NaN.
+        return False
 
 
 def _condition_test(spec: RuleSpec, number: int, condition: Condition, negate: bool = False) -> Callable[..., bool]:

@@ -13,6 +13,8 @@ controller stays in use until a new one is swapped in.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
@@ -135,6 +137,7 @@ class Monitor:
         self._identified: dict[str, dict[str, float]] = {}  # model -> the parameters last identified for it
         self.pending: ControllerInUse | None = None  # designed, waiting for the dwell time
         self.seq = 0
+        self.last_time = -math.inf  # the time of the latest packet whose time was accepted
         self.identifications = 0
         self.swaps = 0
         # The built-in rules and the knowledge file's [[rules]].
@@ -172,34 +175,25 @@ class Monitor:
 
     # -- the stream ------------------------------------------------------------------------
     def process(self, packet: ModalPacket | Mapping[str, Any], t: float | None = None) -> list[Decision]:
-        """Handle one packet (a ModalPacket, or a raw mapping that may be malformed) at time ``t`` [s]."""
+        """Handle one packet (a ModalPacket, or a raw mapping that may be malformed) at time ``t`` [s].
+
+        ``t`` must be finite and not earlier than the previous packet's (the persistence, dwell
+        and chatter windows are spans of time). A packet whose time is not is refused: it is
+        logged as a bad packet with the reason, and the rules see it at the previous time.
+        """
         seq = self.seq
         self.seq += 1
-        t = float(seq) if t is None else float(t)
+        t, refused = self._checked_time(float(seq) if t is None else t)
         status, reason, h, drift = "ok", "", float("nan"), float("nan")
-        try:
-            if not isinstance(packet, ModalPacket):
-                packet = packet_from_mapping(packet)
-            finite = _non_finite(packet)
-            if not finite:
-                packet = self._screen_sensors(packet, t)
-            if finite:
-                status, reason = "bad", finite
-            elif packet.shapes is not None and packet.shapes.shape[1] == 0:
-                status, reason = "bad", "no working sensor left in the packet"
-            elif len(packet.omega) < self.settings.min_modes:
-                status, reason = "bad", f"{len(packet.omega)} modes, fewer than {self.settings.min_modes}"
-            elif packet.coherence is not None and packet.coherence < self.settings.min_coherence:
-                status, reason = "bad", f"coherence {packet.coherence:.3g} below {self.settings.min_coherence:g}"
-            else:
-                reference = self.judged_against
-                # One evaluation of the model serves h and the frequency residual.
-                evaluator = ModelEvaluator.for_knowledge(self.kb, packet, reference.parameters)
-                evaluator.response_of = self._kept_responses(evaluator.response_of, reference, packet)
-                h = evaluator.J(reference.model)
-                drift = frequency_residual(self.kb, reference.model, packet, reference.parameters, evaluator).mean
-        except PacketError as exc:
-            status, reason = "bad", str(exc).split(": ", 1)[-1]
+        if refused:
+            status, reason = "bad", refused
+        else:
+            try:
+                if not isinstance(packet, ModalPacket):
+                    packet = packet_from_mapping(packet)
+                packet, status, reason, h, drift = self._judge(packet, t)
+            except PacketError as exc:
+                status, reason = "bad", str(exc).split(": ", 1)[-1]
         self.log.write("packet", seq=seq, t=t, h=h, status=status, reason=reason, frequency_residual=drift)
         if status == "ok":
             assert isinstance(packet, ModalPacket)  # "ok" only once packet_from_mapping made it one
@@ -228,6 +222,46 @@ class Monitor:
         self.engine.fired.clear()
         self.engine.decisions.clear()
         return decisions
+
+    def _judge(self, packet: ModalPacket, t: float) -> tuple[ModalPacket, str, str, float, float]:
+        """``(packet, status, reason, h, frequency residual)`` of a packet that arrived in time;
+        the packet returned is without the sensors found faulty."""
+        h, drift = float("nan"), float("nan")
+        finite = _non_finite(packet)
+        if not finite:
+            packet = self._screen_sensors(packet, t)
+        if finite:
+            return packet, "bad", finite, h, drift
+        if packet.shapes is not None and packet.shapes.shape[1] == 0:
+            return packet, "bad", "no working sensor left in the packet", h, drift
+        if len(packet.omega) < self.settings.min_modes:
+            return packet, "bad", f"{len(packet.omega)} modes, fewer than {self.settings.min_modes}", h, drift
+        if packet.coherence is not None and packet.coherence < self.settings.min_coherence:
+            return (packet, "bad", f"coherence {packet.coherence:.3g} below {self.settings.min_coherence:g}", h,
+                    drift)
+        reference = self.judged_against
+        # One evaluation of the model serves h and the frequency residual.
+        evaluator = ModelEvaluator.for_knowledge(self.kb, packet, reference.parameters)
+        evaluator.response_of = self._kept_responses(evaluator.response_of, reference, packet)
+        h = evaluator.J(reference.model)
+        drift = frequency_residual(self.kb, reference.model, packet, reference.parameters, evaluator).mean
+        return packet, "ok", "", h, drift
+
+    def _checked_time(self, t: Any) -> tuple[float, str]:
+        """``(t, "")`` for a finite time not before the last one, else the last time (or 0 before
+        any) and why ``t`` is refused."""
+        try:
+            value = float(t)
+        except (TypeError, ValueError, OverflowError):
+            value = math.nan
+        fallback = self.last_time if math.isfinite(self.last_time) else 0.0
+        if not math.isfinite(value):
+            return fallback, f"packet time {str(t)[:40]} is not a finite number of seconds; packet refused"
+        if value < self.last_time:
+            return fallback, (f"packet time {value:.6g} s is earlier than the previous packet's "
+                              f"({self.last_time:.6g} s); packet refused")
+        self.last_time = value
+        return value, ""
 
     def _kept_responses(self, response_of: Callable[[str], Any], reference: ControllerInUse,
                         packet: ModalPacket) -> Callable[[str], Any]:
