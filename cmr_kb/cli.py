@@ -176,7 +176,8 @@ def _add_measure_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     sim.add_argument("frame", help="frame the plant is made from, or a plant TOML file")
     sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
                      help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
-    sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
+    sim.add_argument("--elements", type=_whole_number(1, 2000, "between 1 and 2000 (a knowledge file's limit)"),
+                     default=None, help="plant mesh, at most 2000 (default 4x the frame's)")
     sim.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
                      help="modal damping ratio of the plant")
     # The old spelling, kept working (one name per quantity: damping_ratio).

@@ -63,6 +63,12 @@ ACCEPTED_METHODS = ("cmr", "est", "fixed")
 #: data (cmr_kb.loop.signals).
 PACKET_SOURCES = ("packets", "signals")
 
+#: The most controller samples a run may have (duration x rate_hz): each method's loop keeps its
+#: states, outputs and inputs at every sample, about 16 bytes a sample per state; 3600 s at
+#: 1e5 Hz (3.6e8 samples) took 5.6 GB before failing.
+MAX_SAMPLES = 10_000_000
+
+
 class _Closed(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -94,7 +100,8 @@ class ControllerSettings(_Closed):
     initial_parameters: dict[str, Any] = Field(default_factory=dict)
     rate_hz: float = Field(default=500.0, gt=0, le=1e5, allow_inf_nan=False)
     delay: bool = True
-    latency_s: float = Field(default=0.5, ge=0, allow_inf_nan=False)
+    #: At most the longest run: a decision applied later than the run's end never applies.
+    latency_s: float = Field(default=0.5, ge=0, le=3600, allow_inf_nan=False)
     #: The actuators' applied forces are measured (a load cell in series with each), so the loop
     #: sees an actuator that delivers less than commanded (cmr_kb.loop.guard.ActuatorCheck).
     force_sensor: bool = False
@@ -289,6 +296,20 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     for i, (a, b) in enumerate(zip(times, times[1:]), start=1):
         if b <= a:
             raise InputFormatError(f"configuration: times must increase ({b:g} s after {a:g} s)", path,
+                                   lines.line_of(("configuration", i, "t")))
+    rate = scenario.controller.rate_hz
+    samples = scenario.duration * rate
+    if samples > MAX_SAMPLES:
+        raise InputFormatError(f"duration: {scenario.duration:g} s at controller.rate_hz = {rate:g} Hz is "
+                               f"{samples:.4g} samples, more than a run may have ({MAX_SAMPLES:,}; every "
+                               "sample of every method's loop is kept for the report)", path,
+                               lines.line_of(("duration",)))
+    for i, (a, b) in enumerate(zip(times, times[1:]), start=1):
+        # The runner switches the plant at the nearest sample: two changes on one sample
+        # would leave the first one no time at all.
+        if round(b * rate) <= round(a * rate):
+            raise InputFormatError(f"configuration: t = {b:g} s is not one controller sample (1/{rate:g} Hz = "
+                                   f"{1 / rate:g} s) after the configuration before it ({a:g} s)", path,
                                    lines.line_of(("configuration", i, "t")))
     if times[-1] >= scenario.duration:
         raise InputFormatError(f"configuration: the last one starts at t = {times[-1]:g} s, not before the end "
