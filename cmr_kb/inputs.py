@@ -127,6 +127,16 @@ def parse_json(text: str, path: str | Path | None, error: type[LocatedError]) ->
         raise error("JSON nested too deeply for this reader", path) from None
     except json.JSONDecodeError as exc:
         raise error(f"JSON syntax error: {exc.msg}", path, exc.lineno) from None
+    except ValueError:
+        # Python reads an integer of more than sys.get_int_max_str_digits() (4300) digits as
+        # a denial of service: no value of a file this project reads has such a number.
+        raise error(f"JSON holds an integer of more than {_int_digits_limit()} digits", path) from None
+
+
+def _int_digits_limit() -> int:
+    import sys
+
+    return sys.get_int_max_str_digits() or 4300
 
 
 class LineLookup(Protocol):

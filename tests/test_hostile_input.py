@@ -159,7 +159,7 @@ def interrupt_then(original):
     return wrapper
 
 if hook == "rename":  # every format: the temporary is written in full, the rename not yet made
-    pathlib.Path.replace = interrupt_then(pathlib.Path.replace)
+    os.replace = interrupt_then(os.replace)
 else:  # inside pyuff's dataset writer, whose bare `except:` turns the interrupt into an Exception
     import importlib
     module = importlib.import_module("pyuff.datasets.dataset_" + hook)

@@ -17,7 +17,7 @@ from typing import Any, Callable
 import networkx as nx
 from pydantic import BaseModel, ValidationError
 
-from cmr_kb.errors import KnowledgeFileError, Problem
+from cmr_kb.errors import QUOTE_LIMIT, KnowledgeFileError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text
 from cmr_kb.kb.physics import physical_problems
 from cmr_kb.kb.frames import Frame, KnowledgeBase
@@ -38,6 +38,13 @@ REQUIRED_MODEL_SLOTS = ("length", "EI", "rhoA", "elements", "sensors_x")
 
 _TOP_LEVEL = ("knowledge", "frames", "monitoring", "parameters", "rules")
 
+
+
+def _quoted(value: Any) -> str:
+    """``repr(value)``, cut to QUOTE_LIMIT characters (a text with spaces is not cut by the
+    errors' own shortening, which cuts a quoted input only when it has none)."""
+    text = repr(value)
+    return text if len(text) <= QUOTE_LIMIT else f"{text[:QUOTE_LIMIT - 20]}... ({len(text)} characters)"
 
 def load_knowledge(path: str | Path) -> KnowledgeBase:
     """Read, validate and return the knowledge base in ``path``.
@@ -200,12 +207,15 @@ def _validate(model: type[BaseModel], raw: dict[str, Any], prefix: tuple[Any, ..
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
                 message = f"{label}: unknown slot '{slot}'{hint}"
             elif err["type"] == "literal_error":
-                message = f"{label}: slot '{slot}': {err['msg'].replace('Input should be', 'must be one of')}, not {err['input']!r}"
+                # A table or list is not echoed: nested, its text ran to a thousand characters.
+                shown = (f"a {'table' if isinstance(err['input'], dict) else 'list'}"
+                         if isinstance(err["input"], (list, dict)) else _quoted(err["input"]))
+                message = f"{label}: slot '{slot}': {err['msg'].replace('Input should be', 'must be one of')}, not {shown}"
             elif not loc:
                 message = f"{label}: {err['msg']}"
             else:
                 text = err["msg"].replace("Input should be", "must be")
-                shown = "" if isinstance(err["input"], (list, dict)) else f", not {err['input']!r}"
+                shown = "" if isinstance(err["input"], (list, dict)) else f", not {_quoted(err['input'])}"
                 message = f"{label}: slot '{slot}': {text}{shown}"
             problem(message.replace("Value error, ", ""), prefix + loc)
         return None

@@ -10,9 +10,10 @@ files, scenarios and the TUI build one).
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
-__all__ = ["physical_problems", "constrained_points"]
+__all__ = ["physical_problems", "constrained_points", "eigen_scale_problem"]
 
 #: Two positions closer than this fraction of the length are the same point.
 _SAME_POINT = 1e-9
@@ -37,6 +38,24 @@ def _at(x: float, points: Mapping[float, str], length: float) -> str | None:
     return None
 
 
+def eigen_scale_problem(EI: float, rhoA: float, length: float) -> tuple[str, str] | None:
+    """``(slot, message)`` when a beam's eigenvalue scale EI / (rhoA L^4) is beyond double
+    precision (EI = 1e308, rhoA = 1e-308): no eigen-solution of it can be computed. The slot
+    named is the one farthest from 1 in its share of the scale."""
+    try:
+        scale = EI / (rhoA * length**4)
+    except (ZeroDivisionError, OverflowError):
+        scale = math.inf
+    if math.isfinite(scale) and scale > 0:
+        return None
+    def magnitude(value: float, power: int = 1) -> float:
+        return power * abs(math.log10(min(max(value, 1e-320), 1e308)))
+    extreme = {"EI": magnitude(EI), "rhoA": magnitude(rhoA), "length": magnitude(length, 4)}
+    slot = max(extreme, key=extreme.__getitem__)
+    return slot, (f"EI = {EI:g}, rhoA = {rhoA:g} and length = {length:g} m give EI / (rhoA L^4) beyond double "
+                  "precision: no eigen-solution can be computed for these slot values")
+
+
 def physical_problems(slots: Mapping[str, Any]) -> list[tuple[str, str]]:
     """``(slot, message)`` for each physically meaningless combination in ``slots``.
 
@@ -49,6 +68,15 @@ def physical_problems(slots: Mapping[str, Any]) -> list[tuple[str, str]]:
         return []
     length = float(slots["length"])
     problems: list[tuple[str, str]] = []
+    if isinstance(slots.get("EI"), (int, float)) and isinstance(slots.get("rhoA"), (int, float)):
+        scale = eigen_scale_problem(float(slots["EI"]), float(slots["rhoA"]), length)
+        if scale is not None:
+            problems.append(scale)
+    elements = slots.get("elements")
+    for zones in ("EI_zones", "rhoA_zones"):
+        factors = slots.get(zones)
+        if isinstance(elements, int) and isinstance(factors, (list, tuple)) and len(factors) > elements:
+            problems.append((zones, f"{len(factors)} zones, more than the beam's {elements} elements"))
     supports = [float(x) for x in slots.get("supports") or ()]
     seen: list[float] = []
     for x in supports:

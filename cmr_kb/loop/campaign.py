@@ -315,7 +315,7 @@ def read_results(directory: str | Path) -> list[dict[str, Any]]:
                 break  # a torn last line: the trial was not recorded, it runs again
             try:
                 record = json.loads(raw)
-            except (UnicodeDecodeError, json.JSONDecodeError):
+            except ValueError:  # not UTF-8, not JSON, an integer beyond the digit limit
                 raise InputFormatError(f"line {number} is not a JSON record", path, number) from None
             if not isinstance(record, dict) or not isinstance(record.get("key"), str):
                 raise InputFormatError(f"line {number} is not a trial record", path, number)
@@ -386,7 +386,7 @@ def _prepare(directory: Path, loaded: LoadedCampaign) -> dict[str, dict[str, Any
     if meta_path.exists():
         try:
             held = json.loads(meta_path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError, OSError):
+        except (ValueError, OSError):  # not UTF-8, not JSON, an integer beyond the digit limit
             raise InputFormatError("not a campaign's metadata file", meta_path) from None
         if not isinstance(held, dict) or held.get("fingerprint") != loaded.fingerprint:
             raise InputFormatError(f"holds the results of another campaign ({held.get('name') if isinstance(held, dict) else '?'}, "

@@ -23,6 +23,7 @@ Files are written atomically.
 
 from __future__ import annotations
 
+import math
 import warnings
 import zipfile
 from pathlib import Path
@@ -100,7 +101,12 @@ def _read_measurement(path: Path) -> Measurement:
         return read
     try:
         with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
+            # Only the fields a measurement has are read (another member, however large, is
+            # left in the file), each after its header's shape is checked.
+            wanted = [k for k in z.files if k in _NPZ_FIELDS]
+            for k in wanted:
+                _check_member_size(z, k, path)
+            data = {k: z[k] for k in wanted}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise InputFormatError(f"not a readable .npz file ({exc.__class__.__name__})", path) from None
 
@@ -142,6 +148,34 @@ def _read_measurement(path: Path) -> Measurement:
         return FRFData(f, H, coherence, sensors_x, kind, excitation_x, estimator, window=window,
                        window_decay=decay, transient=transient, plant=plant)
     raise InputFormatError("neither time data ('force') nor FRFs ('H')", path)
+
+
+#: The members of a measurement's .npz file; any other is not read.
+_NPZ_FIELDS = frozenset({"sensors_x", "sensor_kind", "excitation_x", "plant", "fs", "force", "responses", "f",
+                         "H", "coherence", "estimator", "window", "window_decay", "transient"})
+
+#: The most values one member of a measurement's .npz may hold (responses: sensors x samples):
+#: beyond it the arrays the FRF estimate and the extraction make from it no longer fit in memory.
+MAX_NPZ_VALUES = 50_000_000
+
+
+def _check_member_size(z: Any, key: str, path: Path) -> None:
+    """Refuse member ``key`` of the open NpzFile ``z`` when its header claims more than
+    MAX_NPZ_VALUES values, before numpy allocates an array of that size."""
+    names = z.zip.namelist()
+    name = key + ".npy" if key + ".npy" in names else key
+    with z.zip.open(name) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:  # a format numpy has no public header reader for: numpy reads it as it would
+            return
+    values = math.prod(int(n) for n in shape)
+    if values > MAX_NPZ_VALUES:
+        raise InputFormatError(f"'{key}' has shape {tuple(shape)}, {values:.4g} values, more than a measurement "
+                               f"may hold ({MAX_NPZ_VALUES:,})", path)
 
 
 class _NpzFields:

@@ -130,6 +130,9 @@ class PlantRecord:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise fail(f"plant is not valid JSON ({exc.msg} at character {exc.pos})") from None
+        except (ValueError, RecursionError):  # an integer beyond the digit limit, or too deep
+            raise fail("plant is JSON this reader does not take (an integer of thousands of digits, "
+                       "or nested too deeply)") from None
         return cls.from_mapping(data, fail)
 
     def true_value(self, name: str, zones: int = 1) -> float | None:

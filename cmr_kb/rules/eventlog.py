@@ -178,6 +178,8 @@ def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
                 raise InputFormatError(f"not a JSON event: {exc.msg}", path, number) from None
             except RecursionError:
                 raise InputFormatError("JSON nested too deeply for this reader", path, number) from None
+            except ValueError:  # an integer beyond Python's digit limit for reading one (4300)
+                raise InputFormatError("an integer of more digits than this reader takes", path, number) from None
             if not isinstance(event, dict) or not isinstance(event.get("type"), str):
                 raise InputFormatError("an event needs a \"type\" (text)", path, number)
             yield event

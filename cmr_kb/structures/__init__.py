@@ -14,6 +14,7 @@ from cmr_kb.structures.modal import (
     SPARSE_FROM_ELEMENTS,
     ModalResponse,
     ModalSolution,
+    check_solvable,
     clear_response_cache,
     modal_response,
     solve_modes,

@@ -20,6 +20,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from cmr_kb.errors import ModelError
+from cmr_kb.kb.physics import eigen_scale_problem
 from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
 from cmr_kb.structures.spec import BeamSpec
 from cmr_kb.structures.threads import with_single_blas_thread
@@ -33,6 +34,7 @@ __all__ = ["expected_rigid_body_modes", "LOWEST_ELASTIC_HZ",
     "RIGID_BODY_TOLERANCE",
     "SPARSE_FROM_ELEMENTS",
     "EIGENSOLVERS",
+    "check_solvable",
 ]
 
 #: A mode whose omega^2 is below this fraction of EI / (rhoA L^4) is a rigid-body mode.
@@ -122,6 +124,22 @@ class ModalSolution:
         return self._interpolate(np.atleast_1d(np.asarray(x, dtype=float)), derivative=True)
 
 
+def check_solvable(spec: BeamSpec) -> float:
+    """The beam's eigenvalue scale EI / (rhoA L^4) [1/s^2], refused when it is beyond double
+    precision (no eigen-solution of the beam can then be computed).
+
+    Raises
+    ------
+    ModelError
+        The scale is not a positive finite number (rhoA = 1e-300, EI = 1e308).
+    """
+    problem = eigen_scale_problem(spec.EI, spec.rhoA, spec.length)
+    if problem is not None:
+        raise ModelError(problem[1])
+    scale = spec.EI / (spec.rhoA * spec.length**4)
+    return float(scale)
+
+
 # One BLAS thread (threads.py): identification solves hundreds of these small problems
 # outside any other limit. Identifying a packet on the shipped file meshed with 160
 # elements took 4.6 s CPU with the default two threads under load against 0.17 s with
@@ -145,12 +163,7 @@ def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> Moda
         raise ModelError("n_modes must be >= 1")
     if eigensolver not in EIGENSOLVERS:
         raise ModelError(f"eigensolver must be one of {', '.join(EIGENSOLVERS)}, not {eigensolver!r}")
-    with np.errstate(all="ignore"):
-        scale = spec.EI / (spec.rhoA * spec.length**4)
-    if not (np.isfinite(scale) and scale > 0):
-        # rhoA = 1e-300 or EI = 1e300: omega^2 ~ EI / (rhoA L^4) is beyond double precision.
-        raise ModelError(f"EI / (rhoA L^4) = {spec.EI:g} / ({spec.rhoA:g} x {spec.length:g}^4) is beyond double "
-                         "precision: no eigen-solution can be computed for these slot values")
+    scale = check_solvable(spec)
     asm = assemble(spec)
     Kf, Mf = asm.K_free, asm.M_free
     n_free = Kf.shape[0]

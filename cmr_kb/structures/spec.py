@@ -119,7 +119,8 @@ class BeamSpec:
             if len(factors) > self.elements:
                 raise ModelError(f"{name} has {len(factors)} zones but the beam only {self.elements} elements")
         # The same judgement as the knowledge-file loader's, for a spec built from overrides.
-        problems = physical_problems({"length": self.length, "left": self.left, "right": self.right,
+        problems = physical_problems({"length": self.length, "EI": self.EI, "rhoA": self.rhoA,
+                                      "left": self.left, "right": self.right,
                                       "supports": self.supports, "sensors_x": self.sensors_x,
                                       "excitation_x": self.excitation_x})
         if problems:
