@@ -594,3 +594,83 @@ def test_a_packet_frequency_below_the_elastic_floor_is_refused_not_overflowed(tm
         code, out, err = run("monitor", packet, "--model", "ClFree")
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and "below 1e-06 Hz" in err and "p.json" in err
+
+
+# -- sizes and numbers bounded before anything is allocated or computed --------------------------
+def _npz_with_member(path, arrays, name, shape):
+    """``arrays`` saved to ``path`` plus a member ``name`` whose header claims ``shape``, with
+    only a few bytes of data behind it."""
+    import zipfile
+
+    np.savez(path, **arrays)
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": shape})
+    with zipfile.ZipFile(path, "a") as z:
+        z.writestr(name + ".npy", header.getvalue() + b"\0" * 64)  # the header writes the magic too
+
+
+def test_an_npz_member_claiming_a_huge_shape_is_refused_by_its_header(tmp_path, measurement):
+    arrays = dict(measurement["sim.npz"])
+    del arrays["responses"]
+    path = tmp_path / "huge.npz"
+    _npz_with_member(path, arrays, "responses", (10 ** 12,))
+    code, _, err = run("frf", path, "-o", tmp_path / "frf.npz")
+    assert code == 2
+    line = one_located_line(err, path)
+    assert "'responses' has shape (1000000000000,)" in line and "(50,000,000)" in line
+
+
+def test_an_unused_member_of_an_npz_is_not_read(tmp_path, measurement):
+    # A member no measurement has, claiming 2 GB: read whole, it failed; it is left in the file.
+    path = tmp_path / "extra.npz"
+    _npz_with_member(path, dict(measurement["sim.npz"]), "holiday_photos", (250_000_000,))
+    code, out, err = run("frf", path, "-o", tmp_path / "frf.npz")
+    assert code == 0, err
+
+
+def test_a_json_packet_with_a_5000_digit_integer_is_one_located_line(tmp_path):
+    packet = tmp_path / "p.json"
+    packet.write_text('{"frequencies_hz": [' + "9" * 5000 + ", 9.8, 27.4, 53.7]}")
+    for argv in (["monitor", packet, "--model", "ClFree"], ["identify", packet]):
+        code, _, err = run(*argv)
+        assert code == 2 and "more than 4300 digits" in one_located_line(err, packet)
+
+
+def test_design_on_an_identified_model_of_length_1e_300_is_refused(tmp_path):
+    path = tmp_path / "ident.json"
+    path.write_text(json.dumps({"model": "ClMass", "parameters": {"length": 1e-300}}))
+    code, _, err = run("design", path, "--r", "1")
+    assert code == 2 and "internal error" not in err
+    assert "slot 'length'" in err and "beyond double precision" in err
+
+
+@pytest.mark.parametrize("slot,value,says", [
+    ("EI", "1e308", "slot 'EI': EI = 1e+308"), ("rhoA", "1e-308", "slot 'rhoA'"),
+    ("EI_zones", "[" + ", ".join(["1.0"] * 3000) + "]", "3000 zones, more than the beam's"),
+])
+def test_kb_check_refuses_what_every_command_refuses(tmp_path, slot, value, says):
+    path = tmp_path / "kb.toml"
+    path.write_text(_set_key(BEAMS.read_text(), "[frames.ClMass]", slot, value))
+    code, _, err = run("kb", "check", "--kb", path)
+    assert code == 2 and says in one_located_line(err, path)
+    code, _, err = run("--kb", path, "modes", "ClFree")
+    assert code == 2 and says in err
+
+
+@pytest.mark.parametrize("value", ["{" + "a = {" * 60 + "b = 1" + "}" * 61, "[" + "{a = [" * 40 + "1" + "]}" * 40 + "]"])
+def test_a_nested_value_in_a_named_slot_is_a_short_line(tmp_path, value):
+    path = tmp_path / "kb.toml"
+    path.write_text(_set_key(BEAMS.read_text(), "[frames.ClMass]", "left", value))
+    code, _, err = run("kb", "check", path)
+    line = one_located_line(err, path)
+    assert code == 2 and len(line) < 200 and ("not a table" in line or "not a list" in line)
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["simulate", "ClMass", "--elements", "20000", "-o", "{out}"], "--elements: must be between 1 and 2000"),
+    (["simulate", "ClMass", "--duration", "1e308", "--fs", "1e308", "-o", "{out}"], "above the 4 GiB"),
+])
+def test_simulation_sizes_are_bounded_with_the_bound_named(tmp_path, argv, says):
+    code, _, err = run(*[a.replace("{out}", str(tmp_path / "x.npz")) for a in argv])
+    assert code == 2 and says in err and len(err.strip().splitlines()) == 1, err
+    assert list(tmp_path.iterdir()) == []

@@ -10,10 +10,6 @@ __all__ = ["excitation", "add_noise", "EXCITATIONS"]
 
 EXCITATIONS = ("impulse", "random", "burst", "sweep")
 
-#: The most samples a simulated record may have: at 8 bytes per sample of the force and of each
-#: of a few sensors, and the modal states besides, 20 million samples already take gigabytes.
-MAX_RECORD_SAMPLES = 20_000_000
-
 
 def excitation(kind: str, fs: float, duration: float, band: tuple[float, float] | None = None,
                seed: int | np.random.SeedSequence = 0, amplitude: float = 1.0, hits: int = 1) -> np.ndarray:
@@ -28,11 +24,7 @@ def excitation(kind: str, fs: float, duration: float, band: tuple[float, float] 
     (so each block's response decays within it).
     ``sweep``: a linear chirp over ``band`` (default 0.5 Hz to 0.4 fs).
     """
-    samples = fs * duration
-    if not samples <= MAX_RECORD_SAMPLES:  # also NaN and inf, before any array is made
-        raise ModelError(f"duration * fs = {samples:.4g} samples, more than a record may have "
-                         f"({MAX_RECORD_SAMPLES:,}; a force and each sensor's response are held in memory)")
-    n = int(round(samples))
+    n = int(round(fs * duration))
     if n < 16:
         raise ModelError("duration * fs must give at least 16 samples")
     rng = np.random.default_rng(seed)

@@ -107,6 +107,8 @@ def _read_measurement(path: Path) -> Measurement:
             for k in wanted:
                 _check_member_size(z, k, path)
             data = {k: z[k] for k in wanted}
+    except InputFormatError:  # a member too large, said as such (it is a ValueError too)
+        raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise InputFormatError(f"not a readable .npz file ({exc.__class__.__name__})", path) from None
 
