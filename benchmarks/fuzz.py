@@ -5,8 +5,11 @@
 Mutates valid inputs (knowledge files, packets, NPZ/CSV/UFF measurements, plant
 files, identified-model files, rule tests, event logs: number swaps to
 inf/nan/huge/negative, type swaps, deep nesting, truncation, deleted and
-duplicated lines, byte flips, non-UTF-8, NPZ fields of the wrong shape or type)
-and runs each command in-process. Prints cases, outcomes per command, CPU
+duplicated lines, byte flips, non-UTF-8, NPZ fields of the wrong shape or type),
+sets up hostile surroundings (symbolic links planted at every name a command
+writes, rule conditions that overflow a double, NPZ headers claiming huge
+shapes, monitor periods whose packet times are not finite) and runs each command
+in-process; a file changed through a planted link is a defect ("clobbered"). Prints cases, outcomes per command, CPU
 seconds, and every defect with its input mutation and traceback.
 """
 

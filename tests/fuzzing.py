@@ -10,9 +10,16 @@ input file; its outcome is
 - ``silent``: a non-zero exit with no message at all;
 - ``warning``: a Python warning reached the user;
 - ``traceback``: an exception escaped the command;
-- ``hang``: the command ran past the time limit.
+- ``hang``: the command ran past the time limit;
+- ``clobbered``: a file that is not the command's own (the target of a symbolic link
+  planted at its output, backup or temporary names) was changed.
 
-Only the last four are defects.
+Only the last five are defects.
+
+Besides mutated files, the classes of hostile set-ups: symbolic links planted at every
+name a command writes (output, ``.bak``, the temporaries' old predictable names),
+rule expressions that overflow a double, NPZ members whose header claims a huge shape,
+and monitor periods whose packet times are not finite.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFECTS = ("silent", "warning", "traceback", "hang")
+DEFECTS = ("silent", "warning", "traceback", "hang", "clobbered")
 
 _SPECIAL_NUMBERS = ["0", "-1", "1e309", "-1e309", "nan", "inf", "-inf", "1e-320", "1e300", "-0.0",
                     "9" * 400, "1e9", "0.5", "[]", '"x"', "[1, [2]]", "{}", "true"]
@@ -52,6 +59,9 @@ class Case:
     suffix: str
     mutation: str = ""
     data: bytes = b""
+    #: Plant symbolic links at the names the command writes, each to a victim file that must
+    #: come out unchanged.
+    symlinks: bool = False
 
 
 @dataclass
@@ -156,6 +166,39 @@ def mutate_npz(data: bytes, rng: random.Random) -> tuple[bytes, str]:
     return out.getvalue(), what
 
 
+def huge_npz_member(data: bytes, rng: random.Random) -> tuple[bytes, str]:
+    """An NPZ with a member (one it uses, or an unknown one) whose header claims a huge shape
+    over a few bytes of data: read before the header is checked, it is a MemoryError."""
+    import zipfile
+
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    shape = rng.choice([(10 ** 12,), (2 ** 31, 2 ** 31), (250_000_000,), (7, 10 ** 9)])
+    key = rng.choice(sorted(arrays) + ["unused_member"])
+    arrays.pop(key, None)
+    out = io.BytesIO()
+    np.savez(out, **arrays)
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": shape})
+    with zipfile.ZipFile(out, "a") as z:
+        z.writestr(key + ".npy", header.getvalue() + b"\0" * 64)
+    return out.getvalue(), f"{key} header claims shape {shape}"
+
+
+#: Rule conditions a double cannot compute: constants beyond its range, products that overflow.
+_OVERFLOWING_CONDITIONS = ["Packet.h * 1" + "0" * 400 + " > 1", "Packet.h > 1e999", "Packet.h * 1e308 * 1e308 > 1",
+                           "Packet.h / 0 > 1", "abs(Packet.h - 1e308) * 1e308 > -1e308",
+                           "Packet.h * -1" + "0" * 320 + " < 0", "Tracker.suspect * 1e308 * 10 > 1"]
+
+
+def overflowing_rule(data: bytes, rng: random.Random) -> tuple[bytes, str]:
+    """A knowledge file with a [[rules]] table whose condition overflows a double."""
+    condition = rng.choice(_OVERFLOWING_CONDITIONS)
+    block = ('\n[[rules]]\nname = "overflowing"\nbecause = "fuzz"\naction = "alarm"\nmessage = "m"\n'
+             f'when = ["{condition}"]\n')
+    return data + block.encode("utf-8"), f"rule when {condition[:40]}"
+
+
 def mutate_bytes(data: bytes, rng: random.Random) -> tuple[bytes, str]:
     """UFF and other formats: text mutations where the file is text, else byte flips."""
     try:
@@ -226,7 +269,20 @@ TEMPLATES: list[tuple[str, list[str], list[str], str]] = [
     ("rules test", ["rules", "test", "{input}"], ["rule_healthy.toml", "rule_persistence.toml",
                                                   "rule_identification.toml"], ""),
     ("log show", ["log", "show", "{input}"], ["events.jsonl"], ""),
+    # The set-up classes (see `cases`): these commands' inputs are not mutated, their set-up is.
+    ("kb set symlinked", ["kb", "set", "ClSprg", "right_k=401", "--kb", "{input}"], ["beams.toml"], ""),
+    ("simulate symlinked", ["simulate", "ClMass", "--duration", "2", "-o", "{out}"], ["beams.toml"], ".npz"),
+    ("monitor log symlinked", ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClMass",
+                               "--log", "{out}"], ["events.jsonl"], ".jsonl"),
+    ("rules overflow", ["--kb", "{input}", "monitor", str(ROOT / "examples" / "clmass_packet.toml"),
+                        str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClMass"], ["beams.toml"], ""),
+    ("npz huge shape", ["frf", "{input}", "-o", "{out}"], ["sim.npz"], ".npz"),
+    ("monitor time", ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), str(ROOT / "examples" /
+                      "clmass_packet.toml"), "--model", "ClMass", "--period", "{period}"], ["clmass_packet.toml"], ""),
 ]
+
+#: Periods of `monitor --period` whose packet times are not finite, or nearly so.
+_PERIODS = ["1e308", "1e-320", "inf", "nan", "-1", "0", "1e300", "9" * 400, "5e-324"]
 
 
 def cases(seeds: Seeds, count: int, seed: int = 0) -> Iterator[Case]:
@@ -239,6 +295,18 @@ def cases(seeds: Seeds, count: int, seed: int = 0) -> Iterator[Case]:
         suffix = Path(seed_file).suffix
         mutate: Callable[[bytes, random.Random], tuple[bytes, str]]
         mutate = mutate_npz if suffix == ".npz" else mutate_bytes
+        if command.endswith("symlinked"):
+            yield Case(command, argv, seed_file, suffix, "symbolic links at the written names", data, symlinks=True)
+            continue
+        if command == "rules overflow":
+            mutate = overflowing_rule
+        elif command == "npz huge shape":
+            mutate = huge_npz_member
+        elif command == "monitor time":
+            period = rng.choice(_PERIODS)
+            yield Case(command, [a.replace("{period}", period) for a in argv], seed_file, suffix,
+                       f"--period {period[:20]}", data)
+            continue
         new, what = mutate(data, rng)
         yield Case(command, argv, seed_file, suffix, what, new)
 
@@ -250,11 +318,16 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
 
     from cmr_kb.cli import main
 
+    for old in folder.iterdir():  # the last case's outputs and links
+        if old.is_symlink() or old.is_file():
+            old.unlink()
     path = folder / f"input{case.suffix}"
     path.write_bytes(case.data)
     argv = [a.replace("{input}", str(path)) for a in case.argv]
     out_suffix = next((t[3] for t in TEMPLATES if t[0] == case.command), "")
-    argv = [a.replace("{out}", str(folder / f"out{out_suffix}")) for a in argv]
+    out = folder / f"out{out_suffix}"
+    argv = [a.replace("{out}", str(out)) for a in argv]
+    victims = _plant_symlinks(folder, path, out) if case.symlinks else {}
     stdout, stderr = io.StringIO(), io.StringIO()
 
     def alarm(signum, frame):
@@ -282,6 +355,9 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
         signal.signal(signal.SIGPROF, previous)
     seconds = time.process_time() - t0
     err = stderr.getvalue()
+    changed = [str(v) for v, data in victims.items() if not v.exists() or v.read_bytes() != data]
+    if changed:
+        return Outcome(case, "clobbered", code, err, f"changed through a link: {', '.join(changed)}", seconds)
     if caught:
         return Outcome(case, "warning", code, err, "; ".join(f"{w.category.__name__}: {w.message}" for w in caught),
                        seconds)
@@ -293,6 +369,26 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
         # The CLI's last guard turns an unexpected exception into one line: still a defect.
         return Outcome(case, "traceback", code, err, err, seconds)
     return Outcome(case, "refused", code, err, "", seconds)
+
+
+def _plant_symlinks(folder: Path, path: Path, out: Path) -> dict[Path, bytes]:
+    """Symbolic links at the names a command may write beside its input and output, each to a
+    victim file of its own; returns the victims and their content."""
+    import os
+
+    victims: dict[Path, bytes] = {}
+    names = [out, out.with_name(out.name + ".bak"), path.with_name(path.name + ".bak")]
+    # The temporaries' names as they once were (NAME.PID.tmp) and as a guess at the random part.
+    for target in (out, path, path.with_name(path.name + ".bak")):
+        names += [target.with_name(f".{target.name}.{os.getpid()}.tmp"),
+                  target.with_name(f".{target.name}.{os.getpid()}.00000000.tmp")]
+    for i, name in enumerate(names):
+        victim = folder.parent / f"victim{i}"
+        data = f"victim {i}: not the command's file\n".encode()
+        victim.write_bytes(data)
+        name.symlink_to(victim)
+        victims[victim] = data
+    return victims
 
 
 def campaign(count: int, seed: int = 0, limit_s: float = 30.0) -> list[Outcome]:

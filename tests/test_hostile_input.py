@@ -84,6 +84,10 @@ def test_a_bounded_fuzz_campaign_finds_no_traceback_hang_or_leaked_warning():
     defects = [o.to_dict() for o in outcomes if o.kind in DEFECTS]
     assert not defects, json.dumps(defects[:3], indent=1)
     assert sum(o.kind == "refused" for o in outcomes) > len(outcomes) / 3
+    # Every class of hostile set-up ran: symbolic links at written names, overflowing rules,
+    # huge NPZ headers, packet times that are not finite.
+    assert {"kb set symlinked", "simulate symlinked", "monitor log symlinked", "rules overflow", "npz huge shape",
+            "monitor time"} <= {o.case.command for o in outcomes}
 
 
 @pytest.mark.parametrize("argv,fragment", [

@@ -33,6 +33,19 @@ class TornLogWarning(UserWarning):
 _EVENT_START = b'{"type": '
 
 
+def _check_first_line(head: bytes, path: Path) -> None:
+    """Refuse to append to a file whose first line is not an event: it is not an event log,
+    and is left as it is."""
+    first = head.split(b"\n", 1)[0]
+    try:
+        event = json.loads(first) if first.startswith(_EVENT_START) else None
+    except ValueError:  # not UTF-8, not JSON (a first line torn by a kill is cut off below)
+        event = {"type": ""} if b"\n" not in head else None
+    if not isinstance(event, dict) or not isinstance(event.get("type"), str):
+        raise InputFormatError("is not an event log (its first line is not an event); nothing is appended to it",
+                               path, 1)
+
+
 def _open_for_append(path: Path) -> TextIO:
     """``path`` opened to append events, its torn last line cut off first.
 
@@ -40,8 +53,8 @@ def _open_for_append(path: Path) -> TextIO:
     ------
     InputFormatError
         ``path`` is not a plain file (a FIFO with no reader would block for ever, a device
-        is not a log), or its last line is torn and is not a cut event (the file is not an
-        event log, and nothing of it is changed).
+        is not a log), or it is not an event log: its first line is not an event, or its
+        last line is torn and is not a cut event (nothing of it is changed).
     """
     try:
         # O_NONBLOCK: opening a FIFO with no reader fails at once instead of blocking.
@@ -55,6 +68,7 @@ def _open_for_append(path: Path) -> TextIO:
         os.set_blocking(fd, True)
         size = os.fstat(fd).st_size
         if size:
+            _check_first_line(os.pread(fd, min(size, 65536), 0), path)
             tail_start = max(0, size - 65536)
             tail = os.pread(fd, size - tail_start, tail_start)
             if not tail.endswith(b"\n"):
