@@ -26,6 +26,7 @@ import logging
 import re
 import sys
 import textwrap
+import warnings
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -37,7 +38,7 @@ from cmr_kb.rules.facts import FACT_TYPES, Packet
 experta = import_experta()
 
 __all__ = ["UnknownRuleError", "why_not", "memory_snapshot", "facts_from_snapshot", "explain_packet", "explain_logged_packet",
-           "PacketExplanation", "MEMORY_EVENT", "packet_rules"]
+           "PacketExplanation", "MEMORY_EVENT", "packet_rules", "SeveralRunsWarning"]
 
 #: Event type of a working-memory record in an event log.
 MEMORY_EVENT = "memory"
@@ -382,15 +383,22 @@ def explain_packet(rule: str, seq: int, before: Sequence[Mapping[str, Any]], pac
     return PacketExplanation(rule, seq, False, judged, tuple(why_not(memory, rule, engine_class)))
 
 
+
+class SeveralRunsWarning(UserWarning):
+    """An event log holds several monitor runs with the packet number asked about."""
+
+
 def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: int,
                           source: str = "the log", engine_class: type = MonitorRules) -> PacketExplanation:
     """:func:`explain_packet` from an event log holding ``memory`` records (``cmr-kb monitor --log``).
 
     The memory before packet ``seq`` is the record written after packet
     ``seq - 1`` (or the initial record, ``seq = -1``); a log of several runs
-    is read from the last run that has packet ``seq``.
+    is read from the last run that has packet ``seq``, with a :class:`SeveralRunsWarning`
+    saying so (the same packet number names a packet of each run).
     """
     _known(rule, engine_class)
+    runs = runs_with_seq = 0
     packet = None
     before = after = None
     fired: list[str] = []
@@ -405,9 +413,11 @@ def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: i
             if event.get("seq") == -1:
                 # a new run starts (logs are appended to): its packet numbers start again
                 packet, after, fired = None, None, []
+                runs += 1
             last_memory = event.get("facts")
         elif kind == "packet" and event.get("seq") == seq:
             packet, before, after, fired = event, last_memory, None, []
+            runs_with_seq += 1
         elif kind == "decision" and packet is not None and after is None and event.get("seq") == seq:
             fired.append(str(event.get("rule")))
     if answer is None:
@@ -416,6 +426,9 @@ def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: i
         raise CmrKbError(f"{source}: no working-memory records around packet #{seq}; "
                          f"write the log with `cmr-kb monitor --log`")
     before, packet, after, fired = answer
+    if runs_with_seq > 1:
+        warnings.warn(f"{source}: {runs} runs were appended to this log and {runs_with_seq} of them have a "
+                      f"packet #{seq}; explained from the last of them", SeveralRunsWarning, stacklevel=2)
     if before is None:
         raise CmrKbError(f"{source}: no working-memory record before packet #{seq}; "
                          f"write the log with `cmr-kb monitor --log`")

@@ -96,3 +96,14 @@ def test_why_not_reads_a_torn_log(tmp_path, capsys):
     capsys.readouterr()
     assert main(["rules", "why-not", "--log", str(log), "--seq", "1", "request_identification"]) == 0
     assert "warning:" in capsys.readouterr().err
+
+
+def test_why_not_on_a_log_of_two_runs_says_which_run_it_explains(tmp_path, capsys):
+    log = tmp_path / "log.jsonl"
+    for _ in range(2):
+        assert main(["monitor", PACKET, PACKET, "--model", "ClMass", "--log", str(log)]) == 0
+    capsys.readouterr()
+    assert main(["rules", "why-not", "--log", str(log), "--seq", "1", "request_identification"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"warning: {log}: 2 runs were appended to this log and 2 of them have a packet #1; explained "
+                   "from the last of them"]
