@@ -10,8 +10,9 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence, TextIO
 
 from cmr_kb import __version__
 from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError, shorten_quotes
@@ -175,7 +176,8 @@ def _add_measure_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     sim.add_argument("frame", help="frame the plant is made from, or a plant TOML file")
     sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
                      help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
-    sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
+    sim.add_argument("--elements", type=_whole_number(1, 2000, "between 1 and 2000 (a knowledge file's limit)"),
+                     default=None, help="plant mesh, at most 2000 (default 4x the frame's)")
     sim.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
                      help="modal damping ratio of the plant")
     # The old spelling, kept working (one name per quantity: damping_ratio).
@@ -523,6 +525,8 @@ def _report_edit(args: argparse.Namespace, result: EditResult) -> int:
     if result.action == "new":
         print(f"wrote {result.path} ({'a copy of ' + result.changes[0]['new'] if args.source else 'minimal'})")
         return 0
+    if result.through is not None:
+        print(f"{result.through} is a symbolic link: edited the file it points to, {result.path}")
     for change in result.changes:
         where = ".".join(str(p) for p in (change["frame"], change["key"]) if p is not None)
         print(f"{result.path}: {result.action} {where}: {change['old']!r} -> {change['new']!r}")
@@ -936,6 +940,9 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     kb.frame(args.model)
     if not (args.period > 0):
         raise CmrKbError("--period must be positive")
+    if not math.isfinite(args.period * max(0, len(args.packets) - 1)):
+        raise CmrKbError(f"--period {args.period:g}: the last packet's time, {len(args.packets) - 1} x "
+                         f"{args.period:g} s, is beyond the largest number (about 1.8e308)")
     packets = [load_packet(p) for p in args.packets]  # all read first: nothing runs on a bad file
     if args.log is not None:
         check_output_path(args.log, "event log")
@@ -1222,6 +1229,16 @@ def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse
     return parser
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
+    """The library's own warnings (a torn log line left out) as one ``warning:`` line on stderr;
+    any other warning as Python shows it."""
+    if category.__module__.startswith("cmr_kb"):
+        print(f"warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cmr-kb``; returns the exit code."""
     parser = build_parser()
@@ -1238,7 +1255,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         _subparser(parser, args.command).print_help()
         return 0
     try:
-        return handler(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return handler(args)
     except (KnowledgeFileError, PacketError, InputFormatError) as exc:
         for problem in exc.problems:
             print(str(problem), file=sys.stderr)
