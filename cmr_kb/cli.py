@@ -209,10 +209,13 @@ def _add_measure_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     modal.add_argument("--modes", type=int, default=None, metavar="N", help="modes to keep (default all found)")
     modal.add_argument("--fmax", type=float, default=None, metavar="HZ", help="upper end of the band")
     modal.add_argument("--plot", type=Path, default=None, metavar="OUT.png",
-                       help="plot the FRF with the modes (and the LSCF stabilization diagram); needs matplotlib")
-    modal.add_argument("--method", choices=("circle", "lscf"), default="circle",
-                       help="peak picking with a local least-squares (circle) fit, or LSCF with a "
-                            "stabilization diagram (default circle)")
+                       help="plot the FRF with the modes (and the stabilization diagram of lscf, era and ssi); "
+                            "needs matplotlib")
+    modal.add_argument("--method", choices=("circle", "lscf", "era", "ssi"), default="circle",
+                       help="peak picking with a local least-squares (circle) fit, LSCF with a stabilization "
+                            "diagram, or on time data ERA (OKID Markov parameters from the measured force) or "
+                            "covariance-driven SSI (responses only), each with a stabilization diagram "
+                            "(default circle)")
     modal.add_argument("--json", action="store_true", help="print the summary as JSON")
     sim.set_defaults(func=_cmd_simulate)
     frf.set_defaults(func=_cmd_frf)
@@ -627,13 +630,14 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         _, extraction = modal_analysis(data, n_modes=kb.header.modes)
         packet = extraction.packet(kb.header.modes, source=str(args.packet))
         warnings = list(extraction.warnings)  # with too few modes for J among them
-        # The extraction scales shapes to unit modal mass when a sensor is at the driving point.
-        mass_normalized = mass_normalized or data.excitation_x in data.sensors_x
     else:
         from cmr_kb.measure import mode_count_warning
 
         packet = load_packet(args.packet)
         warnings = [w for w in [mode_count_warning(len(packet.omega), kb.header.modes)] if w]
+    # The packet records its scaling: unit modal mass when the extraction had a measured force
+    # and a sensor at the driving point (a packet file from `modal` keeps it).
+    mass_normalized = mass_normalized or packet.mass_normalized
     if parametric:
         for warning in warnings:
             print(f"warning: {warning}", file=sys.stderr)
@@ -1062,17 +1066,24 @@ def _cmd_modal(args: argparse.Namespace) -> int:
 
         plot_extraction(frf, extraction, args.plot)
     write_packet(packet, args.output)
-    rows = [{"frequency_hz": m.frequency_hz, "damping": m.damping, "mpc": m.mpc, "coherence": m.coherence,
+    # coherence: NaN for modes from responses alone (no force to explain them by), null in JSON.
+    rows = [{"frequency_hz": m.frequency_hz, "damping": m.damping, "mpc": m.mpc,
+             "coherence": None if m.coherence != m.coherence else m.coherence,
              "neighbour_mac": nm} for m, nm in zip(extraction.modes, extraction.neighbour_mac)]
+    scaling = {"scaling": packet.scaling, "driving_point_x": packet.driving_point_x,
+               "scaling_method": packet.scaling_method}
     if args.json:
-        _print_json({"output": str(args.output), "modes": rows, "warnings": extraction.warnings})
+        _print_json({"output": str(args.output), "method": args.method, "modes": rows, **scaling,
+                     "warnings": extraction.warnings})
         return 0
     for warning in extraction.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"{'mode':>4} {'f [Hz]':>10} {'zeta':>8} {'MPC':>6} {'coh':>6} {'MACn':>6}")
     for i, r in enumerate(rows, start=1):
-        print(f"{i:>4} {r['frequency_hz']:>10.4f} {r['damping']:>8.5f} {r['mpc']:>6.3f} {r['coherence']:>6.3f} "
+        coherence = "-" if r["coherence"] is None else f"{r['coherence']:.3f}"
+        print(f"{i:>4} {r['frequency_hz']:>10.4f} {r['damping']:>8.5f} {r['mpc']:>6.3f} {coherence:>6} "
               f"{r['neighbour_mac']:>6.3f}")
+    print(f"shapes: {packet.scaling.replace('_', ' ')} ({packet.scaling_method})")
     print(f"wrote {args.output}")
     return 0
 

@@ -68,8 +68,11 @@ class ModalExtraction:
     modes: list[ExtractedMode]
     sensors_x: tuple[float, ...]
     warnings: list[str] = field(default_factory=list)
-    stabilization: StabilizationDiagram | None = None  # the LSCF stabilization diagram, when LSCF was used
+    stabilization: StabilizationDiagram | None = None  # the stabilization diagram of LSCF, ERA or SSI
     plant: PlantRecord | None = None  # the simulated plant the FRFs came from, when known
+    driving_point_x: float | None = None  # where the measured force acted [m]
+    mass_scaled: bool = False  # shapes at unit modal mass (a measured force and a driving-point sensor)
+    method: str = "circle"  # the extraction method, recorded with the scaling
 
     @property
     def neighbour_mac(self) -> list[float]:
@@ -88,8 +91,27 @@ class ModalExtraction:
         omega = np.array([2 * np.pi * m.frequency_hz for m in modes])
         packet = ModalPacket.from_response(omega, np.array([m.shape for m in modes]), self.sensors_x,
                                            np.array([m.damping for m in modes]), source)
+        coherence = min(m.coherence for m in modes)
         return ModalPacket(packet.omega, packet.damping, packet.sensors_x, packet.shapes, packet.source,
-                           coherence=float(min(m.coherence for m in modes)), plant=self.plant)
+                           coherence=None if np.isnan(coherence) else float(coherence), plant=self.plant,
+                           driving_point_x=self.driving_point_x, scaling=self.scaling,
+                           scaling_method=self.scaling_method)
+
+    @property
+    def scaling(self) -> str:
+        """The packet's ``scaling``: "unit_modal_mass" or "unit_length"."""
+        return "unit_modal_mass" if self.mass_scaled else "unit_length"
+
+    @property
+    def scaling_method(self) -> str:
+        """How the shapes were scaled, in words, for the packet's ``scaling_method``."""
+        x = self.driving_point_x
+        if self.mass_scaled:
+            return (f"{self.method}: residues A_aa = phi_a^2 of the sensor at the driving point x = {x:g} m, "
+                    "per unit measured force")
+        if x is None:
+            return f"{self.method}: no measured force, shapes scaled to unit length"
+        return f"{self.method}: no sensor at the driving point x = {x:g} m, shapes scaled to unit length"
 
 
 def real_normal_mode(residues: np.ndarray, sensors_x: tuple[float, ...],
@@ -228,4 +250,5 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         message = resolution_warning(frf.df, wr / (2 * np.pi), zeta, frf.transient, frf.window)
         if message and not any(w.startswith("frequency resolution") for w in warnings):
             warnings.append(message)
-    return ModalExtraction(modes, frf.sensors_x, warnings, plant=frf.plant)
+    return ModalExtraction(modes, frf.sensors_x, warnings, plant=frf.plant, driving_point_x=frf.excitation_x,
+                           mass_scaled=frf.excitation_x in frf.sensors_x, method="circle")

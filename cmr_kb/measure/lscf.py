@@ -154,4 +154,6 @@ def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | No
         if message:
             warnings.append(message)
             break
-    return ModalExtraction(modes, frf.sensors_x, warnings, stabilization=diagram, plant=frf.plant)
+    return ModalExtraction(modes, frf.sensors_x, warnings, stabilization=diagram, plant=frf.plant,
+                           driving_point_x=frf.excitation_x, mass_scaled=frf.excitation_x in frf.sensors_x,
+                           method="lscf")

@@ -22,6 +22,16 @@ A packet is a TOML or JSON file (or mapping) with these keys:
     The simulated plant the packet was measured on (frame, overrides, true
     values; see :mod:`cmr_kb.measure.plant_record`), written by the measurement
     path so that identification can report its parameter errors.
+``driving_point_x`` (optional)
+    Where the measured force acted [m], the reference of the shapes.
+``scaling`` (optional)
+    How the shapes are scaled: ``"unit_modal_mass"`` (phi^T M phi = 1, from the
+    driving-point residue A_aa = phi_a^2 of a measured force) or ``"unit_length"``
+    (||phi|| = 1: no driving-point sensor, or no measured force).  Absent: not
+    known (files written before it was recorded), and identification treats
+    the shapes as unscaled.
+``scaling_method`` (optional)
+    Free text: how the scaling was obtained.
 
 Modes are sorted by frequency on load; shapes and damping follow their mode.
 """
@@ -42,10 +52,13 @@ from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.structures.modal import LOWEST_ELASTIC_HZ, modal_response
 from cmr_kb.toml_lines import TomlLineIndex
 
-__all__ = ["ModalPacket", "packet_from_mapping"]
+__all__ = ["ModalPacket", "SCALINGS", "packet_from_mapping"]
 
 _KEYS = ("frequencies_hz", "frequencies_rad_s", "damping_ratios", "sensors_x", "mode_shapes", "coherence",
-         "source", "plant")
+         "source", "plant", "driving_point_x", "scaling", "scaling_method")
+
+#: The shape scalings a packet records (see the module docstring).
+SCALINGS = ("unit_modal_mass", "unit_length")
 
 
 @dataclass(frozen=True)
@@ -70,6 +83,12 @@ class ModalPacket:
         Least FRF coherence over the band, when known.
     plant : PlantRecord or None
         The simulated plant the packet was measured on, when known.
+    driving_point_x : float or None
+        Where the measured force acted [m], when known.
+    scaling : str or None
+        One of :data:`SCALINGS`, or None when not known.
+    scaling_method : str
+        How the scaling was obtained (free text).
     """
 
     omega: np.ndarray
@@ -80,6 +99,14 @@ class ModalPacket:
     path: str | None = None
     coherence: float | None = None
     plant: PlantRecord | None = None
+    driving_point_x: float | None = None
+    scaling: str | None = None
+    scaling_method: str = ""
+
+    @property
+    def mass_normalized(self) -> bool:
+        """True when the shapes are recorded as scaled to unit modal mass."""
+        return self.scaling == "unit_modal_mass"
 
     @property
     def freq_hz(self) -> np.ndarray:
@@ -118,7 +145,9 @@ class ModalPacket:
         omega = self.omega * (1 + rng.uniform(-level, level, self.omega.shape))
         shapes = None if self.shapes is None else self.shapes * (1 + rng.uniform(-level, level, self.shapes.shape))
         noisy = ModalPacket.from_response(omega, shapes, self.sensors_x, self.damping, self.source)
-        return replace(noisy, coherence=self.coherence, plant=self.plant)
+        # The scaling stays what it was, up to the noise, as a measured packet's does.
+        return replace(noisy, coherence=self.coherence, plant=self.plant, driving_point_x=self.driving_point_x,
+                       scaling=self.scaling, scaling_method=self.scaling_method)
 
     def to_dict(self) -> dict[str, Any]:
         """The packet as a JSON-ready mapping in the file format."""
@@ -135,6 +164,12 @@ class ModalPacket:
             out["source"] = self.source
         if self.plant is not None:
             out["plant"] = self.plant.to_dict()
+        if self.driving_point_x is not None:
+            out["driving_point_x"] = self.driving_point_x
+        if self.scaling is not None:
+            out["scaling"] = self.scaling
+        if self.scaling_method:
+            out["scaling_method"] = self.scaling_method
         return out
 
 
@@ -235,6 +270,20 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
 
         plant = PlantRecord.from_mapping(data["plant"], bad)
 
+    driving_point_x = None
+    if "driving_point_x" in data:
+        driving_point_x = _numbers([data["driving_point_x"]], "driving_point_x", fail)[0]
+        if driving_point_x < 0:
+            fail("'driving_point_x' must be >= 0", "driving_point_x")
+    scaling = data.get("scaling")
+    if scaling is not None and scaling not in SCALINGS:
+        fail(f"'scaling' must be one of {', '.join(SCALINGS)}, not {scaling!r}", "scaling")
+    if scaling == "unit_modal_mass" and shapes is None:
+        fail("'scaling' = \"unit_modal_mass\" needs 'mode_shapes'", "scaling")
+    scaling_method = data.get("scaling_method", "")
+    if not isinstance(scaling_method, str):
+        fail("'scaling_method' must be text", "scaling_method")
+
     order = np.argsort(omega, kind="stable")
     return ModalPacket(
         omega=omega[order],
@@ -245,4 +294,7 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
         path=None if path is None else str(path),
         coherence=coherence,
         plant=plant,
+        driving_point_x=driving_point_x,
+        scaling=scaling,
+        scaling_method=scaling_method,
     )

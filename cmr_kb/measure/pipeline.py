@@ -104,7 +104,8 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
                     warnings=(warning,) if warning else (), plant=data.plant)
 
 
-METHODS = ("circle", "lscf")
+#: The extraction methods: two on FRFs, two in the time domain (:mod:`cmr_kb.measure.subspace`).
+METHODS = ("circle", "lscf", "era", "ssi")
 
 
 @with_single_blas_thread
@@ -114,11 +115,14 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
     """FRFs (when given time data) and the modes in them.
 
     ``method``: "circle", peak picking with a local least-squares single-mode
-    fit (:func:`cmr_kb.measure.extract_modes`), or "lscf", the least-squares
+    fit (:func:`cmr_kb.measure.extract_modes`), "lscf", the least-squares
     complex frequency method with a stabilization diagram
-    (:func:`cmr_kb.measure.lscf.extract_modes_lscf`).  ``n_modes``: the modes
-    the packet is to hold (J's count, the knowledge file's ``modes``); fewer
-    found adds a warning.
+    (:func:`cmr_kb.measure.lscf.extract_modes_lscf`), or on time data "era"
+    (OKID and ERA) or "ssi" (covariance-driven SSI on the responses), each with
+    a stabilization diagram (:func:`cmr_kb.measure.subspace.extract_modes_time`).
+    The FRFs are estimated for the time-domain methods too, for the plot.
+    ``n_modes``: the modes the packet is to hold (J's count, the knowledge
+    file's ``modes``); fewer found adds a warning.
     """
     if method not in METHODS:
         raise ModelError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -130,6 +134,9 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
     if data.sensor_kind == "moment_rate":
         raise ModelError("modal packets need displacement, velocity or acceleration sensors: moment-rate "
                          "sensors measure slope differences, not the transverse mode shapes")
+    time_domain = method in ("era", "ssi")
+    if time_domain and not isinstance(data, TimeData):
+        raise ModelError(f"method {method!r} identifies modes from time data; these are FRFs (use circle or lscf)")
     if isinstance(data, TimeData):
         if nperseg is None:
             # 4.5 half-overlapping segments: 8 averages; rounded down to a fast FFT length.
@@ -137,7 +144,12 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
         frf = estimate_frf(data, estimator, nperseg)  # impulse records: the exponential window
     else:
         frf = data
-    if method == "lscf":
+    if time_domain:
+        from cmr_kb.measure.subspace import extract_modes_time
+
+        assert isinstance(data, TimeData)  # refused above otherwise; this tells the type checker
+        extraction = extract_modes_time(data, method, fmax=fmax)
+    elif method == "lscf":
         from cmr_kb.measure.lscf import extract_modes_lscf
 
         # The band from the peaks the circle method sees: LSCF needs one to place its poles in.

@@ -1,5 +1,5 @@
-"""PNG plot of a modal extraction: FRF magnitude with the modes found, and the LSCF
-stabilization diagram when there is one (matplotlib, the ``plot`` extra)."""
+"""PNG plot of a modal extraction: FRF magnitude with the modes found, and the
+stabilization diagram of LSCF, ERA or SSI when there is one (matplotlib, the ``plot`` extra)."""
 
 from __future__ import annotations
 
@@ -35,6 +35,6 @@ def plot_extraction(frf: FRFData, extraction: ModalExtraction, path: str | Path)
         ax2.set_ylabel("model order")
         ax2.legend(loc="upper right")
     ax.legend(loc="upper left")
-    ax.set_title(f"{len(extraction.modes)} modes")
+    ax.set_title(f"{len(extraction.modes)} modes ({extraction.method})")
     fig.tight_layout()
     save_png(fig, path)

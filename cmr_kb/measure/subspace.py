@@ -568,5 +568,7 @@ def extract_modes_time(data: TimeData, method: str = "era", fmin: float | None =
             # No force: no residues to scale by; NaN is no sensor position, so unit length.
             shape, mpc = real_normal_mode(q.shape, data.sensors_x, float("nan"))
             modes.append((ExtractedMode(q.frequency_hz, q.damping, shape, mpc, float("nan")), 0.0))
-    return ModalExtraction([m for m, _ in modes], data.sensors_x, warnings, stabilization=StabilizationDiagram(tuple(rows_all)),
-                           plant=data.plant)
+    return ModalExtraction([m for m, _ in modes], data.sensors_x, warnings,
+                           stabilization=StabilizationDiagram(tuple(rows_all)), plant=data.plant,
+                           driving_point_x=data.excitation_x if measured else None,
+                           mass_scaled=measured and data.excitation_x in data.sensors_x, method=method)

@@ -11,7 +11,15 @@ Layout the project writes and reads:
   ``ref_node`` the excitation node;
 - dataset 55: one set per mode, ``freq`` [Hz], ``modal_damp_vis`` (the viscous
   damping ratio), and the real shape as ``r3`` (transverse direction) at the
-  nodes.
+  nodes.  The shapes' scaling: ``modal_m`` is the modal mass of the shape as
+  written, 1.0 for unit modal mass and 0.0 where it is not known (unit-length
+  shapes: dataset 55 has no "unscaled" code, and no shape has modal mass 0); ID
+  line 1 holds ``mode N`` and the compact JSON ``{"scaling": ...,
+  "driving_point_x": ...}`` (the driving point is no node of dataset 15 when no
+  sensor is there); ``scaling_method=`` and its text fill ID lines 2-5 of the
+  last mode's set when the plant record does not (it takes the first set's).
+  A file without the JSON (an older one, or another tool's) reads with the
+  scaling not known.
 
 The record of a simulated plant (:mod:`cmr_kb.measure.plant_record`) goes,
 as ``plant=`` and its compact JSON, into ID lines 2-5 of the first dataset 58
@@ -24,6 +32,7 @@ the node positions.
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
@@ -34,7 +43,7 @@ import numpy as np
 from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.inputs import atomic_output, check_input_file, interrupted
 from cmr_kb.measure.frf import FRFData
-from cmr_kb.measure.modal_packet import ModalPacket
+from cmr_kb.measure.modal_packet import ModalPacket, packet_from_mapping
 from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 
@@ -56,6 +65,40 @@ def _pyuff() -> ModuleType:
 
 
 _ID_LINES, _ID_WIDTH, _PLANT_TAG = ("id2", "id3", "id4", "id5"), 80, "plant="
+_METHOD_TAG = "scaling_method="
+
+
+def _text_ids(tag: str, text: str) -> dict[str, str]:
+    """``tag + text`` over ID lines 2-5, cut to their 320 characters."""
+    full = (tag + text)[:len(_ID_LINES) * _ID_WIDTH]
+    return {key: full[i * _ID_WIDTH:(i + 1) * _ID_WIDTH] for i, key in enumerate(_ID_LINES)
+            if full[i * _ID_WIDTH:(i + 1) * _ID_WIDTH]}
+
+
+def _id_text(s: dict[str, Any]) -> str:
+    # pyuff reads an unset ID line as "NONE".
+    return "".join(line for line in (str(s.get(key, "")).rstrip() for key in _ID_LINES) if line.strip() != "NONE")
+
+
+def _scaling_of(sets: list[dict[str, Any]], path: Path) -> dict[str, Any]:
+    """The packet fields of the scaling (``scaling``, ``driving_point_x``, ``scaling_method``) in the
+    dataset 55 sets' ID lines; {} when none records it."""
+    out: dict[str, Any] = {}
+    head = str(sets[0].get("id1", ""))
+    start = head.find("{")
+    if start >= 0:
+        try:
+            found = json.loads(head[start:])
+        except ValueError:
+            raise InputFormatError(f"dataset 55 ID line 1 holds no readable scaling record: {head!r}", path) from None
+        if not isinstance(found, dict):
+            raise InputFormatError(f"dataset 55 ID line 1 holds no readable scaling record: {head!r}", path)
+        out = {k: found[k] for k in ("scaling", "driving_point_x") if k in found}
+    for s in sets:
+        text = _id_text(s).strip()
+        if text.startswith(_METHOD_TAG):
+            out["scaling_method"] = text[len(_METHOD_TAG):]
+    return out
 
 
 def _plant_ids(plant: PlantRecord | None) -> dict[str, str]:
@@ -74,7 +117,7 @@ def _plant_of(sets: list[dict[str, Any]], path: Path) -> PlantRecord | None:
     """The plant record in the ID lines of the first set that has one."""
     for s in sets:
         # pyuff reads an unset ID line as "NONE".
-        text = "".join(line for line in (str(s.get(key, "")).strip() for key in _ID_LINES) if line != "NONE")
+        text = _id_text(s).strip()
         if text.startswith(_PLANT_TAG):
             return PlantRecord.from_json(text[len(_PLANT_TAG):], lambda message: InputFormatError(message, path))
     return None
@@ -135,14 +178,22 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
                                          rsp_ent_name="beam", ref_ent_name="beam", **(plant_ids if i == 0 else {})))
     else:
         assert data.shapes is not None  # refused above; this tells the type checker
+        record = {k: v for k, v in (("scaling", data.scaling), ("driving_point_x", data.driving_point_x))
+                  if v is not None}
+        last = len(data.omega) - 1
+        method_ids = _text_ids(_METHOD_TAG, data.scaling_method) if data.scaling_method else {}
         for i, (w, shape) in enumerate(zip(data.omega, data.shapes)):
             zeta = float(data.damping[i]) if data.damping is not None else 0.0
+            ids = plant_ids if i == 0 else {}
+            if i == last and not (ids and i == 0):
+                ids = method_ids
+            id1 = f"mode {i + 1}" + (" " + json.dumps(record, separators=(",", ":")) if record else "")
             sets.append(pyuff.prepare_55(model_type=1, analysis_type=2, data_ch=2, spec_data_type=8, data_type=2,
                                          n_data_per_node=3, node_nums=np.arange(1, n + 1), r1=np.zeros(n),
                                          r2=np.zeros(n), r3=np.asarray(shape, dtype=float), load_case=1,
-                                         mode_n=i + 1, freq=float(w / (2 * np.pi)), modal_m=1.0,
-                                         modal_damp_vis=zeta, modal_damp_his=0.0, id1=f"mode {i + 1}",
-                                         **(plant_ids if i == 0 else {})))
+                                         mode_n=i + 1, freq=float(w / (2 * np.pi)),
+                                         modal_m=1.0 if data.mass_normalized else 0.0,
+                                         modal_damp_vis=zeta, modal_damp_his=0.0, id1=id1[:_ID_WIDTH], **ids))
     with atomic_output(path) as tmp:
         try:
             pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
@@ -219,6 +270,12 @@ def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
         shapes = np.array([np.real(np.atleast_1d(s["r3"])) for s in d55])
         packet = ModalPacket.from_response(omega, shapes, sensors, damping, source=str(path))
         plant = _plant_of(d55, path)
+        scaling = _scaling_of(d55, path)
+        if scaling:
+            # Checked as a TOML or JSON packet's fields are, with the file's values.
+            checked = packet_from_mapping({**packet.to_dict(), **scaling}, path)
+            packet = replace(packet, driving_point_x=checked.driving_point_x, scaling=checked.scaling,
+                             scaling_method=checked.scaling_method)
         return packet if plant is None else replace(packet, plant=plant)
     func = {int(s.get("func_type", 0)) for s in d58}
     if func == {4}:
