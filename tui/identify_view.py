@@ -160,9 +160,11 @@ class IdentifyPane(BusyPane, Vertical):
             if kind == "search":
                 result = identify_model(self.kb, packet, search, net=self.net)
             elif kind == "cycle":
-                result = identify_cycle(self.kb, packet, search=search)
+                # A packet from the Measure tab or a file records whether its shapes have unit modal mass.
+                result = identify_cycle(self.kb, packet, search=search, mass_normalized=packet.mass_normalized)
             else:
-                result = estimate_est(self.kb, packet, self.kb.candidates()[0])
+                result = estimate_est(self.kb, packet, self.kb.candidates()[0],
+                                      mass_normalized=packet.mass_normalized)
         except CmrKbError as exc:
             self.app.call_from_thread(self.show_error, str(exc))
             return

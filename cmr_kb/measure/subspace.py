@@ -434,11 +434,17 @@ def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweep
     return lam
 
 
+#: Side of the Hankel matrix the default block rows stop at: SSI's SVD at 1000 takes
+#: about 0.3 s, and past it long records gained no accuracy (lags of 0.7 s at 200 Hz
+#: already span one period of a 1.4 Hz mode).
+DEFAULT_HANKEL_SIDE = 1000
+
+
 def default_block_rows(samples: int, sensors: int, max_order: int) -> int:
     """Block rows: an eighth of the record (lags up to a quarter of it), at least enough
-    for ``max_order`` states, bounded by :data:`MAX_HANKEL_SIDE`."""
-    rows = max(samples // 8, int(np.ceil(max_order / sensors)) + 1)
-    return int(max(2, min(rows, MAX_HANKEL_SIDE // sensors)))
+    for ``max_order`` states, bounded by :data:`DEFAULT_HANKEL_SIDE`."""
+    rows = min(samples // 8, DEFAULT_HANKEL_SIDE // sensors)
+    return int(max(2, rows, int(np.ceil(max_order / sensors)) + 1))
 
 
 #: Fewest samples a decimated stage of :func:`extract_modes_time` may have.

@@ -16,8 +16,8 @@ Layout the project writes and reads:
   shapes: dataset 55 has no "unscaled" code, and no shape has modal mass 0); ID
   line 1 holds ``mode N`` and the compact JSON ``{"scaling": ...,
   "driving_point_x": ...}`` (the driving point is no node of dataset 15 when no
-  sensor is there); ``scaling_method=`` and its text fill ID lines 2-5 of the
-  last mode's set when the plant record does not (it takes the first set's).
+  sensor is there); ``scaling_method=`` and its text (percent-encoded) fill ID
+  lines 2-5 of the last mode's set when the plant record does not (it takes the first set's).
   A file without the JSON (an older one, or another tool's) reads with the
   scaling not known.
 
@@ -33,6 +33,7 @@ the node positions.
 from __future__ import annotations
 
 import json
+import urllib.parse
 from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
@@ -97,7 +98,7 @@ def _scaling_of(sets: list[dict[str, Any]], path: Path) -> dict[str, Any]:
     for s in sets:
         text = _id_text(s).strip()
         if text.startswith(_METHOD_TAG):
-            out["scaling_method"] = text[len(_METHOD_TAG):]
+            out["scaling_method"] = urllib.parse.unquote(text[len(_METHOD_TAG):])
     return out
 
 
@@ -181,7 +182,9 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
         record = {k: v for k, v in (("scaling", data.scaling), ("driving_point_x", data.driving_point_x))
                   if v is not None}
         last = len(data.omega) - 1
-        method_ids = _text_ids(_METHOD_TAG, data.scaling_method) if data.scaling_method else {}
+        # Percent-encoded: pyuff strips the spaces at the ends of ID lines, which would lose
+        # any space at a line boundary.
+        method_ids = _text_ids(_METHOD_TAG, urllib.parse.quote(data.scaling_method)) if data.scaling_method else {}
         for i, (w, shape) in enumerate(zip(data.omega, data.shapes)):
             zeta = float(data.damping[i]) if data.damping is not None else 0.0
             ids = plant_ids if i == 0 else {}
