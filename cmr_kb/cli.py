@@ -1083,7 +1083,7 @@ def _cmd_modal(args: argparse.Namespace) -> int:
         coherence = "-" if r["coherence"] is None else f"{r['coherence']:.3f}"
         print(f"{i:>4} {r['frequency_hz']:>10.4f} {r['damping']:>8.5f} {r['mpc']:>6.3f} {coherence:>6} "
               f"{r['neighbour_mac']:>6.3f}")
-    print(f"shapes: {packet.scaling.replace('_', ' ')} ({packet.scaling_method})")
+    print(f"shapes: {str(packet.scaling).replace('_', ' ')} ({packet.scaling_method})")
     print(f"wrote {args.output}")
     return 0
 

@@ -28,8 +28,8 @@ and the complex shape C psi (psi the eigenvector).  A pole is *stable* when a po
 at the previous order agrees within 1% in frequency, 20% in damping and 0.95 in
 MAC, and is *physical* when 0 < zeta < 0.2, its shape's MPC is at least 0.8 and it
 lies in the band.  Automatic selection clusters the stable physical poles by
-frequency (1%) and keeps the clusters present in at least 40% of the orders above
-the first order that holds them, at their median pole (eq. (3)).
+frequency (1%) and keeps the clusters present in at least 40% of the orders, at
+the pole nearest their median frequency and damping (eq. (3)).
 
 Residues, shapes and scaling: with the selected poles fixed, each sensor's response
 is, for a measured force u,
@@ -66,6 +66,7 @@ import scipy.signal
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, StabilizationDiagram, real_normal_mode
+from cmr_kb.measure.frf import is_impulse_record
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
@@ -333,10 +334,10 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
             clusters.append([(n, q)])
     selected = []
     for cluster in clusters:
-        first = min(n for n, _ in cluster)
+        # A share of all the orders, as LSCF counts: counted from a cluster's first order,
+        # two noise poles that agreed at the last two orders made a "mode".
         present = len({n for n, _ in cluster})
-        possible = sum(1 for n in orders if n >= first)
-        if present >= max(2, _SHARE * possible):
+        if present >= max(2, _SHARE * len(orders)):
             f_med = float(np.median([q.frequency_hz for _, q in cluster]))
             z_med = float(np.median([q.damping for _, q in cluster]))
             # The cluster's pole nearest its median frequency and damping stands for it.
@@ -354,12 +355,12 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
 _FEEDTHROUGH_SHIFTS = (-2, -1, 0, 1, 2)
 
 
-def _regressors(mu: np.ndarray, u: np.ndarray) -> np.ndarray:
+def _regressors(mu: np.ndarray, u: np.ndarray, free: bool = True) -> np.ndarray:
     N = len(u)
     k = np.arange(N)
     columns = []
     for m in mu:
-        columns += list(_mode_columns(m, u).T)
+        columns += list(_mode_columns(m, u, free).T)
     for shift in _FEEDTHROUGH_SHIFTS:
         columns.append(np.roll(u, -shift) * ((k + shift >= 0) & (k + shift < N)))
     return np.array(columns).T
@@ -373,24 +374,30 @@ def _solve(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return coef, y.T - X @ coef
 
 
-def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
+def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray,
+                         free: bool = True) -> tuple[np.ndarray, float]:
     """Discrete residues rho (p, r) of poles ``mu`` (r,) in outputs ``y`` (p, N) driven by ``u`` (N,)
-    by least squares on eq. (5), with a feedthrough and the initial state; and the fit's
-    relative residual RMS."""
-    coef, residual = _solve(_regressors(mu, u), y)
+    by least squares on eq. (5), with a feedthrough and (``free``) the initial state; and
+    the fit's relative residual RMS."""
+    w = 4 if free else 2
+    coef, residual = _solve(_regressors(mu, u, free), y)
     rel = float(np.sqrt(np.mean(residual**2)) / max(np.sqrt(np.mean(y**2)), 1e-300))
     # 2 Re(rho g) = 2 Re(rho) Re(g) - 2 Im(rho) Im(g): coef = (2 Re rho, 2 Im rho).
-    rho = 0.5 * (coef[0:4 * len(mu):4] + 1j * coef[1:4 * len(mu):4]).T
+    rho = 0.5 * (coef[0:w * len(mu):w] + 1j * coef[1:w * len(mu):w]).T
     return rho, rel
 
 
-def _mode_columns(m: complex, u: np.ndarray) -> np.ndarray:
+def _mode_columns(m: complex, u: np.ndarray, free: bool = True) -> np.ndarray:
+    """The columns of one pole in eq. (5): its forced response g, and (``free``) its free response."""
     g = scipy.signal.lfilter([0.0, 1.0], [1.0, -m], u.astype(complex))
-    free = m ** np.arange(len(u))
-    return np.array([g.real, -g.imag, free.real, -free.imag]).T
+    if not free:
+        return np.array([g.real, -g.imag]).T
+    decay = m ** np.arange(len(u))
+    return np.array([g.real, -g.imag, decay.real, -decay.imag]).T
 
 
-def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweeps: int = 2) -> np.ndarray:
+def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweeps: int = 2,
+                 free: bool = True) -> np.ndarray:
     """The poles ``lam`` [rad/s] refined by output-error least squares on eq. (5) (variable projection).
 
     The residues are linear given the poles, so only the poles' natural frequencies
@@ -404,14 +411,15 @@ def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweep
     """
     lam = np.array(lam, dtype=complex)
     scale = max(float(np.sqrt(np.mean(y**2))), 1e-300)
-    X = _regressors(np.exp(lam / fs), u)
+    X = _regressors(np.exp(lam / fs), u, free)
+    w = 4 if free else 2
     for _ in range(sweeps):
         for r in range(len(lam)):
             w0 = abs(lam[r])
             z0 = float(np.clip(-lam[r].real / w0, 2e-5, 0.29))
             # The other poles' columns are fixed while this one moves: project them out once,
             # leaving a 4-column least squares per evaluation.
-            others = np.delete(X, np.s_[4 * r:4 * r + 4], axis=1)
+            others = np.delete(X, np.s_[w * r:w * r + w], axis=1)
             norm = np.linalg.norm(others, axis=0)
             Q, _ = np.linalg.qr(others / np.where(norm == 0, 1.0, norm))
             y_perp = y.T - Q @ (Q.T @ y.T)
@@ -421,7 +429,7 @@ def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweep
                 return complex(-z * w + 1j * w * np.sqrt(1 - z * z))
 
             def residual(x: np.ndarray) -> np.ndarray:
-                c = _mode_columns(np.exp(pole(x) / fs), u)
+                c = _mode_columns(np.exp(pole(x) / fs), u, free)
                 c_perp = c - Q @ (Q.T @ c)
                 coef, *_ = np.linalg.lstsq(c_perp, y_perp, rcond=None)
                 return (y_perp - c_perp @ coef).ravel() / scale
@@ -430,7 +438,7 @@ def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweep
                                                x_scale=[1e-3, max(z0, 1e-4)], xtol=1e-10, ftol=1e-12,
                                                max_nfev=200)
             lam[r] = pole(res.x)
-            X[:, 4 * r:4 * r + 4] = _mode_columns(np.exp(lam[r] / fs), u)
+            X[:, w * r:w * r + w] = _mode_columns(np.exp(lam[r] / fs), u, free)
     return lam
 
 
@@ -544,11 +552,16 @@ def extract_modes_time(data: TimeData, method: str = "era", fmin: float | None =
     modes: list[tuple[ExtractedMode, float]] = []
     k = SENSOR_DERIVATIVE[data.sensor_kind]
     if poles and measured:
-        lam = refine_poles(np.array([q.lam for q in poles]), u, y, fs)
+        # After a hammer blow the response is the free decay from the blow: the same
+        # sequence as a decay from an initial state, so the two cannot be told apart, and a
+        # record of a blow starts at rest (its pre-trigger).  Fitted with both, the 77.7 Hz
+        # mode of a ClMass impulse record got residues of MPC 0.68 and was dropped.
+        free = not is_impulse_record(u)
+        lam = refine_poles(np.array([q.lam for q in poles]), u, y, fs, free=free)
         keep = [r for r, l in enumerate(lam) if 0 < -l.real / abs(l) < _ZETA_MAX]
         lam = lam[keep]
         mu = np.exp(lam / fs)
-        rho, rel = time_domain_residues(mu, u, y)
+        rho, rel = time_domain_residues(mu, u, y, free)
         # The share of the response power the modes explain, the time-domain counterpart
         # of the coherence (the share an FRF explains).
         explained = float(np.clip(1 - rel**2, 0.0, 1.0))
@@ -570,10 +583,10 @@ def extract_modes_time(data: TimeData, method: str = "era", fmin: float | None =
                 modes.pop()
             modes.append((ExtractedMode(f, z, shape, mpc, explained), size))
     else:
-        for q in poles:
+        for pole in poles:
             # No force: no residues to scale by; NaN is no sensor position, so unit length.
-            shape, mpc = real_normal_mode(q.shape, data.sensors_x, float("nan"))
-            modes.append((ExtractedMode(q.frequency_hz, q.damping, shape, mpc, float("nan")), 0.0))
+            shape, mpc = real_normal_mode(pole.shape, data.sensors_x, float("nan"))
+            modes.append((ExtractedMode(pole.frequency_hz, pole.damping, shape, mpc, float("nan")), 0.0))
     return ModalExtraction([m for m, _ in modes], data.sensors_x, warnings,
                            stabilization=StabilizationDiagram(tuple(rows_all)), plant=data.plant,
                            driving_point_x=data.excitation_x if measured else None,

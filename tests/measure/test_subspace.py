@@ -106,6 +106,24 @@ def test_era_first_four_modes_from_5_s_at_zeta_0_005(beams_kb, clmass_velocity, 
     assert extraction.mass_scaled and extraction.stabilization is not None
 
 
+def test_era_on_a_hammer_blow(beams_kb, clmass_velocity):
+    # One blow at t = 0 (a 3-sample half-sine), 10 s of decay, 5% sensor noise.  The
+    # response after the blow is a free decay, which an initial state would give as well:
+    # the record is taken to start at rest, or the residues are not determined.
+    plant, f_ref = clmass_velocity
+    data = simulate_test(beams_kb, plant, kind="impulse", duration=10.0, noise=0.05, seed=0)
+    _, extraction = modal_analysis(data, method="era")
+    assert [m.frequency_hz for m in extraction.modes] == pytest.approx(f_ref, rel=0.01)
+    assert [m.damping for m in extraction.modes] == pytest.approx(np.full(4, ZETA), rel=0.25)
+    true = plant.solution.displacement_at(list(plant.sensors_x))[:, :4].T
+    for m, phi in zip(extraction.modes, true):
+        assert mac(m.shape, phi) > 0.99
+    # Not asserted: the unit-modal-mass scale.  On this record it comes out 5% low for
+    # modes 1-2 and 35-50% high for mode 4 even without noise (random-force records: within
+    # 5%), so the blow's force as the simulation applies it, band-limited from a record
+    # that starts at rest, is not yet what eq. (5) assumes.
+
+
 def test_ssi_on_the_responses_alone_of_a_long_stationary_record(beams_kb, clmass_velocity):
     # Outputs only (no force channel): no refinement and no scaling.  From responses alone
     # the damping is known only as well as the covariances are, and their error falls with
