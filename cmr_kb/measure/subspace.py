@@ -46,13 +46,20 @@ of a mass-normalized mode; :func:`cmr_kb.measure.extraction.real_normal_mode`
 then scales to unit modal mass at the driving point.  Without a driving-point
 sensor, or with ``"ssi"`` on outputs only, the shapes are unit length.
 
-Written here rather than taken from a library: measured on the project's simulated
-5 s windows at zeta = 0.005 (ClMass, 7 accelerometers, 3 seeds, order 40, 20 block
-rows), strid 0.4.3 (last release 2022) and koma-python 1.3.6 gave no pole within 1%
-of the first mode (2.09 Hz) from outputs alone at any noise level, and nfoursid
-needs pandas; none selects modes from a stabilization diagram or scales shapes
-from a measured force.  The numpy code below is short, and checked in
-tests/measure/test_subspace.py against the eigenvalues of the plant.
+Written here rather than taken from a library.  Measured on the project's simulated
+5 s windows at zeta = 0.005 (ClMass, 7 velocity sensors, random force, seeds 0-2, one
+model of order 40 and 20 block rows each, worst error of the four modes):
+strid 0.4.3 (combined deterministic-stochastic SSI; last release 2022, needs
+matplotlib) 0.002% / 6% in frequency / damping without noise, but at 5% noise the
+first mode was lost (off by 550%) and its damping off by 93%; nfoursid 1.0.2
+(N4SID, needs pandas) exact without noise, 0.14% / 213% at 5% noise, 1.3-2.1 s
+CPU; strid's and koma-python 1.3.6's SSI-cov (outputs only) lost the first mode
+at every noise level.  None selects modes from a stabilization diagram or scales
+shapes from the measured force.  This module, with the stabilization diagram, the
+decimated stages and the output-error refinement, on seeds 0-4: at 0 / 5 / 10%
+noise, frequency within 0.005 / 0.13 / 0.27% and damping within 1.6 / 8.6 / 16%,
+0.2-0.3 s CPU; tests/measure/test_subspace.py checks it against the eigenvalues
+of the plant's state matrix.
 """
 
 from __future__ import annotations
