@@ -22,7 +22,7 @@ import scipy.linalg
 
 from cmr_kb.errors import CmrKbError, ModelError
 from cmr_kb.identify import mac
-from cmr_kb.measure import make_plant, modal_analysis, simulate_test
+from cmr_kb.measure import add_noise, make_plant, modal_analysis, simulate_plant, simulate_test
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.measure.subspace import MAX_ORDER, era, extract_modes_time
 from cmr_kb.structures.threads import with_single_blas_thread
@@ -107,9 +107,9 @@ def test_era_first_four_modes_from_5_s_at_zeta_0_005(beams_kb, clmass_velocity, 
 
 
 def test_era_on_a_hammer_blow(beams_kb, clmass_velocity):
-    # One blow at t = 0 (a 3-sample half-sine), 10 s of decay, 5% sensor noise.  The
-    # response after the blow is a free decay, which an initial state would give as well:
-    # the record is taken to start at rest, or the residues are not determined.
+    # One blow (a 3-sample half-sine), 10 s of decay, 5% sensor noise.  The response after
+    # the blow is a free decay, which an initial state would give as well: the record is
+    # taken to start at rest, or the residues are not determined.
     plant, f_ref = clmass_velocity
     data = simulate_test(beams_kb, plant, kind="impulse", duration=10.0, noise=0.05, seed=0)
     _, extraction = modal_analysis(data, method="era")
@@ -118,10 +118,22 @@ def test_era_on_a_hammer_blow(beams_kb, clmass_velocity):
     true = plant.solution.displacement_at(list(plant.sensors_x))[:, :4].T
     for m, phi in zip(extraction.modes, true):
         assert mac(m.shape, phi) > 0.99
-    # Not asserted: the unit-modal-mass scale.  On this record it comes out 5% low for
-    # modes 1-2 and 35-50% high for mode 4 even without noise (random-force records: within
-    # 5%), so the blow's force as the simulation applies it, band-limited from a record
-    # that starts at rest, is not yet what eq. (5) assumes.
+    # The unit-modal-mass scale of this record is not asserted: simulate_test puts the blow
+    # on the record's first samples, and the simulation, band-limited and at rest at t = 0,
+    # leaves out the part of the interpolated force before t = 0, so the structure does not
+    # see the force the samples say (scale 5% low for modes 1-2, 35-50% high for mode 4
+    # even without noise).  With a pre-trigger of 40 samples it is right:
+    force = np.zeros_like(data.force)
+    force[40:43] = data.force[:3]
+    clean = simulate_plant(plant, force, data.fs)
+    rng = np.random.default_rng(1)
+    noisy = TimeData(clean.fs, clean.force, add_noise(clean.responses, 0.05, rng), clean.sensors_x,
+                     clean.sensor_kind, clean.excitation_x)
+    _, extraction = modal_analysis(noisy, method="era")
+    assert len(extraction.modes) == 4
+    for m, phi in zip(extraction.modes, true):
+        assert mac(m.shape, phi) > 0.99
+        assert np.linalg.norm(m.shape) == pytest.approx(np.linalg.norm(phi), rel=0.05)
 
 
 def test_ssi_on_the_responses_alone_of_a_long_stationary_record(beams_kb, clmass_velocity):
