@@ -96,6 +96,9 @@ MAX_HANKEL_SIDE = 2000
 # of orders a mode must be stable in (see the module docstring).
 _DF, _DZ, _MAC, _MPC, _ZETA_MAX, _SHARE = 0.01, 0.20, 0.95, 0.8, 0.2, 0.4
 
+#: MAC above which two selected clusters are one mode (see :func:`stabilization`).
+_MAC_SAME = 0.95
+
 #: Ridge weights OKID tries, smallest first (see :func:`era_models`).
 _RIDGES = (0.0, 1e-8, 1e-6, 1e-4, 1e-2)
 
@@ -339,7 +342,7 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
             clusters[-1].append((n, q))
         else:
             clusters.append([(n, q)])
-    selected = []
+    chosen: list[tuple[int, Pole]] = []
     for cluster in clusters:
         # A share of all the orders, as LSCF counts: counted from a cluster's first order,
         # two noise poles that agreed at the last two orders made a "mode".
@@ -350,7 +353,16 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
             # The cluster's pole nearest its median frequency and damping stands for it.
             _, best = min(cluster, key=lambda item: abs(item[1].frequency_hz / f_med - 1)
                           + abs(item[1].damping / z_med - 1))
-            selected.append(best)
+            chosen.append((present, best))
+    # Clusters with one shape are one mode split by noise (the distinct modes of a
+    # structure seen by enough sensors have MACs far below 1): the one stable at the most
+    # orders stays.  From responses alone, a 240 s record gave the 2.09 Hz mode as four
+    # clusters between 2.02 and 2.39 Hz, each of MAC 0.99 or more with the others.
+    selected: list[Pole] = []
+    for _, pole in sorted(chosen, key=lambda item: -item[0]):
+        if all(complex_mac(pole.shape, other.shape) < _MAC_SAME for other in selected):
+            selected.append(pole)
+    selected.sort(key=lambda q: q.frequency_hz)
     return StabilizationDiagram(tuple(rows)), selected
 
 

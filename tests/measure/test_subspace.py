@@ -152,6 +152,7 @@ def test_ssi_on_the_responses_alone_of_a_long_stationary_record(beams_kb, clmass
     extraction = with_single_blas_thread(extract_modes_time)(blind, "ssi")
     f = np.array([m.frequency_hz for m in extraction.modes])
     z = np.array([m.damping for m in extraction.modes])
+    assert len(f) == 4  # one per mode: the clusters of one shape are merged
     nearest = [int(np.argmin(np.abs(f - ref))) for ref in f_ref]
     assert f[nearest] == pytest.approx(f_ref, rel=0.01)
     assert z[nearest[:2]] == pytest.approx(np.full(2, ZETA), rel=0.6)
