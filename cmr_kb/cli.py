@@ -10,8 +10,9 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NoReturn, Sequence, TextIO
 
 from cmr_kb import __version__
 from cmr_kb.errors import CmrKbError, InputFormatError, KnowledgeFileError, PacketError, shorten_quotes
@@ -175,7 +176,8 @@ def _add_measure_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     sim.add_argument("frame", help="frame the plant is made from, or a plant TOML file")
     sim.add_argument("--set", dest="overrides", action="append", default=[], metavar="SLOT=VALUE",
                      help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27")
-    sim.add_argument("--elements", type=int, default=None, help="plant mesh (default 4x the frame's)")
+    sim.add_argument("--elements", type=_whole_number(1, 2000, "between 1 and 2000 (a knowledge file's limit)"),
+                     default=None, help="plant mesh, at most 2000 (default 4x the frame's)")
     sim.add_argument("--damping-ratio", type=float, default=None, metavar="Z",
                      help="modal damping ratio of the plant")
     # The old spelling, kept working (one name per quantity: damping_ratio).
@@ -209,10 +211,13 @@ def _add_measure_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     modal.add_argument("--modes", type=int, default=None, metavar="N", help="modes to keep (default all found)")
     modal.add_argument("--fmax", type=float, default=None, metavar="HZ", help="upper end of the band")
     modal.add_argument("--plot", type=Path, default=None, metavar="OUT.png",
-                       help="plot the FRF with the modes (and the LSCF stabilization diagram); needs matplotlib")
-    modal.add_argument("--method", choices=("circle", "lscf"), default="circle",
-                       help="peak picking with a local least-squares (circle) fit, or LSCF with a "
-                            "stabilization diagram (default circle)")
+                       help="plot the FRF with the modes (and the stabilization diagram of lscf, era and ssi); "
+                            "needs matplotlib")
+    modal.add_argument("--method", choices=("circle", "lscf", "era", "ssi"), default="circle",
+                       help="peak picking with a local least-squares (circle) fit, LSCF with a stabilization "
+                            "diagram, or on time data ERA (OKID Markov parameters from the measured force) or "
+                            "covariance-driven SSI (responses only), each with a stabilization diagram "
+                            "(default circle)")
     modal.add_argument("--json", action="store_true", help="print the summary as JSON")
     sim.set_defaults(func=_cmd_simulate)
     frf.set_defaults(func=_cmd_frf)
@@ -523,6 +528,8 @@ def _report_edit(args: argparse.Namespace, result: EditResult) -> int:
     if result.action == "new":
         print(f"wrote {result.path} ({'a copy of ' + result.changes[0]['new'] if args.source else 'minimal'})")
         return 0
+    if result.through is not None:
+        print(f"{result.through} is a symbolic link: edited the file it points to, {result.path}")
     for change in result.changes:
         where = ".".join(str(p) for p in (change["frame"], change["key"]) if p is not None)
         print(f"{result.path}: {result.action} {where}: {change['old']!r} -> {change['new']!r}")
@@ -631,13 +638,14 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         _, extraction = modal_analysis(data, n_modes=kb.header.modes)
         packet = extraction.packet(kb.header.modes, source=str(args.packet))
         warnings = list(extraction.warnings)  # with too few modes for J among them
-        # The extraction scales shapes to unit modal mass when a sensor is at the driving point.
-        mass_normalized = mass_normalized or data.excitation_x in data.sensors_x
     else:
         from cmr_kb.measure import mode_count_warning
 
         packet = load_packet(args.packet)
         warnings = [w for w in [mode_count_warning(len(packet.omega), kb.header.modes)] if w]
+    # The packet records its scaling: unit modal mass when the extraction had a measured force
+    # and a sensor at the driving point (a packet file from `modal` keeps it).
+    mass_normalized = mass_normalized or packet.mass_normalized
     if parametric:
         for warning in warnings:
             print(f"warning: {warning}", file=sys.stderr)
@@ -936,6 +944,9 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     kb.frame(args.model)
     if not (args.period > 0):
         raise CmrKbError("--period must be positive")
+    if not math.isfinite(args.period * max(0, len(args.packets) - 1)):
+        raise CmrKbError(f"--period {args.period:g}: the last packet's time, {len(args.packets) - 1} x "
+                         f"{args.period:g} s, is beyond the largest number (about 1.8e308)")
     packets = [load_packet(p) for p in args.packets]  # all read first: nothing runs on a bad file
     if args.log is not None:
         check_output_path(args.log, "event log")
@@ -1076,17 +1087,24 @@ def _cmd_modal(args: argparse.Namespace) -> int:
 
         plot_extraction(frf, extraction, args.plot)
     write_packet(packet, args.output)
-    rows = [{"frequency_hz": m.frequency_hz, "damping": m.damping, "mpc": m.mpc, "coherence": m.coherence,
+    # coherence: NaN for modes from responses alone (no force to explain them by), null in JSON.
+    rows = [{"frequency_hz": m.frequency_hz, "damping": m.damping, "mpc": m.mpc,
+             "coherence": None if m.coherence != m.coherence else m.coherence,
              "neighbour_mac": nm} for m, nm in zip(extraction.modes, extraction.neighbour_mac)]
+    scaling = {"scaling": packet.scaling, "driving_point_x": packet.driving_point_x,
+               "scaling_method": packet.scaling_method}
     if args.json:
-        _print_json({"output": str(args.output), "modes": rows, "warnings": extraction.warnings})
+        _print_json({"output": str(args.output), "method": args.method, "modes": rows, **scaling,
+                     "warnings": extraction.warnings})
         return 0
     for warning in extraction.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"{'mode':>4} {'f [Hz]':>10} {'zeta':>8} {'MPC':>6} {'coh':>6} {'MACn':>6}")
     for i, r in enumerate(rows, start=1):
-        print(f"{i:>4} {r['frequency_hz']:>10.4f} {r['damping']:>8.5f} {r['mpc']:>6.3f} {r['coherence']:>6.3f} "
+        coherence = "-" if r["coherence"] is None else f"{r['coherence']:.3f}"
+        print(f"{i:>4} {r['frequency_hz']:>10.4f} {r['damping']:>8.5f} {r['mpc']:>6.3f} {coherence:>6} "
               f"{r['neighbour_mac']:>6.3f}")
+    print(f"shapes: {str(packet.scaling).replace('_', ' ')} ({packet.scaling_method})")
     print(f"wrote {args.output}")
     return 0
 
@@ -1222,6 +1240,16 @@ def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse
     return parser
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
+    """The library's own warnings (a torn log line left out) as one ``warning:`` line on stderr;
+    any other warning as Python shows it."""
+    if category.__module__.startswith("cmr_kb"):
+        print(f"warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cmr-kb``; returns the exit code."""
     parser = build_parser()
@@ -1238,7 +1266,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         _subparser(parser, args.command).print_help()
         return 0
     try:
-        return handler(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return handler(args)
     except (KnowledgeFileError, PacketError, InputFormatError) as exc:
         for problem in exc.problems:
             print(str(problem), file=sys.stderr)
