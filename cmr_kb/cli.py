@@ -831,6 +831,10 @@ def _cmd_design(args: argparse.Namespace) -> int:
         if report.rolloff_rad_s is not None:
             print(f"roll-off filter on every output: first-order low-pass, corner {report.rolloff_rad_s:.4g} rad/s "
                   f"({settings['rolloff_factor']:g} x the first elastic mode); G acts on the filtered outputs")
+        elif settings.get("rolloff_dropped"):
+            dropped = settings["rolloff_dropped"]
+            print(f"roll-off filter ({dropped['factor']:g} x the first elastic mode) tried and dropped: with it the "
+                  f"first mode reached only {dropped['first_mode_damping']:.4f}; G acts on the outputs themselves")
     else:
         print("continuous design (no sampling or delay)")
 

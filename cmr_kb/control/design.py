@@ -410,6 +410,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
     margins = None
     residual_in_design = 0
     rolloff_rad_s: float | None = None
+    rolloff_tried: tuple[float, float] | None = None  # a roll-off factor tried and dropped, its zeta_1
     if rate_hz is not None:
         if not (np.isfinite(rate_hz) and 0 < rate_hz <= 1e5):
             raise DesignError(f"rate_hz must be in (0, 1e5] Hz, not {rate_hz!r}")
@@ -439,6 +440,16 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                 if second.limited_by != "unstable":
                     residual_in_design = wider.n_modes - design.n_modes
                     design, Q, choice = wider, state_weight(q, wider.omega), second
+            if a > 0 and not choice.reached:
+                # The filter's lag can cost more first-mode damping than its roll-off buys (energy Q
+                # with moment-rate sensing spends the gain on the higher modes: ClMass 0.0043 with
+                # the filter, 0.0052 without, measured); where the target is missed the unfiltered
+                # design is searched too and the one that damps the first mode more is kept.
+                bare = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0)
+                if bare.margins_met and (not choice.margins_met
+                                         or bare.first_mode_damping > choice.first_mode_damping):
+                    rolloff_tried = (rolloff, choice.first_mode_damping)
+                    choice, a, rolloff_rad_s = bare, 0.0, None
             r_used, feedback = choice.r, choice.feedback
         margins = loop_margins(evaluation, feedback.G, dt, d, a)
         kept = design.n_modes
@@ -475,7 +486,9 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                   "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"},
                   "rate_hz": rate_hz, "delay": bool(delay) if rate_hz is not None else None,
                   "residual_modes_in_design": residual_in_design,
-                  "rolloff_factor": rolloff if rate_hz is not None else None},
+                  "rolloff_factor": rolloff if rate_hz is not None and rolloff_rad_s is not None else None,
+                  "rolloff_dropped": None if rolloff_tried is None else {
+                      "factor": rolloff_tried[0], "first_mode_damping": rolloff_tried[1]}},
         r_choice=choice, rate_hz=rate_hz, delay=bool(delay) if rate_hz is not None else False, margins=margins,
         rolloff_rad_s=rolloff_rad_s,
     )

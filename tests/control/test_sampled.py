@@ -292,3 +292,17 @@ def test_rolloff_lets_the_moment_rate_design_reach_the_target_within_the_margins
     assert bare.r_choice.limited_by == "margins" and bare.margins.first_mode_damping < 0.02
     assert filtered.r_choice.limited_by == "target" and filtered.margins.meets_goals
     assert filtered.margins.first_mode_damping >= 0.05
+
+
+def test_a_filter_that_costs_first_mode_damping_is_dropped_and_said_so(beams_kb):
+    # Energy Q with moment-rate sensing spends the gain on the higher modes; behind the filter's
+    # lag the first mode then reaches less than without it (measured 0.0043 against 0.0052).
+    report = design_controller(beams_kb, "ClMass", "moment-rate", 2, q="energy", damping_ratio=0.005,
+                               rate_hz=500.0, delay=True, simulate=False)
+    bare = design_controller(beams_kb, "ClMass", "moment-rate", 2, q="energy", damping_ratio=0.005,
+                             rate_hz=500.0, delay=True, simulate=False, rolloff=None)
+    assert report.rolloff_rad_s is None and report.rolloff_pole == 0.0
+    dropped = report.settings["rolloff_dropped"]
+    assert dropped["factor"] == 3.0
+    assert dropped["first_mode_damping"] < report.margins.first_mode_damping
+    np.testing.assert_array_equal(report.G, bare.G)
