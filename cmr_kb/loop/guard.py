@@ -47,7 +47,8 @@ import numpy as np
 from cmr_kb.errors import CmrKbError
 from cmr_kb.rules import EventLog
 
-__all__ = ["SensorGuard", "PairCheck", "ActuatorCheck", "KnowledgeWatch", "GUARD_WINDOW_S", "ACTUATOR_QUIET_S",
+__all__ = ["SensorGuard", "PairCheck", "ActuatorCheck", "KnowledgeWatch", "DivergenceWatch", "DIVERGENCE_FACTOR",
+           "DIVERGENCE_WINDOW_PERIODS", "GUARD_WINDOW_S", "ACTUATOR_QUIET_S",
            "ACTUATOR_TOLERANCE", "PAIR_WINDOW_S", "PAIR_BAND_HZ",
            "PAIR_RATIO_LIMIT"]
 
@@ -327,3 +328,90 @@ class KnowledgeWatch:
                        new_sha256=(sha or "")[:16], valid=valid, error=error,
                        action="kept the knowledge loaded at the start of the run; the file as edited applies "
                               "from the next run")
+
+
+#: The divergence watch: growth factor of both signals of a displacement-velocity pair over its
+#: window, and the window as a fraction of the period of the first elastic mode of the model in use.
+DIVERGENCE_FACTOR = 4.0
+DIVERGENCE_WINDOW_PERIODS = 0.125
+
+
+class DivergenceWatch:
+    """A collocated displacement-velocity pair running away from rest: the loop's feedback is
+    switched off before a real unstable pole carries the structure away.
+
+    A real closed-loop pole s = sigma > 0 (a softening displacement feedback on a form whose
+    stiffness no longer holds it, a joint released) drives every signal as e^(sigma t): the
+    displacement w and the velocity v = sigma w keep one sign together and both grow.  Nothing
+    a stable loop does looks like that for long: after a knock the velocity jumps and then
+    falls while the displacement rises (a quarter period), an oscillation turns the sign of
+    w v every quarter period, and a drift after a knock has a falling velocity.  The watch
+    trips when w and v of one pair have kept one common sign, with neither |w| nor |v| falling
+    from one sample to the next, for at least ``window`` samples (an eighth of the first
+    elastic period of the model in use) and both have grown to ``DIVERGENCE_FACTOR`` times
+    their recent peak (a peak-hold envelope decaying over the first elastic period) since
+    that run began: a forced transient of a stable loop does not outgrow its own vibration.  For one lightly damped mode |w| and |v| never grow together (w v > 0
+    and v a = -omega^2 w v < 0), so a stable loop meets the test only where several modes
+    beat; a divergence at sigma meets it ln 4 / sigma after it starts, or after the window.
+    """
+
+    def __init__(self, pairs: list[tuple[int, int]], dt: float, log: EventLog,
+                 factor: float = DIVERGENCE_FACTOR):
+        self.pairs, self.dt, self.log, self.factor = list(pairs), dt, log, factor
+        self.window = 0
+        self._decay = 0.0
+        self._reset()
+
+    def _reset(self) -> None:
+        # Per pair: the samples of the current run (one common sign, |w| and |v| not falling),
+        # the last sample, the level the run has to grow from, and a peak-hold envelope of |w|
+        # and |v| decaying with the first elastic period (the recent vibration level).
+        self._run = [0] * len(self.pairs)
+        self._last = [(0.0, 0.0)] * len(self.pairs)
+        self._start = [(0.0, 0.0)] * len(self.pairs)
+        self._envelope = [(0.0, 0.0)] * len(self.pairs)
+
+    def arm(self, first_elastic_omega: float | None) -> None:
+        """Watch the loop of a gain for a model whose first elastic mode is ``first_elastic_omega``
+        [rad/s]; None (no gain, feedback off): nothing to watch."""
+        if first_elastic_omega is None or not self.pairs or not first_elastic_omega > 0:
+            self.window = 0
+        else:
+            period = 2 * math.pi / first_elastic_omega
+            self.window = max(4, int(round(DIVERGENCE_WINDOW_PERIODS * period / self.dt)))
+            self._decay = math.exp(-self.dt / period)
+        self._reset()
+
+    def runaway(self, t: float, y: np.ndarray) -> int | None:
+        """The pair index that runs away at this sample (logged once; the watch then disarms), else None."""
+        if not self.window:
+            return None
+        for index, (d, v) in enumerate(self.pairs):
+            w_now, v_now = float(y[d]), float(y[v])
+            w_last, v_last = self._last[index]
+            self._last[index] = (w_now, v_now)
+            ew, ev = self._envelope[index]
+            self._envelope[index] = (max(abs(w_now), ew * self._decay), max(abs(v_now), ev * self._decay))
+            if w_now * v_now > 0 and w_now * w_last > 0 and abs(w_now) >= abs(w_last) and abs(v_now) >= abs(v_last):
+                self._run[index] += 1
+            else:
+                # The run starts here, and has to grow beyond the vibration the pair has just had.
+                self._run[index] = 0
+                self._start[index] = (max(abs(w_now), ew), max(abs(v_now), ev))
+                continue
+            w0, v0 = self._start[index]
+            if self._run[index] < self.window or not (w0 > 0 and v0 > 0):
+                continue
+            if abs(w_now) >= self.factor * abs(w0) and abs(v_now) >= self.factor * abs(v0):
+                span = self._run[index] * self.dt
+                rate = math.log(abs(w_now) / w0) / span
+                self.log.write("feedback_off", t=t, pair=index, displacement=w_now, velocity=v_now,
+                               growth_rate=rate, run_s=span,
+                               reason=f"displacement and velocity of pair {index} grew together to "
+                                      f"{abs(w_now) / w0:.3g} and {abs(v_now) / v0:.3g} times their recent peaks "
+                                      f"in {span:.3g} s "
+                                      f"with one sign (a real unstable pole, about {rate:.3g} 1/s): feedback "
+                                      "switched off")
+                self.window = 0
+                return index
+        return None

@@ -75,6 +75,9 @@ class LoopController(Protocol):
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
         """Handle the packet that arrives at ``t`` [s]; a new controller to swap in, or None."""
 
+    def feedback_off(self, t: float) -> None:
+        """The loop switched the feedback off at ``t`` [s] (:class:`cmr_kb.loop.guard.DivergenceWatch`)."""
+
 
 class FixedController:
     """The initial design, never changed (it still logs h for comparison)."""
@@ -92,6 +95,9 @@ class FixedController:
         self.log.write("packet", t=t, h=h, status="ok", reason="")
         return None
 
+    def feedback_off(self, t: float) -> None:
+        """A fixed controller has nothing to put back: the feedback stays off."""
+
 
 class MonitorController:
     """A method whose decisions the monitoring rules take (CMR; EST via ``identify``)."""
@@ -104,6 +110,9 @@ class MonitorController:
                                design_options=ctx.design_options, log=ctx.log, identify=identify)
         self.monitor.controller.design = ctx.initial
         self.monitor.controller.rolloff_pole = ctx.initial.rolloff_pole
+
+    def feedback_off(self, t: float) -> None:
+        self.monitor.feedback_off(t)
 
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
         swaps = self.monitor.swaps

@@ -19,7 +19,7 @@ import numpy as np
 from cmr_kb.control import DesignReport, design_controller
 from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
-from cmr_kb.loop.guard import ActuatorCheck, KnowledgeWatch, SensorGuard
+from cmr_kb.loop.guard import ActuatorCheck, DivergenceWatch, KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.signals import SignalPacket
@@ -279,6 +279,9 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     p = form.ss.C.shape[0]
     pairs = [(i, i + 1) for i in range(0, p, 2)] if s.controller.sensing == "disp-vel" else []
     guard = SensorGuard(p, s.controller.rate_hz, log, pairs=pairs)
+    divergence = DivergenceWatch(pairs, dt, log) if controller is not None else None
+    if divergence is not None:
+        divergence.arm(_first_elastic_omega(initial))
     watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
     forces = (ActuatorCheck(m, s.controller.rate_hz, log, "N m" if s.controller.sensing == "moment-rate" else "N")
               if s.controller.force_sensor else None)
@@ -326,11 +329,19 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             _, change, decided = pending.pop(0)
             G, a = change.G, change.rolloff_pole
             epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G, change.design, a))
+            if divergence is not None:
+                divergence.arm(_first_elastic_omega(epochs[-1]))
             abscissa = actual_abscissa(form, G, a)
             log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G,
                       rolloff_rad_s=-math.log(a) / dt if a > 0 else None,
                       actual_stable=abscissa < 0, actual_abscissa=abscissa)
         y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
+        if divergence is not None and divergence.runaway(t, y) is not None:
+            # Feedback off at once: the uncontrolled structure is stable or drifts, never diverges.
+            G, a = np.zeros_like(G), 0.0
+            epochs.append(GainEpoch(t, t, epochs[-1].model, dict(epochs[-1].parameters), G, None, 0.0))
+            assert controller is not None
+            controller.feedback_off(t)
         f = a * f_prev + (1.0 - a) * y
         commanded = -G @ (f_prev if delay else f)
         u = faults.actuate(t, commanded)
@@ -375,6 +386,14 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         forces.finish(t)
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
                      time.process_time() - cpu0, guard.history, diverged_at, peak_state)
+
+
+def _first_elastic_omega(epoch: GainEpoch) -> float | None:
+    """The first elastic frequency [rad/s] of the model an epoch's gain was designed for (None: no design)."""
+    if epoch.design is None or epoch.G is None or not np.any(epoch.G):
+        return None
+    omega = epoch.design.design.omega
+    return float(omega[omega > 0][0])
 
 
 def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, seed: int | None = None,

@@ -296,7 +296,8 @@ def study(run: LoopRun) -> Study:
             ideal = run.ideal[i].G
             poles = loop_poles(form, epoch.G, s.controller.delay, epoch.rolloff_pole)
             identified, count = _last_identified(mrun, start, end)
-            swaps = [e.t for e in mrun.epochs[1:] if start <= e.t < end]
+            # A swap puts a new gain in; the divergence watch switching the feedback off is not one.
+            swaps = [e.t for e in mrun.epochs[1:] if start <= e.t < end and e.G is not None and np.any(e.G)]
             # Settling after the last knock of the configuration (after any swap), else from its start.
             knocks = [t for t in impulses if start <= t < end]
             settle_from = knocks[-1] if knocks else start

@@ -46,7 +46,8 @@ class ControllerInUse:
     ``design`` is the :class:`cmr_kb.control.DesignReport` the gain came from (None for a gain
     handed in from outside): what the loop reports of its authority (r, the target damping).
     ``rolloff_pole`` is the discrete pole of the controller's roll-off filter on its outputs
-    (:mod:`cmr_kb.control.rolloff`; 0: G acts on the outputs themselves).
+    (:mod:`cmr_kb.control.rolloff`; 0: G acts on the outputs themselves).  ``off``: the loop
+    switched the feedback off (:meth:`Monitor.feedback_off`); G is then zero until the next swap.
     """
 
     model: str
@@ -55,6 +56,7 @@ class ControllerInUse:
     since: float = float("-inf")
     design: Any = None
     rolloff_pole: float = 0.0
+    off: bool = False
 
 
 def monitoring_criterion(kb: KnowledgeBase, packet: ModalPacket, model: str,
@@ -416,7 +418,8 @@ class Monitor:
     def _declare_identification(self, model: str, J: float, match: bool, found: dict[str, float],
                                 evaluations: int, models_in_space: int, t: float) -> None:
         self._identified[model] = found
-        in_use = model == self.controller.model and self._close(found, self.controller.parameters)
+        in_use = (not self.controller.off and model == self.controller.model
+                  and self._close(found, self.controller.parameters))
         pending = self.pending is not None and model == self.pending.model and \
             self._close(found, self.pending.parameters)
         self.identifications += 1
@@ -470,6 +473,10 @@ class Monitor:
         return None
 
     def _current_unstable(self, model: str, params: Mapping[str, float]) -> bool:
+        if self.controller.off:
+            # No feedback is acting: a stable design for the identified model goes in at once,
+            # as for an unstable one, without waiting for the dwell time.
+            return True
         G = self.controller.G
         if G is None:
             return False
@@ -487,6 +494,16 @@ class Monitor:
             return not is_stable(evaluation_model(ss), G, 1.0 / rate, delay,
                                  rolloff_pole=self.controller.rolloff_pole)
         return spectral_abscissa(ss.A - ss.B @ G @ ss.C) >= 0
+
+    def feedback_off(self, t: float) -> None:
+        """The loop switched its feedback off at ``t`` [s] (a divergence its own signals showed,
+        :class:`cmr_kb.loop.guard.DivergenceWatch`): no gain acts until the next swap, and the form
+        is identified again at the next packet."""
+        G = self.controller.G
+        self.controller = replace(self.controller, G=None if G is None else np.zeros_like(G), design=None,
+                                  rolloff_pole=0.0, off=True)
+        self.engine.declare(Request(kind="identify", source="feedback_off"))
+        self.log.write("controller_off", t=t, model=self.controller.model)
 
     def _design(self, model: str, t: float) -> None:
         params = self._parameters_for(model)
