@@ -136,8 +136,9 @@ def kb():
     return load_knowledge(BEAMS)
 
 
-def _load_or_locate(load, path: Path, data: bytes):
-    """Write ``data`` to ``path`` and load it: a result, or a CmrKbError that names the file."""
+def _load_or_locate(load, path: Path, data: bytes, allowed: tuple[type[Warning], ...] = ()):
+    """Write ``data`` to ``path`` and load it: a result, or a CmrKbError that names the file.
+    No warning may escape but the ``allowed`` ones, each naming the file."""
     path.write_bytes(data)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -154,7 +155,8 @@ def _load_or_locate(load, path: Path, data: bytes):
         except CmrKbError as exc:  # UnknownFrameError, ModelError: one line, no file of their own
             assert "\n" not in str(exc)
             result = None
-    assert not caught, [f"{w.category.__name__}: {w.message}" for w in caught]
+    stray = [w for w in caught if not (issubclass(w.category, allowed) and str(path) in str(w.message))]
+    assert not stray, [f"{w.category.__name__}: {w.message}" for w in stray]
     return result
 
 
@@ -242,9 +244,11 @@ def test_rule_tests(seeds, workdir, name, data):
 @given(data=st.data())
 def test_event_logs(seeds, workdir, data):
     from cmr_kb.rules import format_event, read_events
+    from cmr_kb.rules.eventlog import TornLogWarning
 
+    # A torn last line (a truncated write) is left out with a warning naming the file and line.
     events = _load_or_locate(lambda p: list(read_events(p)), workdir / "events.jsonl",
-                             data.draw(mutated(seeds.files["events.jsonl"])))
+                             data.draw(mutated(seeds.files["events.jsonl"])), allowed=(TornLogWarning,))
     for event in events or []:
         assert isinstance(format_event(event), str)  # `log show` prints any valid event
 
