@@ -36,8 +36,9 @@ def _authority(report: DesignReport) -> str:
     gm = (">=" if m.gain_margin_is_bound else "") + f"{m.gain_margin_db:.1f}"
     dm = (">=" if m.delay_margin_is_bound else "") + f"{m.delay_margin_samples:.2f}"
     short = "" if m.meets_goals else " [red]margins SHORT[/red]"
-    rolloff = ("" if report.rolloff_rad_s is None else
-               f", roll-off {report.rolloff_rad_s:.4g} rad/s")
+    dropped = report.settings.get("rolloff_dropped")
+    rolloff = (f", roll-off {report.rolloff_rad_s:.4g} rad/s" if report.rolloff_rad_s is not None else
+               f", roll-off dropped (zeta_1 {dropped['first_mode_damping']:.4f} with it)" if dropped else "")
     return (f"{text} at {report.rate_hz:g} Hz{' with delay' if report.delay else ''}{rolloff}: evaluation model "
             f"zeta_1 {m.first_mode_damping:.4f}, gain margin {gm} dB, delay margin {dm} samples{short}")
 
