@@ -19,10 +19,11 @@ state (:func:`filtered_blocks`), so the gain is optimal for the filtered loop, a
 the evaluation model and the loop run it as the controller does.
 
 Measured on the shipped beams at 500 Hz with the one-sample delay (first-mode
-damping at the smallest r keeping a 6 dB gain margin): moment-rate, 2 pairs,
-ClFree: 0.009 without the filter, 0.088 / 0.079 / 0.058 with corners at 1.5 / 2 / 3
-omega_1; disp-vel, 1 pair: 0.032 without, 0.097 (ClFree) and 0.082 (ClSupp) at
-3 omega_1.
+damping at the smallest r of a quarter-decade grid that keeps a 6 dB gain margin;
+without the filter, the r = auto design, which stops at the same margin):
+moment-rate, 2 pairs, ClFree: 0.009 without the filter, 0.088 / 0.079 / 0.058 with
+corners at 1.5 / 2 / 3 omega_1; disp-vel, 1 pair, ClFree: 0.032 without, 0.097 at
+3 omega_1.  The corner was chosen for the first mode's lag, not tuned on a study.
 """
 
 from __future__ import annotations
