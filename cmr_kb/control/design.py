@@ -177,9 +177,10 @@ class DesignReport:
         base = self.uncontrolled.poles
         closed = matched_poles(self.uncontrolled, self.plant_loop)
         for i in range(len(self.open_loop.poles)):
-            if i >= len(base) or closed[i] is None:
+            pole = closed[i] if i < len(closed) else None
+            if i >= len(base) or pole is None:
                 break
-            z_open, z_closed = base[i].damping, closed[i].damping
+            z_open, z_closed = base[i].damping, pole.damping
             rows.append({"order": i + 1, "open_loop": z_open, "closed_loop": z_closed,
                          "added": z_closed - z_open,
                          "barely": bool(abs(z_closed - z_open) <= BARELY_DAMPED * abs(z_open))})
@@ -448,6 +449,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                 bare = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0)
                 if bare.margins_met and (not choice.margins_met
                                          or bare.first_mode_damping > choice.first_mode_damping):
+                    assert rolloff is not None  # a > 0 only with a roll-off factor
                     rolloff_tried = (rolloff, choice.first_mode_damping)
                     choice, a, rolloff_rad_s = bare, 0.0, None
             r_used, feedback = choice.r, choice.feedback
