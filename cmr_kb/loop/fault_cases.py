@@ -51,7 +51,7 @@ class FaultOutcome:
 def _times_of_change(run: LoopRun, method: MethodRun) -> list[float]:
     s = run.scenario
     ts = {e["t"] for e in method.log.events if e["type"] == "packet"}
-    ts |= {e.t for e in method.epochs} | {t for t, _ in method.sensor_mask} | {c.t for c in run.timeline}
+    ts |= {e.t for e in method.epochs} | {t for t, _ in method.sensor_mask} | {t for t, _, _ in method.applied} | {c.t for c in run.timeline}
     for f in s.fault:
         ts.add(f.t)
         if f.t_end is not None:
@@ -60,23 +60,23 @@ def _times_of_change(run: LoopRun, method: MethodRun) -> list[float]:
     return sorted(t for t in ts if 0 <= t < s.duration)
 
 
-def max_pole_magnitude(run: LoopRun, method: str) -> tuple[float, float, float, int]:
+def max_pole_magnitude(run: LoopRun, method: str, after: float = 0.0) -> tuple[float, float, float, int]:
     """Largest |z| of the sampled closed loop over the run (gain in effect on the actual plant), the
     time it occurs [s], |z| at the end of the run, and the most rigid-body modes of any plant form
-    the run went through."""
+    the run went through; with ``after`` [s], over the loop from that time on."""
     m = run.runs[method]
     times = [ch.t for ch in run.timeline]
     worst, when, last = 0.0, 0.0, 0.0
     rigid = 0
-    for t in _times_of_change(run, m):
+    for t in sorted({after} | {t for t in _times_of_change(run, m) if t >= after}):
         form = run.plant_forms[max(i for i, start in enumerate(times) if start <= t + 1e-12)]
-        epoch = m.epoch_at(t)
-        G = epoch.G
+        applied = m.applied_at(t)
+        G, a = (None, 0.0) if applied is None else applied
         if G is not None:
             p = form.ss.C.shape[0]
             scale = (run.faults.dynamic_gain(t, p) if run.faults is not None else np.ones(p)) * _mask_at(m, t, p)
             G = np.asarray(G) * scale[None, :]
-        z = np.abs(np.linalg.eigvals(discrete_loop(form, G, run.scenario.controller.delay, epoch.rolloff_pole)))
+        z = np.abs(np.linalg.eigvals(discrete_loop(form, G, run.scenario.controller.delay, a)))
         last = float(z.max())
         if last > worst:
             worst, when = last, t

@@ -110,8 +110,12 @@ class MonitorController:
                                design_options=ctx.design_options, log=ctx.log, identify=identify)
         self.monitor.controller.design = ctx.initial
         self.monitor.controller.rolloff_pole = ctx.initial.rolloff_pole
+        #: The gain the divergence watch switched off (the rate-feedback fallback starts from it).
+        self._switched_off: np.ndarray | None = None
 
     def feedback_off(self, t: float) -> None:
+        G = self.monitor.controller.G
+        self._switched_off = None if G is None else np.array(G, float)
         self.monitor.feedback_off(t)
 
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
@@ -139,6 +143,9 @@ class MonitorController:
         in_use = monitor.controller
         if self.sensing != "disp-vel" or in_use.G is None:
             return None
+        # Switched off by the divergence watch: the fallback's velocity gains come from the gain it
+        # switched off (the off controller's own G is 0).
+        source = self._switched_off if in_use.off and self._switched_off is not None else in_use.G
         options = monitor.design_options
         for d in decisions:
             if d.kind != "outside_model_space" or d.details.get("action") != "keep":
@@ -146,14 +153,16 @@ class MonitorController:
             best = str(d.details.get("model"))
             if not monitor._current_unstable(best, monitor._parameters_for(best)):
                 continue
-            G = np.array(in_use.G, float)
+            G = np.array(source, float)
             if not np.any(G[:, 0::2]):
                 return None  # already rate feedback
             G = _rate_feedback(G, monitor, best, options)
-            monitor.controller = replace(in_use, G=G, since=in_use.since, rolloff_pole=0.0)
+            monitor.controller = replace(in_use, G=G, since=in_use.since, rolloff_pole=0.0, off=False)
+            self._switched_off = None
+            why = ("the feedback is off (the divergence watch)" if in_use.off else
+                   f"the gain in use is unstable on the best model found ({best})")
             self.log.write("fallback", t=t, model=in_use.model, best=best,
-                           reason=f"no model matches and the gain in use is unstable on the best model found "
-                                  f"({best})", action="rate feedback: each pair's own velocity gain, no "
+                           reason=f"no model matches and {why}", action="rate feedback: each pair's own velocity gain, no "
                                                       "displacement; halved until the sampled loop on the best "
                                                       "model is stable; unfiltered", G=G)
             # The authority reported stays that of the design the displacement columns were taken from.

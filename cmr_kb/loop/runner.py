@@ -22,6 +22,7 @@ from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
 from cmr_kb.loop.guard import ActuatorCheck, DivergenceWatch, KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
+from cmr_kb.loop.sensor_loss import gain_for_outputs
 from cmr_kb.loop.signals import SignalPacket
 from cmr_kb.loop.simulation import (EnergyAccount, PlantForm, build_plant_form, carry_over, discrete_loop,
                                     loop_poles)
@@ -87,6 +88,17 @@ class MethodRun:
     diverged_at: float | None = None
     #: The largest |modal coordinate| of the state over the run (up to divergence).
     peak_state: float = 0.0
+    #: From each time [s] on, the gain the loop applied (m, p) and its roll-off pole: the epoch's
+    #: gain, that gain degraded for the outputs in the loop (:mod:`cmr_kb.loop.sensor_loss`), or 0.
+    applied: list[tuple[float, np.ndarray, float]] = field(default_factory=list)
+
+    def applied_at(self, t: float) -> tuple[np.ndarray, float] | None:
+        """The gain the loop applied at time ``t`` [s] and its roll-off pole (None for the uncontrolled run)."""
+        current = None
+        for start, G, a in self.applied:
+            if start <= t + 1e-12:
+                current = (G, a)
+        return current
 
     def epoch_at(self, t: float) -> GainEpoch:
         """The controller in the loop at time ``t``."""
@@ -306,6 +318,12 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             sampled_unstable[key] = bool(np.max(np.abs(np.linalg.eigvals(discrete_loop(form, G, delay, a)))) >= 1.0)
         return sampled_unstable[key]
 
+    # The gain applied: the epoch's G (``G``), or that gain degraded while outputs are out of the loop.
+    G_applied = G
+    mask_in_use = np.ones(p)
+    applied: list[tuple[float, np.ndarray, float]] = [(0.0, G_applied, a)]
+    recheck = False
+
     growth_bound = DIVERGENCE_GROWTH * reference_state if reference_state else math.inf
     peak_state = 0.0
     diverged_at: float | None = None
@@ -328,6 +346,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         while pending and pending[0][0] <= k:
             _, change, decided = pending.pop(0)
             G, a = change.G, change.rolloff_pole
+            recheck = True
             epochs.append(GainEpoch(t, decided, change.model, change.parameters, change.G, change.design, a))
             if divergence is not None:
                 divergence.arm(_first_elastic_omega(epochs[-1]))
@@ -340,10 +359,17 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             # Feedback off at once: the uncontrolled structure is stable or drifts, never diverges.
             G, a = np.zeros_like(G), 0.0
             epochs.append(GainEpoch(t, t, epochs[-1].model, dict(epochs[-1].parameters), G, None, 0.0))
+            recheck = True
             assert controller is not None
             controller.feedback_off(t)
+        if recheck or not np.array_equal(guard.mask, mask_in_use):
+            mask_in_use = guard.mask.copy()
+            G_applied = _gain_for_mask(G, mask_in_use, epochs[-1], s, dt, a, pairs, t, log)
+            recheck = False
+            if not np.array_equal(G_applied, applied[-1][1]) or a != applied[-1][2]:
+                applied.append((t, G_applied, a))
         f = a * f_prev + (1.0 - a) * y
-        commanded = -G @ (f_prev if delay else f)
+        commanded = -G_applied @ (f_prev if delay else f)
         u = faults.actuate(t, commanded)
         if forces is not None:
             forces.check(t, commanded, u)
@@ -370,7 +396,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             if progress is not None:
                 progress(k)
         size = float(np.abs(z).max()) if np.all(np.isfinite(z)) else math.inf
-        if size > DIVERGENCE_LIMIT or (size > growth_bound and controller is not None and unstable_in_loop(form, G, a)):
+        if size > DIVERGENCE_LIMIT or (size > growth_bound and controller is not None
+                                       and unstable_in_loop(form, G_applied, a)):
             # An unstable loop: stop integrating, the rest of the record is not physical.
             diverged_at = t
             log.write("diverged", t=t, state=size, uncontrolled_peak=reference_state,
@@ -385,7 +412,24 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     if forces is not None:
         forces.finish(t)
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-                     time.process_time() - cpu0, guard.history, diverged_at, peak_state)
+                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied)
+
+
+def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenario, dt: float, a: float,
+                   pairs: list[tuple[int, int]], t: float, log: EventLog) -> np.ndarray:
+    """The gain to apply with the outputs ``mask`` keeps, logged where it differs from G on those outputs.
+
+    All outputs in: G itself.  Otherwise the degraded gain of :func:`cmr_kb.loop.sensor_loss.gain_for_outputs`,
+    checked on the epoch's own design model; a gain without a design (feedback off) is only masked.
+    """
+    if bool(np.all(mask > 0)):
+        return G
+    if epoch.design is None or not np.any(G):
+        return G * mask[None, :]
+    choice = gain_for_outputs(G, mask, epoch.design.design, dt, s.controller.delay, a, pairs)
+    log.write("sensor_loss_gain", t=t, model=epoch.model, outputs_in=[int(i) for i in np.flatnonzero(mask)],
+              step=choice.step, halvings=choice.halvings, action=choice.action, G=choice.G)
+    return choice.G
 
 
 def _first_elastic_omega(epoch: GainEpoch) -> float | None:

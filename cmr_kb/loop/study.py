@@ -294,7 +294,11 @@ def study(run: LoopRun) -> Study:
             epoch = mrun.epoch_at(end - 0.5 * run.dt)
             assert epoch.G is not None  # a method's run always has a gain (only the uncontrolled run has none)
             ideal = run.ideal[i].G
-            poles = loop_poles(form, epoch.G, s.controller.delay, epoch.rolloff_pole)
+            # The loop's poles with the gain it applied (the epoch's, or that gain degraded while a
+            # feedback sensor was out: cmr_kb.loop.sensor_loss).
+            applied = mrun.applied_at(end - 0.5 * run.dt)
+            G_end, a_end = (epoch.G, epoch.rolloff_pole) if applied is None else applied
+            poles = loop_poles(form, G_end, s.controller.delay, a_end)
             identified, count = _last_identified(mrun, start, end)
             # A swap puts a new gain in; the divergence watch switching the feedback off is not one.
             swaps = [e.t for e in mrun.epochs[1:] if start <= e.t < end and e.G is not None and np.any(e.G)]

@@ -22,7 +22,7 @@ import pytest
 from cmr_kb.errors import InputFormatError
 from cmr_kb.loop import load_scenario, parse_scenario, run_scenario
 from cmr_kb.loop.scenario import scenario_path
-from cmr_kb.loop.fault_cases import fault_outcomes, fault_table
+from cmr_kb.loop.fault_cases import fault_outcomes, fault_table, max_pole_magnitude
 from cmr_kb.rules import EventLog
 from cmr_kb.rules.eventlog import read_events
 
@@ -103,30 +103,43 @@ def test_table_of_cases_and_outcomes(outcomes):
 def test_controller_stays_stable(outcomes, fault_runs):
     runs, _ = fault_runs
     for stem, rows in outcomes.items():
+        run = runs[stem][0]
         for o in rows:
             assert not o.diverged, (stem, o.fault)
-            assert np.all(np.isfinite(runs[stem][0].runs["cmr"].velocity)), stem
-            if o.rigid_modes == 0:
-                assert o.max_pole < 1.0, (stem, o.fault, o.max_pole)
-            else:
-                # A free-free beam has two rigid-body modes; the single actuator cannot hold the
-                # rotation about its own point, so that pole stays at z = 1 (marginal), not outside.
-                assert (stem, o.rigid_modes) == ("free_free", 2)
-                assert o.final_pole <= 1.0 + 1e-9, o.final_pole
+            assert np.all(np.isfinite(run.runs["cmr"].velocity)), stem
+            assert o.final_pole <= 1.0 + 1e-9, (stem, o.final_pole)
+            if o.rigid_modes or o.max_pole < 1.0:
+                continue
+            # The one place the loop on the actual plant is unstable without a rigid-body mode: a
+            # feedback sensor stuck, inside the guard's window before it is flagged.  The stuck
+            # displacement leaves the velocity column alone, |z| = 1.00017 on the design's model
+            # (tests/loop/test_sensor_loss.py); from the flag on, the guard's degraded gain holds.
+            assert stem == "stuck_sensor", (stem, o.fault, o.max_pole)
+            stuck = run.scenario.fault[0]
+            flagged = stuck.t + rows[0].delay_s
+            assert stuck.t <= o.max_pole_t < flagged and rows[0].delay_s == pytest.approx(GUARD_SAMPLES * run.dt)
+            assert max_pole_magnitude(run, "cmr", after=flagged)[0] < 1.0
 
 
 def test_free_free_falls_back_to_rate_feedback(fault_runs, outcomes):
     run, _ = fault_runs[0]["free_free"]
     events = list(run.runs["cmr"].log.events)
+    # The clamped design's displacement gain drives a rigid-body mode of the released link out of
+    # the unit circle (measured, reported in the table) until the divergence watch switches the
+    # feedback off; the rate-feedback fallback starts from the gain it switched off.
+    off = [e for e in events if e["type"] == "feedback_off"]
     fallback = [e for e in events if e["type"] == "fallback"]
-    assert len(fallback) == 1 and "unstable on the best model" in fallback[0]["reason"]
+    assert outcomes["free_free"][0].max_pole > 1.0
+    assert len(off) == 1 and run.scenario.fault[0].t < off[0]["t"]
+    assert len(fallback) == 1 and fallback[0]["t"] > off[0]["t"] and "feedback is off" in fallback[0]["reason"]
+    # From the watch on, no pole outside the unit circle: the rigid-body rotation the single
+    # actuator cannot hold stays at z = 1 (marginal).
+    worst, _, _, rigid = max_pole_magnitude(run, "cmr", after=off[0]["t"])
+    assert rigid == 2 and worst <= 1.0 + 1e-9
     G = run.runs["cmr"].epochs[-1].G
     # Displacement column off; the velocity gain made passive (positive), at most the design's: a
     # sampled optimum's velocity term can be negative where its displacement term compensates.
     assert G[0, 0] == 0.0 and 0 < G[0, 1] <= abs(run.initial.G[0, 1])
-    # Before the fallback, the clamped design's displacement gain drove a rigid-body mode out of the
-    # unit circle: measured, reported in the table.
-    assert outcomes["free_free"][0].max_pole > 1.0
 
 
 def test_loop_detects_the_faults_itself(outcomes):
