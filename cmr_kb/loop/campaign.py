@@ -147,17 +147,22 @@ def _plant_overrides(kb: KnowledgeBase, frame: str, offset: float, rng: np.rando
 
 
 def _measured_packet(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], noise: float, source: str,
-                     rng: np.random.Generator) -> tuple[Any, bool]:
+                     rng: np.random.Generator, modes: int | None = None,
+                     sensors: Sequence[float] | None = None) -> tuple[Any, bool]:
     """The modal data of a trial and whether its shapes are mass-normalized.
 
-    ``packets``: the true plant's first NM modes at its sensors, mass-normalized, with
-    uniform multiplicative noise (as the loop's packets, Sec. VI's "10% noise").
-    ``signals``: a simulated random-excitation test with sensor noise (a fraction of
-    each channel's RMS), H1 FRFs, and the modes extracted from them.
+    ``packets``: the true plant's first ``modes`` (default NM) modes at its sensors,
+    mass-normalized, with uniform multiplicative noise (as the loop's packets, Sec. VI's
+    "10% noise").  ``signals``: a simulated random-excitation test with sensor noise (a
+    fraction of each channel's RMS), H1 FRFs, and the modes extracted from them.
+    ``sensors`` [m] replaces the frame's sensor positions (the models are then evaluated at
+    the same positions, as for any packet).
     """
     from cmr_kb.measure import ModalPacket
 
-    nm = kb.header.modes
+    nm = modes or kb.header.modes
+    if sensors is not None:
+        overrides = {**overrides, "sensors_x": [float(x) for x in sensors]}
     if source == "packets":
         from cmr_kb.structures import spec_for_frame
 
@@ -176,7 +181,8 @@ def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.rando
     frame = trial.value("frames")
     overrides = _plant_overrides(ctx.kb, frame, trial.value("offset"), rng)
     packet, mass_normalized = _measured_packet(ctx.kb, frame, overrides, trial.value("noise"),
-                                               trial.value("source"), rng)
+                                               trial.value("source"), rng, trial.value("modes"),
+                                               trial.value("sensors"))
     search = trial.value("search")
     if payload.identify == "model":
         found = identify_model(ctx.kb, packet, search, net=ctx.net)
@@ -229,7 +235,8 @@ def _parameters(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Ge
     frame = trial.value("frames")
     overrides = _plant_overrides(ctx.kb, frame, trial.value("offset"), rng)
     packet, mass_normalized = _measured_packet(ctx.kb, frame, overrides, trial.value("noise"),
-                                               trial.value("source"), rng)
+                                               trial.value("source"), rng, trial.value("modes"),
+                                               trial.value("sensors"))
     cycle = identify_cycle(ctx.kb, packet, mass_normalized=mass_normalized)
     true_spec = spec_for_frame(ctx.kb, frame, overrides)
     found_spec = spec_for_frame(ctx.kb, cycle.model, cycle.parameters)

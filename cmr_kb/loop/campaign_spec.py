@@ -25,7 +25,7 @@ import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Literal
+from typing import Annotated, Any, Iterator, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -54,6 +54,15 @@ METRICS: dict[str, tuple[str, ...]] = {
     "loop": ("first_mode_damping", "gain_error_pct", "param_error_pct"),
 }
 
+#: Axes a study takes only when the grid names them (after its own axes, so that a campaign
+#: without them keeps its trials' coordinates and random streams).
+OPTIONAL_AXES: dict[str, tuple[str, ...]] = {
+    "identification": ("modes", "sensors"),
+    "parameters": ("modes", "sensors"),
+    "false-alarm": (),
+    "loop": (),
+}
+
 #: The grid axes each study uses, in the order of a trial's coordinates.
 AXES: dict[str, tuple[str, ...]] = {
     "identification": ("noise", "frames", "offset", "search", "source"),
@@ -79,6 +88,12 @@ class Grid(_Closed):
     search: list[str] = Field(default_factory=lambda: ["best-first"], min_length=1)
     source: list[str] = Field(default_factory=lambda: ["packets"], min_length=1)
     tolerance: list[float] | None = Field(default=None, min_length=1, max_length=100)
+    #: Modes per packet (the lowest first); unset: the knowledge file's NM.
+    modes: list[Annotated[int, Field(ge=1, le=50)]] | None = Field(default=None, min_length=1, max_length=50)
+    #: Sensor sets [m], one per grid point: the packet's shapes at these positions only; unset:
+    #: each model's own sensors_x.
+    sensors: list[Annotated[list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=1, max_length=100)]] | None = Field(
+        default=None, min_length=1, max_length=100)
 
 
 class FalseAlarmSettings(_Closed):
@@ -123,8 +138,9 @@ class Trial:
         """The trial's place in the grid: with the campaign seed, its SeedSequence."""
         return self.indices + (self.replicate,)
 
-    def value(self, axis: str) -> Any:
-        return dict(self.coordinates)[axis]
+    def value(self, axis: str, default: Any = None) -> Any:
+        """The trial's value on ``axis``; ``default`` where the campaign has no such axis."""
+        return dict(self.coordinates).get(axis, default)
 
 
 @dataclass
@@ -140,7 +156,8 @@ class LoadedCampaign:
 
     @property
     def axes(self) -> tuple[str, ...]:
-        return AXES[self.spec.study]
+        study = self.spec.study
+        return AXES[study] + tuple(a for a in OPTIONAL_AXES[study] if getattr(self.spec.grid, a) is not None)
 
     def axis_values(self, axis: str) -> list[Any]:
         g = self.spec.grid
@@ -224,11 +241,15 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
         for v in g.tolerance:
             if not (v > 0 and v < 1e6):
                 raise fail(f"grid.tolerance: {v:g} is not a positive tolerance on h", "grid", "tolerance")
-    unused = [a for a in ("offset", "search", "source", "tolerance")
-              if a not in AXES[spec.study] and a in data.get("grid", {})]
+    unused = [a for a in ("offset", "search", "source", "tolerance", "modes", "sensors")
+              if a not in AXES[spec.study] + OPTIONAL_AXES[spec.study] and a in data.get("grid", {})]
     if unused:
         raise fail(f"grid.{unused[0]}: not an axis of the {spec.study} study (its axes: "
-                   f"{', '.join(AXES[spec.study])})", "grid", unused[0])
+                   f"{', '.join(AXES[spec.study] + OPTIONAL_AXES[spec.study])})", "grid", unused[0])
+    for axis in ("modes", "sensors"):
+        values = getattr(g, axis)
+        if values is not None and len({repr(v) for v in values}) != len(values):
+            raise fail(f"grid.{axis}: a value is listed twice (the trials would repeat)", "grid", axis)
     if spec.metrics is not None:
         for m in spec.metrics:
             if m not in METRICS[spec.study]:
@@ -259,6 +280,15 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
     for frame in g.frames or ():
         if frame not in models:
             raise fail(f"grid.frames: unknown model '{frame}' (models: {', '.join(models)})", "grid", "frames")
+    for i, sensor_set in enumerate(g.sensors or ()):
+        for frame in g.frames or models:
+            length = float(kb.slot_values(frame)["length"])
+            outside = [x for x in sensor_set if not 0 <= x <= length]
+            if outside:
+                raise fail(f"grid.sensors[{i}]: x = {outside[0]:g} m is outside {frame}'s beam [0, {length:g}] m",
+                           "grid", "sensors")
+        if len(set(sensor_set)) != len(sensor_set):
+            raise fail(f"grid.sensors[{i}]: a position is listed twice", "grid", "sensors")
     if spec.study == "false-alarm" and g.frames is None:
         raise fail("grid.frames: a false-alarm study names the model in use (its plant is that model)", "grid")
     loaded_campaign = LoadedCampaign(spec, kb, knowledge_text, kb_path, path, scenario_text)

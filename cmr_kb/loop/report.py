@@ -196,7 +196,7 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     free_settle = uncontrolled_settling(run)
     for i, cfg in enumerate(s.configuration):
         form = run.forms[i]
-        lines += [f"## {i}: {cfg.frame} from t = {cfg.t:g} s", ""]
+        lines += [f"## {i}: {cfg.form_name} from t = {cfg.t:g} s", ""]
         if cfg.overrides:
             lines += ["Plant overrides: " + ", ".join(f"{k} = {v}" for k, v in cfg.overrides.items()) + ".", ""]
         methods = list(st.results)
@@ -271,7 +271,7 @@ def _figures(st: Study, directory: Path) -> list[str]:
     run = st.run
     s = run.scenario
     methods = list(st.results)
-    labels = [f"{i}: {c.frame}" for i, c in enumerate(s.configuration)]
+    labels = [f"{i}: {c.form_name}" for i, c in enumerate(s.configuration)]
     x = np.arange(len(labels))
     width = 0.8 / max(1, len(methods))
     written: list[str] = []

@@ -187,7 +187,7 @@ def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], times: list[f
     p = forms[0].ss.C.shape[0]
     noise = s.sensor_noise.std * noise_rng.standard_normal((p, steps)) if s.sensor_noise.std else np.zeros((p, steps))
     period_steps = max(1, round(s.packets.period_s / dt))
-    nm = loaded.kb.header.modes
+    nm = packet_modes(loaded)
     if s.packets.source == "signals":
         window = round(s.packets.window_s / dt)
         sensors = forms[0].plant.spec.sensors_x
@@ -241,6 +241,11 @@ class _SignalRecorder:
                              min_coherence=self.min_coherence)
 
 
+def packet_modes(loaded: LoadedScenario) -> int:
+    """Modes per packet: the scenario's ``[packets] modes``, else the knowledge file's NM."""
+    return loaded.scenario.packets.modes or loaded.kb.header.modes
+
+
 def _mass_normalized(s: Scenario, form: PlantForm) -> bool:
     """Whether the packets' shapes have unit modal mass: the true plant's modes do; shapes from
     FRFs do where the measured force acts at a sensor (a driving point)."""
@@ -271,7 +276,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     for imp in s.disturbance.impulse:
         impulses.setdefault(round(imp.t / dt), []).append(imp)
     packets = dict(inputs.packets)
-    signals = _SignalRecorder(s, forms, inputs, dt, loaded.kb.header.modes,
+    signals = _SignalRecorder(s, forms, inputs, dt, packet_modes(loaded),
                               loaded.kb.monitoring.min_coherence) if inputs.signal_steps and controller is not None else None
     latency = math.ceil(s.controller.latency_s / dt - 1e-9)
     form = forms[0]

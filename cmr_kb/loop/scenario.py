@@ -79,6 +79,13 @@ class Configuration(_Closed):
     t: float = Field(ge=0)
     frame: str
     overrides: dict[str, Any] = Field(default_factory=dict)
+    #: The form's name in the results; unset: ``frame``.  Name a plant that overrides put outside
+    #: the model space (a boundary condition no model has) by what it is.
+    name: str | None = Field(default=None, min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.+-]+$")
+
+    @property
+    def form_name(self) -> str:
+        return self.name or self.frame
 
 
 class ControllerSettings(_Closed):
@@ -127,6 +134,9 @@ class PacketSettings(_Closed):
     period_s: float = Field(default=0.5, gt=0, allow_inf_nan=False)
     noise: float = Field(default=0.10, ge=0, lt=1, allow_inf_nan=False)
     window_s: float = Field(default=10.0, gt=0, le=3600, allow_inf_nan=False)
+    #: Modes per packet, the lowest first; unset: the knowledge file's NM.  The paper's packets
+    #: carry the first mode only (Sec. VI), ``modes = 1``.
+    modes: int | None = Field(default=None, ge=1, le=50)
 
 
 class Impulse(_Closed):
@@ -338,6 +348,11 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
                                    "never be measured)", path, lines.line_of(("packets", "window_s")))
     kb = load_knowledge(Path(knowledge) if knowledge is not None else
                         knowledge_path_for(scenario.knowledge, path.parent if path else None))
+    modes = scenario.packets.modes
+    if modes is not None and modes < kb.monitoring.min_modes:
+        raise InputFormatError(f"packets.modes: {modes} mode(s) per packet, fewer than the knowledge file's "
+                               f"[monitoring] min_modes = {kb.monitoring.min_modes}: the monitor would refuse "
+                               "every packet", path, lines.line_of(("packets", "modes")))
     c = scenario.controller
     checks: list[tuple[tuple[str | int, ...], Any, tuple[str | int, ...], Any]] = [
         (("configuration", i, "frame"), cfg.frame, ("configuration", i, "overrides"), cfg.overrides)

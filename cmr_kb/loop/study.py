@@ -314,7 +314,7 @@ def study(run: LoopRun) -> Study:
             gain_margin, delay_margin = _margins(run, epoch)
             band = POLE_BAND_FACTOR * float(np.max(run.ideal[i].design.omega))
             rows.append(ChangeResult(
-                index=i, t=start, end=end, true_form=cfg.frame,
+                index=i, t=start, end=end, true_form=cfg.form_name,
                 identified_form=identified or epoch.model, controller_model=epoch.model,
                 param_error_pct=parameter_error_pct(kb, epoch.model, epoch.parameters, cfg.frame, cfg.overrides),
                 gain=np.asarray(epoch.G), ideal_gain=ideal, gain_error_pct=gain_error_pct(epoch.G, ideal),

@@ -299,3 +299,70 @@ def test_the_knowledge_is_parsed_once_per_process_not_per_trial(tmp_path, monkey
     loaded = parse_campaign(FALSE_ALARM, _write(tmp_path, FALSE_ALARM))
     run = run_campaign(loaded, tmp_path / "out", workers=0, batch_size=1)
     assert run.ran == 4 and len(calls) == 1
+
+
+# --- modes per packet and sensor sets -----------------------------------------------------
+
+MODES_AND_SENSORS = IDENTIFICATION.replace('frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]',
+                                           'frames = ["ClFree", "ClMass"]').replace(
+    "offset = [0.0, 0.05]", 'modes = [1, 4]\nsensors = [[0.4], [0.25, 0.55, 0.85]]\nsearch = ["astar"]')
+
+
+def test_packets_carry_the_modes_and_sensors_of_their_grid_point(tmp_path):
+    from cmr_kb.loop.campaign import _measured_packet
+
+    loaded = parse_campaign(MODES_AND_SENSORS, _write(tmp_path, MODES_AND_SENSORS))
+    assert loaded.axes[-2:] == ("modes", "sensors")
+    assert loaded.trial_count == 2 * 2 * 2 * 2 * 2
+    packet, normalized = _measured_packet(loaded.kb, "ClFree", {}, 0.0, "packets", np.random.default_rng(0),
+                                          1, [0.4])
+    # The cantilever's first mode (Euler-Bernoulli, beta L = 1.875104), unit modal mass:
+    # phi(x) = (cosh bx - cos bx - s (sinh bx - sin bx)) / sqrt(rhoA L), s = (cosh bL + cos bL) / (sinh bL + sin bL).
+    # 20 cubic Hermite elements put the first frequency within 1e-7 and the shape within 1e-5
+    # of the continuum: 1e-4 relative is the tolerance.
+    EI, rhoA, L, bL = 7.875, 0.405, 1.0, 1.8751040687
+    b = bL / L
+    s = (np.cosh(bL) + np.cos(bL)) / (np.sinh(bL) + np.sin(bL))
+    phi = (np.cosh(b * 0.4) - np.cos(b * 0.4) - s * (np.sinh(b * 0.4) - np.sin(b * 0.4))) / np.sqrt(rhoA * L)
+    assert normalized and packet.sensors_x == (0.4,) and packet.omega.shape == (1,)
+    assert packet.omega[0] == pytest.approx(b**2 * np.sqrt(EI / rhoA), rel=1e-4)
+    assert abs(packet.shapes[0, 0]) == pytest.approx(phi, rel=1e-4)
+    run = run_campaign(loaded, tmp_path / "ms", workers=0)
+    for record in run.records:
+        assert record["result"]["modes"] == record["coordinates"]["modes"]
+    # A* finds the least J, and exact data give the true form J = 0: it identifies each form
+    # whatever the modes and sensors (one mode at one sensor still tells a payload from none,
+    # the first frequencies differ by 15 %).  Best-first need not: on 4 modes at x = 0.4 m alone
+    # it ends on SprgFree for ClMass (J = 0.14), the tree is not well ordered for that packet.
+    exact = [r for r in summarize(loaded, run.records) if r.conditions["noise"] == 0.0]
+    assert len(exact) == 2 * 2 * 2 and all(r.figures["accuracy"] == 1.0 for r in exact)
+
+
+def test_a_campaign_without_the_new_axes_keeps_its_trials():
+    loaded = parse_campaign(IDENTIFICATION)
+    assert loaded.axes == ("noise", "frames", "offset", "search", "source")
+    first = next(loaded.trials())
+    assert first.key == "noise=0.0|frames=ClFree|offset=0.0|search=best-first|source=packets|rep=0"
+    assert first.spawn_key == (0, 0, 0, 0, 0, 0)
+
+
+@pytest.mark.parametrize("grid, message", [
+    ("sensors = [[0.4, 1.2]]", "grid.sensors[0]: x = 1.2 m is outside ClFree's beam [0, 1] m"),
+    ("sensors = [[0.4, 0.4]]", "grid.sensors[0]: a position is listed twice"),
+    ("sensors = [[0.4], [0.4]]", "grid.sensors: a value is listed twice"),
+    ("modes = [0]", "grid.modes.0"),
+    ("modes = [2, 2]", "grid.modes: a value is listed twice"),
+])
+def test_bad_modes_and_sensors_are_refused_at_their_line(tmp_path, grid, message):
+    text = IDENTIFICATION.replace("offset = [0.0, 0.05]", f"offset = [0.0, 0.05]\n{grid}")
+    path = _write(tmp_path, text)
+    with pytest.raises(InputFormatError) as info:
+        parse_campaign(text, path)
+    line = next(i for i, row in enumerate(text.splitlines(), start=1) if row.startswith(grid.split(" ")[0]))
+    assert message in str(info.value) and f"{path}:{line}:" in str(info.value)
+
+
+def test_modes_and_sensors_are_not_axes_of_a_false_alarm_study(tmp_path):
+    text = FALSE_ALARM.replace("tolerance = [2.0]", "tolerance = [2.0]\nmodes = [1]")
+    with pytest.raises(InputFormatError, match="grid.modes: not an axis of the false-alarm study"):
+        parse_campaign(text, _write(tmp_path, text))

@@ -79,10 +79,12 @@ def test_cli_exit_2_one_line(tmp_path, capsys):
 def test_shipped_scenarios_are_valid_from_any_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     names = sorted(p.stem for p in shipped_scenarios_dir().glob("*.toml"))
-    assert names == ["fig7_damped_set", "mimo_loaded_cantilever", "signals_damped", "siso_sequence"]
+    assert names == ["fig7_damped_set", "mimo_loaded_cantilever", "paper_outside_model_space", "signals_damped",
+                     "siso_sequence"]
     assert default_scenario_path().name == "siso_sequence.toml"
     frames = {n: [c.frame for c in load_scenario(n).scenario.configuration] for n in names}
     assert frames["siso_sequence"] == ["ClFree", "ClMass", "ClSupp", "Supported"]
     assert frames["fig7_damped_set"] == ["ClFree", "ClMass", "ClSupp", "PinFree", "SMass", "ClSprg"]
     assert frames["mimo_loaded_cantilever"] == ["ClFree", "ClMass"]
     assert frames["signals_damped"] == ["ClFree", "ClSupp"]
+    assert frames["paper_outside_model_space"] == ["ClFree", "ClMass", "ClSupp", "SFree", "SMass", "ClFree"]
