@@ -63,12 +63,13 @@ class Payload:
     knowledge_name: str
     scenario_path: str | None
     false_alarm: dict[str, Any]
+    spread: float = 0.0
 
     @classmethod
     def of(cls, loaded: LoadedCampaign) -> "Payload":
         s = loaded.spec
         return cls(loaded.fingerprint, s.study, s.identify, s.seed, loaded.knowledge_text,
-                   str(loaded.knowledge_path), s.scenario, s.false_alarm.model_dump())
+                   str(loaded.knowledge_path), s.scenario, s.false_alarm.model_dump(), s.plants.spread)
 
 
 @dataclass
@@ -270,8 +271,50 @@ def _loop(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generato
     return out
 
 
+#: Slots of a configuration's own payload and end springs that a study draws (where the form has them).
+DRAWN_SLOTS = ("tip_mass", "tip_inertia", "left_k", "left_kr", "right_k", "right_kr")
+
+
+def _study(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
+    """One random plant of the scenario, every method on it: per configuration, what the claims compare.
+
+    The beam is one beam: EI and rhoA take one factor each, in [1 - spread, 1 + spread], for every
+    configuration; each configuration's payload and end springs take their own.  The controllers
+    know only what the scenario gives them (the a priori form and its nominal parameters).
+    """
+    from cmr_kb.loop.runner import run_scenario
+    from cmr_kb.loop.study import study
+    from cmr_kb.structures import spec_for_frame
+
+    loaded = ctx.scenario
+    s = loaded.scenario
+    spread = payload.spread
+    beam = 1.0 + rng.uniform(-spread, spread, 2)
+    configurations = []
+    for cfg in s.configuration:
+        spec = spec_for_frame(loaded.kb, cfg.frame, cfg.overrides)
+        overrides = {**cfg.overrides, "EI": float(spec.EI * beam[0]), "rhoA": float(spec.rhoA * beam[1])}
+        for slot in DRAWN_SLOTS:
+            value = float(getattr(spec, slot, 0.0) or 0.0)
+            if value:
+                overrides[slot] = value * (1.0 + float(rng.uniform(-spread, spread)))
+        configurations.append(cfg.model_copy(update={"overrides": overrides}))
+    drawn = s.model_copy(update={"configuration": configurations})
+    st = study(run_scenario(dataclasses.replace(loaded, scenario=drawn), seed=int(rng.integers(2**31))))
+    rows = []
+    for i, cfg in enumerate(s.configuration):
+        row: dict[str, Any] = {"form": cfg.form_name, "t": cfg.t, "overrides": configurations[i].overrides}
+        for method, results in st.results.items():
+            c = results[i]
+            row[method] = {"stable": bool(c.stable), "reached": bool(c.reached),
+                           "cost_increase_pct": c.cost_increase_pct, "first_mode_damping": c.first_mode_damping,
+                           "settling_time_s": c.settling_time_s, "identified": c.identified_form}
+        rows.append(row)
+    return {"EI_factor": float(beam[0]), "rhoA_factor": float(beam[1]), "configurations": rows}
+
+
 _STUDIES = {"identification": _identification, "false-alarm": _false_alarm, "parameters": _parameters,
-            "loop": _loop}
+            "loop": _loop, "study": _study}
 
 
 def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:

@@ -20,7 +20,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.campaign_spec import LoadedCampaign
 
 __all__ = ["SummaryRow", "summarize", "summary_table", "wilson_interval", "poisson_rate_interval",
-           "write_campaign_report"]
+           "write_campaign_report", "CLAIMS", "claim_holds"]
 
 CONFIDENCE = 0.95
 
@@ -110,6 +110,67 @@ def _loop(ok: list[dict[str, Any]], method: str) -> dict[str, Any]:
     return out
 
 
+#: What each claim of a study campaign asks of one configuration of one plant (cmr_kb.loop.campaign._study):
+#: a design cost, a settling time that is missing counts as infinite (the loop diverged or never
+#: settled); a missing damping as minus infinity.
+CLAIMS: dict[str, str] = {
+    "cmr_stable": "CMR's loop is stable",
+    "cmr_cost_below_both": "CMR's design cost on the true form is below EST's and below Fixed's",
+    "cmr_damping_at_least_fixed": "CMR's first-mode damping is at least Fixed's",
+    "cmr_settles_faster": "CMR settles faster than EST and than Fixed",
+    "est_or_fixed_unstable": "EST's or Fixed's loop is unstable",
+}
+
+
+def _or(value: float | None, missing: float) -> float:
+    return missing if value is None else float(value)
+
+
+def claim_holds(claim: str, row: dict[str, Any]) -> bool:
+    """Whether ``claim`` (a key of :data:`CLAIMS`) holds on one configuration's results ``row``."""
+    cmr, est, fixed = row["cmr"], row["est"], row["fixed"]
+    inf = math.inf
+    if claim == "cmr_stable":
+        return bool(cmr["stable"])
+    if claim == "cmr_cost_below_both":
+        c = _or(cmr["cost_increase_pct"], inf)
+        return c < _or(est["cost_increase_pct"], inf) and c < _or(fixed["cost_increase_pct"], inf)
+    if claim == "cmr_damping_at_least_fixed":
+        return _or(cmr["first_mode_damping"], -inf) >= _or(fixed["first_mode_damping"], -inf)
+    if claim == "cmr_settles_faster":
+        c = _or(cmr["settling_time_s"], inf)
+        return c < _or(est["settling_time_s"], inf) and c < _or(fixed["settling_time_s"], inf)
+    if claim == "est_or_fixed_unstable":
+        return not (est["stable"] and fixed["stable"])
+    raise CmrKbError(f"unknown claim '{claim}' (claims: {', '.join(CLAIMS)})")
+
+
+def _claims(rows: list[dict[str, Any]], claims: Sequence[str]) -> dict[str, Any]:
+    """Each claim's fraction of ``rows`` with its 95% Wilson interval."""
+    n = len(rows)
+    out: dict[str, Any] = {"cases": n}
+    for claim in claims:
+        k = sum(1 for r in rows if claim_holds(claim, r))
+        low, high = wilson_interval(k, n) if n else (None, None)
+        out[claim], out[f"{claim}_low"], out[f"{claim}_high"] = (k / n if n else None), low, high
+    return out
+
+
+def _study(loaded: LoadedCampaign, ok: list[dict[str, Any]], trials: int, failed: int) -> list[SummaryRow]:
+    """A study's claims per configuration after the first (where the methods differ), then pooled
+    over those configurations: each (plant, configuration) is one case."""
+    claims = loaded.metrics
+    count = min((len(r["configurations"]) for r in ok), default=0)
+    out = []
+    for i in range(1, count):
+        cases = [r["configurations"][i] for r in ok]
+        label = f"{i}: {cases[0]['form']}"
+        out.append(SummaryRow({"configuration": label}, trials, failed, _claims(cases, claims)))
+    pooled = [r["configurations"][i] for r in ok for i in range(1, count)]
+    out.append(SummaryRow({"configuration": "every change"}, trials, failed, _claims(pooled, claims)))
+    return out
+
+
 def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
               by: Sequence[str] | None = None) -> list[SummaryRow]:
     """One row per grid point (per grid point and method in a loop study), in grid order.
@@ -139,6 +200,9 @@ def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
         failed = len(group) - len(ok)
         conditions = {a: v for a, v in trial.coordinates if a in axes}
         study = loaded.spec.study
+        if study == "study":
+            rows.extend(_study(loaded, ok, len(group), failed))
+            continue
         if study == "loop":
             methods = sorted({m for r in ok for m in r})
             for method in methods:
@@ -178,13 +242,14 @@ _COLUMNS: dict[str, dict[str, list[str]]] = {
                    "wave_speed_error_pct": ["wave_speed_error_pct_median_abs", "wave_speed_error_pct_p95_abs"]},
     "loop": {"first_mode_damping": ["first_mode_damping", "first_mode_damping_std", "stable"],
              "gain_error_pct": ["gain_error_pct"], "param_error_pct": ["param_error_pct"]},
+    "study": {claim: [claim, f"{claim}_low", f"{claim}_high"] for claim in CLAIMS},
 }
 
 
 def _columns(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[str], list[str]]:
     """The condition columns that vary (or are the plant), and the figure columns of the metrics."""
     varying = [a for a in (rows[0].conditions if rows else {})
-               if a in ("frames", "method") or len({str(r.conditions[a]) for r in rows}) > 1]
+               if a in ("frames", "method", "configuration") or len({str(r.conditions[a]) for r in rows}) > 1]
     if rows and not varying:
         varying = list(rows[0].conditions)
     figures = [c for m in loaded.metrics for c in _COLUMNS[loaded.spec.study][m]]
@@ -283,6 +348,23 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         ax.set_ylabel("first-mode damping after the changes (mean, std)")
         ax.legend()
         save_report_png(fig, directory, "loop_damping.png", written)
+    if study == "study" and rows:
+        claims = loaded.metrics
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        width = 0.8 / len(rows)
+        for j, row in enumerate(rows):
+            x = np.arange(len(claims)) - 0.4 + (j + 0.5) * width
+            y = np.array([100 * _or(row.figures[c], math.nan) for c in claims])
+            low = np.array([100 * _or(row.figures[f"{c}_low"], math.nan) for c in claims])
+            high = np.array([100 * _or(row.figures[f"{c}_high"], math.nan) for c in claims])
+            ax.errorbar(x, y, yerr=[y - low, high - y], fmt="o" if j < len(rows) - 1 else "s", ms=4, capsize=3,
+                        lw=1, label=str(row.conditions["configuration"]))
+        ax.set_xticks(range(len(claims)), [c.replace("_", " ") for c in claims], fontsize=8)
+        ax.set_ylim(-2, 102)
+        ax.set_ylabel("cases where the claim holds [%] (95% Wilson interval)")
+        ax.set_title(f"{len(records)} random plants, spread +-{100 * loaded.spec.plants.spread:g} %", fontsize=9)
+        ax.legend(fontsize=7, title="configuration", title_fontsize=7)
+        save_report_png(fig, directory, "study_claims.png", written)
     return written
 
 

@@ -3,7 +3,7 @@
 A campaign is a TOML file (see the README's "Campaigns" section)::
 
     name = "identification_accuracy"
-    study = "identification"        # identification | false-alarm | parameters | loop
+    study = "identification"        # identification | false-alarm | parameters | loop | study
     knowledge = "beams.toml"        # beside the campaign file, else the shipped knowledge/
     seed = 2026                     # with each trial's grid coordinates: the trial's seed
     replicates = 20                 # trials per grid point
@@ -39,7 +39,7 @@ __all__ = ["CampaignSpec", "LoadedCampaign", "Trial", "STUDIES", "SOURCES", "MET
            "parse_campaign", "shipped_campaigns_dir", "campaign_path"]
 
 #: What a campaign can measure, one trial function each (cmr_kb.loop.campaign).
-STUDIES = ("identification", "false-alarm", "parameters", "loop")
+STUDIES = ("identification", "false-alarm", "parameters", "loop", "study")
 
 #: Where a trial's modal data come from: the true plant's modes with multiplicative noise
 #: (``packets``, as the loop's packets), or a simulated modal test with sensor noise, its
@@ -52,6 +52,8 @@ METRICS: dict[str, tuple[str, ...]] = {
     "false-alarm": ("alarms_per_hour", "swaps_per_hour", "beyond_tolerance"),
     "parameters": ("EI_error_pct", "rhoA_error_pct", "wave_speed_error_pct", "accuracy"),
     "loop": ("first_mode_damping", "gain_error_pct", "param_error_pct"),
+    "study": ("cmr_stable", "cmr_cost_below_both", "cmr_damping_at_least_fixed", "cmr_settles_faster",
+              "est_or_fixed_unstable"),
 }
 
 #: Axes a study takes only when the grid names them (after its own axes, so that a campaign
@@ -61,6 +63,7 @@ OPTIONAL_AXES: dict[str, tuple[str, ...]] = {
     "parameters": ("modes", "sensors"),
     "false-alarm": (),
     "loop": (),
+    "study": (),
 }
 
 #: The grid axes each study uses, in the order of a trial's coordinates.
@@ -69,6 +72,7 @@ AXES: dict[str, tuple[str, ...]] = {
     "false-alarm": ("noise", "tolerance", "frames"),
     "parameters": ("noise", "frames", "offset", "source"),
     "loop": ("noise",),
+    "study": (),
 }
 
 
@@ -103,12 +107,21 @@ class FalseAlarmSettings(_Closed):
     period_s: float = Field(default=0.5, gt=0, le=3600, allow_inf_nan=False)
 
 
+class PlantSpread(_Closed):
+    """A study's random plants: each factor drawn uniformly within +-``spread`` of the scenario's value."""
+
+    #: EI and rhoA (one beam: one factor each per plant, every configuration), and each
+    #: configuration's own payload and end springs (tip_mass, tip_inertia, left_k, left_kr,
+    #: right_k, right_kr where the form has them).
+    spread: float = Field(default=0.20, ge=0, lt=1, allow_inf_nan=False)
+
+
 class CampaignSpec(_Closed):
     """A campaign (the validated file)."""
 
     name: str = Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
-    study: Literal["identification", "false-alarm", "parameters", "loop"]
+    study: Literal["identification", "false-alarm", "parameters", "loop", "study"]
     knowledge: str = "beams.toml"
     seed: int = Field(default=0, ge=0, lt=2**63)
     replicates: int = Field(default=10, ge=1, le=1_000_000)
@@ -117,6 +130,7 @@ class CampaignSpec(_Closed):
     scenario: str | None = None
     grid: Grid = Field(default_factory=Grid)
     false_alarm: FalseAlarmSettings = Field(default_factory=FalseAlarmSettings)
+    plants: PlantSpread = Field(default_factory=PlantSpread)
 
 
 @dataclass(frozen=True)
@@ -255,23 +269,32 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
             if m not in METRICS[spec.study]:
                 raise fail(f"metrics: '{m}' is not a metric of the {spec.study} study (choose from "
                            f"{', '.join(METRICS[spec.study])})", "metrics")
+    if "plants" in data and spec.study != "study":
+        raise fail(f"plants: only a study campaign draws plants (this campaign's study is {spec.study})", "plants")
     scenario_text = None
-    if spec.study == "loop":
+    if spec.study in ("loop", "study"):
         if spec.scenario is None:
-            raise fail("scenario: a loop campaign names its scenario (a file or a shipped name)", "study")
+            raise fail(f"scenario: a {spec.study} campaign names its scenario (a file or a shipped name)", "study")
         if spec.identify != "cycle" or "frames" in data.get("grid", {}):
-            raise fail("grid.frames: a loop campaign's plants are its scenario's", "grid")
+            raise fail(f"grid.frames: a {spec.study} campaign's plants are its scenario's", "grid")
+        if spec.study == "study" and data.get("grid"):
+            raise fail("grid: a study campaign has no grid (its plants are drawn: [plants] spread, replicates)",
+                       "grid")
         scenario_file = scenario_path(spec.scenario)
         if not scenario_file.is_absolute() and path is not None and (path.parent / scenario_file).is_file():
             scenario_file = path.parent / scenario_file
         loaded = load_scenario(scenario_file, knowledge)
         scenario_text = read_input_text(scenario_file, "scenario file", InputFormatError)
+        if spec.study == "study" and sorted(loaded.scenario.methods) != ["cmr", "est", "fixed"]:
+            raise fail("scenario: a study compares CMR, EST and Fixed; its scenario must run all three "
+                       f"(it runs {', '.join(loaded.scenario.methods)})", "scenario")
         spec = spec.model_copy(update={"scenario": str(scenario_file)})
         kb_path = Path(knowledge) if knowledge is not None else knowledge_path_for(
             loaded.scenario.knowledge, scenario_file.parent)
     else:
         if spec.scenario is not None:
-            raise fail(f"scenario: only a loop campaign runs a scenario (this is a {spec.study} study)", "scenario")
+            raise fail(f"scenario: only a loop or study campaign runs a scenario (this campaign's study is "
+                       f"{spec.study})", "scenario")
         kb_path = Path(knowledge) if knowledge is not None else knowledge_path_for(
             spec.knowledge, path.parent if path else None)
     knowledge_text = read_input_text(kb_path, "knowledge file", InputFormatError)

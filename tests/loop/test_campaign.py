@@ -366,3 +366,89 @@ def test_modes_and_sensors_are_not_axes_of_a_false_alarm_study(tmp_path):
     text = FALSE_ALARM.replace("tolerance = [2.0]", "tolerance = [2.0]\nmodes = [1]")
     with pytest.raises(InputFormatError, match="grid.modes: not an axis of the false-alarm study"):
         parse_campaign(text, _write(tmp_path, text))
+
+
+# --- study campaigns: the claims on random plants -----------------------------------------
+
+STUDY = f"""\
+name = "study_test"
+study = "study"
+scenario = "{(ROOT / 'tests' / 'loop' / 'short.toml').as_posix()}"
+seed = 5
+replicates = 2
+
+[plants]
+spread = 0.20
+"""
+
+
+def _case(cmr, est, fixed):
+    keys = ("stable", "cost_increase_pct", "first_mode_damping", "settling_time_s")
+    return {name: dict(zip(keys, values)) for name, values in (("cmr", cmr), ("est", est), ("fixed", fixed))}
+
+
+@pytest.mark.parametrize("case, holds", [
+    # stable, cost +%, zeta_1, settling [s]
+    (_case((True, 0.1, 0.05, 1.0), (True, 5.0, 0.04, 2.0), (True, 30.0, 0.02, 3.0)),
+     {"cmr_stable", "cmr_cost_below_both", "cmr_damping_at_least_fixed", "cmr_settles_faster"}),
+    # EST diverged: no cost, no settling (infinite); Fixed equal to CMR on damping and cost.
+    (_case((True, 0.1, 0.05, 1.0), (False, None, -0.01, None), (True, 0.1, 0.05, 0.5)),
+     {"cmr_stable", "cmr_damping_at_least_fixed", "est_or_fixed_unstable"}),
+    # CMR diverged too: nothing CMR claims holds, the others' instability does.
+    (_case((False, None, None, None), (False, None, None, None), (True, 2.0, 0.01, 4.0)),
+     {"est_or_fixed_unstable"}),
+])
+def test_each_claim_is_judged_on_one_case_as_stated(case, holds):
+    from cmr_kb.loop.campaign_report import CLAIMS, claim_holds
+
+    assert {c for c in CLAIMS if claim_holds(c, case)} == holds
+
+
+@pytest.mark.parametrize("replace, by, message", [
+    ("replicates = 2", "replicates = 2\n[grid]\nnoise = [0.1]", "grid: a study campaign has no grid"),
+    ("spread = 0.20", "spread = 1.0", "plants.spread"),
+    ('study = "study"', 'study = "identification"', "plants: only a study campaign draws plants"),
+])
+def test_a_bad_study_campaign_is_refused(tmp_path, replace, by, message):
+    text = STUDY.replace(replace, by)
+    with pytest.raises(InputFormatError, match=message.replace("(", r"\(")):
+        parse_campaign(text, _write(tmp_path, text))
+
+
+def test_only_loop_and_study_campaigns_run_a_scenario(tmp_path):
+    text = STUDY.replace('study = "study"', 'study = "identification"').replace("[plants]\nspread = 0.20\n", "")
+    with pytest.raises(InputFormatError, match="scenario: only a loop or study campaign runs a scenario"):
+        parse_campaign(text, _write(tmp_path, text))
+
+
+def test_a_study_needs_all_three_methods(tmp_path):
+    scenario = (ROOT / "tests" / "loop" / "short.toml").read_text().replace(
+        'methods = ["cmr", "est", "fixed"]', 'methods = ["cmr"]')
+    path = _write(tmp_path, scenario, "one.toml")
+    text = STUDY.replace((ROOT / "tests" / "loop" / "short.toml").as_posix(), path.as_posix())
+    with pytest.raises(InputFormatError, match="a study compares CMR, EST and Fixed"):
+        parse_campaign(text, _write(tmp_path, text))
+
+
+def test_a_study_draws_one_beam_and_each_payload_and_summarises_the_claims(tmp_path):
+    loaded = parse_campaign(STUDY, _write(tmp_path, STUDY))
+    run = run_campaign(loaded, tmp_path / "study", workers=0)
+    assert len(run.records) == 2 and not any(r["error"] for r in run.records)
+    for record in run.records:
+        result = record["result"]
+        first, second = (c["overrides"] for c in result["configurations"])
+        # short.toml: EI = 8.505 on both forms, rhoA and tip_mass (ClMass, 0.04 kg) from beams.toml.
+        assert 0.8 <= result["EI_factor"] <= 1.2 and 0.8 <= result["rhoA_factor"] <= 1.2
+        assert first["EI"] == second["EI"] == pytest.approx(8.505 * result["EI_factor"], rel=1e-12)
+        assert first["rhoA"] == second["rhoA"] == pytest.approx(0.405 * result["rhoA_factor"], rel=1e-12)
+        assert "tip_mass" not in first and 0.032 <= second["tip_mass"] <= 0.048
+    rows = summarize(loaded, run.records)
+    assert [r.conditions["configuration"] for r in rows] == ["1: ClMass", "every change"]
+    for row in rows:
+        cases = [r["result"]["configurations"][1] for r in run.records]
+        from cmr_kb.loop.campaign_report import claim_holds
+
+        k = sum(claim_holds("cmr_stable", c) for c in cases)
+        assert row.figures["cases"] == 2 and row.figures["cmr_stable"] == k / 2
+        assert (row.figures["cmr_stable_low"], row.figures["cmr_stable_high"]) == pytest.approx(
+            wilson_interval(k, 2))
