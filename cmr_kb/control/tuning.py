@@ -122,7 +122,7 @@ def choose_control_weight(design: ModalStateSpace, Q: np.ndarray, target: float 
         fb = output_feedback(design.A, design.B, design.C, Q, 10.0**log_r * np.eye(m), G0=G_start)
         return (fb, first_mode_damping(design, fb.G)), fb.G
 
-    # Decades from r = 1 (the old default) outward: up while the target is met,
+    # Decades from r = 1 (R = I) outward: up while the target is met,
     # down while it is not; the decade that crosses it is then bisected.
     first, G = solve(0.0, G0)
     first_start = first[0].start

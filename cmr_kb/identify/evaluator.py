@@ -34,10 +34,9 @@ BracketSource = Callable[[SearchNode, frozenset[str]], "tuple[np.ndarray, np.nda
 # What the evaluators of one knowledge base share, kept for the life of its object:
 # - the branch spreads of A*, which depend on the a-priori responses only (parameter set,
 #   sensor positions, mode count), never on the packet, so the monitor's A* pays for a
-#   branch once, not on every packet (0.12 s of 0.18 s per identification on a
-#   1,099-model net before);
-# - the shortest beam and each model's sensor count, which cost a slot resolution of
-#   every model on every packet (8.8 ms per monitored packet at 1,008 models before).
+#   branch once, not on every packet;
+# - the shortest beam and each model's sensor count, which would cost a slot resolution
+#   of every model on every packet (the figures are in CHANGELOG.md).
 # A loaded KnowledgeBase is not edited in place; authoring writes a file and loads it anew.
 _PER_KB: dict[int, dict[Any, Any]] = {}
 

@@ -53,8 +53,8 @@ def load_identified(path: str | Path, kb: KnowledgeBase) -> IdentifiedModel:
             raise InputFormatError(f"\"parameters\": '{key}' must be a finite number, not {value!r}", path)
     values = {k: float(v) for k, v in params.items()}
     try:
-        # The same types and bounds as the knowledge file's (a negative tip mass, a negative
-        # spring were accepted here and failed deep inside the design).
+        # The same types and bounds as the knowledge file's, so that a negative tip mass or
+        # spring is refused here with its key, not deep inside the design.
         check_overrides(values)
     except ModelError as exc:
         raise InputFormatError(f"\"parameters\": {exc}", path) from None

@@ -107,7 +107,7 @@ class ModalSolution:
         h = spec.length / spec.elements
         if len(x) == 0:
             return np.empty((0, self.vectors.shape[1]))
-        # All positions at once: a shape-function call per sensor was a fifth of the CPU
+        # All positions at once: a shape-function call per sensor would cost a fifth of the CPU
         # of an exhaustive search over 1,099 models (20 elements, 7 sensors).
         located = [locate(float(xg), spec.length, spec.elements) for xg in x]
         elements = np.array([e for e, _ in located])
