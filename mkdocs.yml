@@ -108,5 +108,6 @@ nav:
       - The searches: explanation/searches.md
       - Moerder-Calise output feedback: explanation/moerder-calise.md
       - Architecture and layers: explanation/architecture.md
+      - The paper and the project: explanation/paper.md
   - Performance: performance.md
   - Changelog: changelog.md
