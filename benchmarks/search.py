@@ -5,8 +5,8 @@
 Builds N = n^k models (Fig. 2), takes the response of a bottom-level model with
 small noise as the packet, and runs best-first, A* and exhaustive search.
 Prints, per search, the model it chose, how many models it evaluated and the
-wall time; and whether the tree is well ordered (best-first finds every model
-from its own response).  In a well-ordered regular tree best-first evaluates
+wall time; and whether best-first recovers every model from its own response
+(the recovery check).  In a regular tree that is well ordered (Eq. 23) best-first evaluates
 at most n + (k - 1)(n - 1) models, Eq. (5).
 
 The synthetic ladders cost microseconds per J; real models cost a finite-element
@@ -61,7 +61,7 @@ def run(branching: int, depth: int, seed: int, noise: float) -> dict:
         "best_first_bound": branching + (depth - 1) * (branching - 1),
     }
     t0 = time.perf_counter()
-    out["well_ordered"] = space.ordering(separations=False).well_ordered
+    out["recovers_every_model"] = space.ordering(separations=False).recovers_every_model
     out["ordering_check_seconds"] = time.perf_counter() - t0
     for key, search in (("best_first", best_first), ("astar", astar), ("exhaustive", exhaustive)):
         evaluator = space.evaluator(packet)

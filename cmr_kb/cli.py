@@ -144,7 +144,8 @@ def _add_kb_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     _kb_option(show, top=False)
     show.add_argument("name", help="frame name")
     show.add_argument("--json", action="store_true", help="print JSON")
-    order = kb_sub.add_parser("order", help="check that best-first search finds every model (well-ordered tree)")
+    order = kb_sub.add_parser("order", help="the recovery check: best-first search finds every model from its own response "
+                                        "(exit 1 when it misses one)")
     _kb_option(order, top=False)
     order.add_argument("--json", action="store_true", help="print JSON")
     lint = kb_sub.add_parser("lint", help="lint the model space: ordering, distinct responses, epsilon "
@@ -590,11 +591,12 @@ def _cmd_kb_order(args: argparse.Namespace) -> int:
     print(f"{'model':<12} {'found':<12} {'margin':>8} {'rival':<12} {'nearest':<12} {'separation':>10}")
     for r in report.rows:
         print(f"{r.model:<12} {r.found:<12} {r.margin:>8.3f} {r.rival:<12} {r.nearest:<12} {r.separation:>10.3f}")
-    verdict = "well ordered" if report.well_ordered else "NOT well ordered: best-first misses models above"
+    verdict = ("recovery check passed: best-first finds every model from its own response"
+               if report.recovers_every_model else "recovery check FAILED: best-first misses the models above")
     print(f"{verdict}; least separation (J between two models) {report.least_separation:.3f}, epsilon "
           f"{report.epsilon:g} ({'<=' if report.epsilon_ok else '>'} half of it; at most half is the paper's "
           f"condition, Eq. 26, for a packet to match one model only)")
-    return 0
+    return 0 if report.recovers_every_model else 1
 
 
 def _cmd_modes(args: argparse.Namespace) -> int:

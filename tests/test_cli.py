@@ -104,7 +104,7 @@ def test_identify_json_and_searches(tmp_path, capsys, beams_kb):
 
 def test_kb_order_text(capsys):
     code, out, _ = run(capsys, "kb", "order")
-    assert code == 0 and "well ordered" in out and "NOT" not in out
+    assert code == 0 and "recovery check passed" in out and "FAILED" not in out
 
 
 @pytest.mark.parametrize("args,fragment", [

@@ -1,7 +1,7 @@
 """Lint of a model space: the checks the paper says a good knowledge base needs.
 
 - **Ordering** (Eqs. 22-24): best-first must find every model from its own
-  response (an error where it does not), and in a well-ordered tree the
+  response (the recovery check; an error where it does not), and in a well-ordered tree the
   separations Delta h between the models of a branch shrink level by level: the
   largest on level k + 1 is no greater than the smallest on level k (Eq. 23,
   a sufficient condition; a warning where it fails).
@@ -274,7 +274,7 @@ def lint_knowledge(kb: KnowledgeBase, net: DiscriminationNet | None = None) -> L
                 "reorder the characteristics, or move the model to the branch it resembles"))
 
     levels = _level_separations(net, res)
-    verdict = ("best-first still finds every model from its own response" if ordering.well_ordered
+    verdict = ("best-first still finds every model from its own response" if ordering.recovers_every_model
                else "best-first misses the models named above")
     for upper, lower in zip(levels, levels[1:]):
         if lower.largest > upper.smallest:

@@ -1,14 +1,16 @@
-"""Is a discrimination net well ordered?  An authoring check for best-first search.
+"""The recovery check: does best-first search find every model from its own response?
 
-Best-first search finds the right model without backtracking when the tree is
-well ordered (Eqs. 22-24): at every level, the branch that holds a model is
-closer to that model's response, in J, than every other branch.  This module
-runs best-first on each model's own noise-free response and reports, per
-model, the smallest margin by which the right branch won along the way.  A
-negative margin means best-first loses that model; a margin small against the
-spread of J under measurement noise means it will lose it sometimes.  The
-check also tests Eq. (26): epsilon should not exceed half the least
-separation between models.
+Best-first search finds the right model without backtracking when, at every
+level, the branch that holds a model is closer to that model's response, in J,
+than every other branch.  The paper's well-ordered tree (Eq. 23: each level's
+largest separation no greater than the smallest of the level above) is a
+sufficient condition for it, which :mod:`cmr_kb.identify.lint` checks; this
+module checks the property itself.  It runs best-first on each model's own
+noise-free response and reports, per model, the smallest margin by which the
+right branch won along the way.  A negative margin means best-first loses that
+model; a margin small against the spread of J under measurement noise means it
+will lose it sometimes.  The check also tests Eq. (26): epsilon should not
+exceed half the least separation between models.
 """
 
 from __future__ import annotations
@@ -68,7 +70,8 @@ class OrderingReport:
     epsilon: float
 
     @property
-    def well_ordered(self) -> bool:
+    def recovers_every_model(self) -> bool:
+        """Best-first finds every model from its own response, each with a positive margin."""
         return all(r.ok for r in self.rows)
 
     @property
@@ -82,7 +85,7 @@ class OrderingReport:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "well_ordered": self.well_ordered,
+            "recovers_every_model": self.recovers_every_model,
             "epsilon": self.epsilon,
             "least_separation": self.least_separation,
             "epsilon_ok": self.epsilon_ok,

@@ -1,18 +1,18 @@
-"""The well-orderedness check that authors run with `cmr-kb kb order`."""
+"""The recovery check that authors run with `cmr-kb kb order`."""
 
 from cmr_kb.identify import check_ordering
 from cmr_kb.kb import parse_knowledge
 
 
-def test_shipped_knowledge_is_well_ordered_and_epsilon_obeys_eq_26(beams_kb):
+def test_best_first_recovers_every_shipped_model_and_epsilon_obeys_eq_26(beams_kb):
     report = check_ordering(beams_kb)
-    assert report.well_ordered
+    assert report.recovers_every_model
     assert all(r.found == r.model for r in report.rows)
     assert report.epsilon_ok  # epsilon <= least separation / 2
     assert min(r.margin for r in report.rows) > 4.0
 
 
-def test_a_tree_ordered_by_root_then_tip_is_not_well_ordered(beams_text):
+def test_best_first_misses_clsupp_in_a_tree_ordered_by_root_then_tip(beams_text):
     # The paper's alternative order (root condition, then tip condition, then payload)
     # puts clamped-supported under the cantilever; its response is closer to the
     # pinned-root family, so best-first goes down the wrong branch.
@@ -24,6 +24,6 @@ def test_a_tree_ordered_by_root_then_tip_is_not_well_ordered(beams_text):
     text = text.replace('[frames.SprgSupp]\nis_a = "Beam"', '[frames.SprgSupp]\nis_a = "SprgFree"')
     kb = parse_knowledge(text)
     report = check_ordering(kb)
-    assert not report.well_ordered
+    assert not report.recovers_every_model
     failed = {r.model for r in report.rows if not r.ok}
     assert "ClSupp" in failed

@@ -31,15 +31,15 @@ def test_best_first_cost_on_a_regular_well_ordered_tree(n, k):
         assert a.evaluations <= ex.evaluations
 
 
-def test_small_synthetic_trees_are_well_ordered():
+def test_best_first_recovers_every_model_of_small_synthetic_trees():
     for n, k in [(2, 3), (3, 3), (4, 2)]:
-        assert regular_space(n, k, seed=2).ordering().well_ordered
+        assert regular_space(n, k, seed=2).ordering().recovers_every_model
 
 
 def test_astar_returns_the_global_minimum_even_when_best_first_does_not():
     # Perturbations that grow with depth (shrink > 1) break the well-ordered condition.
     space = regular_space(3, 3, shrink=2.5, seed=4)
-    assert not space.ordering().well_ordered
+    assert not space.ordering().recovers_every_model
     rng = np.random.default_rng(1)
     disagreements = 0
     for _ in range(40):
