@@ -32,7 +32,7 @@ EXIT_INTERNAL_ERROR = 70
 EXIT_INTERRUPTED = 130
 
 #: Event types ``log show --type`` accepts (``memory``: the monitor's working memory after each packet).
-EVENT_TYPES = ("packet", "decision", "identification", "design", "swap", "memory")
+EVENT_TYPES = ("packet", "decision", "identification", "design", "swap", "retune", "memory")
 
 
 def _positive_number(text: str) -> float:
@@ -968,13 +968,14 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         log.close()
     if args.json:
         _print_json({"decisions": out, "controller": monitor.controller.model,
-                     "identifications": monitor.identifications, "swaps": monitor.swaps})
+                     "identifications": monitor.identifications, "swaps": monitor.swaps,
+                     "retunes": monitor.retunes})
         return 0
     for event in log.events:
         if event["type"] not in ("packet", MEMORY_EVENT):
             print(format_event(event))
     print(f"controller in use: {monitor.controller.model}; {monitor.identifications} identification(s), "
-          f"{monitor.swaps} swap(s)")
+          f"{monitor.swaps} swap(s), {monitor.retunes} retune(s)")
     return 0
 
 

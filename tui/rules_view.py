@@ -197,7 +197,7 @@ class RulesPane(Vertical):
             "packet": next(e for e in events if e["type"] == "packet"), "fired": list(m.last_fired),
             "decisions": decisions, "agenda": list(m.last_agenda),
             "status": f"packet #{m.seq - 1}: controller in use {m.controller.model}; "
-                      f"{m.identifications} identification(s), {m.swaps} swap(s)"}
+                      f"{m.identifications} identification(s), {m.swaps} swap(s), {m.retunes} retune(s)"}
         self.app.call_from_thread(self._show_monitor, record, fresh)
 
     def _show_monitor(self, record: dict, fresh: bool) -> None:

@@ -219,7 +219,8 @@ def _false_alarm(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.G
             beyond += 1
     hours = settings["packets"] * settings["period_s"] / 3600.0
     return {"model": frame, "packets": settings["packets"], "hours": hours, "alarms": monitor.identifications,
-            "swaps": monitor.swaps, "beyond_tolerance": beyond}
+            # Every new gain a false alarm put in use counts, a swap or a retune.
+            "swaps": monitor.controller_changes, "beyond_tolerance": beyond}
 
 
 def _parameters(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:

@@ -119,9 +119,9 @@ class MonitorController:
         self.monitor.feedback_off(t)
 
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
-        swaps = self.monitor.swaps
+        changes = self.monitor.controller_changes
         decisions = self.monitor.process(packet, t)
-        if self.monitor.swaps == swaps:
+        if self.monitor.controller_changes == changes:
             return self._fallback(decisions, t)
         c = self.monitor.controller
         return GainChange(c.model, dict(c.parameters), np.array(c.G), c.design, c.rolloff_pole)

@@ -222,6 +222,17 @@ def _number(value: Any, spec: str) -> str:
     return "-" if value is None else json.dumps(value)[:40]
 
 
+def _changed(event: dict[str, Any]) -> str:
+    """", EI 7.875 -> 8.1" for the parameters a retune changed (the slots a log holds, as they are)."""
+    before, after = event.get("parameters_before"), event.get("parameters_after")
+    if not isinstance(before, dict) or not isinstance(after, dict):
+        return ""
+    # A slot the old set lacks had its a-priori value (the knowledge file's).
+    moved = [f"{k} {'a priori' if k not in before else _number(before[k], '.4g')} -> {_number(v, '.4g')}"
+             for k, v in after.items() if before.get(k) != v]
+    return (", " + ", ".join(moved)) if moved else ""
+
+
 def format_event(event: dict[str, Any]) -> str:
     """One readable line for an event; a field of an unexpected type is shown as it is."""
     kind = event.get("type")
@@ -236,10 +247,15 @@ def format_event(event: dict[str, Any]) -> str:
         details = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in items)
         return f"{stamp}{event.get('kind')} [{event.get('rule')}] {details}\n{' ' * 13}  because: {event.get('because')}"
     if kind == "identification":
+        # "match" is J <= epsilon; a fit taken without one (a self-tuner's) says so.
+        verdict = (f"match={event.get('match')}" if not event.get("accepted") else
+                   "match=False, fit taken anyway (the method takes its fit whatever J)")
         return (f"{stamp}identified {event.get('model')} J={_number(event.get('J'), '.4g')} "
-                f"match={event.get('match')} ({event.get('evaluations')} of {event.get('models_in_space')} models)")
+                f"{verdict} ({event.get('evaluations')} of {event.get('models_in_space')} models)")
     if kind == "swap":
         return f"{stamp}controller swap: {event.get('from')} -> {event.get('to')} ({event.get('source')})"
+    if kind == "retune":
+        return f"{stamp}controller retune: {event.get('model')} at new parameters{_changed(event)} ({event.get('source')})"
     if kind == "design":
         return (f"{stamp}design for {event.get('model')}: ok={event.get('ok')} stable={event.get('stable')} "
                 f"{event.get('reason') or ''}").rstrip()

@@ -144,7 +144,8 @@ class Monitor:
         self.seq = 0
         self.last_time = -math.inf  # the time of the latest packet whose time was accepted
         self.identifications = 0
-        self.swaps = 0
+        self.swaps = 0  # new gains for another form
+        self.retunes = 0  # new gains for the form in use, at new parameters
         # The built-in rules and the knowledge file's [[rules]].
         self.engine = engine_class_for(kb)()
         self.engine.reset()
@@ -424,8 +425,12 @@ class Monitor:
             self._close(found, self.pending.parameters)
         self.identifications += 1
         self._record_change(model, match, t)
-        self.log.write("identification", t=t, model=model, J=J, match=match, evaluations=evaluations,
-                       models_in_space=models_in_space, parameters=found)
+        # The log says "match" only for J <= epsilon.  An identification may still be taken without
+        # one (a self-tuner takes its fit whatever J): that is logged as accepted, not as a match.
+        within = bool(J <= self.kb.header.epsilon)
+        taken = {"accepted": True} if match and not within else {}
+        self.log.write("identification", t=t, model=model, J=J, match=within, evaluations=evaluations,
+                       models_in_space=models_in_space, parameters=found, **taken)
         cached = self._cached(model, found)
         self.engine.declare(Identification(model=model, J=J, match=match, cached=cached is not None, t=t,
                                            differs_from_in_use=not in_use, differs_from_pending=not pending,
@@ -529,7 +534,13 @@ class Monitor:
                                        current_unstable=self._current_unstable(model, params), t=t, reason=""))
 
     def _swap(self, model: str, t: float) -> None:
-        """Put the controller designed for ``model`` in use; a swap counts only a change of controller."""
+        """Put the controller designed for ``model`` in use.
+
+        A change of form is a swap (``swaps``, a "swap" event); a new gain for the form in use at
+        new parameters is a retune (``retunes``, a "retune" event with the parameters before and
+        after).  The same controller again is neither; a gain after the feedback was switched off
+        is a swap (from no feedback).
+        """
         new = self._cached(model, self._parameters_for(model))
         if new is None:
             return
@@ -540,6 +551,17 @@ class Monitor:
             return  # the same controller: not a swap
         self.controller = ControllerInUse(new.model, dict(new.parameters), new.G, since=t, design=new.design,
                                           rolloff_pole=new.rolloff_pole)
-        self.swaps += 1
         self.engine.modify(self._fact(Controller), model=self.controller.model, since=t)
+        # Back on after the divergence watch switched the feedback off: a swap from no feedback.
+        if new.model == old.model and not old.off:
+            self.retunes += 1
+            self.log.write("retune", t=t, model=new.model, parameters_before=dict(old.parameters),
+                           parameters_after=dict(new.parameters), source="rules")
+            return
+        self.swaps += 1
         self.log.write("swap", t=t, **{"from": old.model, "to": self.controller.model, "source": "rules"})
+
+    @property
+    def controller_changes(self) -> int:
+        """Swaps and retunes: how often a new gain was put in use."""
+        return self.swaps + self.retunes

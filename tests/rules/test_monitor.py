@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cmr_kb.measure import ModalPacket
-from cmr_kb.rules import EventLog, Monitor, MonitorRules, RuleLoopError, import_experta, read_events
+from cmr_kb.rules import EventLog, Monitor, MonitorRules, RuleLoopError, format_event, import_experta, read_events
 from cmr_kb.rules.explain import why_not
 from cmr_kb.rules.facts import Controller, Packet, Settings, Tracker
 from cmr_kb.rules.strategy import CompleteDepthStrategy
@@ -284,5 +284,10 @@ def test_a_stiffness_loss_within_the_form_triggers_parameter_identification(beam
     # From frequencies and unscaled shapes only sqrt(EI / rhoA) is determined; the prior holds rhoA.
     found = ident[0]["parameters"]
     assert np.sqrt(found["EI"] / found["rhoA"]) == pytest.approx(np.sqrt(0.5 * 7.875 / 0.405), rel=0.05)
-    assert monitor.swaps == 1 and monitor.controller.model == "ClFree"
+    # A new gain for the form in use at new parameters: a retune, not a swap.
+    assert monitor.retunes == 1 and monitor.swaps == 0 and monitor.controller.model == "ClFree"
+    retune = next(e for e in log.events if e["type"] == "retune")
+    assert retune["model"] == "ClFree" and retune["parameters_after"] == found
+    assert not [e for e in log.events if e["type"] == "swap"]
+    assert "controller retune: ClFree at new parameters, EI a priori -> " in format_event(retune)
     assert monitor.controller.parameters["EI"] == pytest.approx(found["EI"])

@@ -139,7 +139,8 @@ def record_run(kb, model, stream, design_options=None):
                         "agenda": list(monitor.last_agenda)})
     return _clean({"events": list(log.events), "packets": packets, "memory": _memory(monitor),
                    "controller": monitor.controller.model, "identifications": monitor.identifications,
-                   "swaps": monitor.swaps, "pending": None if monitor.pending is None else monitor.pending.model})
+                   "swaps": monitor.swaps, "retunes": monitor.retunes,
+                   "pending": None if monitor.pending is None else monitor.pending.model})
 
 
 def knowledge():
