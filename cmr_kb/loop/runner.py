@@ -25,12 +25,12 @@ from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.sensor_loss import gain_for_outputs
 from cmr_kb.loop.signals import SignalPacket
 from cmr_kb.loop.simulation import (EnergyAccount, PlantForm, build_plant_form, carry_over, discrete_loop,
-                                    loop_poles)
+                                    loop_poles, modal_energy)
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
 __all__ = ["GainEpoch", "MethodRun", "LoopRun", "SharedInputs", "run_scenario", "design_options",
-           "UNCONTROLLED", "DIVERGENCE_GROWTH", "DIVERGENCE_LIMIT"]
+           "UNCONTROLLED", "DIVERGENCE_GROWTH", "DIVERGENCE_LIMIT", "input_unit"]
 
 #: Name of the reference run without control.
 UNCONTROLLED = "uncontrolled"
@@ -91,6 +91,9 @@ class MethodRun:
     #: From each time [s] on, the gain the loop applied (m, p) and its roll-off pole: the epoch's
     #: gain, that gain degraded for the outputs in the loop (:mod:`cmr_kb.loop.sensor_loss`), or 0.
     applied: list[tuple[float, np.ndarray, float]] = field(default_factory=list)
+    #: Kinetic plus potential energy [J] of the plant's kept modes at the end of the record (the
+    #: last configuration's counterpart of ``energy[i].before`` at a switch); None when it diverged.
+    final_energy_J: float | None = None
 
     def applied_at(self, t: float) -> tuple[np.ndarray, float] | None:
         """The gain the loop applied at time ``t`` [s] and its roll-off pole (None for the uncontrolled run)."""
@@ -159,6 +162,12 @@ class LoopRun:
     @property
     def methods(self) -> list[str]:
         return [m for m in self.runs if m != UNCONTROLLED]
+
+
+def input_unit(sensing: str) -> str:
+    """The unit of the control input u: a force [N] at each actuator of a disp-vel loop, a moment
+    [N m] of each piezo pair of a moment-rate loop."""
+    return "N m" if sensing == "moment-rate" else "N"
 
 
 def design_options(scenario: Scenario) -> dict[str, Any]:
@@ -295,7 +304,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     if divergence is not None:
         divergence.arm(_first_elastic_omega(initial))
     watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
-    forces = (ActuatorCheck(m, s.controller.rate_hz, log, "N m" if s.controller.sensing == "moment-rate" else "N")
+    forces = (ActuatorCheck(m, s.controller.rate_hz, log, input_unit(s.controller.sensing))
               if s.controller.force_sensor else None)
     # The loop's verification of each gain on the actual plant it enters (a simulation's truth, which
     # the controller never sees: the monitor's design step does not check it), per (form, G).
@@ -411,8 +420,9 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     faults.finish(t)
     if forces is not None:
         forces.finish(t)
+    final_energy = None if diverged_at is not None else float(sum(modal_energy(form, z)))
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied)
+                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, final_energy)
 
 
 def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenario, dt: float, a: float,

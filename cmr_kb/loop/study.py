@@ -33,7 +33,8 @@ from cmr_kb.loop.runner import UNCONTROLLED, GainEpoch, LoopRun, MethodRun
 from cmr_kb.loop.simulation import PlantForm, loop_poles
 
 __all__ = ["ChangeResult", "Study", "study", "gain_error_pct", "cost_increase_pct", "uncontrolled_settling", "parameter_error_pct", "first_mode_damping",
-           "settling_after", "reported_poles", "PARAMETER_SLOTS", "POLE_BAND_FACTOR"]
+           "settling_after", "reported_poles", "gain_used", "energy_at_end", "last_alarm", "PARAMETER_SLOTS",
+           "POLE_BAND_FACTOR"]
 
 #: ``closed_loop_poles`` lists the poles up to this many times the highest mode frequency of the true
 #: form's design model (and every pole with re >= 0 wherever it is).
@@ -68,13 +69,23 @@ def parameter_error_pct(kb: KnowledgeBase, model: str, parameters: dict[str, Any
                         true_overrides: dict[str, Any]) -> float:
     """Mean relative error [%] of the design model's physical parameters against the plant's.
 
-    Over the slots of PARAMETER_SLOTS whose true value is not zero; a parameter
-    the model lacks (a tip mass the cantilever model does not have) counts 100%.
+    Over the slots of PARAMETER_SLOTS that the plant or the model has (a value other than
+    zero).  A slot both have counts its relative error |model - true| / |true|.  A slot the
+    model lacks (the plant's tip mass, which the cantilever model does not have: a missing
+    slot) and a slot only the model has (a tip mass or an end spring the plant does not have:
+    an extra slot) count 100% each: a wrong form is wrong by a whole parameter, whatever the
+    value it carries.  Slots neither has are left out.
     """
     model_values = _effective(kb, model, parameters)
     true_values = _effective(kb, true_frame, true_overrides)
-    errors = [abs(model_values[s] - v) / abs(v) for s, v in true_values.items() if v != 0]
-    return float(100.0 * np.mean(errors))
+    errors = []
+    for slot, v in true_values.items():
+        mine = model_values[slot]
+        if v != 0 and mine != 0:
+            errors.append(abs(mine - v) / abs(v))
+        elif v != 0 or mine != 0:
+            errors.append(1.0)  # missing (v only) or extra (mine only)
+    return float(100.0 * np.mean(errors)) if errors else 0.0
 
 
 def cost_increase_pct(G: np.ndarray, ideal: DesignReport, rolloff_pole: float = 0.0) -> float:
@@ -205,11 +216,28 @@ class ChangeResult:
     #: (1 - a) y[k] (cmr_kb.control.rolloff; 0: none) and its corner -ln(a) / T [rad/s].
     rolloff_pole: float = 0.0
     rolloff_rad_s: float | None = None
+    #: Kinetic plus potential energy [J] of the plant's kept modes at the configuration's end (the
+    #: switch to the next one, or the end of the record); None where the run diverged.
+    energy_end_J: float | None = None
+    #: J of Eq. (56) of the configuration's last identification and whether it matched (J <= the
+    #: knowledge file's epsilon); None where no identification ran in the configuration.
+    identified_J: float | None = None
+    match: bool | None = None
+    #: The gain in the loop at the configuration's end, in words (:func:`gain_used`).
+    gain_used: str = ""
+    #: The last alarm the rules raised in the configuration (a decision with alarm = true: its kind,
+    #: e.g. "outside_model_space", or "alarm (rule name)" for a knowledge file's rule); None: none.
+    alarm: str | None = None
 
     @property
     def diverged(self) -> bool:
         """The run diverged in this configuration or before it."""
         return self.diverged_at_s is not None
+
+    @property
+    def outside_model_space(self) -> bool:
+        """The configuration's last identification matched no model (J > epsilon): the alarm."""
+        return self.match is False
 
     def to_dict(self) -> dict[str, Any]:
         """The entry of the ``run --json`` document (the issue's contract); a non-finite number is null."""
@@ -233,6 +261,11 @@ class ChangeResult:
             "gain_margin_db": self.gain_margin_db,
             "delay_margin_samples": self.delay_margin_samples,
             "rolloff_rad_s": self.rolloff_rad_s,
+            "energy_end_J": self.energy_end_J,
+            "identified_J": self.identified_J,
+            "match": self.match,
+            "gain_used": self.gain_used,
+            "alarm": self.alarm,
         })
 
 
@@ -244,14 +277,63 @@ class Study:
     results: dict[str, list[ChangeResult]]
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``run --json`` document: ``{"scenario", "methods": {name: {"changes": [...]}}}``."""
+        """``{"scenario", "methods": {name: {"changes": [...]}}}``: the ``run --json`` document without
+        its verdict (:func:`cmr_kb.loop.report.results_document` adds it)."""
         return {"scenario": self.run.scenario.name,
                 "methods": {m: {"changes": [c.to_dict() for c in rows]} for m, rows in self.results.items()}}
 
 
-def _last_identified(run: MethodRun, start: float, end: float) -> tuple[str | None, int]:
+def _last_identified(run: MethodRun, start: float, end: float) -> tuple[dict[str, Any] | None, int]:
+    """The last identification event in [start, end) (None: none) and how many there were."""
     found = [e for e in run.log.events if e["type"] == "identification" and start <= e["t"] < end]
-    return (found[-1]["model"] if found else None), len(found)
+    return (found[-1] if found else None), len(found)
+
+
+def last_alarm(run: MethodRun, start: float, end: float) -> str | None:
+    """The last alarm the rules raised in [start, end) [s]: the decision's kind ("alarm (rule)" for a
+    knowledge file's alarm rule, whose kind is only "alarm"); None when none was raised."""
+    found = [e for e in run.log.events if e["type"] == "decision" and start <= e["t"] < end
+             and isinstance(e.get("details"), dict) and e["details"].get("alarm")]
+    if not found:
+        return None
+    e = found[-1]
+    return f"alarm ({e.get('rule')})" if e.get("kind") == "alarm" else str(e.get("kind"))
+
+
+def gain_used(epoch: GainEpoch, applied: np.ndarray) -> str:
+    """The gain the loop applies, in words: whose design it is, and how it differs from that design.
+
+    ``applied`` is the gain acting (the epoch's, or that gain degraded while outputs are out of the
+    loop).  "off": the divergence watch switched the feedback off; "rate feedback from the X gain":
+    the loop's fallback outside the model space (velocity columns of the X design only); "X
+    design": the gain designed for model X as it came out of the design.
+    """
+    if not np.any(applied):
+        return "off (feedback switched off)"
+    design = epoch.design
+    assert epoch.G is not None  # a method's epoch always has a gain
+    if design is not None and not np.array_equal(np.asarray(epoch.G), design.G):
+        text = f"rate feedback from the {epoch.model} gain"
+    else:
+        text = f"{epoch.model} design"
+    if not np.array_equal(np.asarray(applied), np.asarray(epoch.G)):
+        text += ", degraded for the outputs out of the loop"
+    return text
+
+
+def energy_at_end(run: LoopRun, mrun: MethodRun, end: float, last: bool) -> float | None:
+    """Energy [J] of the plant's kept modes at a configuration's end ``end`` [s] in one method's run.
+
+    At a switch, the energy of the state before it is carried over (``EnergyAccount.before``); at
+    the end of the record, the run's final energy.  None where the run diverged before ``end``.
+    """
+    if mrun.diverged_at is not None and mrun.diverged_at < end:
+        return None
+    if last:
+        return mrun.final_energy_J
+    k = round(end / run.dt)
+    found = [a.before for a in mrun.energy if round(a.t / run.dt) == k]
+    return found[0] if found else None
 
 
 def _authority(epoch: GainEpoch) -> tuple[float | None, float | None]:
@@ -299,7 +381,8 @@ def study(run: LoopRun) -> Study:
             applied = mrun.applied_at(end - 0.5 * run.dt)
             G_end, a_end = (epoch.G, epoch.rolloff_pole) if applied is None else applied
             poles = loop_poles(form, G_end, s.controller.delay, a_end)
-            identified, count = _last_identified(mrun, start, end)
+            last_id, count = _last_identified(mrun, start, end)
+            identified_J = None if last_id is None else float(last_id["J"])
             # A swap puts a new gain in; the divergence watch switching the feedback off is not one.
             swaps = [e.t for e in mrun.epochs[1:] if start <= e.t < end and e.G is not None and np.any(e.G)]
             # Settling after the last knock of the configuration (after any swap), else from its start.
@@ -315,7 +398,8 @@ def study(run: LoopRun) -> Study:
             band = POLE_BAND_FACTOR * float(np.max(run.ideal[i].design.omega))
             rows.append(ChangeResult(
                 index=i, t=start, end=end, true_form=cfg.frame,
-                identified_form=identified or epoch.model, controller_model=epoch.model,
+                identified_form=last_id["model"] if last_id is not None else epoch.model,
+                controller_model=epoch.model,
                 param_error_pct=parameter_error_pct(kb, epoch.model, epoch.parameters, cfg.frame, cfg.overrides),
                 gain=np.asarray(epoch.G), ideal_gain=ideal, gain_error_pct=gain_error_pct(epoch.G, ideal),
                 cost_increase_pct=cost_increase_pct(epoch.G, run.ideal[i], epoch.rolloff_pole),
@@ -330,7 +414,11 @@ def study(run: LoopRun) -> Study:
                 closed_loop_poles=reported_poles(poles, band), r=r, target_damping=target,
                 gain_margin_db=gain_margin, delay_margin_samples=delay_margin,
                 rolloff_pole=epoch.rolloff_pole,
-                rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None))
+                rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None,
+                energy_end_J=None if diverged else energy_at_end(run, mrun, end, i == len(starts) - 1),
+                identified_J=identified_J,
+                match=None if identified_J is None else bool(identified_J <= kb.header.epsilon),
+                gain_used=gain_used(epoch, G_end), alarm=last_alarm(mrun, start, end)))
         results[name] = rows
     return Study(run, results)
 
