@@ -342,8 +342,11 @@ def _add_loop_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
                       help="methods to run, comma-separated (default: the scenario's; available: cmr, est, fixed)")
     runp.add_argument("--report", type=Path, default=None, metavar="DIR",
                       help="write report.md, results.json and PNG figures into DIR")
-    runp.add_argument("--json", action="store_true", help="print the results as JSON")
+    runp.add_argument("--json", action="store_true", help="print the results as JSON (with the verdict)")
     runp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    runp.add_argument("--verbose", action="store_true",
+                      help="print each method's whole log, packet by packet (h, status, every decision) instead of "
+                           "its notable events")
     camp = sub.add_parser("campaign", help="thousands of trials on Dask: identification accuracy, false alarms, "
                                            "parameter errors, loop scenarios; resumable")
     _kb_option(camp, top=False)
@@ -1134,7 +1137,9 @@ def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | Non
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table, decision_lines, write_report
-    from cmr_kb.loop.report import divergence_lines
+    from cmr_kb.loop.report import (comparison_legend, decision_summary, divergence_lines, packet_log_lines,
+                                    results_document)
+    from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_legend, verdict_summary, verdict_table
 
     if args.report is not None:
         from cmr_kb.inputs import check_output_folder
@@ -1143,15 +1148,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = _run_loop(args, args.scenario, args.method, args.seed)
     files = write_report(result, args.report) if args.report is not None else None
     if args.json:
-        _print_json(result.to_dict())
+        _print_json(results_document(result))
     else:
+        lines = packet_log_lines if args.verbose else decision_lines
         for method in result.results:
             print(f"[{method}]")
-            for line in decision_lines(result.run, method):
+            for line in lines(result.run, method):
                 print(f"  {line}")
+        print("What the monitors decided:")
+        for method in result.results:
+            print(f"  {decision_summary(result.run, method)}")
+        print()
+        print("Comparison: per configuration and method, the controller in the loop at the configuration's end")
         print(comparison_table(result))
         for line in divergence_lines(result):
             print(line)
+        for line in comparison_legend(result):
+            print(f"  {line}")
+        print()
+        verdicts = verdict(result)
+        print(VERDICT_TITLE)
+        print(verdict_table(verdicts))
+        print(verdict_summary(verdicts))
+        for line in verdict_legend(result.run.dt):
+            print(f"  {line}")
         print(f"CPU time {result.run.cpu_s:.1f} s")
     if files is not None:
         print(f"wrote {', '.join(files.files)} in {files.directory}", file=sys.stderr)

@@ -9,6 +9,7 @@ from cmr_kb.loop.report import (
     decision_lines,
     format_loop_event,
     is_notable,
+    results_document,
     write_report,
 )
 from cmr_kb.loop.fault_cases import FaultOutcome, fault_outcomes, fault_table
@@ -28,6 +29,7 @@ from cmr_kb.loop.scenario import (
 )
 from cmr_kb.loop.study import ChangeResult, Study, gain_error_pct, study
 from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over, loop_poles
+from cmr_kb.loop.verdict import ChangeVerdict, MetricVerdict, verdict, verdict_table
 
 __all__ = [
     "CampaignRun",
@@ -63,6 +65,8 @@ __all__ = [
     "PlantForm",
     "Scenario",
     "ChangeResult",
+    "ChangeVerdict",
+    "MetricVerdict",
     "ReportFiles",
     "Study",
     "build_plant_form",
@@ -73,6 +77,9 @@ __all__ = [
     "gain_error_pct",
     "is_notable",
     "study",
+    "results_document",
+    "verdict",
+    "verdict_table",
     "write_report",
     "carry_over",
     "default_scenario_path",

@@ -18,11 +18,13 @@ import numpy as np
 
 from cmr_kb.errors import CmrKbError
 from cmr_kb.inputs import atomic_output
-from cmr_kb.loop.runner import UNCONTROLLED, LoopRun
+from cmr_kb.loop.runner import UNCONTROLLED, LoopRun, input_unit
 from cmr_kb.loop.simulation import loop_poles
-from cmr_kb.loop.study import ChangeResult, Study, uncontrolled_settling
+from cmr_kb.loop.study import ChangeResult, Study, gain_used, uncontrolled_settling
+from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_legend, verdict_summary, verdict_table
 
-__all__ = ["comparison_table", "decision_lines", "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles",
+__all__ = ["comparison_table", "comparison_legend", "decision_lines", "packet_log_lines", "decision_counts",
+           "decision_summary", "identified_cell", "r_unit", "verdict_section", "results_document", "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles",
            "stability_mark", "authority_text", "divergence_lines", "DIVERGED", "NOT_REACHED"]
 
 #: PNG files a report writes (with matplotlib).
@@ -57,30 +59,72 @@ def _after_divergence(r: ChangeResult, value: float | None, fmt: str = ".3g") ->
     return DIVERGED if r.diverged else _num(value, fmt)
 
 
-def comparison_table(st: Study) -> str:
-    """One row per change and method, as plain text.
+def r_unit(q: str, sensing: str) -> str:
+    """The unit of the control weight r (R = r I): energy per input squared for the energy weight
+    (z'Qz is the plant's energy [J]), Q's own units per input squared otherwise."""
+    u = input_unit(sensing)
+    per = f"{u}^2" if " " not in u else f"({u})^2"
+    return f"J/{per}" if q == "energy" else f"Q/{per}"
 
-    ``r`` and ``target zeta_1`` are the authority of the design whose gain is in the loop at the
-    configuration's end: the control weight R = r I and the first-mode damping r was chosen for
-    ("-" where r was given); ``GM`` and ``DM`` that gain's gain margin and delay margin (samples
-    beyond the design delay) on its design's evaluation model ("-" for a continuous design).
-    """
-    header = ["t [s]", "true form", "method", "identified", "r", "target zeta_1", "GM [dB]", "DM [samples]",
-              "param err %", "gain err %", "cost +%", "stable", "zeta_1", "settle [s]", "peak u", "rms u",
-              "swap delay [s]"]
+
+def identified_cell(r: ChangeResult, epsilon: float) -> str:
+    """The identified form; with "no match (J > epsilon)" where the last identification matched none."""
+    if r.match is False and r.identified_J is not None:
+        return f"{r.identified_form}, no match (J {_num(r.identified_J)} > {epsilon:g})"
+    return r.identified_form
+
+
+def comparison_table(st: Study) -> str:
+    """One row per change and method, as plain text, every header with its unit (:func:`comparison_legend`)."""
+    s = st.run.scenario
+    u = input_unit(s.controller.sensing)
+    epsilon = st.run.loaded.kb.header.epsilon
+    header = ["t [s]", "true form", "method", "identified", "alarm", "gain used",
+              f"r [{r_unit(s.controller.q, s.controller.sensing)}]", "target zeta_1 [1]", "GM [dB]",
+              "DM [samples]", "param err [%]", "gain err [% of ideal]", "cost [% above ideal J]", "stable",
+              "zeta_1 [1]", "settle [s]", "energy end [J]", f"peak u [{u}]", f"rms u [{u}]", "swap delay [s]"]
     rows = []
-    for i, cfg in enumerate(st.run.scenario.configuration):
+    for i, cfg in enumerate(s.configuration):
         for method, results in st.results.items():
             r = results[i]
-            rows.append([f"{r.t:g}", r.true_form, method, r.identified_form, _num(r.r), _num(r.target_damping),
-                         _num(r.gain_margin_db, ".1f"), _num(r.delay_margin_samples, ".2f"), _num(r.param_error_pct), _num(r.gain_error_pct), _num(r.cost_increase_pct), stability_mark(r),
-                         _num(r.first_mode_damping, ".4f"), _after_divergence(r, r.settling_time_s),
-                         _after_divergence(r, r.peak_input), _after_divergence(r, r.rms_input), _num(r.swap_delay_s)])
+            rows.append([f"{r.t:g}", r.true_form, method, identified_cell(r, epsilon), r.alarm or "-", r.gain_used,
+                         _num(r.r), _num(r.target_damping), _num(r.gain_margin_db, ".1f"),
+                         _num(r.delay_margin_samples, ".2f"), _num(r.param_error_pct), _num(r.gain_error_pct),
+                         _num(r.cost_increase_pct), stability_mark(r), _num(r.first_mode_damping, ".4f"),
+                         _after_divergence(r, r.settling_time_s), _after_divergence(r, r.energy_end_J),
+                         _after_divergence(r, r.peak_input), _after_divergence(r, r.rms_input),
+                         _num(r.swap_delay_s)])
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
     return "\n".join(lines)
+
+
+def comparison_legend(st: Study) -> list[str]:
+    """What the comparison table's columns say, one line each (printed under it)."""
+    epsilon = st.run.loaded.kb.header.epsilon
+    return [
+        "identified: the form of the configuration's last identification (the model in use where none ran); "
+        f"'no match': its J of Eq. (56) is above epsilon = {epsilon:g}, so no model of the space matches.",
+        "alarm: the last alarm the rules raised in the configuration (outside_model_space: no model within epsilon, "
+        "the controller in use kept); gain used: the gain in the loop at the configuration's end (the X design, the "
+        "rate-feedback fallback from it, or off).",
+        "r, target zeta_1: the control weight R = r I of the design whose gain is in the loop and the first-mode damping "
+        "that r was chosen for ('-': r given).  GM, DM: that gain's gain margin [dB] and delay margin [samples beyond "
+        "the design delay] on its design's evaluation model ('-': a continuous design).",
+        "param err: mean relative error of EI, rhoA, L and the tip mass and end springs, a slot only the plant or only "
+        "the model has counting 100%.  gain err: Eq. (62) against the gain designed for the true form and parameters.  "
+        "cost: how much more J of Eq. (16) is with the gain than with that ideal gain, on the true form's design model "
+        "(inf: the gain does not stabilize it).",
+        "stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; 'diverged': "
+        "it diverged in the configuration (settling, energy and input then read 'diverged'); 'not reached': it had "
+        "diverged before.  zeta_1: damping ratio of the closed loop's first elastic mode on the actual plant.",
+        "settle: |tip velocity| below 5% of its peak after the configuration's last knock ('-': not within the "
+        "configuration).  energy end: kinetic + potential energy of the kept modes at the configuration's end.  "
+        "peak u, rms u: largest |u| and RMS of |u| over the configuration.  swap delay: from the change to the "
+        "first new gain in the loop (a swap or a retune).",
+    ]
 
 
 def format_loop_event(event: dict[str, Any]) -> str:
@@ -90,7 +134,11 @@ def format_loop_event(event: dict[str, Any]) -> str:
     kind = event.get("type")
     stamp = f"t={event.get('t', 0.0):9.3f}s "
     if kind == "switch":
-        return (f"{stamp}plant changes form: {event['from']} -> {event['to']}; energy {event['energy_before_J']:.3g} J "
+        # The same form at other parameters is a change of parameters, not of form.
+        change = (f"plant changes form: {event['from']} -> {event['to']}" if event["from"] != event["to"] else
+                  f"plant changes parameters, same form {event['to']} ("
+                  + ", ".join(f"{k} = {v}" for k, v in (event.get("overrides") or {}).items()) + ")")
+        return (f"{stamp}{change}; energy {event['energy_before_J']:.3g} J "
                 f"before, {event['energy_projected_J']:.3g} J after the projection, {event['energy_after_J']:.3g} J "
                 f"in the simulated modes")
     if kind == "impulse":
@@ -102,6 +150,17 @@ def format_loop_event(event: dict[str, Any]) -> str:
     if kind == "diverged":
         why = f" ({event['reason']})" if event.get("reason") else ""
         return f"{stamp}the loop diverged{why}; the simulation stops here"
+    if kind == "fallback":
+        return f"{stamp}fallback to rate feedback from the {event.get('model')} gain: {event.get('reason')}"
+    if kind == "controller_off":
+        return f"{stamp}feedback switched off (the divergence watch); the {event.get('model')} gain is out"
+    if kind == "decision" and event.get("kind") == "outside_model_space":
+        details = event.get("details") or {}
+        J = details.get("J")
+        kept = ("the controller in use is kept" if details.get("action") == "keep" else
+                f"a controller is designed for {details.get('model')}, with a warning")
+        return (f"{stamp}ALARM outside_model_space: no model within epsilon (best {details.get('model')}, "
+                f"J = {_num(J) if isinstance(J, (int, float)) else J}); {kept}")
     return format_event(event).split("\n")[0]
 
 
@@ -116,9 +175,65 @@ def is_notable(event: dict[str, Any]) -> bool:
     return not (event["type"] == "decision" and event.get("kind") in _ROUTINE)
 
 
+def _gain_note(run: LoopRun, method: str, t: float) -> str:
+    """"; gain in the loop: ..." at time ``t`` [s] of a method's run (what an alarm leaves acting)."""
+    mrun = run.runs[method]
+    epoch = mrun.epoch_at(t)
+    applied = mrun.applied_at(t)
+    if epoch.G is None:
+        return ""
+    return f"; gain in the loop: {gain_used(epoch, epoch.G if applied is None else applied[0])}"
+
+
+def _line(run: LoopRun, method: str, event: dict[str, Any]) -> str:
+    line = format_loop_event(event)
+    if event["type"] == "decision" and isinstance(event.get("details"), dict) and event["details"].get("alarm"):
+        line += _gain_note(run, method, float(event["t"]))
+    return line
+
+
 def decision_lines(run: LoopRun, method: str) -> list[str]:
-    """The notable events of one method, one readable line each."""
-    return [format_loop_event(e) for e in run.runs[method].log.events if is_notable(e)]
+    """The notable events of one method, one readable line each; an alarm names the gain left in the loop."""
+    return [_line(run, method, e) for e in run.runs[method].log.events if is_notable(e)]
+
+
+def packet_log_lines(run: LoopRun, method: str) -> list[str]:
+    """Every event of one method, packet by packet: each packet's h and status, then what the
+    monitor decided on it (the routine decisions too) and what followed (the latest events the
+    run's log keeps: :class:`cmr_kb.rules.EventLog`)."""
+    return [_line(run, method, e) for e in run.runs[method].log.events]
+
+
+def decision_counts(run: LoopRun, method: str) -> dict[str, int]:
+    """How often the monitor of one method decided each kind (decision events), in the order first seen."""
+    counts: dict[str, int] = {}
+    for e in run.runs[method].log.events:
+        if e["type"] == "decision":
+            kind = str(e.get("kind"))
+            counts[kind] = counts.get(kind, 0) + 1
+    return counts
+
+
+def decision_summary(run: LoopRun, method: str) -> str:
+    """One line of what a method's monitor decided: packets (ok, bad), identifications (matched or
+    not), swaps, retunes, alarms, and the count of each decision kind."""
+    events = run.runs[method].log.events
+    packets = [e for e in events if e["type"] == "packet"]
+    bad = sum(e.get("status") != "ok" for e in packets)
+    idents = [e for e in events if e["type"] == "identification"]
+    matched = sum(bool(e.get("match")) for e in idents)
+    count = {k: sum(e["type"] == k for e in events) for k in ("swap", "retune", "fallback", "controller_off")}
+    alarms = sum(e["type"] == "decision" and isinstance(e.get("details"), dict) and bool(e["details"].get("alarm"))
+                 for e in events)
+    kinds = decision_counts(run, method)
+    parts = [f"{len(packets)} packets ({bad} bad)", f"{len(idents)} identifications ({matched} matched)",
+             f"{count['swap']} swaps", f"{count['retune']} retunes", f"{alarms} alarms"]
+    if count["fallback"]:
+        parts.append(f"{count['fallback']} rate-feedback fallbacks")
+    if count["controller_off"]:
+        parts.append(f"{count['controller_off']} feedback switch-offs")
+    decided = ", ".join(f"{k} {n}" for k, n in kinds.items()) or "none"
+    return f"{method}: " + ", ".join(parts) + f"; decisions: {decided}"
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
@@ -179,20 +294,8 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
              f"{(s.plant.modes_below_hz or 0.45 * c.rate_hz):g} Hz.  CPU time {run.cpu_s:.1f} s.", "",
              "## Comparison", "", "```", comparison_table(st), "```", "",
              *([*divergence_lines(st), ""] if divergence_lines(st) else []),
-             "r, target zeta_1: the control weight R = r I of the design whose gain is in the loop at the end of the "
-             "configuration, and the first-mode damping that r was chosen for ('-': r given).  GM, DM: that gain's "
-             "gain margin [dB] and delay margin [samples beyond the design delay] on its design's evaluation model "
-             "(all modes of the design mesh, sampled and delayed; '-': a continuous design).  "
-             "Stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; "
-             "'diverged': the loop diverged in the configuration and the simulation stopped, so its settling and "
-             "effort read 'diverged' (what the record holds past that point is not physical); 'not reached': the "
-             "run had diverged before the configuration began.  "
-             "zeta_1: damping ratio of the closed loop's first elastic mode on the actual plant (sampled loop).  "
-             "Settling: |tip velocity| below 5% of its peak after the last knock of the configuration ('-': not "
-             "within the configuration).  Gain error: Eq. (62) against the gain designed for the true form and "
-             "parameters.  Cost +%: how much more the design cost J of Eq. (16) is with the gain than with the ideal gain, "
-             "on the true form's design model (inf: the gain does not stabilize it).  Parameter error: mean relative error of EI, rhoA, L and the tip mass and end "
-             "springs that the true form has.", ""]
+             *(f"- {line}" for line in comparison_legend(st)), "",
+             *verdict_section(st), ""]
     free_settle = uncontrolled_settling(run)
     for i, cfg in enumerate(s.configuration):
         form = run.forms[i]
@@ -236,6 +339,19 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     if note:
         lines += [f"Figures not written: {note}", ""]
     return "\n".join(lines)
+
+
+def results_document(st: Study) -> dict[str, Any]:
+    """The ``run --json`` document and results.json: ``{"scenario", "methods": {name: {"changes": [...]}},
+    "verdict": [...]}``, the verdict one entry per configuration (:meth:`cmr_kb.loop.verdict.ChangeVerdict.to_dict`)."""
+    return {**st.to_dict(), "verdict": [v.to_dict() for v in verdict(st)]}
+
+
+def verdict_section(st: Study) -> list[str]:
+    """report.md's verdict: who wins each metric in each configuration, by how much, and the legend."""
+    verdicts = verdict(st)
+    return ["## Verdict", "", VERDICT_TITLE + ".", "", "```", verdict_table(verdicts), "```", "",
+            verdict_summary(verdicts) + ".", "", *(f"- {line}" for line in verdict_legend(st.run.dt))]
 
 
 def _authority_cell(r: ChangeResult) -> str:
@@ -294,13 +410,14 @@ def _figures(st: Study, directory: Path) -> list[str]:
     tolerance = run.loaded.kb.monitoring.tolerance
     ax.axhline(tolerance, color="tab:gray", lw=0.8, label=f"tolerance {tolerance:g}")
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("h, Eq. (56)")
+    ax.set_ylabel("h, Eq. (56) [1]")
     ax.set_title("monitoring criterion h: J of each packet against the model in use")
     ax.legend()
     save_report_png(fig, directory, "monitoring_h.png", written)
     shown = [UNCONTROLLED] + methods
+    u = input_unit(s.controller.sensing)
     for name, row, ylabel in (("tip_velocity.png", None, "tip velocity [m/s]"),
-                              ("control_input.png", -1, "control input (outer actuator)")):
+                              ("control_input.png", -1, f"control input, outer actuator [{u}]")):
         fig, axes = plt.subplots(len(shown), 1, figsize=(8, 1.8 * len(shown)), sharex=True, squeeze=False)
         for ax, m in zip(axes[:, 0], shown):
             r = run.runs[m]
@@ -338,7 +455,7 @@ def write_report(st: Study, directory: str | Path) -> ReportFiles:
     except CmrKbError as exc:
         figures, note = [], str(exc)
     with atomic_output(directory / "results.json") as tmp:
-        tmp.write_text(json.dumps(st.to_dict(), indent=2) + "\n", encoding="utf-8")
+        tmp.write_text(json.dumps(results_document(st), indent=2) + "\n", encoding="utf-8")
     with atomic_output(directory / "report.md") as tmp:
         tmp.write_text(report_markdown(st, figures, note), encoding="utf-8")
     return ReportFiles(directory, ["report.md", "results.json", *figures], note)

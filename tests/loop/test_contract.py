@@ -15,11 +15,20 @@ from tests.loop.conftest import SHORT, sampled_delayed_poles
 CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "cost_increase_pct",
                "stable", "reached", "diverged_at_s", "first_mode_damping", "closed_loop_poles", "settling_time_s",
                "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples",
-               "rolloff_rad_s"}
+               "rolloff_rad_s", "energy_end_J", "identified_J", "match", "gain_used", "alarm"}
+VERDICT_KEYS = {"index", "t", "end", "true_form", "status", "metrics"}
+METRIC_KEYS = {"metric", "label", "unit", "better", "values", "compared", "winners", "tie", "runner_up", "margin",
+               "relative_margin_pct", "note"}
 
 
 def _check_contract(doc):
-    assert set(doc) == {"scenario", "methods"} and doc["scenario"] == "short"
+    assert set(doc) == {"scenario", "methods", "verdict"} and doc["scenario"] == "short"
+    assert [v["t"] for v in doc["verdict"]] == [0.0, 1.5]
+    for v in doc["verdict"]:
+        assert set(v) == VERDICT_KEYS and set(v["status"]) == {"cmr", "est", "fixed"}
+        for m in v["metrics"]:
+            assert set(m) == METRIC_KEYS and set(m["values"]) == {"cmr", "est", "fixed"}
+            assert m["better"] in ("lower", "higher") and m["unit"]
     assert set(doc["methods"]) == {"cmr", "est", "fixed"}
     for method in doc["methods"].values():
         assert set(method) == {"changes"}
@@ -35,6 +44,7 @@ def _check_contract(doc):
             # r = auto (the default), sampled at the controller's rate: each gain's own r, its margins.
             assert c["r"] > 0 and c["target_damping"] == 0.05
             assert c["gain_margin_db"] >= 0 and c["delay_margin_samples"] >= 0
+            assert c["energy_end_J"] > 0 and isinstance(c["gain_used"], str) and c["alarm"] is None
 
 
 def test_run_json_and_report(tmp_path, capsys):

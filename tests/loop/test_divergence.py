@@ -86,8 +86,16 @@ def test_the_table_the_report_and_the_log_mark_the_divergence(diverging_study):
     rows = {(line.split()[1], line.split()[2]): line for line in table[2:]}
     for method in _diverged_methods(diverging_study):
         assert "yes" in rows["ClFree", method].split() and "diverged" not in rows["ClFree", method]
-        assert rows["ClSupp", method].split().count("diverged") == 4  # stable, settle, peak u, rms u
+        # stable, settle, energy end, peak u, rms u
+        assert rows["ClSupp", method].split().count("diverged") == 5
         assert "not reached" in rows["Supported", method]
+    # The verdict: a diverged or never reached loop wins nothing, and its numbers are not compared.
+    from cmr_kb.loop.verdict import verdict
+
+    for v in verdict(diverging_study)[1:]:
+        for method in _diverged_methods(diverging_study):
+            assert v.status[method] in ("diverged", "not reached")
+            assert all(method not in mv.winners and mv.values[method] is None for mv in v.metrics)
     report = report_markdown(diverging_study, [])
     t_div = diverging_study.run.runs["fixed"].diverged_at
     assert f"fixed: diverged at t = {t_div:.4g} s on ClSupp (configuration 1)" in report

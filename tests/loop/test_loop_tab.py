@@ -29,11 +29,23 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             rows = cells(app.query_one("#loop-table"))
             assert [r[:4] for r in rows] == [["0", "ClFree", "cmr", "ClFree"], ["0", "ClFree", "est", "ClFree"],
                                             ["0", "ClFree", "fixed", "ClFree"], ["1.5", "ClMass", "cmr", "ClMass"],
-                                            ["1.5", "ClMass", "est", "ClFree"], ["1.5", "ClMass", "fixed", "ClFree"]]
+                                            ["1.5", "ClMass", "est", "ClFree (no match)"],
+                                            ["1.5", "ClMass", "fixed", "ClFree"]]
             assert rows[3][9] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
             # The authority: r of the design in the loop (r = auto, each design its own).
             results = [pane.result.results[m][i] for i in (0, 1) for m in ("cmr", "est", "fixed")]
             assert [r[4] for r in rows] == [f"{c.r:.2g}" for c in results]
+            # The verdict: per configuration and metric the winner and the margin in the metric's unit.
+            from cmr_kb.loop.verdict import verdict
+
+            expected = [(f"{v.t:g}", mv.metric.short_heading, " = ".join(mv.winners) or "none")
+                        for v in verdict(pane.result) for mv in v.metrics]
+            shown = cells(app.query_one("#loop-verdict"))
+            assert [tuple(r[:3]) for r in shown] == expected
+            gain = next(r for r in shown if r[0] == "1.5" and r[1] == "gain err [% of ideal]")
+            assert gain[2] == "cmr" and gain[3].endswith(" % of ideal") and gain[5] == "est"
+            headings = [str(c.label) for c in app.query_one("#loop-table").columns.values()]
+            assert headings[0] == "t [s]" and "settle [s]" in headings and "r [J/N^2]" in headings
             log = "\n".join(str(line.text) for line in app.query_one("#loop-log").lines)
             assert "[cmr]" in log and "identified ClMass" in log and "controller swap: ClFree -> ClMass" in log
             assert "plant changes form: ClFree -> ClMass" in log
