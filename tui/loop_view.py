@@ -1,4 +1,5 @@
-"""The Loop pane: run a scenario in a worker; live decision log, h and tip velocity, the comparison table."""
+"""The Loop pane: run a scenario in a worker; live decision log, h and tip velocity, the comparison table
+and the verdict (who wins each metric, by how much)."""
 
 from __future__ import annotations
 
@@ -23,8 +24,9 @@ from cmr_kb.loop import (
     shipped_scenarios_dir,
     study,
 )
-from cmr_kb.loop.report import DIVERGED, stability_mark
+from cmr_kb.loop.report import DIVERGED, r_unit, stability_mark
 from cmr_kb.loop.study import ChangeResult
+from cmr_kb.loop.verdict import verdict
 from cmr_kb.rules import EventLog
 from .busy import BusyPane
 from .plots import draw_lines
@@ -76,7 +78,10 @@ class LoopPane(BusyPane, Vertical):
     #loop-path { width: 1fr; }
     #loop-status { height: auto; margin: 1 0 0 0; }
     #loop-upper { height: 1fr; }
-    #loop-log { width: 25%; }
+    #loop-log { width: 22%; }
+    #loop-tables { width: 1fr; }
+    #loop-table { height: 1fr; }
+    #loop-verdict { height: 1fr; }
     #loop-plots { height: 1fr; }
     """
 
@@ -96,15 +101,26 @@ class LoopPane(BusyPane, Vertical):
                      id="loop-status")
         with Horizontal(id="loop-upper"):
             yield RichLog(id="loop-log", wrap=True, markup=False)
-            table = DataTable(id="loop-table", zebra_stripes=True)
-            # Short headings: the ten columns fit beside the log at 120 columns.
-            # Text, not str: a str heading is read as markup, and "[s]" (strike) ate a unit in brackets.
-            table.add_columns(*map(Text, ("t s", "true form", "method", "found", "r", "gain%", "stable", "zeta_1",
-                                          "settle s", "swap s")))
-            yield table
+            with Vertical(id="loop-tables"):
+                # Short headings with their units: the ten columns fit beside the log at 120 columns
+                # ("form": the true form of the plant).
+                # Text, not str: a str heading is read as markup, and "[s]" (strike) ate a unit in brackets.
+                # r's unit is that of the shipped loops (Q the energy, u a force); a run shows its own.
+                table = DataTable(id="loop-table", zebra_stripes=True)
+                table.add_columns(*map(Text, self._comparison_headings("energy", "disp-vel")))
+                yield table
+                verdict_table = DataTable(id="loop-verdict", zebra_stripes=True)
+                verdict_table.add_columns(*map(Text, ("t [s]", "metric [unit]", "winner", "margin [metric unit]",
+                                                      "margin [% of runner-up]", "runner-up")))
+                yield verdict_table
         with Horizontal(id="loop-plots"):
             yield PlotextPlot(id="loop-h")
             yield PlotextPlot(id="loop-velocity")
+
+    @staticmethod
+    def _comparison_headings(q: str, sensing: str) -> tuple[str, ...]:
+        return ("t [s]", "form", "method", "found", f"r [{r_unit(q, sensing)}]", "gain [%]", "stable",
+                "zeta_1 [1]", "settle [s]", "swap [s]")
 
     def on_mount(self) -> None:
         self.query_one(self.PROGRESS, ProgressBar).display = False
@@ -124,6 +140,7 @@ class LoopPane(BusyPane, Vertical):
             return
         self.query_one("#loop-log", RichLog).clear()
         self.query_one("#loop-table", DataTable).clear()
+        self.query_one("#loop-verdict", DataTable).clear()
         self.query_one(self.PROGRESS, ProgressBar).update(total=100, progress=0)
         self.set_busy(True, f"running {loaded.name}: {', '.join(loaded.scenario.methods)} ...")
         self._run(loaded)
@@ -151,22 +168,38 @@ class LoopPane(BusyPane, Vertical):
         rows_all = [r for rows in result.results.values() for r in rows]
         stable = all(r.stable for r in rows_all)
         diverged = [m for m, rows in result.results.items() if any(r.diverged for r in rows)]
-        verdict = ("every loop stable" if stable else
+        health = ("every loop stable" if stable else
                    f"DIVERGED: {', '.join(diverged)} (see the table)" if diverged else "an UNSTABLE loop (see the table)")
         self.set_busy(False, f"[b]{run.scenario.name}[/b]: {len(run.scenario.configuration)} configurations, "
                              f"methods {', '.join(result.results)}; {_targets(rows_all)}; CPU {run.cpu_s:.1f} s; "
-                             f"{verdict}")
+                             f"{health}")
+        c = run.scenario.controller
         table = self.query_one("#loop-table", DataTable)
-        table.clear()
+        table.clear(columns=True)
+        table.add_columns(*map(Text, self._comparison_headings(c.q, c.sensing)))
         for i in range(len(run.scenario.configuration)):
             for method, rows in result.results.items():
                 r = rows[i]
-                table.add_row(f"{r.t:g}", r.true_form, method, r.identified_form,
+                # A configuration whose last identification matched no model says so.
+                found = r.identified_form + (" (no match)" if r.match is False else "")
+                table.add_row(f"{r.t:g}", r.true_form, method, found,
                               "-" if r.r is None else f"{r.r:.2g}", _short(r.gain_error_pct), stability_mark(r),
                               f"{r.first_mode_damping:.4f}",
                               DIVERGED if r.diverged else "-" if r.settling_time_s is None else f"{r.settling_time_s:.3g}",
                               "-" if r.swap_delay_s is None else f"{r.swap_delay_s:.3g}")
+        self._show_verdict(result)
         self._plot(result)
+
+    def _show_verdict(self, result: Study) -> None:
+        """Per configuration and metric: the winner(s) and the margin over the runner-up, in the metric's unit."""
+        table = self.query_one("#loop-verdict", DataTable)
+        table.clear()
+        for v in verdict(result):
+            for mv in v.metrics:
+                winner = " = ".join(mv.winners) if mv.winners else "none"
+                margin = "-" if mv.margin is None else f"{mv.margin:.3g} {mv.metric.unit}"
+                relative = "-" if mv.relative_margin_pct is None else f"{mv.relative_margin_pct:.3g}"
+                table.add_row(f"{v.t:g}", mv.metric.short_heading, winner, margin, relative, mv.runner_up or "-")
 
     def _plot(self, result: Study) -> None:
         run = result.run
