@@ -24,7 +24,8 @@ from cmr_kb.loop.study import ChangeResult, Study, gain_used, uncontrolled_settl
 from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_legend, verdict_summary, verdict_table
 
 __all__ = ["comparison_table", "comparison_legend", "decision_lines", "packet_log_lines", "decision_counts",
-           "decision_summary", "identified_cell", "r_unit", "verdict_section", "results_document", "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles",
+           "decision_summary", "identified_cell", "r_unit", "verdict_section", "results_document",
+           "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles",
            "stability_mark", "authority_text", "divergence_lines", "DIVERGED", "NOT_REACHED"]
 
 #: PNG files a report writes (with matplotlib).
@@ -82,7 +83,7 @@ def comparison_table(st: Study) -> str:
     header = ["t [s]", "true form", "method", "identified", "alarm", "gain used",
               f"r [{r_unit(s.controller.q, s.controller.sensing)}]", "target zeta_1 [1]", "GM [dB]",
               "DM [samples]", "param err [%]", "gain err [% of ideal]", "cost [% above ideal J]", "stable",
-              "zeta_1 [1]", "settle [s]", "energy end [J]", f"peak u [{u}]", f"rms u [{u}]", "swap delay [s]"]
+              "zeta_1 [1]", "settle [s]", "energy end [J]", f"peak u [{u}]", f"rms u [{u}]", "swap/retune delay [s]"]
     rows = []
     for i, cfg in enumerate(s.configuration):
         for method, results in st.results.items():
@@ -110,19 +111,20 @@ def comparison_legend(st: Study) -> list[str]:
         "alarm: the last alarm the rules raised in the configuration (outside_model_space: no model within epsilon, "
         "the controller in use kept); gain used: the gain in the loop at the configuration's end (the X design, the "
         "rate-feedback fallback from it, or off).",
-        "r, target zeta_1: the control weight R = r I of the design whose gain is in the loop and the first-mode damping "
-        "that r was chosen for ('-': r given).  GM, DM: that gain's gain margin [dB] and delay margin [samples beyond "
-        "the design delay] on its design's evaluation model ('-': a continuous design).",
+        "r, target zeta_1: the control weight R = r I of the design whose gain is in the loop and the first-mode "
+        "damping that r was chosen for ('-': r given).  GM, DM: that gain's gain margin [dB] and delay margin "
+        "[samples beyond the design delay] on its design's evaluation model ('-': a continuous design).",
         "param err: mean relative error of EI, rhoA, L and the tip mass and end springs, a slot only the plant or only "
         "the model has counting 100%.  gain err: Eq. (62) against the gain designed for the true form and parameters.  "
         "cost: how much more J of Eq. (16) is with the gain than with that ideal gain, on the true form's design model "
         "(inf: the gain does not stabilize it).",
-        "stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; 'diverged': "
-        "it diverged in the configuration (settling, energy and input then read 'diverged'); 'not reached': it had "
-        "diverged before.  zeta_1: damping ratio of the closed loop's first elastic mode on the actual plant.",
+        "stable: every pole of the sampled loop on the actual plant has re < 0 and the run did not diverge; "
+        "'diverged': it diverged in the configuration (settling, energy and input then read 'diverged'); "
+        "'not reached': it had diverged before.  zeta_1: damping ratio of the closed loop's first elastic mode on "
+        "the actual plant.",
         "settle: |tip velocity| below 5% of its peak after the configuration's last knock ('-': not within the "
         "configuration).  energy end: kinetic + potential energy of the kept modes at the configuration's end.  "
-        "peak u, rms u: largest |u| and RMS of |u| over the configuration.  swap delay: from the change to the "
+        "peak u, rms u: largest |u| and RMS of |u| over the configuration.  swap/retune delay: from the change to the "
         "first new gain in the loop (a swap or a retune).",
     ]
 

@@ -53,8 +53,8 @@ from cmr_kb.loop.runner import input_unit
 from cmr_kb.loop.study import ChangeResult, Study
 
 __all__ = ["Metric", "MetricVerdict", "ChangeVerdict", "METRICS", "TIE_RELATIVE", "metrics_for", "verdict",
-           "verdict_of_configuration", "verdict_table", "VERDICT_TITLE", "verdict_legend", "verdict_summary", "input_unit",
-           "loop_status"]
+           "verdict_of_configuration", "verdict_table", "VERDICT_TITLE", "verdict_legend", "verdict_summary",
+           "input_unit", "loop_status"]
 
 #: Two values tie when they differ by no more than this fraction of the larger (see the module doc).
 TIE_RELATIVE = 0.01
@@ -298,7 +298,8 @@ def verdict_summary(verdicts: Sequence[ChangeVerdict]) -> str:
 
 
 #: The verdict table's title.
-VERDICT_TITLE = "Verdict: per configuration and metric, the winner among the stable loops and its margin over the runner-up"
+VERDICT_TITLE = ("Verdict: per configuration and metric, the winner among the stable loops and its margin over "
+                 "the runner-up")
 
 
 def verdict_legend(tie_resolution_s: float | None = None) -> list[str]:

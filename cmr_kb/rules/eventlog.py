@@ -255,7 +255,8 @@ def format_event(event: dict[str, Any]) -> str:
     if kind == "swap":
         return f"{stamp}controller swap: {event.get('from')} -> {event.get('to')} ({event.get('source')})"
     if kind == "retune":
-        return f"{stamp}controller retune: {event.get('model')} at new parameters{_changed(event)} ({event.get('source')})"
+        return (f"{stamp}controller retune: {event.get('model')} at new parameters{_changed(event)} "
+                f"({event.get('source')})")
     if kind == "design":
         return (f"{stamp}design for {event.get('model')}: ok={event.get('ok')} stable={event.get('stable')} "
                 f"{event.get('reason') or ''}").rstrip()
