@@ -1229,10 +1229,15 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table
+    from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_summary, verdict_table
 
     result = _run_loop(args, None, None, None)
     print(f"{result.run.scenario.name}: {result.run.scenario.description}")
     print(comparison_table(result))
+    verdicts = verdict(result)
+    print(VERDICT_TITLE)
+    print(verdict_table(verdicts))
+    print(verdict_summary(verdicts))
     print(f"CPU time {result.run.cpu_s:.1f} s; `cmr-kb run --report DIR` writes the report and figures")
     return 0
 

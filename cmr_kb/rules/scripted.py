@@ -29,7 +29,8 @@ A rule test is a TOML file::
     fired = ["count_beyond_tolerance", "request_identification"] # optional: rules fired, in order
     not_fired = ["healthy"]                                       # optional
     identifications = 1                                           # optional (monitor mode)
-    swaps = 1
+    swaps = 1                   # optional: new gains for another form
+    retunes = 0                 # optional: new gains for the form in use at new parameters
     controller = "ClMass"
     golden = "trace.json"       # optional: a golden trace of fired rules and decisions to diff
 
@@ -72,6 +73,7 @@ class _Expect(_Closed):
     not_fired: list[str] = Field(default_factory=list)
     identifications: int | None = None
     swaps: int | None = None
+    retunes: int | None = None
     controller: str | None = None
     golden: str | None = None
 
@@ -222,7 +224,7 @@ def _run_monitor(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str
             fired += monitor.last_fired
             decisions += [d.kind for d in out]
             t += p.t_step
-    summary = {"identifications": monitor.identifications, "swaps": monitor.swaps,
+    summary = {"identifications": monitor.identifications, "swaps": monitor.swaps, "retunes": monitor.retunes,
                "controller": monitor.controller.model}
     return fired, decisions, summary
 
@@ -259,7 +261,7 @@ def run_rule_test(path: str | Path) -> RuleTestResult:
     for name in e.not_fired:
         if name in fired:
             failures.append(f"rule {name} fired but should not have")
-    for key in ("identifications", "swaps", "controller"):
+    for key in ("identifications", "swaps", "retunes", "controller"):
         want = getattr(e, key)
         if want is not None and summary.get(key) != want:
             failures.append(f"{key}: expected {want!r}, got {summary.get(key)!r}")
