@@ -180,8 +180,11 @@ class LoopPane(BusyPane, Vertical):
         for i in range(len(run.scenario.configuration)):
             for method, rows in result.results.items():
                 r = rows[i]
-                # A configuration whose last identification matched no model says so.
-                found = r.identified_form + (" (no match)" if r.match is False else "")
+                # A configuration whose last identification matched no model says so, and names the
+                # alarm the rules raised and the gain left in the loop.
+                notes = (["no match"] if r.match is False else []) + \
+                    ([f"alarm {r.alarm}, gain used: {r.gain_used}"] if r.alarm else [])
+                found = r.identified_form + (f" ({'; '.join(notes)})" if notes else "")
                 table.add_row(f"{r.t:g}", r.true_form, method, found,
                               "-" if r.r is None else f"{r.r:.2g}", _short(r.gain_error_pct), stability_mark(r),
                               f"{r.first_mode_damping:.4f}",
