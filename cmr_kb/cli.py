@@ -32,7 +32,7 @@ EXIT_INTERNAL_ERROR = 70
 EXIT_INTERRUPTED = 130
 
 #: Event types ``log show --type`` accepts (``memory``: the monitor's working memory after each packet).
-EVENT_TYPES = ("packet", "decision", "identification", "design", "swap", "memory")
+EVENT_TYPES = ("packet", "decision", "identification", "design", "swap", "retune", "memory")
 
 
 def _positive_number(text: str) -> float:
@@ -343,8 +343,11 @@ def _add_loop_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
                       help="methods to run, comma-separated (default: the scenario's; available: cmr, est, fixed)")
     runp.add_argument("--report", type=Path, default=None, metavar="DIR",
                       help="write report.md, results.json and PNG figures into DIR")
-    runp.add_argument("--json", action="store_true", help="print the results as JSON")
+    runp.add_argument("--json", action="store_true", help="print the results as JSON (with the verdict)")
     runp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    runp.add_argument("--verbose", action="store_true",
+                      help="print each method's whole log, packet by packet (h, status, every decision) instead of "
+                           "its notable events")
     camp = sub.add_parser("campaign", help="thousands of trials on Dask: identification accuracy, false alarms, "
                                            "parameter errors, loop scenarios; resumable")
     _kb_option(camp, top=False)
@@ -970,13 +973,14 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         log.close()
     if args.json:
         _print_json({"decisions": out, "controller": monitor.controller.model,
-                     "identifications": monitor.identifications, "swaps": monitor.swaps})
+                     "identifications": monitor.identifications, "swaps": monitor.swaps,
+                     "retunes": monitor.retunes})
         return 0
     for event in log.events:
         if event["type"] not in ("packet", MEMORY_EVENT):
             print(format_event(event))
     print(f"controller in use: {monitor.controller.model}; {monitor.identifications} identification(s), "
-          f"{monitor.swaps} swap(s)")
+          f"{monitor.swaps} swap(s), {monitor.retunes} retune(s)")
     return 0
 
 
@@ -1135,7 +1139,9 @@ def _run_loop(args: argparse.Namespace, scenario: str | None, methods: str | Non
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table, decision_lines, write_report
-    from cmr_kb.loop.report import divergence_lines
+    from cmr_kb.loop.report import (comparison_legend, decision_summary, divergence_lines, packet_log_lines,
+                                    results_document)
+    from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_legend, verdict_summary, verdict_table
 
     if args.report is not None:
         from cmr_kb.inputs import check_output_folder
@@ -1144,15 +1150,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = _run_loop(args, args.scenario, args.method, args.seed)
     files = write_report(result, args.report) if args.report is not None else None
     if args.json:
-        _print_json(result.to_dict())
+        _print_json(results_document(result))
     else:
+        lines = packet_log_lines if args.verbose else decision_lines
         for method in result.results:
             print(f"[{method}]")
-            for line in decision_lines(result.run, method):
+            for line in lines(result.run, method):
                 print(f"  {line}")
+        print("What the monitors decided:")
+        for method in result.results:
+            print(f"  {decision_summary(result.run, method)}")
+        print()
+        print("Comparison: per configuration and method, the controller in the loop at the configuration's end")
         print(comparison_table(result))
         for line in divergence_lines(result):
             print(line)
+        for line in comparison_legend(result):
+            print(f"  {line}")
+        print()
+        verdicts = verdict(result)
+        print(VERDICT_TITLE)
+        print(verdict_table(verdicts))
+        print(verdict_summary(verdicts))
+        for line in verdict_legend(result.run.dt):
+            print(f"  {line}")
         print(f"CPU time {result.run.cpu_s:.1f} s")
     if files is not None:
         print(f"wrote {', '.join(files.files)} in {files.directory}", file=sys.stderr)
@@ -1210,10 +1231,15 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from cmr_kb.loop import comparison_table
+    from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_summary, verdict_table
 
     result = _run_loop(args, None, None, None)
     print(f"{result.run.scenario.name}: {result.run.scenario.description}")
     print(comparison_table(result))
+    verdicts = verdict(result)
+    print(VERDICT_TITLE)
+    print(verdict_table(verdicts))
+    print(verdict_summary(verdicts))
     print(f"CPU time {result.run.cpu_s:.1f} s; `cmr-kb run --report DIR` writes the report and figures")
     return 0
 
