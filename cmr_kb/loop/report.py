@@ -90,8 +90,8 @@ def format_loop_event(event: dict[str, Any]) -> str:
     kind = event.get("type")
     stamp = f"t={event.get('t', 0.0):9.3f}s "
     if kind == "switch":
-        return (f"{stamp}plant changes form: {event['from']} -> {event['to']}; energy {event['energy_before_J']:.3g} J "
-                f"before, {event['energy_projected_J']:.3g} J after the projection, {event['energy_after_J']:.3g} J "
+        return (f"{stamp}plant changes form: {event['from']} -> {event['to']}; energy {event['energy_before_j']:.3g} J "
+                f"before, {event['energy_projected_j']:.3g} J after the carry-over, {event['energy_after_j']:.3g} J "
                 f"in the simulated modes")
     if kind == "impulse":
         return f"{stamp}knock: {event['amplitude']:g} N s at x = {event['x']:g} m"
@@ -225,10 +225,12 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     energy_rows = _energy_rows(run)
     if energy_rows:
         lines += ["## Energy at the switches", "",
-                  _md_table(["t [s]", "from", "to", "method", "before [J]", "projected [J]", "kept modes [J]"],
+                  _md_table(["t [s]", "from", "to", "method", "before [J]", "carried over [J]", "kept modes [J]"],
                             energy_rows), "",
-                  "(displacement projected in the new stiffness, velocity in the new mass inner product; "
-                  "'diverged': the method's run had diverged before the switch)", ""]
+                  "(velocity: the momentum of the mass both forms share, kept in every admissible direction; "
+                  "displacement: the new form's least-energy configuration under the elastic load of the stiffness "
+                  "both share; neither can raise the energy; 'diverged': the method's run had diverged before "
+                  "the switch)", ""]
     for method in run.methods:
         lines += [f"## Decision log ({method})", "", "```", *decision_lines(run, method), "```", ""]
     if figures:

@@ -12,30 +12,21 @@ controller samples y every dt and holds u (zero-order hold), so the discretizati
 is exact.  With a one-sample computation delay, u[k] = -G y[k-1].
 
 At a switch the displacement field u = Phi eta and the velocity field v = Phi eta_dot
-carry over onto the new plant's admissible space (T: its free DOFs), which honours a
-support the new form adds:
+carry over onto the new plant's admissible space (T: its free DOFs) by a map that cannot
+raise the energy (:func:`carry_over`, Eqs. C1-C3):
 
-- the velocity in the new mass matrix's inner product, P_M = T (T' M T)^-1 T' M (over
-  all modes of the new plant this is Phi Phi' M): the support absorbs the momentum
-  of the point it stops, kinetic energy can only fall (or rise when a payload is added
-  moving with the tip, since the velocity field carries over);
-- the displacement in the new stiffness matrix's inner product, P_K = T (T' K T)^-1 T' K:
-  the beam is deformed quasi-statically to meet the support.  Projecting it with M
-  instead leaves a kink one element long at the support, whose strain energy grows
-  with the mesh (24x the beam's energy at ClMass -> ClSupp in the default scenario).
+- the velocity keeps the momentum of the mass the two forms share, in every admissible
+  direction (an inelastic impact): a new support absorbs the momentum of the point it stops,
+  a payload picked up joins at rest, a released one takes its momentum along;
+- the displacement is the new form's configuration of least total potential energy under the
+  elastic load that held the shared structure in u: the beam is deformed quasi-statically to
+  meet a new support, a spring that engages does so unstressed, and a rigid-body
+  displacement carries no load into a form that holds it (a joint locks at the angle it is at).
+  Where the new form has rigid-body modes, inertia relief balances the load's rigid-body part
+  and the rigid-body coordinates are kept in the mass inner product, by a bordered solve.
 
-Where the new form has rigid-body modes (T' K T singular), the stiffness does not fix
-the displacement's rigid-body part: it is taken from the mass inner product (the limit
-of the projection in K + s M as s -> 0), by the bordered system
-
-    [[T' K T, T' M R], [R' M T, 0]] [q; lambda] = [T' K u; R' M u],   u_new = T q,
-
-with R the new form's rigid-body modes.  Solving with K + s M for a small s instead
-leaves that part to round-off (the system's condition number is about 1/s): after a
-release into a pinned-free form it differed by more than its own size between one and
-two BLAS threads.  An admissible field is left unchanged by either projection.  The
-energy before, after the projection (all modes) and in the modes the simulation keeps
-is reported.
+The energy before, after the carry-over (all modes) and in the modes the simulation keeps
+is reported; the kept modes' energy never exceeds the energy before.
 """
 
 from __future__ import annotations
@@ -53,8 +44,8 @@ from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import Plant, make_plant
 from cmr_kb.structures import assemble
 
-__all__ = ["PlantForm", "EnergyAccount", "build_plant_form", "carry_over", "discrete_loop", "loop_poles",
-           "response_point", "modal_energy"]
+__all__ = ["PlantForm", "EnergyAccount", "build_plant_form", "carry_over", "carried_fields", "discrete_loop",
+           "loop_poles", "response_point", "modal_energy", "shared_part"]
 
 
 @dataclass
@@ -148,7 +139,11 @@ def build_plant_form(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], *
 
 
 def modal_energy(form: PlantForm, z: np.ndarray) -> tuple[float, float]:
-    """Kinetic and potential energy [J] of modal state z (mass-normalized modes)."""
+    """Kinetic and potential energy [J] of modal state z (mass-normalized modes).
+
+    With eta the kept modes' coordinates, T = 1/2 eta_dot' eta_dot and
+    V = 1/2 eta' Omega^2 eta (Eq. 17's plant energy, split).
+    """
     n = form.n_modes
     eta, eta_dot = z[:n], z[n:]
     return 0.5 * float(eta_dot @ eta_dot), 0.5 * float((form.ss.omega**2 * eta) @ eta)
@@ -156,11 +151,16 @@ def modal_energy(form: PlantForm, z: np.ndarray) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class EnergyAccount:
-    """Energy [J] at a switch: before, after projection onto the new form, and in its kept modes.
+    """Energy [J] at a switch: before, after the carry-over onto the new form, and in its kept modes.
 
-    ``removed_by_change = before - projected``: what the new constraint or mass change
-    takes out (a support that stops the tip, a payload released); ``outside_kept_modes``:
-    projected energy in modes above the simulation band.
+    ``before`` is the old form's energy of its state (kept modes, Eq. 17); ``projected`` the new
+    form's energy of the carried fields over all its modes; ``after`` that of the state the
+    simulation goes on with (kept modes).  ``removed_by_change = before - projected``: what the
+    change takes out (a support that stops a point, a payload picked up at rest or released, a
+    spring that engages); ``outside_kept_modes = projected - after``: what the modes above the
+    simulation band would hold.  ``scaled_by`` is the factor the kept-mode state was scaled by to
+    keep ``after <= before`` against round-off (1 when the map itself kept it, as it does
+    analytically; see :func:`carry_over`).
     """
 
     t: float
@@ -172,6 +172,7 @@ class EnergyAccount:
     potential_projected: float
     kinetic_after: float
     potential_after: float
+    scaled_by: float = 1.0
 
     @property
     def before(self) -> float:
@@ -186,63 +187,172 @@ class EnergyAccount:
         return self.kinetic_after + self.potential_after
 
     def to_dict(self) -> dict[str, Any]:
-        return {"t": self.t, "from": self.from_form, "to": self.to_form, "energy_before_J": self.before,
-                "energy_projected_J": self.projected, "energy_after_J": self.after,
-                "removed_by_change_J": self.before - self.projected,
-                "outside_kept_modes_J": self.projected - self.after,
-                "kinetic_before_J": self.kinetic_before, "kinetic_after_J": self.kinetic_after,
-                "potential_before_J": self.potential_before, "potential_after_J": self.potential_after}
+        return {"t": self.t, "from": self.from_form, "to": self.to_form, "energy_before_j": self.before,
+                "energy_projected_j": self.projected, "energy_after_j": self.after,
+                "removed_by_change_j": self.before - self.projected,
+                "outside_kept_modes_j": self.projected - self.after,
+                "kinetic_before_j": self.kinetic_before, "kinetic_after_j": self.kinetic_after,
+                "potential_before_j": self.potential_before, "potential_after_j": self.potential_after,
+                "scaled_by": self.scaled_by}
 
 
 def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) -> tuple[np.ndarray, EnergyAccount]:
-    """The new form's modal state holding the old displacement and velocity fields, and the energy account."""
+    """The new form's modal state after a switch from ``old``, and the energy account.
+
+    The map from the old fields (u, v) = (Phi eta, Phi eta_dot) [m, m/s and rad, rad/s on all
+    DOFs] to the new ones (u+, v+) = (T q_u, T q_v) in the new admissible space range(T) cannot
+    raise the energy 1/2 v' M v + 1/2 u' K u [J].
+
+    Parameters
+    ----------
+    old, new : PlantForm
+        The forms before and after the switch, on the same mesh.
+    z : ndarray, shape (2 n_old,)
+        The old modal state [eta; eta_dot].
+    t : float
+        Time of the switch [s], for the account.
+
+    Returns
+    -------
+    z_new : ndarray, shape (2 n_new,)
+        The new form's kept-mode state.
+    account : EnergyAccount
+
+    Raises
+    ------
+    ModelError
+        When the forms have different meshes.
+
+    Notes
+    -----
+    Let M_s, K_s be what the two forms' mass and stiffness share (:func:`shared_part`): the old
+    matrix less what leaves, M_s = M_o + min(M_n - M_o, 0) (spectral negative part), so that
+    M_s <= M_o and M_s <= M_n; the same for K.  What joins (M_n - M_s, a payload picked up;
+    K_n - K_s, a spring that engages) joins at rest and unstressed; what leaves (M_o - M_s, a
+    released payload; K_o - K_s, a spring let go) takes its momentum and energy along.
+
+    Velocity, an inelastic impact: the impulses of a new support act on the DOFs it holds, so
+    the momentum of the shared mass is kept in every admissible direction,
+
+        T' M_n T q_v = T' M_s v,                                                    (C1)
+
+    the mass-inner-product projection of v when the mass does not change.  Kinetic energy
+    cannot rise: 1/2 v+' M_n v+ = max_w [w' M_s v - 1/2 w' M_n w] over admissible w (the maximum
+    of a concave quadratic, reached at (C1)), and for any w, w' M_s v - 1/2 w' M_n w
+    <= w' M_s v - 1/2 w' M_s w <= 1/2 v' M_s v <= 1/2 v' M_o v (M_n >= M_s >= 0, then
+    (w - v)' M_s (w - v) >= 0, then M_s <= M_o).
+
+    Displacement, the static dual: the new structure takes the configuration of least total
+    potential energy 1/2 w' K_n w - w' f under the elastic load f = K_s u that held the shared
+    structure in u,
+
+        T' K_n T q_u = T' K_s u,                                                    (C2)
+
+    the stiffness-inner-product projection of u when the stiffness does not change (the beam is
+    deformed quasi-statically to meet a new support; projecting with M instead leaves a kink one
+    element long whose strain energy grows with the mesh).  An admissible u is left as it is
+    unless stiffness joins.  A spring that engages is unstressed, so a displacement it would
+    strain is partly given up (two springs in series: the energy falls by 1/2 k_s delta^2, k_s
+    the spring in series with the beam's stiffness at the spring, delta its deflection there).
+    Strain energy cannot rise, by the argument above with K for M.  A rigid-body displacement of
+    the old form carries no load (K_s u = 0 for K_s <= K_o) and so no strain into the new one:
+    a joint that locks locks at the angle it is at.
+
+    Where the new form has rigid-body modes R (all DOFs, mass-normalized; T' K_n T singular),
+    a load with a component along them has no static equilibrium; inertia relief balances it
+    with the d'Alembert forces M_n R lambda of a rigid-body acceleration lambda, and the
+    rigid-body coordinates of u are kept in the mass inner product (the limit of (C2) in
+    K_n + s M_n as s -> 0):
+
+        [[T' K_n T, T' M_n R], [R' M_n T, 0]] [q_u; lambda] = [T' K_s u; R' M_n u].   (C3)
+
+    The strain energy 1/2 q_u' T' K_n T q_u is again the maximum of
+    q' T' K_s u - 1/2 q' T' K_n T q over the q with R' M_n T q = 0 (on those the d'Alembert load
+    does no work), so the bound holds.  Solving with K_n + s M_n for a small s instead leaves the
+    rigid part to round-off (condition number about 1/s).
+
+    The kept modes hold at most all the modes' energy (mass-normalized modes, K-orthogonal), so
+    after <= projected <= before, in exact arithmetic, whenever M_s and K_s are positive
+    semi-definite (always for changes that commute: point masses and springs at the same DOFs,
+    an EI or rhoA scaled alone).  Round-off in the eigenvectors' orthonormality (about 1e-6
+    for a form with a rigid-body mode), or an indefinite shared part, can still give
+    after > before by a little; then the kept-mode state is scaled by sqrt(before / after),
+    reported as ``scaled_by``, so that no switch creates energy.
+    """
     if old.M.shape != new.M.shape:
         raise ModelError(f"forms {old.frame} and {new.frame} have different meshes; the fields cannot carry over")
     n_old = old.n_modes
     u = old.Phi @ z[:n_old]
     v = old.Phi @ z[n_old:]
+    u_new, v_new = carried_fields(old, new, u, v)
     Phi_all = new.plant.solution.vectors
     omega_all = new.plant.solution.omega
-    rigid = new.plant.solution.rigid_body_modes
-    # With no constraint at all (a free-free form) every field is admissible: nothing to project.
-    if new.T.shape[0] == new.T.shape[1]:
-        u_new = u
-    elif rigid:
-        u_new = _project_with_rigid_body(new.T, new.K, new.M, Phi_all[:, :rigid], u)
-    else:
-        u_new = _project(new.T, new.K, u)
     # Modal coordinates of admissible fields: eta = Phi' M x (Phi' M Phi = I over all modes).
     eta_all = Phi_all.T @ (new.M @ u_new)
-    eta_dot_all = Phi_all.T @ (new.M @ v)
+    eta_dot_all = Phi_all.T @ (new.M @ v_new)
     n = new.n_modes
     z_new = np.concatenate([eta_all[:n], eta_dot_all[:n]])
     kb, pb = modal_energy(old, z)
     ka, pa = modal_energy(new, z_new)
+    scale = 1.0
+    if ka + pa > kb + pb:
+        # Only round-off or a shared part that is not semi-definite gets here (see Notes); the
+        # factor below 1 by a few eps keeps the rounded energy of the scaled state at or below.
+        scale = float(np.sqrt((kb + pb) / (ka + pa))) * (1.0 - 4 * np.finfo(float).eps)
+        z_new = scale * z_new
+        ka, pa = modal_energy(new, z_new)
     account = EnergyAccount(t, old.frame, new.frame, kb, pb, 0.5 * float(eta_dot_all @ eta_dot_all),
-                            0.5 * float((omega_all**2 * eta_all) @ eta_all), ka, pa)
+                            0.5 * float((omega_all**2 * eta_all) @ eta_all), ka, pa, scale)
     return z_new, account
 
 
-def _project(T: np.ndarray, W: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The W-orthogonal projection of x onto range(T)."""
-    return T @ np.linalg.solve(T.T @ W @ T, T.T @ (W @ x))
+def carried_fields(old: PlantForm, new: PlantForm, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The displacement [m, rad] and velocity [m/s, rad/s] fields on all DOFs that the new form
+    takes from the old one's ``u`` and ``v`` at a switch: Eqs. (C1)-(C3) of :func:`carry_over`."""
+    T = new.T
+    M_shared = shared_part(old.M, new.M)
+    K_shared = shared_part(old.K, new.K)
+    A_m = T.T @ new.M @ T
+    v_new = T @ np.linalg.solve(A_m, T.T @ (M_shared @ v))
+    rigid = new.plant.solution.rigid_body_modes
+    if rigid:
+        R = new.plant.solution.vectors[:, :rigid]
+        u_new = _inertia_relief(T, new.K, new.M, R, K_shared @ u, R.T @ (new.M @ u))
+    else:
+        u_new = T @ np.linalg.solve(T.T @ new.K @ T, T.T @ (K_shared @ u))
+    return u_new, v_new
 
 
-def _project_with_rigid_body(T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.ndarray,
-                             x: np.ndarray) -> np.ndarray:
-    """The K-orthogonal projection of x onto range(T), its rigid-body part that of the M-orthogonal one.
+def shared_part(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """What two symmetric matrices (mass [kg] or stiffness [N/m] on all DOFs) share: the old one
+    less the spectral negative part of the change, S = A_o + min(A_n - A_o, 0), so S <= A_o and
+    S <= A_n in the Loewner order.  A change on the diagonal alone (a point mass or a spring at a
+    node's DOF) is taken entrywise, which is exact and keeps S sparse."""
+    change = new - old
+    if not np.any(change):
+        return old
+    off = change - np.diag(np.diag(change))
+    if not np.any(off):
+        return old + np.diag(np.minimum(np.diag(change), 0.0))
+    w, V = np.linalg.eigh(0.5 * (change + change.T))
+    return old + (V * np.minimum(w, 0.0)) @ V.T
+
+
+def _inertia_relief(T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.ndarray, load: np.ndarray,
+                    rigid_coordinates: np.ndarray) -> np.ndarray:
+    """The admissible field x = T q with T' K T q + T' M R lambda = T' load and R' M x = the
+    given rigid-body coordinates: Eq. (C3) of :func:`carry_over`.
 
     ``R`` holds the rigid-body modes (all DOFs, in range(T), mass-normalized), along which
-    T' K T is singular; the bordered system fixes their coordinates R' M x_new to R' M x.
-    The constraint rows are scaled to the stiffness block so that the system's condition
-    number is that of T' K T on its elastic part.
+    T' K T is singular.  The constraint rows are scaled to the stiffness block so that the
+    system's condition number is that of T' K T on its elastic part.
     """
     A = T.T @ K @ T
     B = T.T @ M @ R
     scale = float(np.abs(A).max()) / max(float(np.abs(B).max()), 1e-300)
     r = R.shape[1]
     bordered = np.block([[A, scale * B], [scale * B.T, np.zeros((r, r))]])
-    rhs = np.concatenate([T.T @ (K @ x), scale * (R.T @ (M @ x))])
+    rhs = np.concatenate([T.T @ load, scale * rigid_coordinates])
     return T @ np.linalg.solve(bordered, rhs)[:A.shape[0]]
 
 

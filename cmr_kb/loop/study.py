@@ -205,6 +205,11 @@ class ChangeResult:
     #: (1 - a) y[k] (cmr_kb.control.rolloff; 0: none) and its corner -ln(a) / T [rad/s].
     rolloff_pole: float = 0.0
     rolloff_rad_s: float | None = None
+    #: The plant's energy [J] at the switch into this configuration: the old form's of its state,
+    #: and the new form's of the state it goes on with (:class:`cmr_kb.loop.EnergyAccount`); None
+    #: for the first configuration and one the run did not reach.
+    energy_before_j: float | None = None
+    energy_after_j: float | None = None
 
     @property
     def diverged(self) -> bool:
@@ -233,6 +238,8 @@ class ChangeResult:
             "gain_margin_db": self.gain_margin_db,
             "delay_margin_samples": self.delay_margin_samples,
             "rolloff_rad_s": self.rolloff_rad_s,
+            "energy_before_j": self.energy_before_j,
+            "energy_after_j": self.energy_after_j,
         })
 
 
@@ -313,6 +320,7 @@ def study(run: LoopRun) -> Study:
             r, target = _authority(epoch)
             gain_margin, delay_margin = _margins(run, epoch)
             band = POLE_BAND_FACTOR * float(np.max(run.ideal[i].design.omega))
+            switch = [a for a in mrun.energy if i > 0 and round(a.t / run.dt) == round(start / run.dt)]
             rows.append(ChangeResult(
                 index=i, t=start, end=end, true_form=cfg.frame,
                 identified_form=identified or epoch.model, controller_model=epoch.model,
@@ -330,7 +338,9 @@ def study(run: LoopRun) -> Study:
                 closed_loop_poles=reported_poles(poles, band), r=r, target_damping=target,
                 gain_margin_db=gain_margin, delay_margin_samples=delay_margin,
                 rolloff_pole=epoch.rolloff_pole,
-                rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None))
+                rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None,
+                energy_before_j=switch[0].before if switch else None,
+                energy_after_j=switch[0].after if switch else None))
         results[name] = rows
     return Study(run, results)
 

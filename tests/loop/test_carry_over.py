@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from cmr_kb.loop.simulation import build_plant_form, carry_over, modal_energy
+from cmr_kb.loop.simulation import build_plant_form, carried_fields, carry_over, modal_energy
 
 SETTINGS = dict(sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1 / 500, modes_below_hz=225.0)
 
@@ -12,7 +12,7 @@ SETTINGS = dict(sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1 / 500, mo
 @pytest.fixture(scope="module")
 def forms(beams_kb):
     return {name: build_plant_form(beams_kb, name, {"EI": 8.505}, **SETTINGS)
-            for name in ("ClFree", "ClMass", "ClSupp", "Supported", "PinFree")}
+            for name in ("ClFree", "ClMass", "ClSupp", "Supported", "PinFree", "ClSprg")}
 
 
 def _state(form, seed=0):
@@ -102,15 +102,110 @@ def test_a_released_constraint_keeps_the_fields_and_the_energy(forms):
     assert missed < 0.05 * account.kinetic_before
 
 
-def test_an_added_payload_moves_with_the_tip(forms):
-    # The velocity field carries over, so the payload's kinetic energy 1/2 m v_tip^2 is added.
+def _orthonormality_defect(form):
+    """max |Phi' M Phi - I| over all the form's modes: how far a sum over the solver's modes can
+    be from the quantity it expands (measured 1e-7 for ClFree, from its highest modes)."""
+    vectors = form.plant.solution.vectors
+    return float(np.abs(vectors.T @ form.M @ vectors - np.eye(vectors.shape[1])).max())
+
+
+def _quadratic_roundoff(A, x):
+    """A bound on the round-off of x' A x in floating point, 2 n eps |x|' |A| |x| (n the DOFs;
+    a matrix-vector product and a dot product, each within n eps of the exact sum of |terms|)."""
+    return 2 * len(x) * np.finfo(float).eps * float(np.abs(x) @ np.abs(A) @ np.abs(x))
+
+
+def _solve_roundoff(form):
+    """Relative round-off of a field solved with the form's mass on its free DOFs: 10 eps
+    cond(T' M T) (1e-8 at 80 elements: the slopes' mass scales with h^2)."""
+    T = form.T
+    return 10 * np.finfo(float).eps * float(np.linalg.cond(T.T @ form.M @ T))
+
+
+def _tip_sums(form, power):
+    """Sum over all the form's modes of phi_i(tip)^2 / omega_i^power: the tip's inverse effective
+    mass [1/kg] (power 0) or its static compliance [m/N] (power 2) on the form's admissible space."""
+    solution = form.plant.solution
+    phi_tip = solution.vectors[2 * 80]
+    return float(np.sum(phi_tip**2 / solution.omega**power))
+
+
+def test_a_payload_picked_up_keeps_the_momentum(forms):
+    """ClFree -> ClMass: the payload joins at rest, an inelastic impact of the payload (m) with the
+    beam's effective mass at the tip (m_eff = 1 / sum phi_i(tip)^2 over the cantilever's modes):
+    the tip's velocity falls to v_tip / (1 + m / m_eff) and the kinetic energy by
+    1/2 m m_eff / (m + m_eff) v_tip^2 (the two-body impact formula, not the code's solve)."""
     old, new = forms["ClFree"], forms["ClMass"]
     z = _state(old, seed=2)
     u, v = _fields(old, z)
     _, account = carry_over(old, z, new)
-    tip = 2 * 80
-    assert account.kinetic_projected - account.kinetic_before == pytest.approx(0.5 * 0.04 * v[tip] ** 2, rel=1e-7)
+    _, v_all = carried_fields(old, new, u, v)
+    tip, m = 2 * 80, 0.04
+    m_eff = 1 / _tip_sums(old, 0)
+    # m_eff is a sum over the solver's modes, true to their orthonormality defect.
+    assert v_all[tip] == pytest.approx(v[tip] / (1 + m / m_eff), rel=_orthonormality_defect(old))
+    loss = 0.5 * m * m_eff / (m + m_eff) * v[tip] ** 2
+    # Both energies from the full matrices: the loss (1/3700 of the energy) to the reference's
+    # defect and the round-off of the two quadratic forms.
+    drop = 0.5 * v @ old.M @ v - 0.5 * v_all @ new.M @ v_all
+    assert drop == pytest.approx(loss, rel=_orthonormality_defect(old), abs=_quadratic_roundoff(new.M, v))
+    assert account.kinetic_projected < account.kinetic_before
+    # The stiffness does not change, so the displacement does not either.
     assert account.potential_projected == pytest.approx(account.potential_before, rel=_modal_sum_rtol(new, u))
+
+
+def test_a_spring_that_engages_is_unstressed(forms):
+    """ClFree -> ClSprg: the tip spring (k = 400 N/m) engages at rest length, so the new form takes
+    the configuration of least energy under the load that held the cantilever: the spring in
+    series with the beam's static compliance at the tip (c = sum phi_i(tip)^2 / omega_i^2) takes
+    the tip deflection to delta / (1 + k c) and the strain energy down by 1/2 k / (1 + k c) delta^2."""
+    old, new = forms["ClFree"], forms["ClSprg"]
+    z = _state(old, seed=5)
+    u, v = _fields(old, z)
+    _, account = carry_over(old, z, new)
+    u_all, v_all = carried_fields(old, new, u, v)
+    tip, k = 2 * 80, 400.0
+    c = _tip_sums(old, 2)
+    # c is a sum over the solver's modes, true to their orthonormality defect (measured 9e-9 off
+    # the direct solve for the compliance, within the defect 1e-7).
+    assert u_all[tip] == pytest.approx(u[tip] / (1 + k * c), rel=_orthonormality_defect(old))
+    loss = 0.5 * k / (1 + k * c) * u[tip] ** 2
+    drop = 0.5 * u @ old.K @ u - 0.5 * u_all @ new.K @ u_all
+    assert drop == pytest.approx(loss, rel=_orthonormality_defect(old), abs=_quadratic_roundoff(new.K, u))
+    assert account.potential_projected < account.potential_before
+    # The mass does not change: the velocity field carries over as it is, to the solve's round-off.
+    np.testing.assert_allclose(v_all, v, rtol=0, atol=_solve_roundoff(new) * np.abs(v).max())
+
+
+def test_a_joint_that_locks_stops_the_rigid_body_motion_and_keeps_no_rigid_displacement(beams_kb, forms):
+    """SMass -> ClSprg with the link turning about its pin: the joint locks at the angle it is at
+    (a rigid rotation holds no load, so nothing strains the clamped beam or the tip spring), and
+    the clamp absorbs the momentum of what it stops: the velocity is the new mass's projection onto
+    the clamped space, computed here by a constrained minimization with Lagrange multipliers on the
+    root's DOFs.  The rotation is built from the node positions, not taken from the solver."""
+    old = build_plant_form(beams_kb, "SMass", {"EI": 8.505}, **SETTINGS)
+    new = build_plant_form(beams_kb, "ClSprg", {"EI": 8.505}, **SETTINGS)
+    nodes = old.M.shape[0] // 2
+    rotation = np.zeros(old.M.shape[0])
+    rotation[0::2] = np.linspace(0.0, old.plant.spec.length, nodes)
+    rotation[1::2] = 1.0
+    u = 0.05 * rotation  # 0.05 rad about the pin
+    v = 0.5 * rotation   # 0.5 rad/s
+    u_all, v_all = carried_fields(old, new, u, v)
+    # K u is round-off for a rigid rotation (measured 1e-9 N at most), so what the locked beam
+    # keeps is of that order (measured 8e-12 m), where keeping the rotation would store 0.5 J in
+    # the tip spring.
+    assert np.abs(u_all).max() < 1e-9 * np.abs(u).max()
+    fixed = _constrained_dofs(new)
+    assert list(fixed) == [0, 1]
+    n_dof = new.M.shape[0]
+    Cm = np.eye(n_dof)[fixed]
+    A = np.block([[new.M, Cm.T], [Cm, np.zeros((2, 2))]])
+    v_p = scipy.linalg.solve(A, np.concatenate([new.M @ v, np.zeros(2)]))[:n_dof]
+    np.testing.assert_allclose(v_all, v_p, rtol=0, atol=_solve_roundoff(new) * np.abs(v_p).max())
+    before = 0.5 * v @ old.M @ v
+    after = 0.5 * v_p @ new.M @ v_p
+    assert after < before  # the released payload and the stopped root take energy out
 
 
 def test_a_form_with_a_rigid_body_mode_takes_the_rigid_part_of_the_fields_from_the_mass(forms):
