@@ -15,7 +15,7 @@ from tests.loop.conftest import SHORT, sampled_delayed_poles
 CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "cost_increase_pct",
                "stable", "reached", "diverged_at_s", "first_mode_damping", "closed_loop_poles", "settling_time_s",
                "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples",
-               "rolloff_rad_s"}
+               "rolloff_rad_s", "energy_before_j", "energy_after_j"}
 
 
 def _check_contract(doc):
@@ -24,6 +24,11 @@ def _check_contract(doc):
     for method in doc["methods"].values():
         assert set(method) == {"changes"}
         assert [c["t"] for c in method["changes"]] == [0.0, 1.5]
+        # The plant's energy at the switch into each configuration (none into the first); a
+        # payload picked up at rest takes kinetic energy out.
+        first, second = method["changes"]
+        assert first["energy_before_j"] is None and first["energy_after_j"] is None
+        assert 0 < second["energy_after_j"] < second["energy_before_j"]
         for c in method["changes"]:
             assert set(c) == CHANGE_KEYS
             assert isinstance(c["stable"], bool) and isinstance(c["true_form"], str)
