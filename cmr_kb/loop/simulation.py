@@ -272,10 +272,12 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
     rigid part to round-off (condition number about 1/s).
 
     The kept modes hold at most all the modes' energy (mass-normalized modes, K-orthogonal), so
-    after <= projected <= before, in exact arithmetic, whenever M_s and K_s are positive
-    semi-definite (always for changes that commute: point masses and springs at the same DOFs,
-    an EI or rhoA scaled alone).  Round-off in the eigenvectors' orthonormality (about 1e-6
-    for a form with a rigid-body mode), or an indefinite shared part, can still give
+    after <= projected <= before in exact arithmetic whenever M_s and K_s are positive
+    semi-definite: always when what leaves was part of the old matrix (a point mass or spring
+    removed, the beam's EI or rhoA lowered) or nothing leaves, which covers every pair of forms
+    of the shipped knowledge files.  A change that lowers one part and raises another that does
+    not commute with it can leave S indefinite, and round-off in the eigenvectors'
+    orthonormality (about 1e-6 over all modes of a form with a rigid-body mode) can give
     after > before by a little; then the kept-mode state is scaled by sqrt(before / after),
     reported as ``scaled_by``, so that no switch creates energy.
     """
@@ -307,8 +309,21 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
 
 
 def carried_fields(old: PlantForm, new: PlantForm, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The displacement [m, rad] and velocity [m/s, rad/s] fields on all DOFs that the new form
-    takes from the old one's ``u`` and ``v`` at a switch: Eqs. (C1)-(C3) of :func:`carry_over`."""
+    """The fields the new form takes from the old one's at a switch, Eqs. (C1)-(C3) of :func:`carry_over`.
+
+    Parameters
+    ----------
+    old, new : PlantForm
+        The forms before and after the switch, on the same mesh.
+    u, v : ndarray, shape (n_dof,)
+        The old displacement [m, rad] and velocity [m/s, rad/s] on all DOFs.
+
+    Returns
+    -------
+    u_new, v_new : ndarray, shape (n_dof,)
+        The new form's admissible displacement and velocity on all DOFs (all its modes; the
+        simulation keeps those below its band).
+    """
     T = new.T
     M_shared = shared_part(old.M, new.M)
     K_shared = shared_part(old.K, new.K)
@@ -324,10 +339,22 @@ def carried_fields(old: PlantForm, new: PlantForm, u: np.ndarray, v: np.ndarray)
 
 
 def shared_part(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """What two symmetric matrices (mass [kg] or stiffness [N/m] on all DOFs) share: the old one
-    less the spectral negative part of the change, S = A_o + min(A_n - A_o, 0), so S <= A_o and
-    S <= A_n in the Loewner order.  A change on the diagonal alone (a point mass or a spring at a
-    node's DOF) is taken entrywise, which is exact and keeps S sparse."""
+    """What two forms' mass (or stiffness) matrices share: the old matrix less what leaves.
+
+    S = A_o + min(A_n - A_o, 0), the negative part taken on the spectrum of the change, so that
+    S <= A_o and S <= A_n in the Loewner order.  A change on the diagonal alone (a point mass or
+    a spring at a node's DOF) is taken entrywise, which is the same exactly and keeps S sparse.
+
+    Parameters
+    ----------
+    old, new : ndarray, shape (n_dof, n_dof)
+        Symmetric full-DOF matrices A_o, A_n (mass [kg, kg m^2] or stiffness [N/m, N m/rad]).
+
+    Returns
+    -------
+    ndarray, shape (n_dof, n_dof)
+        S; ``old`` itself when the matrices are equal.
+    """
     change = new - old
     if not np.any(change):
         return old
