@@ -26,7 +26,8 @@ __all__ = ["comparison_table", "decision_lines", "format_loop_event", "is_notabl
            "stability_mark", "authority_text", "divergence_lines", "DIVERGED", "NOT_REACHED"]
 
 #: PNG files a report writes (with matplotlib).
-FIGURES = ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png", "control_input.png")
+FIGURES = ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png", "control_input.png",
+           "plant_energy.png")
 
 
 def _num(value: float | None, fmt: str = ".3g") -> str:
@@ -316,6 +317,21 @@ def _figures(st: Study, directory: Path) -> list[str]:
         axes[0, 0].set_title(f"{ylabel}: switches dashed, swaps dotted")
         axes[-1, 0].set_xlabel("time [s]")
         save_report_png(fig, directory, name, written)
+    # The plant's energy shows what a switch does to it: a knock adds energy, a switch never does.
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for m in shown:
+        r = run.runs[m]
+        ok = np.isfinite(r.plant_energy) & (r.plant_energy > 0)
+        ax.semilogy(r.t[ok], r.plant_energy[ok], lw=0.7, label=m)
+    for t_switch in s.switch_times:
+        ax.axvline(t_switch, color="k", ls="--", lw=0.8)
+    for knock in s.disturbance.impulse:
+        ax.axvline(knock.t, color="tab:gray", ls=":", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("plant energy [J]")
+    ax.set_title("plant energy, kinetic + potential (kept modes): switches dashed, knocks dotted")
+    ax.legend()
+    save_report_png(fig, directory, "plant_energy.png", written)
     return written
 
 

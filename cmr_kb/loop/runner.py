@@ -25,7 +25,7 @@ from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.sensor_loss import gain_for_outputs
 from cmr_kb.loop.signals import SignalPacket
 from cmr_kb.loop.simulation import (EnergyAccount, PlantForm, build_plant_form, carry_over, discrete_loop,
-                                    loop_poles)
+                                    loop_poles, modal_energy)
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
@@ -91,6 +91,9 @@ class MethodRun:
     #: From each time [s] on, the gain the loop applied (m, p) and its roll-off pole: the epoch's
     #: gain, that gain degraded for the outputs in the loop (:mod:`cmr_kb.loop.sensor_loss`), or 0.
     applied: list[tuple[float, np.ndarray, float]] = field(default_factory=list)
+    #: The plant's energy [J] at each sample, kinetic and potential (Eq. 17, kept modes), when y is
+    #: read: after a switch and the knocks of that sample; NaN after divergence.
+    plant_energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def applied_at(self, t: float) -> tuple[np.ndarray, float] | None:
         """The gain the loop applied at time ``t`` [s] and its roll-off pole (None for the uncontrolled run)."""
@@ -283,6 +286,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     epochs = [initial]
     energy: list[EnergyAccount] = []
     velocity = np.empty(steps)
+    plant_energy = np.empty(steps)
     u_log = np.empty((m, steps))
     f_prev = np.zeros(form.ss.C.shape[0])  # the filtered outputs of the last sample (Eq. 1 of control.rolloff)
     delay = s.controller.delay
@@ -375,6 +379,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             forces.check(t, commanded, u)
         f_prev = f
         velocity[k] = form.velocity_row @ z
+        plant_energy[k] = sum(modal_energy(form, z))
         u_log[:, k] = u
         if signals is not None:
             signals.record(k, z)
@@ -405,6 +410,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
                               f"the state grew past {DIVERGENCE_GROWTH:g} x the uncontrolled run's peak "
                               "with a gain unstable on the plant"))
             velocity[k + 1:] = np.nan
+            plant_energy[k + 1:] = np.nan
             u_log[:, k + 1:] = np.nan
             break
         peak_state = max(peak_state, size)
@@ -412,7 +418,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     if forces is not None:
         forces.finish(t)
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied)
+                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, plant_energy)
 
 
 def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenario, dt: float, a: float,

@@ -56,7 +56,7 @@ def test_run_json_and_report(tmp_path, capsys):
     assert "Table 2 layout" in report and "| g11 |" in report
     assert "## Decision log (cmr)" in report and "controller swap: ClFree -> ClMass" in report
     for name in ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png",
-                 "control_input.png"):
+                 "control_input.png", "plant_energy.png"):
         assert (tmp_path / "rep" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
