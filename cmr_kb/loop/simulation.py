@@ -300,7 +300,7 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
     if ka + pa > kb + pb:
         # Only round-off or a shared part that is not semi-definite gets here (see Notes); the
         # factor below 1 by a few eps keeps the rounded energy of the scaled state at or below.
-        scale = float(np.sqrt((kb + pb) / (ka + pa))) * (1.0 - 4 * np.finfo(float).eps)
+        scale = float(np.sqrt((kb + pb) / (ka + pa)) * (1.0 - 4 * np.finfo(float).eps))
         z_new = scale * z_new
         ka, pa = modal_energy(new, z_new)
     account = EnergyAccount(t, old.frame, new.frame, kb, pb, 0.5 * float(eta_dot_all @ eta_dot_all),

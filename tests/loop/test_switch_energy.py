@@ -137,3 +137,44 @@ def test_the_run_json_shows_no_switch_raising_the_energy(capsys):
         assert 0 < switch["energy_after_j"] <= switch["energy_before_j"], method
         # The link is moving at the switch (the knocks and the turning), so the check has teeth.
         assert switch["energy_before_j"] > 1e-3, method
+
+
+def test_the_shared_part_is_below_both_matrices_for_a_change_that_does_not_commute(beams_kb):
+    """EI raised while the tip spring is let go (ClSprg at EI 7.875 -> ClFree at EI 9.0): the
+    change is indefinite and not diagonal.  S <= K_o and S <= K_n in the Loewner order, checked
+    by the least eigenvalue of each difference, to eigh's round-off (n eps |K|).  S itself is
+    not quite semi-definite here (least eigenvalue -0.019 N/m against |K| = 1e8 N/m, measured),
+    so carry_over's analytic bound does not strictly hold; the energy still falls (the tip
+    spring's strain energy leaves), and the scaling guard would catch it if it did not."""
+    from cmr_kb.loop.simulation import shared_part
+
+    old = build_plant_form(beams_kb, "ClSprg", {"EI": 7.875}, **SETTINGS)
+    new = build_plant_form(beams_kb, "ClFree", {"EI": 9.0}, **SETTINGS)
+    S = shared_part(old.K, new.K)
+    tol = len(S) * EPS * _norm(old, "K")
+    assert np.linalg.eigvalsh(old.K - S).min() >= -tol
+    assert np.linalg.eigvalsh(new.K - S).min() >= -tol
+    change = np.linalg.eigvalsh(new.K - old.K)
+    assert change.min() < -1.0 and change.max() > 1.0  # stiffness both leaves and joins
+    z = _state(old, np.random.default_rng(5), drift=False)
+    _, account = carry_over(old, z, new)
+    assert account.after <= account.before
+
+
+def test_a_carried_state_above_the_old_energy_is_scaled_down(beams_kb, monkeypatch):
+    """The guard behind the analytic bound: fields that would carry more energy (here the map
+    doubled) are scaled to the old energy, and the factor is reported."""
+    import cmr_kb.loop.simulation as simulation
+
+    old = build_plant_form(beams_kb, "ClFree", {}, **SETTINGS)
+    new = build_plant_form(beams_kb, "ClMass", {}, **SETTINGS)
+    z = _state(old, np.random.default_rng(6), drift=False)
+    _, plain = simulation.carry_over(old, z, new)
+    doubled = simulation.carried_fields
+    monkeypatch.setattr(simulation, "carried_fields", lambda *a: tuple(2 * f for f in doubled(*a)))
+    _, account = simulation.carry_over(old, z, new)
+    assert account.after <= account.before
+    assert account.after == pytest.approx(account.before, rel=1e-12)
+    # Doubled fields hold 4x the energy the map leaves in the kept modes.
+    assert account.scaled_by == pytest.approx(np.sqrt(plain.before / (4 * plain.after)), rel=1e-12)
+    assert isinstance(account.scaled_by, float)
