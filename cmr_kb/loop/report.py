@@ -29,7 +29,8 @@ __all__ = ["comparison_table", "comparison_legend", "decision_lines", "packet_lo
            "stability_mark", "authority_text", "divergence_lines", "DIVERGED", "NOT_REACHED"]
 
 #: PNG files a report writes (with matplotlib).
-FIGURES = ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png", "control_input.png")
+FIGURES = ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png", "control_input.png",
+           "plant_energy.png")
 
 
 def _num(value: float | None, fmt: str = ".3g") -> str:
@@ -92,7 +93,7 @@ def comparison_table(st: Study) -> str:
                          _num(r.r), _num(r.target_damping), _num(r.gain_margin_db, ".1f"),
                          _num(r.delay_margin_samples, ".2f"), _num(r.param_error_pct), _num(r.gain_error_pct),
                          _num(r.cost_increase_pct), stability_mark(r), _num(r.first_mode_damping, ".4f"),
-                         _after_divergence(r, r.settling_time_s), _after_divergence(r, r.energy_end_J),
+                         _after_divergence(r, r.settling_time_s), _after_divergence(r, r.energy_end_j),
                          _after_divergence(r, r.peak_input), _after_divergence(r, r.rms_input),
                          _num(r.swap_delay_s)])
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
@@ -136,12 +137,17 @@ def format_loop_event(event: dict[str, Any]) -> str:
     kind = event.get("type")
     stamp = f"t={event.get('t', 0.0):9.3f}s "
     if kind == "switch":
+<<<<<<< HEAD
         # The same form at other parameters is a change of parameters, not of form.
         change = (f"plant changes form: {event['from']} -> {event['to']}" if event["from"] != event["to"] else
                   f"plant changes parameters, same form {event['to']} ("
                   + ", ".join(f"{k} = {v}" for k, v in (event.get("overrides") or {}).items()) + ")")
         return (f"{stamp}{change}; energy {event['energy_before_J']:.3g} J "
                 f"before, {event['energy_projected_J']:.3g} J after the projection, {event['energy_after_J']:.3g} J "
+=======
+        return (f"{stamp}plant changes form: {event['from']} -> {event['to']}; energy {event['energy_before_j']:.3g} J "
+                f"before, {event['energy_projected_j']:.3g} J after the carry-over, {event['energy_after_j']:.3g} J "
+>>>>>>> energy
                 f"in the simulated modes")
     if kind == "impulse":
         return f"{stamp}knock: {event['amplitude']:g} N s at x = {event['x']:g} m"
@@ -330,10 +336,12 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     energy_rows = _energy_rows(run)
     if energy_rows:
         lines += ["## Energy at the switches", "",
-                  _md_table(["t [s]", "from", "to", "method", "before [J]", "projected [J]", "kept modes [J]"],
+                  _md_table(["t [s]", "from", "to", "method", "before [J]", "carried over [J]", "kept modes [J]"],
                             energy_rows), "",
-                  "(displacement projected in the new stiffness, velocity in the new mass inner product; "
-                  "'diverged': the method's run had diverged before the switch)", ""]
+                  "(velocity: the momentum of the mass both forms share, kept in every admissible direction; "
+                  "displacement: the new form's least-energy configuration under the elastic load of the stiffness "
+                  "both share; neither can raise the energy; 'diverged': the method's run had diverged before "
+                  "the switch)", ""]
     for method in run.methods:
         lines += [f"## Decision log ({method})", "", "```", *decision_lines(run, method), "```", ""]
     if figures:
@@ -433,6 +441,21 @@ def _figures(st: Study, directory: Path) -> list[str]:
         axes[0, 0].set_title(f"{ylabel}: switches dashed, swaps dotted")
         axes[-1, 0].set_xlabel("time [s]")
         save_report_png(fig, directory, name, written)
+    # The plant's energy shows what a switch does to it: a knock adds energy, a switch never does.
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for m in shown:
+        r = run.runs[m]
+        ok = np.isfinite(r.plant_energy) & (r.plant_energy > 0)
+        ax.semilogy(r.t[ok], r.plant_energy[ok], lw=0.7, label=m)
+    for t_switch in s.switch_times:
+        ax.axvline(t_switch, color="k", ls="--", lw=0.8)
+    for knock in s.disturbance.impulse:
+        ax.axvline(knock.t, color="tab:gray", ls=":", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("plant energy [J]")
+    ax.set_title("plant energy, kinetic + potential (kept modes): switches dashed, knocks dotted")
+    ax.legend()
+    save_report_png(fig, directory, "plant_energy.png", written)
     return written
 
 

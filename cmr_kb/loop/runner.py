@@ -91,9 +91,15 @@ class MethodRun:
     #: From each time [s] on, the gain the loop applied (m, p) and its roll-off pole: the epoch's
     #: gain, that gain degraded for the outputs in the loop (:mod:`cmr_kb.loop.sensor_loss`), or 0.
     applied: list[tuple[float, np.ndarray, float]] = field(default_factory=list)
+<<<<<<< HEAD
     #: Kinetic plus potential energy [J] of the plant's kept modes at the end of the record (the
     #: last configuration's counterpart of ``energy[i].before`` at a switch); None when it diverged.
-    final_energy_J: float | None = None
+    final_energy_j: float | None = None
+=======
+    #: The plant's energy [J] at each sample, kinetic and potential (Eq. 17, kept modes), when y is
+    #: read: after a switch and the knocks of that sample; NaN after divergence.
+    plant_energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
+>>>>>>> energy
 
     def applied_at(self, t: float) -> tuple[np.ndarray, float] | None:
         """The gain the loop applied at time ``t`` [s] and its roll-off pole (None for the uncontrolled run)."""
@@ -297,6 +303,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     epochs = [initial]
     energy: list[EnergyAccount] = []
     velocity = np.empty(steps)
+    plant_energy = np.empty(steps)
     u_log = np.empty((m, steps))
     f_prev = np.zeros(form.ss.C.shape[0])  # the filtered outputs of the last sample (Eq. 1 of control.rolloff)
     delay = s.controller.delay
@@ -389,6 +396,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             forces.check(t, commanded, u)
         f_prev = f
         velocity[k] = form.velocity_row @ z
+        plant_energy[k] = sum(modal_energy(form, z))
         u_log[:, k] = u
         if signals is not None:
             signals.record(k, z)
@@ -419,6 +427,7 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
                               f"the state grew past {DIVERGENCE_GROWTH:g} x the uncontrolled run's peak "
                               "with a gain unstable on the plant"))
             velocity[k + 1:] = np.nan
+            plant_energy[k + 1:] = np.nan
             u_log[:, k + 1:] = np.nan
             break
         peak_state = max(peak_state, size)
@@ -427,7 +436,11 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         forces.finish(t)
     final_energy = None if diverged_at is not None else float(sum(modal_energy(form, z)))
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
+<<<<<<< HEAD
                      time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, final_energy)
+=======
+                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, plant_energy)
+>>>>>>> energy
 
 
 def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenario, dt: float, a: float,

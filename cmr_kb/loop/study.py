@@ -218,7 +218,7 @@ class ChangeResult:
     rolloff_rad_s: float | None = None
     #: Kinetic plus potential energy [J] of the plant's kept modes at the configuration's end (the
     #: switch to the next one, or the end of the record); None where the run diverged.
-    energy_end_J: float | None = None
+    energy_end_j: float | None = None
     #: J of Eq. (56) of the configuration's last identification and whether it matched (J <= the
     #: knowledge file's epsilon); None where no identification ran in the configuration.
     identified_J: float | None = None
@@ -228,6 +228,11 @@ class ChangeResult:
     #: The last alarm the rules raised in the configuration (a decision with alarm = true: its kind,
     #: e.g. "outside_model_space", or "alarm (rule name)" for a knowledge file's rule); None: none.
     alarm: str | None = None
+    #: The plant's energy [J] at the switch into this configuration: the old form's of its state,
+    #: and the new form's of the state it goes on with (:class:`cmr_kb.loop.EnergyAccount`); None
+    #: for the first configuration and one the run did not reach.
+    energy_before_j: float | None = None
+    energy_after_j: float | None = None
 
     @property
     def diverged(self) -> bool:
@@ -261,11 +266,13 @@ class ChangeResult:
             "gain_margin_db": self.gain_margin_db,
             "delay_margin_samples": self.delay_margin_samples,
             "rolloff_rad_s": self.rolloff_rad_s,
-            "energy_end_J": self.energy_end_J,
+            "energy_end_j": self.energy_end_j,
             "identified_J": self.identified_J,
             "match": self.match,
             "gain_used": self.gain_used,
             "alarm": self.alarm,
+            "energy_before_j": self.energy_before_j,
+            "energy_after_j": self.energy_after_j,
         })
 
 
@@ -330,7 +337,7 @@ def energy_at_end(run: LoopRun, mrun: MethodRun, end: float, last: bool) -> floa
     if mrun.diverged_at is not None and mrun.diverged_at < end:
         return None
     if last:
-        return mrun.final_energy_J
+        return mrun.final_energy_j
     k = round(end / run.dt)
     found = [a.before for a in mrun.energy if round(a.t / run.dt) == k]
     return found[0] if found else None
@@ -396,6 +403,7 @@ def study(run: LoopRun) -> Study:
             r, target = _authority(epoch)
             gain_margin, delay_margin = _margins(run, epoch)
             band = POLE_BAND_FACTOR * float(np.max(run.ideal[i].design.omega))
+            switch = [a for a in mrun.energy if i > 0 and round(a.t / run.dt) == round(start / run.dt)]
             rows.append(ChangeResult(
                 index=i, t=start, end=end, true_form=cfg.form_name,
                 identified_form=last_id["model"] if last_id is not None else epoch.model,
@@ -415,10 +423,12 @@ def study(run: LoopRun) -> Study:
                 gain_margin_db=gain_margin, delay_margin_samples=delay_margin,
                 rolloff_pole=epoch.rolloff_pole,
                 rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None,
-                energy_end_J=None if diverged else energy_at_end(run, mrun, end, i == len(starts) - 1),
+                energy_end_j=None if diverged else energy_at_end(run, mrun, end, i == len(starts) - 1),
                 identified_J=identified_J,
                 match=None if identified_J is None else bool(identified_J <= kb.header.epsilon),
-                gain_used=gain_used(epoch, G_end), alarm=last_alarm(mrun, start, end)))
+                gain_used=gain_used(epoch, G_end), alarm=last_alarm(mrun, start, end),
+                energy_before_j=switch[0].before if switch else None,
+                energy_after_j=switch[0].after if switch else None))
         results[name] = rows
     return Study(run, results)
 

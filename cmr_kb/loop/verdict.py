@@ -103,7 +103,7 @@ def metrics_for(sensing: str, dt: float) -> tuple[Metric, ...]:
                lambda r: r.cost_increase_pct, offset=100.0, short="cost"),
         Metric("damping", "first-mode damping", "1", True, lambda r: r.first_mode_damping, short="zeta_1"),
         Metric("settling", "settling time", "s", False, lambda r: r.settling_time_s, resolution=dt, short="settle"),
-        Metric("energy_end", "energy left at the end", "J", False, lambda r: r.energy_end_J, short="energy"),
+        Metric("energy_end", "energy left at the end", "J", False, lambda r: r.energy_end_j, short="energy"),
         Metric("peak_input", "peak input", u, False, lambda r: r.peak_input, short="peak u"),
         Metric("rms_input", "RMS input", u, False, lambda r: r.rms_input, short="rms u"),
     )

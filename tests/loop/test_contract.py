@@ -15,7 +15,7 @@ from tests.loop.conftest import SHORT, sampled_delayed_poles
 CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "cost_increase_pct",
                "stable", "reached", "diverged_at_s", "first_mode_damping", "closed_loop_poles", "settling_time_s",
                "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples",
-               "rolloff_rad_s", "energy_end_J", "identified_J", "match", "gain_used", "alarm"}
+               "rolloff_rad_s", "energy_end_j", "identified_J", "match", "gain_used", "alarm", "energy_before_j", "energy_after_j"}
 VERDICT_KEYS = {"index", "t", "end", "true_form", "status", "metrics"}
 METRIC_KEYS = {"metric", "label", "unit", "better", "values", "compared", "winners", "tie", "runner_up", "margin",
                "relative_margin_pct", "note"}
@@ -33,6 +33,11 @@ def _check_contract(doc):
     for method in doc["methods"].values():
         assert set(method) == {"changes"}
         assert [c["t"] for c in method["changes"]] == [0.0, 1.5]
+        # The plant's energy at the switch into each configuration (none into the first); a
+        # payload picked up at rest takes kinetic energy out.
+        first, second = method["changes"]
+        assert first["energy_before_j"] is None and first["energy_after_j"] is None
+        assert 0 < second["energy_after_j"] < second["energy_before_j"]
         for c in method["changes"]:
             assert set(c) == CHANGE_KEYS
             assert isinstance(c["stable"], bool) and isinstance(c["true_form"], str)
@@ -44,7 +49,7 @@ def _check_contract(doc):
             # r = auto (the default), sampled at the controller's rate: each gain's own r, its margins.
             assert c["r"] > 0 and c["target_damping"] == 0.05
             assert c["gain_margin_db"] >= 0 and c["delay_margin_samples"] >= 0
-            assert c["energy_end_J"] > 0 and isinstance(c["gain_used"], str) and c["alarm"] is None
+            assert c["energy_end_j"] > 0 and isinstance(c["gain_used"], str) and c["alarm"] is None
 
 
 def test_run_json_and_report(tmp_path, capsys):
@@ -61,7 +66,7 @@ def test_run_json_and_report(tmp_path, capsys):
     assert "Table 2 layout" in report and "| g11 |" in report
     assert "## Decision log (cmr)" in report and "controller swap: ClFree -> ClMass" in report
     for name in ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png",
-                 "control_input.png"):
+                 "control_input.png", "plant_energy.png"):
         assert (tmp_path / "rep" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

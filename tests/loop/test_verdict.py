@@ -27,7 +27,7 @@ FROM_JSON = {
     "design_cost": (lambda c: c["cost_increase_pct"], False, 100.0),
     "damping": (lambda c: c["first_mode_damping"], True, 0.0),
     "settling": (lambda c: c["settling_time_s"], False, 0.0),
-    "energy_end": (lambda c: c["energy_end_J"], False, 0.0),
+    "energy_end": (lambda c: c["energy_end_j"], False, 0.0),
     "peak_input": (lambda c: c["control_effort"]["peak"], False, 0.0),
     "rms_input": (lambda c: c["control_effort"]["rms"], False, 0.0),
 }
@@ -86,7 +86,7 @@ def test_an_unstable_or_diverged_loop_loses_every_metric_and_its_numbers_are_not
     metrics = metrics_for("disp-vel", short_study.run.dt)
     # Fixed made best on every metric, but unstable: it still loses them all.
     best = dataclasses.replace(rows["fixed"], stable=False, gain_error_pct=0.0, cost_increase_pct=-50.0,
-                               first_mode_damping=0.9, settling_time_s=0.0, energy_end_J=0.0, peak_input=0.0,
+                               first_mode_damping=0.9, settling_time_s=0.0, energy_end_j=0.0, peak_input=0.0,
                                rms_input=0.0)
     v = verdict_of_configuration(1, {**rows, "fixed": best}, metrics)
     assert v.status["fixed"] == "unstable"
@@ -230,7 +230,7 @@ def test_the_report_has_the_verdict_and_units(short_study, tmp_path):
     # The energy left at the first configuration's end is what the switch carried over from.
     for method, rows in short_study.results.items():
         account = short_study.run.runs[method].energy[0]
-        assert rows[0].energy_end_J == account.before and account.t == rows[1].t
-        assert rows[1].energy_end_J == short_study.run.runs[method].final_energy_J
-        assert math.isfinite(rows[1].energy_end_J)
+        assert rows[0].energy_end_j == account.before and account.t == rows[1].t
+        assert rows[1].energy_end_j == short_study.run.runs[method].final_energy_j
+        assert math.isfinite(rows[1].energy_end_j)
     assert "energy end [J]" in comparison_table(short_study)
