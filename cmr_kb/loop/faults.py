@@ -183,6 +183,8 @@ class PlantChange:
     frame: str
     overrides: dict[str, Any]
     cause: str
+    #: The form's name in the results: the configuration's (its ``name``, else its frame).
+    name: str = ""
 
 
 def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[PlantChange]:
@@ -195,7 +197,7 @@ def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[Pl
     events += [(f.t, 1, f) for f in scenario.fault if f.kind in ("structural_change", "crack", "free_free")]
     events.sort(key=lambda e: (e[0], e[1]))
     out: list[PlantChange] = []
-    frame, base = "", {}
+    frame, base, name = "", {}, ""
     crack: Crack | None = None
     free = False
     for t, _, item in events:
@@ -206,13 +208,14 @@ def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[Pl
             free, cause = True, "free_free"
         else:
             frame, base = item.frame, dict(item.overrides)
+            name = getattr(item, "form_name", None) or item.frame
             cause = "configuration" if not hasattr(item, "kind") else "structural_change"
         overrides = dict(base)
         if crack is not None:
             overrides = _crack_overrides(overrides, crack, length, plant_elements)
         if free:
             overrides.update(left="free", right="free")
-        change = PlantChange(t, frame, overrides, cause)
+        change = PlantChange(t, frame, overrides, cause, name)
         if out and abs(out[-1].t - t) < 1e-12:
             out[-1] = change
         else:

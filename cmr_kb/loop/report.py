@@ -137,17 +137,12 @@ def format_loop_event(event: dict[str, Any]) -> str:
     kind = event.get("type")
     stamp = f"t={event.get('t', 0.0):9.3f}s "
     if kind == "switch":
-<<<<<<< HEAD
         # The same form at other parameters is a change of parameters, not of form.
         change = (f"plant changes form: {event['from']} -> {event['to']}" if event["from"] != event["to"] else
                   f"plant changes parameters, same form {event['to']} ("
                   + ", ".join(f"{k} = {v}" for k, v in (event.get("overrides") or {}).items()) + ")")
-        return (f"{stamp}{change}; energy {event['energy_before_J']:.3g} J "
-                f"before, {event['energy_projected_J']:.3g} J after the projection, {event['energy_after_J']:.3g} J "
-=======
-        return (f"{stamp}plant changes form: {event['from']} -> {event['to']}; energy {event['energy_before_j']:.3g} J "
+        return (f"{stamp}{change}; energy {event['energy_before_j']:.3g} J "
                 f"before, {event['energy_projected_j']:.3g} J after the carry-over, {event['energy_after_j']:.3g} J "
->>>>>>> energy
                 f"in the simulated modes")
     if kind == "impulse":
         return f"{stamp}knock: {event['amplitude']:g} N s at x = {event['x']:g} m"

@@ -9,6 +9,7 @@ time plots.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -91,15 +92,12 @@ class MethodRun:
     #: From each time [s] on, the gain the loop applied (m, p) and its roll-off pole: the epoch's
     #: gain, that gain degraded for the outputs in the loop (:mod:`cmr_kb.loop.sensor_loss`), or 0.
     applied: list[tuple[float, np.ndarray, float]] = field(default_factory=list)
-<<<<<<< HEAD
     #: Kinetic plus potential energy [J] of the plant's kept modes at the end of the record (the
     #: last configuration's counterpart of ``energy[i].before`` at a switch); None when it diverged.
     final_energy_j: float | None = None
-=======
     #: The plant's energy [J] at each sample, kinetic and potential (Eq. 17, kept modes), when y is
     #: read: after a switch and the knocks of that sample; NaN after divergence.
     plant_energy: np.ndarray = field(default_factory=lambda: np.zeros(0))
->>>>>>> energy
 
     def applied_at(self, t: float) -> tuple[np.ndarray, float] | None:
         """The gain the loop applied at time ``t`` [s] and its roll-off pole (None for the uncontrolled run)."""
@@ -277,7 +275,7 @@ def _form_index(times: list[float], t: float) -> int:
 def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: list[float], inputs: SharedInputs,
               dt: float, controller: LoopController | None, initial: GainEpoch, log: EventLog,
               progress: Callable[[int], None] | None, plan: FaultPlan,
-              reference_state: float | None = None) -> MethodRun:
+              reference_state: float | None = None, form_names: Sequence[str] | None = None) -> MethodRun:
     """Step the sampled loop of one method over the whole record.
 
     ``reference_state`` is the uncontrolled run's largest |modal coordinate|; the run stops as
@@ -356,6 +354,10 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         if k in switch_steps:
             new = forms[switch_steps[k]]
             z, account = carry_over(form, z, new, t)
+            if form_names is not None:
+                # A configuration may be named apart from its frame (a plant outside R).
+                account = dataclasses.replace(account, from_form=form_names[switch_steps[k] - 1],
+                                              to_form=form_names[switch_steps[k]])
             energy.append(account)
             form = new
             if signals is not None:
@@ -436,11 +438,8 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
         forces.finish(t)
     final_energy = None if diverged_at is not None else float(sum(modal_energy(form, z)))
     return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-<<<<<<< HEAD
-                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, final_energy)
-=======
-                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, plant_energy)
->>>>>>> energy
+                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, final_energy,
+                     plant_energy)
 
 
 def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenario, dt: float, a: float,
@@ -524,8 +523,10 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
         runs: dict[str, MethodRun] = {}
         first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G, initial,
                           initial.rolloff_pole)
+        form_names = [ch.name or ch.frame for ch in timeline]
         runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
-                                       GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan)
+                                       GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan,
+                                       form_names=form_names)
         reference = runs[UNCONTROLLED].peak_state
         per_packet = {k: i for i, k in enumerate(packet_steps)}
         for j, name in enumerate(names):
@@ -538,7 +539,7 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
                 def tick(k: int, j: int = j) -> None:
                     progress(j * len(packet_steps) + per_packet[k] + 1, total)
             runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan,
-                                   reference)
+                                   reference, form_names)
             if progress is not None:
                 progress((j + 1) * len(packet_steps), total)
         return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms,

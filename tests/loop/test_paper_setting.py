@@ -72,3 +72,7 @@ def test_cmr_raises_the_alarm_and_keeps_its_controller_outside_the_model_space(o
     assert [e.t for e in run.runs["cmr"].epochs if e.t >= 1.5] == []
     row = result.results["cmr"][1]
     assert row.true_form == "ClSprg" and row.controller_model == "ClFree"
+    assert row.alarm == "outside_model_space" and row.match is False
+    # The switch is logged under the configurations' names, not the frame the overrides changed.
+    switch = next(e for e in log if e["type"] == "switch")
+    assert (switch["from"], switch["to"]) == ("ClFree", "ClSprg")
