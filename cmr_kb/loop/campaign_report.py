@@ -290,7 +290,13 @@ def _series(rows: Sequence[SummaryRow], by: str, x: str = "noise") -> dict[str, 
     return out
 
 
-def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str, scale: float = 1.0) -> None:
+#: At most this many curves share a panel of a campaign figure, each with its own marker.
+LINES_PER_PANEL = 8
+MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
+
+
+def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str, scale: float = 1.0,
+                        marker: str = "o") -> None:
     rows = [r for r in rows if r.figures.get(value) is not None]
     if not rows:
         return
@@ -298,7 +304,7 @@ def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str,
     y = np.array([r.figures[value] for r in rows]) * scale
     low = np.array([r.figures[f"{value}_low"] for r in rows]) * scale
     high = np.array([r.figures[f"{value}_high"] for r in rows]) * scale
-    ax.errorbar(x, y, yerr=[y - low, high - y], marker="o", ms=3, capsize=3, lw=1, label=label)
+    ax.errorbar(x, y, yerr=[y - low, high - y], marker=marker, ms=4, capsize=3, lw=1, label=label)
 
 
 def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path,
@@ -309,12 +315,28 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
     study = loaded.spec.study
     written: list[str] = []
     if study in ("identification", "parameters"):
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        for frame, series in _series(rows, "frames").items():
-            _plot_with_interval(ax, series, "accuracy", frame, 100.0)
-        ax.set_xlabel("noise [%]")
-        ax.set_ylabel("true form identified [%] (95% Wilson interval)")
-        ax.legend(fontsize=7, ncol=3)
+        # One curve per plant; where other axes vary too (modes, sensors, search), one per
+        # combination of those, every plant pooled.  At most LINES_PER_PANEL curves to a panel.
+        others = [a for a in loaded.axes if a not in ("noise", "frames") and len(loaded.axis_values(a)) > 1]
+        if others:
+            plotted = summarize(loaded, records, by=["noise", *others])
+            curves: dict[str, list[SummaryRow]] = {}
+            for r in plotted:
+                curves.setdefault(", ".join(f"{a} {r.conditions[a]}" for a in others), []).append(r)
+            what = "every plant pooled"
+        else:
+            curves, what = _series(rows, "frames"), "per plant"
+        curve_names = list(curves)
+        panels = [curve_names[i:i + LINES_PER_PANEL] for i in range(0, len(curve_names), LINES_PER_PANEL)] or [[]]
+        fig, axes = plt.subplots(len(panels), 1, figsize=(8, 3.4 * len(panels) + 0.6), sharex=True, squeeze=False)
+        for ax, panel in zip(axes[:, 0], panels):
+            for k, name in enumerate(panel):
+                series = sorted(curves[name], key=lambda r: r.conditions["noise"])
+                _plot_with_interval(ax, series, "accuracy", name, 100.0, marker=MARKERS[k % len(MARKERS)])
+            ax.set_ylabel("true form identified [%]")
+            ax.legend(fontsize=7, ncol=2)
+        axes[0, 0].set_title(f"identification accuracy, {what} (95% Wilson interval)", fontsize=9)
+        axes[-1, 0].set_xlabel("noise [%]")
         save_report_png(fig, directory, "accuracy.png", written)
     if study == "false-alarm":
         fig, ax = plt.subplots(figsize=(8, 4.5))

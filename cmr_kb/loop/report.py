@@ -385,6 +385,22 @@ def _energy_rows(run: LoopRun) -> list[list[str]]:
     return rows
 
 
+#: The window [s] of the moving RMS drawn over the tip velocity: several periods of the first
+#: mode of every shipped form (2.5-10 Hz), short against a configuration (12 s).
+RMS_WINDOW_S = 0.5
+
+
+def moving_rms(x: np.ndarray, window: int) -> np.ndarray:
+    """The RMS of ``x`` over the last ``window`` samples (fewer at the start), NaN where x is."""
+    x2 = np.where(np.isfinite(x), x, np.nan) ** 2
+    c = np.concatenate([[0.0], np.cumsum(np.nan_to_num(x2))])
+    n = np.arange(1, len(x) + 1)
+    lo = np.maximum(n - window, 0)
+    out = np.sqrt((c[n] - c[lo]) / (n - lo))
+    out[~np.isfinite(x)] = np.nan
+    return out
+
+
 def _figures(st: Study, directory: Path) -> list[str]:
     from cmr_kb.plotting import pyplot, save_report_png
 
@@ -405,37 +421,71 @@ def _figures(st: Study, directory: Path) -> list[str]:
         ax.set_ylabel(ylabel)
         ax.legend()
         save_report_png(fig, directory, name, written)
-    fig, ax = plt.subplots(figsize=(8, 3))
-    for m in methods:
+    # One panel per method, on shared axes: before the first change the methods see the same
+    # packets and the same model, and overlaid their h would hide each other.
+    fig, axes = plt.subplots(len(methods), 1, figsize=(8, 1.6 + 1.2 * len(methods)), sharex=True, sharey=True,
+                             squeeze=False)
+    tolerance = run.loaded.kb.monitoring.tolerance
+    for k, (ax, m) in enumerate(zip(axes[:, 0], methods)):
         t, h = run.runs[m].h
         ok = np.isfinite(h) & (h > 0)
-        ax.semilogy(t[ok], h[ok], ".-", ms=3, lw=0.6, label=m)
-    for t_switch in s.switch_times:
-        ax.axvline(t_switch, color="k", ls="--", lw=0.8)
-    tolerance = run.loaded.kb.monitoring.tolerance
-    ax.axhline(tolerance, color="tab:gray", lw=0.8, label=f"tolerance {tolerance:g}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("h, Eq. (56) [1]")
-    ax.set_title("monitoring criterion h: J of each packet against the model in use")
-    ax.legend()
+        ax.semilogy(t[ok], h[ok], ".-", ms=3, lw=0.6, color=f"C{k}", label=m)
+        for t_switch in s.switch_times:
+            ax.axvline(t_switch, color="k", ls="--", lw=0.8)
+        ax.axhline(tolerance, color="tab:gray", lw=0.8)
+        ax.set_ylabel(f"{m}\nh [1]")
+    axes[0, 0].set_title(f"monitoring criterion h, Eq. (56): J of each packet against the model in use "
+                         f"(grey: tolerance {tolerance:g}; switches dashed)", fontsize=9)
+    axes[-1, 0].set_xlabel("time [s]")
     save_report_png(fig, directory, "monitoring_h.png", written)
     shown = [UNCONTROLLED] + methods
-    u = input_unit(s.controller.sensing)
-    for name, row, ylabel in (("tip_velocity.png", None, "tip velocity [m/s]"),
-                              ("control_input.png", -1, f"control input, outer actuator [{u}]")):
-        fig, axes = plt.subplots(len(shown), 1, figsize=(8, 1.8 * len(shown)), sharex=True, squeeze=False)
-        for ax, m in zip(axes[:, 0], shown):
+    colors = {m: ("tab:gray" if m == UNCONTROLLED else f"C{k}") for k, m in enumerate(shown, start=-1)}
+    # Methods that act alike (all of them before the first change) overlap: the line style tells them apart.
+    styles = {m: ("-", "--", "-.", ":")[k % 4] for k, m in enumerate(shown)}
+    starts = [c.t for c in s.configuration]
+    ends = starts[1:] + [s.duration]
+    window = max(1, round(RMS_WINDOW_S / run.dt))
+    # Tip velocity: the methods overlaid, one panel per configuration, each with its moving RMS
+    # (the envelope, over RMS_WINDOW_S) drawn over the signal.
+    fig, axes = plt.subplots(len(labels), 1, figsize=(8, 1.9 * len(labels) + 0.6), squeeze=False)
+    for ax, label, start, end in zip(axes[:, 0], labels, starts, ends):
+        for m in shown:
             r = run.runs[m]
-            y = r.velocity if row is None else r.inputs[row]
-            ax.plot(r.t, y, lw=0.6)
-            for t_switch in s.switch_times:
-                ax.axvline(t_switch, color="k", ls="--", lw=0.8)
-            for e in r.epochs[1:]:
-                ax.axvline(e.t, color="tab:red", ls=":", lw=1.0)
-            ax.set_ylabel(m)
-        axes[0, 0].set_title(f"{ylabel}: switches dashed, swaps dotted")
-        axes[-1, 0].set_xlabel("time [s]")
-        save_report_png(fig, directory, name, written)
+            sel = (r.t >= start) & (r.t < end)
+            if not np.any(sel):
+                continue
+            v = r.velocity[sel]
+            ax.plot(r.t[sel], v, lw=0.4, alpha=0.35, color=colors[m])
+            ax.plot(r.t[sel], moving_rms(v, window), lw=1.4, color=colors[m], ls=styles[m], label=m)
+        for e in (e for m in methods for e in run.runs[m].epochs[1:] if start <= e.t < end):
+            ax.axvline(e.t, color="tab:red", ls=":", lw=0.8)
+        ax.set_ylabel(f"{label}\n[m/s]")
+    axes[0, 0].set_title(f"tip velocity [m/s], thin, and its RMS over {RMS_WINDOW_S:g} s, thick; gain changes dotted",
+                         fontsize=9)
+    axes[0, 0].legend(fontsize=7, ncol=len(shown), loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]")
+    save_report_png(fig, directory, "tip_velocity.png", written)
+    # Control input per method, with the actuator's limit where the scenario has one.
+    limits = [f.limit for f in s.fault if f.kind == "actuator_saturation"]
+    u = input_unit(s.controller.sensing)
+    fig, axes = plt.subplots(len(methods), 1, figsize=(8, 1.8 * len(methods) + 0.4), sharex=True, squeeze=False)
+    for k, (ax, m) in enumerate(zip(axes[:, 0], methods)):
+        r = run.runs[m]
+        ax.plot(r.t, r.inputs[-1], lw=0.6, color=f"C{k}")
+        for limit in limits:
+            ax.axhline(limit, color="tab:red", ls="--", lw=0.8)
+            ax.axhline(-limit, color="tab:red", ls="--", lw=0.8)
+        for t_switch in s.switch_times:
+            ax.axvline(t_switch, color="k", ls="--", lw=0.8)
+        for e in r.epochs[1:]:
+            ax.axvline(e.t, color="tab:red", ls=":", lw=1.0)
+        ax.set_ylabel(f"{m}\n[{u}]")
+    limit_note = (f"actuator limit +-{', '.join(f'{x:g}' for x in limits)} {u} dashed red" if limits
+                  else "no actuator limit in the scenario")
+    axes[0, 0].set_title(f"control input, outer actuator [{u}]: {limit_note}; switches dashed, gain changes dotted",
+                         fontsize=9)
+    axes[-1, 0].set_xlabel("time [s]")
+    save_report_png(fig, directory, "control_input.png", written)
     # The plant's energy shows what a switch does to it: a knock adds energy, a switch never does.
     fig, ax = plt.subplots(figsize=(8, 4))
     for m in shown:
