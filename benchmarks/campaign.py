@@ -64,12 +64,14 @@ def main() -> int:
     parser.add_argument("--replicates", type=int, default=12, help="trials per grid point (12: 2,016 trials)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--identify", choices=("cycle", "model"), default="cycle")
-    parser.add_argument("--warm", action="store_true",
-                        help="also run on a cluster started before the clock (a third run)")
+    parser.add_argument(
+        "--warm", action="store_true", help="also run on a cluster started before the clock (a third run)"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[1]),
-                                                os.environ.get("PYTHONPATH", "")])
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")]
+    )
     loaded = parse_campaign(SPEC.format(replicates=args.replicates, identify=args.identify))
     work = Path(tempfile.mkdtemp(prefix="cmr-kb-campaign-bench-"))
     try:
@@ -80,14 +82,19 @@ def main() -> int:
         warm_wall = None
         try:
             if args.warm:
-                warm, warm_wall, _ = _timed(lambda: run_campaign(loaded, work / "warm", workers=args.workers,
-                                                                 scheduler=cluster.scheduler_address))
+                warm, warm_wall, _ = _timed(
+                    lambda: run_campaign(
+                        loaded, work / "warm", workers=args.workers, scheduler=cluster.scheduler_address
+                    )
+                )
                 runs.append("warm")
         finally:
             cluster.close()
-        agree = all({r["key"]: r["result"] for r in read_results(work / name)}
-                    == {r["key"]: r["result"] for r in read_results(work / "alone")}
-                    for name in runs)
+        agree = all(
+            {r["key"]: r["result"] for r in read_results(work / name)}
+            == {r["key"]: r["result"] for r in read_results(work / "alone")}
+            for name in runs
+        )
     finally:
         shutil.rmtree(work, ignore_errors=True)
     failed = alone.failed + with_start.failed + (warm.failed if warm_wall is not None else 0)
@@ -106,8 +113,9 @@ def main() -> int:
         "cluster_started_wall_s": None if warm_wall is None else round(warm_wall, 3),
         "speedup_with_start": round(alone_wall / start_wall, 3),
         # Without --warm: the start-up, timed on its own, taken out of the cluster's time.
-        "speedup_started": round(alone_wall / (warm_wall if warm_wall is not None else
-                                               max(1e-9, start_wall - cluster_start)), 3),
+        "speedup_started": round(
+            alone_wall / (warm_wall if warm_wall is not None else max(1e-9, start_wall - cluster_start)), 3
+        ),
         "speedup_started_measured": warm_wall is not None,
         "goal_speedup": 1.8,
         "results_agree": agree,

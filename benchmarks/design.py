@@ -115,9 +115,9 @@ def pointwise_impulse_response(A_c, z0, rows, t):
     out = np.empty((rows.shape[0], len(t)))
     chunk = max(1, 2_000_000 // max(1, len(lam)))
     for start in range(0, len(t), chunk):
-        tt = t[start:start + chunk]
+        tt = t[start : start + chunk]
         E = np.exp(np.outer(lam, tt)) * coef[:, None]
-        out[:, start:start + chunk] = (RV @ E).real
+        out[:, start : start + chunk] = (RV @ E).real
     return out
 
 
@@ -132,18 +132,30 @@ def impulse_benchmark(repeats: int, seconds: float) -> dict:
     t = np.arange(0.0, seconds, 2 * np.pi / float(report.design.omega.max()) / 20)
     old_s, old = cpu_median(lambda: pointwise_impulse_response(A_c, z0, rows, t), repeats)
     new_s, new = cpu_median(lambda: impulse_response(A_c, z0, rows, t).outputs, repeats)
-    return {"states": A_c.shape[0], "samples": len(t), "window_s": seconds,
-            "pointwise_cpu_s": old_s, "paired_table_cpu_s": new_s, "speedup": old_s / new_s,
-            "max_difference_relative_to_peak": float(np.abs(old - new).max() / np.abs(old).max())}
+    return {
+        "states": A_c.shape[0],
+        "samples": len(t),
+        "window_s": seconds,
+        "pointwise_cpu_s": old_s,
+        "paired_table_cpu_s": new_s,
+        "speedup": old_s / new_s,
+        "max_difference_relative_to_peak": float(np.abs(old - new).max() / np.abs(old).max()),
+    }
 
 
 def default_r_benchmark(repeats: int) -> dict:
     kb = load_knowledge(default_knowledge_path())
     auto_s, auto = cpu_median(lambda: design_controller(kb, "ClMass", damping_ratio=0.005, simulate=False), repeats)
-    given_s, _ = cpu_median(lambda: design_controller(kb, "ClMass", damping_ratio=0.005, r=auto.settings["r"],
-                                                      simulate=False), repeats)
-    return {"auto_cpu_s": auto_s, "given_r_cpu_s": given_s, "ratio": auto_s / given_s,
-            "r": auto.settings["r"], "solves": auto.r_choice.designs}
+    given_s, _ = cpu_median(
+        lambda: design_controller(kb, "ClMass", damping_ratio=0.005, r=auto.settings["r"], simulate=False), repeats
+    )
+    return {
+        "auto_cpu_s": auto_s,
+        "given_r_cpu_s": given_s,
+        "ratio": auto_s / given_s,
+        "r": auto.settings["r"],
+        "solves": auto.r_choice.designs,
+    }
 
 
 def sampled_auto_r_benchmark(modes: list[int], repeats: int) -> dict:
@@ -152,14 +164,24 @@ def sampled_auto_r_benchmark(modes: list[int], repeats: int) -> dict:
     kb = load_knowledge(default_knowledge_path())
     points = []
     for n in modes:
-        seconds, report = cpu_median(lambda n=n: design_controller(kb, "ClMass", damping_ratio=0.005, n_modes=n,
-                                                                   rate_hz=500.0, delay=True, simulate=False),
-                                     repeats)
-        points.append({"modes": n, "cpu_s": seconds, "designs": report.r_choice.designs, "r": report.settings["r"],
-                       "limited_by": report.r_choice.limited_by,
-                       "first_mode_damping": report.margins.first_mode_damping,
-                       "gain_margin_db": report.margins.gain_margin_db,
-                       "delay_margin_samples": report.margins.delay_margin_samples})
+        seconds, report = cpu_median(
+            lambda n=n: design_controller(
+                kb, "ClMass", damping_ratio=0.005, n_modes=n, rate_hz=500.0, delay=True, simulate=False
+            ),
+            repeats,
+        )
+        points.append(
+            {
+                "modes": n,
+                "cpu_s": seconds,
+                "designs": report.r_choice.designs,
+                "r": report.settings["r"],
+                "limited_by": report.r_choice.limited_by,
+                "first_mode_damping": report.margins.first_mode_damping,
+                "gain_margin_db": report.margins.gain_margin_db,
+                "delay_margin_samples": report.margins.delay_margin_samples,
+            }
+        )
     most = max(p["designs"] for p in points)
     exponent = None
     if len(points) > 1:
@@ -174,7 +196,8 @@ def sampled_auto_r_benchmark(modes: list[int], repeats: int) -> dict:
         per_design = [p["cpu_s"] / p["designs"] for p in points]
         goals["cost_exponent_in_order"]["reason"] = (
             f"CPU per design grows from {per_design[0]:.3g} s to {per_design[-1]:.3g} s "
-            f"({len(points)} orders); the designs per search stay within {most}")
+            f"({len(points)} orders); the designs per search stay within {most}"
+        )
     return {"points": points, "goals": goals}
 
 
@@ -223,8 +246,13 @@ def sweep_point(modes: int, accuracy: float, repeats: int) -> dict:
         if error(result.G) <= accuracy:
             seconds, result = cpu_median(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), repeats)
             evaluations = count_evaluations(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol))
-            mc = {"cpu_s": seconds, "iterations": result.iterations, "evaluations": evaluations,
-                  "tolerance": tol, "gain_error": error(result.G)}
+            mc = {
+                "cpu_s": seconds,
+                "iterations": result.iterations,
+                "evaluations": evaluations,
+                "tolerance": tol,
+                "gain_error": error(result.G),
+            }
             break
     G0 = np.zeros((m, p))
     S0 = scipy.linalg.solve_continuous_lyapunov(A - B @ G0 @ C, -X0)
@@ -236,46 +264,84 @@ def sweep_point(modes: int, accuracy: float, repeats: int) -> dict:
             counter[0] += 1
             J, grad = cost(A, B, C, Q, R, X0, g.reshape(m, p))
             return J, grad.ravel()
+
         return fun
 
     # The first iteration whose gain is within the accuracy (the oracle stop).
     errors: list[float] = []
-    scipy.optimize.minimize(make_fun(output_feedback_cost, [0]), G0.ravel(), jac=True, method="BFGS",
-                            callback=lambda g: errors.append(error(g.reshape(m, p))),
-                            options={"gtol": 1e-12, "maxiter": 200, "hess_inv0": H0})
+    scipy.optimize.minimize(
+        make_fun(output_feedback_cost, [0]),
+        G0.ravel(),
+        jac=True,
+        method="BFGS",
+        callback=lambda g: errors.append(error(g.reshape(m, p))),
+        options={"gtol": 1e-12, "maxiter": 200, "hess_inv0": H0},
+    )
     reached = next((k + 1 for k, e in enumerate(errors) if e <= accuracy), None)
     bfgs = scipy_bfgs = None
     if reached is not None:
+
         def run(cost, counter):
-            return scipy.optimize.minimize(make_fun(cost, counter), G0.ravel(), jac=True, method="BFGS",
-                                           options={"gtol": 1e-300, "maxiter": reached, "hess_inv0": H0})
+            return scipy.optimize.minimize(
+                make_fun(cost, counter),
+                G0.ravel(),
+                jac=True,
+                method="BFGS",
+                options={"gtol": 1e-300, "maxiter": reached, "hess_inv0": H0},
+            )
+
         counter = [0]
         seconds, res = cpu_median(lambda: run(output_feedback_cost, counter), repeats)
-        bfgs = {"cpu_s": seconds, "iterations": int(res.nit), "evaluations": counter[0] // repeats,
-                "gain_error": error(res.x.reshape(m, p))}
+        bfgs = {
+            "cpu_s": seconds,
+            "iterations": int(res.nit),
+            "evaluations": counter[0] // repeats,
+            "gain_error": error(res.x.reshape(m, p)),
+        }
         counter = [0]
         seconds, res = cpu_median(lambda: run(textbook_cost, counter), repeats)
-        scipy_bfgs = {"cpu_s": seconds, "iterations": int(res.nit), "evaluations": counter[0] // repeats,
-                      "gain_error": error(res.x.reshape(m, p))}
+        scipy_bfgs = {
+            "cpu_s": seconds,
+            "iterations": int(res.nit),
+            "evaluations": counter[0] // repeats,
+            "gain_error": error(res.x.reshape(m, p)),
+        }
     # The same BFGS with its own stopping rule: the loosest gradient tolerance that reaches the accuracy.
     own_stop = None
     for gtol in (1e1, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+
         def run_gtol(counter, gtol=gtol):
-            return scipy.optimize.minimize(make_fun(output_feedback_cost, counter), G0.ravel(), jac=True,
-                                           method="BFGS", options={"gtol": gtol, "maxiter": 10000, "hess_inv0": H0})
+            return scipy.optimize.minimize(
+                make_fun(output_feedback_cost, counter),
+                G0.ravel(),
+                jac=True,
+                method="BFGS",
+                options={"gtol": gtol, "maxiter": 10000, "hess_inv0": H0},
+            )
+
         if error(run_gtol([0]).x.reshape(m, p)) <= accuracy:
             counter = [0]
             seconds, res = cpu_median(lambda: run_gtol(counter), repeats)
-            own_stop = {"cpu_s": seconds, "iterations": int(res.nit), "evaluations": counter[0] // repeats,
-                        "gtol": gtol, "gain_error": error(res.x.reshape(m, p)), "message": res.message}
+            own_stop = {
+                "cpu_s": seconds,
+                "iterations": int(res.nit),
+                "evaluations": counter[0] // repeats,
+                "gtol": gtol,
+                "gain_error": error(res.x.reshape(m, p)),
+                "message": res.message,
+            }
             break
     G_mid = 0.5 * G_ref
     calls = max(3, 400 // modes)
     new_s, _ = cpu_median(lambda: [output_feedback_cost(A, B, C, Q, R, X0, G_mid) for _ in range(calls)], repeats)
     old_s, _ = cpu_median(lambda: [textbook_cost(A, B, C, Q, R, X0, G_mid) for _ in range(calls)], repeats)
     return {
-        "states": A.shape[0], "accuracy": accuracy, "moerder_calise": mc, "well_tuned_bfgs": bfgs,
-        "bfgs_scipy_solvers": scipy_bfgs, "well_tuned_bfgs_own_stop": own_stop,
+        "states": A.shape[0],
+        "accuracy": accuracy,
+        "moerder_calise": mc,
+        "well_tuned_bfgs": bfgs,
+        "bfgs_scipy_solvers": scipy_bfgs,
+        "well_tuned_bfgs_own_stop": own_stop,
         "speedup": bfgs["cpu_s"] / mc["cpu_s"] if mc and bfgs else None,
         "speedup_vs_bfgs_scipy_solvers": scipy_bfgs["cpu_s"] / mc["cpu_s"] if mc and scipy_bfgs else None,
         "speedup_vs_bfgs_own_stop": own_stop["cpu_s"] / mc["cpu_s"] if mc and own_stop else None,
@@ -293,8 +359,12 @@ def speedup_goal(mc: dict | None, bfgs: dict | None, against: str) -> dict:
     out: dict = {"goal": f"Moerder-Calise >= {GOAL_SPEEDUP:g}x faster than {against} (CPU time)"}
     if not (mc and bfgs):
         missing = "Moerder-Calise" if not mc else against
-        return {**out, "measured": None, "met": False,
-                "reason": f"{missing} did not reach the accuracy, so there is no ratio"}
+        return {
+            **out,
+            "measured": None,
+            "met": False,
+            "reason": f"{missing} did not reach the accuracy, so there is no ratio",
+        }
     ratio = bfgs["cpu_s"] / mc["cpu_s"]
     out.update({"measured": ratio, "met": ratio >= GOAL_SPEEDUP})
     if not out["met"]:
@@ -306,7 +376,8 @@ def speedup_goal(mc: dict | None, bfgs: dict | None, against: str) -> dict:
             f"Moerder-Calise {per_mc * 1e3:.3g} ms (ratio {per_bfgs / per_mc:.2f}); the speed-up "
             f"{ratio:.2f} = {count_ratio:.2f} x {per_bfgs / per_mc:.2f}, and reaching {GOAL_SPEEDUP:g}x at this "
             f"evaluation count ratio would need {against} to cost {GOAL_SPEEDUP / count_ratio:.2f}x "
-            "Moerder-Calise's time per evaluation")
+            "Moerder-Calise's time per evaluation"
+        )
     return out
 
 
@@ -316,12 +387,29 @@ def main(argv=None) -> int:
     parser.add_argument("--accuracy", type=float, default=1e-6, help="relative gain accuracy to reach")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
-    parser.add_argument("--impulse-window", type=float, default=60.0, metavar="S",
-                        help="simulated window of the impulse-response timing [s]")
-    parser.add_argument("--auto-r-modes", type=int, nargs="*", default=[4, 8, 16, 32], metavar="N",
-                        help="design orders of the sampled r = auto benchmark (none: skip it)")
-    parser.add_argument("--sweep-modes", type=int, nargs="*", default=[10, 20, 40, 80], metavar="N",
-                        help="modes of the states sweep against the well-tuned BFGS (none: no sweep)")
+    parser.add_argument(
+        "--impulse-window",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="simulated window of the impulse-response timing [s]",
+    )
+    parser.add_argument(
+        "--auto-r-modes",
+        type=int,
+        nargs="*",
+        default=[4, 8, 16, 32],
+        metavar="N",
+        help="design orders of the sampled r = auto benchmark (none: skip it)",
+    )
+    parser.add_argument(
+        "--sweep-modes",
+        type=int,
+        nargs="*",
+        default=[10, 20, 40, 80],
+        metavar="N",
+        help="modes of the states sweep against the well-tuned BFGS (none: no sweep)",
+    )
     args = parser.parse_args(argv)
     A, B, C, Q, R, X0 = problem(args.modes)
     m, p = B.shape[1], C.shape[0]
@@ -336,8 +424,9 @@ def main(argv=None) -> int:
         return J, grad.ravel()
 
     def run_bfgs(gtol):
-        return scipy.optimize.minimize(fun, np.zeros(m * p), jac=True, method="BFGS",
-                                       options={"gtol": gtol, "maxiter": 10000})
+        return scipy.optimize.minimize(
+            fun, np.zeros(m * p), jac=True, method="BFGS", options={"gtol": gtol, "maxiter": 10000}
+        )
 
     gtols = (1e1, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12)
     reachable = min(error(run_bfgs(g).x.reshape(m, p)) for g in gtols)
@@ -348,29 +437,54 @@ def main(argv=None) -> int:
         seconds, result = cpu_median(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol), args.repeats)
         if error(result.G) <= target:
             evaluations = count_evaluations(lambda tol=tol: output_feedback(A, B, C, Q, R, X0, tol=tol))
-            mc = {"seconds": seconds, "iterations": result.iterations, "evaluations": evaluations,
-                  "tolerance": tol, "gain_error": error(result.G), "J": result.J}
+            mc = {
+                "seconds": seconds,
+                "iterations": result.iterations,
+                "evaluations": evaluations,
+                "tolerance": tol,
+                "gain_error": error(result.G),
+                "J": result.J,
+            }
             break
     bfgs = None
     for gtol in gtols:
         seconds, res = cpu_median(lambda gtol=gtol: run_bfgs(gtol), args.repeats)
         if error(res.x.reshape(m, p)) <= target:
-            bfgs = {"seconds": seconds, "iterations": int(res.nit), "evaluations": int(res.nfev), "gtol": gtol,
-                    "gain_error": error(res.x.reshape(m, p)), "J": float(res.fun), "message": res.message}
+            bfgs = {
+                "seconds": seconds,
+                "iterations": int(res.nit),
+                "evaluations": int(res.nfev),
+                "gtol": gtol,
+                "gain_error": error(res.x.reshape(m, p)),
+                "J": float(res.fun),
+                "message": res.message,
+            }
             break
     sweep = [sweep_point(k, args.accuracy, args.repeats) for k in args.sweep_modes]
-    plain = speedup_goal({"cpu_s": mc["seconds"], "evaluations": mc["evaluations"]} if mc else None,
-                         {"cpu_s": bfgs["seconds"], "evaluations": bfgs["evaluations"]} if bfgs else None,
-                         "plain BFGS")
+    plain = speedup_goal(
+        {"cpu_s": mc["seconds"], "evaluations": mc["evaluations"]} if mc else None,
+        {"cpu_s": bfgs["seconds"], "evaluations": bfgs["evaluations"]} if bfgs else None,
+        "plain BFGS",
+    )
     out = {
-        "goals": {"plain_bfgs": {"states": A.shape[0], **plain},
-                  **{f"well_tuned_bfgs_{point['states']}_states":
-                     {key: point[key] for key in ("goal", "measured", "met", "reason") if key in point}
-                     for point in sweep}},
-        "states": A.shape[0], "inputs": m, "outputs": p, "requested_accuracy": args.accuracy,
-        "bfgs_best_accuracy": reachable, "compared_at_accuracy": target,
+        "goals": {
+            "plain_bfgs": {"states": A.shape[0], **plain},
+            **{
+                f"well_tuned_bfgs_{point['states']}_states": {
+                    key: point[key] for key in ("goal", "measured", "met", "reason") if key in point
+                }
+                for point in sweep
+            },
+        },
+        "states": A.shape[0],
+        "inputs": m,
+        "outputs": p,
+        "requested_accuracy": args.accuracy,
+        "bfgs_best_accuracy": reachable,
+        "compared_at_accuracy": target,
         "reference": {"J": ref.J, "iterations": ref.iterations, "residual": ref.residual},
-        "moerder_calise": mc, "bfgs": bfgs,
+        "moerder_calise": mc,
+        "bfgs": bfgs,
         "speedup": (bfgs["seconds"] / mc["seconds"]) if mc and bfgs else None,
         "goal_speedup": 3.0,
         "blas_threads": os.environ.get("OMP_NUM_THREADS"),

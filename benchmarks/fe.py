@@ -55,8 +55,9 @@ def solve_sweep(elements: list[int], repeats: int) -> list[dict]:
 
     rows = []
     for ne in elements:
-        spec = BeamSpec(length=1.0, EI=7.875, rhoA=0.405, elements=ne, left="clamped", tip_mass=0.04,
-                        sensors_x=(0.1, 0.4, 1.0))
+        spec = BeamSpec(
+            length=1.0, EI=7.875, rhoA=0.405, elements=ne, left="clamped", tip_mass=0.04, sensors_x=(0.1, 0.4, 1.0)
+        )
         asm = assemble(spec)
         product = replace(asm, free=None)
         row = {"elements": ne, "dofs": int(asm.K.shape[0])}
@@ -96,8 +97,11 @@ def identify_times(elements: int, repeats: int) -> dict:
     rng = np.random.default_rng(0)
     sensors = tuple(kb.slot_values("ClMass")["sensors_x"])
     r = modal_response(spec_for_frame(kb, "ClMass"), kb.header.modes, sensors)
-    packet = ModalPacket(omega=r.omega * rng.uniform(0.98, 1.02, len(r.omega)),
-                         shapes=r.shapes * rng.uniform(0.98, 1.02, r.shapes.shape), sensors_x=sensors)
+    packet = ModalPacket(
+        omega=r.omega * rng.uniform(0.98, 1.02, len(r.omega)),
+        shapes=r.shapes * rng.uniform(0.98, 1.02, r.shapes.shape),
+        sensors_x=sensors,
+    )
     out = {}
     for search in ("best-first", "astar"):
         times, result = [], None
@@ -106,15 +110,21 @@ def identify_times(elements: int, repeats: int) -> dict:
             t0 = time.process_time()
             result = identify_model(kb, packet, search, net=net)
             times.append(time.process_time() - t0)
-        out[search] = {"cpu_seconds": float(np.median(times)), "model": result.model,
-                       "evaluations": result.evaluations, "J": result.J}
+        out[search] = {
+            "cpu_seconds": float(np.median(times)),
+            "model": result.model,
+            "evaluations": result.evaluations,
+            "J": result.J,
+        }
     return out
 
 
 def _in_tree(tree: Path, elements: int, repeats: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    code = (f"import json, sys; sys.path.insert(0, {str(tree)!r}); sys.path.insert(1, {str(ROOT / 'benchmarks')!r}); "
-            f"import fe; print(json.dumps(fe.identify_times({elements}, {repeats})))")
+    code = (
+        f"import json, sys; sys.path.insert(0, {str(tree)!r}); sys.path.insert(1, {str(ROOT / 'benchmarks')!r}); "
+        f"import fe; print(json.dumps(fe.identify_times({elements}, {repeats})))"
+    )
     done = subprocess.run([sys.executable, "-c", code], env=env, cwd=tree, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -124,8 +134,12 @@ def main(argv=None) -> int:
     parser.add_argument("--elements", type=int, nargs="+", default=[20, 40, 80, 120, 160])
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--identify-elements", type=int, default=160)
-    parser.add_argument("--baseline", type=Path, default=None,
-                        help="another source tree to time identification with, alternating with this one")
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="another source tree to time identification with, alternating with this one",
+    )
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds with --baseline (default 3)")
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
@@ -139,13 +153,17 @@ def main(argv=None) -> int:
     from cmr_kb.structures.modal import SPARSE_FROM_ELEMENTS
     from cmr_kb.structures.threads import single_blas_thread
 
-    out: dict = {"machine": f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}",
-                 "sparse_from_elements": SPARSE_FROM_ELEMENTS}
+    out: dict = {
+        "machine": f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}",
+        "sparse_from_elements": SPARSE_FROM_ELEMENTS,
+    }
     with single_blas_thread():
         out["solve"] = solve_sweep(args.elements, args.repeats)
     if args.baseline is None:
-        out["identify"] = {"elements": args.identify_elements,
-                           "this_tree": identify_times(args.identify_elements, args.repeats)}
+        out["identify"] = {
+            "elements": args.identify_elements,
+            "this_tree": identify_times(args.identify_elements, args.repeats),
+        }
     else:
         runs: dict[str, list[dict]] = {"baseline": [], "this_tree": []}
         for _ in range(args.rounds):
@@ -156,15 +174,24 @@ def main(argv=None) -> int:
             base = float(np.median([r[search]["cpu_seconds"] for r in runs["baseline"]]))
             mine = float(np.median([r[search]["cpu_seconds"] for r in runs["this_tree"]]))
             same = all(b[search]["model"] == t[search]["model"] for b, t in zip(runs["baseline"], runs["this_tree"]))
-            j_diff = max(abs(b[search]["J"] - t[search]["J"]) / max(abs(b[search]["J"]), 1e-300)
-                         for b, t in zip(runs["baseline"], runs["this_tree"]))
+            j_diff = max(
+                abs(b[search]["J"] - t[search]["J"]) / max(abs(b[search]["J"]), 1e-300)
+                for b, t in zip(runs["baseline"], runs["this_tree"])
+            )
             speedup = base / mine
-            ident[search] = {"baseline_cpu_seconds": base, "cpu_seconds": mine, "speedup": speedup,
-                             "same_model": same, "J_rel_diff": j_diff,
-                             "goal": f">= {GOAL_SPEEDUP:g}x faster than the baseline", "measured": speedup,
-                             "met": speedup >= GOAL_SPEEDUP,
-                             "reason": "" if speedup >= GOAL_SPEEDUP else
-                             "see solve: the reduction and eigen-solve shares left at this mesh"}
+            ident[search] = {
+                "baseline_cpu_seconds": base,
+                "cpu_seconds": mine,
+                "speedup": speedup,
+                "same_model": same,
+                "J_rel_diff": j_diff,
+                "goal": f">= {GOAL_SPEEDUP:g}x faster than the baseline",
+                "measured": speedup,
+                "met": speedup >= GOAL_SPEEDUP,
+                "reason": ""
+                if speedup >= GOAL_SPEEDUP
+                else "see solve: the reduction and eigen-solve shares left at this mesh",
+            }
         out["identify"] = ident
     print(json.dumps(out, indent=2))
     return 0

@@ -44,11 +44,18 @@ def cycle_timing(repeats: int) -> dict:
     cpu0 = time.process_time()
     wall, result = best_time(lambda: identify_cycle(kb, packet, prior=prior), repeats)
     cpu = (time.process_time() - cpu0) / repeats
-    return {"frame": "ClMass", "model": result.model, "cycles": len(result.cycles), "J": result.J,
-            "wall_seconds": wall, "cpu_seconds": cpu, "cycle_cpu_seconds": result.seconds,
-            "sensitivity_cpu_seconds": result.sensitivity_seconds,
-            "sensitivity_share": result.sensitivity_seconds / result.seconds if result.seconds else None,
-            "repeats": repeats}
+    return {
+        "frame": "ClMass",
+        "model": result.model,
+        "cycles": len(result.cycles),
+        "J": result.J,
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "cycle_cpu_seconds": result.seconds,
+        "sensitivity_cpu_seconds": result.sensitivity_seconds,
+        "sensitivity_share": result.sensitivity_seconds / result.seconds if result.seconds else None,
+        "repeats": repeats,
+    }
 
 
 def main(argv=None) -> int:
@@ -57,8 +64,12 @@ def main(argv=None) -> int:
     parser.add_argument("--study", action="store_true", help="run the accuracy study instead")
     parser.add_argument("--trials", type=int, default=1, help="study: trials per family")
     parser.add_argument("--noise", type=float, default=0.10, help="study: sensor noise (fraction of RMS)")
-    parser.add_argument("--fs-factor", type=float, default=None,
-                        help="study: sample rate / 4th elastic frequency (default simulate's 2.56)")
+    parser.add_argument(
+        "--fs-factor",
+        type=float,
+        default=None,
+        help="study: sample rate / 4th elastic frequency (default simulate's 2.56)",
+    )
     parser.add_argument("--families", nargs="*", default=None, help="study: frames (default all)")
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
@@ -68,8 +79,13 @@ def main(argv=None) -> int:
         kb = load_knowledge(default_knowledge_path())
         t0 = time.perf_counter()
         trials = accuracy_study(kb, args.families, args.trials, args.noise, fs_factor=args.fs_factor)
-        out = {"summary": summarize_accuracy(trials), "noise": args.noise, "fs_factor": args.fs_factor or 2.56,
-               "wall_seconds": time.perf_counter() - t0, "trials": [trial_dict(t) for t in trials]}
+        out = {
+            "summary": summarize_accuracy(trials),
+            "noise": args.noise,
+            "fs_factor": args.fs_factor or 2.56,
+            "wall_seconds": time.perf_counter() - t0,
+            "trials": [trial_dict(t) for t in trials],
+        }
     else:
         out = cycle_timing(args.repeats)
     print(json.dumps(out, indent=2))

@@ -99,9 +99,15 @@ def cycle_parts(loaded, packet: ModalPacket, repeats: int) -> dict:
         return fresh.plant_loop.stable, fresh.plant_open_loop
 
     verify_s, (stable, _) = cpu_median(verify_actual, repeats)
-    return {"identified": result.model, "identify_s": identify_s, "design_s": design_s,
-            "verify_actual_s": verify_s, "actual_stable": stable, "plant_states": int(report.plant.A.shape[0]),
-            "design_states": int(report.design.A.shape[0])}
+    return {
+        "identified": result.model,
+        "identify_s": identify_s,
+        "design_s": design_s,
+        "verify_actual_s": verify_s,
+        "actual_stable": stable,
+        "plant_states": int(report.plant.A.shape[0]),
+        "design_states": int(report.design.A.shape[0]),
+    }
 
 
 def _goal(name: str, measured: float, goal: float, parts: dict[str, float], T1: float) -> dict:
@@ -110,10 +116,12 @@ def _goal(name: str, measured: float, goal: float, parts: dict[str, float], T1: 
     if not out["met"]:
         total = sum(parts.values())
         largest = max(parts, key=parts.__getitem__)
-        out["reason"] = (f"{name} = {measured:.3g} (T1 = {T1 * 1e3:.0f} ms); the parts: "
-                         + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in parts.items())
-                         + f"; the largest, {largest}, is {parts[largest] / total:.0%} of them, "
-                         f"and alone {parts[largest] / T1:.3g} T1")
+        out["reason"] = (
+            f"{name} = {measured:.3g} (T1 = {T1 * 1e3:.0f} ms); the parts: "
+            + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in parts.items())
+            + f"; the largest, {largest}, is {parts[largest] / total:.0%} of them, "
+            f"and alone {parts[largest] / T1:.3g} T1"
+        )
     return out
 
 
@@ -141,9 +149,16 @@ def signals_cycle(loaded, repeats: int) -> dict:
         parts["identify_s"].append(c2 - c1)
         parts["design_s"].append(c3 - c2)
         total.append(c3 - c0)
-    return {"cycle_signals_s": statistics.median(total), "samples": len(data.force), "fs": data.fs,
-            "window_s": len(data.force) / data.fs, "sensors": len(data.sensors_x), "true_form": changed.frame,
-            "identified": model, **{k: statistics.median(v) for k, v in parts.items()}}
+    return {
+        "cycle_signals_s": statistics.median(total),
+        "samples": len(data.force),
+        "fs": data.fs,
+        "window_s": len(data.force) / data.fs,
+        "sensors": len(data.sensors_x),
+        "true_form": changed.frame,
+        "identified": model,
+        **{k: statistics.median(v) for k, v in parts.items()},
+    }
 
 
 def first_mode_period(kb) -> float:
@@ -164,8 +179,15 @@ def main(argv=None) -> int:
         cpu0, wall0 = time.process_time(), time.perf_counter()
         result = study(run_scenario(loaded))
         cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-        out.update({"methods": list(result.results), "simulated_s": loaded.scenario.duration,
-                    "scenario_cpu_s": round(cpu, 3), "scenario_wall_s": round(wall, 3), "goal_cpu_s": 60.0})
+        out.update(
+            {
+                "methods": list(result.results),
+                "simulated_s": loaded.scenario.duration,
+                "scenario_cpu_s": round(cpu, 3),
+                "scenario_wall_s": round(wall, 3),
+                "goal_cpu_s": 60.0,
+            }
+        )
     # One cycle per seed (a fresh monitor each time); a first one, not counted, pays for imports and caches.
     _cycle(loaded, 1000)
     cycles = [_cycle(loaded, seed) for seed in range(args.repeats)]
@@ -173,27 +195,45 @@ def main(argv=None) -> int:
     cycle_s = statistics.median(c[0] for c in cycles)
     signals = signals_cycle(loaded, args.repeats)
     parts = cycle_parts(loaded, cycles[0][2], args.repeats)
-    out.update({
-        "cycle_s": round(cycle_s, 4),
-        "verify_actual_s": round(parts["verify_actual_s"], 4),
-        "cycle_wall_s": round(min(c[1] for c in cycles), 4),
-        "cycle_wall_s_max": round(max(c[1] for c in cycles), 4),
-        "cycle_parts": parts,
-        "cycle_signals_s": round(signals["cycle_signals_s"], 4),
-        "cycle_signals_parts": signals,
-        "first_mode_period_s": round(T1, 4),
-        "cycle_over_T1": round(cycle_s / T1, 3), "goal_cycle_over_T1": 0.1,
-        "cycle_signals_over_T1": round(signals["cycle_signals_s"] / T1, 3), "goal_cycle_signals_over_T1": 0.5,
-        "goals": {
-            "cycle": _goal("cycle_s / first_mode_period_s", cycle_s / T1, 0.1,
-                           {"identify_s": parts["identify_s"], "design_s": parts["design_s"],
-                            "monitor_rest_s": max(cycle_s - parts["identify_s"] - parts["design_s"], 0.0)}, T1),
-            "cycle_signals": _goal("cycle_signals_s / first_mode_period_s", signals["cycle_signals_s"] / T1, 0.5,
-                                   {k: signals[k] for k in ("frf_modal_s", "identify_s", "design_s")}, T1),
-        },
-        "blas_threads_env": {k: v for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-                             if (v := os.environ.get(k))},
-    })
+    out.update(
+        {
+            "cycle_s": round(cycle_s, 4),
+            "verify_actual_s": round(parts["verify_actual_s"], 4),
+            "cycle_wall_s": round(min(c[1] for c in cycles), 4),
+            "cycle_wall_s_max": round(max(c[1] for c in cycles), 4),
+            "cycle_parts": parts,
+            "cycle_signals_s": round(signals["cycle_signals_s"], 4),
+            "cycle_signals_parts": signals,
+            "first_mode_period_s": round(T1, 4),
+            "cycle_over_T1": round(cycle_s / T1, 3),
+            "goal_cycle_over_T1": 0.1,
+            "cycle_signals_over_T1": round(signals["cycle_signals_s"] / T1, 3),
+            "goal_cycle_signals_over_T1": 0.5,
+            "goals": {
+                "cycle": _goal(
+                    "cycle_s / first_mode_period_s",
+                    cycle_s / T1,
+                    0.1,
+                    {
+                        "identify_s": parts["identify_s"],
+                        "design_s": parts["design_s"],
+                        "monitor_rest_s": max(cycle_s - parts["identify_s"] - parts["design_s"], 0.0),
+                    },
+                    T1,
+                ),
+                "cycle_signals": _goal(
+                    "cycle_signals_s / first_mode_period_s",
+                    signals["cycle_signals_s"] / T1,
+                    0.5,
+                    {k: signals[k] for k in ("frf_modal_s", "identify_s", "design_s")},
+                    T1,
+                ),
+            },
+            "blas_threads_env": {
+                k: v for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS") if (v := os.environ.get(k))
+            },
+        }
+    )
     print(json.dumps(out, indent=2))
     return 0
 

@@ -65,19 +65,34 @@ def main(argv=None) -> int:
     same_s, same = best_time(lambda: estimate_frf(data, nperseg=nperseg), args.repeats)
     frf_s, frf = best_time(lambda: estimate_frf(data, nperseg=fast), args.repeats)
     modal_s, extraction = best_time(lambda: extract_modes(frf, fmax=200.0), args.repeats)
-    print(json.dumps({
-        "sensors": len(data.sensors_x), "fs": args.fs, "duration_s": args.duration,
-        "samples": len(data.force), "simulate_seconds": simulate_s,
-        "frf_seconds": frf_s, "frf_lines": len(frf.f),
-        "frf": {
-            "nperseg": nperseg, "fast_nperseg": fast,
-            "csd_per_channel_s": old_s, "stft_same_nperseg_s": same_s, "stft_fast_nperseg_s": frf_s,
-            "speedup_stft": old_s / same_s, "speedup_fast_length": same_s / frf_s, "speedup": old_s / frf_s,
-            "max_relative_difference_same_nperseg": float(np.max(np.abs(same.H - H_old) / np.abs(H_old))),
-        },
-        "modal_seconds": modal_s, "modes_found": len(extraction.modes),
-        "frequencies_hz": [m.frequency_hz for m in extraction.modes],
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "sensors": len(data.sensors_x),
+                "fs": args.fs,
+                "duration_s": args.duration,
+                "samples": len(data.force),
+                "simulate_seconds": simulate_s,
+                "frf_seconds": frf_s,
+                "frf_lines": len(frf.f),
+                "frf": {
+                    "nperseg": nperseg,
+                    "fast_nperseg": fast,
+                    "csd_per_channel_s": old_s,
+                    "stft_same_nperseg_s": same_s,
+                    "stft_fast_nperseg_s": frf_s,
+                    "speedup_stft": old_s / same_s,
+                    "speedup_fast_length": same_s / frf_s,
+                    "speedup": old_s / frf_s,
+                    "max_relative_difference_same_nperseg": float(np.max(np.abs(same.H - H_old) / np.abs(H_old))),
+                },
+                "modal_seconds": modal_s,
+                "modes_found": len(extraction.modes),
+                "frequencies_hz": [m.frequency_hz for m in extraction.modes],
+            },
+            indent=2,
+        )
+    )
     return 0
 
 

@@ -123,11 +123,19 @@ def run_stream(kb, model: str, packets, warmup: int = 20) -> dict:
         monitor.process(packet, t=float(i))
     cpu, wall = time.process_time() - t0, time.perf_counter() - w0
     n = len(timed)
-    return {"packets": n, "cpu_s": cpu, "wall_s": wall, "packets_per_second": n / cpu,
-            "ms_per_packet": 1e3 * cpu / n, "experta_ms_per_packet": 1e3 * clock.seconds / n,
-            "experta_fraction": clock.seconds / cpu, "work_s": spent["work_s"],
-            "ms_per_packet_without_work": 1e3 * (cpu - spent["work_s"]) / n,
-            "identifications": monitor.identifications, "swaps": monitor.swaps}
+    return {
+        "packets": n,
+        "cpu_s": cpu,
+        "wall_s": wall,
+        "packets_per_second": n / cpu,
+        "ms_per_packet": 1e3 * cpu / n,
+        "experta_ms_per_packet": 1e3 * clock.seconds / n,
+        "experta_fraction": clock.seconds / cpu,
+        "work_s": spent["work_s"],
+        "ms_per_packet_without_work": 1e3 * (cpu - spent["work_s"]) / n,
+        "identifications": monitor.identifications,
+        "swaps": monitor.swaps,
+    }
 
 
 def throughput(kb, packets: int, change_every: int, seed: int) -> dict:
@@ -136,8 +144,10 @@ def throughput(kb, packets: int, change_every: int, seed: int) -> dict:
     steady = [steady_source.with_noise(0.10, rng) for _ in range(packets + 20)]
     sources = [source(kb, f) for f in CHANGES]
     changing = [sources[(i // change_every) % len(sources)].with_noise(0.10, rng) for i in range(packets + 20)]
-    return {"steady": {"model": "ClMass", **run_stream(kb, "ClMass", steady)},
-            "changes": {"model": "ClFree", "change_every": change_every, **run_stream(kb, "ClFree", changing)}}
+    return {
+        "steady": {"model": "ClMass", **run_stream(kb, "ClMass", steady)},
+        "changes": {"model": "ClFree", "change_every": change_every, **run_stream(kb, "ClFree", changing)},
+    }
 
 
 def scaling(small, large, packets: int, repeats: int, seed: int) -> dict:
@@ -150,10 +160,12 @@ def scaling(small, large, packets: int, repeats: int, seed: int) -> dict:
             runs[key].append(run_stream(kb, "ClFree", stream))
     out = {}
     for key, kb in (("small", small), ("large", large)):
-        out[key] = {"models": len(kb.candidates()),
-                    "ms_per_packet": statistics.median(r["ms_per_packet"] for r in runs[key]),
-                    "experta_ms_per_packet": statistics.median(r["experta_ms_per_packet"] for r in runs[key]),
-                    "runs_ms_per_packet": [r["ms_per_packet"] for r in runs[key]]}
+        out[key] = {
+            "models": len(kb.candidates()),
+            "ms_per_packet": statistics.median(r["ms_per_packet"] for r in runs[key]),
+            "experta_ms_per_packet": statistics.median(r["experta_ms_per_packet"] for r in runs[key]),
+            "runs_ms_per_packet": [r["ms_per_packet"] for r in runs[key]],
+        }
     out["ratio"] = out["large"]["ms_per_packet"] / out["small"]["ms_per_packet"]
     out["repeats"] = repeats
     return out
@@ -174,9 +186,16 @@ def memory(kb, counts: list[int], seed: int) -> dict:
                 monitor.process(base.with_noise(0.10, rng), t=float(i))  # made on the fly: the stream is not held
             done = n
             current, peak = tracemalloc.get_traced_memory()
-            rows.append({"packets": n, "current_bytes": current, "peak_bytes": peak,
-                         "events_in_memory": len(log.events), "events_written": log.written,
-                         "facts_in_working_memory": len(monitor.engine.facts)})
+            rows.append(
+                {
+                    "packets": n,
+                    "current_bytes": current,
+                    "peak_bytes": peak,
+                    "events_in_memory": len(log.events),
+                    "events_written": log.written,
+                    "facts_in_working_memory": len(monitor.engine.facts),
+                }
+            )
         tracemalloc.stop()
         log.close()
     out: dict = {"runs": rows, "window_events": rows[-1]["events_in_memory"]}
@@ -203,8 +222,11 @@ def goals(out: dict) -> dict:
 def throughput_goal(steady: dict) -> dict:
     experta_floor = 1e3 / steady["experta_ms_per_packet"]
     rate = steady["packets_per_second"]
-    goal = {"goal": ">= 1,000 packets/s (CPU) on the shipped file, unchanged plant", "measured": rate,
-            "met": rate >= 1000}
+    goal = {
+        "goal": ">= 1,000 packets/s (CPU) on the shipped file, unchanged plant",
+        "measured": rate,
+        "met": rate >= 1000,
+    }
     if not goal["met"]:
         goal["reason"] = (
             f"{steady['experta_ms_per_packet']:.3f} of {steady['ms_per_packet']:.3f} ms per packet "
@@ -212,17 +234,24 @@ def throughput_goal(steady: dict) -> dict:
             f"(about 6 fact changes per packet: a Packet and a Drift declared and retracted, the Tracker "
             f"replaced), which alone caps the monitor at {experta_floor:.0f} packets/s on this machine; "
             f"the rest (h, sensor screening, the log) is "
-            f"{steady['ms_per_packet'] - steady['experta_ms_per_packet']:.3f} ms")
+            f"{steady['ms_per_packet'] - steady['experta_ms_per_packet']:.3f} ms"
+        )
     return goal
 
 
 def scaling_goal(scaling: dict) -> dict:
     ratio = scaling["ratio"]
-    goal = {"goal": "per-packet cost within 1.5x from 12 to 1,000 models", "measured": ratio, "met": ratio <= 1.5,
-            "models": [scaling["small"]["models"], scaling["large"]["models"]]}
+    goal = {
+        "goal": "per-packet cost within 1.5x from 12 to 1,000 models",
+        "measured": ratio,
+        "met": ratio <= 1.5,
+        "models": [scaling["small"]["models"], scaling["large"]["models"]],
+    }
     if not goal["met"]:
-        goal["reason"] = (f"{scaling['large']['ms_per_packet']:.3f} ms per packet at {scaling['large']['models']} "
-                          f"models against {scaling['small']['ms_per_packet']:.3f} ms at 12")
+        goal["reason"] = (
+            f"{scaling['large']['ms_per_packet']:.3f} ms per packet at {scaling['large']['models']} "
+            f"models against {scaling['small']['ms_per_packet']:.3f} ms at 12"
+        )
     return goal
 
 
@@ -230,29 +259,51 @@ def memory_goal(mem: dict) -> dict:
     last = mem["runs"][-1]
     grows = mem["slope_bytes_per_packet"]
     bounded = mem["current_bytes_at_1e6_packets"] <= 1.1 * last["current_bytes"]
-    goal = {"goal": "bounded memory over 1,000,000 packets (the log streams to its sink)",
-            "measured": {"current_bytes": last["current_bytes"], "peak_bytes": last["peak_bytes"],
-                         "slope_bytes_per_packet": grows,
-                         "current_bytes_at_1e6_packets": mem["current_bytes_at_1e6_packets"]},
-            "met": bounded}
+    goal = {
+        "goal": "bounded memory over 1,000,000 packets (the log streams to its sink)",
+        "measured": {
+            "current_bytes": last["current_bytes"],
+            "peak_bytes": last["peak_bytes"],
+            "slope_bytes_per_packet": grows,
+            "current_bytes_at_1e6_packets": mem["current_bytes_at_1e6_packets"],
+        },
+        "met": bounded,
+    }
     if not bounded:
-        goal["reason"] = (f"what the monitor holds grows by {grows:.1f} bytes per packet between "
-                          f"{mem['runs'][-2]['packets']} and {last['packets']} packets")
+        goal["reason"] = (
+            f"what the monitor holds grows by {grows:.1f} bytes per packet between "
+            f"{mem['runs'][-2]['packets']} and {last['packets']} packets"
+        )
     return goal
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--packets", type=int, default=3000, help="timed packets per stream (default 3000)")
-    parser.add_argument("--change-every", type=int, default=100,
-                        help="packets between form changes in the changing stream (default 100)")
+    parser.add_argument(
+        "--change-every",
+        type=int,
+        default=100,
+        help="packets between form changes in the changing stream (default 100)",
+    )
     parser.add_argument("--repeats", type=int, default=3, help="interleaved runs of the scaling pair (default 3)")
-    parser.add_argument("--fe-payloads", type=int, default=12, metavar="P",
-                        help="the large space: 7 + 7P + 7P^2 models (default 12: 1,099)")
-    parser.add_argument("--memory-packets", default="1000,10000,30000",
-                        help="comma-separated packet counts for the memory runs ('' to skip)")
-    parser.add_argument("--sections", default="throughput,scaling,memory",
-                        help="which of throughput, scaling, memory to run (default all)")
+    parser.add_argument(
+        "--fe-payloads",
+        type=int,
+        default=12,
+        metavar="P",
+        help="the large space: 7 + 7P + 7P^2 models (default 12: 1,099)",
+    )
+    parser.add_argument(
+        "--memory-packets",
+        default="1000,10000,30000",
+        help="comma-separated packet counts for the memory runs ('' to skip)",
+    )
+    parser.add_argument(
+        "--sections",
+        default="throughput,scaling,memory",
+        help="which of throughput, scaling, memory to run (default all)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
@@ -261,10 +312,19 @@ def main(argv=None) -> int:
     except ValueError:
         print(f"monitor.py: --memory-packets: not a list of counts: {args.memory_packets!r}", file=sys.stderr)
         return 2
-    if args.packets < 1 or args.change_every < 1 or args.repeats < 1 or args.fe_payloads < 1 or \
-            any(c < 1 for c in counts) or counts != sorted(counts):
-        print("monitor.py: --packets, --change-every, --repeats, --fe-payloads must be >= 1 and "
-              "--memory-packets increasing counts >= 1", file=sys.stderr)
+    if (
+        args.packets < 1
+        or args.change_every < 1
+        or args.repeats < 1
+        or args.fe_payloads < 1
+        or any(c < 1 for c in counts)
+        or counts != sorted(counts)
+    ):
+        print(
+            "monitor.py: --packets, --change-every, --repeats, --fe-payloads must be >= 1 and "
+            "--memory-packets increasing counts >= 1",
+            file=sys.stderr,
+        )
         return 2
     sections = {s.strip() for s in args.sections.split(",") if s.strip()}
     if not sections or sections - {"throughput", "scaling", "memory"}:

@@ -53,19 +53,24 @@ def main(argv=None) -> int:
     for i, packet in enumerate(packets):
         monitor.process(packet, t=float(i))
     seconds = time.perf_counter() - t0
-    print(json.dumps({
-        "packets": args.packets,
-        "model": args.model,
-        "noise": args.noise,
-        "distribution": "gaussian" if args.gaussian else "uniform",
-        "seconds": seconds,
-        "packets_per_second": args.packets / seconds,
-        "goal_packets_per_second": 500,
-        "identifications": monitor.identifications,
-        "identification_rate": monitor.identifications / args.packets,
-        "allowed_rate": 0.005,
-        "working_memory_facts": len(monitor.engine.facts),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "packets": args.packets,
+                "model": args.model,
+                "noise": args.noise,
+                "distribution": "gaussian" if args.gaussian else "uniform",
+                "seconds": seconds,
+                "packets_per_second": args.packets / seconds,
+                "goal_packets_per_second": 500,
+                "identifications": monitor.identifications,
+                "identification_rate": monitor.identifications / args.packets,
+                "allowed_rate": 0.005,
+                "working_memory_facts": len(monitor.engine.facts),
+            },
+            indent=2,
+        )
+    )
     return 0
 
 

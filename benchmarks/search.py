@@ -70,8 +70,12 @@ def run(branching: int, depth: int, seed: int, noise: float) -> dict:
             result = astar(space.net, evaluator.J, lambda node: evaluator.lower_bound(space.net, node), space.epsilon)
         else:
             result = search(space.net, evaluator.J, space.epsilon)
-        out[key] = {"model": result.model, "evaluations": result.evaluations,
-                    "seconds": time.perf_counter() - t0, "J": result.J}
+        out[key] = {
+            "model": result.model,
+            "evaluations": result.evaluations,
+            "seconds": time.perf_counter() - t0,
+            "J": result.J,
+        }
     return out
 
 
@@ -79,16 +83,17 @@ def fe_knowledge_file(payloads: int, folder: Path) -> Path:
     """The shipped model space with two more levels: P tip masses, then P tip inertias."""
     text = default_knowledge_path().read_text()
     head = text[: text.index("# ---- level 2")]
-    head = head.replace('characteristics = [["left", "right"], "tip_mass"]',
-                        'characteristics = [["left", "right"], "tip_mass", "tip_inertia"]')
+    head = head.replace(
+        'characteristics = [["left", "right"], "tip_mass"]',
+        'characteristics = [["left", "right"], "tip_mass", "tip_inertia"]',
+    )
     configs = re.findall(r'\[frames\.(\w+)\]\nis_a = "Beam"', head)
     parts = [head]
     for config in configs:
         for i in range(payloads):
             parts.append(f'[frames.{config}M{i}]\nis_a = "{config}"\ntip_mass = {0.01 * (i + 1):.3f}\n')
             for j in range(payloads):
-                parts.append(f'[frames.{config}M{i}J{j}]\nis_a = "{config}M{i}"\n'
-                             f'tip_inertia = {1e-5 * (j + 1):.6f}\n')
+                parts.append(f'[frames.{config}M{i}J{j}]\nis_a = "{config}M{i}"\ntip_inertia = {1e-5 * (j + 1):.6f}\n')
     path = folder / f"fe_{payloads}.toml"
     path.write_text("\n".join(parts))
     return path
@@ -105,9 +110,11 @@ def run_fe(payloads: int, seed: int, noise: float) -> dict:
         truth = names[int(rng.integers(len(names)))]
         sensors = tuple(kb.slot_values(truth)["sensors_x"])
         r = modal_response(spec_for_frame(kb, truth), kb.header.modes, sensors)
-        return truth, ModalPacket(omega=r.omega * rng.uniform(1 - noise, 1 + noise, len(r.omega)),
-                                  shapes=r.shapes * rng.uniform(1 - noise, 1 + noise, r.shapes.shape),
-                                  sensors_x=sensors)
+        return truth, ModalPacket(
+            omega=r.omega * rng.uniform(1 - noise, 1 + noise, len(r.omega)),
+            shapes=r.shapes * rng.uniform(1 - noise, 1 + noise, r.shapes.shape),
+            sensors_x=sensors,
+        )
 
     out: dict = {"models": net.models_in_space, "levels": len(kb.header.characteristics)}
     packets = [packet() for _ in range(2)]
@@ -117,13 +124,20 @@ def run_fe(payloads: int, seed: int, noise: float) -> dict:
         for truth, p in packets:
             t0 = time.process_time()
             result = identify_model(kb, p, key, net=net)
-            runs.append({"true_model": truth, "model": result.model, "evaluations": result.evaluations,
-                         "cpu_seconds": time.process_time() - t0})
+            runs.append(
+                {
+                    "true_model": truth,
+                    "model": result.model,
+                    "evaluations": result.evaluations,
+                    "cpu_seconds": time.process_time() - t0,
+                }
+            )
         out[key.replace("-", "_")] = {"cold": runs[0], "warm": runs[1]}
     for key in ("astar", "exhaustive"):
         for when in ("cold", "warm"):
-            out[key][when]["ratio_to_best_first"] = (out[key][when]["cpu_seconds"]
-                                                     / out["best_first"][when]["cpu_seconds"])
+            out[key][when]["ratio_to_best_first"] = (
+                out[key][when]["cpu_seconds"] / out["best_first"][when]["cpu_seconds"]
+            )
     return out
 
 
@@ -141,9 +155,16 @@ def _packets(kb, count: int, seed: int, noise: float) -> list[tuple[str, ModalPa
         truth = names[int(rng.integers(len(names)))]
         sensors = tuple(kb.slot_values(truth)["sensors_x"])
         r = modal_response(spec_for_frame(kb, truth), kb.header.modes, sensors)
-        out.append((truth, ModalPacket(omega=r.omega * rng.uniform(1 - noise, 1 + noise, len(r.omega)),
-                                       shapes=r.shapes * rng.uniform(1 - noise, 1 + noise, r.shapes.shape),
-                                       sensors_x=sensors)))
+        out.append(
+            (
+                truth,
+                ModalPacket(
+                    omega=r.omega * rng.uniform(1 - noise, 1 + noise, len(r.omega)),
+                    shapes=r.shapes * rng.uniform(1 - noise, 1 + noise, r.shapes.shape),
+                    sensors_x=sensors,
+                ),
+            )
+        )
     return out
 
 
@@ -157,9 +178,14 @@ def _timed(kb, packet: ModalPacket, search: str, net: DiscriminationNet) -> dict
 def _summary(runs: list[dict]) -> dict:
     cpu = float(np.median([r["cpu"] for r in runs]))
     evaluations = float(np.median([r["evaluations"] for r in runs]))
-    return {"wall_seconds": float(np.median([r["wall"] for r in runs])), "cpu_seconds": cpu,
-            "evaluations": evaluations, "cpu_per_evaluation_s": cpu / evaluations,
-            "evaluations_per_packet": [r["evaluations"] for r in runs], "models": [r["model"] for r in runs]}
+    return {
+        "wall_seconds": float(np.median([r["wall"] for r in runs])),
+        "cpu_seconds": cpu,
+        "evaluations": evaluations,
+        "cpu_per_evaluation_s": cpu / evaluations,
+        "evaluations_per_packet": [r["evaluations"] for r in runs],
+        "models": [r["model"] for r in runs],
+    }
 
 
 def run_real_space(path: Path, packets: int, seed: int, noise: float) -> dict:
@@ -192,11 +218,13 @@ def run_real_space(path: Path, packets: int, seed: int, noise: float) -> dict:
         table = {key.replace("-", "_"): _summary(runs[key]) for key in SEARCH_KEYS}
         for key in ("astar", "exhaustive"):
             for unit in ("wall", "cpu"):
-                table[key][f"{unit}_ratio_to_best_first"] = (table[key][f"{unit}_seconds"]
-                                                            / table["best_first"][f"{unit}_seconds"])
+                table[key][f"{unit}_ratio_to_best_first"] = (
+                    table[key][f"{unit}_seconds"] / table["best_first"][f"{unit}_seconds"]
+                )
         for unit in ("wall", "cpu"):
-            table["astar"][f"{unit}_ratio_to_exhaustive"] = (table["astar"][f"{unit}_seconds"]
-                                                           / table["exhaustive"][f"{unit}_seconds"])
+            table["astar"][f"{unit}_ratio_to_exhaustive"] = (
+                table["astar"][f"{unit}_seconds"] / table["exhaustive"][f"{unit}_seconds"]
+            )
         out[when] = table
     return out
 
@@ -221,15 +249,20 @@ def _goal(space: dict) -> dict:
                     f"{bf['evaluations_per_packet']}), and a family with a pinned tip holds 12 models of "
                     f"each response (a tip mass on a held DOF changes nothing), all of which A* must see; "
                     f"per evaluation A* costs {a['cpu_per_evaluation_s'] * 1e3:.2f} ms against "
-                    f"{bf['cpu_per_evaluation_s'] * 1e3:.2f} ms")
+                    f"{bf['cpu_per_evaluation_s'] * 1e3:.2f} ms"
+                )
             if to_ex > GOAL_TO_EXHAUSTIVE:
-                parts.append(f"{to_ex:.2f}x exhaustive's CPU with {a['evaluations']:.0f} of "
-                             f"{ex['evaluations']:.0f} evaluations")
+                parts.append(
+                    f"{to_ex:.2f}x exhaustive's CPU with {a['evaluations']:.0f} of {ex['evaluations']:.0f} evaluations"
+                )
             reason = "; ".join(parts)
-        verdict[when] = {"goal": f"A* <= {GOAL_TO_BEST_FIRST:g}x best-first and <= {GOAL_TO_EXHAUSTIVE:g}x "
-                                 f"exhaustive (CPU) on a {space['models']}-model file",
-                         "measured": {"to_best_first": to_bf, "to_exhaustive": to_ex},
-                         "met": met, "reason": reason}
+        verdict[when] = {
+            "goal": f"A* <= {GOAL_TO_BEST_FIRST:g}x best-first and <= {GOAL_TO_EXHAUSTIVE:g}x "
+            f"exhaustive (CPU) on a {space['models']}-model file",
+            "measured": {"to_best_first": to_bf, "to_exhaustive": to_ex},
+            "met": met,
+            "reason": reason,
+        }
     return verdict
 
 
@@ -249,11 +282,19 @@ def main(argv=None) -> int:
     parser.add_argument("--depth", type=int, default=5, help="k, levels (default 5)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--noise", type=float, default=0.01, help="uniform multiplicative noise on the packet")
-    parser.add_argument("--fe-payloads", type=int, default=0, metavar="P",
-                        help="also time a finite-element space of 7 + 7P + 7P^2 models (default 0: skip)")
-    parser.add_argument("--real", action="store_true",
-                        help="time the searches on finite-element files (shipped, and the payload space of "
-                             "--fe-payloads P, 12 if not given), cold and warm, side by side")
+    parser.add_argument(
+        "--fe-payloads",
+        type=int,
+        default=0,
+        metavar="P",
+        help="also time a finite-element space of 7 + 7P + 7P^2 models (default 0: skip)",
+    )
+    parser.add_argument(
+        "--real",
+        action="store_true",
+        help="time the searches on finite-element files (shipped, and the payload space of "
+        "--fe-payloads P, 12 if not given), cold and warm, side by side",
+    )
     parser.add_argument("--packets", type=int, default=5, help="packets per space with --real (default 5)")
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)

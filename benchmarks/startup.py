@@ -52,8 +52,10 @@ def timed_run(command: list[str], pycache: str) -> tuple[float, float]:
 
 def startup_timing(runs: int) -> dict:
     """Median wall and CPU times of identify and the baseline over ``runs`` alternating runs each."""
-    commands = {"identify": [sys.executable, "-m", "cmr_kb", "identify", str(PACKET)],
-                "baseline": [sys.executable, "-c", BASELINE_IMPORTS]}
+    commands = {
+        "identify": [sys.executable, "-m", "cmr_kb", "identify", str(PACKET)],
+        "baseline": [sys.executable, "-c", BASELINE_IMPORTS],
+    }
     samples: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in commands}
     with tempfile.TemporaryDirectory(prefix="cmr-kb-pycache-") as pycache:
         for command in commands.values():  # warm the file cache and write the bytecode once
@@ -63,27 +65,36 @@ def startup_timing(runs: int) -> dict:
                 wall, cpu = timed_run(command, pycache)
                 samples[name]["wall"].append(wall)
                 samples[name]["cpu"].append(cpu)
-    medians = {name: {kind: statistics.median(values) for kind, values in kinds.items()}
-               for name, kinds in samples.items()}
+    medians = {
+        name: {kind: statistics.median(values) for kind, values in kinds.items()} for name, kinds in samples.items()
+    }
     wall_ratio = medians["identify"]["wall"] / medians["baseline"]["wall"]
     cpu_ratio = medians["identify"]["cpu"] / medians["baseline"]["cpu"]
     # CPU time decides (the machine is shared: the wall time carries other users' load); the
     # wall ratio is reported beside it and checked too.
     measured = cpu_ratio
     out = {
-        "identify_wall_s": medians["identify"]["wall"], "identify_cpu_s": medians["identify"]["cpu"],
-        "baseline_wall_s": medians["baseline"]["wall"], "baseline_cpu_s": medians["baseline"]["cpu"],
-        "wall_ratio": wall_ratio, "cpu_ratio": cpu_ratio,
-        "baseline": f'python -c "{BASELINE_IMPORTS}"', "command": "python -m cmr_kb identify examples/clmass_packet.toml",
+        "identify_wall_s": medians["identify"]["wall"],
+        "identify_cpu_s": medians["identify"]["cpu"],
+        "baseline_wall_s": medians["baseline"]["wall"],
+        "baseline_cpu_s": medians["baseline"]["cpu"],
+        "wall_ratio": wall_ratio,
+        "cpu_ratio": cpu_ratio,
+        "baseline": f'python -c "{BASELINE_IMPORTS}"',
+        "command": "python -m cmr_kb identify examples/clmass_packet.toml",
         "runs": runs,
         "goal": f"identify start-up <= {GOAL_RATIO:g}x the baseline (CPU time; wall time beside it)",
-        "measured": measured, "met": measured <= GOAL_RATIO, "met_wall": wall_ratio <= GOAL_RATIO,
+        "measured": measured,
+        "met": measured <= GOAL_RATIO,
+        "met_wall": wall_ratio <= GOAL_RATIO,
     }
     if not out["met"]:
         extra = medians["identify"]["cpu"] - medians["baseline"]["cpu"]
-        out["reason"] = (f"identify takes {extra * 1e3:.0f} ms CPU beyond the baseline's "
-                         f"{medians['baseline']['cpu'] * 1e3:.0f} ms (wall ratio {wall_ratio:.2f}, CPU ratio "
-                         f"{cpu_ratio:.2f}); see `python -X importtime -m cmr_kb identify` for the imports")
+        out["reason"] = (
+            f"identify takes {extra * 1e3:.0f} ms CPU beyond the baseline's "
+            f"{medians['baseline']['cpu'] * 1e3:.0f} ms (wall ratio {wall_ratio:.2f}, CPU ratio "
+            f"{cpu_ratio:.2f}); see `python -X importtime -m cmr_kb identify` for the imports"
+        )
     return out
 
 

@@ -54,7 +54,6 @@ elastic mode beyond the open loop's 0.005:
 (True, True)
 """
 
-from cmr_kb.lazy import export_names, load_export
 from typing import Any
 
 from cmr_kb.errors import (
@@ -68,6 +67,7 @@ from cmr_kb.errors import (
     PacketError,
     UnknownFrameError,
 )
+from cmr_kb.lazy import export_names, load_export
 
 __version__ = "0.1.0"
 

@@ -64,8 +64,9 @@ QUOTE_LIMIT = 80
 # A quoted input is taken without white space: a pattern with spaces could run from the
 # closing quote of one input to the opening quote of the next.
 # A path (it holds "/") is a location, not an input to shorten.
-_QUOTED = re.compile(r"""'[^'\s/\\]{%d,}'|"[^"\s/\\]{%d,}"|[^\s'"/\\]{%d,}"""
-                     % (QUOTE_LIMIT + 1, QUOTE_LIMIT + 1, 2 * QUOTE_LIMIT + 1))
+_QUOTED = re.compile(
+    r"""'[^'\s/\\]{%d,}'|"[^"\s/\\]{%d,}"|[^\s'"/\\]{%d,}""" % (QUOTE_LIMIT + 1, QUOTE_LIMIT + 1, 2 * QUOTE_LIMIT + 1)
+)
 #: A whole message is cut beyond this (an input with spaces in it, quoted whole).
 MESSAGE_LIMIT = 1000
 
@@ -74,15 +75,17 @@ def shorten_quotes(message: str) -> str:
     """``message`` with every quoted input longer than QUOTE_LIMIT characters (and every
     unquoted run longer than twice that, such as a number of thousands of digits) cut,
     saying how long it was."""
+
     def cut(match: re.Match[str]) -> str:
         text = match.group(0)
         quote = text[0] if text[0] in "'\"" else ""
         inner = text[1:-1] if quote else text
         keep = QUOTE_LIMIT - 20
         return f"{quote}{inner[:keep]}...{quote} ({len(inner)} characters)"
+
     message = _QUOTED.sub(cut, message)
     if len(message) > MESSAGE_LIMIT:
-        message = f"{message[:MESSAGE_LIMIT - 40]}... (message cut at {MESSAGE_LIMIT - 40} characters)"
+        message = f"{message[: MESSAGE_LIMIT - 40]}... (message cut at {MESSAGE_LIMIT - 40} characters)"
     return message
 
 
@@ -129,8 +132,9 @@ class LocatedError(CmrKbError):
         1-based line in ``file``, when ``problems`` is a string.
     """
 
-    def __init__(self, problems: list[Problem] | Problem | str, file: str | Path | None = None,
-                 line: int | None = None):
+    def __init__(
+        self, problems: list[Problem] | Problem | str, file: str | Path | None = None, line: int | None = None
+    ):
         if isinstance(problems, str):
             problems = [Problem(problems, file, line)]
         elif isinstance(problems, Problem):

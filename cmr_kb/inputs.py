@@ -17,10 +17,24 @@ from pydantic import BaseModel, ValidationError
 from cmr_kb.errors import QUOTE_LIMIT, InputFileNotFoundError, InputFormatError, LocatedError, Problem
 from cmr_kb.toml_lines import TomlLineIndex, decode_error_line
 
-__all__ = ["read_input_text", "parse_toml", "parse_json", "validate_file_model", "LineLookup", "atomic_output",
-           "atomic_write", "check_output_path", "LARGEST_VALUE", "os_error_reason", "os_error_line",
-           "internal_error_line", "interrupted", "remove_stale_temporaries", "check_input_file",
-           "check_output_folder"]
+__all__ = [
+    "read_input_text",
+    "parse_toml",
+    "parse_json",
+    "validate_file_model",
+    "LineLookup",
+    "atomic_output",
+    "atomic_write",
+    "check_output_path",
+    "LARGEST_VALUE",
+    "os_error_reason",
+    "os_error_line",
+    "internal_error_line",
+    "interrupted",
+    "remove_stale_temporaries",
+    "check_input_file",
+    "check_output_folder",
+]
 
 #: Largest magnitude a measured value (a sample, a frequency, a mode-shape value) may have:
 #: beyond it the squares that FRF estimation, modal fitting and the model evaluation take
@@ -31,11 +45,13 @@ LARGEST_VALUE = 1e150
 
 def os_error_reason(exc: OSError) -> str:
     """What the file system refused, in words (the file is not named)."""
-    return {errno.ELOOP: "a symbolic link loop (the link points, in the end, to itself)",
-              errno.EACCES: "permission denied (cannot read or write it)",
-              errno.EISDIR: "is a directory, not a file",
-              errno.ENOTDIR: "a part of the path is a file, not a folder",
-              errno.ENOSPC: "no space left on the device"}.get(exc.errno or -1, exc.strerror or str(exc))
+    return {
+        errno.ELOOP: "a symbolic link loop (the link points, in the end, to itself)",
+        errno.EACCES: "permission denied (cannot read or write it)",
+        errno.EISDIR: "is a directory, not a file",
+        errno.ENOTDIR: "a part of the path is a file, not a folder",
+        errno.ENOSPC: "no space left on the device",
+    }.get(exc.errno or -1, exc.strerror or str(exc))
 
 
 def os_error_line(exc: OSError) -> str:
@@ -49,9 +65,11 @@ def internal_error_line(exc: BaseException) -> str:
     """One line for an exception nobody raised on purpose: a bug, with the way to see more."""
     message = " ".join(str(exc).split())
     if len(message) > QUOTE_LIMIT:
-        message = message[:QUOTE_LIMIT - 3] + "..."
-    return (f"cmr-kb: internal error, a bug in cmr-kb and not in your input: {type(exc).__name__}"
-            f"{': ' + message if message else ''} (rerun as `cmr-kb --debug ...` for the traceback)")
+        message = message[: QUOTE_LIMIT - 3] + "..."
+    return (
+        f"cmr-kb: internal error, a bug in cmr-kb and not in your input: {type(exc).__name__}"
+        f"{': ' + message if message else ''} (rerun as `cmr-kb --debug ...` for the traceback)"
+    )
 
 
 def interrupted(exc: BaseException) -> bool:
@@ -113,8 +131,7 @@ def parse_toml(text: str, path: str | Path | None, error: type[LocatedError]) ->
     except tomllib.TOMLDecodeError as exc:
         if lines.duplicate_tables:
             table, first, second = lines.duplicate_tables[0]
-            raise error(f"table [{'.'.join(table)}] is declared twice (first at line {first})", path,
-                        second) from None
+            raise error(f"table [{'.'.join(table)}] is declared twice (first at line {first})", path, second) from None
         message = str(exc).split(" (at line")[0]
         raise error(f"TOML syntax error: {message}", path, decode_error_line(str(exc))) from None
 
@@ -146,8 +163,9 @@ class LineLookup(Protocol):
     def line_of(self, path: tuple[Any, ...]) -> int | None: ...
 
 
-def validate_file_model(model: type[BaseModel], data: Any, path: str | Path, lines: LineLookup,
-                        error: type[LocatedError]) -> Any:
+def validate_file_model(
+    model: type[BaseModel], data: Any, path: str | Path, lines: LineLookup, error: type[LocatedError]
+) -> Any:
     """``model.model_validate(data)``; its problems, every one at its TOML line, raise ``error``."""
     try:
         return model.model_validate(data)
@@ -198,8 +216,9 @@ def _fsync_path(path: Path) -> None:
 
 
 @contextmanager
-def atomic_output(path: str | Path, suffix: str = "", mode: int | None = None,
-                  exclusive: bool = False) -> Iterator[Path]:
+def atomic_output(
+    path: str | Path, suffix: str = "", mode: int | None = None, exclusive: bool = False
+) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; it replaces ``path`` only when the block
     succeeds, and is removed when it fails, so nothing is ever half written.
 
@@ -223,8 +242,7 @@ def atomic_output(path: str | Path, suffix: str = "", mode: int | None = None,
     path = Path(path)
     remove_stale_temporaries(path)
     # The PID in the name lets a later run tell a killed run's leftover from a live one's.
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=f".tmp{suffix}",
-                                dir=path.parent)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=f".tmp{suffix}", dir=path.parent)
     os.close(fd)
     tmp = Path(name)
     try:
@@ -243,8 +261,7 @@ def atomic_output(path: str | Path, suffix: str = "", mode: int | None = None,
             tmp.unlink()
 
 
-def atomic_write(path: str | Path, data: bytes | str, mode: int | None = None,
-                 exclusive: bool = False) -> Path:
+def atomic_write(path: str | Path, data: bytes | str, mode: int | None = None, exclusive: bool = False) -> Path:
     """Write ``data`` (text as UTF-8) to ``path`` through :func:`atomic_output`; returns ``path``.
 
     The file holds the old content or the new, never a part: on a full disk (ENOSPC) or
@@ -323,13 +340,15 @@ def check_output_path(path: str | Path, what: str, suffixes: Sequence[str] | Non
     if path.is_dir():
         raise InputFormatError(f"is a directory; the {what} needs a file name", path)
     if not path.parent.is_dir():
-        raise InputFormatError(f"folder {path.parent} does not exist (the {what} is not written into a new "
-                               "folder)", path)
+        raise InputFormatError(
+            f"folder {path.parent} does not exist (the {what} is not written into a new folder)", path
+        )
     if not os.access(path.parent, os.W_OK | os.X_OK):
         raise InputFormatError(f"folder {path.parent} is not writable (the {what} cannot be written there)", path)
     if suffixes is not None and path.suffix.lower() not in suffixes:
-        raise InputFormatError(f"the {what} is written as {', '.join(suffixes)}, not {path.suffix or 'no suffix'!r}",
-                               path)
+        raise InputFormatError(
+            f"the {what} is written as {', '.join(suffixes)}, not {path.suffix or 'no suffix'!r}", path
+        )
     return path
 
 

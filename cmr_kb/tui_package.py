@@ -31,8 +31,7 @@ def checkout_tui_folder() -> Path | None:
     """
     root = Path(__file__).resolve().parents[1]
     folder = root / "tui"
-    if (root / "pyproject.toml").is_file() and (folder / "__init__.py").is_file() \
-            and (folder / "app.py").is_file():
+    if (root / "pyproject.toml").is_file() and (folder / "__init__.py").is_file() and (folder / "app.py").is_file():
         return folder
     return None
 
@@ -56,7 +55,8 @@ def import_tui(submodule: str = "") -> ModuleType:
         folder = checkout_tui_folder()
         if folder is not None:
             spec = importlib.util.spec_from_file_location(
-                TUI_PACKAGE, folder / "__init__.py", submodule_search_locations=[str(folder)])
+                TUI_PACKAGE, folder / "__init__.py", submodule_search_locations=[str(folder)]
+            )
             assert spec is not None and spec.loader is not None
             package = importlib.util.module_from_spec(spec)
             sys.modules[TUI_PACKAGE] = package

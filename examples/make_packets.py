@@ -23,8 +23,13 @@ def noisy_packet(frame: str, level: float, seed: int) -> ModalPacket:
     kb = load_knowledge(default_knowledge_path())
     spec = spec_for_frame(kb, frame)
     r = modal_response(spec, kb.header.modes)
-    exact = ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio),
-                                      source=f"{frame} response with {level:.0%} uniform noise, seed {seed}")
+    exact = ModalPacket.from_response(
+        r.omega,
+        r.shapes,
+        spec.sensors_x,
+        np.full(len(r.omega), spec.damping_ratio),
+        source=f"{frame} response with {level:.0%} uniform noise, seed {seed}",
+    )
     return exact.with_noise(level, np.random.default_rng(seed))
 
 

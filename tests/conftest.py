@@ -59,15 +59,24 @@ def beams_text():
 
 def pytest_addoption(parser):
     group = parser.getgroup("cmr-kb")
-    group.addoption("--golden", action="store_true",
-                    help="also run the tests marked golden, which compare with numbers recorded on one machine "
-                         "and hold only on the BLAS build that recorded them")
-    group.addoption("--perturb-ulps", type=int, default=0, metavar="N",
-                    help="run only the tests that take the perturb fixture, with their numeric inputs "
-                         "multiplied by (1 + k eps), k a seeded random integer in [-N, N]; their verdicts "
-                         "must not change (see tests/roundoff.py)")
-    group.addoption("--perturb-seed", type=int, default=0, metavar="S",
-                    help="the seed of --perturb-ulps (with each test's id)")
+    group.addoption(
+        "--golden",
+        action="store_true",
+        help="also run the tests marked golden, which compare with numbers recorded on one machine "
+        "and hold only on the BLAS build that recorded them",
+    )
+    group.addoption(
+        "--perturb-ulps",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run only the tests that take the perturb fixture, with their numeric inputs "
+        "multiplied by (1 + k eps), k a seeded random integer in [-N, N]; their verdicts "
+        "must not change (see tests/roundoff.py)",
+    )
+    group.addoption(
+        "--perturb-seed", type=int, default=0, metavar="S", help="the seed of --perturb-ulps (with each test's id)"
+    )
 
 
 def pytest_configure(config):
@@ -91,8 +100,9 @@ def pytest_collection_modifyitems(config, items):
     golden, ulps = config.getoption("--golden"), config.getoption("--perturb-ulps")
     keep, drop = [], []
     for item in items:
-        left_out = ("golden" in item.keywords and not golden) or \
-            (ulps > 0 and "perturb" not in getattr(item, "fixturenames", ()))
+        left_out = ("golden" in item.keywords and not golden) or (
+            ulps > 0 and "perturb" not in getattr(item, "fixturenames", ())
+        )
         (drop if left_out else keep).append(item)
     if drop:
         config.hook.pytest_deselected(items=drop)

@@ -41,8 +41,26 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 DEFECTS = ("silent", "warning", "traceback", "hang", "clobbered")
 
-_SPECIAL_NUMBERS = ["0", "-1", "1e309", "-1e309", "nan", "inf", "-inf", "1e-320", "1e300", "-0.0",
-                    "9" * 400, "1e9", "0.5", "[]", '"x"', "[1, [2]]", "{}", "true"]
+_SPECIAL_NUMBERS = [
+    "0",
+    "-1",
+    "1e309",
+    "-1e309",
+    "nan",
+    "inf",
+    "-inf",
+    "1e-320",
+    "1e300",
+    "-0.0",
+    "9" * 400,
+    "1e9",
+    "0.5",
+    "[]",
+    '"x"',
+    "[1, [2]]",
+    "{}",
+    "true",
+]
 
 
 class _Timeout(Exception):
@@ -74,9 +92,17 @@ class Outcome:
     seconds: float = 0.0
 
     def to_dict(self) -> dict:
-        return {"command": self.case.command, "argv": self.case.argv, "mutation": self.case.mutation,
-                "seed_file": self.case.seed_file, "kind": self.kind, "exit_code": self.exit_code,
-                "stderr": self.stderr[-400:], "detail": self.detail[-2000:], "seconds": self.seconds}
+        return {
+            "command": self.case.command,
+            "argv": self.case.argv,
+            "mutation": self.case.mutation,
+            "seed_file": self.case.seed_file,
+            "kind": self.kind,
+            "exit_code": self.exit_code,
+            "stderr": self.stderr[-400:],
+            "detail": self.detail[-2000:],
+            "seconds": self.seconds,
+        }
 
 
 # -- mutations of text files ---------------------------------------------------------------
@@ -90,10 +116,10 @@ def _text_mutations(text: str, rng: random.Random) -> tuple[str, str]:
         if numbers:
             m = rng.choice(numbers)
             new = rng.choice(_SPECIAL_NUMBERS)
-            return text[: m.start()] + new + text[m.end():], f"number {m.group()} -> {new[:20]}"
+            return text[: m.start()] + new + text[m.end() :], f"number {m.group()} -> {new[:20]}"
     if choice == 1 and lines:
         i = rng.randrange(len(lines))
-        return "".join(lines[:i] + lines[i + 1:]), f"delete line {i + 1}"
+        return "".join(lines[:i] + lines[i + 1 :]), f"delete line {i + 1}"
     if choice == 2 and lines:
         i = rng.randrange(len(lines))
         return "".join(lines[: i + 1] + lines[i:]), f"duplicate line {i + 1}"
@@ -110,7 +136,7 @@ def _text_mutations(text: str, rng: random.Random) -> tuple[str, str]:
         if "=" in lines[i]:
             key = lines[i].split("=", 1)[0]
             new = rng.choice(['"text"', "[1, 2]", "{a = 1}", "[]", "true", "[[1], [2, 3]]"])
-            return "".join(lines[:i] + [f"{key}= {new}\n"] + lines[i + 1:]), f"line {i + 1} value -> {new}"
+            return "".join(lines[:i] + [f"{key}= {new}\n"] + lines[i + 1 :]), f"line {i + 1} value -> {new}"
     if choice == 6:
         return "", "empty"
     if choice == 7 and lines:
@@ -173,7 +199,7 @@ def huge_npz_member(data: bytes, rng: random.Random) -> tuple[bytes, str]:
 
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
-    shape = rng.choice([(10 ** 12,), (2 ** 31, 2 ** 31), (250_000_000,), (7, 10 ** 9)])
+    shape = rng.choice([(10**12,), (2**31, 2**31), (250_000_000,), (7, 10**9)])
     key = rng.choice(sorted(arrays) + ["unused_member"])
     arrays.pop(key, None)
     out = io.BytesIO()
@@ -186,16 +212,24 @@ def huge_npz_member(data: bytes, rng: random.Random) -> tuple[bytes, str]:
 
 
 #: Rule conditions a double cannot compute: constants beyond its range, products that overflow.
-_OVERFLOWING_CONDITIONS = ["Packet.h * 1" + "0" * 400 + " > 1", "Packet.h > 1e999", "Packet.h * 1e308 * 1e308 > 1",
-                           "Packet.h / 0 > 1", "abs(Packet.h - 1e308) * 1e308 > -1e308",
-                           "Packet.h * -1" + "0" * 320 + " < 0", "Tracker.suspect * 1e308 * 10 > 1"]
+_OVERFLOWING_CONDITIONS = [
+    "Packet.h * 1" + "0" * 400 + " > 1",
+    "Packet.h > 1e999",
+    "Packet.h * 1e308 * 1e308 > 1",
+    "Packet.h / 0 > 1",
+    "abs(Packet.h - 1e308) * 1e308 > -1e308",
+    "Packet.h * -1" + "0" * 320 + " < 0",
+    "Tracker.suspect * 1e308 * 10 > 1",
+]
 
 
 def overflowing_rule(data: bytes, rng: random.Random) -> tuple[bytes, str]:
     """A knowledge file with a [[rules]] table whose condition overflows a double."""
     condition = rng.choice(_OVERFLOWING_CONDITIONS)
-    block = ('\n[[rules]]\nname = "overflowing"\nbecause = "fuzz"\naction = "alarm"\nmessage = "m"\n'
-             f'when = ["{condition}"]\n')
+    block = (
+        '\n[[rules]]\nname = "overflowing"\nbecause = "fuzz"\naction = "alarm"\nmessage = "m"\n'
+        f'when = ["{condition}"]\n'
+    )
     return data + block.encode("utf-8"), f"rule when {condition[:40]}"
 
 
@@ -241,8 +275,19 @@ def make_seeds(folder: Path) -> Seeds:
         assert main(["simulate", "ClMass", "--duration", "20", "-o", str(folder / "sim.uff")]) == 0
         assert main(["frf", str(sim), "-o", str(folder / "frf.npz")]) == 0
         assert main(["modal", str(folder / "frf.npz"), "-o", str(folder / "packet.uff")]) == 0
-        assert main(["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClMass",
-                     "--log", str(folder / "events.jsonl")]) == 0
+        assert (
+            main(
+                [
+                    "monitor",
+                    str(ROOT / "examples" / "clmass_packet.toml"),
+                    "--model",
+                    "ClMass",
+                    "--log",
+                    str(folder / "events.jsonl"),
+                ]
+            )
+            == 0
+        )
         ident = folder / "ident.json"
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
@@ -262,23 +307,59 @@ TEMPLATES: list[tuple[str, list[str], list[str], str]] = [
     ("identify data", ["identify", "{input}"], ["sim.npz", "sim.csv", "frf.npz"], ""),
     ("modal", ["modal", "{input}", "-o", "{out}"], ["frf.npz", "sim.csv", "sim.uff"], ".toml"),
     ("frf", ["frf", "{input}", "-o", "{out}"], ["sim.npz", "sim.uff"], ".npz"),
-    ("simulate", ["simulate", "{input}", "--duration", "5", "-o", "{out}"],
-     ["plant_clmass.toml", "plant_moment_rate.toml"], ".npz"),
+    (
+        "simulate",
+        ["simulate", "{input}", "--duration", "5", "-o", "{out}"],
+        ["plant_clmass.toml", "plant_moment_rate.toml"],
+        ".npz",
+    ),
     ("design", ["design", "{input}"], ["ident.json"], ""),
     ("monitor", ["monitor", "{input}", "--model", "ClFree"], ["clmass_packet.toml", "supported_packet.json"], ""),
-    ("rules test", ["rules", "test", "{input}"], ["rule_healthy.toml", "rule_persistence.toml",
-                                                  "rule_identification.toml"], ""),
+    (
+        "rules test",
+        ["rules", "test", "{input}"],
+        ["rule_healthy.toml", "rule_persistence.toml", "rule_identification.toml"],
+        "",
+    ),
     ("log show", ["log", "show", "{input}"], ["events.jsonl"], ""),
     # The set-up classes (see `cases`): these commands' inputs are not mutated, their set-up is.
     ("kb set symlinked", ["kb", "set", "ClSprg", "right_k=401", "--kb", "{input}"], ["beams.toml"], ""),
     ("simulate symlinked", ["simulate", "ClMass", "--duration", "2", "-o", "{out}"], ["beams.toml"], ".npz"),
-    ("monitor log symlinked", ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClMass",
-                               "--log", "{out}"], ["events.jsonl"], ".jsonl"),
-    ("rules overflow", ["--kb", "{input}", "monitor", str(ROOT / "examples" / "clmass_packet.toml"),
-                        str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClMass"], ["beams.toml"], ""),
+    (
+        "monitor log symlinked",
+        ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClMass", "--log", "{out}"],
+        ["events.jsonl"],
+        ".jsonl",
+    ),
+    (
+        "rules overflow",
+        [
+            "--kb",
+            "{input}",
+            "monitor",
+            str(ROOT / "examples" / "clmass_packet.toml"),
+            str(ROOT / "examples" / "clmass_packet.toml"),
+            "--model",
+            "ClMass",
+        ],
+        ["beams.toml"],
+        "",
+    ),
     ("npz huge shape", ["frf", "{input}", "-o", "{out}"], ["sim.npz"], ".npz"),
-    ("monitor time", ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), str(ROOT / "examples" /
-                      "clmass_packet.toml"), "--model", "ClMass", "--period", "{period}"], ["clmass_packet.toml"], ""),
+    (
+        "monitor time",
+        [
+            "monitor",
+            str(ROOT / "examples" / "clmass_packet.toml"),
+            str(ROOT / "examples" / "clmass_packet.toml"),
+            "--model",
+            "ClMass",
+            "--period",
+            "{period}",
+        ],
+        ["clmass_packet.toml"],
+        "",
+    ),
 ]
 
 #: Periods of `monitor --period` whose packet times are not finite, or nearly so.
@@ -304,8 +385,14 @@ def cases(seeds: Seeds, count: int, seed: int = 0) -> Iterator[Case]:
             mutate = huge_npz_member
         elif command == "monitor time":
             period = rng.choice(_PERIODS)
-            yield Case(command, [a.replace("{period}", period) for a in argv], seed_file, suffix,
-                       f"--period {period[:20]}", data)
+            yield Case(
+                command,
+                [a.replace("{period}", period) for a in argv],
+                seed_file,
+                suffix,
+                f"--period {period[:20]}",
+                data,
+            )
             continue
         new, what = mutate(data, rng)
         yield Case(command, argv, seed_file, suffix, what, new)
@@ -338,8 +425,11 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
     signal.setitimer(signal.ITIMER_PROF, limit_s)
     t0 = time.process_time()
     try:
-        with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(stdout), \
-                contextlib.redirect_stderr(stderr):
+        with (
+            warnings.catch_warnings(record=True) as caught,
+            contextlib.redirect_stdout(stdout),
+            contextlib.redirect_stderr(stderr),
+        ):
             warnings.simplefilter("always")
             try:
                 code = main(argv)
@@ -348,8 +438,14 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
     except _Timeout:
         return Outcome(case, "hang", None, stderr.getvalue(), f"over {limit_s} s of CPU", limit_s)
     except BaseException as exc:  # noqa: BLE001 - the point is to catch what escapes
-        return Outcome(case, "traceback", None, stderr.getvalue(),
-                       "".join(traceback.format_exception(exc)), time.process_time() - t0)
+        return Outcome(
+            case,
+            "traceback",
+            None,
+            stderr.getvalue(),
+            "".join(traceback.format_exception(exc)),
+            time.process_time() - t0,
+        )
     finally:
         signal.setitimer(signal.ITIMER_PROF, 0)
         signal.signal(signal.SIGPROF, previous)
@@ -359,8 +455,9 @@ def run_case(case: Case, folder: Path, limit_s: float = 30.0) -> Outcome:
     if changed:
         return Outcome(case, "clobbered", code, err, f"changed through a link: {', '.join(changed)}", seconds)
     if caught:
-        return Outcome(case, "warning", code, err, "; ".join(f"{w.category.__name__}: {w.message}" for w in caught),
-                       seconds)
+        return Outcome(
+            case, "warning", code, err, "; ".join(f"{w.category.__name__}: {w.message}" for w in caught), seconds
+        )
     if code == 0:
         return Outcome(case, "ok", code, err, "", seconds)
     if not err.strip() and not stdout.getvalue().strip():
@@ -380,8 +477,10 @@ def _plant_symlinks(folder: Path, path: Path, out: Path) -> dict[Path, bytes]:
     names = [out, out.with_name(out.name + ".bak"), path.with_name(path.name + ".bak")]
     # The temporaries' names as they once were (NAME.PID.tmp) and as a guess at the random part.
     for target in (out, path, path.with_name(path.name + ".bak")):
-        names += [target.with_name(f".{target.name}.{os.getpid()}.tmp"),
-                  target.with_name(f".{target.name}.{os.getpid()}.00000000.tmp")]
+        names += [
+            target.with_name(f".{target.name}.{os.getpid()}.tmp"),
+            target.with_name(f".{target.name}.{os.getpid()}.00000000.tmp"),
+        ]
     for i, name in enumerate(names):
         victim = folder.parent / f"victim{i}"
         data = f"victim {i}: not the command's file\n".encode()
@@ -406,8 +505,12 @@ def summary(outcomes: list[Outcome]) -> dict:
         by_command.setdefault(o.case.command, {}).setdefault(o.kind, 0)
         by_command[o.case.command][o.kind] += 1
     kinds = {k: sum(o.kind == k for o in outcomes) for k in ("ok", "refused", *DEFECTS)}
-    return {"cases": len(outcomes), "outcomes": kinds, "by_command": by_command,
-            "defects": [o.to_dict() for o in outcomes if o.kind in DEFECTS]}
+    return {
+        "cases": len(outcomes),
+        "outcomes": kinds,
+        "by_command": by_command,
+        "defects": [o.to_dict() for o in outcomes if o.kind in DEFECTS],
+    }
 
 
 if __name__ == "__main__":  # pragma: no cover - use benchmarks/fuzz.py

@@ -54,8 +54,12 @@ class LayerReport:
     @property
     def problems(self) -> list[str]:
         """One line per problem."""
-        return (self.upward + [f"{m}: no layer claims this module" for m in self.unassigned]
-                + self.third_party + [f"import cycle: {' -> '.join(c + c[:1])}" for c in self.cycles])
+        return (
+            self.upward
+            + [f"{m}: no layer claims this module" for m in self.unassigned]
+            + self.third_party
+            + [f"import cycle: {' -> '.join(c + c[:1])}" for c in self.cycles]
+        )
 
 
 def _module_name(root_name: str, root: Path, path: Path) -> str:
@@ -104,15 +108,19 @@ def module_imports(module: str, path: Path, known: set[str]) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")
-                base = base[:len(base) - (node.level - 1)]
+                base = base[: len(base) - (node.level - 1)]
                 origin = ".".join(base + ([node.module] if node.module else []))
             else:
                 origin = node.module or ""
             for alias in node.names:
                 sub = f"{origin}.{alias.name}"
                 add(sub if sub in known else origin)
-        elif isinstance(node, ast.Attribute) and node.attr == "import_module" or \
-                isinstance(node, ast.Name) and node.id in ("import_module", "__import__"):
+        elif (
+            isinstance(node, ast.Attribute)
+            and node.attr == "import_module"
+            or isinstance(node, ast.Name)
+            and node.id in ("import_module", "__import__")
+        ):
             uses_import_module = True
     if uses_import_module:
         # Lazy loading through importlib names its targets as strings.
@@ -132,8 +140,9 @@ def _layer_of(module: str, layers: list[Layer]) -> int | None:
     return best
 
 
-def check_layers(roots: dict[str, Path], layers: list[Layer],
-                 allowed: dict[tuple[str, str], str] | None = None) -> LayerReport:
+def check_layers(
+    roots: dict[str, Path], layers: list[Layer], allowed: dict[tuple[str, str], str] | None = None
+) -> LayerReport:
     """Check the packages in ``roots`` (import name -> folder) against ``layers``, lowest first.
 
     ``allowed`` maps an (importer, imported) pair to the reason it may go upward;
@@ -158,13 +167,15 @@ def check_layers(roots: dict[str, Path], layers: list[Layer],
                 if (module, target) in allowed:
                     report.allowed_used.add((module, target))
                     continue
-                report.upward.append(f"{module} ({layers[here].name}) imports {target} "
-                                     f"({layers[there].name}), a higher layer")
+                report.upward.append(
+                    f"{module} ({layers[here].name}) imports {target} ({layers[there].name}), a higher layer"
+                )
             elif here is not None and target not in stdlib:
                 permitted = layers[here].third_party
                 if permitted is not None and target not in permitted:
-                    report.third_party.append(f"{module} ({layers[here].name}) imports {target}, "
-                                              f"which that layer does not allow")
+                    report.third_party.append(
+                        f"{module} ({layers[here].name}) imports {target}, which that layer does not allow"
+                    )
     report.cycles = sorted((sorted_cycle(c) for c in nx.simple_cycles(graph)), key=lambda c: (len(c), c))
     return report
 

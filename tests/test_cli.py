@@ -1,7 +1,6 @@
 """The cmr-kb command: outputs, JSON shapes and exit codes."""
 
 import json
-from pathlib import Path
 import subprocess
 import sys
 
@@ -28,7 +27,7 @@ def test_kb_check_valid_from_any_directory(tmp_path, monkeypatch, capsys):
 
 def test_kb_check_invalid_exits_2_with_file_line(tmp_path, capsys, beams_text):
     bad = tmp_path / "bad.toml"
-    bad.write_text(beams_text.replace('\nEI = 7.875', '\nEI = -7.875'))
+    bad.write_text(beams_text.replace("\nEI = 7.875", "\nEI = -7.875"))
     before = bad.read_bytes()
     code, out, err = run(capsys, "kb", "check", str(bad))
     assert code == 2 and out == ""
@@ -51,7 +50,11 @@ def test_kb_tree_json(capsys, beams_kb):
 
 def test_kb_tree_text_reports_inheritance_savings(capsys):
     code, out, _ = run(capsys, "kb", "tree")
-    assert code == 0 and "without inheritance (every model stores all its slots; the paper's Eq. 6)" in out and "ClMassLg" in out
+    assert (
+        code == 0
+        and "without inheritance (every model stores all its slots; the paper's Eq. 6)" in out
+        and "ClMassLg" in out
+    )
 
 
 def test_kb_show_json_origins(capsys):
@@ -107,16 +110,19 @@ def test_kb_order_text(capsys):
     assert code == 0 and "recovery check passed" in out and "FAILED" not in out
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["identify", "missing.json"], "missing.json: packet file not found"),
-    (["--kb", "nope.toml", "kb", "tree"], "nope.toml: knowledge file not found"),
-    (["modes", "ClFree", "--modes", "0"], "--modes must be at least 1"),
-    # The measurement commands, which must also leave no output behind.
-    (["simulate", "ClFree", "--set", "EJ=3", "-o", "x.npz"], "--set: unknown slot 'EJ'"),
-    (["simulate", "ClFree", "--set", "EI", "-o", "x.npz"], "expected SLOT=NUMBER"),
-    (["frf", "missing.npz", "-o", "f.npz"], "missing.npz: measurement file not found"),
-    (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml, .json or .uff"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["identify", "missing.json"], "missing.json: packet file not found"),
+        (["--kb", "nope.toml", "kb", "tree"], "nope.toml: knowledge file not found"),
+        (["modes", "ClFree", "--modes", "0"], "--modes must be at least 1"),
+        # The measurement commands, which must also leave no output behind.
+        (["simulate", "ClFree", "--set", "EJ=3", "-o", "x.npz"], "--set: unknown slot 'EJ'"),
+        (["simulate", "ClFree", "--set", "EI", "-o", "x.npz"], "expected SLOT=NUMBER"),
+        (["frf", "missing.npz", "-o", "f.npz"], "missing.npz: measurement file not found"),
+        (["modal", "missing.npz", "-o", "p.txt"], "a packet is .toml, .json or .uff"),
+    ],
+)
 def test_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, args, fragment):
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, *args)
@@ -127,26 +133,29 @@ def test_user_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys, args, fr
 def test_nan_packet_through_the_real_command(tmp_path):
     packet = tmp_path / "nan.json"
     packet.write_text('{"frequencies_hz": [2.0, NaN]}')
-    out = subprocess.run([sys.executable, "-m", "cmr_kb", "identify", str(packet)],
-                         capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "cmr_kb", "identify", str(packet)], capture_output=True, text=True)
     assert out.returncode == 2
     assert out.stderr.strip() == f"{packet}: 'frequencies_hz[1]' is nan; values must be finite"
     assert "Traceback" not in out.stderr
 
 
-@pytest.mark.parametrize("old,new,fragment", [
-    ("rhoA = 0.405", "rhoA = = 0.405", "TOML syntax error"),
-    ('[frames.ClMass]\nis_a = "ClFree"', '[frames.ClMass]\nis_a = "ClFre"', "is_a names unknown frame 'ClFre'"),
-    ('[frames.ClFree]\nis_a = "Beam"', '[frames.ClFree]\nis_a = "ClMass"', "is_a cycle"),
-    ("\nEI = 7.875", "\nEI = -7.875", "slot 'EI': must be greater than 0"),
-])
+@pytest.mark.parametrize(
+    "old,new,fragment",
+    [
+        ("rhoA = 0.405", "rhoA = = 0.405", "TOML syntax error"),
+        ('[frames.ClMass]\nis_a = "ClFree"', '[frames.ClMass]\nis_a = "ClFre"', "is_a names unknown frame 'ClFre'"),
+        ('[frames.ClFree]\nis_a = "Beam"', '[frames.ClFree]\nis_a = "ClMass"', "is_a cycle"),
+        ("\nEI = 7.875", "\nEI = -7.875", "slot 'EI': must be greater than 0"),
+    ],
+)
 def test_malformed_knowledge_file_through_the_command(tmp_path, beams_text, old, new, fragment):
     assert old in beams_text
     path = tmp_path / "broken.toml"
     path.write_text(beams_text.replace(old, new, 1))
     before = path.read_bytes()
-    out = subprocess.run([sys.executable, "-m", "cmr_kb", "kb", "check", str(path)],
-                         capture_output=True, text=True, cwd=tmp_path)
+    out = subprocess.run(
+        [sys.executable, "-m", "cmr_kb", "kb", "check", str(path)], capture_output=True, text=True, cwd=tmp_path
+    )
     assert out.returncode == 2 and out.stdout == ""
     first = out.stderr.splitlines()[0]
     file_part, line_part, _ = first.split(":", 2)
@@ -181,8 +190,9 @@ def test_design_text_table_and_identified_model(tmp_path, capsys, beams_kb):
     identified = tmp_path / "identified.json"
     identified.write_text(json.dumps({"model": "ClSupp", "parameters": {"EI": 8.2}}))
     export = tmp_path / "ss.json"
-    code, out, _ = run(capsys, "design", str(identified), "--sensing", "disp-vel", "--pairs", "1",
-                       "--export", str(export))
+    code, out, _ = run(
+        capsys, "design", str(identified), "--sensing", "disp-vel", "--pairs", "1", "--export", str(export)
+    )
     assert code == 0 and out.startswith("ClSupp: disp-vel, 1 pair(s)")
     assert "closed loop, actual plant" in out and "settling time to 5%" in out
     arrays = json.loads(export.read_text())
@@ -202,13 +212,16 @@ def test_identify_json_output_feeds_design(tmp_path, capsys, beams_kb):
     assert code == 0 and json.loads(out)["model"] == "ClSprg"
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["design", "PinFree"], "mode at s = 0+0j is not reachable from the actuators"),
-    (["design", "ClFree", "--r", "-2"], "r must be a positive number"),
-    (["design", "ClFree", "--pairs", "5"], "--pairs must be between 1 and 2"),
-    (["design", "Nope"], "unknown frame 'Nope'"),
-    (["design", "missing.json"], "missing.json: identified-model file not found"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["design", "PinFree"], "mode at s = 0+0j is not reachable from the actuators"),
+        (["design", "ClFree", "--r", "-2"], "r must be a positive number"),
+        (["design", "ClFree", "--pairs", "5"], "--pairs must be between 1 and 2"),
+        (["design", "Nope"], "unknown frame 'Nope'"),
+        (["design", "missing.json"], "missing.json: identified-model file not found"),
+    ],
+)
 def test_design_refusals_are_one_line(tmp_path, monkeypatch, capsys, args, fragment):
     monkeypatch.chdir(tmp_path)
     code, out, err = run(capsys, *args)
@@ -284,8 +297,9 @@ def test_rules_list(capsys):
     assert all(r["because"] for r in rows)
 
 
-@pytest.mark.parametrize("args,name", [(["kb", "check"], "kb.toml"), (["identify"], "p.json"),
-                                        (["rules", "test"], "t.toml")])
+@pytest.mark.parametrize(
+    "args,name", [(["kb", "check"], "kb.toml"), (["identify"], "p.json"), (["rules", "test"], "t.toml")]
+)
 def test_a_directory_or_binary_file_is_a_one_line_error(tmp_path, capsys, args, name):
     folder = tmp_path / name
     folder.mkdir()
@@ -299,8 +313,20 @@ def test_a_directory_or_binary_file_is_a_one_line_error(tmp_path, capsys, args, 
 
 def test_simulate_frf_modal_identify_through_the_command(tmp_path, capsys):
     t = tmp_path / "t.npz"
-    code, out, _ = run(capsys, "simulate", "SprgSupp", "--set", "EI=8.27", "--damping-ratio", "0.01", "--noise", "0.1",
-                       "-o", str(t), "--json")
+    code, out, _ = run(
+        capsys,
+        "simulate",
+        "SprgSupp",
+        "--set",
+        "EI=8.27",
+        "--damping-ratio",
+        "0.01",
+        "--noise",
+        "0.1",
+        "-o",
+        str(t),
+        "--json",
+    )
     assert code == 0 and json.loads(out)["excitation_x"] == 0.4
     f = tmp_path / "f.npz"
     code, out, _ = run(capsys, "frf", str(t), "-o", str(f), "--nperseg", str(2**15), "--json")

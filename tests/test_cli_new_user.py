@@ -23,13 +23,23 @@ def test_bare_command_prints_the_help(capsys):
     assert code == 0 and out.startswith("usage: cmr-kb kb") and "order" in out
 
 
-@pytest.mark.parametrize("command,fragments", [
-    ("simulate", ["the force signal (default: random)", "(default: 0)", "OUT.npz|.csv|.uff",
-                  "what the sensors measure (default: acceleration)"]),
-    ("identify", ["how the net is searched (default: best-first)", "time data (.npz, .csv"]),
-    ("frf", ["(default: H1)", ".npz, .csv or .uff"]),
-    ("modal", ["(.npz, .csv or .uff)"]),
-])
+@pytest.mark.parametrize(
+    "command,fragments",
+    [
+        (
+            "simulate",
+            [
+                "the force signal (default: random)",
+                "(default: 0)",
+                "OUT.npz|.csv|.uff",
+                "what the sensors measure (default: acceleration)",
+            ],
+        ),
+        ("identify", ["how the net is searched (default: best-first)", "time data (.npz, .csv"]),
+        ("frf", ["(default: H1)", ".npz, .csv or .uff"]),
+        ("modal", ["(.npz, .csv or .uff)"]),
+    ],
+)
 def test_help_shows_defaults_and_formats(capsys, command, fragments):
     with pytest.raises(SystemExit) as exit_info:
         main([command, "--help"])
@@ -100,7 +110,8 @@ def test_rules_why_not_reads_a_monitor_log(capsys, tmp_path, beams_kb):
     assert out.splitlines() == [
         "request_identification did not fire on packet #2; after packet #2 was handled:",
         "  - h has been beyond tolerance for `persistence` packets in a row: not met, "
-        "suspect >= persistence is false with suspect=2, persistence=3"]
+        "suspect >= persistence is false with suspect=2, persistence=3",
+    ]
     # A packet rule is judged on the memory the packet met: h as the log has it.
     h = next(e["h"] for e in events if e["type"] == "packet" and e["seq"] == 1)
     tolerance = beams_kb.monitoring.tolerance
@@ -125,15 +136,27 @@ def test_rules_why_not_reads_a_monitor_log(capsys, tmp_path, beams_kb):
     assert out.splitlines()[0].strip().startswith("working memory before the first packet: Settings")
 
 
-@pytest.mark.parametrize("lines,args,fragment", [
-    ([], ["healthy", "--seq", "0"], "no packet #0"),
-    ([{"type": "packet", "seq": 0, "t": 0.0, "h": 1.0, "status": "ok", "reason": ""}], ["healthy", "--seq", "0"],
-     "no working-memory records around packet #0"),
-    ([], ["no_such_rule", "--seq", "0"], "unknown rule 'no_such_rule'"),
-    ([{"type": "memory", "seq": -1, "facts": []}, {"type": "packet", "seq": 0, "h": 1.0},
-      {"type": "memory", "seq": 0, "facts": {"Tracker": 1}}], ["request_identification", "--seq", "0"],
-     "\"facts\" must be a list of facts"),
-])
+@pytest.mark.parametrize(
+    "lines,args,fragment",
+    [
+        ([], ["healthy", "--seq", "0"], "no packet #0"),
+        (
+            [{"type": "packet", "seq": 0, "t": 0.0, "h": 1.0, "status": "ok", "reason": ""}],
+            ["healthy", "--seq", "0"],
+            "no working-memory records around packet #0",
+        ),
+        ([], ["no_such_rule", "--seq", "0"], "unknown rule 'no_such_rule'"),
+        (
+            [
+                {"type": "memory", "seq": -1, "facts": []},
+                {"type": "packet", "seq": 0, "h": 1.0},
+                {"type": "memory", "seq": 0, "facts": {"Tracker": 1}},
+            ],
+            ["request_identification", "--seq", "0"],
+            '"facts" must be a list of facts',
+        ),
+    ],
+)
 def test_rules_why_not_refuses_what_it_cannot_answer(capsys, tmp_path, lines, args, fragment):
     log = tmp_path / "events.jsonl"
     log.write_text("".join(json.dumps(line) + "\n" for line in lines))

@@ -45,8 +45,11 @@ def test_the_readme_is_at_most_200_lines_and_keeps_the_test_command():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 200
     # .ci/run runs "the README's test command"; the two set-up commands stay too.
-    for command in ("pip install '.[test]' && python -m pytest", "pip install . && cmr-kb run",
-                    "pip install . && cmr-kb identify examples/clmass_packet.toml"):
+    for command in (
+        "pip install '.[test]' && python -m pytest",
+        "pip install . && cmr-kb run",
+        "pip install . && cmr-kb identify examples/clmass_packet.toml",
+    ):
         assert command in text
 
 
@@ -84,12 +87,20 @@ def test_the_cli_reference_covers_every_subcommand_of_the_parser():
     assert "usage: cmr-kb kb check" in rendered and "usage: cmr-kb run" in rendered
 
 
-@pytest.mark.skipif(shutil.which("mkdocs") is None and importlib.util.find_spec("mkdocs") is None,
-                    reason="mkdocs is not installed (pip install '.[docs]')")
+@pytest.mark.skipif(
+    shutil.which("mkdocs") is None and importlib.util.find_spec("mkdocs") is None,
+    reason="mkdocs is not installed (pip install '.[docs]')",
+)
 def test_the_site_builds_without_warnings(tmp_path):
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
-    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-4000:]
     assert (tmp_path / "site" / "reference" / "cli" / "index.html").exists()
     assert (tmp_path / "site" / "performance" / "index.html").exists()

@@ -26,15 +26,22 @@ def test_every_public_error_class_hangs_under_the_root():
     assert RuleLoopError is errors.RuleLoopError and RuleLoopError.__module__ == "cmr_kb.errors"
 
 
-@pytest.mark.parametrize("call, message", [
-    (lambda: DiscriminationNet({"A": None, "B": None}, {"A": 0, "B": 1}),
-     "a discrimination net needs exactly one root, got 2"),
-    (lambda: DiscriminationNet({"A": None, "B": "A"}, {"A": 1, "B": 1}),
-     "frame B: level 1 is not below its parent's"),
-    (lambda: identify_model(None, None, search="depth-first"), "unknown search 'depth-first'"),
-    (lambda: regular_space(branching=1, depth=2), "branching must be >= 2 and depth >= 1"),
-    (lambda: why_not([], "no_such_rule"), "unknown rule 'no_such_rule'"),
-])
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (
+            lambda: DiscriminationNet({"A": None, "B": None}, {"A": 0, "B": 1}),
+            "a discrimination net needs exactly one root, got 2",
+        ),
+        (
+            lambda: DiscriminationNet({"A": None, "B": "A"}, {"A": 1, "B": 1}),
+            "frame B: level 1 is not below its parent's",
+        ),
+        (lambda: identify_model(None, None, search="depth-first"), "unknown search 'depth-first'"),
+        (lambda: regular_space(branching=1, depth=2), "branching must be >= 2 and depth >= 1"),
+        (lambda: why_not([], "no_such_rule"), "unknown rule 'no_such_rule'"),
+    ],
+)
 def test_former_plain_value_errors_are_project_errors(call, message):
     with pytest.raises(errors.InvalidArgumentError, match=message) as caught:
         call()

@@ -1,10 +1,10 @@
 """Hostile input: each kind of traceback the fuzz run found, and a bounded fuzz campaign."""
 
 import contextlib
-import os
-from pathlib import Path
 import io
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,10 +30,13 @@ def one_located_line(err: str, path) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("suffix,text", [
-    (".toml", BEAMS.read_text() + "\ndeep = " + "[" * 5000 + "1" + "]" * 5000 + "\n"),
-    (".json", '{"frequencies_hz": ' + "[" * 5000 + "1" + "]" * 5000 + "}"),
-])
+@pytest.mark.parametrize(
+    "suffix,text",
+    [
+        (".toml", BEAMS.read_text() + "\ndeep = " + "[" * 5000 + "1" + "]" * 5000 + "\n"),
+        (".json", '{"frequencies_hz": ' + "[" * 5000 + "1" + "]" * 5000 + "}"),
+    ],
+)
 def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path, suffix, text):
     path = tmp_path / f"deep{suffix}"
     path.write_text(text)
@@ -46,8 +49,12 @@ def test_an_event_log_with_invalid_utf8_or_odd_field_types(tmp_path):
     path.write_bytes(b'{"type": "packet", "seq": 1, "t": 0.0, "h": 1.0, "status": "ok"}\n\xff\xfe\n')
     code, _, err = run("log", "show", path)
     assert code == 2 and one_located_line(err, f"{path}:2").endswith("not UTF-8 text (invalid start byte)")
-    path.write_text(json.dumps({"type": "identification", "t": 1.0, "model": "ClFree", "J": [1, 2]}) + "\n"
-                    + json.dumps({"type": "decision", "t": 2.0, "kind": "swap", "details": "text"}) + "\n")
+    path.write_text(
+        json.dumps({"type": "identification", "t": 1.0, "model": "ClFree", "J": [1, 2]})
+        + "\n"
+        + json.dumps({"type": "decision", "t": 2.0, "kind": "swap", "details": "text"})
+        + "\n"
+    )
     code, out, err = run("log", "show", path)
     assert code == 0 and "J=[1, 2]" in out and "details=text" in out
 
@@ -61,15 +68,18 @@ def measurement(tmp_path_factory):
     return {name: dict(np.load(folder / name)) for name in ("sim.npz", "frf.npz")}
 
 
-@pytest.mark.parametrize("name,field,value,fragment", [
-    ("sim.npz", "excitation_x", np.array([0.4, 0.5]), "'excitation_x' must be one number, not 2"),
-    ("sim.npz", "fs", np.array("text"), "'fs' must hold a real number"),
-    ("sim.npz", "sensors_x", np.ones((2, 7)), "'sensors_x' must have 0 or 1 dimension(s)"),
-    ("sim.npz", "responses", None, "'responses' must hold real numbers, not complex128"),
-    ("frf.npz", "f", np.array(3.0), "'f' must have 1 dimension(s)"),
-    ("frf.npz", "sensor_kind", np.array([1, 2]), "'sensor_kind' must be one text value"),
-    ("frf.npz", "coherence", None, "'coherence' must hold real numbers, not complex128"),
-])
+@pytest.mark.parametrize(
+    "name,field,value,fragment",
+    [
+        ("sim.npz", "excitation_x", np.array([0.4, 0.5]), "'excitation_x' must be one number, not 2"),
+        ("sim.npz", "fs", np.array("text"), "'fs' must hold a real number"),
+        ("sim.npz", "sensors_x", np.ones((2, 7)), "'sensors_x' must have 0 or 1 dimension(s)"),
+        ("sim.npz", "responses", None, "'responses' must hold real numbers, not complex128"),
+        ("frf.npz", "f", np.array(3.0), "'f' must have 1 dimension(s)"),
+        ("frf.npz", "sensor_kind", np.array([1, 2]), "'sensor_kind' must be one text value"),
+        ("frf.npz", "coherence", None, "'coherence' must hold real numbers, not complex128"),
+    ],
+)
 def test_npz_fields_of_the_wrong_type_or_shape(tmp_path, measurement, name, field, value, fragment):
     arrays = dict(measurement[name])
     arrays[field] = arrays[field].astype(complex) if value is None else value
@@ -86,25 +96,46 @@ def test_a_bounded_fuzz_campaign_finds_no_traceback_hang_or_leaked_warning():
     assert sum(o.kind == "refused" for o in outcomes) > len(outcomes) / 3
     # Every class of hostile set-up ran: symbolic links at written names, overflowing rules,
     # huge NPZ headers, packet times that are not finite.
-    assert {"kb set symlinked", "simulate symlinked", "monitor log symlinked", "rules overflow", "npz huge shape",
-            "monitor time"} <= {o.case.command for o in outcomes}
+    assert {
+        "kb set symlinked",
+        "simulate symlinked",
+        "monitor log symlinked",
+        "rules overflow",
+        "npz huge shape",
+        "monitor time",
+    } <= {o.case.command for o in outcomes}
 
 
-@pytest.mark.parametrize("argv,fragment", [
-    (["frf", "{sim}", "-o", "{tmp}/f.npz", "--nperseg", "-5"], "argument --nperseg: must be at least 8 samples"),
-    (["simulate", "ClMass", "--seed", "-1", "-o", "{tmp}/x.npz"], "argument --seed: must be between 0 and 2^63 - 1"),
-    (["simulate", "ClMass", "--duration", "inf", "-o", "{tmp}/x.npz"], "argument --duration: must be a positive finite"),
-    (["simulate", "ClMass", "--fs", "nan", "-o", "{tmp}/x.npz"], "argument --fs: must be a positive finite"),
-    (["simulate", "ClMass", "--set", "sensors_x=0.5", "-o", "{tmp}/x.npz"], "slot 'sensors_x': Input should be a valid list"),
-    (["simulate", "ClMass", "--set", "EI=-3", "-o", "{tmp}/x.npz"], "slot 'EI': Input should be greater than 0"),
-    (["simulate", "ClMass", "--set", "elements=1e9", "-o", "{tmp}/x.npz"], "slot 'elements'"),
-    (["simulate", "ClMass", "--fs", "1e12", "-o", "{tmp}/x.npz"], "GiB of memory, above the 4 GiB"),
-    (["simulate", "ClMass", "-o", "{tmp}/no/such/x.npz"], "does not exist"),
-    (["simulate", "ClMass", "-o", "{tmp}"], "is a directory"),
-    (["frf", "{sim}", "-o", "{tmp}/no/f.npz"], "does not exist"),
-    (["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClFree", "--log", "{tmp}"], "is a directory"),
-    (["design", "ClMass", "--export", "{tmp}/no/d.json"], "does not exist"),
-])
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        (["frf", "{sim}", "-o", "{tmp}/f.npz", "--nperseg", "-5"], "argument --nperseg: must be at least 8 samples"),
+        (
+            ["simulate", "ClMass", "--seed", "-1", "-o", "{tmp}/x.npz"],
+            "argument --seed: must be between 0 and 2^63 - 1",
+        ),
+        (
+            ["simulate", "ClMass", "--duration", "inf", "-o", "{tmp}/x.npz"],
+            "argument --duration: must be a positive finite",
+        ),
+        (["simulate", "ClMass", "--fs", "nan", "-o", "{tmp}/x.npz"], "argument --fs: must be a positive finite"),
+        (
+            ["simulate", "ClMass", "--set", "sensors_x=0.5", "-o", "{tmp}/x.npz"],
+            "slot 'sensors_x': Input should be a valid list",
+        ),
+        (["simulate", "ClMass", "--set", "EI=-3", "-o", "{tmp}/x.npz"], "slot 'EI': Input should be greater than 0"),
+        (["simulate", "ClMass", "--set", "elements=1e9", "-o", "{tmp}/x.npz"], "slot 'elements'"),
+        (["simulate", "ClMass", "--fs", "1e12", "-o", "{tmp}/x.npz"], "GiB of memory, above the 4 GiB"),
+        (["simulate", "ClMass", "-o", "{tmp}/no/such/x.npz"], "does not exist"),
+        (["simulate", "ClMass", "-o", "{tmp}"], "is a directory"),
+        (["frf", "{sim}", "-o", "{tmp}/no/f.npz"], "does not exist"),
+        (
+            ["monitor", str(ROOT / "examples" / "clmass_packet.toml"), "--model", "ClFree", "--log", "{tmp}"],
+            "is a directory",
+        ),
+        (["design", "ClMass", "--export", "{tmp}/no/d.json"], "does not exist"),
+    ],
+)
 def test_options_and_output_paths_are_refused_before_any_work(tmp_path, measurement, argv, fragment):
     sim = tmp_path / "sim.npz"
     np.savez(sim, **measurement["sim.npz"])
@@ -118,8 +149,9 @@ def test_options_and_output_paths_are_refused_before_any_work(tmp_path, measurem
 
 def test_a_packet_value_whose_square_overflows_is_refused(tmp_path):
     path = tmp_path / "huge.json"
-    path.write_text(json.dumps({"frequencies_hz": [2.0, 13.0], "mode_shapes": [[1.0, 1e300], [1.0, -1.0]],
-                                "sensors_x": [0.5, 1.0]}))
+    path.write_text(
+        json.dumps({"frequencies_hz": [2.0, 13.0], "mode_shapes": [[1.0, 1e300], [1.0, -1.0]], "sensors_x": [0.5, 1.0]})
+    )
     code, _, err = run("identify", path)
     assert code == 2 and "'mode_shapes[0][1]' is 1e+300" in one_located_line(err, path)
 
@@ -133,8 +165,11 @@ def test_the_second_fuzz_run_s_tracebacks(tmp_path):
     assert code == 2 and "too large for a number" in one_located_line(err, packet)
     # A plant file with an empty sensor list.
     plant = tmp_path / "plant.toml"
-    plant.write_text((ROOT / "examples" / "plant_clmass.toml").read_text()
-                     .replace("x = [0.1, 0.25, 0.4, 0.55, 0.7, 0.85, 1.0]", "x = []"))
+    plant.write_text(
+        (ROOT / "examples" / "plant_clmass.toml")
+        .read_text()
+        .replace("x = [0.1, 0.25, 0.4, 0.55, 0.7, 0.85, 1.0]", "x = []")
+    )
     code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
     assert code == 2 and "sensors.x" in err and "at least 1" in err and "Traceback" not in err
     # A rule-test fact whose time is text.
@@ -181,19 +216,22 @@ def written_inputs(tmp_path_factory):
     return folder
 
 
-@pytest.mark.parametrize("hook,argv", [
-    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.npz"]),
-    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.csv"]),
-    ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
-    ("58", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
-    ("58", ["frf", "{in}/sim.npz", "-o", "{out}.uff"]),
-    ("rename", ["frf", "{in}/sim.npz", "-o", "{out}.npz"]),
-    ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.toml"]),
-    ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.json"]),
-    ("55", ["modal", "{in}/frf.npz", "-o", "{out}.uff"]),
-    ("rename", ["design", "ClMass", "--r", "1", "--export", "{out}.json"]),
-    ("rename", ["identify", str(ROOT / "examples" / "clmass_packet.toml"), "--params", "--mck", "{out}.npz"]),
-])
+@pytest.mark.parametrize(
+    "hook,argv",
+    [
+        ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.npz"]),
+        ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.csv"]),
+        ("rename", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
+        ("58", ["simulate", "ClMass", "--duration", "2", "-o", "{out}.uff"]),
+        ("58", ["frf", "{in}/sim.npz", "-o", "{out}.uff"]),
+        ("rename", ["frf", "{in}/sim.npz", "-o", "{out}.npz"]),
+        ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.toml"]),
+        ("rename", ["modal", "{in}/frf.npz", "-o", "{out}.json"]),
+        ("55", ["modal", "{in}/frf.npz", "-o", "{out}.uff"]),
+        ("rename", ["design", "ClMass", "--r", "1", "--export", "{out}.json"]),
+        ("rename", ["identify", str(ROOT / "examples" / "clmass_packet.toml"), "--params", "--mck", "{out}.npz"]),
+    ],
+)
 def test_sigint_during_a_write_exits_130_and_leaves_nothing(tmp_path, written_inputs, hook, argv):
     import subprocess
     import sys
@@ -201,8 +239,9 @@ def test_sigint_during_a_write_exits_130_and_leaves_nothing(tmp_path, written_in
     out = tmp_path / "out" / "result"
     out.parent.mkdir()
     argv = [a.replace("{out}", str(out)).replace("{in}", str(written_inputs)) for a in argv]
-    proc = subprocess.run([sys.executable, "-c", _INTERRUPTING_CHILD, hook, *argv], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", _INTERRUPTING_CHILD, hook, *argv], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 130, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
     assert list(out.parent.iterdir()) == []  # neither the output nor its temporary
@@ -285,13 +324,13 @@ def test_a_bad_input_file_is_one_located_line(tmp_path, monkeypatch, kind, argv,
 
         import builtins
         import io as io_module
+
         monkeypatch.setattr(builtins, "open", refusing_open)
         monkeypatch.setattr(io_module, "open", refusing_open)
     code, _, err = run(*[a.replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path)) for a in argv])
-    line = one_located_line(err if not err.startswith("cmr-kb: ") else err[len("cmr-kb: "):], bad)
+    line = one_located_line(err if not err.startswith("cmr-kb: ") else err[len("cmr-kb: ") :], bad)
     assert code == 2
-    expected = {"loop": "symbolic link loop", "directory": "is a directory",
-                "unreadable": "permission denied"}[kind]
+    expected = {"loop": "symbolic link loop", "directory": "is a directory", "unreadable": "permission denied"}[kind]
     assert expected in line.lower(), line
 
 
@@ -326,14 +365,20 @@ def test_a_bad_output_path_is_refused_before_any_work(tmp_path, monkeypatch, wri
         folder.mkdir()
         bad = folder / ("out" + suffix)
         real_access = os.access
-        monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if Path(p) == folder
-                            else real_access(p, mode, **kw))
+        monkeypatch.setattr(
+            os, "access", lambda p, mode, **kw: False if Path(p) == folder else real_access(p, mode, **kw)
+        )
         if os.geteuid() != 0:
             folder.chmod(0o500)
     before = sorted(p.name for p in tmp_path.iterdir())
-    argv = [a.replace("{bad}" + suffix, str(bad)).replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path))
-            .replace("{sim}", str(written_inputs / "sim.npz")).replace("{frf}", str(written_inputs / "frf.npz"))
-            for a in argv]
+    argv = [
+        a.replace("{bad}" + suffix, str(bad))
+        .replace("{bad}", str(bad))
+        .replace("{tmp}", str(tmp_path))
+        .replace("{sim}", str(written_inputs / "sim.npz"))
+        .replace("{frf}", str(written_inputs / "frf.npz"))
+        for a in argv
+    ]
     code, out, err = run(*argv)
     assert code == 2, (out, err)
     lines = err.strip().splitlines()
@@ -344,8 +389,9 @@ def test_a_bad_output_path_is_refused_before_any_work(tmp_path, monkeypatch, wri
 # -- rule tests: a golden file that is not UTF-8, a fact type given as a list -----------------
 def test_a_rule_test_golden_file_that_is_not_utf8_is_located(tmp_path):
     rule = tmp_path / "rule.toml"
-    rule.write_text((ROOT / "tests" / "rules" / "healthy.toml").read_text()
-                    .replace("[expect]", '[expect]\ngolden = "trace.json"'))
+    rule.write_text(
+        (ROOT / "tests" / "rules" / "healthy.toml").read_text().replace("[expect]", '[expect]\ngolden = "trace.json"')
+    )
     golden = tmp_path / "trace.json"
     golden.write_bytes(b'{"fired": ["healthy"],\n "decisions": ["\xe9"]}\n')  # Latin-1, not UTF-8
     code, out, err = run("rules", "test", rule)
@@ -423,7 +469,9 @@ def test_identify_on_one_mode_warns_and_says_weak(tmp_path):
 def test_every_problem_of_a_knowledge_file_is_reported_in_one_run(tmp_path, beams_text):
     path = tmp_path / "two.toml"
     assert 'is_a = "ClFree"' in beams_text and "\nEI = 7.875" in beams_text
-    path.write_text(beams_text.replace('is_a = "ClFree"', 'is_a = "ClFre"', 1).replace("\nEI = 7.875", "\nEJ = 7.875", 1))
+    path.write_text(
+        beams_text.replace('is_a = "ClFree"', 'is_a = "ClFre"', 1).replace("\nEI = 7.875", "\nEJ = 7.875", 1)
+    )
     code, _, err = run("kb", "check", path)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 2, err
@@ -438,14 +486,20 @@ def test_every_problem_of_a_plant_file_and_a_rule_test_is_reported(tmp_path):
     code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
     lines = err.strip().splitlines()
     assert code == 2 and [line.split(": overrides: slot ")[1].split("'")[1] for line in lines] == ["EI", "tip_mass"]
-    plant.write_text(text.replace("kind = \"acceleration\"", "kind = \"acceleration\"\nbogus = 1")
-                     .replace("damping_ratio = 0.01", "damping_ratio = \"x\""))
+    plant.write_text(
+        text.replace('kind = "acceleration"', 'kind = "acceleration"\nbogus = 1').replace(
+            "damping_ratio = 0.01", 'damping_ratio = "x"'
+        )
+    )
     code, _, err = run("simulate", plant, "-o", tmp_path / "x.npz")
     assert code == 2 and len(err.strip().splitlines()) == 2 and "'sensors.bogus'" in err and "'damping_ratio'" in err
     rule = tmp_path / "rule.toml"
-    rule.write_text((ROOT / "tests" / "rules" / "healthy.toml").read_text()
-                    .replace('not_fired = ["count_beyond_tolerance"]', 'not_fired = ["no_such_rule"]')
-                    .replace("h = 0.5", "t = 1.0"))
+    rule.write_text(
+        (ROOT / "tests" / "rules" / "healthy.toml")
+        .read_text()
+        .replace('not_fired = ["count_beyond_tolerance"]', 'not_fired = ["no_such_rule"]')
+        .replace("h = 0.5", "t = 1.0")
+    )
     code, _, err = run("rules", "test", rule)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 2, err
@@ -473,8 +527,10 @@ def test_an_internal_error_is_one_line_saying_it_is_a_bug(monkeypatch):
     monkeypatch.setattr(cli, "_cmd_rules_list", broken)
     code, out, err = run("rules", "list")
     assert code == cli.EXIT_INTERNAL_ERROR == 70 and out == ""
-    assert err.strip() == ("cmr-kb: internal error, a bug in cmr-kb and not in your input: ZeroDivisionError: "
-                           "division by zero (rerun as `cmr-kb --debug ...` for the traceback)")
+    assert err.strip() == (
+        "cmr-kb: internal error, a bug in cmr-kb and not in your input: ZeroDivisionError: "
+        "division by zero (rerun as `cmr-kb --debug ...` for the traceback)"
+    )
     with pytest.raises(ZeroDivisionError):
         main(["--debug", "rules", "list"])
 
@@ -497,13 +553,22 @@ def _set_key(text: str, header: str, key: str, value: str) -> str:
 #: the eigen-solution (tip_mass = 1e9 on a 0.4 kg cantilever: a rigid-body mode that a clamped
 #: beam cannot have; rhoA = 1e-300: omega^2 ~ EI / rhoA overflows; EI = 1e-30: f1 ~ 1e-15 Hz).
 _IMPOSSIBLE = [
-    ("EI", "-1", "EI"), ("EI", "0", "EI"), ("rhoA", "0", "rhoA"), ("length", "0", "length"),
-    ("tip_mass", "-0.1", "tip_mass"), ("left_k", "-5", "left_k"), ("elements", "2.5", "elements"),
-    ("damping_ratio", "1.0", "damping_ratio"), ("damping_ratio", "-0.1", "damping_ratio"),
+    ("EI", "-1", "EI"),
+    ("EI", "0", "EI"),
+    ("rhoA", "0", "rhoA"),
+    ("length", "0", "length"),
+    ("tip_mass", "-0.1", "tip_mass"),
+    ("left_k", "-5", "left_k"),
+    ("elements", "2.5", "elements"),
+    ("damping_ratio", "1.0", "damping_ratio"),
+    ("damping_ratio", "-0.1", "damping_ratio"),
     ("excitation_x", "0.0", "the response is zero"),
-    ("sensors_x", "[0.0]", "every response is zero"), ("supports", "[0.5, 0.5]", "given twice"),
-    ("supports", "[0.0]", "duplicates the clamped left end"), ("sensors_x", "[0.5, 2.0]", "outside the beam"),
-    ("tip_mass", "1e9", "lost its accuracy"), ("rhoA", "1e-300", "rhoA = 1e-300"),
+    ("sensors_x", "[0.0]", "every response is zero"),
+    ("supports", "[0.5, 0.5]", "given twice"),
+    ("supports", "[0.0]", "duplicates the clamped left end"),
+    ("sensors_x", "[0.5, 2.0]", "outside the beam"),
+    ("tip_mass", "1e9", "lost its accuracy"),
+    ("rhoA", "1e-300", "rhoA = 1e-300"),
     ("EI", "1e-30", "below 1e-06 Hz"),
 ]
 _DOORS = ["knowledge file", "--set", "plant file", "identified-model file", "scenario file", "TUI field"]
@@ -577,7 +642,7 @@ def test_the_third_fuzz_run_s_internal_errors(tmp_path):
     lines = text.splitlines(keepends=True)
     node = next(i for i, line in enumerate(lines) if line.strip() == "4" and i > 20)  # a node number of dataset 55
     bad = tmp_path / "bad.uff"
-    bad.write_text("".join(lines[:node] + ["  -1e309\n"] + lines[node + 1:]))
+    bad.write_text("".join(lines[:node] + ["  -1e309\n"] + lines[node + 1 :]))
     code, _, err = run("identify", bad)
     assert code == 2 and "internal error" not in err and str(bad) in err, err
     # An event log whose time is an integer of 400 digits: formatting it as a float overflowed.
@@ -617,7 +682,7 @@ def test_an_npz_member_claiming_a_huge_shape_is_refused_by_its_header(tmp_path, 
     arrays = dict(measurement["sim.npz"])
     del arrays["responses"]
     path = tmp_path / "huge.npz"
-    _npz_with_member(path, arrays, "responses", (10 ** 12,))
+    _npz_with_member(path, arrays, "responses", (10**12,))
     code, _, err = run("frf", path, "-o", tmp_path / "frf.npz")
     assert code == 2
     line = one_located_line(err, path)
@@ -648,10 +713,14 @@ def test_design_on_an_identified_model_of_length_1e_300_is_refused(tmp_path):
     assert "slot 'length'" in err and "beyond double precision" in err
 
 
-@pytest.mark.parametrize("slot,value,says", [
-    ("EI", "1e308", "slot 'EI': EI = 1e+308"), ("rhoA", "1e-308", "slot 'rhoA'"),
-    ("EI_zones", "[" + ", ".join(["1.0"] * 3000) + "]", "3000 zones, more than the beam's"),
-])
+@pytest.mark.parametrize(
+    "slot,value,says",
+    [
+        ("EI", "1e308", "slot 'EI': EI = 1e+308"),
+        ("rhoA", "1e-308", "slot 'rhoA'"),
+        ("EI_zones", "[" + ", ".join(["1.0"] * 3000) + "]", "3000 zones, more than the beam's"),
+    ],
+)
 def test_kb_check_refuses_what_every_command_refuses(tmp_path, slot, value, says):
     path = tmp_path / "kb.toml"
     path.write_text(_set_key(BEAMS.read_text(), "[frames.ClMass]", slot, value))
@@ -661,7 +730,9 @@ def test_kb_check_refuses_what_every_command_refuses(tmp_path, slot, value, says
     assert code == 2 and says in err
 
 
-@pytest.mark.parametrize("value", ["{" + "a = {" * 60 + "b = 1" + "}" * 61, "[" + "{a = [" * 40 + "1" + "]}" * 40 + "]"])
+@pytest.mark.parametrize(
+    "value", ["{" + "a = {" * 60 + "b = 1" + "}" * 61, "[" + "{a = [" * 40 + "1" + "]}" * 40 + "]"]
+)
 def test_a_nested_value_in_a_named_slot_is_a_short_line(tmp_path, value):
     path = tmp_path / "kb.toml"
     path.write_text(_set_key(BEAMS.read_text(), "[frames.ClMass]", "left", value))
@@ -670,10 +741,13 @@ def test_a_nested_value_in_a_named_slot_is_a_short_line(tmp_path, value):
     assert code == 2 and len(line) < 200 and ("not a table" in line or "not a list" in line)
 
 
-@pytest.mark.parametrize("argv,says", [
-    (["simulate", "ClMass", "--elements", "20000", "-o", "{out}"], "--elements: must be between 1 and 2000"),
-    (["simulate", "ClMass", "--duration", "1e308", "--fs", "1e308", "-o", "{out}"], "above the 4 GiB"),
-])
+@pytest.mark.parametrize(
+    "argv,says",
+    [
+        (["simulate", "ClMass", "--elements", "20000", "-o", "{out}"], "--elements: must be between 1 and 2000"),
+        (["simulate", "ClMass", "--duration", "1e308", "--fs", "1e308", "-o", "{out}"], "above the 4 GiB"),
+    ],
+)
 def test_simulation_sizes_are_bounded_with_the_bound_named(tmp_path, argv, says):
     code, _, err = run(*[a.replace("{out}", str(tmp_path / "x.npz")) for a in argv])
     assert code == 2 and says in err and len(err.strip().splitlines()) == 1, err

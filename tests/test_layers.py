@@ -21,9 +21,11 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE_THIRD_PARTY = frozenset({"numpy", "scipy", "pydantic", "matplotlib"})
 
 LAYERS = [
-    Layer("base", ("cmr_kb.errors", "cmr_kb.inputs", "cmr_kb.toml_lines", "cmr_kb.plotting",
-                   "cmr_kb.deprecation", "cmr_kb.lazy"),
-          BASE_THIRD_PARTY),
+    Layer(
+        "base",
+        ("cmr_kb.errors", "cmr_kb.inputs", "cmr_kb.toml_lines", "cmr_kb.plotting", "cmr_kb.deprecation", "cmr_kb.lazy"),
+        BASE_THIRD_PARTY,
+    ),
     Layer("kb", ("cmr_kb.kb",)),
     Layer("structures", ("cmr_kb.structures",)),
     Layer("measure", ("cmr_kb.measure",)),
@@ -42,8 +44,8 @@ LAYERS = [
 # Upward imports that are the point of their module, each with its reason.
 ALLOWED_UPWARD = {
     ("cmr_kb.tui_package", "cmr_kb_tui"): "`cmr-kb tui` imports the app through it (installed "
-                                          "or from a checkout); the app never imports the CLI, "
-                                          "which the cycle check enforces",
+    "or from a checkout); the app never imports the CLI, "
+    "which the cycle check enforces",
 }
 
 
@@ -63,11 +65,15 @@ def test_nothing_imports_the_top_level_name_tui():
     # project or its tests names `tui`, which an installed cmr-kb does not provide.
     report = _report()
     known = set(report.modules)
-    offenders = [module for module, path in sorted(report.modules.items())
-                 if "tui" in module_imports(module, path, known)]
+    offenders = [
+        module for module, path in sorted(report.modules.items()) if "tui" in module_imports(module, path, known)
+    ]
     tests = ROOT / "tests"
-    offenders += [str(path.relative_to(ROOT)) for path in sorted(tests.rglob("*.py"))
-                  if "tui" in module_imports("tests." + path.stem, path, known)]
+    offenders += [
+        str(path.relative_to(ROOT))
+        for path in sorted(tests.rglob("*.py"))
+        if "tui" in module_imports("tests." + path.stem, path, known)
+    ]
     assert offenders == []
 
 
@@ -100,9 +106,11 @@ FIXTURE_LAYERS = [
 
 
 def test_the_checker_catches_an_upward_function_level_import_and_a_cycle(tmp_path):
-    _write(tmp_path / "pkg", {
-        "__init__.py": "from pkg.high import run\n",
-        "util.py": """
+    _write(
+        tmp_path / "pkg",
+        {
+            "__init__.py": "from pkg.high import run\n",
+            "util.py": """
             import json
             import numpy as np
 
@@ -110,22 +118,23 @@ def test_the_checker_catches_an_upward_function_level_import_and_a_cycle(tmp_pat
                 import networkx  # the base layer allows numpy only
                 from pkg.low import a  # upward, and hidden in a function
             """,
-        "low/__init__.py": "",
-        "low/a.py": "from pkg.low.b import f\n",
-        "low/b.py": """
+            "low/__init__.py": "",
+            "low/a.py": "from pkg.low.b import f\n",
+            "low/b.py": """
             def f():
                 from . import a  # closes a cycle a -> b -> a
             """,
-        "high/__init__.py": "from pkg.high.run import run\n",
-        "high/run.py": """
+            "high/__init__.py": "from pkg.high.run import run\n",
+            "high/run.py": """
             from pkg.low import a
             from pkg.util import helper
 
             def run():
                 return a, helper
             """,
-        "orphan.py": "",
-    })
+            "orphan.py": "",
+        },
+    )
     report = check_layers({"pkg": tmp_path / "pkg"}, FIXTURE_LAYERS)
     # orphan.py is claimed by the api layer ("pkg" prefix); a module outside all
     # prefixes is reported as unassigned (next test).
@@ -136,13 +145,16 @@ def test_the_checker_catches_an_upward_function_level_import_and_a_cycle(tmp_pat
 
 
 def test_the_checker_passes_a_clean_package_and_reports_an_unclaimed_module(tmp_path):
-    _write(tmp_path / "pkg", {
-        "__init__.py": "",
-        "low/__init__.py": "",
-        "low/a.py": "import math\n",
-        "high/__init__.py": "",
-        "high/run.py": "from pkg.low.a import math\n",
-    })
+    _write(
+        tmp_path / "pkg",
+        {
+            "__init__.py": "",
+            "low/__init__.py": "",
+            "low/a.py": "import math\n",
+            "high/__init__.py": "",
+            "high/run.py": "from pkg.low.a import math\n",
+        },
+    )
     _write(tmp_path / "extra", {"__init__.py": "from pkg.high import run\n"})
     layers = FIXTURE_LAYERS[1:3]
     assert check_layers({"pkg": tmp_path / "pkg"}, layers).problems == ["pkg: no layer claims this module"]
@@ -151,24 +163,27 @@ def test_the_checker_passes_a_clean_package_and_reports_an_unclaimed_module(tmp_
 
 
 def test_imports_are_resolved_to_modules_including_lazy_importlib_targets(tmp_path):
-    _write(tmp_path / "pkg", {
-        "__init__.py": """
+    _write(
+        tmp_path / "pkg",
+        {
+            "__init__.py": """
             import importlib
             _EXPORTS = {"f": "pkg.m"}
 
             def __getattr__(name):
                 return getattr(importlib.import_module(_EXPORTS[name]), name)
             """,
-        "m.py": "",
-        "sub/__init__.py": "",
-        "sub/n.py": """
+            "m.py": "",
+            "sub/__init__.py": "",
+            "sub/n.py": """
             from typing import TYPE_CHECKING
             from .. import m
             if TYPE_CHECKING:
                 from pkg.sub import n2
             """,
-        "sub/n2.py": "",
-    })
+            "sub/n2.py": "",
+        },
+    )
     root = tmp_path / "pkg"
     known = {"pkg", "pkg.m", "pkg.sub", "pkg.sub.n", "pkg.sub.n2"}
     assert module_imports("pkg", root / "__init__.py", known) == {"importlib", "pkg.m"}

@@ -26,8 +26,9 @@ def test_version_is_defined_once_in_the_package():
 
 
 def test_cmr_kb_version_prints_the_version():
-    done = subprocess.run([sys.executable, "-m", "cmr_kb", "--version"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "cmr_kb", "--version"], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0 and done.stdout == f"cmr-kb {cmr_kb.__version__}\n" and done.stderr == ""
 
 

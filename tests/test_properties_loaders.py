@@ -28,12 +28,35 @@ from tests.fuzzing import make_seeds
 
 #: Bounded: about 1,100 loads in all, each a few milliseconds (a UFF read some tens).
 EXAMPLES = 100
-_SETTINGS = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
-                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                            HealthCheck.function_scoped_fixture])
+_SETTINGS = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
+)
 
-_HOSTILE_VALUES = ["0", "-1", "-0.0", "1e309", "-1e309", "nan", "inf", "-inf", "1e-320", "1e300", "9" * 400,
-                   "1e9", "0.5", "[]", '"x"', "[1, [2]]", "{}", "true", '"' + "Q" * 5000 + '"']
+_HOSTILE_VALUES = [
+    "0",
+    "-1",
+    "-0.0",
+    "1e309",
+    "-1e309",
+    "nan",
+    "inf",
+    "-inf",
+    "1e-320",
+    "1e300",
+    "9" * 400,
+    "1e9",
+    "0.5",
+    "[]",
+    '"x"',
+    "[1, [2]]",
+    "{}",
+    "true",
+    '"' + "Q" * 5000 + '"',
+]
 
 
 @st.composite
@@ -41,24 +64,27 @@ def mutated(draw, data: bytes) -> bytes:
     """``data`` with one hostile mutation."""
     text = data.decode("utf-8")
     lines = text.splitlines(keepends=True)
-    kind = draw(st.sampled_from(["number", "delete", "duplicate", "truncate", "nesting", "type", "flip",
-                                 "non-utf8", "empty", "float"]))
+    kind = draw(
+        st.sampled_from(
+            ["number", "delete", "duplicate", "truncate", "nesting", "type", "flip", "non-utf8", "empty", "float"]
+        )
+    )
     if kind == "number":
         numbers = list(re.finditer(r"(?<![\w.])-?\d+(\.\d+)?(e-?\d+)?(?![\w.])", text))
         if numbers:
             m = numbers[draw(st.integers(0, len(numbers) - 1))]
             new = draw(st.sampled_from(_HOSTILE_VALUES))
-            return (text[: m.start()] + new + text[m.end():]).encode()
+            return (text[: m.start()] + new + text[m.end() :]).encode()
     if kind == "float":  # any float hypothesis can think of, written as TOML and JSON read it
         numbers = list(re.finditer(r"(?<![\w.])-?\d+\.\d+(e-?\d+)?(?![\w.])", text))
         if numbers:
             m = numbers[draw(st.integers(0, len(numbers) - 1))]
             value = draw(st.floats(allow_nan=False, allow_infinity=False))
-            return (text[: m.start()] + repr(value) + text[m.end():]).encode()
+            return (text[: m.start()] + repr(value) + text[m.end() :]).encode()
     if kind in ("delete", "duplicate", "type", "nesting") and lines:
         i = draw(st.integers(0, len(lines) - 1))
         if kind == "delete":
-            return "".join(lines[:i] + lines[i + 1:]).encode()
+            return "".join(lines[:i] + lines[i + 1 :]).encode()
         if kind == "duplicate":
             return "".join(lines[: i + 1] + lines[i:]).encode()
         if kind == "nesting":
@@ -68,7 +94,7 @@ def mutated(draw, data: bytes) -> bytes:
             sep = "=" if "=" in lines[i] else ":"
             key = lines[i].split(sep, 1)[0]
             new = draw(st.sampled_from(['"text"', "[1, 2]", "{a = 1}", "[]", "true", "[[1], [2, 3]]", "{}"]))
-            return "".join(lines[:i] + [f"{key}{sep} {new}\n"] + lines[i + 1:]).encode()
+            return "".join(lines[:i] + [f"{key}{sep} {new}\n"] + lines[i + 1 :]).encode()
     if kind == "truncate":
         return data[: draw(st.integers(0, len(data)))]
     if kind == "non-utf8" and data:
@@ -118,8 +144,9 @@ def seeds(tmp_path_factory):
     folder = tmp_path_factory.mktemp("seeds")
     made = _Quiet(make_seeds(folder).files)
     scenario = (ROOT / "tests" / "loop" / "short.toml").read_text()
-    made.add("scenario.toml", scenario.replace('knowledge = "beams.toml"', f'knowledge = "{BEAMS.as_posix()}"')
-             .encode())
+    made.add(
+        "scenario.toml", scenario.replace('knowledge = "beams.toml"', f'knowledge = "{BEAMS.as_posix()}"').encode()
+    )
     return made
 
 
@@ -145,8 +172,9 @@ def _load_or_locate(load, path: Path, data: bytes, allowed: tuple[type[Warning],
         try:
             result = load(path)
         except LocatedError as exc:
-            assert exc.problems and all(p.file == str(path) or (p.file or "").endswith(".toml")
-                                        for p in exc.problems), str(exc)
+            assert exc.problems and all(
+                p.file == str(path) or (p.file or "").endswith(".toml") for p in exc.problems
+            ), str(exc)
             assert all(len(p.message) <= 1000 for p in exc.problems)
             result = None
         except InputFileNotFoundError as exc:  # a referenced file (a plant's or a scenario's knowledge)
@@ -173,8 +201,9 @@ def test_knowledge_files(seeds, workdir, data):
 
 
 @_SETTINGS
-@given(name=st.sampled_from(["clmass_packet.toml", "supported_packet.json", "lab_freefree_packet.toml"]),
-       data=st.data())
+@given(
+    name=st.sampled_from(["clmass_packet.toml", "supported_packet.json", "lab_freefree_packet.toml"]), data=st.data()
+)
 def test_packets(seeds, workdir, name, data):
     from cmr_kb.measure import load_packet
 
@@ -230,8 +259,7 @@ def test_scenario_files(seeds, workdir, data):
 
 
 @_SETTINGS
-@given(name=st.sampled_from(["rule_healthy.toml", "rule_persistence.toml", "rule_identification.toml"]),
-       data=st.data())
+@given(name=st.sampled_from(["rule_healthy.toml", "rule_persistence.toml", "rule_identification.toml"]), data=st.data())
 def test_rule_tests(seeds, workdir, name, data):
     from cmr_kb.rules.scripted import load_rule_test
 
@@ -247,8 +275,12 @@ def test_event_logs(seeds, workdir, data):
     from cmr_kb.rules.eventlog import TornLogWarning
 
     # A torn last line (a truncated write) is left out with a warning naming the file and line.
-    events = _load_or_locate(lambda p: list(read_events(p)), workdir / "events.jsonl",
-                             data.draw(mutated(seeds.files["events.jsonl"])), allowed=(TornLogWarning,))
+    events = _load_or_locate(
+        lambda p: list(read_events(p)),
+        workdir / "events.jsonl",
+        data.draw(mutated(seeds.files["events.jsonl"])),
+        allowed=(TornLogWarning,),
+    )
     for event in events or []:
         assert isinstance(format_event(event), str)  # `log show` prints any valid event
 
@@ -258,15 +290,19 @@ def test_event_logs(seeds, workdir, data):
 def test_identified_model_files(seeds, workdir, kb, data):
     from cmr_kb.identify import load_identified
 
-    _load_or_locate(lambda p: load_identified(p, kb), workdir / "ident.json",
-                    data.draw(mutated(seeds.files["ident.json"])))
+    _load_or_locate(
+        lambda p: load_identified(p, kb), workdir / "ident.json", data.draw(mutated(seeds.files["ident.json"]))
+    )
 
 
 # -- argument validation: --set / --prior / the TUI's overrides field ---------------------------
 @_SETTINGS
-@given(slot=st.sampled_from(["EI", "rhoA", "length", "tip_mass", "elements", "damping_ratio", "left_k",
-                             "EI@zone2", "sensors_x", "E1", ""]),
-       value=st.one_of(st.floats(), st.integers(-10**400, 10**400).map(str), st.text(max_size=30)))
+@given(
+    slot=st.sampled_from(
+        ["EI", "rhoA", "length", "tip_mass", "elements", "damping_ratio", "left_k", "EI@zone2", "sensors_x", "E1", ""]
+    ),
+    value=st.one_of(st.floats(), st.integers(-(10**400), 10**400).map(str), st.text(max_size=30)),
+)
 def test_slot_overrides(slot, value):
     from cmr_kb.measure.plant import parse_overrides
 

@@ -28,7 +28,9 @@ def test_public_functions_and_classes_have_docstrings(name):
 def test_errors_derive_from_the_project_root_and_builtins():
     from cmr_kb import errors
 
-    assert issubclass(errors.KnowledgeFileError, errors.CmrKbError) and issubclass(errors.KnowledgeFileError, ValueError)
+    assert issubclass(errors.KnowledgeFileError, errors.CmrKbError) and issubclass(
+        errors.KnowledgeFileError, ValueError
+    )
     assert issubclass(errors.PacketError, ValueError)
     assert issubclass(errors.InputFileNotFoundError, FileNotFoundError)
     assert issubclass(errors.UnknownFrameError, LookupError)

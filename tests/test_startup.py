@@ -27,8 +27,9 @@ print(json.dumps({"code": code, "out": out.getvalue(), "modules": sorted(sys.mod
 
 
 def _identify_in_fresh_interpreter(packet: Path) -> dict:
-    done = subprocess.run([sys.executable, "-c", _PROBE, str(packet)], cwd=ROOT, capture_output=True,
-                          text=True, check=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(packet)], cwd=ROOT, capture_output=True, text=True, check=True, timeout=120
+    )
     return json.loads(done.stdout)
 
 
@@ -36,8 +37,7 @@ def test_identify_of_a_packet_imports_none_of_the_heavy_modules():
     probe = _identify_in_fresh_interpreter(ROOT / "examples" / "clmass_packet.toml")
     # It did identify: the example packet is ClMass with 10 % noise (its `source`), found by best-first.
     assert probe["code"] == 0 and "model: ClMass" in probe["out"]
-    loaded = [name for name in probe["modules"]
-              if any(name == bad or name.startswith(bad + ".") for bad in FORBIDDEN)]
+    loaded = [name for name in probe["modules"] if any(name == bad or name.startswith(bad + ".") for bad in FORBIDDEN)]
     assert loaded == []
 
 

@@ -41,11 +41,13 @@ def test_the_actual_plant_is_solved_on_first_use_and_as_before():
     # + mu x (cos x sinh x - sin x cosh x) = 0 (mu = m / (rhoA L) = 0.04 / 0.405; EI = 7.875 N m^2,
     # rhoA = 0.405 kg/m, L = 1 m, the shipped ClMass), at zeta = 0.005.
     mu = 0.04 / 0.405
-    x = scipy.optimize.brentq(lambda x: 1 + np.cos(x) * np.cosh(x)
-                              + mu * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x)), 1.0, 2.0)
+    x = scipy.optimize.brentq(
+        lambda x: 1 + np.cos(x) * np.cosh(x) + mu * x * (np.cos(x) * np.sinh(x) - np.sin(x) * np.cosh(x)), 1.0, 2.0
+    )
     first = report.plant_open_loop.poles[0]
     assert first.frequency == pytest.approx(x**2 * np.sqrt(7.875 / 0.405), rel=1e-5)
     assert first.damping == pytest.approx(0.005, rel=1e-9)
+
 
 def test_the_loop_verifies_each_gain_on_the_plant_it_enters():
     loaded = load_scenario(SHORT)
@@ -58,10 +60,19 @@ def test_the_loop_verifies_each_gain_on_the_plant_it_enters():
     # The reference: the ClMass plant form (EI = 8.505, the scenario's second configuration),
     # built here, closed with the logged gain, its eigenvalues by scipy.
     c = s.controller
-    form = build_plant_form(kb, "ClMass", {"EI": 8.505}, sensing=c.sensing, pairs=c.pairs,
-                            damping_ratio=s.damping_ratio, dt=1.0 / c.rate_hz, modes_below_hz=s.plant.modes_below_hz,
-                            elements=s.plant.elements, disturbance_x=[rf.x for rf in s.disturbance.random_force],
-                            response_x=s.response_x)
+    form = build_plant_form(
+        kb,
+        "ClMass",
+        {"EI": 8.505},
+        sensing=c.sensing,
+        pairs=c.pairs,
+        damping_ratio=s.damping_ratio,
+        dt=1.0 / c.rate_hz,
+        modes_below_hz=s.plant.modes_below_hz,
+        elements=s.plant.elements,
+        disturbance_x=[rf.x for rf in s.disturbance.random_force],
+        response_x=s.response_x,
+    )
     G = np.asarray(active[0]["G"], dtype=float)
     # The loop as it runs: sampled with the one-sample delay and the controller's output filter
     # f[k] = a f[k-1] + (1 - a) y[k], a = exp(-omega_c T) from the logged corner (state [z; f[k-1];
@@ -69,9 +80,13 @@ def test_the_loop_verifies_each_gain_on_the_plant_it_enters():
     m, p = G.shape
     a = np.exp(-active[0]["rolloff_rad_s"] / c.rate_hz)
     n = form.Ad.shape[0]
-    loop = np.block([[form.Ad, np.zeros((n, p)), form.Bd],
-                     [(1 - a) * form.ss.C, a * np.eye(p), np.zeros((p, m))],
-                     [-(1 - a) * G @ form.ss.C, -a * G, np.zeros((m, m))]])
+    loop = np.block(
+        [
+            [form.Ad, np.zeros((n, p)), form.Bd],
+            [(1 - a) * form.ss.C, a * np.eye(p), np.zeros((p, m))],
+            [-(1 - a) * G @ form.ss.C, -a * G, np.zeros((m, m))],
+        ]
+    )
     zs = scipy.linalg.eigvals(loop)
     abscissa = float((np.log(zs[np.abs(zs) > 1e-300].astype(complex)) * c.rate_hz).real.max())
     assert active[0]["actual_abscissa"] == pytest.approx(abscissa, rel=1e-9)

@@ -14,14 +14,20 @@ import numpy as np
 import pytest
 
 from cmr_kb.cli import build_parser
-from cmr_kb.control import Velocity, PointForce, design_model, modal_state_space
+from cmr_kb.control import PointForce, Velocity, design_model, modal_state_space
 from cmr_kb.errors import ModelError
 from cmr_kb.kb.schema import END_CONDITIONS, FrameSlots
 from cmr_kb.measure import SENSOR_KINDS
 from cmr_kb.measure.frf import FRFData
 from cmr_kb.structures import BeamSpec, solve_modes
-from cmr_kb.structures.instruments import (SENSOR_DERIVATIVE, SENSOR_KIND_NAMES, Acceleration, Displacement,
-                                           MomentRate, sensor_kind)
+from cmr_kb.structures.instruments import (
+    SENSOR_DERIVATIVE,
+    SENSOR_KIND_NAMES,
+    Acceleration,
+    Displacement,
+    MomentRate,
+    sensor_kind,
+)
 
 
 def _choices(parser: argparse.ArgumentParser, command: str, option: str) -> tuple:
@@ -37,7 +43,10 @@ def test_the_sensor_kinds_are_one_list_that_every_door_uses():
     # of start-up); it must name the same kinds.
     assert set(_choices(build_parser(), "simulate", "--sensor")) == set(SENSOR_KINDS)
     assert [sensor_kind(s) for s in (Displacement(1.0), Acceleration(1.0), MomentRate(0.0, 1.0))] == [
-        "displacement", "acceleration", "moment_rate"]
+        "displacement",
+        "acceleration",
+        "moment_rate",
+    ]
     # k of H = (j w)^k times the receptance: 0, 1, 2 for w, w_dot, w_ddot; 1 for the slope rate.
     assert SENSOR_DERIVATIVE == {"displacement": 0, "velocity": 1, "acceleration": 2, "moment_rate": 1}
     frf = FRFData(np.array([0.0, 1.0]), np.ones((1, 2)), np.ones((1, 2)), (1.0,), "velocity", 1.0)

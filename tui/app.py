@@ -11,6 +11,7 @@ from textual.widgets import Button, Footer, Header, Input, TabbedContent, TabPan
 
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
+
 from .busy import BusyPane
 from .campaign_view import CampaignPane
 from .control_view import ControlPane
@@ -80,9 +81,16 @@ class CmrKbApp(App):
         yield Footer()
 
     # Focus starts on a widget that does not take letters, so the footer keys work at once.
-    _FOCUS = {"net": "#net-tree", "measure": "#run-measure", "identify": "#run-search", "control": "#run-design",
-              "rules": "#run-rule-tests", "loop": "#run-loop", "campaign": "#run-campaign",
-              "edit": "#edit-tree"}
+    _FOCUS = {
+        "net": "#net-tree",
+        "measure": "#run-measure",
+        "identify": "#run-search",
+        "control": "#run-design",
+        "rules": "#run-rule-tests",
+        "loop": "#run-loop",
+        "campaign": "#run-campaign",
+        "edit": "#edit-tree",
+    }
 
     #: The app's own commands in the palette: (title, help, action).
     COMMANDS_OF_THE_APP = (
@@ -97,8 +105,11 @@ class CmrKbApp(App):
         ("Simulate a test", "run the Measure tab's test with its settings", "run('measure')"),
         ("Run the search", "identify the Identify tab's packet", "run('identify')"),
         ("Design the controller", "design with the Control tab's settings", "run('control')"),
-        ("Design for the identified model", "send the Identify tab's result to Control and design",
-         "identified_to_control"),
+        (
+            "Design for the identified model",
+            "send the Identify tab's result to Control and design",
+            "identified_to_control",
+        ),
         ("Run the rule tests", "run the Rules tab's rule-test files", "run('rules')"),
         ("Run the scenario", "run the Loop tab's scenario with every method", "run('loop')"),
         ("Feed the packet to the monitor", "process the Rules tab's packet file", "feed_monitor"),
@@ -111,8 +122,13 @@ class CmrKbApp(App):
         self._focus_tab(self.query_one(TabbedContent).active)
 
     # While a tab's worker runs its button is disabled and cannot take the focus: its table does.
-    _FOCUS_WHEN_BUSY = {"measure": "#modes-table", "identify": "#trace-table", "control": "#pole-table",
-                        "rules": "#decision-log", "campaign": "#campaign-table"}
+    _FOCUS_WHEN_BUSY = {
+        "measure": "#modes-table",
+        "identify": "#trace-table",
+        "control": "#pole-table",
+        "rules": "#decision-log",
+        "campaign": "#campaign-table",
+    }
 
     def _focus_tab(self, tab: str) -> None:
         target = self._FOCUS.get(tab)
@@ -149,12 +165,14 @@ class CmrKbApp(App):
     def action_run(self, tab: str) -> None:
         """Run the main job of a tab (as its primary button would), showing the tab."""
         self.action_show_tab(tab)
-        {"measure": lambda: self.query_one(MeasurePane).start_measure(),
-         "identify": lambda: self.query_one(IdentifyPane).start_search(),
-         "control": lambda: self.query_one(ControlPane).start_design(),
-         "rules": lambda: self.query_one(RulesPane).run_tests(),
-         "loop": lambda: self.query_one(LoopPane).start_run(),
-         "campaign": lambda: self.query_one(CampaignPane).start_run()}[tab]()
+        {
+            "measure": lambda: self.query_one(MeasurePane).start_measure(),
+            "identify": lambda: self.query_one(IdentifyPane).start_search(),
+            "control": lambda: self.query_one(ControlPane).start_design(),
+            "rules": lambda: self.query_one(RulesPane).run_tests(),
+            "loop": lambda: self.query_one(LoopPane).start_run(),
+            "campaign": lambda: self.query_one(CampaignPane).start_run(),
+        }[tab]()
 
     def action_feed_monitor(self) -> None:
         self.action_show_tab("rules")
@@ -197,10 +215,12 @@ class CmrKbApp(App):
         if kb is self.kb:
             return
         net = DiscriminationNet.from_knowledge(kb)
-        rebuild = (("net", NetPane, lambda old: NetPane(kb, net)),
-                   ("measure", MeasurePane, lambda old: MeasurePane(kb)),
-                   ("identify", IdentifyPane, lambda old: IdentifyPane(kb, net, old.packet)),
-                   ("control", ControlPane, lambda old: ControlPane(kb)))
+        rebuild = (
+            ("net", NetPane, lambda old: NetPane(kb, net)),
+            ("measure", MeasurePane, lambda old: MeasurePane(kb)),
+            ("identify", IdentifyPane, lambda old: IdentifyPane(kb, net, old.packet)),
+            ("control", ControlPane, lambda old: ControlPane(kb)),
+        )
         for tab, pane_class, make in rebuild:
             old = self.query_one(pane_class)
             if old.kb is kb or (isinstance(old, BusyPane) and old.query_one(old.BUTTON, Button).disabled):

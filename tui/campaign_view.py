@@ -14,14 +14,17 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.loop import LoadedCampaign, load_campaign, run_campaign, summarize
 from cmr_kb.loop.campaign import CampaignRun
 from cmr_kb.loop.campaign_spec import shipped_campaigns_dir
+
 from .busy import BusyPane
 
 __all__ = ["CampaignPane"]
 
 #: Per study: the figure plotted against noise, with its interval, and the axis the curves follow.
-_PLOTTED = {"identification": ("accuracy", "true form identified", None),
-            "parameters": ("accuracy", "true form identified", None),
-            "false-alarm": ("alarms_per_hour", "false alarms per hour", "tolerance")}
+_PLOTTED = {
+    "identification": ("accuracy", "true form identified", None),
+    "parameters": ("accuracy", "true form identified", None),
+    "false-alarm": ("alarms_per_hour", "false alarms per hour", "tolerance"),
+}
 
 
 class CampaignPane(BusyPane, Vertical):
@@ -54,8 +57,11 @@ class CampaignPane(BusyPane, Vertical):
             yield Input(placeholder="results folder (NAME.campaign)", id="campaign-out")
             yield Button("Run", id="run-campaign", variant="primary")
         yield ProgressBar(total=100, show_eta=True, id="campaign-progress")
-        yield Static("Choose a campaign and press Run. A rerun into the same folder resumes; "
-                     "workers > 0 start a local Dask cluster.", id="campaign-status")
+        yield Static(
+            "Choose a campaign and press Run. A rerun into the same folder resumes; "
+            "workers > 0 start a local Dask cluster.",
+            id="campaign-status",
+        )
         yield DataTable(id="campaign-table", zebra_stripes=True)
         yield PlotextPlot(id="campaign-plot")
 
@@ -98,8 +104,12 @@ class CampaignPane(BusyPane, Vertical):
     @work(thread=True, exclusive=True)
     def _run(self, loaded: LoadedCampaign, out: Path, workers: int) -> None:
         try:
-            result = run_campaign(loaded, out, workers=workers,
-                                  progress=lambda d, t, f: self.app.call_from_thread(self._progress, d, t, f))
+            result = run_campaign(
+                loaded,
+                out,
+                workers=workers,
+                progress=lambda d, t, f: self.app.call_from_thread(self._progress, d, t, f),
+            )
         except CmrKbError as exc:
             self.app.call_from_thread(self.show_error, str(exc).splitlines()[0])
             return
@@ -108,12 +118,14 @@ class CampaignPane(BusyPane, Vertical):
     def _show(self, result: CampaignRun) -> None:
         self.result = result
         loaded = result.loaded
-        self.set_busy(False, f"[b]{loaded.spec.name}[/b]: {len(result.records)} of {loaded.trial_count} trials "
-                             f"recorded ({result.ran} run now in {result.wall_s:.1f} s, {result.skipped} already "
-                             f"in {result.directory}, {result.failed} failed)")
+        self.set_busy(
+            False,
+            f"[b]{loaded.spec.name}[/b]: {len(result.records)} of {loaded.trial_count} trials "
+            f"recorded ({result.ran} run now in {result.wall_s:.1f} s, {result.skipped} already "
+            f"in {result.directory}, {result.failed} failed)",
+        )
         pooled = "frames" in loaded.axes and len(loaded.axis_values("frames")) > 1
-        rows = summarize(loaded, result.records,
-                         by=[a for a in loaded.axes if a != "frames"] if pooled else None)
+        rows = summarize(loaded, result.records, by=[a for a in loaded.axes if a != "frames"] if pooled else None)
         table = self.query_one("#campaign-table", DataTable)
         table.clear(columns=True)
         if not rows:
@@ -122,8 +134,12 @@ class CampaignPane(BusyPane, Vertical):
         figures = [k for k in rows[0].figures]
         table.add_columns(*conditions, "trials", "failed", *figures)
         for r in rows:
-            table.add_row(*[str(r.conditions[c]) for c in conditions], str(r.trials), str(r.failed),
-                          *[_cell(r.figures.get(f)) for f in figures])
+            table.add_row(
+                *[str(r.conditions[c]) for c in conditions],
+                str(r.trials),
+                str(r.failed),
+                *[_cell(r.figures.get(f)) for f in figures],
+            )
         self._plot(loaded, rows)
 
     def _plot(self, loaded: LoadedCampaign, rows) -> None:

@@ -18,6 +18,7 @@ from cmr_kb.control import (
 )
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
+
 from .busy import BusyPane
 from .plots import draw_lines
 
@@ -37,10 +38,17 @@ def _authority(report: DesignReport) -> str:
     dm = (">=" if m.delay_margin_is_bound else "") + f"{m.delay_margin_samples:.2f}"
     short = "" if m.meets_goals else " [red]margins SHORT[/red]"
     dropped = report.settings.get("rolloff_dropped")
-    rolloff = (f", roll-off {report.rolloff_rad_s:.4g} rad/s" if report.rolloff_rad_s is not None else
-               f", roll-off dropped (zeta_1 {dropped['first_mode_damping']:.4f} with it)" if dropped else "")
-    return (f"{text} at {report.rate_hz:g} Hz{' with delay' if report.delay else ''}{rolloff}: evaluation model "
-            f"zeta_1 {m.first_mode_damping:.4f}, gain margin {gm} dB, delay margin {dm} samples{short}")
+    rolloff = (
+        f", roll-off {report.rolloff_rad_s:.4g} rad/s"
+        if report.rolloff_rad_s is not None
+        else f", roll-off dropped (zeta_1 {dropped['first_mode_damping']:.4f} with it)"
+        if dropped
+        else ""
+    )
+    return (
+        f"{text} at {report.rate_hz:g} Hz{' with delay' if report.delay else ''}{rolloff}: evaluation model "
+        f"zeta_1 {m.first_mode_damping:.4f}, gain margin {gm} dB, delay margin {dm} samples{short}"
+    )
 
 
 class ControlPane(BusyPane, Vertical):
@@ -60,26 +68,47 @@ class ControlPane(BusyPane, Vertical):
         default = "ClMass" if "ClMass" in models else models[0]
         with Horizontal(id="control-controls"):
             yield Select([(m, m) for m in models], value=default, allow_blank=False, id="design-model")
-            yield Select([("moment-rate", "moment-rate"), ("disp-vel", "disp-vel")], value="moment-rate",
-                         allow_blank=False, id="design-sensing")
-            yield Select([("Q = energy", "energy"), ("Q = inverse-eig", "inverse-eig")], value="energy",
-                         allow_blank=False, id="design-q")
+            yield Select(
+                [("moment-rate", "moment-rate"), ("disp-vel", "disp-vel")],
+                value="moment-rate",
+                allow_blank=False,
+                id="design-sensing",
+            )
+            yield Select(
+                [("Q = energy", "energy"), ("Q = inverse-eig", "inverse-eig")],
+                value="energy",
+                allow_blank=False,
+                id="design-q",
+            )
             yield Input(value="auto", placeholder="r (auto)", id="design-r")
             # 10 cells at 120 columns: the placeholder is the name, the tooltip says what empty means.
-            yield Input(value="", placeholder="zeta", id="design-zeta",
-                        tooltip="damping ratio of the design (empty: the model's)")
+            yield Input(
+                value="",
+                placeholder="zeta",
+                id="design-zeta",
+                tooltip="damping ratio of the design (empty: the model's)",
+            )
             yield Button("Design", id="run-design", variant="primary")
         with Horizontal(id="control-controls-2"):
             yield Input(value="", placeholder="pairs (all)", id="design-pairs")
             yield Input(value="", placeholder="modes (NM)", id="design-modes")
             yield Select([(f"plant: {m}", m) for m in models], prompt="plant: the model", id="design-plant")
-            yield Input(value="500", placeholder="rate Hz", id="design-rate",
-                        tooltip="the controller's sample rate [Hz]; 'continuous' for the continuous design")
-            yield Select([("1-sample delay", True), ("no delay", False)], value=True, allow_blank=False,
-                         id="design-delay")
-            yield Input(value="3", placeholder="roll-off", id="design-rolloff",
-                        tooltip="sampled designs: the output filter's corner as a multiple of the first elastic "
-                                "frequency; 'none' for no filter")
+            yield Input(
+                value="500",
+                placeholder="rate Hz",
+                id="design-rate",
+                tooltip="the controller's sample rate [Hz]; 'continuous' for the continuous design",
+            )
+            yield Select(
+                [("1-sample delay", True), ("no delay", False)], value=True, allow_blank=False, id="design-delay"
+            )
+            yield Input(
+                value="3",
+                placeholder="roll-off",
+                id="design-rolloff",
+                tooltip="sampled designs: the output filter's corner as a multiple of the first elastic "
+                "frequency; 'none' for no filter",
+            )
         yield ProgressBar(total=None, show_eta=False, id="design-progress")
         yield Static("Choose a model and press Design.", id="design-summary")
         # Stacked, not side by side: the three loops' columns need the full width at 120 columns.
@@ -87,8 +116,9 @@ class ControlPane(BusyPane, Vertical):
             gain = DataTable(id="gain-table")
             yield gain
             poles = DataTable(id="pole-table", zebra_stripes=True)
-            poles.add_columns("mode", "uncontrolled |s|", "zeta", "design model |s|", "zeta", "actual plant |s|",
-                              "zeta")
+            poles.add_columns(
+                "mode", "uncontrolled |s|", "zeta", "design model |s|", "zeta", "actual plant |s|", "zeta"
+            )
             yield poles
         with Horizontal(id="design-plots"):
             yield PlotextPlot(id="velocity-plot")
@@ -123,7 +153,9 @@ class ControlPane(BusyPane, Vertical):
         try:
             return kind(text)
         except ValueError:
-            raise ValueError(f"{name} must be {'a whole number' if kind is int else 'a number'}, not {text!r}")
+            raise ValueError(
+                f"{name} must be {'a whole number' if kind is int else 'a number'}, not {text!r}"
+            ) from None
 
     def start_design(self) -> None:
         """Read the settings and run the design in a worker."""
@@ -150,9 +182,16 @@ class ControlPane(BusyPane, Vertical):
         settings = dict(
             frame=str(self.query_one("#design-model", Select).value),
             sensing=str(self.query_one("#design-sensing", Select).value),
-            q=str(self.query_one("#design-q", Select).value), r=r, damping_ratio=zeta, pairs=pairs, n_modes=n_modes,
-            plant_frame=None if plant.is_blank() else str(plant.value), rate_hz=rate_hz,
-            delay=bool(self.query_one("#design-delay", Select).value), rolloff=rolloff)
+            q=str(self.query_one("#design-q", Select).value),
+            r=r,
+            damping_ratio=zeta,
+            pairs=pairs,
+            n_modes=n_modes,
+            plant_frame=None if plant.is_blank() else str(plant.value),
+            rate_hz=rate_hz,
+            delay=bool(self.query_one("#design-delay", Select).value),
+            rolloff=rolloff,
+        )
         if self.identified is not None and self.identified[0] == settings["frame"]:
             settings["parameters"] = dict(self.identified[1])
         self.set_busy(True, f"designing for {settings['frame']} ...")
@@ -173,15 +212,19 @@ class ControlPane(BusyPane, Vertical):
         fb = report.feedback
         state = "converged" if fb.converged else ("stalled at J's round-off" if fb.stalled else "NOT converged")
         plant = "stable" if report.plant_loop.stable else "UNSTABLE"
-        settle = (f"settles to 5% in {report.settling_time_s:.2f} s" if report.settling_time_s is not None
-                  else "does not settle")
+        settle = (
+            f"settles to 5% in {report.settling_time_s:.2f} s"
+            if report.settling_time_s is not None
+            else "does not settle"
+        )
         at = ""
         if self.identified is not None and self.identified[0] == report.model:
             at = " at the identified " + ", ".join(f"{k} = {v:.5g}" for k, v in self.identified[1].items())
         self.query_one("#design-summary", Static).update(
             f"[b]{report.model}[/b]{at}: quadratic cost J = {fb.J:.5g} ({state}, {fb.iterations} steps); actual plant "
             f"({report.plant.n_states} states) {plant}; {settle}; peak input {report.peak_input:.3g}"
-            + _authority(report))
+            + _authority(report)
+        )
         gain = self.query_one("#gain-table", DataTable)
         gain.clear(columns=True)
         gain.add_columns("G", *[s.label() for s in report.design.sensors])
@@ -203,8 +246,17 @@ class ControlPane(BusyPane, Vertical):
         r = report.response
         step = max(1, len(r.t) // _PLOT_POINTS)
         t = r.t[::step].tolist()
-        draw_lines(self.query_one("#velocity-plot", PlotextPlot), t, [(r.outputs[0, ::step].tolist(), None)],
-                   f"velocity at x = {report.response_x:g} m [m/s]", "t [s]")
-        draw_lines(self.query_one("#input-plot", PlotextPlot), t,
-                   [(r.outputs[1 + k, ::step].tolist(), act.label()) for k, act in enumerate(report.design.actuators)],
-                   "control inputs", "t [s]")
+        draw_lines(
+            self.query_one("#velocity-plot", PlotextPlot),
+            t,
+            [(r.outputs[0, ::step].tolist(), None)],
+            f"velocity at x = {report.response_x:g} m [m/s]",
+            "t [s]",
+        )
+        draw_lines(
+            self.query_one("#input-plot", PlotextPlot),
+            t,
+            [(r.outputs[1 + k, ::step].tolist(), act.label()) for k, act in enumerate(report.design.actuators)],
+            "control inputs",
+            "t [s]",
+        )

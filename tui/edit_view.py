@@ -137,9 +137,14 @@ class QuitDialog(ModalScreen[bool]):
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog"):
             path = self.pane.editor.path if self.pane.editor else ""
-            yield Static(Text.assemble(("Unsaved edits", "bold"), f" of {path}:\n",
-                                       "\n".join(f"  {label}" for label in self.pane.unsaved_edits())),
-                         id="dialog-title")
+            yield Static(
+                Text.assemble(
+                    ("Unsaved edits", "bold"),
+                    f" of {path}:\n",
+                    "\n".join(f"  {label}" for label in self.pane.unsaved_edits()),
+                ),
+                id="dialog-title",
+            )
             yield Static("", id="dialog-error")
             with Horizontal(id="dialog-buttons"):
                 yield Button("Save and quit", id="quit-save", variant="primary")
@@ -238,10 +243,15 @@ class EditPane(Horizontal):
         with Vertical(id="edit-main"):
             yield Static("", id="edit-status")
             with Horizontal(id="edit-actions"):
-                for label, button_id in (("Add (a)", "edit-add"), ("Rename (F2)", "edit-rename"),
-                                         ("Re-parent (p)", "edit-move"), ("Remove (x)", "edit-remove"),
-                                         ("Undo ^z", "edit-undo"), ("Redo ^y", "edit-redo"),
-                                         ("Save ^s", "edit-save")):
+                for label, button_id in (
+                    ("Add (a)", "edit-add"),
+                    ("Rename (F2)", "edit-rename"),
+                    ("Re-parent (p)", "edit-move"),
+                    ("Remove (x)", "edit-remove"),
+                    ("Undo ^z", "edit-undo"),
+                    ("Redo ^y", "edit-redo"),
+                    ("Save ^s", "edit-save"),
+                ):
                     button = Button(label, id=button_id, variant="primary" if button_id == "edit-save" else "default")
                     # Each has its key: Tab goes from the tree straight to the form.
                     button.can_focus = False
@@ -260,8 +270,7 @@ class EditPane(Horizontal):
             with VerticalScroll(id="lint-panel"):
                 yield Static("lint: waiting for the knowledge file", id="lint-text")
             with Horizontal(id="edit-file"):
-                yield Input(placeholder="knowledge file to open, or to save the edits to as a new file",
-                            id="edit-path")
+                yield Input(placeholder="knowledge file to open, or to save the edits to as a new file", id="edit-path")
                 yield Button("Open", id="edit-open")
                 yield Button("Save as", id="edit-save-as")
 
@@ -298,8 +307,8 @@ class EditPane(Horizontal):
         if self.editor is None:
             return []
         history, saved = self.editor.history, self._saved_history
-        if history[:len(saved)] == saved:
-            return history[len(saved):]
+        if history[: len(saved)] == saved:
+            return history[len(saved) :]
         return ["(edits saved before were undone)", *history]
 
     @property
@@ -380,10 +389,14 @@ class EditPane(Horizontal):
         parent = info["parent"]
         inherited = describe_frame(self.kb, parent)["slots"] if parent else {}
         children = self.kb.children(name)
-        self.query_one("#edit-frame-header", Static).update(Text.assemble(
-            (name, "bold"), f"  is_a {parent or '- (the root)'}   level {info['level']}   "
-            f"level of abstraction {info['level_of_abstraction']}   "
-            f"children: {', '.join(children) if children else 'none'}"))
+        self.query_one("#edit-frame-header", Static).update(
+            Text.assemble(
+                (name, "bold"),
+                f"  is_a {parent or '- (the root)'}   level {info['level']}   "
+                f"level of abstraction {info['level_of_abstraction']}   "
+                f"children: {', '.join(children) if children else 'none'}",
+            )
+        )
         self._shown = {}
         for slot in FIELDS:
             field = self.query_one(f"#field-{slot}", Input)
@@ -464,8 +477,9 @@ class EditPane(Horizontal):
         return True
 
     # -- frame edits --------------------------------------------------------------------
-    def _dialog(self, title: str, fields: list[tuple[str, str, Any]], apply: Callable[[dict[str, Any]], str | None]
-                ) -> None:
+    def _dialog(
+        self, title: str, fields: list[tuple[str, str, Any]], apply: Callable[[dict[str, Any]], str | None]
+    ) -> None:
         """Push an edit dialog; ``apply`` runs the edit and returns the frame to select afterwards."""
         chosen: list[str | None] = []
 
@@ -490,13 +504,20 @@ class EditPane(Horizontal):
             editor.add(name, values["parent"].strip(), values["doc"].strip() or None, slots)
             return name
 
-        self._dialog("Add a frame", [
-            ("name", "name", Input(placeholder="NewFrame", id="add-name")),
-            ("parent", "is_a (parent)", Input(value=self.frame, id="add-parent")),
-            ("slots", "its own slots, SLOT=VALUE; SLOT=VALUE: at least what tells it from its parent",
-             Input(placeholder="tip_mass=0.2", id="add-slots")),
-            ("doc", "doc", Input(placeholder="what the model is", id="add-doc")),
-        ], apply)
+        self._dialog(
+            "Add a frame",
+            [
+                ("name", "name", Input(placeholder="NewFrame", id="add-name")),
+                ("parent", "is_a (parent)", Input(value=self.frame, id="add-parent")),
+                (
+                    "slots",
+                    "its own slots, SLOT=VALUE; SLOT=VALUE: at least what tells it from its parent",
+                    Input(placeholder="tip_mass=0.2", id="add-slots"),
+                ),
+                ("doc", "doc", Input(placeholder="what the model is", id="add-doc")),
+            ],
+            apply,
+        )
 
     def action_rename_frame(self) -> None:
         if self.editor is None or self.frame is None:
@@ -507,8 +528,11 @@ class EditPane(Horizontal):
             editor.rename(old, values["name"].strip())
             return values["name"].strip()
 
-        self._dialog(f"Rename {old} (every is_a naming it follows)",
-                     [("name", "new name", Input(value=old, id="rename-name"))], apply)
+        self._dialog(
+            f"Rename {old} (every is_a naming it follows)",
+            [("name", "new name", Input(value=old, id="rename-name"))],
+            apply,
+        )
 
     def action_move_frame(self) -> None:
         if self.editor is None or self.frame is None:
@@ -523,8 +547,9 @@ class EditPane(Horizontal):
             return name
 
         current = self.kb.frame(name).parent
-        select: Select[str] = Select(options, value=current if current else Select.BLANK, id="move-parent",
-                                     prompt="new parent")
+        select: Select[str] = Select(
+            options, value=current if current else Select.BLANK, id="move-parent", prompt="new parent"
+        )
         self._dialog(f"Re-parent {name}", [("parent", "is_a", select)], apply)
 
     def action_remove_frame(self) -> None:
@@ -538,15 +563,25 @@ class EditPane(Horizontal):
             editor.remove(name, reparent=bool(values["reparent"]))
             return parent
 
-        label = (f"{name} has children ({', '.join(children)})" if children else f"{name} has no children")
-        self._dialog(f"Remove {name}?", [("reparent", label, Checkbox(
-            f"move its children to {parent}", value=False, id="remove-reparent"))], apply)
+        label = f"{name} has children ({', '.join(children)})" if children else f"{name} has no children"
+        self._dialog(
+            f"Remove {name}?",
+            [("reparent", label, Checkbox(f"move its children to {parent}", value=False, id="remove-reparent"))],
+            apply,
+        )
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
-        actions = {"edit-add": self.action_add_frame, "edit-rename": self.action_rename_frame,
-                   "edit-move": self.action_move_frame, "edit-remove": self.action_remove_frame,
-                   "edit-undo": self.action_undo, "edit-redo": self.action_redo, "edit-save": self.action_save,
-                   "edit-open": self.open_from_path, "edit-save-as": self.save_as}
+        actions = {
+            "edit-add": self.action_add_frame,
+            "edit-rename": self.action_rename_frame,
+            "edit-move": self.action_move_frame,
+            "edit-remove": self.action_remove_frame,
+            "edit-undo": self.action_undo,
+            "edit-redo": self.action_redo,
+            "edit-save": self.action_save,
+            "edit-open": self.open_from_path,
+            "edit-save-as": self.save_as,
+        }
         if event.button.id in actions:
             event.stop()
             actions[event.button.id]()
@@ -585,8 +620,11 @@ class EditPane(Horizontal):
             return str(exc)
         self._saved_history = self.editor.history
         self._refresh()
-        through = (f"{result.through} is a symbolic link: saved the file it points to, {result.path}; "
-                   if result.through is not None else "")
+        through = (
+            f"{result.through} is a symbolic link: saved the file it points to, {result.path}; "
+            if result.through is not None
+            else ""
+        )
         self._status(self._describe_state(f"{through}previous version kept as {result.backup}"))
         self.post_message(self.KnowledgeChanged(self.kb))
         return None
@@ -660,8 +698,9 @@ class EditPane(Horizontal):
             text.update(Text(f"lint failed: {report}", style="red"))
             return
         self.lint_report = report
-        out = Text.assemble(("lint", "bold"), f" of the edited knowledge: {report.errors} errors, "
-                                               f"{report.warnings} warnings")
+        out = Text.assemble(
+            ("lint", "bold"), f" of the edited knowledge: {report.errors} errors, {report.warnings} warnings"
+        )
         for f in report.findings:
             out.append("\n")
             out.append(f.severity, style=_SEVERITY_STYLE.get(f.severity, ""))

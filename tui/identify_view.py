@@ -23,13 +23,13 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, estimate_est, identify_cycle, identify_model
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket, load_packet
+
 from .busy import BusyPane
 
 _STEP_WIDTH, _ACTION_WIDTH = 4, 34
 
 #: What the Identify tab runs: (label, key).
-IDENTIFICATIONS = (("model search", "search"), ("cycle: form + params", "cycle"),
-                   ("EST: a-priori form", "est"))
+IDENTIFICATIONS = (("model search", "search"), ("cycle: form + params", "cycle"), ("EST: a-priori form", "est"))
 
 __all__ = ["IdentifyPane"]
 
@@ -52,8 +52,7 @@ class IdentifyPane(BusyPane, Vertical):
     def compose(self) -> ComposeResult:
         with Horizontal(id="identify-controls"):
             preset = (self.packet.path or "") if self.packet is not None else ""
-            yield Input(value=preset,
-                        placeholder="packet file (.toml/.json/.uff)", id="packet-path")
+            yield Input(value=preset, placeholder="packet file (.toml/.json/.uff)", id="packet-path")
             yield Select([(s, s) for s in SEARCHES], value="best-first", allow_blank=False, id="search-kind")
             yield Select(list(IDENTIFICATIONS), value="search", allow_blank=False, id="identification-kind")
             yield Button("Run search", id="run-search", variant="primary")
@@ -149,8 +148,11 @@ class IdentifyPane(BusyPane, Vertical):
         self.query_one("#packet-summary", Static).update(self._packet_summary())
         search = self.query_one("#search-kind", Select).value
         kind = str(self.query_one("#identification-kind", Select).value)
-        label = {"search": f"running {search} search", "cycle": "running the identification cycle",
-                 "est": "running EST"}[kind]
+        label = {
+            "search": f"running {search} search",
+            "cycle": "running the identification cycle",
+            "est": "running EST",
+        }[kind]
         self.set_busy(True, f"{label} ...")
         self._search(self.packet, str(search), kind)
 
@@ -163,8 +165,7 @@ class IdentifyPane(BusyPane, Vertical):
                 # A packet from the Measure tab or a file records whether its shapes have unit modal mass.
                 result = identify_cycle(self.kb, packet, search=search, mass_normalized=packet.mass_normalized)
             else:
-                result = estimate_est(self.kb, packet, self.kb.candidates()[0],
-                                      mass_normalized=packet.mass_normalized)
+                result = estimate_est(self.kb, packet, self.kb.candidates()[0], mass_normalized=packet.mass_normalized)
         except CmrKbError as exc:
             self.app.call_from_thread(self.show_error, str(exc))
             return
@@ -182,7 +183,8 @@ class IdentifyPane(BusyPane, Vertical):
         verdict = "match" if result.match else f"no model within epsilon = {result.epsilon:g}"
         self.query_one("#search-result", Static).update(
             f"[b]{result.model}[/b]  model evaluation J = {result.J:.4g}  ({verdict});  {result.search}: "
-            f"{result.evaluations} of {result.models_in_space} models evaluated")
+            f"{result.evaluations} of {result.models_in_space} models evaluated"
+        )
         self.query_one("#send-to-control", Button).disabled = False
         self._set_columns()
         table = self.query_one("#trace-table", DataTable)
@@ -194,12 +196,16 @@ class IdentifyPane(BusyPane, Vertical):
         self.set_busy(False)
         doc = result.to_dict()
         cycles = doc.get("cycles")
-        how = (f"cycle: {len(cycles)} cycle(s), {'converged' if doc.get('converged') else 'NOT converged'}"
-               if cycles is not None else "EST on the a-priori form")
+        how = (
+            f"cycle: {len(cycles)} cycle(s), {'converged' if doc.get('converged') else 'NOT converged'}"
+            if cycles is not None
+            else "EST on the a-priori form"
+        )
         verdict = "match" if doc["J"] <= self.kb.header.epsilon else f"J above epsilon = {self.kb.header.epsilon:g}"
         self.query_one("#search-result", Static).update(
             f"[b]{doc['model']}[/b]  model evaluation J = {doc['J']:.4g}  ({verdict});  {how};  "
-            f"frequency RMS {100 * doc['frequency_rms']:.3g}%, mean MAC {doc['mean_mac']:.4f}")
+            f"frequency RMS {100 * doc['frequency_rms']:.3g}%, mean MAC {doc['mean_mac']:.4f}"
+        )
         self.result = None
         self.identified = (doc["model"], dict(doc["parameters"]))
         self.query_one("#send-to-control", Button).disabled = False
@@ -209,5 +215,11 @@ class IdentifyPane(BusyPane, Vertical):
             table.add_column(column)
         for slot, row in doc["params"].items():
             stderr = "-" if row["stderr"] is None else f"{row['stderr']:.3g}"
-            table.add_row(slot, f"{row['value']:.6g}", f"{row['prior']:.6g}", stderr,
-                          "yes" if row["identifiable"] else "no", row["unit"])
+            table.add_row(
+                slot,
+                f"{row['value']:.6g}",
+                f"{row['prior']:.6g}",
+                stderr,
+                "yes" if row["identifiable"] else "no",
+                row["unit"],
+            )

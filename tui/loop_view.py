@@ -28,6 +28,7 @@ from cmr_kb.loop.report import DIVERGED, r_unit, stability_mark
 from cmr_kb.loop.study import ChangeResult
 from cmr_kb.loop.verdict import verdict
 from cmr_kb.rules import EventLog
+
 from .busy import BusyPane
 from .plots import draw_lines
 
@@ -97,8 +98,9 @@ class LoopPane(BusyPane, Vertical):
             yield Input(placeholder="or a scenario file path", id="loop-path")
             yield Button("Run", id="run-loop", variant="primary")
         yield ProgressBar(total=100, show_eta=False, id="loop-progress")
-        yield Static("Choose a scenario and press Run: every method runs on the same plant and disturbances.",
-                     id="loop-status")
+        yield Static(
+            "Choose a scenario and press Run: every method runs on the same plant and disturbances.", id="loop-status"
+        )
         with Horizontal(id="loop-upper"):
             yield RichLog(id="loop-log", wrap=True, markup=False)
             with Vertical(id="loop-tables"):
@@ -110,8 +112,19 @@ class LoopPane(BusyPane, Vertical):
                 table.add_columns(*map(Text, self._comparison_headings("energy", "disp-vel")))
                 yield table
                 verdict_table = DataTable(id="loop-verdict", zebra_stripes=True)
-                verdict_table.add_columns(*map(Text, ("t [s]", "metric [unit]", "winner", "margin [metric unit]",
-                                                      "margin [% of runner-up]", "runner-up")))
+                verdict_table.add_columns(
+                    *map(
+                        Text,
+                        (
+                            "t [s]",
+                            "metric [unit]",
+                            "winner",
+                            "margin [metric unit]",
+                            "margin [% of runner-up]",
+                            "runner-up",
+                        ),
+                    )
+                )
                 yield verdict_table
         with Horizontal(id="loop-plots"):
             yield PlotextPlot(id="loop-h")
@@ -119,8 +132,18 @@ class LoopPane(BusyPane, Vertical):
 
     @staticmethod
     def _comparison_headings(q: str, sensing: str) -> tuple[str, ...]:
-        return ("t [s]", "form", "method", "found", f"r [{r_unit(q, sensing)}]", "gain [%]", "stable",
-                "zeta_1 [1]", "settle [s]", "swap [s]")
+        return (
+            "t [s]",
+            "form",
+            "method",
+            "found",
+            f"r [{r_unit(q, sensing)}]",
+            "gain [%]",
+            "stable",
+            "zeta_1 [1]",
+            "settle [s]",
+            "swap [s]",
+        )
 
     def on_mount(self) -> None:
         self.query_one(self.PROGRESS, ProgressBar).display = False
@@ -154,9 +177,13 @@ class LoopPane(BusyPane, Vertical):
     @work(thread=True, exclusive=True)
     def _run(self, loaded) -> None:
         try:
-            result = study(run_scenario(
-                loaded, progress=lambda done, total: self.app.call_from_thread(self._progress, done, total),
-                log_for=lambda method: _LiveLog(self, method)))
+            result = study(
+                run_scenario(
+                    loaded,
+                    progress=lambda done, total: self.app.call_from_thread(self._progress, done, total),
+                    log_for=lambda method: _LiveLog(self, method),
+                )
+            )
         except CmrKbError as exc:
             self.app.call_from_thread(self.show_error, str(exc).splitlines()[0])
             return
@@ -168,11 +195,19 @@ class LoopPane(BusyPane, Vertical):
         rows_all = [r for rows in result.results.values() for r in rows]
         stable = all(r.stable for r in rows_all)
         diverged = [m for m, rows in result.results.items() if any(r.diverged for r in rows)]
-        health = ("every loop stable" if stable else
-                   f"DIVERGED: {', '.join(diverged)} (see the table)" if diverged else "an UNSTABLE loop (see the table)")
-        self.set_busy(False, f"[b]{run.scenario.name}[/b]: {len(run.scenario.configuration)} configurations, "
-                             f"methods {', '.join(result.results)}; {_targets(rows_all)}; CPU {run.cpu_s:.1f} s; "
-                             f"{health}")
+        health = (
+            "every loop stable"
+            if stable
+            else f"DIVERGED: {', '.join(diverged)} (see the table)"
+            if diverged
+            else "an UNSTABLE loop (see the table)"
+        )
+        self.set_busy(
+            False,
+            f"[b]{run.scenario.name}[/b]: {len(run.scenario.configuration)} configurations, "
+            f"methods {', '.join(result.results)}; {_targets(rows_all)}; CPU {run.cpu_s:.1f} s; "
+            f"{health}",
+        )
         c = run.scenario.controller
         table = self.query_one("#loop-table", DataTable)
         table.clear(columns=True)
@@ -182,14 +217,22 @@ class LoopPane(BusyPane, Vertical):
                 r = rows[i]
                 # A configuration whose last identification matched no model says so, and names the
                 # alarm the rules raised and the gain left in the loop.
-                notes = (["no match"] if r.match is False else []) + \
-                    ([f"alarm {r.alarm}, gain used: {r.gain_used}"] if r.alarm else [])
+                notes = (["no match"] if r.match is False else []) + (
+                    [f"alarm {r.alarm}, gain used: {r.gain_used}"] if r.alarm else []
+                )
                 found = r.identified_form + (f" ({'; '.join(notes)})" if notes else "")
-                table.add_row(f"{r.t:g}", r.true_form, method, found,
-                              "-" if r.r is None else f"{r.r:.2g}", _short(r.gain_error_pct), stability_mark(r),
-                              f"{r.first_mode_damping:.4f}",
-                              DIVERGED if r.diverged else "-" if r.settling_time_s is None else f"{r.settling_time_s:.3g}",
-                              "-" if r.swap_delay_s is None else f"{r.swap_delay_s:.3g}")
+                table.add_row(
+                    f"{r.t:g}",
+                    r.true_form,
+                    method,
+                    found,
+                    "-" if r.r is None else f"{r.r:.2g}",
+                    _short(r.gain_error_pct),
+                    stability_mark(r),
+                    f"{r.first_mode_damping:.4f}",
+                    DIVERGED if r.diverged else "-" if r.settling_time_s is None else f"{r.settling_time_s:.3g}",
+                    "-" if r.swap_delay_s is None else f"{r.swap_delay_s:.3g}",
+                )
         self._show_verdict(result)
         self._plot(result)
 
@@ -211,7 +254,9 @@ class LoopPane(BusyPane, Vertical):
             t, h = run.runs[method].h
             # plotext's log axis fails on re-render: plot log10 h on a linear axis.
             ok = np.isfinite(h) & (h > 0)
-            if np.any(ok):  # a run that diverged before its first packet has no h (plotext fails on an empty legend entry)
+            if np.any(
+                ok
+            ):  # a run that diverged before its first packet has no h (plotext fails on an empty legend entry)
                 series.append((t[ok], np.log10(h[ok]), method))
         plot_h = self.query_one("#loop-h", PlotextPlot)
         if series:
@@ -227,10 +272,15 @@ class LoopPane(BusyPane, Vertical):
         step = max(1, len(first.t) // _PLOT_POINTS)
         plot_v = self.query_one("#loop-velocity", PlotextPlot)
         diverged = any(run.runs[m].diverged_at is not None for m in shown)
-        draw_lines(plot_v, first.t[::step].tolist(),
-                   [(np.nan_to_num(run.runs[m].velocity[::step]).tolist(), m) for m in shown],
-                   "tip velocity [m/s]: switches, swaps and divergence marked" if diverged else
-                   "tip velocity [m/s]: switches and swaps marked", "t [s]")
+        draw_lines(
+            plot_v,
+            first.t[::step].tolist(),
+            [(np.nan_to_num(run.runs[m].velocity[::step]).tolist(), m) for m in shown],
+            "tip velocity [m/s]: switches, swaps and divergence marked"
+            if diverged
+            else "tip velocity [m/s]: switches and swaps marked",
+            "t [s]",
+        )
         self._markers(plot_v, result)
 
     def _markers(self, plot: PlotextPlot, result: Study) -> None:

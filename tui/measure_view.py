@@ -15,6 +15,7 @@ from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
 from cmr_kb.measure.plant import SENSOR_KINDS, parse_overrides
 from cmr_kb.measure.simulate import TimeData
+
 from .busy import BusyPane
 from .plots import draw_lines
 
@@ -53,8 +54,11 @@ class MeasurePane(BusyPane, Vertical):
         with Horizontal(classes="measure-controls"):
             yield Select([(m, m) for m in models], value=models[0], allow_blank=False, id="plant-frame")
             # The placeholder fits the field's 26 cells at 120 columns; the tooltip has the full example.
-            yield Input(placeholder="overrides, e.g. EI=8.27", id="plant-overrides",
-                        tooltip="slot overrides of the plant, e.g. EI=8.27 tip_mass=0.05")
+            yield Input(
+                placeholder="overrides, e.g. EI=8.27",
+                id="plant-overrides",
+                tooltip="slot overrides of the plant, e.g. EI=8.27 tip_mass=0.05",
+            )
             yield Input(value="0.1", placeholder="noise", id="plant-noise")
             yield Select([(e, e) for e in EXCITATIONS], value="random", allow_blank=False, id="plant-excitation")
             yield Button("Simulate", id="run-measure", variant="primary")
@@ -62,8 +66,9 @@ class MeasurePane(BusyPane, Vertical):
         with Horizontal(classes="measure-controls"):
             yield Input(value="", placeholder="duration [s] (auto)", id="plant-duration")
             yield Input(value="1", placeholder="seed", id="plant-seed")
-            yield Select([(f"{k} sensors", k) for k in SENSOR_KINDS], value="acceleration", allow_blank=False,
-                         id="plant-sensor")
+            yield Select(
+                [(f"{k} sensors", k) for k in SENSOR_KINDS], value="acceleration", allow_blank=False, id="plant-sensor"
+            )
         yield ProgressBar(total=None, show_eta=False, id="measure-progress")
         yield Static("Choose a plant and press Simulate.", id="measure-summary")
         with Horizontal(id="measure-plots"):
@@ -107,9 +112,15 @@ class MeasurePane(BusyPane, Vertical):
         if noise < 0 or (duration is not None and not duration > 0):
             summary.update("[red]noise must be >= 0 and duration > 0[/red]")
             return
-        settings = dict(frame=str(self.query_one("#plant-frame", Select).value), overrides=overrides,
-                        kind=str(self.query_one("#plant-excitation", Select).value), noise=noise,
-                        duration=duration, seed=seed, sensor=str(self.query_one("#plant-sensor", Select).value))
+        settings = dict(
+            frame=str(self.query_one("#plant-frame", Select).value),
+            overrides=overrides,
+            kind=str(self.query_one("#plant-excitation", Select).value),
+            noise=noise,
+            duration=duration,
+            seed=seed,
+            sensor=str(self.query_one("#plant-sensor", Select).value),
+        )
         self.set_busy(True, f"simulating a {settings['kind']} test of {settings['frame']} ...")
         self._measure(settings)
 
@@ -131,18 +142,33 @@ class MeasurePane(BusyPane, Vertical):
         self.query_one("#measure-summary", Static).update(
             f"[b]{frame}[/b] plant: {len(data.force) / data.fs:.1f} s at {data.fs:g} Hz (seed {seed}), "
             f"{len(data.sensors_x)} {data.sensor_kind} sensors; {len(frf.f)} lines, df = {frf.df:.4g} Hz, "
-            f"{frf.estimator}, {len(extraction.modes)} modes{warnings}")
+            f"{frf.estimator}, {len(extraction.modes)} modes{warnings}"
+        )
         self.query_one("#send-packet", Button).disabled = not extraction.modes
         table = self.query_one("#modes-table", DataTable)
         table.clear()
         for i, (m, nm) in enumerate(zip(extraction.modes, extraction.neighbour_mac), start=1):
-            table.add_row(str(i), format(m.frequency_hz, FREQUENCY_FORMAT), format(m.damping, DAMPING_FORMAT),
-                          *(format(v, QUALITY_FORMAT) for v in (m.mpc, m.coherence, nm)))
+            table.add_row(
+                str(i),
+                format(m.frequency_hz, FREQUENCY_FORMAT),
+                format(m.damping, DAMPING_FORMAT),
+                *(format(v, QUALITY_FORMAT) for v in (m.mpc, m.coherence, nm)),
+            )
         step = max(1, len(frf.f) // _PLOT_POINTS)
         f = frf.f[1::step].tolist()
         # log10 on a linear axis: plotext's log-scale axis crashes on re-render.
         magnitude = np.log10(np.sum(np.abs(frf.H[:, 1::step]) ** 2, axis=0) + 1e-300) / 2
-        draw_lines(self.query_one("#frf-plot", PlotextPlot), f, [(magnitude.tolist(), None)],
-                   f"log10 |H| ({frf.sensor_kind} per force, sensor sum)", "f [Hz]")
-        draw_lines(self.query_one("#coherence-plot", PlotextPlot), f,
-                   [(frf.coherence[:, 1::step].mean(axis=0).tolist(), None)], "coherence (sensor mean)", "f [Hz]")
+        draw_lines(
+            self.query_one("#frf-plot", PlotextPlot),
+            f,
+            [(magnitude.tolist(), None)],
+            f"log10 |H| ({frf.sensor_kind} per force, sensor sum)",
+            "f [Hz]",
+        )
+        draw_lines(
+            self.query_one("#coherence-plot", PlotextPlot),
+            f,
+            [(frf.coherence[:, 1::step].mean(axis=0).tolist(), None)],
+            "coherence (sensor mean)",
+            "f [Hz]",
+        )

@@ -53,8 +53,10 @@ class NetPane(Horizontal):
     def show_frame(self, name: str) -> None:
         """Fill the detail panel with frame ``name``."""
         info = describe_frame(self.kb, name)
-        header = (f"[b]{name}[/b]  is_a {info['parent'] or '-'}   level {info['level']}   "
-                  f"level of abstraction {info['level_of_abstraction']}")
+        header = (
+            f"[b]{name}[/b]  is_a {info['parent'] or '-'}   level {info['level']}   "
+            f"level of abstraction {info['level_of_abstraction']}"
+        )
         if info["doc"]:
             header += f"\n{info['doc']}"
         self.query_one("#frame-header", Static).update(header)

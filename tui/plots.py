@@ -9,8 +9,9 @@ from textual_plotext import PlotextPlot
 __all__ = ["draw_lines"]
 
 
-def draw_lines(plot: PlotextPlot, x: Sequence[float], series: Sequence[tuple[Sequence[float], str | None]],
-               title: str, xlabel: str) -> None:
+def draw_lines(
+    plot: PlotextPlot, x: Sequence[float], series: Sequence[tuple[Sequence[float], str | None]], title: str, xlabel: str
+) -> None:
     """Replace what ``plot`` shows with one line per (y, label) of ``series``."""
     plot.plt.clear_data()
     plot.plt.clear_figure()

@@ -27,8 +27,10 @@ __all__ = ["RulesPane"]
 def _internal_error(path: str, exc: BaseException) -> str:
     """One line for an exception nobody raised on purpose while feeding ``path``: a bug."""
     message = " ".join(str(exc).split())[:QUOTE_LIMIT]
-    return (f"{path}: internal error, a bug in cmr-kb and not in your packet: {type(exc).__name__}"
-            f"{': ' + message if message else ''}")
+    return (
+        f"{path}: internal error, a bug in cmr-kb and not in your packet: {type(exc).__name__}"
+        f"{': ' + message if message else ''}"
+    )
 
 
 class RulesPane(Vertical):
@@ -129,7 +131,9 @@ class RulesPane(Vertical):
             table.add_row("PASS" if r.passed else "FAIL", Text(r.name), Text(Path(r.path).name), height=None)
         passed = sum(r.passed for r in results)
         missing = coverage(results)
-        text = f"{passed} passed, {len(results) - passed} failed; rules fired by no test: {', '.join(missing) or 'none'}"
+        text = (
+            f"{passed} passed, {len(results) - passed} failed; rules fired by no test: {', '.join(missing) or 'none'}"
+        )
         if errors:
             text += "\n[red]" + "\n".join(errors) + "[/red]"
         self.query_one("#rule-test-summary", Static).update(text)
@@ -187,17 +191,21 @@ class RulesPane(Vertical):
             self.app.call_from_thread(self._set_monitor_busy, False, f"[red]{escape(os_error_line(exc))}[/red]")
             return
         except Exception as exc:  # noqa: BLE001 -- a bug must not take the app down with a traceback
-            self.app.call_from_thread(self._set_monitor_busy, False,
-                                      f"[red]{escape(_internal_error(path, exc))}[/red]")
+            self.app.call_from_thread(self._set_monitor_busy, False, f"[red]{escape(_internal_error(path, exc))}[/red]")
             return
         # The log keeps its latest events only; `written` counts them all.
-        events = list(m.log.events)[len(m.log.events) - (m.log.written - first_event):]
+        events = list(m.log.events)[len(m.log.events) - (m.log.written - first_event) :]
         record = {
-            "seq": m.seq - 1, "before": before, "after": memory_snapshot(m.engine.facts.values()),
-            "packet": next(e for e in events if e["type"] == "packet"), "fired": list(m.last_fired),
-            "decisions": decisions, "agenda": list(m.last_agenda),
+            "seq": m.seq - 1,
+            "before": before,
+            "after": memory_snapshot(m.engine.facts.values()),
+            "packet": next(e for e in events if e["type"] == "packet"),
+            "fired": list(m.last_fired),
+            "decisions": decisions,
+            "agenda": list(m.last_agenda),
             "status": f"packet #{m.seq - 1}: controller in use {m.controller.model}; "
-                      f"{m.identifications} identification(s), {m.swaps} swap(s), {m.retunes} retune(s)"}
+            f"{m.identifications} identification(s), {m.swaps} swap(s), {m.retunes} retune(s)",
+        }
         self.app.call_from_thread(self._show_monitor, record, fresh)
 
     def _show_monitor(self, record: dict, fresh: bool) -> None:
@@ -209,8 +217,9 @@ class RulesPane(Vertical):
         for d in record["decisions"]:
             log.add_row(f"{record['seq']:g}", d.kind, Text(d.rule), Text(d.because), height=None)
         self.query_one("#agenda", Static).update("agenda: " + (" > ".join(record["agenda"]) or "empty"))
-        memory = "\n".join(f"{f['__type__']} {json.dumps({k: v for k, v in f.items() if k != '__type__'})}"
-                           for f in record["after"])
+        memory = "\n".join(
+            f"{f['__type__']} {json.dumps({k: v for k, v in f.items() if k != '__type__'})}" for f in record["after"]
+        )
         self.query_one("#working-memory", Static).update("working memory:\n" + memory)
         self._show_why_not()
 

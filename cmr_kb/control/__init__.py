@@ -36,8 +36,8 @@ from cmr_kb.control.statespace import (
     instrumentation,
     modal_state_space,
 )
-from cmr_kb.control.tuning import TARGET_DAMPING, ControlWeightChoice, choose_control_weight, first_mode_damping
 from cmr_kb.control.tables import TableRow, format_loop_table, format_pole, loop_table
+from cmr_kb.control.tuning import TARGET_DAMPING, ControlWeightChoice, choose_control_weight, first_mode_damping
 from cmr_kb.control.weights import Q_CHOICES, energy_weight, inverse_eigenvalue_weight, state_weight
 
 __all__ = [

@@ -80,8 +80,10 @@ def loop_modes_of(eig: np.ndarray) -> LoopModes:
     """Poles from eigenvalues [1/s]: one per conjugate pair, sorted by |s| then by real part."""
     scale = max(1.0, float(np.abs(eig).max()))
     kept = [s for s in eig if s.imag > 1e-12 * scale or abs(s.imag) <= 1e-12 * scale]
-    poles = sorted((Pole(float(s.real), abs(float(s.imag)) if abs(s.imag) > 1e-12 * scale else 0.0)
-                    for s in kept), key=lambda p: (p.frequency, p.re))
+    poles = sorted(
+        (Pole(float(s.real), abs(float(s.imag)) if abs(s.imag) > 1e-12 * scale else 0.0) for s in kept),
+        key=lambda p: (p.frequency, p.re),
+    )
     return LoopModes(tuple(poles))
 
 

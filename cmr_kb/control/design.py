@@ -17,9 +17,9 @@ import numpy as np
 
 from cmr_kb.control.analysis import LoopModes, loop_modes, matched_poles, modal_loop_modes
 from cmr_kb.control.margins import LoopMargins, evaluation_model, loop_margins, sampled_loop, sampled_loop_modes
-from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback, spectral_abscissa
-from cmr_kb.control.rolloff import ROLLOFF_FACTOR, rolloff_pole
+from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback
 from cmr_kb.control.response import ImpulseResponse, impulse_response, sampled_response, settling_time
+from cmr_kb.control.rolloff import ROLLOFF_FACTOR, rolloff_pole
 from cmr_kb.control.sampled import sampled_output_feedback
 from cmr_kb.control.statespace import ModalStateSpace, instrumentation, modal_state_space
 from cmr_kb.control.tuning import (
@@ -38,8 +38,18 @@ from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 
-__all__ = ["DesignReport", "design_controller", "design_model", "SETTLING_LEVEL", "IMPULSE_BAND",
-           "BARELY_DAMPED", "MAX_WINDOW_S", "R_RANGE", "DEFAULT_RATE_HZ", "rate_from_text"]
+__all__ = [
+    "DesignReport",
+    "design_controller",
+    "design_model",
+    "SETTLING_LEVEL",
+    "IMPULSE_BAND",
+    "BARELY_DAMPED",
+    "MAX_WINDOW_S",
+    "R_RANGE",
+    "DEFAULT_RATE_HZ",
+    "rate_from_text",
+]
 
 #: Settling means |tip velocity| stays below this fraction of its peak.
 SETTLING_LEVEL = 0.05
@@ -181,9 +191,15 @@ class DesignReport:
             if i >= len(base) or pole is None:
                 break
             z_open, z_closed = base[i].damping, pole.damping
-            rows.append({"order": i + 1, "open_loop": z_open, "closed_loop": z_closed,
-                         "added": z_closed - z_open,
-                         "barely": bool(abs(z_closed - z_open) <= BARELY_DAMPED * abs(z_open))})
+            rows.append(
+                {
+                    "order": i + 1,
+                    "open_loop": z_open,
+                    "closed_loop": z_closed,
+                    "added": z_closed - z_open,
+                    "barely": bool(abs(z_closed - z_open) <= BARELY_DAMPED * abs(z_open)),
+                }
+            )
         return rows
 
     def barely_damped_modes(self) -> list[int]:
@@ -211,8 +227,13 @@ class DesignReport:
     def closed_loop(self, on: str = "plant") -> dict[str, Any]:
         """Closed-loop arrays A - BGC, B, C of the plant or the design model, for export."""
         ss = self.plant if on == "plant" else self.design
-        return {"A": (ss.A - ss.B @ self.G @ ss.C).tolist(), "B": ss.B.tolist(), "C": ss.C.tolist(),
-                "inputs": [a.label() for a in ss.actuators], "outputs": [s.label() for s in ss.sensors]}
+        return {
+            "A": (ss.A - ss.B @ self.G @ ss.C).tolist(),
+            "B": ss.B.tolist(),
+            "C": ss.C.tolist(),
+            "inputs": [a.label() for a in ss.actuators],
+            "outputs": [s.label() for s in ss.sensors],
+        }
 
     def closed_loop_control(self, on: str = "plant") -> Any:
         """The closed loop as a python-control ``StateSpace`` (needs the ``control`` extra)."""
@@ -240,9 +261,12 @@ class DesignReport:
             "outputs": [s.label() for s in self.design.sensors],
             "open_loop": self.open_loop.to_dict(),
             "design_model": self.design_loop.to_dict(),
-            "actual_plant": {**self.plant_loop.to_dict(first=2 * n), "states": self.plant.n_states,
-                             "spectral_abscissa_all_modes": self.plant_loop.spectral_abscissa,
-                             "stable": self.plant_loop.stable},
+            "actual_plant": {
+                **self.plant_loop.to_dict(first=2 * n),
+                "states": self.plant.n_states,
+                "spectral_abscissa_all_modes": self.plant_loop.spectral_abscissa,
+                "stable": self.plant_loop.stable,
+            },
             "actual_plant_open_loop": self.uncontrolled.to_dict(first=2 * n),
             "added_damping": self.added_damping(),
             "barely_damped_modes": self.barely_damped_modes(),
@@ -253,8 +277,9 @@ class DesignReport:
             "peak_input": self.peak_input,
             "control_effort": self.control_effort,
             "settings": self.settings,
-            "sampling": None if self.rate_hz is None else {"rate_hz": self.rate_hz, "delay": self.delay,
-                                                           "rolloff_rad_s": self.rolloff_rad_s},
+            "sampling": None
+            if self.rate_hz is None
+            else {"rate_hz": self.rate_hz, "delay": self.delay, "rolloff_rad_s": self.rolloff_rad_s},
             "margins": None if self.margins is None else self.margins.to_dict(),
             "gain_margin_db": None if self.margins is None else self.margins.gain_margin_db,
             "delay_margin_samples": None if self.margins is None else self.margins.delay_margin_samples,
@@ -293,9 +318,17 @@ def _response_point(spec: BeamSpec) -> float:
     return spec.length
 
 
-def design_model(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
-                 parameters: Mapping[str, Any] | None = None, damping_ratio: float | None = None,
-                 n_modes: int | None = None, *, zeta: float | None = None) -> ModalStateSpace:
+def design_model(
+    kb: KnowledgeBase,
+    frame: str,
+    sensing: str = "moment-rate",
+    pairs: int | None = None,
+    parameters: Mapping[str, Any] | None = None,
+    damping_ratio: float | None = None,
+    n_modes: int | None = None,
+    *,
+    zeta: float | None = None,
+) -> ModalStateSpace:
     """The design model of a frame: NM elastic modes (plus rigid-body modes) in modal state form.
 
     Parameters are as for :func:`design_controller` (``zeta`` is the deprecated
@@ -321,15 +354,28 @@ def _check_slots(parameters: Mapping[str, Any] | None, what: str) -> dict[str, A
 
 
 @with_single_blas_thread
-def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate", pairs: int | None = None,
-                      q: str = "energy", r: float | str | None = None, damping_ratio: float | None = None,
-                      parameters: Mapping[str, Any] | None = None, n_modes: int | None = None,
-                      plant_frame: str | None = None, plant_parameters: Mapping[str, Any] | None = None,
-                      plant_elements: int | None = None, G0: np.ndarray | None = None,
-                      simulate: bool = True, target_damping: float = TARGET_DAMPING, *,
-                      rate_hz: float | None = None, delay: bool = True,
-                      rolloff: float | None = ROLLOFF_FACTOR,
-                      zeta: float | None = None) -> DesignReport:
+def design_controller(
+    kb: KnowledgeBase,
+    frame: str,
+    sensing: str = "moment-rate",
+    pairs: int | None = None,
+    q: str = "energy",
+    r: float | str | None = None,
+    damping_ratio: float | None = None,
+    parameters: Mapping[str, Any] | None = None,
+    n_modes: int | None = None,
+    plant_frame: str | None = None,
+    plant_parameters: Mapping[str, Any] | None = None,
+    plant_elements: int | None = None,
+    G0: np.ndarray | None = None,
+    simulate: bool = True,
+    target_damping: float = TARGET_DAMPING,
+    *,
+    rate_hz: float | None = None,
+    delay: bool = True,
+    rolloff: float | None = ROLLOFF_FACTOR,
+    zeta: float | None = None,
+) -> DesignReport:
     """Design the optimal output-feedback gain for a model and evaluate it on the plant.
 
     Parameters
@@ -396,7 +442,8 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         if not R_RANGE[0] <= r_given <= R_RANGE[1]:
             raise DesignError(
                 f"r = {r_given:g} is outside [{R_RANGE[0]:g}, {R_RANGE[1]:g}], where the fixed-point gain (which "
-                "scales as 1/r) and its Lyapunov solutions lose their digits; use r = auto or a value inside")
+                "scales as 1/r) and its Lyapunov solutions lose their digits; use r = auto or a value inside"
+            )
     damping_ratio = renamed_keyword("design_controller", "zeta", zeta, "damping_ratio", damping_ratio)
     if damping_ratio is not None and not 0 <= damping_ratio < 1:
         raise DesignError(f"damping_ratio must be in [0, 1), not {damping_ratio!r}")
@@ -427,17 +474,26 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
             feedback, _ = sampled_output_feedback(design, Q, r_used, dt, delay, G0=G0, rolloff_pole=a)
             _refuse_unconverged(feedback, r_used)
         else:
-            choice = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0,
-                                                   rolloff_pole=a)
+            choice = choose_sampled_control_weight(
+                design, Q, evaluation, dt, delay, target_damping, G0=G0, rolloff_pole=a
+            )
             below_nyquist = int(np.count_nonzero(evaluation.omega < np.pi * rate_hz))
             if choice.limited_by == "unstable" and below_nyquist > design.n_modes:
                 # The design modes alone leave a residual mode below the Nyquist rate
                 # destabilized at every r (collocated feedback through the hold and the
                 # delay): those modes join the design model, weighted by Q like the rest.
-                wider = design_model(kb, frame, sensing, pairs, design_parameters, damping_ratio,
-                                     below_nyquist - design.solution.rigid_body_modes)
-                second = choose_sampled_control_weight(wider, state_weight(q, wider.omega), evaluation, dt, delay,
-                                                       target_damping, rolloff_pole=a)
+                wider = design_model(
+                    kb,
+                    frame,
+                    sensing,
+                    pairs,
+                    design_parameters,
+                    damping_ratio,
+                    below_nyquist - design.solution.rigid_body_modes,
+                )
+                second = choose_sampled_control_weight(
+                    wider, state_weight(q, wider.omega), evaluation, dt, delay, target_damping, rolloff_pole=a
+                )
                 if second.limited_by != "unstable":
                     residual_in_design = wider.n_modes - design.n_modes
                     design, Q, choice = wider, state_weight(q, wider.omega), second
@@ -447,8 +503,7 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
                 # the filter, 0.0052 without, measured); where the target is missed the unfiltered
                 # design is searched too and the one that damps the first mode more is kept.
                 bare = choose_sampled_control_weight(design, Q, evaluation, dt, delay, target_damping, G0=G0)
-                if bare.margins_met and (not choice.margins_met
-                                         or bare.first_mode_damping > choice.first_mode_damping):
+                if bare.margins_met and (not choice.margins_met or bare.first_mode_damping > choice.first_mode_damping):
                     assert rolloff is not None  # a > 0 only with a roll-off factor
                     rolloff_tried = (rolloff, choice.first_mode_damping)
                     choice, a, rolloff_rad_s = bare, 0.0, None
@@ -476,22 +531,38 @@ def design_controller(kb: KnowledgeBase, frame: str, sensing: str = "moment-rate
         design=design,
         plant_spec=plant_spec,
         open_loop=modal_loop_modes(design.omega, design.zeta),
-        design_loop=(loop_modes(design.A - design.B @ G @ design.C) if rate_hz is None
-                     else sampled_loop_modes(design, G, 1.0 / rate_hz, 1.0 if delay else 0.0,
-                                             rolloff_pole(rolloff_rad_s, 1.0 / rate_hz))),
-        settings={"sensing": sensing, "pairs": len(actuators), "q": q, "r": r_used,
-                  "r_choice": choice.describe() if choice else "given",
-                  "target_damping": choice.target if choice else None,
-                  "zeta": float(design.zeta[0]), "design_modes": kept,
-                  "design_parameters": {k: v for k, v in design_parameters.items()},
-                  "plant_frame": plant_frame or frame, "plant_elements": plant_spec.elements,
-                  "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"},
-                  "rate_hz": rate_hz, "delay": bool(delay) if rate_hz is not None else None,
-                  "residual_modes_in_design": residual_in_design,
-                  "rolloff_factor": rolloff if rate_hz is not None and rolloff_rad_s is not None else None,
-                  "rolloff_dropped": None if rolloff_tried is None else {
-                      "factor": rolloff_tried[0], "first_mode_damping": rolloff_tried[1]}},
-        r_choice=choice, rate_hz=rate_hz, delay=bool(delay) if rate_hz is not None else False, margins=margins,
+        design_loop=(
+            loop_modes(design.A - design.B @ G @ design.C)
+            if rate_hz is None
+            else sampled_loop_modes(
+                design, G, 1.0 / rate_hz, 1.0 if delay else 0.0, rolloff_pole(rolloff_rad_s, 1.0 / rate_hz)
+            )
+        ),
+        settings={
+            "sensing": sensing,
+            "pairs": len(actuators),
+            "q": q,
+            "r": r_used,
+            "r_choice": choice.describe() if choice else "given",
+            "target_damping": choice.target if choice else None,
+            "zeta": float(design.zeta[0]),
+            "design_modes": kept,
+            "design_parameters": {k: v for k, v in design_parameters.items()},
+            "plant_frame": plant_frame or frame,
+            "plant_elements": plant_spec.elements,
+            "plant_parameters": {k: v for k, v in plant_overrides.items() if k != "elements"},
+            "rate_hz": rate_hz,
+            "delay": bool(delay) if rate_hz is not None else None,
+            "residual_modes_in_design": residual_in_design,
+            "rolloff_factor": rolloff if rate_hz is not None and rolloff_rad_s is not None else None,
+            "rolloff_dropped": None
+            if rolloff_tried is None
+            else {"factor": rolloff_tried[0], "first_mode_damping": rolloff_tried[1]},
+        },
+        r_choice=choice,
+        rate_hz=rate_hz,
+        delay=bool(delay) if rate_hz is not None else False,
+        margins=margins,
         rolloff_rad_s=rolloff_rad_s,
     )
     if simulate:
@@ -509,7 +580,8 @@ def _refuse_unconverged(feedback: OutputFeedbackResult, r: float) -> None:
         raise DesignError(
             f"r = {r:g}: Moerder-Calise did not converge (gain residual {feedback.residual:.1e} after "
             f"{feedback.iterations} steps and {feedback.polish_steps} Newton steps); the control weight is "
-            f"too ill-conditioned against Q; use a larger r, or r = auto")
+            f"too ill-conditioned against Q; use a larger r, or r = auto"
+        )
 
 
 def _simulate(report: DesignReport, plant_spec: BeamSpec) -> None:
@@ -548,7 +620,7 @@ def _simulate(report: DesignReport, plant_spec: BeamSpec) -> None:
         rows_d = np.zeros((1 + m, size))
         rows_d[0, :n2] = plant.velocity_row(x)
         if report.delay:
-            rows_d[1:, nx:nx + m] = np.eye(m)  # the held command applied in this sample
+            rows_d[1:, nx : nx + m] = np.eye(m)  # the held command applied in this sample
         elif a > 0:
             rows_d[1:, :nx] = -G @ np.hstack([(1 - a) * plant.C, a * np.eye(plant.C.shape[0])])
         else:
@@ -560,6 +632,7 @@ def _simulate(report: DesignReport, plant_spec: BeamSpec) -> None:
         rows = np.vstack([plant.velocity_row(x), -G @ plant.C])
         report.response = impulse_response(A_c, z0, rows, t)
     report.response_x = x
-    report.settling_time_s = settling_time(t, report.response.outputs[0], SETTLING_LEVEL) \
-        if report.plant_loop.stable else None
+    report.settling_time_s = (
+        settling_time(t, report.response.outputs[0], SETTLING_LEVEL) if report.plant_loop.stable else None
+    )
     report.settling_bound_s = float(t[-1]) if report.settling_time_s is None else None

@@ -37,8 +37,17 @@ from cmr_kb.control.sampled import modal_zoh
 from cmr_kb.control.statespace import ModalStateSpace, modal_state_space
 from cmr_kb.structures.modal import solve_modes
 
-__all__ = ["LoopMargins", "MARGIN_GOALS", "evaluation_model", "sampled_loop", "sampled_loop_modes",
-           "is_stable", "loop_margins", "meets_margins", "first_elastic_damping"]
+__all__ = [
+    "LoopMargins",
+    "MARGIN_GOALS",
+    "evaluation_model",
+    "sampled_loop",
+    "sampled_loop_modes",
+    "is_stable",
+    "loop_margins",
+    "meets_margins",
+    "first_elastic_damping",
+]
 
 #: Required margins: a gain margin of 6 dB (2G stable) and one sample of delay beyond the design's.
 MARGIN_GOALS = {"gain_margin_db": 20 * math.log10(2.0), "delay_margin_samples": 1.0}
@@ -55,12 +64,19 @@ def evaluation_model(design: ModalStateSpace) -> ModalStateSpace:
     """The design model's mesh with all of its modes, the same instruments and damping."""
     spec = design.solution.spec
     solution = solve_modes(spec, 2 * (spec.elements + 1))
-    return modal_state_space(solution, list(design.actuators), list(design.sensors),
-                             damping_ratio=float(design.zeta[-1]))
+    return modal_state_space(
+        solution, list(design.actuators), list(design.sensors), damping_ratio=float(design.zeta[-1])
+    )
 
 
-def sampled_loop(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float = 1.0,
-                 gain: float = 1.0, rolloff_pole: float = 0.0) -> np.ndarray:
+def sampled_loop(
+    ss: ModalStateSpace,
+    G: np.ndarray,
+    dt: float,
+    delay_samples: float = 1.0,
+    gain: float = 1.0,
+    rolloff_pole: float = 0.0,
+) -> np.ndarray:
     """State matrix of u = -gain G f sampled every ``dt`` with ``delay_samples`` of computation delay.
 
     f is y through the controller's roll-off filter of pole ``rolloff_pole``
@@ -96,15 +112,15 @@ def sampled_loop(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: f
         if lag == 0:
             M[:n2, :n2] -= Gamma @ K
         else:
-            M[:n2, n2 + (lag - 1) * m:n2 + lag * m] += Gamma
+            M[:n2, n2 + (lag - 1) * m : n2 + lag * m] += Gamma
 
     feed(whole, Gamma0)
     if Gamma1 is not None:
         feed(whole + 1, Gamma1)
     if history:
-        M[n2:n2 + m, :n2] = -K
+        M[n2 : n2 + m, :n2] = -K
         for j in range(1, history):
-            M[n2 + j * m:n2 + (j + 1) * m, n2 + (j - 1) * m:n2 + j * m] = np.eye(m)
+            M[n2 + j * m : n2 + (j + 1) * m, n2 + (j - 1) * m : n2 + j * m] = np.eye(m)
     return M
 
 
@@ -117,16 +133,24 @@ def _radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 0.0
 
 
-def is_stable(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float, gain: float = 1.0,
-              marginal: bool = False, rolloff_pole: float = 0.0) -> bool:
+def is_stable(
+    ss: ModalStateSpace,
+    G: np.ndarray,
+    dt: float,
+    delay_samples: float,
+    gain: float = 1.0,
+    marginal: bool = False,
+    rolloff_pole: float = 0.0,
+) -> bool:
     """Whether the sampled loop is stable: spectral radius below 1, or with ``marginal`` at most 1
     (a rigid-body mode that the feedback leaves at z = 1, as velocity feedback leaves a free rotation)."""
     radius = _radius(sampled_loop(ss, G, dt, delay_samples, gain, rolloff_pole))
     return radius <= 1 + _STABILITY_TOL if marginal else radius < 1 - _STABILITY_TOL
 
 
-def sampled_loop_modes(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
-                       rolloff_pole: float = 0.0) -> LoopModes:
+def sampled_loop_modes(
+    ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float, rolloff_pole: float = 0.0
+) -> LoopModes:
     """Closed-loop poles of the sampled loop as continuous equivalents s = ln(z) / dt [1/s].
 
     The delay line adds one pole per input and sample of delay, at z = 0 for a zero gain; these
@@ -222,31 +246,46 @@ class LoopMargins:
     @property
     def meets_goals(self) -> bool:
         """Stable with at least the margins of MARGIN_GOALS."""
-        return (self.stable and self.gain_margin_db >= MARGIN_GOALS["gain_margin_db"] - 1e-9
-                and self.delay_margin_samples >= MARGIN_GOALS["delay_margin_samples"] - 1e-9)
+        return (
+            self.stable
+            and self.gain_margin_db >= MARGIN_GOALS["gain_margin_db"] - 1e-9
+            and self.delay_margin_samples >= MARGIN_GOALS["delay_margin_samples"] - 1e-9
+        )
 
     def to_dict(self) -> dict[str, Any]:
-        return {"stable": self.stable, "spectral_radius": self.spectral_radius,
-                "gain_margin_db": self.gain_margin_db, "gain_margin_is_bound": self.gain_margin_is_bound,
-                "delay_margin_samples": self.delay_margin_samples,
-                "delay_margin_is_bound": self.delay_margin_is_bound,
-                "first_mode_damping": self.first_mode_damping, "meets_goals": self.meets_goals,
-                "goals": dict(MARGIN_GOALS), "evaluation_modes": self.modes, "evaluation_states": self.states,
-                "rate_hz": self.rate_hz, "delay_samples": self.delay_samples, "rolloff_pole": self.rolloff_pole}
+        return {
+            "stable": self.stable,
+            "spectral_radius": self.spectral_radius,
+            "gain_margin_db": self.gain_margin_db,
+            "gain_margin_is_bound": self.gain_margin_is_bound,
+            "delay_margin_samples": self.delay_margin_samples,
+            "delay_margin_is_bound": self.delay_margin_is_bound,
+            "first_mode_damping": self.first_mode_damping,
+            "meets_goals": self.meets_goals,
+            "goals": dict(MARGIN_GOALS),
+            "evaluation_modes": self.modes,
+            "evaluation_states": self.states,
+            "rate_hz": self.rate_hz,
+            "delay_samples": self.delay_samples,
+            "rolloff_pole": self.rolloff_pole,
+        }
 
 
-def meets_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
-                  rolloff_pole: float = 0.0) -> bool:
+def meets_margins(
+    ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float, rolloff_pole: float = 0.0
+) -> bool:
     """A quick test of MARGIN_GOALS: stable at G, 1.5 G and 2 G, and with 0.5 and 1 extra samples."""
     k2 = 10 ** (MARGIN_GOALS["gain_margin_db"] / 20)
     extra = MARGIN_GOALS["delay_margin_samples"]
     a = rolloff_pole
-    return (all(is_stable(ss, G, dt, delay_samples, k, rolloff_pole=a) for k in (1.0, (1 + k2) / 2, k2))
-            and all(is_stable(ss, G, dt, delay_samples + e, rolloff_pole=a) for e in (extra / 2, extra)))
+    return all(is_stable(ss, G, dt, delay_samples, k, rolloff_pole=a) for k in (1.0, (1 + k2) / 2, k2)) and all(
+        is_stable(ss, G, dt, delay_samples + e, rolloff_pole=a) for e in (extra / 2, extra)
+    )
 
 
-def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float,
-                 rolloff_pole: float = 0.0) -> LoopMargins:
+def loop_margins(
+    ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: float, rolloff_pole: float = 0.0
+) -> LoopMargins:
     """Stability, gain margin, delay margin and first-mode damping of G on the sampled model ``ss``."""
     M = sampled_loop(ss, G, dt, delay_samples, rolloff_pole=rolloff_pole)
     zs = np.linalg.eigvals(M)
@@ -257,11 +296,30 @@ def loop_margins(ss: ModalStateSpace, G: np.ndarray, dt: float, delay_samples: f
     if stable:
         gm, gm_bound = _boundary(
             lambda db: is_stable(ss, G, dt, delay_samples, 10 ** (db / 20), rolloff_pole=rolloff_pole),
-            0.0, _GAIN_SEARCH_DB, 1.0)
+            0.0,
+            _GAIN_SEARCH_DB,
+            1.0,
+        )
         dm, dm_bound = _boundary(
             lambda tau: is_stable(ss, G, dt, delay_samples + tau, rolloff_pole=rolloff_pole),
-            0.0, _DELAY_SEARCH_SAMPLES, 0.125)
+            0.0,
+            _DELAY_SEARCH_SAMPLES,
+            0.125,
+        )
     else:
         gm, gm_bound, dm, dm_bound = 0.0, False, 0.0, False
-    return LoopMargins(stable, radius, gm, gm_bound, dm, dm_bound, damping, poles, M.shape[0], ss.n_modes,
-                       1.0 / dt, delay_samples, rolloff_pole)
+    return LoopMargins(
+        stable,
+        radius,
+        gm,
+        gm_bound,
+        dm,
+        dm_bound,
+        damping,
+        poles,
+        M.shape[0],
+        ss.n_modes,
+        1.0 / dt,
+        delay_samples,
+        rolloff_pole,
+    )

@@ -35,7 +35,6 @@ import scipy.optimize
 
 from cmr_kb.errors import DesignError, NotStabilizableError
 
-
 __all__ = [
     "OutputFeedbackResult",
     "balance_problem",
@@ -154,8 +153,16 @@ class _Point:
         return float(np.linalg.norm(self.G_bar - self.G) / (1 + np.linalg.norm(self.G)))
 
 
-def _evaluate(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray, G: np.ndarray,
-              Rinv: np.ndarray | None = None) -> _Point:
+def _evaluate(
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    X0: np.ndarray,
+    G: np.ndarray,
+    Rinv: np.ndarray | None = None,
+) -> _Point:
     Ac = A - B @ G @ C
     if not np.all(np.isfinite(Ac)):
         return _Point(G, float("inf"), np.zeros_like(G), None)
@@ -193,8 +200,9 @@ def _evaluate(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.
     return _Point(G, J, grad, G_bar, noise)
 
 
-def output_feedback_cost(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                         X0: np.ndarray, G: np.ndarray) -> tuple[float, np.ndarray]:
+def output_feedback_cost(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray, G: np.ndarray
+) -> tuple[float, np.ndarray]:
     """J(G) = tr(P X0) and its gradient 2 (R G C S C' - B' P S C'); J = inf if A - BGC is unstable."""
     point = _evaluate(A, B, C, Q, R, X0, G)
     return point.J, point.grad
@@ -208,8 +216,9 @@ def _is_positive_definite(M: np.ndarray) -> bool:
     return bool(np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())))
 
 
-def _check_shapes_and_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                             X0: np.ndarray) -> None:
+def _check_shapes_and_values(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray, X0: np.ndarray
+) -> None:
     n = A.shape[0]
     if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n:
         raise DesignError(f"inconsistent shapes: A {A.shape}, B {B.shape}, C {C.shape}")
@@ -221,8 +230,15 @@ def _check_shapes_and_values(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
             raise DesignError(f"{name} has non-finite entries")
 
 
-def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                             X0: np.ndarray, eigenvalues: np.ndarray | None = None) -> None:
+def check_design_assumptions(
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    X0: np.ndarray,
+    eigenvalues: np.ndarray | None = None,
+) -> None:
     """Refuse a problem Moerder-Calise cannot solve, saying which assumption fails.
 
     Parameters
@@ -239,14 +255,16 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
         positive semidefinite; (A, Q^1/2) not detectable.
     """
     _check_shapes_and_values(A, B, C, Q, R, X0)
-    n, p = A.shape[0], C.shape[0]
+    p = C.shape[0]
     if not _is_positive_definite(R):
         raise DesignError("R must be symmetric positive definite")
     if not _is_positive_definite(X0):
         raise DesignError("X0 = E[z0 z0'] must be symmetric positive definite")
     if np.linalg.matrix_rank(C) < p:
-        raise DesignError(f"C must have full row rank: rank {np.linalg.matrix_rank(C)} < {p} outputs "
-                          "(two sensors measure the same thing)")
+        raise DesignError(
+            f"C must have full row rank: rank {np.linalg.matrix_rank(C)} < {p} outputs "
+            "(two sensors measure the same thing)"
+        )
     if not np.allclose(Q, Q.T, atol=1e-12 * max(1.0, np.abs(Q).max())):
         raise DesignError("Q must be symmetric")
     w, V = np.linalg.eigh((Q + Q.T) / 2)
@@ -260,11 +278,13 @@ def check_design_assumptions(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.
         for lam in _unstable_modes_missed(A, Qh, "v", lams):
             raise DesignError(
                 f"(A, Q^1/2) is not detectable: the mode at s = {lam.real:.4g}{lam.imag:+.4g}j is not "
-                "weighted by Q, so the iteration would drift to the stability boundary; weight it in Q")
+                "weighted by Q, so the iteration would drift to the stability boundary; weight it in Q"
+            )
 
 
-def _unstable_modes_missed(A: np.ndarray, M: np.ndarray, stack: str,
-                           eigenvalues: np.ndarray | None = None) -> list[complex]:
+def _unstable_modes_missed(
+    A: np.ndarray, M: np.ndarray, stack: str, eigenvalues: np.ndarray | None = None
+) -> list[complex]:
     """Eigenvalues with Re >= 0 that M cannot reach (columns, stack="h") or see (rows, stack="v").
 
     The PBH test: lam is missed when [lam I - A, M] (or its stacked form) loses rank,
@@ -275,7 +295,7 @@ def _unstable_modes_missed(A: np.ndarray, M: np.ndarray, stack: str,
     n = A.shape[0]
     m_scale = np.linalg.norm(M, 2)
     missed = []
-    for lam in (np.linalg.eigvals(A) if eigenvalues is None else eigenvalues):
+    for lam in np.linalg.eigvals(A) if eigenvalues is None else eigenvalues:
         if lam.real >= -1e-9 * max(1.0, abs(lam)):
             pencil = lam * np.eye(n) - A
             block = np.hstack([pencil, M]) if stack == "h" else np.vstack([pencil, M])
@@ -301,11 +321,13 @@ def check_stabilizable(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
     for lam in _unstable_modes_missed(A, B, "h"):
         raise NotStabilizableError(
             f"the mode at {_describe(lam)} is not reachable from the actuators, so no gain can stabilize it "
-            "(a rigid-body mode that moment pairs cannot move, or an actuator on a node of the mode)")
+            "(a rigid-body mode that moment pairs cannot move, or an actuator on a node of the mode)"
+        )
     for lam in _unstable_modes_missed(A, C, "v"):
         raise NotStabilizableError(
             f"the mode at {_describe(lam)} is not seen by the sensors, so no output feedback can stabilize it "
-            "(a rigid-body mode that slope-difference sensors cannot see, or sensors on a node of the mode)")
+            "(a rigid-body mode that slope-difference sensors cannot see, or sensors on a node of the mode)"
+        )
 
 
 def _lqr_through_sensors(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray | None:
@@ -319,8 +341,9 @@ def _lqr_through_sensors(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndar
     return B.T @ P @ np.linalg.pinv(C)
 
 
-def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: float | None = None,
-                          seed: int = 0) -> np.ndarray:
+def find_stabilizing_gain(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: float | None = None, seed: int = 0
+) -> np.ndarray:
     """An output-feedback gain that makes A - BGC stable, by minimizing the spectral abscissa.
 
     Raises
@@ -352,18 +375,21 @@ def find_stabilizing_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, margin: f
     starts = [candidates[best_i].ravel()] + [rng.standard_normal(m * p) * scale * s for s in (1e-3, 1e-2, 1e-1, 1.0)]
     best = (values[best_i], candidates[best_i].ravel())
     for g0 in starts:
-        res = scipy.optimize.minimize(objective, g0, method="Nelder-Mead",
-                                      options={"maxiter": 400 * m * p, "xatol": 1e-10, "fatol": 1e-12})
+        res = scipy.optimize.minimize(
+            objective, g0, method="Nelder-Mead", options={"maxiter": 400 * m * p, "xatol": 1e-10, "fatol": 1e-12}
+        )
         if res.fun < best[0]:
             best = (res.fun, res.x)
         if res.fun < target:
             return res.x.reshape(m, p)
     raise NotStabilizableError(
-        f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0] + 0.0:.4g} 1/s")
+        f"no stabilizing output-feedback gain found: the least spectral abscissa reached is {best[0] + 0.0:.4g} 1/s"
+    )
 
 
-def balance_problem(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray,
-                    X0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def balance_problem(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, X0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The design problem in balanced states z = T z_b, as :func:`output_feedback` solves it.
 
     A diagonal similarity T changes neither G (y = C T z_b) nor J = tr(P X0) of
@@ -377,13 +403,27 @@ def balance_problem(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray,
         T^-1 A T, T^-1 B, C T, T Q T and T^-1 X0 T^-1.
     """
     _, (t, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    return (A * (1 / t)[:, None] * t[None, :], B / t[:, None], C * t[None, :],
-            Q * t[:, None] * t[None, :], X0 / t[:, None] / t[None, :])
+    return (
+        A * (1 / t)[:, None] * t[None, :],
+        B / t[:, None],
+        C * t[None, :],
+        Q * t[:, None] * t[None, :],
+        X0 / t[:, None] / t[None, :],
+    )
 
 
-def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                    X0: np.ndarray | None = None, G0: np.ndarray | None = None, tol: float = 1e-10,
-                    max_iter: int = 2000, armijo: float = 0.1) -> OutputFeedbackResult:
+def output_feedback(
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    X0: np.ndarray | None = None,
+    G0: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 2000,
+    armijo: float = 0.1,
+) -> OutputFeedbackResult:
     """Optimal output-feedback gain by Moerder-Calise with backtracking.
 
     Parameters
@@ -434,7 +474,8 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
         if spectral_abscissa(A - B @ G @ C) >= 0:
             raise NotStabilizableError(
                 f"the initial gain does not stabilize the system: spectral abscissa "
-                f"{spectral_abscissa(A - B @ G @ C):.4g} 1/s >= 0")
+                f"{spectral_abscissa(A - B @ G @ C):.4g} 1/s >= 0"
+            )
         start = "given"
     elif float(np.max(eigenvalues.real)) < 0:
         G, start = np.zeros((m, p)), "zero"
@@ -446,8 +487,14 @@ def output_feedback(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, 
     return descend(lambda gain: _evaluate(A, B, C, Q, R, X0, gain, Rinv), G, start, tol, max_iter, armijo)
 
 
-def descend(evaluate: Callable[[np.ndarray], _Point], G: np.ndarray, start: str, tol: float = 1e-10,
-            max_iter: int = 2000, armijo: float = 0.1) -> OutputFeedbackResult:
+def descend(
+    evaluate: Callable[[np.ndarray], _Point],
+    G: np.ndarray,
+    start: str,
+    tol: float = 1e-10,
+    max_iter: int = 2000,
+    armijo: float = 0.1,
+) -> OutputFeedbackResult:
     """Moerder-Calise steps G <- G + alpha (G_bar - G) with backtracking, then a Newton polish.
 
     ``evaluate(G)`` returns J, its gradient and the fixed-point gain G_bar at G
@@ -489,15 +536,20 @@ def descend(evaluate: Callable[[np.ndarray], _Point], G: np.ndarray, start: str,
         # Moerder-Calise converges linearly, at a rate set by how well its
         # scaled gradient matches the Hessian; when that rate is poor (the
         # residual not even halved over SLOW_WINDOW steps), Newton is cheaper.
-        if not converged and iterations >= _SLOW_WINDOW and \
-                here.residual > 0.5 * residuals[-1 - _SLOW_WINDOW] and here.residual < 1e-2:
+        if (
+            not converged
+            and iterations >= _SLOW_WINDOW
+            and here.residual > 0.5 * residuals[-1 - _SLOW_WINDOW]
+            and here.residual < 1e-2
+        ):
             break
     polish_steps, gain_error = 0, None
     if not converged:
         here, polish_steps, gain_error, converged = _newton_polish(evaluate, here, tol)
         history.append(here.J)
-    return OutputFeedbackResult(here.G, here.J, iterations, converged, here.residual, tuple(history), start,
-                                stalled, polish_steps, gain_error)
+    return OutputFeedbackResult(
+        here.G, here.J, iterations, converged, here.residual, tuple(history), start, stalled, polish_steps, gain_error
+    )
 
 
 #: Moerder-Calise steps over which the residual must at least halve, else Newton takes over.
@@ -522,8 +574,9 @@ def _gradient_hessian(evaluate: Callable[[np.ndarray], _Point], here: _Point) ->
     return (H + H.T) / 2
 
 
-def _newton_polish(evaluate: Callable[[np.ndarray], _Point], here: _Point, tol: float,
-                   max_steps: int = 20) -> tuple[_Point, int, float | None, bool]:
+def _newton_polish(
+    evaluate: Callable[[np.ndarray], _Point], here: _Point, tol: float, max_steps: int = 20
+) -> tuple[_Point, int, float | None, bool]:
     """Newton's method on dJ/dG = 0 from the Moerder-Calise end point.
 
     Near the optimum J is flat to round-off, so J cannot rank the last steps;

@@ -21,12 +21,18 @@ def plot_response(report: DesignReport, path: str | Path) -> None:
     ax1.plot(r.t, r.outputs[0], lw=0.8)
     ax1.set_ylabel(f"velocity at x = {report.response_x:g} m [m/s]")
     if report.settling_time_s is not None:
-        ax1.axvline(report.settling_time_s, color="k", ls="--", lw=0.8,
-                    label=f"settled to {SETTLING_LEVEL:.0%}: {report.settling_time_s:.2f} s")
+        ax1.axvline(
+            report.settling_time_s,
+            color="k",
+            ls="--",
+            lw=0.8,
+            label=f"settled to {SETTLING_LEVEL:.0%}: {report.settling_time_s:.2f} s",
+        )
         ax1.legend(loc="upper right")
     elif report.settling_bound_s is not None:
-        ax1.set_title(f"not settled to {SETTLING_LEVEL:.0%} within the {report.settling_bound_s:.0f} s simulated",
-                      fontsize=9)
+        ax1.set_title(
+            f"not settled to {SETTLING_LEVEL:.0%} within the {report.settling_bound_s:.0f} s simulated", fontsize=9
+        )
     for k, actuator in enumerate(report.design.actuators):
         ax2.plot(r.t, r.outputs[1 + k], lw=0.8, label=actuator.label())
     ax2.set_ylabel("control input")

@@ -78,17 +78,18 @@ def _superpose(lam: np.ndarray, weights: np.ndarray, t: np.ndarray, outputs: int
         for start in range(0, len(t), block):
             stop = min(start + block, len(t))
             w = weights * np.exp(lam * (t[0] + start * dt))[None, :]
-            out[:, start:stop] = (w @ table[:, :stop - start]).real
+            out[:, start:stop] = (w @ table[:, : stop - start]).real
         return out
     chunk = max(1, 2_000_000 // max(1, len(lam)))
     for start in range(0, len(t), chunk):
-        tt = t[start:start + chunk]
-        out[:, start:start + chunk] = (weights @ np.exp(np.outer(lam, tt))).real
+        tt = t[start : start + chunk]
+        out[:, start : start + chunk] = (weights @ np.exp(np.outer(lam, tt))).real
     return out
 
 
-def sampled_response(M: np.ndarray, x0: np.ndarray, rows: np.ndarray, dt: float, steps: int,
-                     every: int = 1) -> ImpulseResponse:
+def sampled_response(
+    M: np.ndarray, x0: np.ndarray, rows: np.ndarray, dt: float, steps: int, every: int = 1
+) -> ImpulseResponse:
     """Outputs ``rows @ x[k]`` of the sampled loop x[k+1] = M x[k] at k = 0, every, 2 every, ... < steps.
 
     By modal superposition as :func:`impulse_response`: x[k] = V mu^k V^-1 x0, with

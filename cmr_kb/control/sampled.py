@@ -57,8 +57,16 @@ from cmr_kb.control.rolloff import filtered_blocks
 from cmr_kb.control.statespace import ModalStateSpace
 from cmr_kb.errors import DesignError, NotStabilizableError
 
-__all__ = ["SampledProblem", "modal_zoh", "sampled_cost_weight", "sampled_problem", "discrete_output_feedback",
-           "discrete_output_feedback_cost", "sampled_output_feedback", "spectral_radius"]
+__all__ = [
+    "SampledProblem",
+    "modal_zoh",
+    "sampled_cost_weight",
+    "sampled_problem",
+    "discrete_output_feedback",
+    "discrete_output_feedback_cost",
+    "sampled_output_feedback",
+    "spectral_radius",
+]
 
 
 def spectral_radius(A: np.ndarray) -> float:
@@ -96,7 +104,7 @@ def modal_zoh(ss: ModalStateSpace, tau: float) -> tuple[np.ndarray, np.ndarray]:
     w2 = np.where(elastic, w**2, 1.0)
     e11 = np.where(elastic, decay * (c + sigma / wd * s), 1.0)
     e12 = np.where(elastic, decay * s / wd, tau)
-    e21 = np.where(elastic, -w**2 * decay * s / wd, 0.0)
+    e21 = np.where(elastic, -(w**2) * decay * s / wd, 0.0)
     e22 = np.where(elastic, decay * (c - sigma / wd * s), 1.0)
     g1 = np.where(elastic, (1 - e11) / w2, tau**2 / 2)
     g2 = np.where(elastic, decay * s / wd, tau)
@@ -159,8 +167,9 @@ class SampledProblem:
         return self.A - self.B @ G @ self.C
 
 
-def sampled_problem(design: ModalStateSpace, Q: np.ndarray, R: np.ndarray, dt: float,
-                    delay: bool, rolloff_pole: float = 0.0) -> SampledProblem:
+def sampled_problem(
+    design: ModalStateSpace, Q: np.ndarray, R: np.ndarray, dt: float, delay: bool, rolloff_pole: float = 0.0
+) -> SampledProblem:
     """The design model sampled every ``dt`` [s] with a zero-order hold, with or without the delay.
 
     With ``rolloff_pole`` a > 0 the controller's roll-off filter (:mod:`cmr_kb.control.rolloff`,
@@ -185,8 +194,9 @@ def sampled_problem(design: ModalStateSpace, Q: np.ndarray, R: np.ndarray, dt: f
     nx = Ad.shape[0]
     X0_plant = scipy.linalg.block_diag(np.eye(n), np.zeros((nx - n, nx - n)))
     if not delay:
-        return SampledProblem(Ad, Bd_plant, C_plant.copy(), Wd[:nx, :nx], Wd[:nx, nx:], Wd[nx:, nx:], X0_plant,
-                              dt, False, n)
+        return SampledProblem(
+            Ad, Bd_plant, C_plant.copy(), Wd[:nx, :nx], Wd[:nx, nx:], Wd[nx:, nx:], X0_plant, dt, False, n
+        )
     A = np.block([[Ad, Bd_plant], [np.zeros((m, nx)), np.zeros((m, m))]])
     B = np.vstack([np.zeros((nx, m)), np.eye(m)])
     C = np.hstack([C_plant, np.zeros((C_plant.shape[0], m))])
@@ -198,13 +208,21 @@ def _pad_weight(Wd: np.ndarray, n: int, p: int) -> np.ndarray:
     """The [z; u] cost weight on [z; f; u]: zero rows and columns for the filter's p states."""
     m = Wd.shape[0] - n
     out = np.zeros((n + p + m, n + p + m))
-    keep = np.r_[0:n, n + p:n + p + m]
+    keep = np.r_[0:n, n + p : n + p + m]
     out[np.ix_(keep, keep)] = Wd
     return out
 
 
-def _evaluate_discrete(A: np.ndarray, B: np.ndarray, C: np.ndarray, Q: np.ndarray, N: np.ndarray, R: np.ndarray,
-                       X0: np.ndarray, G: np.ndarray) -> _Point:
+def _evaluate_discrete(
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    Q: np.ndarray,
+    N: np.ndarray,
+    R: np.ndarray,
+    X0: np.ndarray,
+    G: np.ndarray,
+) -> _Point:
     n = A.shape[0]
     Ac = A - B @ G @ C
     if not np.all(np.isfinite(Ac)):
@@ -259,13 +277,27 @@ def _balanced(problem: SampledProblem) -> SampledProblem:
     n = problem.n_plant
     _, (t_plant, _) = scipy.linalg.matrix_balance(problem.A[:n, :n], permute=False, separate=True)
     t = np.concatenate([t_plant, np.ones(problem.A.shape[0] - n)])
-    return SampledProblem(problem.A * (1 / t)[:, None] * t[None, :], problem.B / t[:, None], problem.C * t[None, :],
-                          problem.Q * t[:, None] * t[None, :], problem.N * t[:, None],
-                          problem.R, problem.X0 / t[:, None] / t[None, :], problem.dt, problem.delay, n)
+    return SampledProblem(
+        problem.A * (1 / t)[:, None] * t[None, :],
+        problem.B / t[:, None],
+        problem.C * t[None, :],
+        problem.Q * t[:, None] * t[None, :],
+        problem.N * t[:, None],
+        problem.R,
+        problem.X0 / t[:, None] / t[None, :],
+        problem.dt,
+        problem.delay,
+        n,
+    )
 
 
-def discrete_output_feedback(problem: SampledProblem, G0: np.ndarray | None = None, tol: float = 1e-10,
-                             max_iter: int = 2000, fallback: np.ndarray | None = None) -> OutputFeedbackResult:
+def discrete_output_feedback(
+    problem: SampledProblem,
+    G0: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 2000,
+    fallback: np.ndarray | None = None,
+) -> OutputFeedbackResult:
     """The optimal sampled-data output-feedback gain by the discrete Moerder-Calise iteration.
 
     Parameters
@@ -305,15 +337,22 @@ def discrete_output_feedback(problem: SampledProblem, G0: np.ndarray | None = No
         else:
             raise NotStabilizableError(
                 "no stabilizing start for the sampled design: the sampled model is unstable open loop and the "
-                "continuous design's gain, scaled down, does not stabilize it")
+                "continuous design's gain, scaled down, does not stabilize it"
+            )
     if not np.isfinite(evaluate(G).J):
         raise NotStabilizableError("the sampled design's cost is unbounded at its start")
     return descend(evaluate, G, start, tol, max_iter)
 
 
-def sampled_output_feedback(design: ModalStateSpace, Q: np.ndarray, r: float, dt: float, delay: bool,
-                            G0: np.ndarray | None = None,
-                            rolloff_pole: float = 0.0) -> tuple[OutputFeedbackResult, SampledProblem]:
+def sampled_output_feedback(
+    design: ModalStateSpace,
+    Q: np.ndarray,
+    r: float,
+    dt: float,
+    delay: bool,
+    G0: np.ndarray | None = None,
+    rolloff_pole: float = 0.0,
+) -> tuple[OutputFeedbackResult, SampledProblem]:
     """The sampled-data design of a modal model for R = r I (continuous weights, sampled exactly),
     on the outputs through the roll-off filter of pole ``rolloff_pole`` (0: unfiltered)."""
     m = design.B.shape[1]
@@ -322,7 +361,8 @@ def sampled_output_feedback(design: ModalStateSpace, Q: np.ndarray, r: float, dt
     zero = np.zeros((m, problem.C.shape[0]))
     fallback = None
     if spectral_radius(problem.closed_loop(zero)) >= 1 - 1e-12 and (
-            G0 is None or spectral_radius(problem.closed_loop(np.asarray(G0, dtype=float))) >= 1 - 1e-12):
+        G0 is None or spectral_radius(problem.closed_loop(np.asarray(G0, dtype=float))) >= 1 - 1e-12
+    ):
         # Rigid-body modes: the continuous design's gain is the natural start at a fast rate.
         fallback = output_feedback(design.A, design.B, design.C, Q, R).G
     return discrete_output_feedback(problem, G0=G0, fallback=fallback), problem

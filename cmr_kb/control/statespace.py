@@ -25,14 +25,14 @@ from cmr_kb.errors import DesignError
 from cmr_kb.structures.instruments import (
     Acceleration,
     Actuator,
-    actuator_coefficients,
-    sensor_coefficients,
     Displacement,
     MomentPair,
     MomentRate,
     PointForce,
     Sensor,
     Velocity,
+    actuator_coefficients,
+    sensor_coefficients,
 )
 from cmr_kb.structures.modal import ModalSolution
 
@@ -109,9 +109,13 @@ class ModalStateSpace:
     def to_dict(self) -> dict[str, Any]:
         """Plain arrays for JSON."""
         return {
-            "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
-            "omega_rad_s": self.omega.tolist(), "zeta": self.zeta.tolist(),
-            "inputs": [a.label() for a in self.actuators], "outputs": [s.label() for s in self.sensors],
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "C": self.C.tolist(),
+            "omega_rad_s": self.omega.tolist(),
+            "zeta": self.zeta.tolist(),
+            "inputs": [a.label() for a in self.actuators],
+            "outputs": [s.label() for s in self.sensors],
         }
 
     def to_control(self) -> Any:
@@ -123,9 +127,15 @@ class ModalStateSpace:
         return control.ss(self.A, self.B, self.C, np.zeros((self.C.shape[0], self.B.shape[1])))
 
 
-def modal_state_space(solution: ModalSolution, actuators: Sequence[Actuator], sensors: Sequence[Sensor],
-                      n_modes: int | None = None, damping_ratio: float | Sequence[float] | None = None, *,
-                      zeta: float | Sequence[float] | None = None) -> ModalStateSpace:
+def modal_state_space(
+    solution: ModalSolution,
+    actuators: Sequence[Actuator],
+    sensors: Sequence[Sensor],
+    n_modes: int | None = None,
+    damping_ratio: float | Sequence[float] | None = None,
+    *,
+    zeta: float | Sequence[float] | None = None,
+) -> ModalStateSpace:
     """Build the modal state-space form of the first modes of a model, Eqs. (13)-(15).
 
     Parameters
@@ -150,8 +160,7 @@ def modal_state_space(solution: ModalSolution, actuators: Sequence[Actuator], se
     omega = solution.omega[:n]
     z = solution.spec.damping_ratio if damping_ratio is None else damping_ratio
     zeta_v = np.broadcast_to(np.asarray(z, dtype=float), (n,)).copy()
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.diag(omega**2), -np.diag(2 * zeta_v * omega)]])
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(omega**2), -np.diag(2 * zeta_v * omega)]])
 
     B = np.zeros((2 * n, len(actuators)))
     for j, act in enumerate(actuators):
@@ -167,12 +176,13 @@ def modal_state_space(solution: ModalSolution, actuators: Sequence[Actuator], se
             raise DesignError(str(exc)) from None
         if order == 2:
             raise DesignError("acceleration sensors need a feedthrough term; use velocity or displacement for design")
-        C[i, order * n:(order + 1) * n] = coef
+        C[i, order * n : (order + 1) * n] = coef
     return ModalStateSpace(A, B, C, omega.copy(), zeta_v, tuple(actuators), tuple(sensors), solution)
 
 
-def instrumentation(scheme: str, actuators_x: Sequence[float], pairs: int | None = None
-                    ) -> tuple[list[Actuator], list[Sensor]]:
+def instrumentation(
+    scheme: str, actuators_x: Sequence[float], pairs: int | None = None
+) -> tuple[list[Actuator], list[Sensor]]:
     """Collocated sensor-actuator pairs at the model's actuator positions.
 
     Parameters

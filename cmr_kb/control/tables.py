@@ -46,16 +46,17 @@ def loop_table(report: DesignReport) -> list[TableRow]:
     rows = []
     for i, p_open in enumerate(report.open_loop.poles):
         plant_open = report.uncontrolled.poles[i] if i < len(report.uncontrolled.poles) else None
-        rows.append(TableRow(i + 1, plant_open, design_rows[i], plant_rows[i] if i < len(plant_rows) else None,
-                             p_open))
+        rows.append(TableRow(i + 1, plant_open, design_rows[i], plant_rows[i] if i < len(plant_rows) else None, p_open))
     return rows
 
 
 def format_loop_table(report: DesignReport) -> str:
     """The table as text; the last column is the damping the controller adds on the actual plant
     (closed minus open loop), marked '*' where the closed loop is within 10 % of the open loop."""
-    head = (f"{'order':>5}  {'uncontrolled plant':>27} {'zeta':>8}  {'closed loop, design model':>27} {'zeta':>8}  "
-            f"{'closed loop, actual plant':>27} {'zeta':>8}  {'added':>9}")
+    head = (
+        f"{'order':>5}  {'uncontrolled plant':>27} {'zeta':>8}  {'closed loop, design model':>27} {'zeta':>8}  "
+        f"{'closed loop, actual plant':>27} {'zeta':>8}  {'added':>9}"
+    )
     lines = [head]
     added = {row["order"]: row for row in report.added_damping()}
     for row in loop_table(report):
@@ -63,7 +64,8 @@ def format_loop_table(report: DesignReport) -> str:
         for p in (row.open_loop, row.design, row.plant):
             cells.append(f"{format_pole(p):>27} {('-' if p is None else f'{p.damping:.5f}'):>8}")
         extra = added.get(row.order)
-        cells.append("-".rjust(9) if extra is None else
-                     (f"{extra['added']:+.5f}" + ("*" if extra["barely"] else " ")).rjust(9))
+        cells.append(
+            "-".rjust(9) if extra is None else (f"{extra['added']:+.5f}" + ("*" if extra["barely"] else " ")).rjust(9)
+        )
         lines.append(f"{row.order:>5}  " + "  ".join(cells))
     return "\n".join(lines)

@@ -25,8 +25,16 @@ from cmr_kb.control.output_feedback import OutputFeedbackResult, output_feedback
 from cmr_kb.control.statespace import ModalStateSpace
 from cmr_kb.errors import DesignError
 
-__all__ = ["TARGET_DAMPING", "R_SEARCH_DECADES", "ControlWeightChoice", "choose_control_weight",
-           "first_mode_damping", "SampledWeightChoice", "choose_sampled_control_weight", "MAX_SAMPLED_DESIGNS"]
+__all__ = [
+    "TARGET_DAMPING",
+    "R_SEARCH_DECADES",
+    "ControlWeightChoice",
+    "choose_control_weight",
+    "first_mode_damping",
+    "SampledWeightChoice",
+    "choose_sampled_control_weight",
+    "MAX_SAMPLED_DESIGNS",
+]
 
 #: Closed-loop damping ratio of the first elastic mode the default r aims for (5 % of critical:
 #: ten times the paper's structural 0.005, five times the shipped frames' 0.01).
@@ -69,10 +77,14 @@ class ControlWeightChoice:
 
     def describe(self) -> str:
         if self.reached:
-            return (f"auto: the largest r whose closed loop damps the first mode to >= {self.target:g} "
-                    f"(design model: {self.first_mode_damping:.4f})")
-        return (f"auto: target first-mode damping {self.target:g} NOT reached for r >= "
-                f"1e{R_SEARCH_DECADES[-1]}; best {self.first_mode_damping:.4f}")
+            return (
+                f"auto: the largest r whose closed loop damps the first mode to >= {self.target:g} "
+                f"(design model: {self.first_mode_damping:.4f})"
+            )
+        return (
+            f"auto: target first-mode damping {self.target:g} NOT reached for r >= "
+            f"1e{R_SEARCH_DECADES[-1]}; best {self.first_mode_damping:.4f}"
+        )
 
 
 def first_mode_damping(design: ModalStateSpace, G: np.ndarray) -> float:
@@ -91,8 +103,9 @@ def _check_target(design: ModalStateSpace, target: float) -> None:
         raise DesignError("the design model has no elastic mode to aim the control weight at")
 
 
-def choose_control_weight(design: ModalStateSpace, Q: np.ndarray, target: float = TARGET_DAMPING,
-                          G0: np.ndarray | None = None) -> ControlWeightChoice:
+def choose_control_weight(
+    design: ModalStateSpace, Q: np.ndarray, target: float = TARGET_DAMPING, G0: np.ndarray | None = None
+) -> ControlWeightChoice:
     """Search r for the default R = r I (see the module docstring).
 
     Parameters
@@ -179,21 +192,36 @@ class SampledWeightChoice(ControlWeightChoice):
 
     def describe(self) -> str:
         if self.limited_by == "target":
-            return (f"auto: the largest r whose sampled loop on the evaluation model damps the first mode to "
-                    f">= {self.target:g} with the margins kept ({self.first_mode_damping:.4f})")
+            return (
+                f"auto: the largest r whose sampled loop on the evaluation model damps the first mode to "
+                f">= {self.target:g} with the margins kept ({self.first_mode_damping:.4f})"
+            )
         if self.limited_by == "margins":
-            return (f"auto: target {self.target:g} NOT reached within the margins; the smallest r that keeps "
-                    f"them gives {self.first_mode_damping:.4f}")
+            return (
+                f"auto: target {self.target:g} NOT reached within the margins; the smallest r that keeps "
+                f"them gives {self.first_mode_damping:.4f}"
+            )
         if self.limited_by == "floor":
-            return (f"auto: target {self.target:g} NOT reached down to r = 1e{R_SEARCH_DECADES[-1]} "
-                    f"(first-mode damping {self.first_mode_damping:.4f}); that r is used")
-        return (f"auto: no r from 1e{R_SEARCH_DECADES[-1]} to 1e{R_SEARCH_DECADES[0]} keeps the margins on the "
-                f"evaluation model; r = 1e{R_SEARCH_DECADES[0]} (first-mode damping {self.first_mode_damping:.4f})")
+            return (
+                f"auto: target {self.target:g} NOT reached down to r = 1e{R_SEARCH_DECADES[-1]} "
+                f"(first-mode damping {self.first_mode_damping:.4f}); that r is used"
+            )
+        return (
+            f"auto: no r from 1e{R_SEARCH_DECADES[-1]} to 1e{R_SEARCH_DECADES[0]} keeps the margins on the "
+            f"evaluation model; r = 1e{R_SEARCH_DECADES[0]} (first-mode damping {self.first_mode_damping:.4f})"
+        )
 
 
-def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evaluation: ModalStateSpace, dt: float,
-                                  delay: bool, target: float = TARGET_DAMPING,
-                                  G0: np.ndarray | None = None, rolloff_pole: float = 0.0) -> SampledWeightChoice:
+def choose_sampled_control_weight(
+    design: ModalStateSpace,
+    Q: np.ndarray,
+    evaluation: ModalStateSpace,
+    dt: float,
+    delay: bool,
+    target: float = TARGET_DAMPING,
+    G0: np.ndarray | None = None,
+    rolloff_pole: float = 0.0,
+) -> SampledWeightChoice:
     """Search r for the sampled-data design: the largest r whose gain damps the first elastic mode of
     the evaluation model to ``target`` while keeping the margins.
 
@@ -235,8 +263,7 @@ def choose_sampled_control_weight(design: ModalStateSpace, Q: np.ndarray, evalua
         nonlocal count
         if log_r not in cache:
             count += 1
-            fb, _ = sampled_output_feedback(design, Q, 10.0**log_r, dt, delay, G0=last_G[0],
-                                            rolloff_pole=rolloff_pole)
+            fb, _ = sampled_output_feedback(design, Q, 10.0**log_r, dt, delay, G0=last_G[0], rolloff_pole=rolloff_pole)
             last_G[0] = fb.G
             ok = meets_margins(evaluation, fb.G, dt, d, rolloff_pole)
             zeta1 = first_elastic_damping(sampled_loop_modes(evaluation, fb.G, dt, d, rolloff_pole), evaluation)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from cmr_kb.lazy import export_names, load_export
 from typing import TYPE_CHECKING, Any
 
-from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.astar_bound import RayleighBracket, rayleigh_bracket
+from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.heuristic import (
     Evaluation,
     SubtreeSpread,
@@ -23,6 +22,7 @@ from cmr_kb.identify.heuristic import (
 from cmr_kb.identify.identified import IdentifiedModel, load_identified
 from cmr_kb.identify.model_identification import identify_model
 from cmr_kb.identify.search import SEARCHES, QueueEntry, SearchResult, TraceStep, astar, best_first, exhaustive
+from cmr_kb.lazy import export_names, load_export
 
 # The rest loads on first use (PEP 562): `cmr-kb identify PACKET` needs the searches above only,
 # and importing parameter identification with them pulled scipy.optimize (through
@@ -61,16 +61,16 @@ _EXPORTS = {
 }
 
 if TYPE_CHECKING:
-    from cmr_kb.identify.lint import Finding, LevelSeparation, LintReport, lint_knowledge
-    from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_net_ordering, check_ordering
-    from cmr_kb.identify.synthetic import SyntheticSpace, regular_space
     from cmr_kb.identify.cycle import CycleRecord, CycleResult, estimate_est, identify_cycle, shared_parameters
     from cmr_kb.identify.drift import FrequencyResidual, frequency_residual
+    from cmr_kb.identify.lint import Finding, LevelSeparation, LintReport, lint_knowledge
     from cmr_kb.identify.mckid import ReducedModel, reduced_model, write_reduced_model
+    from cmr_kb.identify.ordering import OrderingReport, OrderingRow, check_net_ordering, check_ordering
     from cmr_kb.identify.parameters import Identifiability, ParameterFit, identify_parameters, parameter_errors
     from cmr_kb.identify.plant_errors import plant_parameter_errors, true_parameter_values
     from cmr_kb.identify.robustness import ParameterBound, parameter_error_bounds
     from cmr_kb.identify.sensitivity import ModalSensitivity, modal_sensitivities
+    from cmr_kb.identify.synthetic import SyntheticSpace, regular_space
 
 
 __all__ = [

@@ -43,9 +43,15 @@ class AccuracyTrial:
         return self.model == self.family
 
 
-def accuracy_study(kb: KnowledgeBase, families: Sequence[str] | None = None, trials: int = 1,
-                   noise: float = 0.10, spread: float = 0.30, seed: int = 0,
-                   fs_factor: float | None = None) -> list[AccuracyTrial]:
+def accuracy_study(
+    kb: KnowledgeBase,
+    families: Sequence[str] | None = None,
+    trials: int = 1,
+    noise: float = 0.10,
+    spread: float = 0.30,
+    seed: int = 0,
+    fs_factor: float | None = None,
+) -> list[AccuracyTrial]:
     """Run the study (see the module docstring).
 
     Parameters
@@ -80,7 +86,7 @@ def accuracy_study(kb: KnowledgeBase, families: Sequence[str] | None = None, tri
             if fs_factor is not None:
                 plant = make_plant(kb, family)
                 sol = plant.solution
-                elastic = sol.omega[sol.rigid_body_modes:] / (2 * math.pi)
+                elastic = sol.omega[sol.rigid_body_modes :] / (2 * math.pi)
                 fs = fs_factor * float(elastic[min(3, len(elastic) - 1)])
             data = simulate_test(kb, family, noise=noise, seed=s, fs=fs)
             _, extraction = modal_analysis(data)
@@ -89,12 +95,26 @@ def accuracy_study(kb: KnowledgeBase, families: Sequence[str] | None = None, tri
             result = identify_cycle(kb, packet, prior=prior, mass_normalized=mass_normalized)
             truth = {k: float(truth_slots.get(k, 0.0)) for k in result.fit.free}
             errors = parameter_errors(result.parameters, truth) if result.model == family else {}
-            ratio = math.sqrt(result.parameters["EI"] / result.parameters["rhoA"]) if "rhoA" in result.parameters \
+            ratio = (
+                math.sqrt(result.parameters["EI"] / result.parameters["rhoA"])
+                if "rhoA" in result.parameters
                 else math.nan
+            )
             true_ratio = math.sqrt(truth_slots["EI"] / truth_slots["rhoA"])
-            out.append(AccuracyTrial(family, s, prior, result.model, len(result.cycles), result.J, errors,
-                                     100 * (ratio / true_ratio - 1), dict(result.fit.identifiable),
-                                     mass_normalized))
+            out.append(
+                AccuracyTrial(
+                    family,
+                    s,
+                    prior,
+                    result.model,
+                    len(result.cycles),
+                    result.J,
+                    errors,
+                    100 * (ratio / true_ratio - 1),
+                    dict(result.fit.identifiable),
+                    mass_normalized,
+                )
+            )
     return out
 
 
@@ -112,10 +132,19 @@ def summarize_accuracy(trials: Sequence[AccuracyTrial]) -> dict[str, Any]:
         return None if not flags else sum(flags) / len(flags)
 
     ratio = [abs(t.ratio_error_pct) <= 2.0 for t in right]
-    scale = [abs(t.errors_pct.get(p, 0.0)) <= 3.0 for t in right if t.mass_normalized for p in ("EI", "rhoA")
-             if p in t.errors_pct]
-    local = [abs(e) <= 10.0 for t in right for p, e in t.errors_pct.items()
-             if p not in ("EI", "rhoA", "damping_ratio") and t.identifiable.get(p)]
+    scale = [
+        abs(t.errors_pct.get(p, 0.0)) <= 3.0
+        for t in right
+        if t.mass_normalized
+        for p in ("EI", "rhoA")
+        if p in t.errors_pct
+    ]
+    local = [
+        abs(e) <= 10.0
+        for t in right
+        for p, e in t.errors_pct.items()
+        if p not in ("EI", "rhoA", "damping_ratio") and t.identifiable.get(p)
+    ]
     worst: dict[str, float] = {}
     for t in right:
         for p, e in [*t.errors_pct.items(), ("sqrt(EI/rhoA)", t.ratio_error_pct)]:

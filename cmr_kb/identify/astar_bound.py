@@ -68,8 +68,9 @@ class RayleighBracket:
     light_stiff: BeamSpec
 
 
-def rayleigh_bracket(base: BeamSpec, set_below: Iterable[Mapping[str, Any]],
-                     overridden: Collection[str] = ()) -> RayleighBracket | None:
+def rayleigh_bracket(
+    base: BeamSpec, set_below: Iterable[Mapping[str, Any]], overridden: Collection[str] = ()
+) -> RayleighBracket | None:
     """The extremes of a family, or None when Rayleigh's theorem does not apply to it.
 
     Parameters
@@ -117,8 +118,9 @@ def rayleigh_bracket(base: BeamSpec, set_below: Iterable[Mapping[str, Any]],
     return RayleighBracket(replace(base, **heavy), replace(base, **light))
 
 
-def bracket_spread_ratios(reference_omega: np.ndarray, low_omega: np.ndarray,
-                          high_omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def bracket_spread_ratios(
+    reference_omega: np.ndarray, low_omega: np.ndarray, high_omega: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """``(ratio_low, ratio_high)`` of a :class:`SubtreeSpread` from the extremes' frequencies.
 
     Each is widened by :data:`BRACKET_MARGIN` and includes 1 (the reference

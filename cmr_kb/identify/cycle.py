@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 from cmr_kb.identify.model_identification import identify_model
@@ -75,9 +75,16 @@ class CycleRecord:
     change: float
 
     def to_dict(self) -> dict[str, Any]:
-        return {"cycle": self.cycle, "model": self.model, "J": self.J, "params": dict(self.params),
-                "search_model": self.search_model, "search_J": self.search_J,
-                "competing": dict(self.competing), "change": self.change if math.isfinite(self.change) else None}
+        return {
+            "cycle": self.cycle,
+            "model": self.model,
+            "J": self.J,
+            "params": dict(self.params),
+            "search_model": self.search_model,
+            "search_J": self.search_J,
+            "competing": dict(self.competing),
+            "change": self.change if math.isfinite(self.change) else None,
+        }
 
 
 # Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
@@ -120,9 +127,17 @@ class CycleResult:
 
     def to_dict(self) -> dict[str, Any]:
         out = self.fit.to_dict()
-        out.update({"model": self.model, "parameters": dict(self.parameters), "J": self.J, "match": self.match,
-                    "converged": self.converged, "epsilon": self.epsilon,
-                    "cycles": [c.to_dict() for c in self.cycles]})
+        out.update(
+            {
+                "model": self.model,
+                "parameters": dict(self.parameters),
+                "J": self.J,
+                "match": self.match,
+                "converged": self.converged,
+                "epsilon": self.epsilon,
+                "cycles": [c.to_dict() for c in self.cycles],
+            }
+        )
         return out
 
 
@@ -156,9 +171,16 @@ def _change(old: Mapping[str, float], new: Mapping[str, float]) -> float:
     return worst
 
 
-def identify_cycle(kb: KnowledgeBase, packet: ModalPacket, *, search: str = "best-first",
-                   prior: Mapping[str, float] | None = None, max_cycles: int = 5,
-                   tolerance: float = 1e-3, mass_normalized: bool = False) -> CycleResult:
+def identify_cycle(
+    kb: KnowledgeBase,
+    packet: ModalPacket,
+    *,
+    search: str = "best-first",
+    prior: Mapping[str, float] | None = None,
+    max_cycles: int = 5,
+    tolerance: float = 1e-3,
+    mass_normalized: bool = False,
+) -> CycleResult:
     """Model and parameter identification in turn until both settle (Corollary 3).
 
     Parameters
@@ -191,13 +213,17 @@ def identify_cycle(kb: KnowledgeBase, packet: ModalPacket, *, search: str = "bes
     converged = False
     for i in range(1, max_cycles + 1):
         # Zone values (EI@zoneK) of a shared slot are shared too.
-        at = {s: v for s, v in theta.items()
-              if s in shared or s in prior or (parse_zone_parameter(s) or ("",))[0] in shared}
+        at = {
+            s: v
+            for s, v in theta.items()
+            if s in shared or s in prior or (parse_zone_parameter(s) or ("",))[0] in shared
+        }
         found = identify_model(kb, packet, search, parameters=at)
         competing: dict[str, float] = {}
         for form in _evaluated(found):
-            scale_fit = identify_parameters(kb, form, packet, prior=prior, free=["EI"], start=at,
-                                            mass_normalized=mass_normalized)
+            scale_fit = identify_parameters(
+                kb, form, packet, prior=prior, free=["EI"], start=at, mass_normalized=mass_normalized
+            )
             competing[form] = scale_fit.J
             sensitivity += scale_fit.sensitivity_seconds
         # The search's own choice wins ties.
@@ -214,12 +240,28 @@ def identify_cycle(kb: KnowledgeBase, packet: ModalPacket, *, search: str = "bes
             converged = True
             break
     assert fit is not None and previous_model is not None  # the loop runs at least once
-    return CycleResult(previous_model, dict(fit.parameters), fit.J, fit.J <= kb.header.epsilon, records, fit,
-                       converged, kb.header.epsilon, time.process_time() - started, sensitivity)
+    return CycleResult(
+        previous_model,
+        dict(fit.parameters),
+        fit.J,
+        fit.J <= kb.header.epsilon,
+        records,
+        fit,
+        converged,
+        kb.header.epsilon,
+        time.process_time() - started,
+        sensitivity,
+    )
 
 
-def estimate_est(kb: KnowledgeBase, packet: ModalPacket, form: str, *,
-                 prior: Mapping[str, float] | None = None, mass_normalized: bool = False) -> ParameterFit:
+def estimate_est(
+    kb: KnowledgeBase,
+    packet: ModalPacket,
+    form: str,
+    *,
+    prior: Mapping[str, float] | None = None,
+    mass_normalized: bool = False,
+) -> ParameterFit:
     """EST, the explicit self-tuning baseline: parameter identification only, on the fixed form ``form``.
 
     The same code and free parameters as the cycle's parameter identification,

@@ -55,13 +55,21 @@ class FrequencyResidual:
         return (1.0 + self.mean) ** 2
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mean": self.mean, "rms": self.rms, "per_mode": list(self.per_mode),
-                "stiffness_scale": self.stiffness_scale}
+        return {
+            "mean": self.mean,
+            "rms": self.rms,
+            "per_mode": list(self.per_mode),
+            "stiffness_scale": self.stiffness_scale,
+        }
 
 
-def frequency_residual(kb: KnowledgeBase, frame: str, packet: ModalPacket,
-                       parameters: Mapping[str, Any] | None = None,
-                       evaluator: ModelEvaluator | None = None) -> FrequencyResidual:
+def frequency_residual(
+    kb: KnowledgeBase,
+    frame: str,
+    packet: ModalPacket,
+    parameters: Mapping[str, Any] | None = None,
+    evaluator: ModelEvaluator | None = None,
+) -> FrequencyResidual:
     """The frequency-only residual of ``packet`` against ``frame`` at ``parameters``.
 
     The modes are paired as J pairs them (so a missed mode does not shift the
@@ -75,5 +83,6 @@ def frequency_residual(kb: KnowledgeBase, frame: str, packet: ModalPacket,
     rel = np.array([packet.omega[i] / model[j] - 1.0 for i, j in evaluation.pairs])
     if rel.size == 0:
         return FrequencyResidual(float("inf"), float("inf"), (), ())
-    return FrequencyResidual(float(rel.mean()), float(np.sqrt(np.mean(rel**2))), tuple(float(v) for v in rel),
-                             evaluation.pairs)
+    return FrequencyResidual(
+        float(rel.mean()), float(np.sqrt(np.mean(rel**2))), tuple(float(v) for v in rel), evaluation.pairs
+    )

@@ -108,9 +108,13 @@ class ModelEvaluator:
     known: set[str] = field(default_factory=set, repr=False)
 
     @classmethod
-    def for_knowledge(cls, kb: KnowledgeBase, packet: ModalPacket,
-                      parameters: Mapping[str, Any] | None = None,
-                      n_modes: int | None = None) -> "ModelEvaluator":
+    def for_knowledge(
+        cls,
+        kb: KnowledgeBase,
+        packet: ModalPacket,
+        parameters: Mapping[str, Any] | None = None,
+        n_modes: int | None = None,
+    ) -> "ModelEvaluator":
         """Evaluator for the frames of ``kb`` with an optional parameter set.
 
         The models are evaluated at the packet's ``sensors_x``; a packet with
@@ -124,16 +128,22 @@ class ModelEvaluator:
                 if sensors != packet.shapes.shape[1]:
                     raise PacketError(
                         f"mode shapes have {packet.shapes.shape[1]} values per mode but model {name} has "
-                        f"{sensors} sensors; add 'sensors_x' to the packet", packet.path)
+                        f"{sensors} sensors; add 'sensors_x' to the packet",
+                        packet.path,
+                    )
         length = _shortest_length(kb)
         if packet.sensors_x is not None and max(packet.sensors_x) > length:
-            raise PacketError(f"'sensors_x' reaches {max(packet.sensors_x):g} m, beyond the beam length "
-                              f"{length:g} m of the knowledge base", packet.path)
+            raise PacketError(
+                f"'sensors_x' reaches {max(packet.sensors_x):g} m, beyond the beam length "
+                f"{length:g} m of the knowledge base",
+                packet.path,
+            )
 
         response_set = (repr(sorted(params.items())), packet.sensors_x, count)
         known: set[str] = _memo(kb).setdefault(("known", response_set), set())
         brackets: dict[SearchNode, tuple[np.ndarray, np.ndarray] | None] = _memo(kb).setdefault(
-            ("brackets", response_set), {})
+            ("brackets", response_set), {}
+        )
 
         def response_of(name: str) -> ModalResponse:
             response = modal_response(spec_for_frame(kb, name, params), count, packet.sensors_x)
@@ -144,8 +154,9 @@ class ModelEvaluator:
             # Solved at the packet's sensors, so that an extreme that is a model of the
             # file (the heaviest payload) shares that model's cached response.
             if node not in brackets:
-                bracket = rayleigh_bracket(spec_for_frame(kb, node[0], params),
-                                           (kb.frames[name].slots for name in below), params.keys())
+                bracket = rayleigh_bracket(
+                    spec_for_frame(kb, node[0], params), (kb.frames[name].slots for name in below), params.keys()
+                )
                 omegas = None
                 try:
                     if bracket is not None:
@@ -153,18 +164,25 @@ class ModelEvaluator:
                         high = modal_response(bracket.light_stiff, count, packet.sensors_x)
                         # Elastic mode j is the same eigenvalue index in every member only when
                         # both extremes have as many rigid-body modes (astar_bound's notes).
-                        if (low.rigid_body_modes == high.rigid_body_modes
-                                and min(len(low.omega), len(high.omega)) >= count):
+                        if (
+                            low.rigid_body_modes == high.rigid_body_modes
+                            and min(len(low.omega), len(high.omega)) >= count
+                        ):
                             omegas = (low.omega, high.omega)
                 except ModelError:
                     pass  # an extreme the solver refuses: the exact bound instead
                 brackets[node] = omegas
             return brackets[node]
 
-        return cls(packet, response_of, nm,
-                   Weights(kb.header.frequency_weight, kb.header.shape_weight, kb.header.skip_penalty),
-                   spreads=_memo(kb).setdefault(("spreads", response_set), {}),
-                   bracket_of=bracket_of, known=known)
+        return cls(
+            packet,
+            response_of,
+            nm,
+            Weights(kb.header.frequency_weight, kb.header.shape_weight, kb.header.skip_penalty),
+            spreads=_memo(kb).setdefault(("spreads", response_set), {}),
+            bracket_of=bracket_of,
+            known=known,
+        )
 
     @property
     def measured(self) -> tuple[np.ndarray, np.ndarray | None]:
@@ -177,8 +195,9 @@ class ModelEvaluator:
         if name not in self._cache:
             omega, shapes = self.measured
             r = self.response_of(name)
-            self._cache[name] = evaluate_j(omega, shapes, r.omega, r.shapes if shapes is not None else None,
-                                           self.weights)
+            self._cache[name] = evaluate_j(
+                omega, shapes, r.omega, r.shapes if shapes is not None else None, self.weights
+            )
             self.evaluations += 1
         return self._cache[name]
 
@@ -230,8 +249,9 @@ class ModelEvaluator:
         low, high = bracket_spread_ratios(ref.omega, *omegas)
         omega, _ = self.measured
         # The shape spread at a right angle makes every shape term 0: J >= its frequency terms.
-        return lower_bound_j(omega, None, ref.omega, None,
-                             SubtreeSpread(low, high, np.full(len(low), np.pi / 2)), self.weights)
+        return lower_bound_j(
+            omega, None, ref.omega, None, SubtreeSpread(low, high, np.full(len(low), np.pi / 2)), self.weights
+        )
 
     def _exact_bound(self, node: SearchNode, below: frozenset[str]) -> float:
         ref = self.response_of(node[0])
@@ -240,5 +260,4 @@ class ModelEvaluator:
             others = [self.response_of(d) for d in sorted(below)]
             spread = self.spreads[node] = subtree_spread(ref.omega, ref.shapes, [(r.omega, r.shapes) for r in others])
         omega, shapes = self.measured
-        return lower_bound_j(omega, shapes, ref.omega, ref.shapes if shapes is not None else None,
-                             spread, self.weights)
+        return lower_bound_j(omega, shapes, ref.omega, ref.shapes if shapes is not None else None, spread, self.weights)

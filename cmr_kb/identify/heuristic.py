@@ -96,11 +96,15 @@ def frequency_error(model_omega: ArrayLike, measured_omega: ArrayLike) -> np.nda
     return (w**2 - wm**2) / (w * wm)
 
 
-def pairing_costs(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, model_omega: ArrayLike,
-                  model_shapes: ArrayLike | None, weights: Weights) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def pairing_costs(
+    measured_omega: ArrayLike,
+    measured_shapes: ArrayLike | None,
+    model_omega: ArrayLike,
+    model_shapes: ArrayLike | None,
+    weights: Weights,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Cost matrix c_ij, its frequency part and the MAC matrix (None without shapes)."""
-    e = frequency_error(np.asarray(model_omega, dtype=float)[None, :],
-                        np.asarray(measured_omega, dtype=float)[:, None])
+    e = frequency_error(np.asarray(model_omega, dtype=float)[None, :], np.asarray(measured_omega, dtype=float)[:, None])
     freq = weights.a * e**2
     if measured_shapes is None or model_shapes is None:
         return freq, freq, None
@@ -169,8 +173,13 @@ def align_modes(cost: np.ndarray, skip: float) -> tuple[float, tuple[tuple[int, 
     return total, tuple(reversed(pairs))
 
 
-def evaluate_j(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, model_omega: ArrayLike,
-               model_shapes: ArrayLike | None, weights: Weights) -> Evaluation:
+def evaluate_j(
+    measured_omega: ArrayLike,
+    measured_shapes: ArrayLike | None,
+    model_omega: ArrayLike,
+    model_shapes: ArrayLike | None,
+    weights: Weights,
+) -> Evaluation:
     """J, Eq. (56), of a model against measured modes.
 
     Parameters
@@ -209,8 +218,9 @@ class SubtreeSpread:
     angle: np.ndarray
 
 
-def subtree_spread(reference_omega: ArrayLike, reference_shapes: ArrayLike | None,
-                   others: Iterable[tuple[ArrayLike, ArrayLike]]) -> SubtreeSpread:
+def subtree_spread(
+    reference_omega: ArrayLike, reference_shapes: ArrayLike | None, others: Iterable[tuple[ArrayLike, ArrayLike]]
+) -> SubtreeSpread:
     """Spread of ``others`` (pairs of omega, shapes) around a reference response.
 
     The ratios and angles of all models are computed as one array operation:
@@ -237,8 +247,14 @@ def subtree_spread(reference_omega: ArrayLike, reference_shapes: ArrayLike | Non
     return SubtreeSpread(low, high, ang)
 
 
-def lower_bound_j(measured_omega: ArrayLike, measured_shapes: ArrayLike | None, reference_omega: ArrayLike,
-                  reference_shapes: ArrayLike | None, spread: SubtreeSpread, weights: Weights) -> float:
+def lower_bound_j(
+    measured_omega: ArrayLike,
+    measured_shapes: ArrayLike | None,
+    reference_omega: ArrayLike,
+    reference_shapes: ArrayLike | None,
+    spread: SubtreeSpread,
+    weights: Weights,
+) -> float:
     """A lower bound on J for every model whose response lies within ``spread``.
 
     For a model d of the set and any alignment, per pair (i, j): e is

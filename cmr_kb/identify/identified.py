@@ -22,9 +22,23 @@ from cmr_kb.structures.spec import parse_zone_parameter
 
 __all__ = ["IdentifiedModel", "load_identified"]
 
-_NUMERIC_PARAMETERS = tuple(s for s in SLOT_NAMES if s not in ("left", "right", "masses", "springs", "supports",
-                                                                 "sensors_x", "actuators_x", "elements",
-                                                                 "EI_zones", "rhoA_zones"))
+_NUMERIC_PARAMETERS = tuple(
+    s
+    for s in SLOT_NAMES
+    if s
+    not in (
+        "left",
+        "right",
+        "masses",
+        "springs",
+        "supports",
+        "sensors_x",
+        "actuators_x",
+        "elements",
+        "EI_zones",
+        "rhoA_zones",
+    )
+)
 
 
 @dataclass(frozen=True)
@@ -40,15 +54,17 @@ def load_identified(path: str | Path, kb: KnowledgeBase) -> IdentifiedModel:
     path = Path(path)
     data: Any = parse_json(read_input_text(path, "identified-model file", InputFormatError), path, InputFormatError)
     if not isinstance(data, dict) or not isinstance(data.get("model"), str):
-        raise InputFormatError("an identified model needs a \"model\" field naming a frame", path)
+        raise InputFormatError('an identified model needs a "model" field naming a frame', path)
     if data["model"] not in kb.frames:
         raise UnknownFrameError(data["model"], list(kb.frames))
     params = data.get("parameters", {})
     if not isinstance(params, dict):
-        raise InputFormatError("\"parameters\" must be an object of slot: number", path)
+        raise InputFormatError('"parameters" must be an object of slot: number', path)
     for key, value in params.items():
         if key not in _NUMERIC_PARAMETERS and parse_zone_parameter(key) is None:
-            raise InputFormatError(f"\"parameters\": '{key}' is not a numeric slot ({', '.join(_NUMERIC_PARAMETERS)})", path)
+            raise InputFormatError(
+                f"\"parameters\": '{key}' is not a numeric slot ({', '.join(_NUMERIC_PARAMETERS)})", path
+            )
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InputFormatError(f"\"parameters\": '{key}' must be a finite number, not {value!r}", path)
     values = {k: float(v) for k, v in params.items()}
@@ -57,5 +73,5 @@ def load_identified(path: str | Path, kb: KnowledgeBase) -> IdentifiedModel:
         # spring is refused here with its key, not deep inside the design.
         check_overrides(values)
     except ModelError as exc:
-        raise InputFormatError(f"\"parameters\": {exc}", path) from None
+        raise InputFormatError(f'"parameters": {exc}', path) from None
     return IdentifiedModel(data["model"], values)

@@ -70,8 +70,13 @@ class Finding:
     remedy: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"severity": self.severity, "check": self.check, "models": list(self.models),
-                "message": self.message, "remedy": self.remedy}
+        return {
+            "severity": self.severity,
+            "check": self.check,
+            "models": list(self.models),
+            "message": self.message,
+            "remedy": self.remedy,
+        }
 
 
 @dataclass(frozen=True)
@@ -117,9 +122,17 @@ class LintReport:
             "least_separation": self.least_separation,
             "errors": self.errors,
             "warnings": self.warnings,
-            "levels": [{"level": s.level, "pairs": s.pairs, "smallest": s.smallest,
-                        "smallest_pair": list(s.smallest_pair), "largest": s.largest,
-                        "largest_pair": list(s.largest_pair)} for s in self.levels],
+            "levels": [
+                {
+                    "level": s.level,
+                    "pairs": s.pairs,
+                    "smallest": s.smallest,
+                    "smallest_pair": list(s.smallest_pair),
+                    "largest": s.largest,
+                    "largest_pair": list(s.largest_pair),
+                }
+                for s in self.levels
+            ],
             "level_of_abstraction": self.frames_la,
             "findings": [f.to_dict() for f in self.findings],
         }
@@ -173,8 +186,10 @@ def _what_separates(res: _Responses, a: str, b: str) -> str:
         if gap[i] > best_gap:
             best_x, best_gap = grid[i], float(gap[i])
     if best_x is not None and best_gap > 0.05:
-        hints.append(f"sensors that see the shapes where they differ most, near x = {best_x:.2f} m "
-                     f"(unit-norm shapes {best_gap:.2f} apart)")
+        hints.append(
+            f"sensors that see the shapes where they differ most, near x = {best_x:.2f} m "
+            f"(unit-norm shapes {best_gap:.2f} apart)"
+        )
     return "; ".join(hints) or "nothing within the first modes: the two models are alike; merge or drop one"
 
 
@@ -183,8 +198,10 @@ def _what_separates(res: _Responses, a: str, b: str) -> str:
 #: A pinned-free beam's rigid-body mode comes on top of its elastic ones.
 _SHARED_EQUATIONS: tuple[tuple[frozenset[tuple[str, str]], str], ...] = (
     (frozenset({("clamped", "clamped"), ("free", "free")}), "cos(bL) cosh(bL) = 1"),
-    (frozenset({("clamped", "pinned"), ("pinned", "clamped"), ("free", "pinned"), ("pinned", "free")}),
-     "tan(bL) = tanh(bL)"),
+    (
+        frozenset({("clamped", "pinned"), ("pinned", "clamped"), ("free", "pinned"), ("pinned", "free")}),
+        "tan(bL) = tanh(bL)",
+    ),
 )
 
 #: Relative mismatch of kr L / EI against 1 / mu within which the tip-mass dual is named.
@@ -226,15 +243,22 @@ def shared_frequency_equation(kb: KnowledgeBase, a: str, b: str) -> str:
     for mass, spring in ((sa, sb), (sb, sa)):
         kr = _root_rotational_spring(spring)
         m = mass.get("tip_mass")
-        if kr is None or not m or mass.get("left") != "clamped" or mass.get("right", "free") != "free" \
-                or mass.get("springs"):
+        if (
+            kr is None
+            or not m
+            or mass.get("left") != "clamped"
+            or mass.get("right", "free") != "free"
+            or mass.get("springs")
+        ):
             continue
         L, EI, rhoA = mass["length"], mass["EI"], mass["rhoA"]
         mu, K = m / (rhoA * L), kr * L / EI
         if abs(mu * K - 1.0) <= _DUAL_TOLERANCE:
-            return (f"the frequency equations coincide: a cantilever with tip-mass ratio mu = {mu:.4g} and a "
-                    f"pinned root with a rotational spring kr L / EI = {K:.4g} = 1 / mu share "
-                    f"1 + cos(bL) cosh(bL) + mu bL (cos(bL) sinh(bL) - sin(bL) cosh(bL)) = 0")
+            return (
+                f"the frequency equations coincide: a cantilever with tip-mass ratio mu = {mu:.4g} and a "
+                f"pinned root with a rotational spring kr L / EI = {K:.4g} = 1 / mu share "
+                f"1 + cos(bL) cosh(bL) + mu bL (cos(bL) sinh(bL) - sin(bL) cosh(bL)) = 0"
+            )
     return ""
 
 
@@ -267,23 +291,36 @@ def lint_knowledge(kb: KnowledgeBase, net: DiscriminationNet | None = None) -> L
     ordering = check_ordering(kb, net=net)
     for row in ordering.rows:
         if not row.ok:
-            findings.append(Finding(
-                "error", "ordering", (row.model, row.rival),
-                f"best-first search on {row.model}'s own response ends on {row.found} "
-                f"(least margin {row.margin:.3g} against {row.rival})",
-                "reorder the characteristics, or move the model to the branch it resembles"))
+            findings.append(
+                Finding(
+                    "error",
+                    "ordering",
+                    (row.model, row.rival),
+                    f"best-first search on {row.model}'s own response ends on {row.found} "
+                    f"(least margin {row.margin:.3g} against {row.rival})",
+                    "reorder the characteristics, or move the model to the branch it resembles",
+                )
+            )
 
     levels = _level_separations(net, res)
-    verdict = ("best-first still finds every model from its own response" if ordering.recovers_every_model
-               else "best-first misses the models named above")
+    verdict = (
+        "best-first still finds every model from its own response"
+        if ordering.recovers_every_model
+        else "best-first misses the models named above"
+    )
     for upper, lower in zip(levels, levels[1:]):
         if lower.largest > upper.smallest:
-            findings.append(Finding(
-                "warning", "level-separation", (*lower.largest_pair, *upper.smallest_pair),
-                f"Eq. 23 does not hold: the largest separation on level {lower.level} "
-                f"({lower.largest:.3g}, {' vs '.join(lower.largest_pair)}) exceeds the smallest on level "
-                f"{upper.level} ({upper.smallest:.3g}, {' vs '.join(upper.smallest_pair)}); the condition is "
-                f"sufficient, not necessary: {verdict}"))
+            findings.append(
+                Finding(
+                    "warning",
+                    "level-separation",
+                    (*lower.largest_pair, *upper.smallest_pair),
+                    f"Eq. 23 does not hold: the largest separation on level {lower.level} "
+                    f"({lower.largest:.3g}, {' vs '.join(lower.largest_pair)}) exceeds the smallest on level "
+                    f"{upper.level} ({upper.smallest:.3g}, {' vs '.join(upper.smallest_pair)}); the condition is "
+                    f"sufficient, not necessary: {verdict}",
+                )
+            )
 
     nm = kb.header.modes
     for a, b in combinations(net.models, 2):
@@ -294,33 +331,60 @@ def lint_knowledge(kb: KnowledgeBase, net: DiscriminationNet | None = None) -> L
         reason = shared_frequency_equation(kb, a, b)
         because = f"; {reason}" if reason else ""
         if sep <= eps:
-            findings.append(Finding(
-                "error", "distinct", (a, b),
-                f"the sensors cannot separate {a} and {b}: J = {sep:.3g} <= epsilon = {eps:g} "
-                f"(frequencies within {100 * rel.max():.2f}%{because})",
-                "would separate them: " + _what_separates(res, a, b)))
+            findings.append(
+                Finding(
+                    "error",
+                    "distinct",
+                    (a, b),
+                    f"the sensors cannot separate {a} and {b}: J = {sep:.3g} <= epsilon = {eps:g} "
+                    f"(frequencies within {100 * rel.max():.2f}%{because})",
+                    "would separate them: " + _what_separates(res, a, b),
+                )
+            )
         elif rel.max() <= COINCIDENT_FREQUENCY:
-            findings.append(Finding(
-                "warning", "distinct", (a, b),
-                f"{a} and {b} share their first {n} elastic frequencies (within {100 * rel.max():.2f}%): only "
-                f"the mode shapes at the sensors separate them (J = {sep:.3g}{because}); a packet without shapes "
-                "cannot",
-                "keep mode shapes in every packet; " + _what_separates(res, a, b)))
+            findings.append(
+                Finding(
+                    "warning",
+                    "distinct",
+                    (a, b),
+                    f"{a} and {b} share their first {n} elastic frequencies (within {100 * rel.max():.2f}%): only "
+                    f"the mode shapes at the sensors separate them (J = {sep:.3g}{because}); a packet without shapes "
+                    "cannot",
+                    "keep mode shapes in every packet; " + _what_separates(res, a, b),
+                )
+            )
 
     least = ordering.least_separation
     if not ordering.epsilon_ok:
-        findings.append(Finding("error", "epsilon", (),
-                                f"epsilon = {eps:g} exceeds half the least separation ({least:.3g} / 2, Eq. 26): "
-                                "a match may be the wrong model", f"set epsilon <= {least / 2:.3g}"))
+        findings.append(
+            Finding(
+                "error",
+                "epsilon",
+                (),
+                f"epsilon = {eps:g} exceeds half the least separation ({least:.3g} / 2, Eq. 26): "
+                "a match may be the wrong model",
+                f"set epsilon <= {least / 2:.3g}",
+            )
+        )
     else:
-        findings.append(Finding("info", "epsilon", (),
-                                f"epsilon = {eps:g} <= half the least separation ({least:.3g} / 2, Eq. 26)"))
+        findings.append(
+            Finding("info", "epsilon", (), f"epsilon = {eps:g} <= half the least separation ({least:.3g} / 2, Eq. 26)")
+        )
     count = kb.inheritance_count()
-    findings.append(Finding("info", "inheritance", (),
-                            f"{count.without_inheritance} slot values stored without inheritance (Eq. 6), "
-                            f"{count.with_inheritance} with (Eq. 7): {100 * count.saved_fraction:.0f}% saved"))
+    findings.append(
+        Finding(
+            "info",
+            "inheritance",
+            (),
+            f"{count.without_inheritance} slot values stored without inheritance (Eq. 6), "
+            f"{count.with_inheritance} with (Eq. 7): {100 * count.saved_fraction:.0f}% saved",
+        )
+    )
     la = {r.name: r.level_of_abstraction for r in net.summary()}
-    findings.append(Finding("info", "abstraction", (),
-                            "level of abstraction (Eq. 3): " + ", ".join(f"{k} {v}" for k, v in la.items())))
+    findings.append(
+        Finding(
+            "info", "abstraction", (), "level of abstraction (Eq. 3): " + ", ".join(f"{k} {v}" for k, v in la.items())
+        )
+    )
     findings.sort(key=lambda f: SEVERITIES.index(f.severity))
     return LintReport(tuple(findings), tuple(levels), eps, least, net.models_in_space, la)

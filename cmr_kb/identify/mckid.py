@@ -63,13 +63,22 @@ class ReducedModel:
     condition: float
 
     def to_dict(self) -> dict[str, Any]:
-        return {"order": len(self.dofs_x), "dofs_x": list(self.dofs_x), "condition": self.condition,
-                "frequencies_hz": [float(w / (2 * np.pi)) for w in self.omega]}
+        return {
+            "order": len(self.dofs_x),
+            "dofs_x": list(self.dofs_x),
+            "condition": self.condition,
+            "frequencies_hz": [float(w / (2 * np.pi)) for w in self.omega],
+        }
 
 
-def reduced_model(kb: KnowledgeBase, frame: str, parameters: Mapping[str, Any] | None = None,
-                  n_modes: int | None = None, sensors_x: Sequence[float] | None = None,
-                  damping: Sequence[float] | np.ndarray | None = None) -> ReducedModel:
+def reduced_model(
+    kb: KnowledgeBase,
+    frame: str,
+    parameters: Mapping[str, Any] | None = None,
+    n_modes: int | None = None,
+    sensors_x: Sequence[float] | None = None,
+    damping: Sequence[float] | np.ndarray | None = None,
+) -> ReducedModel:
     """The MCKID model of ``frame`` at ``parameters``.
 
     Parameters
@@ -91,10 +100,10 @@ def reduced_model(kb: KnowledgeBase, frame: str, parameters: Mapping[str, Any] |
     resp = modal_response(spec, nm, candidates)
     if len(resp.omega) < nm:
         raise ModelError(f"model {frame} has only {len(resp.omega)} elastic modes")
-    shapes_all = np.asarray(resp.shapes)          # (nm, p)
+    shapes_all = np.asarray(resp.shapes)  # (nm, p)
     _, _, pivots = scipy.linalg.qr(shapes_all, pivoting=True, mode="economic")
     chosen = np.sort(pivots[:nm])
-    Phi = shapes_all[:, chosen].T                 # columns: modes at the chosen DOFs
+    Phi = shapes_all[:, chosen].T  # columns: modes at the chosen DOFs
     condition = float(np.linalg.cond(Phi))
     if not np.isfinite(condition) or condition > 1e8:
         raise ModelError("the sensors cannot tell the modes apart (singular shape matrix)")
@@ -125,5 +134,12 @@ def write_reduced_model(model: ReducedModel, path: str | Path) -> None:
         raise ModelError(f"{path}: the directory {path.parent} does not exist")
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as handle:
-            np.savez(handle, M=model.M, C=model.C, K=model.K, dofs_x=np.array(model.dofs_x),
-                     omega=model.omega, zeta=model.zeta)
+            np.savez(
+                handle,
+                M=model.M,
+                C=model.C,
+                K=model.K,
+                dofs_x=np.array(model.dofs_x),
+                omega=model.omega,
+                zeta=model.zeta,
+            )

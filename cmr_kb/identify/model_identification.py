@@ -15,9 +15,13 @@ from cmr_kb.measure.packet import ModalPacket
 __all__ = ["identify_model"]
 
 
-def identify_model(kb: KnowledgeBase, packet: ModalPacket, search: str = "best-first",
-                   parameters: Mapping[str, Any] | None = None,
-                   net: DiscriminationNet | None = None) -> SearchResult:
+def identify_model(
+    kb: KnowledgeBase,
+    packet: ModalPacket,
+    search: str = "best-first",
+    parameters: Mapping[str, Any] | None = None,
+    net: DiscriminationNet | None = None,
+) -> SearchResult:
     """Find the model of ``kb`` that best matches ``packet``.
 
     Parameters
@@ -49,8 +53,13 @@ def identify_model(kb: KnowledgeBase, packet: ModalPacket, search: str = "best-f
     if search == "best-first" and not weak:
         result = best_first(net, evaluator.J, epsilon)
     elif search in ("best-first", "astar"):
-        result = astar(net, evaluator.J, lambda node: evaluator.lower_bound(net, node), epsilon,
-                       refine=lambda node: evaluator.refined_bound(net, node))
+        result = astar(
+            net,
+            evaluator.J,
+            lambda node: evaluator.lower_bound(net, node),
+            epsilon,
+            refine=lambda node: evaluator.refined_bound(net, node),
+        )
         if search == "best-first":
             # Best-first finds the optimum only in a tree well ordered for the J it uses
             # (Eqs. 22-24); the shipped tree is ordered for J on NM modes, not on fewer
@@ -58,8 +67,12 @@ def identify_model(kb: KnowledgeBase, packet: ModalPacket, search: str = "best-f
             # 108 packets, 3 even without its early stop at epsilon). So on fewer modes
             # best-first is answered by A*, which returns the least J for any packet: the
             # three searches then agree.
-            note = TraceStep(0, (), f"{used} of the {kb.header.modes} modes J compares: best-first's "
-                                    "ordering does not hold, A* searches for the least J instead")
+            note = TraceStep(
+                0,
+                (),
+                f"{used} of the {kb.header.modes} modes J compares: best-first's "
+                "ordering does not hold, A* searches for the least J instead",
+            )
             result = replace(result, search="best-first", trace=(note, *result.trace))
     else:
         result = exhaustive(net, evaluator.J, epsilon)

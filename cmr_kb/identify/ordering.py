@@ -90,16 +90,26 @@ class OrderingReport:
             "least_separation": self.least_separation,
             "epsilon_ok": self.epsilon_ok,
             "models": [
-                {"model": r.model, "found": r.found, "margin": r.margin, "rival": r.rival,
-                 "nearest": r.nearest, "separation": r.separation}
+                {
+                    "model": r.model,
+                    "found": r.found,
+                    "margin": r.margin,
+                    "rival": r.rival,
+                    "nearest": r.nearest,
+                    "separation": r.separation,
+                }
                 for r in self.rows
             ],
         }
 
 
-def check_net_ordering(net: DiscriminationNet, packet_of: Callable[[str], ModalPacket],
-                       evaluator_for: Callable[[ModalPacket], ModelEvaluator],
-                       epsilon: float, separations: bool = True) -> OrderingReport:
+def check_net_ordering(
+    net: DiscriminationNet,
+    packet_of: Callable[[str], ModalPacket],
+    evaluator_for: Callable[[ModalPacket], ModelEvaluator],
+    epsilon: float,
+    separations: bool = True,
+) -> OrderingReport:
     """The ordering check for any net whose models have responses.
 
     Parameters
@@ -137,8 +147,9 @@ def check_net_ordering(net: DiscriminationNet, packet_of: Callable[[str], ModalP
     return OrderingReport(tuple(rows), epsilon)
 
 
-def check_ordering(kb: KnowledgeBase, parameters: Mapping[str, Any] | None = None,
-                   net: DiscriminationNet | None = None) -> OrderingReport:
+def check_ordering(
+    kb: KnowledgeBase, parameters: Mapping[str, Any] | None = None, net: DiscriminationNet | None = None
+) -> OrderingReport:
     """The ordering check of a knowledge base, each model at its own sensors (``kb order``).
 
     Parameters
@@ -158,5 +169,4 @@ def check_ordering(kb: KnowledgeBase, parameters: Mapping[str, Any] | None = Non
         r = modal_response(spec, kb.header.modes)
         return ModalPacket.from_response(r.omega, r.shapes, spec.sensors_x)
 
-    return check_net_ordering(net, packet_of, lambda p: ModelEvaluator.for_knowledge(kb, p, params),
-                              kb.header.epsilon)
+    return check_net_ordering(net, packet_of, lambda p: ModelEvaluator.for_knowledge(kb, p, params), kb.header.epsilon)

@@ -67,8 +67,18 @@ CORRELATION_LIMIT = 0.95
 #: Singular values below this fraction of the largest span the numerical null space.
 RANK_TOLERANCE = 1e-6
 #: Slots a prior may set: numeric slots of a model (fixed ones are plain overrides).
-PRIOR_SLOTS = ("length", "EI", "rhoA", "left_k", "right_k", "left_kr", "right_kr", "tip_mass", "tip_inertia",
-               "damping_ratio")
+PRIOR_SLOTS = (
+    "length",
+    "EI",
+    "rhoA",
+    "left_k",
+    "right_k",
+    "left_kr",
+    "right_kr",
+    "tip_mass",
+    "tip_inertia",
+    "damping_ratio",
+)
 
 
 @dataclass(frozen=True)
@@ -97,9 +107,13 @@ class Identifiability:
     combinations: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"rank": self.rank, "condition": self.condition if math.isfinite(self.condition) else None,
-                "correlated": [[a, b, rho] for a, b, rho in self.correlated], "notes": list(self.notes),
-                "combinations": {k: {"value": v, "stderr": e} for k, (v, e) in self.combinations.items()}}
+        return {
+            "rank": self.rank,
+            "condition": self.condition if math.isfinite(self.condition) else None,
+            "correlated": [[a, b, rho] for a, b, rho in self.correlated],
+            "notes": list(self.notes),
+            "combinations": {k: {"value": v, "stderr": e} for k, (v, e) in self.combinations.items()},
+        }
 
 
 # Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
@@ -160,20 +174,38 @@ class ParameterFit:
 
     def params_table(self) -> dict[str, dict[str, Any]]:
         """``{slot: {"value", "prior", "stderr", "identifiable", "unit"}}`` for the free parameters."""
-        return {s: {"value": self.parameters[s], "prior": self.prior[s], "stderr": self.stderr[s],
-                    "identifiable": self.identifiable[s], "unit": SLOT_UNITS.get(s, "")} for s in self.prior}
+        return {
+            s: {
+                "value": self.parameters[s],
+                "prior": self.prior[s],
+                "stderr": self.stderr[s],
+                "identifiable": self.identifiable[s],
+                "unit": SLOT_UNITS.get(s, ""),
+            }
+            for s in self.prior
+        }
 
     def to_dict(self) -> dict[str, Any]:
-        return {"model": self.frame, "parameters": dict(self.parameters), "J": self.J,
-                "params": self.params_table(), "identifiability": self.identifiability.to_dict(),
-                "frequency_rms": self.frequency_rms, "mean_mac": self.mean_mac,
-                "mass_normalized": self.mass_normalized, "evaluations": self.evaluations}
+        return {
+            "model": self.frame,
+            "parameters": dict(self.parameters),
+            "J": self.J,
+            "params": self.params_table(),
+            "identifiability": self.identifiability.to_dict(),
+            "frequency_rms": self.frequency_rms,
+            "mean_mac": self.mean_mac,
+            "mass_normalized": self.mass_normalized,
+            "evaluations": self.evaluations,
+        }
 
 
 def parameter_errors(values: Mapping[str, float], truth: Mapping[str, float]) -> dict[str, float]:
     """Relative errors [%] of ``values`` against ``truth`` for the slots both give (truth nonzero)."""
-    return {s: 100.0 * (float(values[s]) - float(truth[s])) / float(truth[s])
-            for s in values if s in truth and float(truth[s]) != 0}
+    return {
+        s: 100.0 * (float(values[s]) - float(truth[s])) / float(truth[s])
+        for s in values
+        if s in truth and float(truth[s]) != 0
+    }
 
 
 def check_prior(prior: Mapping[str, float]) -> dict[str, float]:
@@ -306,8 +338,9 @@ def _bounds_of(slot: str, bounds: ParameterBounds, ref: float, prior: float) -> 
     return lo / ref, hi / ref
 
 
-def _report(problem: _Problem, x: np.ndarray, r: np.ndarray, J: np.ndarray, values: dict[str, float]
-            ) -> tuple[dict[str, float | None], dict[str, bool], Identifiability]:
+def _report(
+    problem: _Problem, x: np.ndarray, r: np.ndarray, J: np.ndarray, values: dict[str, float]
+) -> tuple[dict[str, float | None], dict[str, bool], Identifiability]:
     names = problem.names
     k = len(names)
     scale = np.where(np.abs(x) > 1e-12, np.abs(x), 1.0)
@@ -352,8 +385,10 @@ def _report(problem: _Problem, x: np.ndarray, r: np.ndarray, J: np.ndarray, valu
         combinations["sqrt(EI/rhoA)"] = (ratio, ratio * math.sqrt(max(var, 0.0)))
     if "EI" in names and "rhoA" in names and not problem.mass_normalized:
         ratio = math.sqrt(values["EI"] / values["rhoA"])
-        notes.append(f"frequencies (and unscaled shapes) fix sqrt(EI/rhoA) = {ratio:.5g} m^2/s, not EI and rhoA "
-                     "apart: mass-normalized shapes (a driving-point sensor) would fix the mass scale")
+        notes.append(
+            f"frequencies (and unscaled shapes) fix sqrt(EI/rhoA) = {ratio:.5g} m^2/s, not EI and rhoA "
+            "apart: mass-normalized shapes (a driving-point sensor) would fix the mass scale"
+        )
     for n in names:
         if not identifiable[n]:
             notes.append(f"{n} is not determined by the data; it stays near its prior through the regularization")
@@ -362,13 +397,18 @@ def _report(problem: _Problem, x: np.ndarray, r: np.ndarray, J: np.ndarray, valu
     return stderr, identifiable, Identifiability(rank, condition, correlated, notes, combinations)
 
 
-def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
-                        prior: Mapping[str, float] | None = None,
-                        free: Sequence[str] | None = None,
-                        start: Mapping[str, float] | None = None,
-                        mass_normalized: bool = False,
-                        regularization: float = REGULARIZATION_WEIGHT,
-                        max_pairing_rounds: int = 3) -> ParameterFit:
+def identify_parameters(
+    kb: KnowledgeBase,
+    frame: str,
+    packet: ModalPacket,
+    *,
+    prior: Mapping[str, float] | None = None,
+    free: Sequence[str] | None = None,
+    start: Mapping[str, float] | None = None,
+    mass_normalized: bool = False,
+    regularization: float = REGULARIZATION_WEIGHT,
+    max_pairing_rounds: int = 3,
+) -> ParameterFit:
     """Identify the free parameters of model form ``frame`` from ``packet``.
 
     Parameters
@@ -411,8 +451,9 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
     prior = check_prior(prior or {})
     slots = kb.slot_values(frame)
     declared = kb.declared_parameters(frame)
-    names = list(free) if free is not None else [s for s in declared
-                                                 if s != "damping_ratio" or packet.damping is not None]
+    names = (
+        list(free) if free is not None else [s for s in declared if s != "damping_ratio" or packet.damping is not None]
+    )
     for n in names:
         if n not in IDENTIFIABLE_SLOTS and parse_zone_parameter(n) is None:
             raise CmrKbError(f"'{n}' cannot be identified ({', '.join(IDENTIFIABLE_SLOTS)}, EI@zoneK, rhoA@zoneK)")
@@ -446,10 +487,20 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
     if packet.shapes is not None and packet.sensors_x is None:
         # As model identification does: shapes without positions are at the model's sensors.
         if len(base.sensors_x) != packet.shapes.shape[1]:
-            raise PacketError(f"mode shapes have {packet.shapes.shape[1]} values per mode but model {frame} has "
-                              f"{len(base.sensors_x)} sensors; add 'sensors_x' to the packet", packet.path)
-        packet = ModalPacket(packet.omega, packet.damping, tuple(base.sensors_x), packet.shapes, packet.source,
-                             packet.path, packet.coherence)
+            raise PacketError(
+                f"mode shapes have {packet.shapes.shape[1]} values per mode but model {frame} has "
+                f"{len(base.sensors_x)} sensors; add 'sensors_x' to the packet",
+                packet.path,
+            )
+        packet = ModalPacket(
+            packet.omega,
+            packet.damping,
+            tuple(base.sensors_x),
+            packet.shapes,
+            packet.source,
+            packet.path,
+            packet.coherence,
+        )
     fixed = {s: v for s, v in prior.items() if s not in names}
     x_prior = np.array([prior_values[n] for n in names]) / ref
     x0 = np.array([float(start.get(n, prior_values[n])) if start else prior_values[n] for n in names]) / ref
@@ -457,16 +508,23 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
     weights = Weights(kb.header.frequency_weight, kb.header.shape_weight, kb.header.skip_penalty)
     nm = min(kb.header.modes, len(packet.omega))
     n_model = nm + kb.header.pairing_slack
-    measured = ModalPacket(packet.omega[:nm], None if packet.damping is None else packet.damping[:nm],
-                           packet.sensors_x, None if packet.shapes is None else packet.shapes[:nm],
-                           packet.source, packet.path, packet.coherence)
+    measured = ModalPacket(
+        packet.omega[:nm],
+        None if packet.damping is None else packet.damping[:nm],
+        packet.sensors_x,
+        None if packet.shapes is None else packet.shapes[:nm],
+        packet.source,
+        packet.path,
+        packet.coherence,
+    )
     zeta_ref = max(float(slots.get("damping_ratio", 0.0) or 0.0), 1e-3)
 
     def pairing(x: np.ndarray) -> tuple[tuple[int, int], ...]:
         values = {**fixed, **{n: float(v) for n, v in zip(names, x * ref)}}
         resp = modal_response(spec_for_frame(kb, frame, values), n_model, packet.sensors_x)
-        ev = evaluate_j(measured.omega, measured.shapes, resp.omega,
-                        resp.shapes if measured.shapes is not None else None, weights)
+        ev = evaluate_j(
+            measured.omega, measured.shapes, resp.omega, resp.shapes if measured.shapes is not None else None, weights
+        )
         return ev.pairs
 
     pairs = pairing(x0)
@@ -476,11 +534,33 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
         if not pairs:
             # J leaves every mode unpaired (the model is far off): pair in frequency order.
             pairs = tuple((i, i) for i in range(nm))
-        problem = _Problem(kb, frame, measured, fixed, names, ref, x_prior, pairs, weights, mass_normalized,
-                           n_model, zeta_ref, regularization)
-        sol = scipy.optimize.least_squares(problem.residual, x, jac=problem.jacobian, bounds=(lo, hi),
-                                           method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                                           max_nfev=200)
+        problem = _Problem(
+            kb,
+            frame,
+            measured,
+            fixed,
+            names,
+            ref,
+            x_prior,
+            pairs,
+            weights,
+            mass_normalized,
+            n_model,
+            zeta_ref,
+            regularization,
+        )
+        sol = scipy.optimize.least_squares(
+            problem.residual,
+            x,
+            jac=problem.jacobian,
+            bounds=(lo, hi),
+            method="trf",
+            x_scale="jac",
+            xtol=1e-12,
+            ftol=1e-12,
+            gtol=1e-12,
+            max_nfev=200,
+        )
         x = sol.x
         total_evals += problem.evaluations
         total_sens += problem.sensitivity_seconds
@@ -497,8 +577,24 @@ def identify_parameters(kb: KnowledgeBase, frame: str, packet: ModalPacket, *,
     # Over the modes the fit paired (J's alignment may leave far-off modes unpaired).
     rel = [resp.omega[j] / measured.omega[i] - 1 for i, j in problem.pairs]
     freq_rms = float(np.sqrt(np.mean(np.square(rel)))) if rel else math.inf
-    mean_mac = (float(np.mean([mac(measured.shapes[i], resp.shapes[j]) for i, j in problem.pairs]))
-                if measured.shapes is not None else None)
-    return ParameterFit(frame, values, prior_values, stderr, identifiable, report, evaluation.J, evaluation,
-                        freq_rms, mean_mac, mass_normalized, total_evals, total_sens,
-                        time.process_time() - started)
+    mean_mac = (
+        float(np.mean([mac(measured.shapes[i], resp.shapes[j]) for i, j in problem.pairs]))
+        if measured.shapes is not None
+        else None
+    )
+    return ParameterFit(
+        frame,
+        values,
+        prior_values,
+        stderr,
+        identifiable,
+        report,
+        evaluation.J,
+        evaluation,
+        freq_rms,
+        mean_mac,
+        mass_normalized,
+        total_evals,
+        total_sens,
+        time.process_time() - started,
+    )

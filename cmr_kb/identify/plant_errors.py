@@ -26,12 +26,17 @@ def _with_values(plant: PlantRecord, kb: KnowledgeBase | None) -> PlantRecord | 
     if kb is None or plant.frame not in kb.frames:
         return None
     spec = spec_for_frame(kb, plant.frame, plant.overrides)
-    return PlantRecord(plant.frame, plant.overrides, {s: float(getattr(spec, s)) for s in RECORDED_SLOTS},
-                       tuple(spec.EI_zones), tuple(spec.rhoA_zones), spec.elements)
+    return PlantRecord(
+        plant.frame,
+        plant.overrides,
+        {s: float(getattr(spec, s)) for s in RECORDED_SLOTS},
+        tuple(spec.EI_zones),
+        tuple(spec.rhoA_zones),
+        spec.elements,
+    )
 
 
-def true_parameter_values(names: list[str], plant: PlantRecord, kb: KnowledgeBase | None = None
-                          ) -> dict[str, float]:
+def true_parameter_values(names: list[str], plant: PlantRecord, kb: KnowledgeBase | None = None) -> dict[str, float]:
     """The plant's true value of each of ``names`` that it determines, in the slots' units.
 
     The zone count of ``EI@zoneK`` names is the largest K among ``names`` for that slot.
@@ -53,8 +58,9 @@ def true_parameter_values(names: list[str], plant: PlantRecord, kb: KnowledgeBas
     return out
 
 
-def plant_parameter_errors(parameters: Mapping[str, float], plant: PlantRecord,
-                           kb: KnowledgeBase | None = None) -> dict[str, float]:
+def plant_parameter_errors(
+    parameters: Mapping[str, float], plant: PlantRecord, kb: KnowledgeBase | None = None
+) -> dict[str, float]:
     """``{name: 100 (identified - true) / true}`` for the parameters the plant gives a nonzero truth.
 
     Parameters

@@ -62,12 +62,24 @@ class ParameterBound:
         return self.beyond_low if self.delta_low <= self.delta_high else self.beyond_high
 
     def to_dict(self) -> dict[str, Any]:
-        return {"model": self.model, "delta": self.delta, "delta_low": self.delta_low,
-                "delta_high": self.delta_high, "beyond_low": self.beyond_low, "beyond_high": self.beyond_high}
+        return {
+            "model": self.model,
+            "delta": self.delta,
+            "delta_low": self.delta_low,
+            "delta_high": self.delta_high,
+            "beyond_low": self.beyond_low,
+            "beyond_high": self.beyond_high,
+        }
 
 
-def parameter_error_bounds(kb: KnowledgeBase, slot: str = "EI", search: str = "best-first",
-                           max_delta: float = 0.9, step: float = 0.01, shapes: bool = True) -> list[ParameterBound]:
+def parameter_error_bounds(
+    kb: KnowledgeBase,
+    slot: str = "EI",
+    search: str = "best-first",
+    max_delta: float = 0.9,
+    step: float = 0.01,
+    shapes: bool = True,
+) -> list[ParameterBound]:
     """delta of Theorem 2 per model, for errors in ``slot`` (see the module docstring).
 
     Parameters
@@ -96,8 +108,9 @@ def parameter_error_bounds(kb: KnowledgeBase, slot: str = "EI", search: str = "b
         if slot not in slots or not slots[slot]:
             raise CmrKbError(f"model {model} has no nonzero '{slot}' to put in error")
         r = modal_response(spec_for_frame(kb, model), kb.header.modes)
-        packet = ModalPacket.from_response(r.omega, r.shapes, r.sensors_x) if shapes else \
-            ModalPacket.from_response(r.omega)
+        packet = (
+            ModalPacket.from_response(r.omega, r.shapes, r.sensors_x) if shapes else ModalPacket.from_response(r.omega)
+        )
         bounds, beyond = [], []
         for sign in (-1.0, 1.0):
             last, other = float(max_delta), None

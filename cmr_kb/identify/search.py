@@ -110,10 +110,7 @@ class SearchResult:
             "search": self.search,
             "modes_used": self.modes_used,
             "weak": self.weak,
-            "trace": [
-                {"step": s.step, "action": s.action, "queue": [asdict(q) for q in s.queue]}
-                for s in self.trace
-            ],
+            "trace": [{"step": s.step, "action": s.action, "queue": [asdict(q) for q in s.queue]} for s in self.trace],
         }
 
 
@@ -173,12 +170,21 @@ def best_first(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> Se
         trace.append(TraceStep(step, entries, f"expand {best[0]} at level {best[1]}"))
         queue = children + queue[1:]
     best_name = queue[0][0]
-    return SearchResult(best_name, J(best_name), J(best_name) <= epsilon, J.count,
-                        net.models_in_space, "best-first", tuple(trace), epsilon)
+    return SearchResult(
+        best_name,
+        J(best_name),
+        J(best_name) <= epsilon,
+        J.count,
+        net.models_in_space,
+        "best-first",
+        tuple(trace),
+        epsilon,
+    )
 
 
-def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float,
-          refine: Refine | None = None) -> SearchResult:
+def astar(
+    net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float, refine: Refine | None = None
+) -> SearchResult:
     # Its parameters are documented as best_first's are (the same net and evaluate): docstrings alike.
     """A* search for the model with the least J in R.
 
@@ -235,8 +241,7 @@ def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilo
     step = 0
     while True:
         step += 1
-        entries = tuple(QueueEntry(n[0], n[1], value, kind != "model")
-                        for value, _, kind, n in sorted(frontier))
+        entries = tuple(QueueEntry(n[0], n[1], value, kind != "model") for value, _, kind, n in sorted(frontier))
         value, _, kind, node = heapq.heappop(frontier)
         if kind == "model":
             trace.append(TraceStep(step, entries, f"optimum: {node[0]} has J below every bound left"))
@@ -245,8 +250,11 @@ def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilo
         if kind == "coarse" and refine is not None:
             tighter = refine(node)
             if tighter is not None and tighter > value:
-                trace.append(TraceStep(step, entries, f"refine the bound of {node[0]} at level {node[1]}: "
-                                                      f"{value:.4g} -> {tighter:.4g}"))
+                trace.append(
+                    TraceStep(
+                        step, entries, f"refine the bound of {node[0]} at level {node[1]}: {value:.4g} -> {tighter:.4g}"
+                    )
+                )
                 heapq.heappush(frontier, (tighter, next(tie), "branch", node))
                 continue
         trace.append(TraceStep(step, entries, f"expand {node[0]} at level {node[1]} (bound {value:.4g})"))
@@ -258,8 +266,7 @@ def astar(net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilo
             if child[0] not in seen:
                 seen.add(child[0])
                 push(child)
-    return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space,
-                        "astar", tuple(trace), epsilon)
+    return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space, "astar", tuple(trace), epsilon)
 
 
 def exhaustive(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> SearchResult:
@@ -270,8 +277,7 @@ def exhaustive(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> Se
     entries = tuple(QueueEntry(name, net.level(name), J(name)) for name in ranked)
     best = ranked[0]
     trace = (TraceStep(1, entries, f"all {len(models)} models evaluated; best {best}"),)
-    return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space,
-                        "exhaustive", trace, epsilon)
+    return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space, "exhaustive", trace, epsilon)
 
 
 SEARCHES = ("best-first", "astar", "exhaustive")

@@ -36,12 +36,10 @@ from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, loc
 from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import ZONE_SLOTS, BeamSpec, parse_zone_parameter
 
-__all__ = ["ModalSensitivity", "matrix_derivatives", "modal_sensitivities", "sensor_matrix",
-           "SENSITIVE_SLOTS"]
+__all__ = ["ModalSensitivity", "matrix_derivatives", "modal_sensitivities", "sensor_matrix", "SENSITIVE_SLOTS"]
 
 #: Slots whose matrix derivatives this module knows (damping_ratio enters neither K nor M).
-SENSITIVE_SLOTS = ("EI", "rhoA", "tip_mass", "tip_inertia", "left_k", "left_kr", "right_k", "right_kr",
-                   "damping_ratio")
+SENSITIVE_SLOTS = ("EI", "rhoA", "tip_mass", "tip_inertia", "left_k", "left_kr", "right_k", "right_kr", "damping_ratio")
 
 
 @dataclass(frozen=True)
@@ -77,7 +75,9 @@ class ModalSensitivity:
         return self.d_lambda / (2.0 * self.omega[:, None])
 
 
-def matrix_derivatives(spec: BeamSpec, slot: str, assembly: BeamAssembly | None = None) -> tuple[np.ndarray, np.ndarray]:
+def matrix_derivatives(
+    spec: BeamSpec, slot: str, assembly: BeamAssembly | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """dK/d(slot) and dM/d(slot) on all DOFs, exact for the (linear) assembly.
 
     Parameters
@@ -92,8 +92,9 @@ def matrix_derivatives(spec: BeamSpec, slot: str, assembly: BeamAssembly | None 
     """
     zone = parse_zone_parameter(slot)
     if slot not in SENSITIVE_SLOTS and zone is None:
-        raise ModelError(f"no sensitivity for slot '{slot}' (known: {', '.join(SENSITIVE_SLOTS)}, EI@zoneK, "
-                         "rhoA@zoneK)")
+        raise ModelError(
+            f"no sensitivity for slot '{slot}' (known: {', '.join(SENSITIVE_SLOTS)}, EI@zoneK, rhoA@zoneK)"
+        )
     base = assembly or assemble(spec)
     if zone is not None:
         # The parameter is the zone's value, base * factor: doubling the factor adds base * factor.
@@ -125,24 +126,26 @@ def sensor_matrix(spec: BeamSpec, sensors_x: Sequence[float]) -> np.ndarray:
     for s, x in enumerate(sensors_x):
         e, xi = locate(float(x), spec.length, spec.elements)
         N, _ = hermite_shape(xi, h)
-        S[s, 2 * e:2 * e + 4] = N
+        S[s, 2 * e : 2 * e + 4] = N
     return S
 
 
-def _nelson(Kf: np.ndarray, Mf: np.ndarray, lam: float, phi: np.ndarray, dK: np.ndarray, dM: np.ndarray,
-            dlam: float) -> np.ndarray:
+def _nelson(
+    Kf: np.ndarray, Mf: np.ndarray, lam: float, phi: np.ndarray, dK: np.ndarray, dM: np.ndarray, dlam: float
+) -> np.ndarray:
     rhs = -(dK - lam * dM - dlam * Mf) @ phi
     A = Kf - lam * Mf
     k = int(np.argmax(np.abs(phi)))
-    keep = np.r_[0:k, k + 1:len(phi)]
+    keep = np.r_[0:k, k + 1 : len(phi)]
     v = np.zeros_like(phi)
     v[keep] = scipy.linalg.solve(A[np.ix_(keep, keep)], rhs[keep], assume_a="sym")
     c = -phi @ Mf @ v - 0.5 * phi @ dM @ phi
     return v + c * phi
 
 
-def modal_sensitivities(spec: BeamSpec, parameters: Sequence[str], n_modes: int,
-                        sensors_x: Sequence[float] | None = None) -> ModalSensitivity:
+def modal_sensitivities(
+    spec: BeamSpec, parameters: Sequence[str], n_modes: int, sensors_x: Sequence[float] | None = None
+) -> ModalSensitivity:
     """The first ``n_modes`` elastic modes and their analytic derivatives.
 
     Parameters
@@ -164,8 +167,8 @@ def modal_sensitivities(spec: BeamSpec, parameters: Sequence[str], n_modes: int,
     T = asm.T
     Kf, Mf = asm.K_free, asm.M_free
     # T has orthonormal columns (a selection, or a null-space basis for off-node supports).
-    Q = T.T @ sol.vectors[:, r:r + n]
-    lam = sol.omega[r:r + n] ** 2
+    Q = T.T @ sol.vectors[:, r : r + n]
+    lam = sol.omega[r : r + n] ** 2
     gaps = np.diff(lam) / np.maximum(lam[1:], 1e-300)
     if np.any(gaps < 1e-8):
         raise ModelError("repeated eigenvalues: Nelson's method needs distinct elastic frequencies")

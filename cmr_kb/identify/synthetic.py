@@ -85,8 +85,9 @@ def _parent(code: tuple[int, ...]) -> tuple[int, ...] | None:
     return code[:last] + (0,) * (len(code) - last)
 
 
-def regular_space(branching: int, depth: int, n_modes: int = 3, sensors: int = 6, slack: int = 2,
-                  shrink: float = 0.3, seed: int = 0) -> SyntheticSpace:
+def regular_space(
+    branching: int, depth: int, n_modes: int = 3, sensors: int = 6, slack: int = 2, shrink: float = 0.3, seed: int = 0
+) -> SyntheticSpace:
     """A regular, well-ordered synthetic model space.
 
     Parameters
@@ -123,7 +124,7 @@ def regular_space(branching: int, depth: int, n_modes: int = 3, sensors: int = 6
         assert parent is not None  # every level-1 code is in raw already
         level = max(i for i, v in enumerate(code) if v)
         omega_p, shapes_p = raw[parent]
-        size = 0.5 * shrink ** level
+        size = 0.5 * shrink**level
         direction = rng.choice([-1.0, 1.0], n_resp) * rng.uniform(0.5, 1.0, n_resp)
         omega = omega_p * np.exp(size * direction * code[level] / branching)
         shapes = shapes_p + 2 * size * rng.standard_normal(shapes_p.shape)

@@ -53,7 +53,7 @@ _FRAME_KEYS = ("is_a", "doc")
 #: A value ``parse_slot_assignment`` reads as a bare word, not as TOML.
 _BARE_WORD = re.compile(r"[A-Za-z_][\w.-]*")
 
-_NEW_FILE = '''\
+_NEW_FILE = """\
 # A model space R (see the README, "The knowledge file").
 # Frames form a discrimination net: `is_a` names the parent, every other key is a slot,
 # inherited by every frame below unless it sets its own value.
@@ -81,7 +81,7 @@ actuators_x = [0.45, 0.9]                            # m
 is_a = "Beam"
 doc = "Cantilever: clamped root, free tip."
 left = "clamped"
-'''
+"""
 
 
 @dataclass(frozen=True)
@@ -111,9 +111,13 @@ class EditResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (``kb ... --json``)."""
-        return {"path": str(self.path), "action": self.action, "changes": self.changes,
-                "backup": str(self.backup) if self.backup else None,
-                "through": str(self.through) if self.through else None}
+        return {
+            "path": str(self.path),
+            "action": self.action,
+            "changes": self.changes,
+            "backup": str(self.backup) if self.backup else None,
+            "through": str(self.through) if self.through else None,
+        }
 
 
 def parse_slot_assignment(text: str) -> tuple[str, Any]:
@@ -264,6 +268,7 @@ def _undoable(describe: Callable[[dict[str, Any]], str]) -> Callable[[_Method], 
     ``check_each``, leaves a file that does not validate) is rolled back whole,
     so a refused edit changes nothing, even one that had set some slots already.
     """
+
     def wrap(method: _Method) -> _Method:
         signature = inspect.signature(method)
 
@@ -281,7 +286,9 @@ def _undoable(describe: Callable[[dict[str, Any]], str]) -> Callable[[_Method], 
                 raise
             self._undo.append(EditStep(describe(arguments.arguments), before, self._snapshot()))
             self._redo.clear()
+
         return edit  # type: ignore[return-value]
+
     return wrap
 
 
@@ -314,8 +321,11 @@ class KnowledgeEditor:
         self.read_only = read_only
         self.check_each = check_each
         if not read_only and self.path.resolve().is_relative_to(_PACKAGE_DIR):
-            raise KnowledgeFileError("is a knowledge file shipped inside the installed package; copy it first with "
-                                     "`cmr-kb kb new --from default PATH` and edit the copy", self.path)
+            raise KnowledgeFileError(
+                "is a knowledge file shipped inside the installed package; copy it first with "
+                "`cmr-kb kb new --from default PATH` and edit the copy",
+                self.path,
+            )
         self._original = read_input_text(self.path, "knowledge file", KnowledgeFileError)
         parse_knowledge(self._original, self.path)
         self._doc = tomlkit.parse(self._original)
@@ -388,8 +398,11 @@ class KnowledgeEditor:
 
     def own_values(self, name: str) -> dict[str, Any]:
         """The slot values frame ``name`` sets itself, as written (not ``is_a``, ``doc``, ``parameters``)."""
-        return {key: _plain(value) for key, value in self._frame(name).items()
-                if key not in _FRAME_KEYS and key != "parameters"}
+        return {
+            key: _plain(value)
+            for key, value in self._frame(name).items()
+            if key not in _FRAME_KEYS and key != "parameters"
+        }
 
     # -- the frames table -------------------------------------------------------------
     def _frames(self) -> Table:
@@ -423,8 +436,7 @@ class KnowledgeEditor:
 
     # -- edits ------------------------------------------------------------------------
     @_undoable(lambda a: f"add {a['name']} under {a['is_a']}")
-    def add(self, name: str, is_a: str, doc: str | None = None,
-            slots: Mapping[str, Any] | None = None) -> None:
+    def add(self, name: str, is_a: str, doc: str | None = None, slots: Mapping[str, Any] | None = None) -> None:
         """Add frame ``name`` under ``is_a`` with its own slot values."""
         frames = self._frames()
         if name in frames:
@@ -477,11 +489,12 @@ class KnowledgeEditor:
         children = self._children(name)
         parent = _plain(table.get("is_a"))
         if children and not reparent:
-            raise KnowledgeFileError(f"frame '{name}' has children ({', '.join(children)}); "
-                                     "use --reparent to move them to its parent", self.path)
+            raise KnowledgeFileError(
+                f"frame '{name}' has children ({', '.join(children)}); use --reparent to move them to its parent",
+                self.path,
+            )
         if children and parent is None:
-            raise KnowledgeFileError(f"frame '{name}' is the root; its children have no parent to move to",
-                                     self.path)
+            raise KnowledgeFileError(f"frame '{name}' is the root; its children have no parent to move to", self.path)
         for child in children:
             self._assign(self._frame(child), child, "is_a", parent)
         self._record(name, None, name, None)
@@ -514,8 +527,9 @@ class KnowledgeEditor:
         subtable = re.compile(rf'^(\s*\[\s*frames\s*\.\s*)("?){re.escape(old)}\2(\s*\.)', re.M)
         text = subtable.sub(rf"\g<1>{new}\g<3>", text)
         if count != 1:
-            raise KnowledgeFileError(f"frame '{old}' is not declared as a [frames.{old}] table; "
-                                     "rename it by hand", self.path)
+            raise KnowledgeFileError(
+                f"frame '{old}' is not declared as a [frames.{old}] table; rename it by hand", self.path
+            )
         self._doc = tomlkit.parse(text)
         self._record(old, None, old, new)
         for child in children:
@@ -602,17 +616,23 @@ class KnowledgeEditor:
             since it was read, or the editor is read-only.
         """
         if self.read_only:
-            raise KnowledgeFileError("opened read-only: it is a shipped knowledge file; save the edits to a new "
-                                     "file instead, or copy it first with `cmr-kb kb new --from default PATH` "
-                                     "and edit the copy", self.path)
+            raise KnowledgeFileError(
+                "opened read-only: it is a shipped knowledge file; save the edits to a new "
+                "file instead, or copy it first with `cmr-kb kb new --from default PATH` "
+                "and edit the copy",
+                self.path,
+            )
         text = self._validated_text()
         # Through a symbolic link the real file is edited (replacing the link by a copy
         # would leave the file it points to unedited), and its backup lies beside it.
         through = self.path if self.path.is_symlink() else None
         real = self.path.resolve() if through is not None else self.path
         if real.is_relative_to(_PACKAGE_DIR):
-            raise KnowledgeFileError("is a knowledge file shipped inside the installed package; copy it first "
-                                     "with `cmr-kb kb new --from default PATH` and edit the copy", self.path)
+            raise KnowledgeFileError(
+                "is a knowledge file shipped inside the installed package; copy it first "
+                "with `cmr-kb kb new --from default PATH` and edit the copy",
+                self.path,
+            )
         backup = real.with_name(real.name + ".bak")
         try:
             locked = real.open("rb")
@@ -625,8 +645,9 @@ class KnowledgeEditor:
             try:
                 current = real.read_bytes()
                 if current != self._original.encode("utf-8"):
-                    raise KnowledgeFileError("changed on disk since this edit read it; nothing written, "
-                                             "run the edit again", self.path)
+                    raise KnowledgeFileError(
+                        "changed on disk since this edit read it; nothing written, run the edit again", self.path
+                    )
                 mode = os.stat(real).st_mode & 0o777
                 try:
                     # The backup first, itself atomic: a full disk leaves the old backup whole,
@@ -634,8 +655,9 @@ class KnowledgeEditor:
                     atomic_write(backup, current, mode=mode)
                     atomic_write(real, text, mode=mode)
                 except OSError as exc:
-                    raise KnowledgeFileError(f"{os_error_reason(exc)}; the edit is refused, the file is "
-                                             "unchanged", real) from None
+                    raise KnowledgeFileError(
+                        f"{os_error_reason(exc)}; the edit is refused, the file is unchanged", real
+                    ) from None
             finally:
                 fcntl.flock(locked, fcntl.LOCK_UN)
         self._original = text

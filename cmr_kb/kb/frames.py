@@ -182,8 +182,7 @@ class KnowledgeBase:
 
     def _defined_levels(self, name: str) -> list[int]:
         slots = self.effective_slots(name)
-        return [i + 1 for i, group in enumerate(self.header.characteristic_groups)
-                if any(s in slots for s in group)]
+        return [i + 1 for i, group in enumerate(self.header.characteristic_groups) if any(s in slots for s in group)]
 
     def defined_characteristics(self, name: str) -> list[str]:
         """The distinguishing characteristics v_j the frame has, own or inherited."""

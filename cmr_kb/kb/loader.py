@@ -19,8 +19,8 @@ from pydantic import BaseModel, ValidationError
 
 from cmr_kb.errors import QUOTE_LIMIT, KnowledgeFileError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text
-from cmr_kb.kb.physics import physical_problems
 from cmr_kb.kb.frames import Frame, KnowledgeBase
+from cmr_kb.kb.physics import physical_problems
 from cmr_kb.kb.rulespec import RuleSpec, parse_rule_tables
 from cmr_kb.kb.schema import (
     FrameSlots,
@@ -39,12 +39,12 @@ REQUIRED_MODEL_SLOTS = ("length", "EI", "rhoA", "elements", "sensors_x")
 _TOP_LEVEL = ("knowledge", "frames", "monitoring", "parameters", "rules")
 
 
-
 def _quoted(value: Any) -> str:
     """``repr(value)``, cut to QUOTE_LIMIT characters (a text with spaces is not cut by the
     errors' own shortening, which cuts a quoted input only when it has none)."""
     text = repr(value)
-    return text if len(text) <= QUOTE_LIMIT else f"{text[:QUOTE_LIMIT - 20]}... ({len(text)} characters)"
+    return text if len(text) <= QUOTE_LIMIT else f"{text[: QUOTE_LIMIT - 20]}... ({len(text)} characters)"
+
 
 def load_knowledge(path: str | Path) -> KnowledgeBase:
     """Read, validate and return the knowledge base in ``path``.
@@ -99,8 +99,10 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     monitoring = MonitoringSettings()
     if "monitoring" in data:
         if isinstance(data["monitoring"], dict):
-            monitoring = _validate(MonitoringSettings, data["monitoring"], ("monitoring",), "[monitoring]",
-                                   problem) or monitoring
+            monitoring = (
+                _validate(MonitoringSettings, data["monitoring"], ("monitoring",), "[monitoring]", problem)
+                or monitoring
+            )
         else:
             problem("[monitoring] must be a table", ("monitoring",))
 
@@ -119,8 +121,9 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
                 continue
             if "parameters" in table:
                 table = dict(table)
-                parameter_tables[name] = _parameter_table(table.pop("parameters"), ("frames", name, "parameters"),
-                                                          f"frame {name}: [parameters]", problem)
+                parameter_tables[name] = _parameter_table(
+                    table.pop("parameters"), ("frames", name, "parameters"), f"frame {name}: [parameters]", problem
+                )
             slots = _validate(FrameSlots, table, ("frames", name), f"frame {name}", problem)
             if slots is None:
                 continue
@@ -130,9 +133,14 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     rules: list[RuleSpec] = []
     if "rules" in data and header is not None:
         slots = [s for group in header.characteristic_groups for s in group]
-        rules = parse_rule_tables(data["rules"], text, where, slots, list(raw_frames or {}),
-                                  lambda message, line: problems.append(Problem(message, where,
-                                                                                line or index.line_of(("rules",)) or 1)))
+        rules = parse_rule_tables(
+            data["rules"],
+            text,
+            where,
+            slots,
+            list(raw_frames or {}),
+            lambda message, line: problems.append(Problem(message, where, line or index.line_of(("rules",)) or 1)),
+        )
 
     if problems or header is None:
         # The tree is checked too, so one run reports a misspelled slot and an unknown
@@ -144,8 +152,9 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     _check_structure(frames, problem)
     if problems:
         raise KnowledgeFileError(problems)
-    kb = KnowledgeBase(header, frames, Path(path) if path is not None else None, monitoring, parameter_tables,
-                       tuple(rules))
+    kb = KnowledgeBase(
+        header, frames, Path(path) if path is not None else None, monitoring, parameter_tables, tuple(rules)
+    )
     _check_models(kb, problem)
     _check_parameters(kb, problem)
     if problems:
@@ -153,8 +162,9 @@ def parse_knowledge(text: str, path: str | Path | None = None) -> KnowledgeBase:
     return kb
 
 
-def _parameter_table(raw: Any, at: tuple[str, ...], label: str,
-                     problem: Callable[[str, tuple[Any, ...]], None]) -> dict[str, ParameterBounds]:
+def _parameter_table(
+    raw: Any, at: tuple[str, ...], label: str, problem: Callable[[str, tuple[Any, ...]], None]
+) -> dict[str, ParameterBounds]:
     found = parameter_table_problems(raw)
     for message, key in found:
         problem(f"{label}: {message}", at + key)
@@ -175,26 +185,38 @@ def _check_parameters(kb: KnowledgeBase, problem: Callable[[str, tuple[Any, ...]
             where = "[parameters]" if origin is None else f"frame {origin}: [parameters]"
             end = slot.split("_")[0] if slot.startswith(("left_", "right_")) else None
             if end is not None and slots.get(end) != "spring":
-                problem(f"{where}: '{slot}' is declared for frame {name}, whose {end} end is "
-                        f"{slots.get(end, 'free')!r}, not \"spring\": the slot does not enter its model", at)
+                problem(
+                    f"{where}: '{slot}' is declared for frame {name}, whose {end} end is "
+                    f'{slots.get(end, "free")!r}, not "spring": the slot does not enter its model',
+                    at,
+                )
                 reported.add((origin, slot))
             elif bounds.zones is not None and bounds.zones > slots.get("elements", bounds.zones):
-                problem(f"{where}: '{slot}' has {bounds.zones} zones but frame {name} only "
-                        f"{slots['elements']} elements", at)
+                problem(
+                    f"{where}: '{slot}' has {bounds.zones} zones but frame {name} only {slots['elements']} elements", at
+                )
                 reported.add((origin, slot))
-            elif bounds.zones is not None and slots.get(f"{slot}_zones") and \
-                    len(slots[f"{slot}_zones"]) != bounds.zones:
-                problem(f"{where}: '{slot}' has {bounds.zones} zones but frame {name}'s {slot}_zones has "
-                        f"{len(slots[f'{slot}_zones'])}", at)
+            elif (
+                bounds.zones is not None and slots.get(f"{slot}_zones") and len(slots[f"{slot}_zones"]) != bounds.zones
+            ):
+                problem(
+                    f"{where}: '{slot}' has {bounds.zones} zones but frame {name}'s {slot}_zones has "
+                    f"{len(slots[f'{slot}_zones'])}",
+                    at,
+                )
                 reported.add((origin, slot))
             elif bounds.scale is not None and not slots.get(slot):
-                problem(f"{where}: '{slot}' has scale bounds but its a priori value in frame {name} is "
-                        f"{slots.get(slot, 0)!r}; give absolute bounds = [lo, hi] instead", at)
+                problem(
+                    f"{where}: '{slot}' has scale bounds but its a priori value in frame {name} is "
+                    f"{slots.get(slot, 0)!r}; give absolute bounds = [lo, hi] instead",
+                    at,
+                )
                 reported.add((origin, slot))
 
 
-def _validate(model: type[BaseModel], raw: dict[str, Any], prefix: tuple[Any, ...], label: str,
-              problem: Callable[..., None]) -> Any:
+def _validate(
+    model: type[BaseModel], raw: dict[str, Any], prefix: tuple[Any, ...], label: str, problem: Callable[..., None]
+) -> Any:
     try:
         return model.model_validate(raw)
     except ValidationError as exc:
@@ -208,9 +230,14 @@ def _validate(model: type[BaseModel], raw: dict[str, Any], prefix: tuple[Any, ..
                 message = f"{label}: unknown slot '{slot}'{hint}"
             elif err["type"] == "literal_error":
                 # A table or list is not echoed: nested, its text ran to a thousand characters.
-                shown = (f"a {'table' if isinstance(err['input'], dict) else 'list'}"
-                         if isinstance(err["input"], (list, dict)) else _quoted(err["input"]))
-                message = f"{label}: slot '{slot}': {err['msg'].replace('Input should be', 'must be one of')}, not {shown}"
+                shown = (
+                    f"a {'table' if isinstance(err['input'], dict) else 'list'}"
+                    if isinstance(err["input"], (list, dict))
+                    else _quoted(err["input"])
+                )
+                message = (
+                    f"{label}: slot '{slot}': {err['msg'].replace('Input should be', 'must be one of')}, not {shown}"
+                )
             elif not loc:
                 message = f"{label}: {err['msg']}"
             else:
@@ -221,8 +248,7 @@ def _validate(model: type[BaseModel], raw: dict[str, Any], prefix: tuple[Any, ..
         return None
 
 
-def _check_structure(frames: dict[str, Frame], problem: Callable[..., None],
-                     declared: set[str] | None = None) -> None:
+def _check_structure(frames: dict[str, Frame], problem: Callable[..., None], declared: set[str] | None = None) -> None:
     """Parents, cycles and the root. ``declared``: every frame name of the file, when some
     frames failed validation and are missing from ``frames`` (the root checks are left to
     the run that has them all)."""
@@ -232,8 +258,9 @@ def _check_structure(frames: dict[str, Frame], problem: Callable[..., None],
         if frame.parent is not None and frame.parent not in known:
             close = difflib.get_close_matches(frame.parent, list(frames), n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            problem(f"frame {frame.name}: is_a names unknown frame '{frame.parent}'{hint}",
-                    ("frames", frame.name, "is_a"))
+            problem(
+                f"frame {frame.name}: is_a names unknown frame '{frame.parent}'{hint}", ("frames", frame.name, "is_a")
+            )
     graph = nx.DiGraph()
     graph.add_nodes_from(frames)
     graph.add_edges_from((f.parent, f.name) for f in frames.values() if f.parent in frames)
@@ -243,20 +270,20 @@ def _check_structure(frames: dict[str, Frame], problem: Callable[..., None],
         cycle = []
     if cycle:
         names = [u for u, _ in cycle] + [cycle[0][0]]
-        problem(f"frame {cycle[0][1]}: is_a cycle {' -> '.join(reversed(names))}",
-                ("frames", cycle[0][1], "is_a"))
+        problem(f"frame {cycle[0][1]}: is_a cycle {' -> '.join(reversed(names))}", ("frames", cycle[0][1], "is_a"))
     if declared is not None:
         return
     if len(roots) > 1:
         for extra in roots[1:]:
-            problem(f"frame {extra}: a second root (no is_a); '{roots[0]}' is already the root",
-                    ("frames", extra))
+            problem(f"frame {extra}: a second root (no is_a); '{roots[0]}' is already the root", ("frames", extra))
     elif not roots and not cycle:
         problem("no root frame: exactly one frame must have no is_a", ("frames",))
     elif len(roots) == 1 and len(frames) == 1:
         # Only the root: a model space without a model, which every search would fail on.
-        problem(f"frame {roots[0]} is the root and there is no model: add a frame with is_a = \"{roots[0]}\"",
-                ("frames", roots[0]))
+        problem(
+            f'frame {roots[0]} is the root and there is no model: add a frame with is_a = "{roots[0]}"',
+            ("frames", roots[0]),
+        )
 
 
 def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:
@@ -268,9 +295,12 @@ def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:
         if frame.parent is not None:
             parent_level = kb.level(frame.parent)
             if kb.level(name) <= parent_level:
-                problem(f"frame {name}: sets no distinguishing characteristic after those of "
-                        f"'{frame.parent}' (level {parent_level}); characteristics in order: "
-                        f"{', '.join(kb.characteristics)}", at)
+                problem(
+                    f"frame {name}: sets no distinguishing characteristic after those of "
+                    f"'{frame.parent}' (level {parent_level}); characteristics in order: "
+                    f"{', '.join(kb.characteristics)}",
+                    at,
+                )
             for slot in REQUIRED_MODEL_SLOTS:
                 if slot not in slots:
                     problem(f"frame {name}: slot '{slot}' is set neither by the frame nor by its ancestors", at)
@@ -280,8 +310,10 @@ def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:
                 k = slots.get(f"{end}_k")
                 kr = slots.get(f"{end}_kr")
                 if not ((k and k.value > 0) or (kr and kr.value > 0)):
-                    problem(f"frame {name}: {end} = \"spring\" needs {end}_k or {end}_kr > 0",
-                            at + ((end,) if end in frame.slots else ()))
+                    problem(
+                        f'frame {name}: {end} = "spring" needs {end}_k or {end}_kr > 0',
+                        at + ((end,) if end in frame.slots else ()),
+                    )
         if length is None:
             continue
         if frame.parent is not None:  # a model, not the root's partial description
@@ -300,8 +332,10 @@ def _check_models(kb: KnowledgeBase, problem: Callable[..., None]) -> None:
                     culprit = slot if slot in frame.slots else "length"
                     origin = slots[slot].origin
                     src = "" if origin == name else f" (from {origin})"
-                    problem(f"frame {name}: slot '{slot}'{src}: x = {x:g} m is outside the beam "
-                            f"[0, {length:g}] m", at + (culprit,))
+                    problem(
+                        f"frame {name}: slot '{slot}'{src}: x = {x:g} m is outside the beam [0, {length:g}] m",
+                        at + (culprit,),
+                    )
                     break
 
 
@@ -316,5 +350,3 @@ def _positions(slots: Any) -> list[tuple[str, list[float]]]:
         if slot in slots:
             out.append((slot, [item["x"] for item in slots[slot].value]))
     return out
-
-

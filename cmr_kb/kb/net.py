@@ -54,8 +54,13 @@ class DiscriminationNet:
     Use :meth:`from_knowledge` for a knowledge base.
     """
 
-    def __init__(self, parents: Mapping[str, str | None], levels: Mapping[str, int],
-                 abstraction: Mapping[str, int] | None = None, kb: KnowledgeBase | None = None):
+    def __init__(
+        self,
+        parents: Mapping[str, str | None],
+        levels: Mapping[str, int],
+        abstraction: Mapping[str, int] | None = None,
+        kb: KnowledgeBase | None = None,
+    ):
         self.kb = kb
         self._order_index = {name: i for i, name in enumerate(parents)}
         self._parents = dict(parents)
@@ -80,8 +85,7 @@ class DiscriminationNet:
                 self.frame_graph.add_edge(parent, name)
         if not nx.is_arborescence(self.frame_graph):
             raise InvalidArgumentError("the frames do not form a tree")
-        self._children = {n: sorted(self.frame_graph.successors(n), key=self._order_index.__getitem__)
-                          for n in parents}
+        self._children = {n: sorted(self.frame_graph.successors(n), key=self._order_index.__getitem__) for n in parents}
         self.search_graph = self._propagate()
         self._below: dict[SearchNode, frozenset[str]] = {}
 
@@ -170,17 +174,20 @@ class DiscriminationNet:
     def summary(self) -> list[FrameSummary]:
         """Frames in depth-first order, with level and level of abstraction (Eq. 3)."""
         rows = []
-        for name in nx.dfs_preorder_nodes(self.frame_graph, self.root,
-                                          sort_neighbors=lambda ns: sorted(ns, key=self._order_index.__getitem__)):
+        for name in nx.dfs_preorder_nodes(
+            self.frame_graph, self.root, sort_neighbors=lambda ns: sorted(ns, key=self._order_index.__getitem__)
+        ):
             attrs = self.frame_graph.nodes[name]
-            rows.append(FrameSummary(
-                name=name,
-                parent=self._parents[name],
-                level=attrs["level"],
-                level_of_abstraction=attrs["level_of_abstraction"],
-                candidate=attrs["candidate"],
-                depth=nx.shortest_path_length(self.frame_graph, self.root, name),
-            ))
+            rows.append(
+                FrameSummary(
+                    name=name,
+                    parent=self._parents[name],
+                    level=attrs["level"],
+                    level_of_abstraction=attrs["level_of_abstraction"],
+                    candidate=attrs["candidate"],
+                    depth=nx.shortest_path_length(self.frame_graph, self.root, name),
+                )
+            )
         return rows
 
     def to_dict(self) -> dict[str, Any]:
@@ -191,8 +198,14 @@ class DiscriminationNet:
         """
         out: dict[str, Any] = {
             "frames": [
-                {"name": r.name, "parent": r.parent, "level": r.level,
-                 "level_of_abstraction": r.level_of_abstraction, "candidate": r.candidate, "depth": r.depth}
+                {
+                    "name": r.name,
+                    "parent": r.parent,
+                    "level": r.level,
+                    "level_of_abstraction": r.level_of_abstraction,
+                    "candidate": r.candidate,
+                    "depth": r.depth,
+                }
                 for r in self.summary()
             ],
             "models_in_space": self.models_in_space,

@@ -48,12 +48,16 @@ def eigen_scale_problem(EI: float, rhoA: float, length: float) -> tuple[str, str
         scale = math.inf
     if math.isfinite(scale) and scale > 0:
         return None
+
     def magnitude(value: float, power: int = 1) -> float:
         return power * abs(math.log10(min(max(value, 1e-320), 1e308)))
+
     extreme = {"EI": magnitude(EI), "rhoA": magnitude(rhoA), "length": magnitude(length, 4)}
     slot = max(extreme, key=extreme.__getitem__)
-    return slot, (f"EI = {EI:g}, rhoA = {rhoA:g} and length = {length:g} m give EI / (rhoA L^4) beyond double "
-                  "precision: no eigen-solution can be computed for these slot values")
+    return slot, (
+        f"EI = {EI:g}, rhoA = {rhoA:g} and length = {length:g} m give EI / (rhoA L^4) beyond double "
+        "precision: no eigen-solution can be computed for these slot values"
+    )
 
 
 def physical_problems(slots: Mapping[str, Any]) -> list[tuple[str, str]]:
@@ -93,10 +97,20 @@ def physical_problems(slots: Mapping[str, Any]) -> list[tuple[str, str]]:
     if excitation is not None:
         where = _at(excitation, points, length)
         if where is not None:
-            problems.append(("excitation_x", f"the excitation at x = {float(excitation):g} m acts at {where}, "
-                                             "which does not move: the response is zero"))
+            problems.append(
+                (
+                    "excitation_x",
+                    f"the excitation at x = {float(excitation):g} m acts at {where}, "
+                    "which does not move: the response is zero",
+                )
+            )
     sensors = [float(x) for x in slots.get("sensors_x") or ()]
     if sensors and all(_at(x, points, length) is not None for x in sensors):
-        problems.append(("sensors_x", "every sensor is at a point held at zero displacement "
-                                      f"({', '.join(f'x = {x:g} m' for x in sensors)}): every response is zero"))
+        problems.append(
+            (
+                "sensors_x",
+                "every sensor is at a point held at zero displacement "
+                f"({', '.join(f'x = {x:g} m' for x in sensors)}): every response is zero",
+            )
+        )
     return problems

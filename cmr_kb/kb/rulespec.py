@@ -37,26 +37,55 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-__all__ = ["FACT_FIELDS", "ACTIONS", "PERSISTENT_FACTS", "CONSUMED_AT", "RuleSpec", "Condition",
-           "parse_rule_tables", "rule_table_lines", "fact_fields"]
+__all__ = [
+    "FACT_FIELDS",
+    "ACTIONS",
+    "PERSISTENT_FACTS",
+    "CONSUMED_AT",
+    "RuleSpec",
+    "Condition",
+    "parse_rule_tables",
+    "rule_table_lines",
+    "fact_fields",
+]
 
 #: Fact -> field -> kind ("number", "flag" or "text"): what a condition may compare.
 #: Request and Hold are the rules' own bookkeeping and are not offered.
 FACT_FIELDS: dict[str, dict[str, str]] = {
     "Packet": {"seq": "number", "t": "number", "h": "number", "status": "text", "reason": "text"},
     "Drift": {"residual": "number", "h": "number", "t": "number"},
-    "Tracker": {"suspect": "number", "bad": "number", "outlier": "number", "drifting": "number",
-                "identifying": "flag"},
+    "Tracker": {"suspect": "number", "bad": "number", "outlier": "number", "drifting": "number", "identifying": "flag"},
     "Controller": {"model": "model", "since": "number"},
     "Pending": {"model": "model"},
-    "Settings": {"tolerance": "number", "persistence": "number", "hysteresis": "number",
-                 "dwell_time": "number", "outlier_bound": "number", "probe_after": "number",
-                 "frequency_tolerance": "number", "change_window": "number", "outside_model_space": "text"},
-    "Identification": {"model": "model", "J": "number", "match": "flag", "cached": "flag", "t": "number",
-                       "differs_from_in_use": "flag", "differs_from_pending": "flag",
-                       "current_unstable": "flag"},
-    "Design": {"model": "model", "ok": "flag", "stable": "flag", "current_unstable": "flag", "t": "number",
-               "reason": "text"},
+    "Settings": {
+        "tolerance": "number",
+        "persistence": "number",
+        "hysteresis": "number",
+        "dwell_time": "number",
+        "outlier_bound": "number",
+        "probe_after": "number",
+        "frequency_tolerance": "number",
+        "change_window": "number",
+        "outside_model_space": "text",
+    },
+    "Identification": {
+        "model": "model",
+        "J": "number",
+        "match": "flag",
+        "cached": "flag",
+        "t": "number",
+        "differs_from_in_use": "flag",
+        "differs_from_pending": "flag",
+        "current_unstable": "flag",
+    },
+    "Design": {
+        "model": "model",
+        "ok": "flag",
+        "stable": "flag",
+        "current_unstable": "flag",
+        "t": "number",
+        "reason": "text",
+    },
     "Changes": {"model": "number"},  # plus one number per characteristic slot, see fact_fields()
 }
 
@@ -74,18 +103,26 @@ CONSUMED_AT: dict[str, int] = {"Packet": 40, "Drift": 19, "Identification": 14, 
 ACTIONS: dict[str, str] = {
     "alarm": "raise an alarm with `message` (a decision of kind 'alarm')",
     "request_identification": "request the identification cycle (as the persistence rule does), "
-                              "unless one is under way",
+    "unless one is under way",
     "request_probe": "request a probing signal, unless one is requested",
     "hold_swap": "hold controller swaps while the conditions hold (designs wait as pending; a swap "
-                 "forced by instability is never held)",
+    "forced by instability is never held)",
 }
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 #: A condition is one comparison: a longer text is a mistake (and a deep one would exhaust the parser).
 _LONGEST_CONDITION = 500
 _KEYS = ("name", "salience", "because", "when", "action", "message")
-_OPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!=",
-        ast.In: "in", ast.NotIn: "not in"}
+_OPS = {
+    ast.Lt: "<",
+    ast.LtE: "<=",
+    ast.Gt: ">",
+    ast.GtE: ">=",
+    ast.Eq: "==",
+    ast.NotEq: "!=",
+    ast.In: "in",
+    ast.NotIn: "not in",
+}
 
 
 def fact_fields(characteristic_slots: Sequence[str]) -> dict[str, dict[str, str]]:
@@ -199,17 +236,21 @@ class _Checker:
 
     def kind(self, node: ast.AST) -> str:
         if isinstance(node, ast.Constant) and isinstance(node.value, (bool, int, float, str)):
-            if isinstance(node.value, (int, float)) and not isinstance(node.value, bool) \
-                    and not _has_float_value(node.value):
+            if (
+                isinstance(node.value, (int, float))
+                and not isinstance(node.value, bool)
+                and not _has_float_value(node.value)
+            ):
                 # A fact field is a float: arithmetic with this constant overflows.
-                raise _Problem(f"constant {_digits(node.value)} is beyond the range of a number "
-                               "(at most about 1.8e308 in magnitude)")
+                raise _Problem(
+                    f"constant {_digits(node.value)} is beyond the range of a number "
+                    "(at most about 1.8e308 in magnitude)"
+                )
             return _kind_of_constant(node.value)
         if isinstance(node, ast.Name):
             if node.id in ("true", "false", "True", "False"):
                 return "flag"
-            raise _Problem(f"'{node.id}' is not a fact field; name one as Fact.field "
-                           f"(facts: {', '.join(self.fields)})")
+            raise _Problem(f"'{node.id}' is not a fact field; name one as Fact.field (facts: {', '.join(self.fields)})")
         if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
             fact, field = node.value.id, node.attr
             if fact not in self.fields:
@@ -219,8 +260,7 @@ class _Checker:
             if field not in self.fields[fact]:
                 close = difflib.get_close_matches(field, list(self.fields[fact]), n=1)
                 hint = f" (did you mean '{fact}.{close[0]}'?)" if close else ""
-                raise _Problem(f"unknown field '{fact}.{field}'{hint}; {fact} has "
-                               f"{', '.join(self.fields[fact])}")
+                raise _Problem(f"unknown field '{fact}.{field}'{hint}; {fact} has {', '.join(self.fields[fact])}")
             self.used.append((fact, field))
             kind = self.fields[fact][field]
             return "text" if kind == "model" else kind
@@ -232,22 +272,35 @@ class _Checker:
             if self.kind(node.left) != "number" or self.kind(node.right) != "number":
                 raise _Problem(f"'{ast.unparse(node)}': arithmetic needs numbers on both sides")
             return "number"
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "abs" \
-                and len(node.args) == 1 and not node.keywords:
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id == "abs"
+            and len(node.args) == 1
+            and not node.keywords
+        ):
             if self.kind(node.args[0]) != "number":
                 raise _Problem(f"'{ast.unparse(node)}': abs() needs a number")
             return "number"
-        raise _Problem(f"'{ast.unparse(node)}' is not allowed in a condition (fact fields, constants, "
-                       f"+ - * /, abs() and comparisons only)")
+        raise _Problem(
+            f"'{ast.unparse(node)}' is not allowed in a condition (fact fields, constants, "
+            f"+ - * /, abs() and comparisons only)"
+        )
 
     def model_names(self, node: ast.AST, side: ast.AST) -> None:
         """A model compared with a constant must be a frame of the file."""
-        uses_model = isinstance(side, ast.Attribute) and isinstance(side.value, ast.Name) and \
-            self.fields.get(side.value.id, {}).get(side.attr) == "model"
+        uses_model = (
+            isinstance(side, ast.Attribute)
+            and isinstance(side.value, ast.Name)
+            and self.fields.get(side.value.id, {}).get(side.attr) == "model"
+        )
         if not uses_model:
             return
-        names = [e.value for e in (node.elts if isinstance(node, (ast.List, ast.Tuple)) else [node])
-                 if isinstance(e, ast.Constant) and isinstance(e.value, str)]
+        names = [
+            e.value
+            for e in (node.elts if isinstance(node, (ast.List, ast.Tuple)) else [node])
+            if isinstance(e, ast.Constant) and isinstance(e.value, str)
+        ]
         for name in names:
             if name not in self.models:
                 close = difflib.get_close_matches(name, list(self.models), n=1)
@@ -265,20 +318,24 @@ class _Checker:
                 raise _Problem(f"operator {type(op).__name__} is not allowed")
             lk = self.kind(left)
             if symbol in ("in", "not in"):
-                if not isinstance(right, (ast.List, ast.Tuple)) or not right.elts or \
-                        not all(isinstance(e, ast.Constant) for e in right.elts):
-                    raise _Problem(f"'{symbol}' needs a list of constants on its right, such as "
-                                   f"[\"ClSupp\", \"SprgSupp\"]")
+                if (
+                    not isinstance(right, (ast.List, ast.Tuple))
+                    or not right.elts
+                    or not all(isinstance(e, ast.Constant) for e in right.elts)
+                ):
+                    raise _Problem(
+                        f'\'{symbol}\' needs a list of constants on its right, such as ["ClSupp", "SprgSupp"]'
+                    )
                 kinds = {_kind_of_constant(e.value) for e in right.elts if isinstance(e, ast.Constant)}
                 if kinds != {lk}:
-                    raise _Problem(f"'{ast.unparse(left)}' is a {lk}, compared with a list of "
-                                   f"{' and '.join(sorted(kinds))}s")
+                    raise _Problem(
+                        f"'{ast.unparse(left)}' is a {lk}, compared with a list of {' and '.join(sorted(kinds))}s"
+                    )
                 self.model_names(right, left)
                 continue
             rk = self.kind(right)
             if lk != rk:
-                raise _Problem(f"'{ast.unparse(left)} {symbol} {ast.unparse(right)}' compares a {lk} "
-                               f"with a {rk}")
+                raise _Problem(f"'{ast.unparse(left)} {symbol} {ast.unparse(right)}' compares a {lk} with a {rk}")
             if lk != "number" and symbol not in ("==", "!="):
                 raise _Problem(f"'{symbol}' orders numbers only; a {lk} is compared with == or !=")
             self.model_names(right, left)
@@ -294,8 +351,14 @@ def _condition_line(text: str, body: list[str], first_line: int, fallback: int |
     return fallback
 
 
-def parse_rule_tables(raw: Any, text: str, where: str, characteristic_slots: Sequence[str],
-                      models: Sequence[str], problem: Callable[[str, int | None], None]) -> list[RuleSpec]:
+def parse_rule_tables(
+    raw: Any,
+    text: str,
+    where: str,
+    characteristic_slots: Sequence[str],
+    models: Sequence[str],
+    problem: Callable[[str, int | None], None],
+) -> list[RuleSpec]:
     """Validate the raw ``rules`` array of a knowledge file.
 
     Parameters
@@ -373,7 +436,7 @@ def parse_rule_tables(raw: Any, text: str, where: str, characteristic_slots: Seq
         when = table.get("when")
         conditions: list[Condition] = []
         if not isinstance(when, list) or not when or not all(isinstance(c, str) for c in when):
-            report("when must be a non-empty list of conditions (strings), such as [\"Packet.h > 10\"]", "when")
+            report('when must be a non-empty list of conditions (strings), such as ["Packet.h > 10"]', "when")
             when = []
         for text_ in when:
             line = _condition_line(text_, body, header or 0, at("when")) if header else at("when")
@@ -408,14 +471,30 @@ def parse_rule_tables(raw: Any, text: str, where: str, characteristic_slots: Seq
             continue
         transient = [f for c in conditions for f, _ in c.fields if f not in PERSISTENT_FACTS]
         if action == "hold_swap" and transient:
-            report(f"a hold_swap rule's conditions must read facts that persist ({', '.join(PERSISTENT_FACTS)}), "
-                   f"so the hold can be released; not {transient[0]}", "when")
+            report(
+                f"a hold_swap rule's conditions must read facts that persist ({', '.join(PERSISTENT_FACTS)}), "
+                f"so the hold can be released; not {transient[0]}",
+                "when",
+            )
             continue
         low = [f for f in dict.fromkeys(transient) if salience <= CONSUMED_AT[f]]
         if low:
-            report(f"salience {salience} is too low to see a {low[0]} fact: the built-in rules consume it "
-                   f"at salience {CONSUMED_AT[low[0]]}; give a salience above it", "salience")
+            report(
+                f"salience {salience} is too low to see a {low[0]} fact: the built-in rules consume it "
+                f"at salience {CONSUMED_AT[low[0]]}; give a salience above it",
+                "salience",
+            )
             continue
-        specs.append(RuleSpec(name, salience, " ".join(because.split()), tuple(conditions), action,
-                              message if action == "alarm" else "", where, header))
+        specs.append(
+            RuleSpec(
+                name,
+                salience,
+                " ".join(because.split()),
+                tuple(conditions),
+                action,
+                message if action == "alarm" else "",
+                where,
+                header,
+            )
+        )
     return specs

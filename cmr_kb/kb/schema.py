@@ -275,8 +275,17 @@ class MonitoringSettings(_Closed):
 # ---- [parameters]: the slots parameter identification may change ------------------------------
 
 #: Slots that parameter identification may change, with the reason they enter the model.
-IDENTIFIABLE_SLOTS: tuple[str, ...] = ("EI", "rhoA", "tip_mass", "tip_inertia", "left_k", "left_kr",
-                                       "right_k", "right_kr", "damping_ratio")
+IDENTIFIABLE_SLOTS: tuple[str, ...] = (
+    "EI",
+    "rhoA",
+    "tip_mass",
+    "tip_inertia",
+    "left_k",
+    "left_kr",
+    "right_k",
+    "right_kr",
+    "damping_ratio",
+)
 
 
 class ParameterBounds(_Closed):
@@ -311,8 +320,9 @@ class ParameterBounds(_Closed):
                 raise ValueError("a parameter with free = false takes no scale or bounds")
             return self
         if (self.scale is None) == (self.bounds is None):
-            raise ValueError("give exactly one of scale = [lo, hi] (factors on the prior) or "
-                             "bounds = [lo, hi] (slot units)")
+            raise ValueError(
+                "give exactly one of scale = [lo, hi] (factors on the prior) or bounds = [lo, hi] (slot units)"
+            )
         span = self.scale if self.scale is not None else self.bounds
         assert span is not None  # exactly one of the two is given (checked above)
         lo, hi = span
@@ -334,8 +344,9 @@ def parameter_table_problems(raw: object) -> list[tuple[str, tuple[str, ...]]]:
 
             close = difflib.get_close_matches(slot, IDENTIFIABLE_SLOTS, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            problems.append((f"'{slot}' cannot be identified{hint}; identifiable slots: "
-                             f"{', '.join(IDENTIFIABLE_SLOTS)}", (slot,)))
+            problems.append(
+                (f"'{slot}' cannot be identified{hint}; identifiable slots: {', '.join(IDENTIFIABLE_SLOTS)}", (slot,))
+            )
             continue
         if not isinstance(entry, dict):
             problems.append((f"'{slot}' must be a table such as {{ scale = [0.5, 2.0] }}", (slot,)))
@@ -343,12 +354,17 @@ def parameter_table_problems(raw: object) -> list[tuple[str, tuple[str, ...]]]:
         try:
             bounds = ParameterBounds.model_validate(entry)
         except Exception as exc:  # pydantic.ValidationError: one line per error
-            failures: list[Any] = getattr(exc, "errors", lambda: [{"loc": (), "msg": str(exc)}])()
+            message = str(exc)
+            failures: list[Any] = getattr(exc, "errors", lambda: [{"loc": (), "msg": message}])()
             for err in failures:
                 where = ".".join(str(p) for p in err["loc"] if not isinstance(p, int))
                 key = f"{slot}.{where}" if where else slot
-                problems.append((f"'{key}': {err['msg'].replace('Value error, ', '').replace('Input should be', 'must be')}",
-                                 (slot,)))
+                problems.append(
+                    (
+                        f"'{key}': {err['msg'].replace('Value error, ', '').replace('Input should be', 'must be')}",
+                        (slot,),
+                    )
+                )
             continue
         if bounds.zones is not None and slot not in ("EI", "rhoA"):
             problems.append((f"'{slot}': zones apply to EI and rhoA only", (slot,)))

@@ -3,6 +3,10 @@
 from cmr_kb.loop.campaign import CampaignRun, read_results, run_campaign
 from cmr_kb.loop.campaign_report import summarize, summary_table, write_campaign_report
 from cmr_kb.loop.campaign_spec import CampaignSpec, LoadedCampaign, load_campaign, parse_campaign
+from cmr_kb.loop.fault_cases import FaultOutcome, fault_outcomes, fault_table
+from cmr_kb.loop.faults import FAULT_KINDS, FaultInjector, FaultPlan, plant_timeline
+from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
+from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext, make_cmr, make_fixed
 from cmr_kb.loop.report import (
     ReportFiles,
     comparison_table,
@@ -12,23 +16,19 @@ from cmr_kb.loop.report import (
     results_document,
     write_report,
 )
-from cmr_kb.loop.fault_cases import FaultOutcome, fault_outcomes, fault_table
-from cmr_kb.loop.faults import FAULT_KINDS, FaultInjector, FaultPlan, plant_timeline
-from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
-from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext, make_cmr, make_fixed
 from cmr_kb.loop.runner import UNCONTROLLED, GainEpoch, LoopRun, MethodRun, run_scenario
 from cmr_kb.loop.scenario import (
     ACCEPTED_METHODS,
     LoadedScenario,
-    check_methods,
     Scenario,
+    check_methods,
     default_scenario_path,
     load_scenario,
     parse_scenario,
     shipped_scenarios_dir,
 )
-from cmr_kb.loop.study import ChangeResult, Study, gain_error_pct, study
 from cmr_kb.loop.simulation import EnergyAccount, PlantForm, build_plant_form, carry_over, loop_poles
+from cmr_kb.loop.study import ChangeResult, Study, gain_error_pct, study
 from cmr_kb.loop.verdict import ChangeVerdict, MetricVerdict, verdict, verdict_table
 
 __all__ = [

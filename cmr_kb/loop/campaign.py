@@ -39,13 +39,22 @@ from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase, parse_knowledge
 from cmr_kb.loop.campaign_spec import LoadedCampaign, Trial
 
-__all__ = ["CampaignRun", "TrialRecord", "run_campaign", "run_trials", "read_results", "trial_rng",
-           "local_cluster", "RESULTS_FILE", "META_FILE", "DASK_HINT"]
+__all__ = [
+    "CampaignRun",
+    "TrialRecord",
+    "run_campaign",
+    "run_trials",
+    "read_results",
+    "trial_rng",
+    "local_cluster",
+    "RESULTS_FILE",
+    "META_FILE",
+    "DASK_HINT",
+]
 
 RESULTS_FILE = "trials.jsonl"
 META_FILE = "campaign.json"
-DASK_HINT = ("dask.distributed is not installed: pip install 'cmr-kb[campaign]', "
-             "or run in this process with --workers 0")
+DASK_HINT = "dask.distributed is not installed: pip install 'cmr-kb[campaign]', or run in this process with --workers 0"
 
 Progress = Callable[[int, int, int], None]  # (done, total, failed)
 
@@ -68,8 +77,17 @@ class Payload:
     @classmethod
     def of(cls, loaded: LoadedCampaign) -> "Payload":
         s = loaded.spec
-        return cls(loaded.fingerprint, s.study, s.identify, s.seed, loaded.knowledge_text,
-                   str(loaded.knowledge_path), s.scenario, s.false_alarm.model_dump(), s.plants.spread)
+        return cls(
+            loaded.fingerprint,
+            s.study,
+            s.identify,
+            s.seed,
+            loaded.knowledge_text,
+            str(loaded.knowledge_path),
+            s.scenario,
+            s.false_alarm.model_dump(),
+            s.plants.spread,
+        )
 
 
 @dataclass
@@ -102,6 +120,7 @@ def trial_rng(seed: int, trial: Trial) -> np.random.Generator:
 
 
 # --- per-process context ---------------------------------------------------------------
+
 
 @dataclass
 class _Context:
@@ -136,6 +155,7 @@ def _context(payload: Payload) -> _Context:
 
 # --- the trials --------------------------------------------------------------------------
 
+
 def _plant_overrides(kb: KnowledgeBase, frame: str, offset: float, rng: np.random.Generator) -> dict[str, float]:
     """EI and rhoA of the plant drawn uniformly within +-offset of the frame's nominal values."""
     from cmr_kb.structures import spec_for_frame
@@ -147,9 +167,16 @@ def _plant_overrides(kb: KnowledgeBase, frame: str, offset: float, rng: np.rando
     return {"EI": float(spec.EI) * (1 + float(u[0])), "rhoA": float(spec.rhoA) * (1 + float(u[1]))}
 
 
-def _measured_packet(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], noise: float, source: str,
-                     rng: np.random.Generator, modes: int | None = None,
-                     sensors: Sequence[float] | None = None) -> tuple[Any, bool]:
+def _measured_packet(
+    kb: KnowledgeBase,
+    frame: str,
+    overrides: dict[str, Any],
+    noise: float,
+    source: str,
+    rng: np.random.Generator,
+    modes: int | None = None,
+    sensors: Sequence[float] | None = None,
+) -> tuple[Any, bool]:
     """The modal data of a trial and whether its shapes are mass-normalized.
 
     ``packets``: the true plant's first ``modes`` (default NM) modes at its sensors,
@@ -181,9 +208,16 @@ def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.rando
 
     frame = trial.value("frames")
     overrides = _plant_overrides(ctx.kb, frame, trial.value("offset"), rng)
-    packet, mass_normalized = _measured_packet(ctx.kb, frame, overrides, trial.value("noise"),
-                                               trial.value("source"), rng, trial.value("modes"),
-                                               trial.value("sensors"))
+    packet, mass_normalized = _measured_packet(
+        ctx.kb,
+        frame,
+        overrides,
+        trial.value("noise"),
+        trial.value("source"),
+        rng,
+        trial.value("modes"),
+        trial.value("sensors"),
+    )
     search = trial.value("search")
     if payload.identify == "model":
         found = identify_model(ctx.kb, packet, search, net=ctx.net)
@@ -192,8 +226,15 @@ def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.rando
         cycle = identify_cycle(ctx.kb, packet, search=search, mass_normalized=mass_normalized)
         model, J, match = cycle.model, cycle.J, cycle.match
         evaluations = len({m for c in cycle.cycles for m in c.competing})
-    out: dict[str, Any] = {"true": frame, "model": model, "correct": model == frame, "J": J, "match": match,
-                           "evaluations": evaluations, "modes": len(packet.omega)}
+    out: dict[str, Any] = {
+        "true": frame,
+        "model": model,
+        "correct": model == frame,
+        "J": J,
+        "match": match,
+        "evaluations": evaluations,
+        "modes": len(packet.omega),
+    }
     if model != frame:
         # J of the true form itself on the same data: at or above the chosen model's, the data
         # cannot tell the two apart (no search could); below it, the search missed it.
@@ -225,9 +266,15 @@ def _false_alarm(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.G
         if event["type"] == "packet" and math.isfinite(event["h"]) and event["h"] > tolerance:
             beyond += 1
     hours = settings["packets"] * settings["period_s"] / 3600.0
-    return {"model": frame, "packets": settings["packets"], "hours": hours, "alarms": monitor.identifications,
-            # Every new gain a false alarm put in use counts, a swap or a retune.
-            "swaps": monitor.controller_changes, "beyond_tolerance": beyond}
+    return {
+        "model": frame,
+        "packets": settings["packets"],
+        "hours": hours,
+        "alarms": monitor.identifications,
+        # Every new gain a false alarm put in use counts, a swap or a retune.
+        "swaps": monitor.controller_changes,
+        "beyond_tolerance": beyond,
+    }
 
 
 def _parameters(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
@@ -236,18 +283,33 @@ def _parameters(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Ge
 
     frame = trial.value("frames")
     overrides = _plant_overrides(ctx.kb, frame, trial.value("offset"), rng)
-    packet, mass_normalized = _measured_packet(ctx.kb, frame, overrides, trial.value("noise"),
-                                               trial.value("source"), rng, trial.value("modes"),
-                                               trial.value("sensors"))
+    packet, mass_normalized = _measured_packet(
+        ctx.kb,
+        frame,
+        overrides,
+        trial.value("noise"),
+        trial.value("source"),
+        rng,
+        trial.value("modes"),
+        trial.value("sensors"),
+    )
     cycle = identify_cycle(ctx.kb, packet, mass_normalized=mass_normalized)
     true_spec = spec_for_frame(ctx.kb, frame, overrides)
     found_spec = spec_for_frame(ctx.kb, cycle.model, cycle.parameters)
     names = ("EI", "rhoA")
     errors = parameter_errors({n: getattr(found_spec, n) for n in names}, {n: getattr(true_spec, n) for n in names})
     wave = math.sqrt(found_spec.EI / found_spec.rhoA) / math.sqrt(true_spec.EI / true_spec.rhoA)
-    return {"true": frame, "model": cycle.model, "correct": cycle.model == frame, "J": cycle.J,
-            "mass_normalized": mass_normalized, "EI_error_pct": errors["EI"], "rhoA_error_pct": errors["rhoA"],
-            "wave_speed_error_pct": 100.0 * (wave - 1.0), "cycles": len(cycle.cycles)}
+    return {
+        "true": frame,
+        "model": cycle.model,
+        "correct": cycle.model == frame,
+        "J": cycle.J,
+        "mass_normalized": mass_normalized,
+        "EI_error_pct": errors["EI"],
+        "rhoA_error_pct": errors["rhoA"],
+        "wave_speed_error_pct": 100.0 * (wave - 1.0),
+        "cycles": len(cycle.cycles),
+    }
 
 
 def _loop(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
@@ -307,15 +369,25 @@ def _study(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generat
         row: dict[str, Any] = {"form": cfg.form_name, "t": cfg.t, "overrides": configurations[i].overrides}
         for method, results in st.results.items():
             c = results[i]
-            row[method] = {"stable": bool(c.stable), "reached": bool(c.reached),
-                           "cost_increase_pct": c.cost_increase_pct, "first_mode_damping": c.first_mode_damping,
-                           "settling_time_s": c.settling_time_s, "identified": c.identified_form}
+            row[method] = {
+                "stable": bool(c.stable),
+                "reached": bool(c.reached),
+                "cost_increase_pct": c.cost_increase_pct,
+                "first_mode_damping": c.first_mode_damping,
+                "settling_time_s": c.settling_time_s,
+                "identified": c.identified_form,
+            }
         rows.append(row)
     return {"EI_factor": float(beam[0]), "rhoA_factor": float(beam[1]), "configurations": rows}
 
 
-_STUDIES = {"identification": _identification, "false-alarm": _false_alarm, "parameters": _parameters,
-            "loop": _loop, "study": _study}
+_STUDIES = {
+    "identification": _identification,
+    "false-alarm": _false_alarm,
+    "parameters": _parameters,
+    "loop": _loop,
+    "study": _study,
+}
 
 
 def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
@@ -334,8 +406,17 @@ def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
             except Exception as exc:  # noqa: BLE001 -- a failing trial is a result, recorded
                 error = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
                 logging.getLogger(__name__).debug("trial %s failed\n%s", trial.key, traceback.format_exc())
-            out.append(TrialRecord(trial.key, dict(trial.coordinates), trial.replicate, result, error,
-                                   time.process_time() - cpu0, os.getpid()))
+            out.append(
+                TrialRecord(
+                    trial.key,
+                    dict(trial.coordinates),
+                    trial.replicate,
+                    result,
+                    error,
+                    time.process_time() - cpu0,
+                    os.getpid(),
+                )
+            )
         return out
 
 
@@ -353,6 +434,7 @@ def _finite(value: Any) -> Any:
 
 
 # --- the results file --------------------------------------------------------------------
+
 
 def read_results(directory: str | Path) -> list[dict[str, Any]]:
     """Every complete record of a results directory (a torn last line is left out)."""
@@ -380,8 +462,11 @@ LOCK_FILE = ".campaign.lock"
 
 def _refuse_link(path: Path) -> None:
     if path.is_symlink():
-        raise InputFormatError("is a symbolic link; a campaign writes only files of its own folder, "
-                               "never through a link: choose another --out", path)
+        raise InputFormatError(
+            "is a symbolic link; a campaign writes only files of its own folder, "
+            "never through a link: choose another --out",
+            path,
+        )
 
 
 def _claim(directory: Path) -> int:
@@ -412,8 +497,10 @@ def _claim(directory: Path) -> int:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise InputFormatError("another campaign run is writing into this folder; wait for it to end, or "
-                                   "choose another --out", directory) from None
+            raise InputFormatError(
+                "another campaign run is writing into this folder; wait for it to end, or choose another --out",
+                directory,
+            ) from None
     except BaseException:
         os.close(fd)
         raise
@@ -432,20 +519,29 @@ def _prepare(directory: Path, loaded: LoadedCampaign) -> dict[str, dict[str, Any
     path = directory / RESULTS_FILE
     _refuse_link(meta_path)
     _refuse_link(path)
-    meta = {"name": loaded.spec.name, "study": loaded.spec.study, "fingerprint": loaded.fingerprint,
-            "trials": loaded.trial_count}
+    meta = {
+        "name": loaded.spec.name,
+        "study": loaded.spec.study,
+        "fingerprint": loaded.fingerprint,
+        "trials": loaded.trial_count,
+    }
     if meta_path.exists():
         try:
             held = json.loads(meta_path.read_text())
         except (ValueError, OSError):  # not UTF-8, not JSON, an integer beyond the digit limit
             raise InputFormatError("not a campaign's metadata file", meta_path) from None
         if not isinstance(held, dict) or held.get("fingerprint") != loaded.fingerprint:
-            raise InputFormatError(f"holds the results of another campaign ({held.get('name') if isinstance(held, dict) else '?'}, "
-                                   "or this one before its file or knowledge changed): choose another --out",
-                                   meta_path)
+            raise InputFormatError(
+                f"holds the results of another campaign ({held.get('name') if isinstance(held, dict) else '?'}, "
+                "or this one before its file or knowledge changed): choose another --out",
+                meta_path,
+            )
     elif path.exists():
-        raise InputFormatError(f"has no {META_FILE} beside it, so it is not a campaign's results file; it is "
-                               "left untouched: choose another --out", path)
+        raise InputFormatError(
+            f"has no {META_FILE} beside it, so it is not a campaign's results file; it is "
+            "left untouched: choose another --out",
+            path,
+        )
     else:
         from cmr_kb.inputs import atomic_write
 
@@ -463,6 +559,7 @@ def _prepare(directory: Path, loaded: LoadedCampaign) -> dict[str, dict[str, Any
 
 
 # --- running -----------------------------------------------------------------------------
+
 
 @dataclass
 class CampaignRun:
@@ -485,7 +582,7 @@ class CampaignRun:
 
 def _batches(trials: list[Trial], size: int) -> Iterator[list[Trial]]:
     for i in range(0, len(trials), size):
-        yield trials[i:i + size]
+        yield trials[i : i + size]
 
 
 def _batch_size(todo: int, workers: int) -> int:
@@ -504,8 +601,14 @@ def _interleaved(trials: list[Trial]) -> list[Trial]:
     return [trials[i] for i in order]
 
 
-def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2, scheduler: str | None = None,
-                 progress: Progress | None = None, batch_size: int | None = None) -> CampaignRun:
+def run_campaign(
+    loaded: LoadedCampaign,
+    directory: str | Path,
+    workers: int = 2,
+    scheduler: str | None = None,
+    progress: Progress | None = None,
+    batch_size: int | None = None,
+) -> CampaignRun:
     """Run every trial of the campaign not yet in ``directory``'s results file.
 
     Parameters
@@ -536,8 +639,14 @@ def run_campaign(loaded: LoadedCampaign, directory: str | Path, workers: int = 2
         os.close(lock)
 
 
-def _run_claimed(loaded: LoadedCampaign, directory: Path, workers: int, scheduler: str | None,
-                 progress: Progress | None, batch_size: int | None) -> CampaignRun:
+def _run_claimed(
+    loaded: LoadedCampaign,
+    directory: Path,
+    workers: int,
+    scheduler: str | None,
+    progress: Progress | None,
+    batch_size: int | None,
+) -> CampaignRun:
     """:func:`run_campaign` on a folder this run has claimed."""
     held = _prepare(directory, loaded)
     todo = _interleaved([t for t in loaded.trials() if t.key not in held])
@@ -556,6 +665,7 @@ def _run_claimed(loaded: LoadedCampaign, directory: Path, workers: int, schedule
     # there since is refused, not written through.
     append = os.open(directory / RESULTS_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     with open(append, "a", encoding="utf-8") as out:
+
         def write(batch_records: Iterable[TrialRecord]) -> None:
             nonlocal done, failed, cpu, ran
             for rec in batch_records:
@@ -574,8 +684,7 @@ def _run_claimed(loaded: LoadedCampaign, directory: Path, workers: int, schedule
                 write(run_trials(payload, batch))
         elif todo:
             _run_on_dask(payload, list(_batches(todo, size)), workers, scheduler, write)
-    return CampaignRun(loaded, directory, records, ran, len(held), failed, time.perf_counter() - wall0, cpu,
-                       workers)
+    return CampaignRun(loaded, directory, records, ran, len(held), failed, time.perf_counter() - wall0, cpu, workers)
 
 
 # The LocalCluster's housekeeping, slowed to what a campaign needs.  At Dask's defaults the
@@ -610,8 +719,13 @@ def local_cluster(workers: int) -> Any:
     held = {name: os.environ.get(name) for name in _NANNY_ENVIRONMENT}
     try:
         with dask.config.set(_QUIET_CLUSTER):
-            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                dashboard_address=None, silence_logs=logging.ERROR)
+            return LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
     finally:
         for name, value in held.items():
             if value is None:
@@ -620,8 +734,13 @@ def local_cluster(workers: int) -> Any:
                 os.environ[name] = value
 
 
-def _run_on_dask(payload: Payload, batches: list[list[Trial]], workers: int, scheduler: str | None,
-                 write: Callable[[Iterable[TrialRecord]], None]) -> None:
+def _run_on_dask(
+    payload: Payload,
+    batches: list[list[Trial]],
+    workers: int,
+    scheduler: str | None,
+    write: Callable[[Iterable[TrialRecord]], None],
+) -> None:
     try:
         from dask.distributed import Client, as_completed
     except ImportError:

@@ -19,8 +19,16 @@ import numpy as np
 from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.campaign_spec import LoadedCampaign
 
-__all__ = ["SummaryRow", "summarize", "summary_table", "wilson_interval", "poisson_rate_interval",
-           "write_campaign_report", "CLAIMS", "claim_holds"]
+__all__ = [
+    "SummaryRow",
+    "summarize",
+    "summary_table",
+    "wilson_interval",
+    "poisson_rate_interval",
+    "write_campaign_report",
+    "CLAIMS",
+    "claim_holds",
+]
 
 CONFIDENCE = 0.95
 
@@ -64,14 +72,22 @@ def _identification(ok: list[dict[str, Any]]) -> dict[str, Any]:
     n = len(ok)
     k = sum(1 for r in ok if r["correct"])
     low, high = wilson_interval(k, n) if n else (None, None)
-    ambiguous = sum(1 for r in ok if not r["correct"] and r.get("J_true") is not None and r["J"] is not None
-                    and r["J_true"] >= r["J"])
+    ambiguous = sum(
+        1
+        for r in ok
+        if not r["correct"] and r.get("J_true") is not None and r["J"] is not None and r["J_true"] >= r["J"]
+    )
     matched = sum(1 for r in ok if r["match"])
-    return {"accuracy": k / n if n else None, "accuracy_low": low, "accuracy_high": high, "wrong": n - k,
-            "matched": matched / n if n else None,
-            "wrong_but_truth_no_better": ambiguous,
-            "J": float(np.mean([r["J"] for r in ok if r["J"] is not None])) if n else None,
-            "evaluations": float(np.mean([r["evaluations"] for r in ok])) if n else None}
+    return {
+        "accuracy": k / n if n else None,
+        "accuracy_low": low,
+        "accuracy_high": high,
+        "wrong": n - k,
+        "matched": matched / n if n else None,
+        "wrong_but_truth_no_better": ambiguous,
+        "J": float(np.mean([r["J"] for r in ok if r["J"] is not None])) if n else None,
+        "evaluations": float(np.mean([r["evaluations"] for r in ok])) if n else None,
+    }
 
 
 def _false_alarm(ok: list[dict[str, Any]]) -> dict[str, Any]:
@@ -80,10 +96,15 @@ def _false_alarm(ok: list[dict[str, Any]]) -> dict[str, Any]:
     swaps = sum(r["swaps"] for r in ok)
     packets = sum(r["packets"] for r in ok)
     low, high = poisson_rate_interval(alarms, hours) if hours else (None, None)
-    return {"hours": hours, "alarms": alarms, "alarms_per_hour": alarms / hours if hours else None,
-            "alarms_per_hour_low": low, "alarms_per_hour_high": high,
-            "swaps_per_hour": swaps / hours if hours else None,
-            "beyond_tolerance": sum(r["beyond_tolerance"] for r in ok) / packets if packets else None}
+    return {
+        "hours": hours,
+        "alarms": alarms,
+        "alarms_per_hour": alarms / hours if hours else None,
+        "alarms_per_hour_low": low,
+        "alarms_per_hour_high": high,
+        "swaps_per_hour": swaps / hours if hours else None,
+        "beyond_tolerance": sum(r["beyond_tolerance"] for r in ok) / packets if packets else None,
+    }
 
 
 def _parameters(ok: list[dict[str, Any]]) -> dict[str, Any]:
@@ -171,8 +192,9 @@ def _study(loaded: LoadedCampaign, ok: list[dict[str, Any]], trials: int, failed
     return out
 
 
-def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
-              by: Sequence[str] | None = None) -> list[SummaryRow]:
+def summarize(
+    loaded: LoadedCampaign, records: Sequence[dict[str, Any]], by: Sequence[str] | None = None
+) -> list[SummaryRow]:
     """One row per grid point (per grid point and method in a loop study), in grid order.
 
     ``by``: the axes to group on (default every axis); the trials of the other axes pool.
@@ -208,8 +230,7 @@ def summarize(loaded: LoadedCampaign, records: Sequence[dict[str, Any]],
             for method in methods:
                 rows.append(SummaryRow({**conditions, "method": method}, len(group), failed, _loop(ok, method)))
             continue
-        figures = {"identification": _identification, "false-alarm": _false_alarm,
-                   "parameters": _parameters}[study](ok)
+        figures = {"identification": _identification, "false-alarm": _false_alarm, "parameters": _parameters}[study](ok)
         rows.append(SummaryRow(conditions, len(group), failed, figures))
     return rows
 
@@ -230,26 +251,38 @@ def _fmt(value: Any) -> str:
 
 #: Per study and metric: the summary columns it shows (value, and its interval where it has one).
 _COLUMNS: dict[str, dict[str, list[str]]] = {
-    "identification": {"accuracy": ["accuracy", "accuracy_low", "accuracy_high", "wrong_but_truth_no_better",
-                                    "matched"],
-                       "J": ["J"], "evaluations": ["evaluations"]},
-    "false-alarm": {"alarms_per_hour": ["hours", "alarms", "alarms_per_hour", "alarms_per_hour_low",
-                                        "alarms_per_hour_high"],
-                    "swaps_per_hour": ["swaps_per_hour"], "beyond_tolerance": ["beyond_tolerance"]},
-    "parameters": {"accuracy": ["accuracy", "accuracy_low", "accuracy_high"],
-                   "EI_error_pct": ["EI_error_pct_median_abs", "EI_error_pct_p95_abs"],
-                   "rhoA_error_pct": ["rhoA_error_pct_median_abs", "rhoA_error_pct_p95_abs"],
-                   "wave_speed_error_pct": ["wave_speed_error_pct_median_abs", "wave_speed_error_pct_p95_abs"]},
-    "loop": {"first_mode_damping": ["first_mode_damping", "first_mode_damping_std", "stable"],
-             "gain_error_pct": ["gain_error_pct"], "param_error_pct": ["param_error_pct"]},
+    "identification": {
+        "accuracy": ["accuracy", "accuracy_low", "accuracy_high", "wrong_but_truth_no_better", "matched"],
+        "J": ["J"],
+        "evaluations": ["evaluations"],
+    },
+    "false-alarm": {
+        "alarms_per_hour": ["hours", "alarms", "alarms_per_hour", "alarms_per_hour_low", "alarms_per_hour_high"],
+        "swaps_per_hour": ["swaps_per_hour"],
+        "beyond_tolerance": ["beyond_tolerance"],
+    },
+    "parameters": {
+        "accuracy": ["accuracy", "accuracy_low", "accuracy_high"],
+        "EI_error_pct": ["EI_error_pct_median_abs", "EI_error_pct_p95_abs"],
+        "rhoA_error_pct": ["rhoA_error_pct_median_abs", "rhoA_error_pct_p95_abs"],
+        "wave_speed_error_pct": ["wave_speed_error_pct_median_abs", "wave_speed_error_pct_p95_abs"],
+    },
+    "loop": {
+        "first_mode_damping": ["first_mode_damping", "first_mode_damping_std", "stable"],
+        "gain_error_pct": ["gain_error_pct"],
+        "param_error_pct": ["param_error_pct"],
+    },
     "study": {claim: [claim, f"{claim}_low", f"{claim}_high"] for claim in CLAIMS},
 }
 
 
 def _columns(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[str], list[str]]:
     """The condition columns that vary (or are the plant), and the figure columns of the metrics."""
-    varying = [a for a in (rows[0].conditions if rows else {})
-               if a in ("frames", "method", "configuration") or len({str(r.conditions[a]) for r in rows}) > 1]
+    varying = [
+        a
+        for a in (rows[0].conditions if rows else {})
+        if a in ("frames", "method", "configuration") or len({str(r.conditions[a]) for r in rows}) > 1
+    ]
     if rows and not varying:
         varying = list(rows[0].conditions)
     figures = [c for m in loaded.metrics for c in _COLUMNS[loaded.spec.study][m]]
@@ -260,8 +293,12 @@ def _cells(loaded: LoadedCampaign, rows: Sequence[SummaryRow]) -> tuple[list[str
     """The summary's header and its rows as text, for the table and for report.md."""
     conditions, figures = _columns(loaded, rows)
     header = conditions + ["trials", "failed"] + figures
-    body = [[_fmt(r.conditions[c]) for c in conditions] + [str(r.trials), str(r.failed)]
-            + [_fmt(r.figures.get(f)) for f in figures] for r in rows]
+    body = [
+        [_fmt(r.conditions[c]) for c in conditions]
+        + [str(r.trials), str(r.failed)]
+        + [_fmt(r.figures.get(f)) for f in figures]
+        for r in rows
+    ]
     return header, body
 
 
@@ -295,8 +332,9 @@ LINES_PER_PANEL = 8
 MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
 
 
-def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str, scale: float = 1.0,
-                        marker: str = "o") -> None:
+def _plot_with_interval(
+    ax: Any, rows: list[SummaryRow], value: str, label: str, scale: float = 1.0, marker: str = "o"
+) -> None:
     rows = [r for r in rows if r.figures.get(value) is not None]
     if not rows:
         return
@@ -307,8 +345,9 @@ def _plot_with_interval(ax: Any, rows: list[SummaryRow], value: str, label: str,
     ax.errorbar(x, y, yerr=[y - low, high - y], marker=marker, ms=4, capsize=3, lw=1, label=label)
 
 
-def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path,
-             records: Sequence[dict[str, Any]]) -> list[str]:
+def _figures(
+    loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path, records: Sequence[dict[str, Any]]
+) -> list[str]:
     from cmr_kb.plotting import pyplot, save_report_png
 
     plt = pyplot(CmrKbError)
@@ -327,7 +366,7 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         else:
             curves, what = _series(rows, "frames"), "per plant"
         curve_names = list(curves)
-        panels = [curve_names[i:i + LINES_PER_PANEL] for i in range(0, len(curve_names), LINES_PER_PANEL)] or [[]]
+        panels = [curve_names[i : i + LINES_PER_PANEL] for i in range(0, len(curve_names), LINES_PER_PANEL)] or [[]]
         fig, axes = plt.subplots(len(panels), 1, figsize=(8, 3.4 * len(panels) + 0.6), sharex=True, squeeze=False)
         for ax, panel in zip(axes[:, 0], panels):
             for k, name in enumerate(panel):
@@ -351,8 +390,17 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         fig, axes = plt.subplots(1, 3, figsize=(11, 3.8))
         noises = sorted({r["coordinates"]["noise"] for r in records})
         for ax, name in zip(axes, names):
-            data = [[r["result"][name] for r in records if r.get("result") and r["result"]["correct"]
-                     and r["coordinates"]["noise"] == n and r["result"][name] is not None] for n in noises]
+            data = [
+                [
+                    r["result"][name]
+                    for r in records
+                    if r.get("result")
+                    and r["result"]["correct"]
+                    and r["coordinates"]["noise"] == n
+                    and r["result"][name] is not None
+                ]
+                for n in noises
+            ]
             ax.boxplot([d if d else [np.nan] for d in data])
             # set_xticks, not boxplot(labels=): renamed tick_labels in matplotlib 3.9, the floor is 3.8.
             ax.set_xticks(range(1, len(noises) + 1), [f"{100 * n:g}" for n in noises])
@@ -363,9 +411,14 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
         fig, ax = plt.subplots(figsize=(8, 4))
         for method, series in _series(rows, "method").items():
             xs = [100 * r.conditions["noise"] for r in series]
-            ax.errorbar(xs, [r.figures["first_mode_damping"] for r in series],
-                        yerr=[r.figures["first_mode_damping_std"] or 0 for r in series], marker="o", capsize=3,
-                        label=method)
+            ax.errorbar(
+                xs,
+                [r.figures["first_mode_damping"] for r in series],
+                yerr=[r.figures["first_mode_damping_std"] or 0 for r in series],
+                marker="o",
+                capsize=3,
+                label=method,
+            )
         ax.set_xlabel("packet noise [%]")
         ax.set_ylabel("first-mode damping after the changes (mean, std)")
         ax.legend()
@@ -379,8 +432,16 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
             y = np.array([100 * _or(row.figures[c], math.nan) for c in claims])
             low = np.array([100 * _or(row.figures[f"{c}_low"], math.nan) for c in claims])
             high = np.array([100 * _or(row.figures[f"{c}_high"], math.nan) for c in claims])
-            ax.errorbar(x, y, yerr=[y - low, high - y], fmt="o" if j < len(rows) - 1 else "s", ms=4, capsize=3,
-                        lw=1, label=str(row.conditions["configuration"]))
+            ax.errorbar(
+                x,
+                y,
+                yerr=[y - low, high - y],
+                fmt="o" if j < len(rows) - 1 else "s",
+                ms=4,
+                capsize=3,
+                lw=1,
+                label=str(row.conditions["configuration"]),
+            )
         ax.set_xticks(range(len(claims)), [c.replace("_", " ") for c in claims], fontsize=8)
         ax.set_ylim(-2, 102)
         ax.set_ylabel("cases where the claim holds [%] (95% Wilson interval)")
@@ -390,8 +451,9 @@ def _figures(loaded: LoadedCampaign, rows: Sequence[SummaryRow], directory: Path
     return written
 
 
-def write_campaign_report(loaded: LoadedCampaign, records: Sequence[dict[str, Any]], directory: str | Path,
-                          run_note: str = "") -> list[Path]:
+def write_campaign_report(
+    loaded: LoadedCampaign, records: Sequence[dict[str, Any]], directory: str | Path, run_note: str = ""
+) -> list[Path]:
     """Write ``report.md`` (every plant pooled, then per grid point) and its PNGs into ``directory``;
     the paths written."""
     from cmr_kb.inputs import atomic_output
@@ -405,9 +467,15 @@ def write_campaign_report(loaded: LoadedCampaign, records: Sequence[dict[str, An
     s = loaded.spec
     total = len(records)
     failed = sum(1 for r in records if r.get("error"))
-    text = [f"# Campaign {s.name}", "", s.description, "",
-            f"Study: {s.study}; knowledge file {loaded.knowledge_path.name}; seed {s.seed}; "
-            f"{s.replicates} replicate(s) per grid point; {total} trials recorded ({failed} failed).", ""]
+    text = [
+        f"# Campaign {s.name}",
+        "",
+        s.description,
+        "",
+        f"Study: {s.study}; knowledge file {loaded.knowledge_path.name}; seed {s.seed}; "
+        f"{s.replicates} replicate(s) per grid point; {total} trials recorded ({failed} failed).",
+        "",
+    ]
     if run_note:
         text += [run_note, ""]
     text += ["Intervals are 95%: Wilson score for proportions, exact Poisson (Garwood) for rates.", ""]

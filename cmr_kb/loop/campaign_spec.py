@@ -35,8 +35,18 @@ from cmr_kb.kb import KnowledgeBase, load_knowledge
 from cmr_kb.kb.paths import shipped_data_dir
 from cmr_kb.loop.scenario import knowledge_path_for, load_scenario, scenario_path
 
-__all__ = ["CampaignSpec", "LoadedCampaign", "Trial", "STUDIES", "SOURCES", "METRICS", "load_campaign",
-           "parse_campaign", "shipped_campaigns_dir", "campaign_path"]
+__all__ = [
+    "CampaignSpec",
+    "LoadedCampaign",
+    "Trial",
+    "STUDIES",
+    "SOURCES",
+    "METRICS",
+    "load_campaign",
+    "parse_campaign",
+    "shipped_campaigns_dir",
+    "campaign_path",
+]
 
 #: What a campaign can measure, one trial function each (cmr_kb.loop.campaign).
 STUDIES = ("identification", "false-alarm", "parameters", "loop", "study")
@@ -52,8 +62,13 @@ METRICS: dict[str, tuple[str, ...]] = {
     "false-alarm": ("alarms_per_hour", "swaps_per_hour", "beyond_tolerance"),
     "parameters": ("EI_error_pct", "rhoA_error_pct", "wave_speed_error_pct", "accuracy"),
     "loop": ("first_mode_damping", "gain_error_pct", "param_error_pct"),
-    "study": ("cmr_stable", "cmr_cost_below_both", "cmr_damping_at_least_fixed", "cmr_settles_faster",
-              "est_or_fixed_unstable"),
+    "study": (
+        "cmr_stable",
+        "cmr_cost_below_both",
+        "cmr_damping_at_least_fixed",
+        "cmr_settles_faster",
+        "est_or_fixed_unstable",
+    ),
 }
 
 #: Axes a study takes only when the grid names them (after its own axes, so that a campaign
@@ -96,8 +111,9 @@ class Grid(_Closed):
     modes: list[Annotated[int, Field(ge=1, le=50)]] | None = Field(default=None, min_length=1, max_length=50)
     #: Sensor sets [m], one per grid point: the packet's shapes at these positions only; unset:
     #: each model's own sensors_x.
-    sensors: list[Annotated[list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=1, max_length=100)]] | None = Field(
-        default=None, min_length=1, max_length=100)
+    sensors: (
+        list[Annotated[list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=1, max_length=100)]] | None
+    ) = Field(default=None, min_length=1, max_length=100)
 
 
 class FalseAlarmSettings(_Closed):
@@ -204,8 +220,9 @@ class LoadedCampaign:
     @property
     def fingerprint(self) -> str:
         """What a results file belongs to: the spec and the knowledge (and scenario) text."""
-        payload = json.dumps([self.spec.model_dump(mode="json"), self.knowledge_text, self.scenario_text],
-                             sort_keys=True)
+        payload = json.dumps(
+            [self.spec.model_dump(mode="json"), self.knowledge_text, self.scenario_text], sort_keys=True
+        )
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
@@ -255,11 +272,18 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
         for v in g.tolerance:
             if not (v > 0 and v < 1e6):
                 raise fail(f"grid.tolerance: {v:g} is not a positive tolerance on h", "grid", "tolerance")
-    unused = [a for a in ("offset", "search", "source", "tolerance", "modes", "sensors")
-              if a not in AXES[spec.study] + OPTIONAL_AXES[spec.study] and a in data.get("grid", {})]
+    unused = [
+        a
+        for a in ("offset", "search", "source", "tolerance", "modes", "sensors")
+        if a not in AXES[spec.study] + OPTIONAL_AXES[spec.study] and a in data.get("grid", {})
+    ]
     if unused:
-        raise fail(f"grid.{unused[0]}: not an axis of the {spec.study} study (its axes: "
-                   f"{', '.join(AXES[spec.study] + OPTIONAL_AXES[spec.study])})", "grid", unused[0])
+        raise fail(
+            f"grid.{unused[0]}: not an axis of the {spec.study} study (its axes: "
+            f"{', '.join(AXES[spec.study] + OPTIONAL_AXES[spec.study])})",
+            "grid",
+            unused[0],
+        )
     for axis in ("modes", "sensors"):
         values = getattr(g, axis)
         if values is not None and len({repr(v) for v in values}) != len(values):
@@ -267,8 +291,11 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
     if spec.metrics is not None:
         for m in spec.metrics:
             if m not in METRICS[spec.study]:
-                raise fail(f"metrics: '{m}' is not a metric of the {spec.study} study (choose from "
-                           f"{', '.join(METRICS[spec.study])})", "metrics")
+                raise fail(
+                    f"metrics: '{m}' is not a metric of the {spec.study} study (choose from "
+                    f"{', '.join(METRICS[spec.study])})",
+                    "metrics",
+                )
     if "plants" in data and spec.study != "study":
         raise fail(f"plants: only a study campaign draws plants (this campaign's study is {spec.study})", "plants")
     scenario_text = None
@@ -278,25 +305,35 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
         if spec.identify != "cycle" or "frames" in data.get("grid", {}):
             raise fail(f"grid.frames: a {spec.study} campaign's plants are its scenario's", "grid")
         if spec.study == "study" and data.get("grid"):
-            raise fail("grid: a study campaign has no grid (its plants are drawn: [plants] spread, replicates)",
-                       "grid")
+            raise fail("grid: a study campaign has no grid (its plants are drawn: [plants] spread, replicates)", "grid")
         scenario_file = scenario_path(spec.scenario)
         if not scenario_file.is_absolute() and path is not None and (path.parent / scenario_file).is_file():
             scenario_file = path.parent / scenario_file
         loaded = load_scenario(scenario_file, knowledge)
         scenario_text = read_input_text(scenario_file, "scenario file", InputFormatError)
         if spec.study == "study" and sorted(loaded.scenario.methods) != ["cmr", "est", "fixed"]:
-            raise fail("scenario: a study compares CMR, EST and Fixed; its scenario must run all three "
-                       f"(it runs {', '.join(loaded.scenario.methods)})", "scenario")
+            raise fail(
+                "scenario: a study compares CMR, EST and Fixed; its scenario must run all three "
+                f"(it runs {', '.join(loaded.scenario.methods)})",
+                "scenario",
+            )
         spec = spec.model_copy(update={"scenario": str(scenario_file)})
-        kb_path = Path(knowledge) if knowledge is not None else knowledge_path_for(
-            loaded.scenario.knowledge, scenario_file.parent)
+        kb_path = (
+            Path(knowledge)
+            if knowledge is not None
+            else knowledge_path_for(loaded.scenario.knowledge, scenario_file.parent)
+        )
     else:
         if spec.scenario is not None:
-            raise fail(f"scenario: only a loop or study campaign runs a scenario (this campaign's study is "
-                       f"{spec.study})", "scenario")
-        kb_path = Path(knowledge) if knowledge is not None else knowledge_path_for(
-            spec.knowledge, path.parent if path else None)
+            raise fail(
+                f"scenario: only a loop or study campaign runs a scenario (this campaign's study is {spec.study})",
+                "scenario",
+            )
+        kb_path = (
+            Path(knowledge)
+            if knowledge is not None
+            else knowledge_path_for(spec.knowledge, path.parent if path else None)
+        )
     knowledge_text = read_input_text(kb_path, "knowledge file", InputFormatError)
     kb = load_knowledge(kb_path)
     models = kb.candidates()
@@ -308,8 +345,11 @@ def parse_campaign(text: str, path: Path | None = None, knowledge: str | Path | 
             length = float(kb.slot_values(frame)["length"])
             outside = [x for x in sensor_set if not 0 <= x <= length]
             if outside:
-                raise fail(f"grid.sensors[{i}]: x = {outside[0]:g} m is outside {frame}'s beam [0, {length:g}] m",
-                           "grid", "sensors")
+                raise fail(
+                    f"grid.sensors[{i}]: x = {outside[0]:g} m is outside {frame}'s beam [0, {length:g}] m",
+                    "grid",
+                    "sensors",
+                )
         if len(set(sensor_set)) != len(sensor_set):
             raise fail(f"grid.sensors[{i}]: a position is listed twice", "grid", "sensors")
     if spec.study == "false-alarm" and g.frames is None:

@@ -51,7 +51,12 @@ class FaultOutcome:
 def _times_of_change(run: LoopRun, method: MethodRun) -> list[float]:
     s = run.scenario
     ts = {e["t"] for e in method.log.events if e["type"] == "packet"}
-    ts |= {e.t for e in method.epochs} | {t for t, _ in method.sensor_mask} | {t for t, _, _ in method.applied} | {c.t for c in run.timeline}
+    ts |= (
+        {e.t for e in method.epochs}
+        | {t for t, _ in method.sensor_mask}
+        | {t for t, _, _ in method.applied}
+        | {c.t for c in run.timeline}
+    )
     for f in s.fault:
         ts.add(f.t)
         if f.t_end is not None:
@@ -95,8 +100,10 @@ def _mask_at(m: MethodRun, t: float, p: int) -> np.ndarray:
 def _label(f: Any) -> str:
     if f.kind in ("sensor_dropout", "stuck_sensor", "sensor_drift"):
         where = f"output {f.output}" if f.target == "feedback" else f"packet sensor x = {f.x:g} m"
-        extra = {"sensor_dropout": f" reads {getattr(f, 'reads', '')}", "sensor_drift":
-                 f" gain {getattr(f, 'rate_per_s', 0):+g}/s"}.get(f.kind, "")
+        extra = {
+            "sensor_dropout": f" reads {getattr(f, 'reads', '')}",
+            "sensor_drift": f" gain {getattr(f, 'rate_per_s', 0):+g}/s",
+        }.get(f.kind, "")
         return f"{f.kind}: {where}{extra}"
     if f.kind == "nan_packets":
         return f"nan_packets: {f.fields}"
@@ -117,8 +124,11 @@ def _detects(f: Any, e: dict[str, Any]) -> bool:
         if kind == "sensor_disagree" and f.target == "feedback":
             return f.output in e.get("outputs", ())
         if kind == "sensor_fault":
-            return (e.get("output") == f.output) if f.target == "feedback" else (
-                e.get("x") is not None and abs(e["x"] - f.x) < 1e-9)
+            return (
+                (e.get("output") == f.output)
+                if f.target == "feedback"
+                else (e.get("x") is not None and abs(e["x"] - f.x) < 1e-9)
+            )
         if f.kind == "sensor_drift" and f.target == "packet" and kind == "decision":
             return e.get("kind") in ("beyond_tolerance", "frequency_drift", "hold_outlier")
         return False
@@ -154,8 +164,12 @@ def _describe(e: dict[str, Any]) -> str:
 
 def _actions(f: Any, events: list[dict[str, Any]], end: float) -> str:
     # A recovery is reported up to 1 s after the window (the guard needs samples to see it).
-    window = [e for e in events if f.t - 1e-12 <= e.get("t", -1) <= end + 1e-12
-              or (e["type"] in ("sensor_recovered", "sensor_agree") and f.t <= e.get("t", -1) <= end + 1.0)]
+    window = [
+        e
+        for e in events
+        if f.t - 1e-12 <= e.get("t", -1) <= end + 1e-12
+        or (e["type"] in ("sensor_recovered", "sensor_agree") and f.t <= e.get("t", -1) <= end + 1.0)
+    ]
     out: list[str] = []
     bad = [e for e in window if e["type"] == "packet" and e.get("status") == "bad"]
     if bad and f.kind == "nan_packets":
@@ -164,9 +178,14 @@ def _actions(f: Any, events: list[dict[str, Any]], end: float) -> str:
         kind = e["type"]
         if kind == "fallback":
             out.append(f"fallback to rate feedback at {e['t']:.2f} s")
-        elif kind == "decision" and e.get("kind") in ("request_probe", "outside_model_space", "request_identification",
-                                                     "request_parameter_identification", "keep_previous_controller",
-                                                     "defer_swap"):
+        elif kind == "decision" and e.get("kind") in (
+            "request_probe",
+            "outside_model_space",
+            "request_identification",
+            "request_parameter_identification",
+            "keep_previous_controller",
+            "defer_swap",
+        ):
             out.append(f"{e['kind']} at {e['t']:.2f} s")
         elif kind == "identification":
             out.append(f"identified {e['model']} (J = {e['J']:.3g}, match = {e['match']}) at {e['t']:.2f} s")
@@ -178,13 +197,19 @@ def _actions(f: Any, events: list[dict[str, Any]], end: float) -> str:
             who = f"output {e['output']}" if "output" in e else f"x = {e['x']:g} m"
             if _detects(f, {**e, "type": "sensor_fault"}):
                 out.append(f"{who} back at {e['t']:.2f} s")
-        elif kind == "fault" and e.get("phase") == "end" and "saturated_samples" in e and f.kind == "actuator_saturation":
-            out.append(f"saturated {e['saturated_samples']} of {e['samples']} samples, peak command "
-                       f"{e['peak_commanded']:.3g} N")
+        elif (
+            kind == "fault" and e.get("phase") == "end" and "saturated_samples" in e and f.kind == "actuator_saturation"
+        ):
+            out.append(
+                f"saturated {e['saturated_samples']} of {e['samples']} samples, peak command "
+                f"{e['peak_commanded']:.3g} N"
+            )
         elif kind in ("actuator_recovered", "actuator_limited_end") and f.kind == "actuator_saturation":
             state = "still limited at the end" if kind == "actuator_limited_end" else f"recovered at {e['t']:.2f} s"
-            out.append(f"actuator {e['actuator']} {state}: {e['clipped_samples']} samples clipped, peak command "
-                       f"{e['peak_commanded']:.3g} N")
+            out.append(
+                f"actuator {e['actuator']} {state}: {e['clipped_samples']} samples clipped, peak command "
+                f"{e['peak_commanded']:.3g} N"
+            )
         elif kind == "knowledge_changed" and f.kind == "knowledge_edit" and abs(e["t"] - f.t) < 0.5:
             out.append("kept the loaded knowledge")
     seen: list[str] = []
@@ -202,7 +227,7 @@ def fault_outcomes(run: LoopRun, method: str = "cmr") -> list[FaultOutcome]:
     worst, when, last, rigid = max_pole_magnitude(run, method)
     diverged = any(e["type"] == "diverged" for e in events) or not bool(np.all(np.isfinite(m.velocity)))
     out = []
-    for i, f in enumerate(s.fault):
+    for f in s.fault:
         end = f.t_end if f.t_end is not None else s.duration
         window = f"{f.t:g}-{end:g} s"
         detection, delay = "not detected", None
@@ -214,20 +239,40 @@ def fault_outcomes(run: LoopRun, method: str = "cmr") -> list[FaultOutcome]:
             if _detects(f, e):
                 detection, delay = f"{_describe(e)} at {e['t']:.3f} s", e["t"] - f.t
                 break
-        out.append(FaultOutcome(s.name, method, _label(f), window, detection, delay,
-                                _actions(f, events, end if f.t_end is not None else s.duration), worst, when, last, rigid,
-                                diverged, m.log.written))
+        out.append(
+            FaultOutcome(
+                s.name,
+                method,
+                _label(f),
+                window,
+                detection,
+                delay,
+                _actions(f, events, end if f.t_end is not None else s.duration),
+                worst,
+                when,
+                last,
+                rigid,
+                diverged,
+                m.log.written,
+            )
+        )
     return out
 
 
 def fault_table(outcomes: list[FaultOutcome]) -> str:
     """The Markdown table of fault cases and their outcomes."""
-    rows = ["| Case | Fault (window) | Loop's own detection | What followed | max \\|z\\| (at t) | \\|z\\| at end | "
-            "Diverged |", "|---|---|---|---|---|---|---|"]
+    rows = [
+        "| Case | Fault (window) | Loop's own detection | What followed | max \\|z\\| (at t) | \\|z\\| at end | "
+        "Diverged |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for o in outcomes:
         pole = f"{o.max_pole:.4f} ({o.max_pole_t:.2f} s) | {o.final_pole:.4f}" + (
-            f" ({o.rigid_modes} rigid-body modes)" if o.rigid_modes else "")
+            f" ({o.rigid_modes} rigid-body modes)" if o.rigid_modes else ""
+        )
         detection = o.detection.replace("|", "\\|")
-        rows.append(f"| {o.scenario.removeprefix('fault_')} | {o.fault} ({o.window}) | {detection} | "
-                    f"{o.actions.replace('|', chr(92) + '|')} | {pole} | {'yes' if o.diverged else 'no'} |")
+        rows.append(
+            f"| {o.scenario.removeprefix('fault_')} | {o.fault} ({o.window}) | {detection} | "
+            f"{o.actions.replace('|', chr(92) + '|')} | {pole} | {'yes' if o.diverged else 'no'} |"
+        )
     return "\n".join(rows) + "\n"

@@ -56,9 +56,25 @@ from pydantic import BaseModel, ConfigDict, Field
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
-__all__ = ["Fault", "FAULT_KINDS", "PlantChange", "FaultPlan", "FaultInjector", "check_faults", "plant_timeline",
-           "crack_zones", "SensorDropout", "StuckSensor", "SensorDrift", "NanPackets", "ActuatorSaturation",
-           "StructuralChange", "Crack", "FreeFree", "KnowledgeEdit"]
+__all__ = [
+    "Fault",
+    "FAULT_KINDS",
+    "PlantChange",
+    "FaultPlan",
+    "FaultInjector",
+    "check_faults",
+    "plant_timeline",
+    "crack_zones",
+    "SensorDropout",
+    "StuckSensor",
+    "SensorDrift",
+    "NanPackets",
+    "ActuatorSaturation",
+    "StructuralChange",
+    "Crack",
+    "FreeFree",
+    "KnowledgeEdit",
+]
 
 
 class _Closed(BaseModel):
@@ -147,12 +163,33 @@ class KnowledgeEdit(_Timed):
     value: float | None = Field(default=None, gt=0, allow_inf_nan=False)
 
 
-Fault = Annotated[Union[SensorDropout, StuckSensor, SensorDrift, NanPackets, ActuatorSaturation, StructuralChange,
-                        Crack, FreeFree, KnowledgeEdit], Field(discriminator="kind")]
+Fault = Annotated[
+    Union[
+        SensorDropout,
+        StuckSensor,
+        SensorDrift,
+        NanPackets,
+        ActuatorSaturation,
+        StructuralChange,
+        Crack,
+        FreeFree,
+        KnowledgeEdit,
+    ],
+    Field(discriminator="kind"),
+]
 
 #: The fault kinds a scenario accepts.
-FAULT_KINDS = ("sensor_dropout", "stuck_sensor", "sensor_drift", "nan_packets", "actuator_saturation",
-               "structural_change", "crack", "free_free", "knowledge_edit")
+FAULT_KINDS = (
+    "sensor_dropout",
+    "stuck_sensor",
+    "sensor_drift",
+    "nan_packets",
+    "actuator_saturation",
+    "structural_change",
+    "crack",
+    "free_free",
+    "knowledge_edit",
+)
 
 #: Kinds that change the plant for good: a t_end makes no sense for them.
 _PERMANENT = ("structural_change", "crack", "free_free", "knowledge_edit")
@@ -223,9 +260,16 @@ def plant_timeline(scenario: Any, length: float, plant_elements: int) -> list[Pl
     return out
 
 
-def check_faults(scenario: Any, *, length: float, packet_sensors: Sequence[float], outputs: int, plant_elements: int,
-                 fail: Callable[[str, tuple[Any, ...]], Exception],
-                 check_form: Callable[[int, str, dict[str, Any]], None]) -> None:
+def check_faults(
+    scenario: Any,
+    *,
+    length: float,
+    packet_sensors: Sequence[float],
+    outputs: int,
+    plant_elements: int,
+    fail: Callable[[str, tuple[Any, ...]], Exception],
+    check_form: Callable[[int, str, dict[str, Any]], None],
+) -> None:
     """Refuse impossible faults: times outside the run, unknown sensors, a gain through zero, ...
 
     ``fail(message, key_path)`` makes the located error; ``check_form(i, frame, overrides)``
@@ -235,8 +279,9 @@ def check_faults(scenario: Any, *, length: float, packet_sensors: Sequence[float
         key = ("fault", i)
         label = f"fault[{i}] ({f.kind})"
         if f.t >= scenario.duration:
-            raise fail(f"{label}: t = {f.t:g} s is not before the end of the run ({scenario.duration:g} s)",
-                       key + ("t",))
+            raise fail(
+                f"{label}: t = {f.t:g} s is not before the end of the run ({scenario.duration:g} s)", key + ("t",)
+            )
         if f.t_end is not None:
             if f.kind in _PERMANENT:
                 raise fail(f"{label}: t_end makes no sense, the change is permanent", key + ("t_end",))
@@ -245,40 +290,59 @@ def check_faults(scenario: Any, *, length: float, packet_sensors: Sequence[float
         if isinstance(f, _SensorFault):
             if f.target == "feedback":
                 if f.output is None or f.x is not None:
-                    raise fail(f"{label}: a feedback fault names the controller output (output = 0..{outputs - 1}),"
-                               f" not x", key + ("output",))
+                    raise fail(
+                        f"{label}: a feedback fault names the controller output (output = 0..{outputs - 1}), not x",
+                        key + ("output",),
+                    )
                 if f.output >= outputs:
-                    raise fail(f"{label}: output = {f.output} but the controller measures {outputs} outputs "
-                               f"(0..{outputs - 1})", key + ("output",))
+                    raise fail(
+                        f"{label}: output = {f.output} but the controller measures {outputs} outputs "
+                        f"(0..{outputs - 1})",
+                        key + ("output",),
+                    )
             else:
                 if f.x is None or f.output is not None:
-                    raise fail(f"{label}: a packet fault names the sensor position x (one of "
-                               f"{', '.join(f'{v:g}' for v in packet_sensors)} m), not output", key + ("x",))
+                    raise fail(
+                        f"{label}: a packet fault names the sensor position x (one of "
+                        f"{', '.join(f'{v:g}' for v in packet_sensors)} m), not output",
+                        key + ("x",),
+                    )
                 if not any(abs(f.x - v) < 1e-9 for v in packet_sensors):
-                    raise fail(f"{label}: no packet sensor at x = {f.x:g} m (sensors_x: "
-                               f"{', '.join(f'{v:g}' for v in packet_sensors)})", key + ("x",))
+                    raise fail(
+                        f"{label}: no packet sensor at x = {f.x:g} m (sensors_x: "
+                        f"{', '.join(f'{v:g}' for v in packet_sensors)})",
+                        key + ("x",),
+                    )
         if isinstance(f, SensorDrift):
             end = f.t_end if f.t_end is not None else scenario.duration
             if f.gain(min(end, scenario.duration) - 1e-12) <= 0 or 1 + f.rate_per_s * (end - f.t) <= 0:
-                raise fail(f"{label}: the gain 1 + {f.rate_per_s:g}/s (t - {f.t:g} s) reaches 0 before "
-                           f"t = {end:g} s: a sign flip is not a drift", key + ("rate_per_s",))
+                raise fail(
+                    f"{label}: the gain 1 + {f.rate_per_s:g}/s (t - {f.t:g} s) reaches 0 before "
+                    f"t = {end:g} s: a sign flip is not a drift",
+                    key + ("rate_per_s",),
+                )
         if isinstance(f, Crack):
             if f.x >= length:
                 raise fail(f"{label}: x = {f.x:g} m is not inside the beam (0, {length:g}) m", key + ("x",))
             if f.width > length / 2:
-                raise fail(f"{label}: width = {f.width:g} m is half the beam or more: not a local stiffness loss",
-                           key + ("width",))
+                raise fail(
+                    f"{label}: width = {f.width:g} m is half the beam or more: not a local stiffness loss",
+                    key + ("width",),
+                )
             if f.width < length / plant_elements:
-                raise fail(f"{label}: width = {f.width:g} m is below one plant element ({length / plant_elements:g}"
-                           f" m)", key + ("width",))
+                raise fail(
+                    f"{label}: width = {f.width:g} m is below one plant element ({length / plant_elements:g} m)",
+                    key + ("width",),
+                )
         if isinstance(f, KnowledgeEdit) and (f.edit == "tolerance") != (f.value is not None):
-            raise fail(f"{label}: edit = \"tolerance\" needs value (the new tolerance), edit = \"corrupt\" none",
-                       key + ("value",))
+            raise fail(
+                f'{label}: edit = "tolerance" needs value (the new tolerance), edit = "corrupt" none', key + ("value",)
+            )
         if isinstance(f, StructuralChange):
             if any(abs(c.t - f.t) < 1e-12 for c in scenario.configuration):
                 raise fail(f"{label}: a configuration already starts at t = {f.t:g} s", key + ("t",))
             check_form(i, f.frame, f.overrides)
-    for i, change in enumerate(plant_timeline(scenario, length, plant_elements)):
+    for change in plant_timeline(scenario, length, plant_elements):
         if change.cause in ("crack", "free_free"):
             check_form(-1, change.frame, change.overrides)
 
@@ -355,8 +419,9 @@ def _column(packet: ModalPacket, x: float) -> int:
     return min(range(len(xs)), key=lambda j: abs(xs[j] - x))
 
 
-def _sensor_packet_fault(f: Any, i: int, packet: ModalPacket, last: ModalPacket | None,
-                         held: dict[int, np.ndarray]) -> ModalPacket:
+def _sensor_packet_fault(
+    f: Any, i: int, packet: ModalPacket, last: ModalPacket | None, held: dict[int, np.ndarray]
+) -> ModalPacket:
     if packet.shapes is None or packet.sensors_x is None:
         return packet
     assert f.x is not None
@@ -454,8 +519,15 @@ class FaultInjector:
             cut = text.index("[monitoring]") + len("[monitoring]\ntoler")
             text = text[:cut]
         path.write_text(text, encoding="utf-8")
-        self.log.write("fault", t=t, kind=f.kind, phase="edit", source="injector", file=path.name,
-                       sha256=hashlib.sha256(text.encode("utf-8")).hexdigest()[:16])
+        self.log.write(
+            "fault",
+            t=t,
+            kind=f.kind,
+            phase="edit",
+            source="injector",
+            file=path.name,
+            sha256=hashlib.sha256(text.encode("utf-8")).hexdigest()[:16],
+        )
 
     def sense(self, t: float, y: np.ndarray) -> np.ndarray:
         """The measured outputs as the faulty sensors deliver them."""

@@ -47,10 +47,21 @@ import numpy as np
 from cmr_kb.errors import CmrKbError
 from cmr_kb.rules import EventLog
 
-__all__ = ["SensorGuard", "PairCheck", "ActuatorCheck", "KnowledgeWatch", "DivergenceWatch", "DIVERGENCE_FACTOR",
-           "DIVERGENCE_WINDOW_PERIODS", "GUARD_WINDOW_S", "ACTUATOR_QUIET_S",
-           "ACTUATOR_TOLERANCE", "PAIR_WINDOW_S", "PAIR_BAND_HZ",
-           "PAIR_RATIO_LIMIT"]
+__all__ = [
+    "SensorGuard",
+    "PairCheck",
+    "ActuatorCheck",
+    "KnowledgeWatch",
+    "DivergenceWatch",
+    "DIVERGENCE_FACTOR",
+    "DIVERGENCE_WINDOW_PERIODS",
+    "GUARD_WINDOW_S",
+    "ACTUATOR_QUIET_S",
+    "ACTUATOR_TOLERANCE",
+    "PAIR_WINDOW_S",
+    "PAIR_BAND_HZ",
+    "PAIR_RATIO_LIMIT",
+]
 
 #: Length of the constant-reading test [s] (at least 5 samples): 10 samples at 200 Hz.
 GUARD_WINDOW_S = 0.05
@@ -92,8 +103,14 @@ class SensorGuard:
         From time t [s] on, mask[i] = 0 for an output taken out of the loop.
     """
 
-    def __init__(self, outputs: int, rate_hz: float, log: EventLog, window_s: float = GUARD_WINDOW_S,
-                 pairs: list[tuple[int, int]] | None = None):
+    def __init__(
+        self,
+        outputs: int,
+        rate_hz: float,
+        log: EventLog,
+        window_s: float = GUARD_WINDOW_S,
+        pairs: list[tuple[int, int]] | None = None,
+    ):
         self.window = max(5, math.ceil(window_s * rate_hz - 1e-9))
         self.pairs = [PairCheck(d, v, 1.0 / rate_hz, log) for d, v in (pairs or [])]
         self.log = log
@@ -127,12 +144,17 @@ class SensorGuard:
                     if y[i] == 0:
                         self._flag(t, i, "dead", f"reads 0 for {self.same[i]} samples while other outputs move")
                     else:
-                        self._flag(t, i, "stuck", f"holds {y[i]:.6g} for {self.same[i]} samples while other "
-                                                  f"outputs move")
+                        self._flag(
+                            t, i, "stuck", f"holds {y[i]:.6g} for {self.same[i]} samples while other outputs move"
+                        )
         self.last = np.where(finite, y, self.last)
         for pair in self.pairs:
-            pair.update(t, float(y[pair.disp]), float(y[pair.vel]),
-                        pair.disp not in self.flagged and pair.vel not in self.flagged)
+            pair.update(
+                t,
+                float(y[pair.disp]),
+                float(y[pair.vel]),
+                pair.disp not in self.flagged and pair.vel not in self.flagged,
+            )
         if not self.flagged and bool(np.all(finite)):
             return y
         return np.where(finite & (self.mask > 0), y, 0.0)
@@ -143,15 +165,27 @@ class SensorGuard:
         self.flagged[i] = state
         self.mask[i] = 0.0
         self.history.append((t, self.mask.copy()))
-        self.log.write("sensor_fault", t=t, output=i, state=state, reason=reason,
-                       action="output taken out of the loop (its column of G acts as 0)")
+        self.log.write(
+            "sensor_fault",
+            t=t,
+            output=i,
+            state=state,
+            reason=reason,
+            action="output taken out of the loop (its column of G acts as 0)",
+        )
 
     def _recover(self, t: float, i: int) -> None:
         state = self.flagged.pop(i)
         self.mask[i] = 1.0
         self.history.append((t, self.mask.copy()))
-        self.log.write("sensor_recovered", t=t, output=i, was=state,
-                       reason=f"{self.changing[i]} changing samples in a row", action="output back in the loop")
+        self.log.write(
+            "sensor_recovered",
+            t=t,
+            output=i,
+            was=state,
+            reason=f"{self.changing[i]} changing samples in a row",
+            action="output back in the loop",
+        )
 
     def mask_at(self, t: float) -> np.ndarray:
         """The mask in force at time ``t`` [s]."""
@@ -223,14 +257,26 @@ class PairCheck:
             self.bad, self.good = 0, self.good + 1
         if not self.alarm and self.bad >= 2:
             self.alarm = True
-            self.log.write("sensor_disagree", t=t, outputs=[self.disp, self.vel], ratio=r, correlation=corr,
-                           reason=f"displacement and velocity at one point disagree: gain ratio {r:.3g} (limit "
-                                  f"{PAIR_RATIO_LIMIT:g}) in two windows of {PAIR_WINDOW_S:g} s",
-                           action="alarm; the pair cannot tell which sensor drifted, both stay in the loop")
+            self.log.write(
+                "sensor_disagree",
+                t=t,
+                outputs=[self.disp, self.vel],
+                ratio=r,
+                correlation=corr,
+                reason=f"displacement and velocity at one point disagree: gain ratio {r:.3g} (limit "
+                f"{PAIR_RATIO_LIMIT:g}) in two windows of {PAIR_WINDOW_S:g} s",
+                action="alarm; the pair cannot tell which sensor drifted, both stay in the loop",
+            )
         elif self.alarm and self.good >= 2:
             self.alarm = False
-            self.log.write("sensor_agree", t=t, outputs=[self.disp, self.vel], ratio=r, correlation=corr,
-                           reason="the pair agrees again in two windows")
+            self.log.write(
+                "sensor_agree",
+                t=t,
+                outputs=[self.disp, self.vel],
+                ratio=r,
+                correlation=corr,
+                reason="the pair agrees again in two windows",
+            )
 
 
 def _sha256(path: Path) -> str | None:
@@ -270,11 +316,16 @@ class ActuatorCheck:
                 held = self.limited.get(i)
                 if held is None:
                     self.limited[i] = [1, abs(float(commanded[i])), t]
-                    self.log.write("actuator_limited", t=t, actuator=i, commanded=float(commanded[i]),
-                                   applied=float(applied[i]),
-                                   reason=f"applied {abs(float(applied[i])):.3g} of the {abs(float(commanded[i])):.3g} "
-                                          f"{self.unit} commanded",
-                                   action="gain kept: the loop cannot raise the actuator's limit")
+                    self.log.write(
+                        "actuator_limited",
+                        t=t,
+                        actuator=i,
+                        commanded=float(commanded[i]),
+                        applied=float(applied[i]),
+                        reason=f"applied {abs(float(applied[i])):.3g} of the {abs(float(commanded[i])):.3g} "
+                        f"{self.unit} commanded",
+                        action="gain kept: the loop cannot raise the actuator's limit",
+                    )
                 else:
                     held[0] += 1
                     held[1] = max(held[1], abs(float(commanded[i])))
@@ -282,15 +333,28 @@ class ActuatorCheck:
                 self.calm[i] += 1
                 if self.calm[i] >= self.quiet:
                     clipped, peak, since = self.limited.pop(i)
-                    self.log.write("actuator_recovered", t=t, actuator=i, clipped_samples=int(clipped),
-                                   peak_commanded=peak, since=since,
-                                   reason=f"{self.calm[i]} samples applied as commanded")
+                    self.log.write(
+                        "actuator_recovered",
+                        t=t,
+                        actuator=i,
+                        clipped_samples=int(clipped),
+                        peak_commanded=peak,
+                        since=since,
+                        reason=f"{self.calm[i]} samples applied as commanded",
+                    )
 
     def finish(self, t: float) -> None:
         """At the end of a run: an actuator still limited gets its summary (``actuator_limited_end``)."""
         for i, (clipped, peak, since) in sorted(self.limited.items()):
-            self.log.write("actuator_limited_end", t=t, actuator=i, clipped_samples=int(clipped), peak_commanded=peak,
-                           since=since, reason="still limited at the end of the run")
+            self.log.write(
+                "actuator_limited_end",
+                t=t,
+                actuator=i,
+                clipped_samples=int(clipped),
+                peak_commanded=peak,
+                since=since,
+                reason="still limited at the end of the run",
+            )
         self.limited.clear()
 
 
@@ -324,10 +388,16 @@ class KnowledgeWatch:
                 load_knowledge(self.path)
             except CmrKbError as exc:
                 valid, error = False, str(exc).replace(str(self.path.parent) + "/", "")
-        self.log.write("knowledge_changed", t=t, file=self.path.name, loaded_sha256=(self.loaded or "")[:16],
-                       new_sha256=(sha or "")[:16], valid=valid, error=error,
-                       action="kept the knowledge loaded at the start of the run; the file as edited applies "
-                              "from the next run")
+        self.log.write(
+            "knowledge_changed",
+            t=t,
+            file=self.path.name,
+            loaded_sha256=(self.loaded or "")[:16],
+            new_sha256=(sha or "")[:16],
+            valid=valid,
+            error=error,
+            action="kept the knowledge loaded at the start of the run; the file as edited applies from the next run",
+        )
 
 
 #: The divergence watch: growth factor of both signals of a displacement-velocity pair over its
@@ -355,8 +425,7 @@ class DivergenceWatch:
     beat; a divergence at sigma meets it ln 4 / sigma after it starts, or after the window.
     """
 
-    def __init__(self, pairs: list[tuple[int, int]], dt: float, log: EventLog,
-                 factor: float = DIVERGENCE_FACTOR):
+    def __init__(self, pairs: list[tuple[int, int]], dt: float, log: EventLog, factor: float = DIVERGENCE_FACTOR):
         self.pairs, self.dt, self.log, self.factor = list(pairs), dt, log, factor
         self.window = 0
         self._decay = 0.0
@@ -405,13 +474,20 @@ class DivergenceWatch:
             if abs(w_now) >= self.factor * abs(w0) and abs(v_now) >= self.factor * abs(v0):
                 span = self._run[index] * self.dt
                 rate = math.log(abs(w_now) / w0) / span
-                self.log.write("feedback_off", t=t, pair=index, displacement=w_now, velocity=v_now,
-                               growth_rate=rate, run_s=span,
-                               reason=f"displacement and velocity of pair {index} grew together to "
-                                      f"{abs(w_now) / w0:.3g} and {abs(v_now) / v0:.3g} times their recent peaks "
-                                      f"in {span:.3g} s "
-                                      f"with one sign (a real unstable pole, about {rate:.3g} 1/s): feedback "
-                                      "switched off")
+                self.log.write(
+                    "feedback_off",
+                    t=t,
+                    pair=index,
+                    displacement=w_now,
+                    velocity=v_now,
+                    growth_rate=rate,
+                    run_s=span,
+                    reason=f"displacement and velocity of pair {index} grew together to "
+                    f"{abs(w_now) / w0:.3g} and {abs(v_now) / v0:.3g} times their recent peaks "
+                    f"in {span:.3g} s "
+                    f"with one sign (a real unstable pole, about {rate:.3g} 1/s): feedback "
+                    "switched off",
+                )
                 self.window = 0
                 return index
         return None

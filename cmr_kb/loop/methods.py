@@ -35,8 +35,18 @@ from cmr_kb.kb import DiscriminationNet, KnowledgeBase
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import Decision, EventLog, Monitor
 
-__all__ = ["MethodContext", "GainChange", "LoopController", "FixedController", "MonitorController",
-           "ParametricIdentification", "METHODS", "make_cmr", "make_est", "make_fixed"]
+__all__ = [
+    "MethodContext",
+    "GainChange",
+    "LoopController",
+    "FixedController",
+    "MonitorController",
+    "ParametricIdentification",
+    "METHODS",
+    "make_cmr",
+    "make_est",
+    "make_fixed",
+]
 
 
 @dataclass
@@ -106,8 +116,15 @@ class MonitorController:
         self.name = name
         self.log = ctx.log
         self.sensing = ctx.design_options.get("sensing", "disp-vel")
-        self.monitor = Monitor(ctx.kb, ctx.initial_model, ctx.initial_parameters, G=ctx.initial.G,
-                               design_options=ctx.design_options, log=ctx.log, identify=identify)
+        self.monitor = Monitor(
+            ctx.kb,
+            ctx.initial_model,
+            ctx.initial_parameters,
+            G=ctx.initial.G,
+            design_options=ctx.design_options,
+            log=ctx.log,
+            identify=identify,
+        )
         self.monitor.controller.design = ctx.initial
         self.monitor.controller.rolloff_pole = ctx.initial.rolloff_pole
         #: The gain the divergence watch switched off (the rate-feedback fallback starts from it).
@@ -159,12 +176,22 @@ class MonitorController:
             G = _rate_feedback(G, monitor, best, options)
             monitor.controller = replace(in_use, G=G, since=in_use.since, rolloff_pole=0.0, off=False)
             self._switched_off = None
-            why = ("the feedback is off (the divergence watch)" if in_use.off else
-                   f"the gain in use is unstable on the best model found ({best})")
-            self.log.write("fallback", t=t, model=in_use.model, best=best,
-                           reason=f"no model matches and {why}", action="rate feedback: each pair's own velocity gain, no "
-                                                      "displacement; halved until the sampled loop on the best "
-                                                      "model is stable; unfiltered", G=G)
+            why = (
+                "the feedback is off (the divergence watch)"
+                if in_use.off
+                else f"the gain in use is unstable on the best model found ({best})"
+            )
+            self.log.write(
+                "fallback",
+                t=t,
+                model=in_use.model,
+                best=best,
+                reason=f"no model matches and {why}",
+                action="rate feedback: each pair's own velocity gain, no "
+                "displacement; halved until the sampled loop on the best "
+                "model is stable; unfiltered",
+                G=G,
+            )
             # The authority reported stays that of the design the displacement columns were taken from.
             return GainChange(in_use.model, dict(in_use.parameters), G, in_use.design, 0.0)
         return None
@@ -190,8 +217,14 @@ def _rate_feedback(G: np.ndarray, monitor: Monitor, best: str, options: Mapping[
         return rate
     keys = ("sensing", "pairs", "damping_ratio", "n_modes")
     try:
-        ev = evaluation_model(design_model(monitor.kb, best, parameters=monitor._parameters_for(best),
-                                           **{k: v for k, v in options.items() if k in keys}))
+        ev = evaluation_model(
+            design_model(
+                monitor.kb,
+                best,
+                parameters=monitor._parameters_for(best),
+                **{k: v for k, v in options.items() if k in keys},
+            )
+        )
     except CmrKbError:
         return rate
     dt, delay = 1.0 / float(options["rate_hz"]), 1.0 if options.get("delay", True) else 0.0
@@ -219,14 +252,24 @@ class ParametricIdentification:
 
 
 def _cycle_for(mass_normalized: bool) -> Callable[..., ParametricIdentification]:
-    def cycle(kb: KnowledgeBase, packet: ModalPacket, search: str, parameters: Mapping[str, Any] | None = None,
-              net: DiscriminationNet | None = None) -> ParametricIdentification:
+    def cycle(
+        kb: KnowledgeBase,
+        packet: ModalPacket,
+        search: str,
+        parameters: Mapping[str, Any] | None = None,
+        net: DiscriminationNet | None = None,
+    ) -> ParametricIdentification:
         # The a-priori parameters of the knowledge file start each cycle: those of the controller
         # in use belong to the old form, which the structure may have left.
         result = identify_cycle(kb, packet, search=search, mass_normalized=mass_normalized)
-        return ParametricIdentification(result.model, result.J, result.match, dict(result.parameters),
-                                        len({m for c in result.cycles for m in c.competing}),
-                                        (net or DiscriminationNet.from_knowledge(kb)).models_in_space)
+        return ParametricIdentification(
+            result.model,
+            result.J,
+            result.match,
+            dict(result.parameters),
+            len({m for c in result.cycles for m in c.competing}),
+            (net or DiscriminationNet.from_knowledge(kb)).models_in_space,
+        )
 
     return cycle
 
@@ -240,13 +283,19 @@ def make_est(ctx: MethodContext) -> LoopController:
     """EST: the monitor with parameter identification only, on the a-priori form."""
     form = ctx.initial_model
 
-    def est(kb: KnowledgeBase, packet: ModalPacket, search: str, parameters: Mapping[str, Any] | None = None,
-            net: DiscriminationNet | None = None) -> ParametricIdentification:
+    def est(
+        kb: KnowledgeBase,
+        packet: ModalPacket,
+        search: str,
+        parameters: Mapping[str, Any] | None = None,
+        net: DiscriminationNet | None = None,
+    ) -> ParametricIdentification:
         fit = estimate_est(kb, packet, form, mass_normalized=ctx.mass_normalized)
         # A self-tuner has no model space to fall outside of: it takes its fit whatever J
         # (logged), where CMR would keep its controller and raise the alarm.
-        return ParametricIdentification(form, fit.J, True, dict(fit.parameters), 0,
-                                        (net or DiscriminationNet.from_knowledge(kb)).models_in_space)
+        return ParametricIdentification(
+            form, fit.J, True, dict(fit.parameters), 0, (net or DiscriminationNet.from_knowledge(kb)).models_in_space
+        )
 
     return MonitorController(ctx, "est", identify=est)
 
@@ -257,5 +306,8 @@ def make_fixed(ctx: MethodContext) -> LoopController:
 
 
 #: Method name -> constructor.  The scenario validation accepts exactly these names.
-METHODS: Mapping[str, Callable[[MethodContext], LoopController]] = {"cmr": make_cmr, "est": make_est,
-                                                                    "fixed": make_fixed}
+METHODS: Mapping[str, Callable[[MethodContext], LoopController]] = {
+    "cmr": make_cmr,
+    "est": make_est,
+    "fixed": make_fixed,
+}

@@ -23,14 +23,39 @@ from cmr_kb.loop.simulation import loop_poles
 from cmr_kb.loop.study import ChangeResult, Study, gain_used, uncontrolled_settling
 from cmr_kb.loop.verdict import VERDICT_TITLE, verdict, verdict_legend, verdict_summary, verdict_table
 
-__all__ = ["comparison_table", "comparison_legend", "decision_lines", "packet_log_lines", "decision_counts",
-           "decision_summary", "identified_cell", "r_unit", "verdict_section", "results_document",
-           "format_loop_event", "is_notable", "write_report", "report_markdown", "FIGURES", "ReportFiles",
-           "stability_mark", "authority_text", "divergence_lines", "DIVERGED", "NOT_REACHED"]
+__all__ = [
+    "comparison_table",
+    "comparison_legend",
+    "decision_lines",
+    "packet_log_lines",
+    "decision_counts",
+    "decision_summary",
+    "identified_cell",
+    "r_unit",
+    "verdict_section",
+    "results_document",
+    "format_loop_event",
+    "is_notable",
+    "write_report",
+    "report_markdown",
+    "FIGURES",
+    "ReportFiles",
+    "stability_mark",
+    "authority_text",
+    "divergence_lines",
+    "DIVERGED",
+    "NOT_REACHED",
+]
 
 #: PNG files a report writes (with matplotlib).
-FIGURES = ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png", "control_input.png",
-           "plant_energy.png")
+FIGURES = (
+    "parameter_errors.png",
+    "gain_errors.png",
+    "monitoring_h.png",
+    "tip_velocity.png",
+    "control_input.png",
+    "plant_energy.png",
+)
 
 
 def _num(value: float | None, fmt: str = ".3g") -> str:
@@ -81,21 +106,56 @@ def comparison_table(st: Study) -> str:
     s = st.run.scenario
     u = input_unit(s.controller.sensing)
     epsilon = st.run.loaded.kb.header.epsilon
-    header = ["t [s]", "true form", "method", "identified", "alarm", "gain used",
-              f"r [{r_unit(s.controller.q, s.controller.sensing)}]", "target zeta_1 [1]", "GM [dB]",
-              "DM [samples]", "param err [%]", "gain err [% of ideal]", "cost [% above ideal J]", "stable",
-              "zeta_1 [1]", "settle [s]", "energy end [J]", f"peak u [{u}]", f"rms u [{u}]", "swap/retune delay [s]"]
+    header = [
+        "t [s]",
+        "true form",
+        "method",
+        "identified",
+        "alarm",
+        "gain used",
+        f"r [{r_unit(s.controller.q, s.controller.sensing)}]",
+        "target zeta_1 [1]",
+        "GM [dB]",
+        "DM [samples]",
+        "param err [%]",
+        "gain err [% of ideal]",
+        "cost [% above ideal J]",
+        "stable",
+        "zeta_1 [1]",
+        "settle [s]",
+        "energy end [J]",
+        f"peak u [{u}]",
+        f"rms u [{u}]",
+        "swap/retune delay [s]",
+    ]
     rows = []
-    for i, cfg in enumerate(s.configuration):
+    for i in range(len(s.configuration)):
         for method, results in st.results.items():
             r = results[i]
-            rows.append([f"{r.t:g}", r.true_form, method, identified_cell(r, epsilon), r.alarm or "-", r.gain_used,
-                         _num(r.r), _num(r.target_damping), _num(r.gain_margin_db, ".1f"),
-                         _num(r.delay_margin_samples, ".2f"), _num(r.param_error_pct), _num(r.gain_error_pct),
-                         _num(r.cost_increase_pct), stability_mark(r), _num(r.first_mode_damping, ".4f"),
-                         _after_divergence(r, r.settling_time_s), _after_divergence(r, r.energy_end_j),
-                         _after_divergence(r, r.peak_input), _after_divergence(r, r.rms_input),
-                         _num(r.swap_delay_s)])
+            rows.append(
+                [
+                    f"{r.t:g}",
+                    r.true_form,
+                    method,
+                    identified_cell(r, epsilon),
+                    r.alarm or "-",
+                    r.gain_used,
+                    _num(r.r),
+                    _num(r.target_damping),
+                    _num(r.gain_margin_db, ".1f"),
+                    _num(r.delay_margin_samples, ".2f"),
+                    _num(r.param_error_pct),
+                    _num(r.gain_error_pct),
+                    _num(r.cost_increase_pct),
+                    stability_mark(r),
+                    _num(r.first_mode_damping, ".4f"),
+                    _after_divergence(r, r.settling_time_s),
+                    _after_divergence(r, r.energy_end_j),
+                    _after_divergence(r, r.peak_input),
+                    _after_divergence(r, r.rms_input),
+                    _num(r.swap_delay_s),
+                ]
+            )
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
@@ -138,12 +198,18 @@ def format_loop_event(event: dict[str, Any]) -> str:
     stamp = f"t={event.get('t', 0.0):9.3f}s "
     if kind == "switch":
         # The same form at other parameters is a change of parameters, not of form.
-        change = (f"plant changes form: {event['from']} -> {event['to']}" if event["from"] != event["to"] else
-                  f"plant changes parameters, same form {event['to']} ("
-                  + ", ".join(f"{k} = {v}" for k, v in (event.get("overrides") or {}).items()) + ")")
-        return (f"{stamp}{change}; energy {event['energy_before_j']:.3g} J "
-                f"before, {event['energy_projected_j']:.3g} J after the carry-over, {event['energy_after_j']:.3g} J "
-                f"in the simulated modes")
+        change = (
+            f"plant changes form: {event['from']} -> {event['to']}"
+            if event["from"] != event["to"]
+            else f"plant changes parameters, same form {event['to']} ("
+            + ", ".join(f"{k} = {v}" for k, v in (event.get("overrides") or {}).items())
+            + ")"
+        )
+        return (
+            f"{stamp}{change}; energy {event['energy_before_j']:.3g} J "
+            f"before, {event['energy_projected_j']:.3g} J after the carry-over, {event['energy_after_j']:.3g} J "
+            f"in the simulated modes"
+        )
     if kind == "impulse":
         return f"{stamp}knock: {event['amplitude']:g} N s at x = {event['x']:g} m"
     if kind == "gain_active":
@@ -160,10 +226,15 @@ def format_loop_event(event: dict[str, Any]) -> str:
     if kind == "decision" and event.get("kind") == "outside_model_space":
         details = event.get("details") or {}
         J = details.get("J")
-        kept = ("the controller in use is kept" if details.get("action") == "keep" else
-                f"a controller is designed for {details.get('model')}, with a warning")
-        return (f"{stamp}ALARM outside_model_space: no model within epsilon (best {details.get('model')}, "
-                f"J = {_num(J) if isinstance(J, (int, float)) else J}); {kept}")
+        kept = (
+            "the controller in use is kept"
+            if details.get("action") == "keep"
+            else f"a controller is designed for {details.get('model')}, with a warning"
+        )
+        return (
+            f"{stamp}ALARM outside_model_space: no model within epsilon (best {details.get('model')}, "
+            f"J = {_num(J) if isinstance(J, (int, float)) else J}); {kept}"
+        )
     return format_event(event).split("\n")[0]
 
 
@@ -179,7 +250,7 @@ def is_notable(event: dict[str, Any]) -> bool:
 
 
 def _gain_note(run: LoopRun, method: str, t: float) -> str:
-    """"; gain in the loop: ..." at time ``t`` [s] of a method's run (what an alarm leaves acting)."""
+    """ "; gain in the loop: ..." at time ``t`` [s] of a method's run (what an alarm leaves acting)."""
     mrun = run.runs[method]
     epoch = mrun.epoch_at(t)
     applied = mrun.applied_at(t)
@@ -226,11 +297,18 @@ def decision_summary(run: LoopRun, method: str) -> str:
     idents = [e for e in events if e["type"] == "identification"]
     matched = sum(bool(e.get("match")) for e in idents)
     count = {k: sum(e["type"] == k for e in events) for k in ("swap", "retune", "fallback", "controller_off")}
-    alarms = sum(e["type"] == "decision" and isinstance(e.get("details"), dict) and bool(e["details"].get("alarm"))
-                 for e in events)
+    alarms = sum(
+        e["type"] == "decision" and isinstance(e.get("details"), dict) and bool(e["details"].get("alarm"))
+        for e in events
+    )
     kinds = decision_counts(run, method)
-    parts = [f"{len(packets)} packets ({bad} bad)", f"{len(idents)} identifications ({matched} matched)",
-             f"{count['swap']} swaps", f"{count['retune']} retunes", f"{alarms} alarms"]
+    parts = [
+        f"{len(packets)} packets ({bad} bad)",
+        f"{len(idents)} identifications ({matched} matched)",
+        f"{count['swap']} swaps",
+        f"{count['retune']} retunes",
+        f"{alarms} alarms",
+    ]
     if count["fallback"]:
         parts.append(f"{count['fallback']} rate-feedback fallbacks")
     if count["controller_off"]:
@@ -271,10 +349,17 @@ def divergence_lines(st: Study) -> list[str]:
             continue
         first = diverged[0]
         later = len(diverged) - 1
-        out.append(f"{method}: diverged at t = {first.diverged_at_s:.4g} s on {first.true_form} (configuration "
-                   f"{first.index}); the simulation stopped there"
-                   + ("" if not later else ", and the later configuration was not reached" if later == 1 else
-                      f", and the {later} later configurations were not reached"))
+        out.append(
+            f"{method}: diverged at t = {first.diverged_at_s:.4g} s on {first.true_form} (configuration "
+            f"{first.index}); the simulation stopped there"
+            + (
+                ""
+                if not later
+                else ", and the later configuration was not reached"
+                if later == 1
+                else f", and the {later} later configurations were not reached"
+            )
+        )
     return out
 
 
@@ -287,18 +372,31 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
     run: LoopRun = st.run
     s = run.scenario
     c = s.controller
-    lines = [f"# Loop study: {s.name}", "", s.description, "",
-             f"Knowledge file: `{run.loaded.kb.path}`.  Controller: {c.sensing}, "
-             f"{run.initial.G.shape[0]} input(s), {run.initial.G.shape[1]} output(s), Q = {c.q}, r = {_setting(c.r)} "
-             f"(initial design: {authority_text(run.initial.settings)}), "
-             f"sampled at {c.rate_hz:g} Hz{' with a one-sample delay' if c.delay else ''}, redesign latency "
-             f"{c.latency_s:g} s.  Structural damping zeta = {s.damping_ratio:g}.  Packets every "
-             f"{s.packets.period_s:g} s with {s.packets.noise:.0%} uniform noise.  Plant modes kept below "
-             f"{(s.plant.modes_below_hz or 0.45 * c.rate_hz):g} Hz.  CPU time {run.cpu_s:.1f} s.", "",
-             "## Comparison", "", "```", comparison_table(st), "```", "",
-             *([*divergence_lines(st), ""] if divergence_lines(st) else []),
-             *(f"- {line}" for line in comparison_legend(st)), "",
-             *verdict_section(st), ""]
+    lines = [
+        f"# Loop study: {s.name}",
+        "",
+        s.description,
+        "",
+        f"Knowledge file: `{run.loaded.kb.path}`.  Controller: {c.sensing}, "
+        f"{run.initial.G.shape[0]} input(s), {run.initial.G.shape[1]} output(s), Q = {c.q}, r = {_setting(c.r)} "
+        f"(initial design: {authority_text(run.initial.settings)}), "
+        f"sampled at {c.rate_hz:g} Hz{' with a one-sample delay' if c.delay else ''}, redesign latency "
+        f"{c.latency_s:g} s.  Structural damping zeta = {s.damping_ratio:g}.  Packets every "
+        f"{s.packets.period_s:g} s with {s.packets.noise:.0%} uniform noise.  Plant modes kept below "
+        f"{(s.plant.modes_below_hz or 0.45 * c.rate_hz):g} Hz.  CPU time {run.cpu_s:.1f} s.",
+        "",
+        "## Comparison",
+        "",
+        "```",
+        comparison_table(st),
+        "```",
+        "",
+        *([*divergence_lines(st), ""] if divergence_lines(st) else []),
+        *(f"- {line}" for line in comparison_legend(st)),
+        "",
+        *verdict_section(st),
+        "",
+    ]
     free_settle = uncontrolled_settling(run)
     for i, cfg in enumerate(s.configuration):
         form = run.forms[i]
@@ -310,33 +408,58 @@ def report_markdown(st: Study, figures: list[str], note: str = "") -> str:
         gain_rows = []
         for (a, b), g in np.ndenumerate(ideal):
             gain_rows.append([f"g{a + 1}{b + 1}", f"{g:.4e}"] + [f"{st.results[m][i].gain[a, b]:.4e}" for m in methods])
-        lines += ["Authority of the gain in the loop at the end of the configuration: "
-                  + "; ".join(f"{m} {_authority_cell(st.results[m][i])}" for m in methods) + ".", ""]
-        lines += [f"Gains (Table 1 layout):", "", _md_table(["G", "ideal"] + methods, gain_rows), ""]
+        lines += [
+            "Authority of the gain in the loop at the end of the configuration: "
+            + "; ".join(f"{m} {_authority_cell(st.results[m][i])}" for m in methods)
+            + ".",
+            "",
+        ]
+        lines += ["Gains (Table 1 layout):", "", _md_table(["G", "ideal"] + methods, gain_rows), ""]
         order_count = 5
         free = _orders(loop_poles(form, None, c.delay), order_count)
         per_method = {m: _orders(st.results[m][i].poles, order_count) for m in methods}
         pole_rows, damp_rows = [], []
         for k in range(order_count):
-            pole_rows.append([str(k + 1), _pole(free[k]) if k < len(free) else "-"] +
-                             [_pole(per_method[m][k]) if k < len(per_method[m]) else "-" for m in methods])
-            damp_rows.append([str(k + 1), _num(-free[k].real / abs(free[k]), ".5f") if k < len(free) else "-"] +
-                             [(_num(-p.real / abs(p), ".5f") if (p := per_method[m][k]).real < 0 else "(unstable)")
-                              if k < len(per_method[m]) else "-" for m in methods])
-        lines += ["Closed-loop eigenvalues on the actual plant [1/s] (Table 2 layout):", "",
-                  _md_table(["order", "uncontrolled"] + methods, pole_rows), "",
-                  "Closed-loop damping ratios (Table 3 layout):", "",
-                  _md_table(["order", "uncontrolled"] + methods, damp_rows), "",
-                  f"Uncontrolled settling time: {_num(free_settle[i])} s.", ""]
+            pole_rows.append(
+                [str(k + 1), _pole(free[k]) if k < len(free) else "-"]
+                + [_pole(per_method[m][k]) if k < len(per_method[m]) else "-" for m in methods]
+            )
+            damp_rows.append(
+                [str(k + 1), _num(-free[k].real / abs(free[k]), ".5f") if k < len(free) else "-"]
+                + [
+                    (_num(-p.real / abs(p), ".5f") if (p := per_method[m][k]).real < 0 else "(unstable)")
+                    if k < len(per_method[m])
+                    else "-"
+                    for m in methods
+                ]
+            )
+        lines += [
+            "Closed-loop eigenvalues on the actual plant [1/s] (Table 2 layout):",
+            "",
+            _md_table(["order", "uncontrolled"] + methods, pole_rows),
+            "",
+            "Closed-loop damping ratios (Table 3 layout):",
+            "",
+            _md_table(["order", "uncontrolled"] + methods, damp_rows),
+            "",
+            f"Uncontrolled settling time: {_num(free_settle[i])} s.",
+            "",
+        ]
     energy_rows = _energy_rows(run)
     if energy_rows:
-        lines += ["## Energy at the switches", "",
-                  _md_table(["t [s]", "from", "to", "method", "before [J]", "carried over [J]", "kept modes [J]"],
-                            energy_rows), "",
-                  "(velocity: the momentum of the mass both forms share, kept in every admissible direction; "
-                  "displacement: the new form's least-energy configuration under the elastic load of the stiffness "
-                  "both share; neither can raise the energy; 'diverged': the method's run had diverged before "
-                  "the switch)", ""]
+        lines += [
+            "## Energy at the switches",
+            "",
+            _md_table(
+                ["t [s]", "from", "to", "method", "before [J]", "carried over [J]", "kept modes [J]"], energy_rows
+            ),
+            "",
+            "(velocity: the momentum of the mass both forms share, kept in every admissible direction; "
+            "displacement: the new form's least-energy configuration under the elastic load of the stiffness "
+            "both share; neither can raise the energy; 'diverged': the method's run had diverged before "
+            "the switch)",
+            "",
+        ]
     for method in run.methods:
         lines += [f"## Decision log ({method})", "", "```", *decision_lines(run, method), "```", ""]
     if figures:
@@ -355,8 +478,19 @@ def results_document(st: Study) -> dict[str, Any]:
 def verdict_section(st: Study) -> list[str]:
     """report.md's verdict: who wins each metric in each configuration, by how much, and the legend."""
     verdicts = verdict(st)
-    return ["## Verdict", "", VERDICT_TITLE + ".", "", "```", verdict_table(verdicts), "```", "",
-            verdict_summary(verdicts) + ".", "", *(f"- {line}" for line in verdict_legend(st.run.dt))]
+    return [
+        "## Verdict",
+        "",
+        VERDICT_TITLE + ".",
+        "",
+        "```",
+        verdict_table(verdicts),
+        "```",
+        "",
+        verdict_summary(verdicts) + ".",
+        "",
+        *(f"- {line}" for line in verdict_legend(st.run.dt)),
+    ]
 
 
 def _authority_cell(r: ChangeResult) -> str:
@@ -376,8 +510,17 @@ def _energy_rows(run: LoopRun) -> list[list[str]]:
             found = [a for a in run.runs[method].energy if round(a.t / run.dt) == k]
             if found:
                 a = found[0]
-                rows.append([f"{a.t:g}", a.from_form, a.to_form, method, f"{a.before:.4g}", f"{a.projected:.4g}",
-                             f"{a.after:.4g}"])
+                rows.append(
+                    [
+                        f"{a.t:g}",
+                        a.from_form,
+                        a.to_form,
+                        method,
+                        f"{a.before:.4g}",
+                        f"{a.projected:.4g}",
+                        f"{a.after:.4g}",
+                    ]
+                )
             else:
                 stopped = run.runs[method].diverged_at
                 mark = DIVERGED if stopped is not None and stopped < after.t else "-"
@@ -412,8 +555,10 @@ def _figures(st: Study, directory: Path) -> list[str]:
     x = np.arange(len(labels))
     width = 0.8 / max(1, len(methods))
     written: list[str] = []
-    for name, attr, ylabel in (("parameter_errors.png", "param_error_pct", "mean parameter error [%]"),
-                               ("gain_errors.png", "gain_error_pct", "mean gain error [% of ideal], Eq. (62)")):
+    for name, attr, ylabel in (
+        ("parameter_errors.png", "param_error_pct", "mean parameter error [%]"),
+        ("gain_errors.png", "gain_error_pct", "mean gain error [% of ideal], Eq. (62)"),
+    ):
         fig, ax = plt.subplots(figsize=(7, 3.5))
         for j, m in enumerate(methods):
             ax.bar(x + j * width, [getattr(r, attr) for r in st.results[m]], width, label=m)
@@ -423,8 +568,9 @@ def _figures(st: Study, directory: Path) -> list[str]:
         save_report_png(fig, directory, name, written)
     # One panel per method, on shared axes: before the first change the methods see the same
     # packets and the same model, and overlaid their h would hide each other.
-    fig, axes = plt.subplots(len(methods), 1, figsize=(8, 1.6 + 1.2 * len(methods)), sharex=True, sharey=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(methods), 1, figsize=(8, 1.6 + 1.2 * len(methods)), sharex=True, sharey=True, squeeze=False
+    )
     tolerance = run.loaded.kb.monitoring.tolerance
     for k, (ax, m) in enumerate(zip(axes[:, 0], methods)):
         t, h = run.runs[m].h
@@ -434,8 +580,11 @@ def _figures(st: Study, directory: Path) -> list[str]:
             ax.axvline(t_switch, color="k", ls="--", lw=0.8)
         ax.axhline(tolerance, color="tab:gray", lw=0.8)
         ax.set_ylabel(f"{m}\nh [1]")
-    axes[0, 0].set_title(f"monitoring criterion h, Eq. (56): J of each packet against the model in use "
-                         f"(grey: tolerance {tolerance:g}; switches dashed)", fontsize=9)
+    axes[0, 0].set_title(
+        f"monitoring criterion h, Eq. (56): J of each packet against the model in use "
+        f"(grey: tolerance {tolerance:g}; switches dashed)",
+        fontsize=9,
+    )
     axes[-1, 0].set_xlabel("time [s]")
     save_report_png(fig, directory, "monitoring_h.png", written)
     shown = [UNCONTROLLED] + methods
@@ -460,8 +609,9 @@ def _figures(st: Study, directory: Path) -> list[str]:
         for e in (e for m in methods for e in run.runs[m].epochs[1:] if start <= e.t < end):
             ax.axvline(e.t, color="tab:red", ls=":", lw=0.8)
         ax.set_ylabel(f"{label}\n[m/s]")
-    axes[0, 0].set_title(f"tip velocity [m/s], thin, and its RMS over {RMS_WINDOW_S:g} s, thick; gain changes dotted",
-                         fontsize=9)
+    axes[0, 0].set_title(
+        f"tip velocity [m/s], thin, and its RMS over {RMS_WINDOW_S:g} s, thick; gain changes dotted", fontsize=9
+    )
     axes[0, 0].legend(fontsize=7, ncol=len(shown), loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
     save_report_png(fig, directory, "tip_velocity.png", written)
@@ -480,10 +630,14 @@ def _figures(st: Study, directory: Path) -> list[str]:
         for e in r.epochs[1:]:
             ax.axvline(e.t, color="tab:red", ls=":", lw=1.0)
         ax.set_ylabel(f"{m}\n[{u}]")
-    limit_note = (f"actuator limit +-{', '.join(f'{x:g}' for x in limits)} {u} dashed red" if limits
-                  else "no actuator limit in the scenario")
-    axes[0, 0].set_title(f"control input, outer actuator [{u}]: {limit_note}; switches dashed, gain changes dotted",
-                         fontsize=9)
+    limit_note = (
+        f"actuator limit +-{', '.join(f'{x:g}' for x in limits)} {u} dashed red"
+        if limits
+        else "no actuator limit in the scenario"
+    )
+    axes[0, 0].set_title(
+        f"control input, outer actuator [{u}]: {limit_note}; switches dashed, gain changes dotted", fontsize=9
+    )
     axes[-1, 0].set_xlabel("time [s]")
     save_report_png(fig, directory, "control_input.png", written)
     # The plant's energy shows what a switch does to it: a knock adds energy, a switch never does.

@@ -25,13 +25,30 @@ from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodConte
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.sensor_loss import gain_for_outputs
 from cmr_kb.loop.signals import SignalPacket
-from cmr_kb.loop.simulation import (EnergyAccount, PlantForm, build_plant_form, carry_over, discrete_loop,
-                                    loop_poles, modal_energy)
+from cmr_kb.loop.simulation import (
+    EnergyAccount,
+    PlantForm,
+    build_plant_form,
+    carry_over,
+    discrete_loop,
+    loop_poles,
+    modal_energy,
+)
 from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import EventLog
 
-__all__ = ["GainEpoch", "MethodRun", "LoopRun", "SharedInputs", "run_scenario", "design_options",
-           "UNCONTROLLED", "DIVERGENCE_GROWTH", "DIVERGENCE_LIMIT", "input_unit"]
+__all__ = [
+    "GainEpoch",
+    "MethodRun",
+    "LoopRun",
+    "SharedInputs",
+    "run_scenario",
+    "design_options",
+    "UNCONTROLLED",
+    "DIVERGENCE_GROWTH",
+    "DIVERGENCE_LIMIT",
+    "input_unit",
+]
 
 #: Name of the reference run without control.
 UNCONTROLLED = "uncontrolled"
@@ -134,7 +151,7 @@ class SharedInputs:
     measurement channels' noise, the same for every method.
     """
 
-    force: np.ndarray         # (d, k) [N]
+    force: np.ndarray  # (d, k) [N]
     sensor_noise: np.ndarray  # (p, k)
     packets: list[tuple[int, ModalPacket]] = field(default_factory=list)  # (step, packet)
     signal_steps: list[int] = field(default_factory=list)
@@ -177,8 +194,14 @@ def input_unit(sensing: str) -> str:
 def design_options(scenario: Scenario) -> dict[str, Any]:
     """Keyword arguments of :func:`cmr_kb.control.design_controller` for every design of the run."""
     c = scenario.controller
-    out = {"sensing": c.sensing, "pairs": c.pairs, "q": c.q, "r": c.r, "damping_ratio": scenario.damping_ratio,
-           "target_damping": c.damping_target}
+    out = {
+        "sensing": c.sensing,
+        "pairs": c.pairs,
+        "q": c.q,
+        "r": c.r,
+        "damping_ratio": scenario.damping_ratio,
+        "target_damping": c.damping_target,
+    }
     if c.design == "sampled":
         out["rate_hz"], out["delay"] = c.rate_hz, c.delay
         out["rolloff"] = None if c.rolloff == "none" else c.rolloff
@@ -187,8 +210,15 @@ def design_options(scenario: Scenario) -> dict[str, Any]:
     return out
 
 
-def _shared_inputs(loaded: LoadedScenario, forms: list[PlantForm], times: list[float], steps: int, dt: float,
-                   seed: int, plan: FaultPlan) -> SharedInputs:
+def _shared_inputs(
+    loaded: LoadedScenario,
+    forms: list[PlantForm],
+    times: list[float],
+    steps: int,
+    dt: float,
+    seed: int,
+    plan: FaultPlan,
+) -> SharedInputs:
     s = loaded.scenario
     force_ss, noise_ss, packet_ss = np.random.SeedSequence(seed).spawn(3)
     force_rng, noise_rng, packet_rng = (np.random.default_rng(x) for x in (force_ss, noise_ss, packet_ss))
@@ -219,8 +249,9 @@ class _SignalRecorder:
     """The measurement channels of one run (velocity at the knowledge file's sensors, the
     measured force) and the packets made from their last window (cmr_kb.loop.signals)."""
 
-    def __init__(self, s: Scenario, forms: list[PlantForm], inputs: SharedInputs, dt: float, n_modes: int,
-                 min_coherence: float):
+    def __init__(
+        self, s: Scenario, forms: list[PlantForm], inputs: SharedInputs, dt: float, n_modes: int, min_coherence: float
+    ):
         from cmr_kb.loop.signals import measurement_rows
 
         self.s = s
@@ -247,11 +278,18 @@ class _SignalRecorder:
 
         assert self.inputs.measurement_noise is not None  # made with the signals source
         lo, hi = k + 1 - self.window, k + 1
-        return signal_packet(1.0 / self.dt, self.inputs.force[0, lo:hi], self.responses[:, lo:hi], self.sensors,
-                             self.s.disturbance.random_force[0].x, self.n_modes, self.s.packets.noise,
-                             self.inputs.measurement_noise[:, lo:hi],
-                             source=f"window {lo * self.dt:.2f}-{k * self.dt:.2f} s",
-                             min_coherence=self.min_coherence)
+        return signal_packet(
+            1.0 / self.dt,
+            self.inputs.force[0, lo:hi],
+            self.responses[:, lo:hi],
+            self.sensors,
+            self.s.disturbance.random_force[0].x,
+            self.n_modes,
+            self.s.packets.noise,
+            self.inputs.measurement_noise[:, lo:hi],
+            source=f"window {lo * self.dt:.2f}-{k * self.dt:.2f} s",
+            min_coherence=self.min_coherence,
+        )
 
 
 def packet_modes(loaded: LoadedScenario) -> int:
@@ -272,10 +310,21 @@ def _form_index(times: list[float], t: float) -> int:
     return max(i for i, start in enumerate(times) if start <= t + 1e-12)
 
 
-def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: list[float], inputs: SharedInputs,
-              dt: float, controller: LoopController | None, initial: GainEpoch, log: EventLog,
-              progress: Callable[[int], None] | None, plan: FaultPlan,
-              reference_state: float | None = None, form_names: Sequence[str] | None = None) -> MethodRun:
+def _simulate(
+    name: str,
+    loaded: LoadedScenario,
+    forms: list[PlantForm],
+    times: list[float],
+    inputs: SharedInputs,
+    dt: float,
+    controller: LoopController | None,
+    initial: GainEpoch,
+    log: EventLog,
+    progress: Callable[[int], None] | None,
+    plan: FaultPlan,
+    reference_state: float | None = None,
+    form_names: Sequence[str] | None = None,
+) -> MethodRun:
     """Step the sampled loop of one method over the whole record.
 
     ``reference_state`` is the uncontrolled run's largest |modal coordinate|; the run stops as
@@ -289,8 +338,11 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     for imp in s.disturbance.impulse:
         impulses.setdefault(round(imp.t / dt), []).append(imp)
     packets = dict(inputs.packets)
-    signals = _SignalRecorder(s, forms, inputs, dt, packet_modes(loaded),
-                              loaded.kb.monitoring.min_coherence) if inputs.signal_steps and controller is not None else None
+    signals = (
+        _SignalRecorder(s, forms, inputs, dt, packet_modes(loaded), loaded.kb.monitoring.min_coherence)
+        if inputs.signal_steps and controller is not None
+        else None
+    )
     latency = math.ceil(s.controller.latency_s / dt - 1e-9)
     form = forms[0]
     z = np.zeros(form.Ad.shape[0])
@@ -314,8 +366,11 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
     if divergence is not None:
         divergence.arm(_first_elastic_omega(initial))
     watch = KnowledgeWatch(plan.watched_knowledge, log) if controller is not None else None
-    forces = (ActuatorCheck(m, s.controller.rate_hz, log, input_unit(s.controller.sensing))
-              if s.controller.force_sensor else None)
+    forces = (
+        ActuatorCheck(m, s.controller.rate_hz, log, input_unit(s.controller.sensing))
+        if s.controller.force_sensor
+        else None
+    )
     # The loop's verification of each gain on the actual plant it enters (a simulation's truth, which
     # the controller never sees: the monitor's design step does not check it), per (form, G).
     verified: dict[tuple[int, bytes, float], float] = {}
@@ -356,15 +411,16 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             z, account = carry_over(form, z, new, t)
             if form_names is not None:
                 # A configuration may be named apart from its frame (a plant outside R).
-                account = dataclasses.replace(account, from_form=form_names[switch_steps[k] - 1],
-                                              to_form=form_names[switch_steps[k]])
+                account = dataclasses.replace(
+                    account, from_form=form_names[switch_steps[k] - 1], to_form=form_names[switch_steps[k]]
+                )
             energy.append(account)
             form = new
             if signals is not None:
                 signals.form_changed(form)
             log.write("switch", **account.to_dict(), overrides=new.overrides)
         for imp in impulses.get(k, ()):
-            z[form.n_modes:] += imp.amplitude * form.ss.modal_vector("displacement", imp.x)
+            z[form.n_modes :] += imp.amplitude * form.ss.modal_vector("displacement", imp.x)
             log.write("impulse", t=t, x=imp.x, amplitude=imp.amplitude)
         while pending and pending[0][0] <= k:
             _, change, decided = pending.pop(0)
@@ -374,9 +430,16 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             if divergence is not None:
                 divergence.arm(_first_elastic_omega(epochs[-1]))
             abscissa = actual_abscissa(form, G, a)
-            log.write("gain_active", t=t, model=change.model, decided=decided, G=change.G,
-                      rolloff_rad_s=-math.log(a) / dt if a > 0 else None,
-                      actual_stable=abscissa < 0, actual_abscissa=abscissa)
+            log.write(
+                "gain_active",
+                t=t,
+                model=change.model,
+                decided=decided,
+                G=change.G,
+                rolloff_rad_s=-math.log(a) / dt if a > 0 else None,
+                actual_stable=abscissa < 0,
+                actual_abscissa=abscissa,
+            )
         y = guard.screen(t, faults.sense(t, form.ss.C @ z + inputs.sensor_noise[:, k]))
         if divergence is not None and divergence.runaway(t, y) is not None:
             # Feedback off at once: the uncontrolled structure is stable or drifts, never diverges.
@@ -420,30 +483,61 @@ def _simulate(name: str, loaded: LoadedScenario, forms: list[PlantForm], times: 
             if progress is not None:
                 progress(k)
         size = float(np.abs(z).max()) if np.all(np.isfinite(z)) else math.inf
-        if size > DIVERGENCE_LIMIT or (size > growth_bound and controller is not None
-                                       and unstable_in_loop(form, G_applied, a)):
+        if size > DIVERGENCE_LIMIT or (
+            size > growth_bound and controller is not None and unstable_in_loop(form, G_applied, a)
+        ):
             # An unstable loop: stop integrating, the rest of the record is not physical.
             diverged_at = t
-            log.write("diverged", t=t, state=size, uncontrolled_peak=reference_state,
-                      reason=(f"the state passed {DIVERGENCE_LIMIT:g}" if size > DIVERGENCE_LIMIT else
-                              f"the state grew past {DIVERGENCE_GROWTH:g} x the uncontrolled run's peak "
-                              "with a gain unstable on the plant"))
-            velocity[k + 1:] = np.nan
-            plant_energy[k + 1:] = np.nan
-            u_log[:, k + 1:] = np.nan
+            log.write(
+                "diverged",
+                t=t,
+                state=size,
+                uncontrolled_peak=reference_state,
+                reason=(
+                    f"the state passed {DIVERGENCE_LIMIT:g}"
+                    if size > DIVERGENCE_LIMIT
+                    else f"the state grew past {DIVERGENCE_GROWTH:g} x the uncontrolled run's peak "
+                    "with a gain unstable on the plant"
+                ),
+            )
+            velocity[k + 1 :] = np.nan
+            plant_energy[k + 1 :] = np.nan
+            u_log[:, k + 1 :] = np.nan
             break
         peak_state = max(peak_state, size)
     faults.finish(t)
     if forces is not None:
         forces.finish(t)
     final_energy = None if diverged_at is not None else float(sum(modal_energy(form, z)))
-    return MethodRun(name, np.arange(steps) * dt, velocity, u_log, epochs, energy, log,
-                     time.process_time() - cpu0, guard.history, diverged_at, peak_state, applied, final_energy,
-                     plant_energy)
+    return MethodRun(
+        name,
+        np.arange(steps) * dt,
+        velocity,
+        u_log,
+        epochs,
+        energy,
+        log,
+        time.process_time() - cpu0,
+        guard.history,
+        diverged_at,
+        peak_state,
+        applied,
+        final_energy,
+        plant_energy,
+    )
 
 
-def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenario, dt: float, a: float,
-                   pairs: list[tuple[int, int]], t: float, log: EventLog) -> np.ndarray:
+def _gain_for_mask(
+    G: np.ndarray,
+    mask: np.ndarray,
+    epoch: GainEpoch,
+    s: Scenario,
+    dt: float,
+    a: float,
+    pairs: list[tuple[int, int]],
+    t: float,
+    log: EventLog,
+) -> np.ndarray:
     """The gain to apply with the outputs ``mask`` keeps, logged where it differs from G on those outputs.
 
     All outputs in: G itself.  Otherwise the degraded gain of :func:`cmr_kb.loop.sensor_loss.gain_for_outputs`,
@@ -454,8 +548,16 @@ def _gain_for_mask(G: np.ndarray, mask: np.ndarray, epoch: GainEpoch, s: Scenari
     if epoch.design is None or not np.any(G):
         return G * mask[None, :]
     choice = gain_for_outputs(G, mask, epoch.design.design, dt, s.controller.delay, a, pairs)
-    log.write("sensor_loss_gain", t=t, model=epoch.model, outputs_in=[int(i) for i in np.flatnonzero(mask)],
-              step=choice.step, halvings=choice.halvings, action=choice.action, G=choice.G)
+    log.write(
+        "sensor_loss_gain",
+        t=t,
+        model=epoch.model,
+        outputs_in=[int(i) for i in np.flatnonzero(mask)],
+        step=choice.step,
+        halvings=choice.halvings,
+        action=choice.action,
+        G=choice.G,
+    )
     return choice.G
 
 
@@ -467,8 +569,13 @@ def _first_elastic_omega(epoch: GainEpoch) -> float | None:
     return float(omega[omega > 0][0])
 
 
-def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, seed: int | None = None,
-                 progress: Progress | None = None, log_for: Callable[[str], EventLog] | None = None) -> LoopRun:
+def run_scenario(
+    loaded: LoadedScenario,
+    methods: Sequence[str] | None = None,
+    seed: int | None = None,
+    progress: Progress | None = None,
+    log_for: Callable[[str], EventLog] | None = None,
+) -> LoopRun:
     """Run every method of the scenario (or ``methods``) on the same plant and inputs.
 
     Parameters
@@ -502,9 +609,19 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
         # A plant form is built once per (frame, overrides): the faults' timeline reuses the configurations'.
         key = repr((frame, sorted(overrides.items())))
         if key not in built:
-            built[key] = build_plant_form(kb, frame, overrides, sensing=c.sensing, pairs=c.pairs,
-                                          damping_ratio=s.damping_ratio, dt=dt, modes_below_hz=modes_below,
-                                          elements=s.plant.elements, disturbance_x=dist_x, response_x=s.response_x)
+            built[key] = build_plant_form(
+                kb,
+                frame,
+                overrides,
+                sensing=c.sensing,
+                pairs=c.pairs,
+                damping_ratio=s.damping_ratio,
+                dt=dt,
+                modes_below_hz=modes_below,
+                elements=s.plant.elements,
+                disturbance_x=dist_x,
+                response_x=s.response_x,
+            )
         return built[key]
 
     forms = [form_of(cfg.frame, cfg.overrides) for cfg in s.configuration]
@@ -515,34 +632,59 @@ def run_scenario(loaded: LoadedScenario, methods: Sequence[str] | None = None, s
         times = [ch.t for ch in timeline]
         options = design_options(s)
         initial = design_controller(kb, c.initial_model, parameters=c.initial_parameters, simulate=False, **options)
-        ideal = [design_controller(kb, cfg.frame, parameters=cfg.overrides, simulate=False, **options)
-                 for cfg in s.configuration]
+        ideal = [
+            design_controller(kb, cfg.frame, parameters=cfg.overrides, simulate=False, **options)
+            for cfg in s.configuration
+        ]
         inputs = _shared_inputs(loaded, plant_forms, times, steps, dt, s.seed if seed is None else seed, plan)
         packet_steps = [k for k, _ in inputs.packets] or list(inputs.signal_steps)
         total = len(packet_steps) * len(names)
         runs: dict[str, MethodRun] = {}
-        first = GainEpoch(0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G, initial,
-                          initial.rolloff_pole)
+        first = GainEpoch(
+            0.0, 0.0, c.initial_model, dict(c.initial_parameters), initial.G, initial, initial.rolloff_pole
+        )
         form_names = [ch.name or ch.frame for ch in timeline]
-        runs[UNCONTROLLED] = _simulate(UNCONTROLLED, loaded, plant_forms, times, inputs, dt, None,
-                                       GainEpoch(0.0, 0.0, "none", {}, None), EventLog(), None, plan,
-                                       form_names=form_names)
+        runs[UNCONTROLLED] = _simulate(
+            UNCONTROLLED,
+            loaded,
+            plant_forms,
+            times,
+            inputs,
+            dt,
+            None,
+            GainEpoch(0.0, 0.0, "none", {}, None),
+            EventLog(),
+            None,
+            plan,
+            form_names=form_names,
+        )
         reference = runs[UNCONTROLLED].peak_state
         per_packet = {k: i for i, k in enumerate(packet_steps)}
         for j, name in enumerate(names):
             log = log_for(name) if log_for is not None else EventLog()
-            ctx = MethodContext(kb, c.initial_model, dict(c.initial_parameters), initial, options, log,
-                                mass_normalized=_mass_normalized(s, plant_forms[0]))
+            ctx = MethodContext(
+                kb,
+                c.initial_model,
+                dict(c.initial_parameters),
+                initial,
+                options,
+                log,
+                mass_normalized=_mass_normalized(s, plant_forms[0]),
+            )
             controller = METHODS[name](ctx)
             tick = None
             if progress is not None:
+
                 def tick(k: int, j: int = j) -> None:
                     progress(j * len(packet_steps) + per_packet[k] + 1, total)
-            runs[name] = _simulate(name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan,
-                                   reference, form_names)
+
+            runs[name] = _simulate(
+                name, loaded, plant_forms, times, inputs, dt, controller, first, log, tick, plan, reference, form_names
+            )
             if progress is not None:
                 progress((j + 1) * len(packet_steps), total)
-        return LoopRun(loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms,
-                       plan)
+        return LoopRun(
+            loaded, forms, initial, ideal, runs, inputs, dt, time.process_time() - cpu0, timeline, plant_forms, plan
+        )
     finally:
         plan.close()

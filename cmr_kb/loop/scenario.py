@@ -97,7 +97,8 @@ class ControllerSettings(_Closed):
     #: R = r I; "auto": the largest r whose sampled loop damps the first mode to ``damping_target``
     #: on the evaluation model within the margins (cmr_kb.control.tuning).
     r: Annotated[float, Field(gt=0, allow_inf_nan=False)] | Literal["auto"] = Field(
-        default="auto", union_mode="left_to_right")
+        default="auto", union_mode="left_to_right"
+    )
     damping_target: float = Field(default=0.05, gt=0, lt=1, allow_inf_nan=False)
     #: "sampled": the design at the controller's own rate_hz and delay (cmr_kb.control.sampled);
     #: "continuous": the continuous design of Sec. III, run sampled.
@@ -105,7 +106,8 @@ class ControllerSettings(_Closed):
     #: Sampled designs: the roll-off filter's corner on every output, as a multiple of the design
     #: model's first elastic frequency (cmr_kb.control.rolloff); "none": G acts on the outputs.
     rolloff: Annotated[float, Field(ge=0.1, le=1000, allow_inf_nan=False)] | Literal["none"] = Field(
-        default=3.0, union_mode="left_to_right")
+        default=3.0, union_mode="left_to_right"
+    )
     n_modes: int | None = Field(default=None, ge=1, le=20)
     initial_model: str
     initial_parameters: dict[str, Any] = Field(default_factory=dict)
@@ -246,8 +248,12 @@ def _check_positions(spec: BeamSpec) -> None:
 
 
 #: Slots a scenario sets elsewhere: the mesh in [plant], the damping at the top level.
-_SET_ELSEWHERE = {"elements": "[plant] elements", "damping_ratio": "the top-level damping_ratio",
-                  "is_a": None, "doc": None}
+_SET_ELSEWHERE = {
+    "elements": "[plant] elements",
+    "damping_ratio": "the top-level damping_ratio",
+    "is_a": None,
+    "doc": None,
+}
 
 
 def _check_slots(slots: dict[str, Any], where: tuple[Any, ...], path: Path | None, lines: "_ScenarioLines") -> None:
@@ -259,8 +265,9 @@ def _check_slots(slots: dict[str, Any], where: tuple[Any, ...], path: Path | Non
         if slot not in FrameSlots.model_fields or (slot in _SET_ELSEWHERE and _SET_ELSEWHERE[slot] is None):
             raise InputFormatError(f"{label}: unknown slot '{slot}'", path, lines.line_of(where))
         if slot in _SET_ELSEWHERE:
-            raise InputFormatError(f"{label}: '{slot}' is set by {_SET_ELSEWHERE[slot]}, not per configuration",
-                                   path, lines.line_of(where))
+            raise InputFormatError(
+                f"{label}: '{slot}' is set by {_SET_ELSEWHERE[slot]}, not per configuration", path, lines.line_of(where)
+            )
     try:
         FrameSlots.model_validate(slots)
     except ValidationError as exc:
@@ -269,13 +276,15 @@ def _check_slots(slots: dict[str, Any], where: tuple[Any, ...], path: Path | Non
         raise InputFormatError(f"{label}.{loc}: {err['msg']}", path, lines.line_of(where)) from None
 
 
-def check_methods(methods: list[str], origin: str = "methods", path: Path | None = None,
-                  line: int | None = None) -> list[str]:
+def check_methods(
+    methods: list[str], origin: str = "methods", path: Path | None = None, line: int | None = None
+) -> list[str]:
     """The method names, each accepted once; a one-line error otherwise.
 
     From a file (``path``) the error is an InputFormatError at ``path:line``; from
     the command line (``origin="--method"``) a CmrKbError naming the option.
     """
+
     def fail(message: str) -> CmrKbError:
         if path is None:
             return CmrKbError(f"{origin}: {message}")
@@ -305,105 +314,161 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     scenario = validate_file_model(Scenario, data, path or "<scenario>", lines, InputFormatError)
     times = [c.t for c in scenario.configuration]
     if times[0] != 0:
-        raise InputFormatError("configuration: the first configuration must start at t = 0", path,
-                               lines.line_of(("configuration", 0, "t")))
+        raise InputFormatError(
+            "configuration: the first configuration must start at t = 0", path, lines.line_of(("configuration", 0, "t"))
+        )
     for i, (a, b) in enumerate(zip(times, times[1:]), start=1):
         if b <= a:
-            raise InputFormatError(f"configuration: times must increase ({b:g} s after {a:g} s)", path,
-                                   lines.line_of(("configuration", i, "t")))
+            raise InputFormatError(
+                f"configuration: times must increase ({b:g} s after {a:g} s)",
+                path,
+                lines.line_of(("configuration", i, "t")),
+            )
     rate = scenario.controller.rate_hz
     samples = scenario.duration * rate
     if samples > MAX_SAMPLES:
-        raise InputFormatError(f"duration: {scenario.duration:g} s at controller.rate_hz = {rate:g} Hz is "
-                               f"{samples:.4g} samples, more than a run may have ({MAX_SAMPLES:,}; every "
-                               "sample of every method's loop is kept for the report)", path,
-                               lines.line_of(("duration",)))
+        raise InputFormatError(
+            f"duration: {scenario.duration:g} s at controller.rate_hz = {rate:g} Hz is "
+            f"{samples:.4g} samples, more than a run may have ({MAX_SAMPLES:,}; every "
+            "sample of every method's loop is kept for the report)",
+            path,
+            lines.line_of(("duration",)),
+        )
     for i, (a, b) in enumerate(zip(times, times[1:]), start=1):
         # The runner switches the plant at the nearest sample: two changes on one sample
         # would leave the first one no time at all.
         if round(b * rate) <= round(a * rate):
-            raise InputFormatError(f"configuration: t = {b:g} s is not one controller sample (1/{rate:g} Hz = "
-                                   f"{1 / rate:g} s) after the configuration before it ({a:g} s)", path,
-                                   lines.line_of(("configuration", i, "t")))
+            raise InputFormatError(
+                f"configuration: t = {b:g} s is not one controller sample (1/{rate:g} Hz = "
+                f"{1 / rate:g} s) after the configuration before it ({a:g} s)",
+                path,
+                lines.line_of(("configuration", i, "t")),
+            )
     if times[-1] >= scenario.duration:
-        raise InputFormatError(f"configuration: the last one starts at t = {times[-1]:g} s, not before the end "
-                               f"of the run (duration = {scenario.duration:g} s)", path,
-                               lines.line_of(("configuration", len(times) - 1, "t")))
+        raise InputFormatError(
+            f"configuration: the last one starts at t = {times[-1]:g} s, not before the end "
+            f"of the run (duration = {scenario.duration:g} s)",
+            path,
+            lines.line_of(("configuration", len(times) - 1, "t")),
+        )
     check_methods(scenario.methods, "methods", path or Path("<scenario>"), lines.line_of(("methods",)))
     if scenario.packets.source not in PACKET_SOURCES:
-        raise InputFormatError(f"packets.source: '{scenario.packets.source}' is not available (only "
-                               f"{', '.join(PACKET_SOURCES)}: modal data of the true plant, or FRFs of the loop's sensor data)", path,
-                               lines.line_of(("packets", "source")))
+        raise InputFormatError(
+            f"packets.source: '{scenario.packets.source}' is not available (only "
+            f"{', '.join(PACKET_SOURCES)}: modal data of the true plant, or FRFs of the loop's sensor data)",
+            path,
+            lines.line_of(("packets", "source")),
+        )
     if scenario.packets.source == "signals":
         if not scenario.disturbance.random_force:
-            raise InputFormatError("packets.source: 'signals' measures the response to a random force: add a "
-                                   "[[disturbance.random_force]] (the first one is the measured excitation)", path,
-                                   lines.line_of(("packets", "source")))
+            raise InputFormatError(
+                "packets.source: 'signals' measures the response to a random force: add a "
+                "[[disturbance.random_force]] (the first one is the measured excitation)",
+                path,
+                lines.line_of(("packets", "source")),
+            )
         if scenario.packets.window_s >= scenario.duration:
-            raise InputFormatError(f"packets.window_s: {scenario.packets.window_s:g} s is not shorter than the run "
-                                   f"(duration = {scenario.duration:g} s): no window would ever fill", path,
-                                   lines.line_of(("packets", "window_s")))
+            raise InputFormatError(
+                f"packets.window_s: {scenario.packets.window_s:g} s is not shorter than the run "
+                f"(duration = {scenario.duration:g} s): no window would ever fill",
+                path,
+                lines.line_of(("packets", "window_s")),
+            )
         if scenario.packets.window_s < scenario.packets.period_s:
-            raise InputFormatError("packets.window_s: shorter than packets.period_s (data between windows would "
-                                   "never be measured)", path, lines.line_of(("packets", "window_s")))
-    kb = load_knowledge(Path(knowledge) if knowledge is not None else
-                        knowledge_path_for(scenario.knowledge, path.parent if path else None))
+            raise InputFormatError(
+                "packets.window_s: shorter than packets.period_s (data between windows would never be measured)",
+                path,
+                lines.line_of(("packets", "window_s")),
+            )
+    kb = load_knowledge(
+        Path(knowledge)
+        if knowledge is not None
+        else knowledge_path_for(scenario.knowledge, path.parent if path else None)
+    )
     modes = scenario.packets.modes
     if modes is not None and modes < kb.monitoring.min_modes:
-        raise InputFormatError(f"packets.modes: {modes} mode(s) per packet, fewer than the knowledge file's "
-                               f"[monitoring] min_modes = {kb.monitoring.min_modes}: the monitor would refuse "
-                               "every packet", path, lines.line_of(("packets", "modes")))
+        raise InputFormatError(
+            f"packets.modes: {modes} mode(s) per packet, fewer than the knowledge file's "
+            f"[monitoring] min_modes = {kb.monitoring.min_modes}: the monitor would refuse "
+            "every packet",
+            path,
+            lines.line_of(("packets", "modes")),
+        )
     c = scenario.controller
     checks: list[tuple[tuple[str | int, ...], Any, tuple[str | int, ...], Any]] = [
         (("configuration", i, "frame"), cfg.frame, ("configuration", i, "overrides"), cfg.overrides)
-        for i, cfg in enumerate(scenario.configuration)]
-    checks.append((("controller", "initial_model"), c.initial_model, ("controller", "initial_parameters"),
-                   c.initial_parameters))
+        for i, cfg in enumerate(scenario.configuration)
+    ]
+    checks.append(
+        (("controller", "initial_model"), c.initial_model, ("controller", "initial_parameters"), c.initial_parameters)
+    )
     for key, frame, slots_where, overrides in checks:
         if frame not in kb.frames or frame not in kb.candidates():
-            raise InputFormatError(f"{key[0]}.{key[-1]}: unknown model '{frame}' (models: "
-                                   f"{', '.join(kb.candidates())})", path, lines.line_of(key))
+            raise InputFormatError(
+                f"{key[0]}.{key[-1]}: unknown model '{frame}' (models: {', '.join(kb.candidates())})",
+                path,
+                lines.line_of(key),
+            )
         _check_slots(overrides, slots_where, path, lines)
         try:
             spec = spec_for_frame(kb, frame, overrides)
             _check_positions(spec)
             instrumentation(c.sensing, spec.actuators_x, c.pairs)
         except (ModelError, DesignError) as exc:
-            raise InputFormatError(f"{slots_where[0]}.{slots_where[-1]}: {exc}", path,
-                                   lines.line_of(slots_where)) from None
+            raise InputFormatError(
+                f"{slots_where[0]}.{slots_where[-1]}: {exc}", path, lines.line_of(slots_where)
+            ) from None
         if key[0] == "configuration":
             shape = (spec.length, spec.elements)
             if key[1] == 0:
                 first_shape = shape
             elif shape != first_shape:
-                raise InputFormatError(f"configuration.overrides: length {spec.length:g} m and {spec.elements} "
-                                       f"elements differ from the first configuration's ({first_shape[0]:g} m, "
-                                       f"{first_shape[1]}): the fields carry over only on one beam and mesh", path,
-                                       lines.line_of(slots_where))
+                raise InputFormatError(
+                    f"configuration.overrides: length {spec.length:g} m and {spec.elements} "
+                    f"elements differ from the first configuration's ({first_shape[0]:g} m, "
+                    f"{first_shape[1]}): the fields carry over only on one beam and mesh",
+                    path,
+                    lines.line_of(slots_where),
+                )
         for label, x in (("response_x", scenario.response_x),):
             if x is not None and x > spec.length:
-                raise InputFormatError(f"{label}: x = {x:g} m is beyond the beam length {spec.length:g} m", path,
-                                       lines.line_of((label,)))
+                raise InputFormatError(
+                    f"{label}: x = {x:g} m is beyond the beam length {spec.length:g} m", path, lines.line_of((label,))
+                )
     length = spec_for_frame(kb, scenario.configuration[0].frame, scenario.configuration[0].overrides).length
     for kind, items in (("impulse", scenario.disturbance.impulse), ("random_force", scenario.disturbance.random_force)):
         for item in items:
             if item.x > length:
-                raise InputFormatError(f"disturbance.{kind}: x = {item.x:g} m is beyond the beam length {length:g} m",
-                                       path, lines.line_of(("disturbance", kind)))
+                raise InputFormatError(
+                    f"disturbance.{kind}: x = {item.x:g} m is beyond the beam length {length:g} m",
+                    path,
+                    lines.line_of(("disturbance", kind)),
+                )
             start = item.t if kind == "impulse" else item.t_start
             if start >= scenario.duration:
-                raise InputFormatError(f"disturbance.{kind}: starts at t = {start:g} s, after the end of the run "
-                                       f"({scenario.duration:g} s)", path, lines.line_of(("disturbance", kind)))
+                raise InputFormatError(
+                    f"disturbance.{kind}: starts at t = {start:g} s, after the end of the run "
+                    f"({scenario.duration:g} s)",
+                    path,
+                    lines.line_of(("disturbance", kind)),
+                )
             if kind == "random_force" and item.t_end is not None and item.t_end <= item.t_start:
-                raise InputFormatError(f"disturbance.random_force: t_end = {item.t_end:g} s is not after t_start = "
-                                       f"{item.t_start:g} s", path, lines.line_of(("disturbance", kind)))
+                raise InputFormatError(
+                    f"disturbance.random_force: t_end = {item.t_end:g} s is not after t_start = {item.t_start:g} s",
+                    path,
+                    lines.line_of(("disturbance", kind)),
+                )
     if scenario.plant.modes_below_hz is not None and scenario.plant.modes_below_hz > 0.5 * c.rate_hz:
-        raise InputFormatError(f"plant.modes_below_hz: {scenario.plant.modes_below_hz:g} Hz is above the Nyquist "
-                               f"frequency of the controller ({0.5 * c.rate_hz:g} Hz)", path,
-                               lines.line_of(("plant", "modes_below_hz")))
+        raise InputFormatError(
+            f"plant.modes_below_hz: {scenario.plant.modes_below_hz:g} Hz is above the Nyquist "
+            f"frequency of the controller ({0.5 * c.rate_hz:g} Hz)",
+            path,
+            lines.line_of(("plant", "modes_below_hz")),
+        )
     if scenario.packets.period_s < 1.0 / c.rate_hz:
-        raise InputFormatError("packets.period_s: shorter than one controller sample", path,
-                               lines.line_of(("packets", "period_s")))
+        raise InputFormatError(
+            "packets.period_s: shorter than one controller sample", path, lines.line_of(("packets", "period_s"))
+        )
     if scenario.fault:
         _check_fault_tables(scenario, kb, path, lines)
     return LoadedScenario(scenario, kb, path)
@@ -437,11 +502,21 @@ def _check_fault_tables(scenario: Scenario, kb: KnowledgeBase, path: Path | None
         except (ModelError, DesignError) as exc:
             raise fail(f"{label}: {exc}", key) from None
         if (new.length, new.elements) != (spec.length, spec.elements):
-            raise fail(f"{label}: length {new.length:g} m and {new.elements} elements differ from the first "
-                       f"configuration's: the fields carry over only on one beam and mesh", key)
+            raise fail(
+                f"{label}: length {new.length:g} m and {new.elements} elements differ from the first "
+                f"configuration's: the fields carry over only on one beam and mesh",
+                key,
+            )
 
-    check_faults(scenario, length=spec.length, packet_sensors=spec.sensors_x, outputs=outputs,
-                 plant_elements=elements, fail=fail, check_form=check_form)
+    check_faults(
+        scenario,
+        length=spec.length,
+        packet_sensors=spec.sensors_x,
+        outputs=outputs,
+        plant_elements=elements,
+        fail=fail,
+        check_form=check_form,
+    )
 
 
 class _ScenarioLines:

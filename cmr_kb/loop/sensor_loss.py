@@ -52,13 +52,22 @@ class SensorLossGain:
         if self.step == "columns":
             return "the gain on the outputs left in the loop: stable on the model in use"
         if self.step == "rate":
-            return (f"rate feedback on the velocity outputs left in the loop, halved {self.halvings} times: the "
-                    f"gain on the outputs left is unstable on the model in use")
+            return (
+                f"rate feedback on the velocity outputs left in the loop, halved {self.halvings} times: the "
+                f"gain on the outputs left is unstable on the model in use"
+            )
         return "feedback off until the outputs are back: no gain on the outputs left is stable on the model in use"
 
 
-def gain_for_outputs(G: np.ndarray, mask: np.ndarray, design: ModalStateSpace, dt: float, delay: bool,
-                     rolloff_pole: float, pairs: list[tuple[int, int]]) -> SensorLossGain:
+def gain_for_outputs(
+    G: np.ndarray,
+    mask: np.ndarray,
+    design: ModalStateSpace,
+    dt: float,
+    delay: bool,
+    rolloff_pole: float,
+    pairs: list[tuple[int, int]],
+) -> SensorLossGain:
     """The gain to apply with only the outputs where ``mask`` is 1 (the steps of the module docstring).
 
     Parameters

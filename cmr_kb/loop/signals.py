@@ -65,10 +65,18 @@ def measurement_rows(form: "PlantForm", sensors_x: Sequence[float]) -> np.ndarra
     return np.array([form.ss.velocity_row(x) for x in sensors_x]).reshape(len(sensors_x), -1)
 
 
-def signal_packet(fs: float, force: np.ndarray, responses: np.ndarray, sensors_x: Sequence[float],
-                  excitation_x: float,
-                  n_modes: int, noise: float, noise_draw: np.ndarray, source: str = "",
-                  min_coherence: float = 0.8) -> SignalPacket:
+def signal_packet(
+    fs: float,
+    force: np.ndarray,
+    responses: np.ndarray,
+    sensors_x: Sequence[float],
+    excitation_x: float,
+    n_modes: int,
+    noise: float,
+    noise_draw: np.ndarray,
+    source: str = "",
+    min_coherence: float = 0.8,
+) -> SignalPacket:
     """The packet of one window of closed-loop data.
 
     Parameters
@@ -98,8 +106,14 @@ def signal_packet(fs: float, force: np.ndarray, responses: np.ndarray, sensors_x
         responses = responses + noise * rms * noise_draw
     if not np.any(force):
         return SignalPacket(None, "no excitation in the window (the measured force is zero)", 0)
-    data = TimeData(fs, np.asarray(force, dtype=float), responses, tuple(float(x) for x in sensors_x),
-                    "velocity", float(excitation_x))
+    data = TimeData(
+        fs,
+        np.asarray(force, dtype=float),
+        responses,
+        tuple(float(x) for x in sensors_x),
+        "velocity",
+        float(excitation_x),
+    )
     try:
         frf = estimate_frf(data, nperseg=max(16, 2 * len(force) // (SEGMENTS_PER_WINDOW + 1)), window="hann")
         extraction = extract_modes(frf, min_coherence=min_coherence)

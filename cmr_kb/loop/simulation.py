@@ -44,8 +44,18 @@ from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import Plant, make_plant
 from cmr_kb.structures import assemble
 
-__all__ = ["PlantForm", "EnergyAccount", "build_plant_form", "carry_over", "carried_fields", "discrete_loop",
-           "loop_poles", "response_point", "modal_energy", "shared_part"]
+__all__ = [
+    "PlantForm",
+    "EnergyAccount",
+    "build_plant_form",
+    "carry_over",
+    "carried_fields",
+    "discrete_loop",
+    "loop_poles",
+    "response_point",
+    "modal_energy",
+    "shared_part",
+]
 
 
 @dataclass
@@ -98,7 +108,7 @@ class PlantForm:
     @property
     def Phi(self) -> np.ndarray:
         """Kept modes on all DOFs."""
-        return self.plant.solution.vectors[:, :self.n_modes]
+        return self.plant.solution.vectors[:, : self.n_modes]
 
     @property
     def first_elastic_omega(self) -> float:
@@ -114,9 +124,20 @@ def response_point(length: float, right_end: str, actuators_x: Sequence[float], 
     return max(actuators_x) if right_end in ("pinned", "clamped") else float(length)
 
 
-def build_plant_form(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], *, sensing: str, pairs: int | None,
-                     damping_ratio: float, dt: float, modes_below_hz: float, elements: int | None = None,
-                     disturbance_x: Sequence[float] = (), response_x: float | None = None) -> PlantForm:
+def build_plant_form(
+    kb: KnowledgeBase,
+    frame: str,
+    overrides: dict[str, Any],
+    *,
+    sensing: str,
+    pairs: int | None,
+    damping_ratio: float,
+    dt: float,
+    modes_below_hz: float,
+    elements: int | None = None,
+    disturbance_x: Sequence[float] = (),
+    response_x: float | None = None,
+) -> PlantForm:
     """The actual plant of one configuration, discretized for a controller sampling every ``dt`` [s]."""
     plant = make_plant(kb, frame, overrides, elements=elements, damping_ratio=damping_ratio)
     sol = plant.solution
@@ -128,14 +149,28 @@ def build_plant_form(kb: KnowledgeBase, frame: str, overrides: dict[str, Any], *
     W = np.column_stack([ss.force_column(x) for x in disturbance_x]) if disturbance_x else np.zeros((2 * keep, 0))
     m, d = ss.B.shape[1], W.shape[1]
     aug = np.zeros((2 * keep + m + d, 2 * keep + m + d))
-    aug[:2 * keep, :2 * keep] = ss.A
-    aug[:2 * keep, 2 * keep:2 * keep + m] = ss.B
-    aug[:2 * keep, 2 * keep + m:] = W
+    aug[: 2 * keep, : 2 * keep] = ss.A
+    aug[: 2 * keep, 2 * keep : 2 * keep + m] = ss.B
+    aug[: 2 * keep, 2 * keep + m :] = W
     E = scipy.linalg.expm(aug * dt)
     asm = assemble(plant.spec)
     x_r = response_point(plant.spec.length, plant.spec.right, plant.spec.actuators_x, response_x)
-    return PlantForm(frame, dict(overrides), plant, ss, W, E[:2 * keep, :2 * keep], E[:2 * keep, 2 * keep:2 * keep + m],
-                     E[:2 * keep, 2 * keep + m:], dt, asm.M, asm.K, asm.T, x_r, ss.velocity_row(x_r))
+    return PlantForm(
+        frame,
+        dict(overrides),
+        plant,
+        ss,
+        W,
+        E[: 2 * keep, : 2 * keep],
+        E[: 2 * keep, 2 * keep : 2 * keep + m],
+        E[: 2 * keep, 2 * keep + m :],
+        dt,
+        asm.M,
+        asm.K,
+        asm.T,
+        x_r,
+        ss.velocity_row(x_r),
+    )
 
 
 def modal_energy(form: PlantForm, z: np.ndarray) -> tuple[float, float]:
@@ -187,13 +222,21 @@ class EnergyAccount:
         return self.kinetic_after + self.potential_after
 
     def to_dict(self) -> dict[str, Any]:
-        return {"t": self.t, "from": self.from_form, "to": self.to_form, "energy_before_j": self.before,
-                "energy_projected_j": self.projected, "energy_after_j": self.after,
-                "removed_by_change_j": self.before - self.projected,
-                "outside_kept_modes_j": self.projected - self.after,
-                "kinetic_before_j": self.kinetic_before, "kinetic_after_j": self.kinetic_after,
-                "potential_before_j": self.potential_before, "potential_after_j": self.potential_after,
-                "scaled_by": self.scaled_by}
+        return {
+            "t": self.t,
+            "from": self.from_form,
+            "to": self.to_form,
+            "energy_before_j": self.before,
+            "energy_projected_j": self.projected,
+            "energy_after_j": self.after,
+            "removed_by_change_j": self.before - self.projected,
+            "outside_kept_modes_j": self.projected - self.after,
+            "kinetic_before_j": self.kinetic_before,
+            "kinetic_after_j": self.kinetic_after,
+            "potential_before_j": self.potential_before,
+            "potential_after_j": self.potential_after,
+            "scaled_by": self.scaled_by,
+        }
 
 
 def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) -> tuple[np.ndarray, EnergyAccount]:
@@ -303,8 +346,18 @@ def carry_over(old: PlantForm, z: np.ndarray, new: PlantForm, t: float = 0.0) ->
         scale = float(np.sqrt((kb + pb) / (ka + pa)) * (1.0 - 4 * np.finfo(float).eps))
         z_new = scale * z_new
         ka, pa = modal_energy(new, z_new)
-    account = EnergyAccount(t, old.frame, new.frame, kb, pb, 0.5 * float(eta_dot_all @ eta_dot_all),
-                            0.5 * float((omega_all**2 * eta_all) @ eta_all), ka, pa, scale)
+    account = EnergyAccount(
+        t,
+        old.frame,
+        new.frame,
+        kb,
+        pb,
+        0.5 * float(eta_dot_all @ eta_dot_all),
+        0.5 * float((omega_all**2 * eta_all) @ eta_all),
+        ka,
+        pa,
+        scale,
+    )
     return z_new, account
 
 
@@ -365,8 +418,9 @@ def shared_part(old: np.ndarray, new: np.ndarray) -> np.ndarray:
     return old + (V * np.minimum(w, 0.0)) @ V.T
 
 
-def _inertia_relief(T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.ndarray, load: np.ndarray,
-                    rigid_coordinates: np.ndarray) -> np.ndarray:
+def _inertia_relief(
+    T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.ndarray, load: np.ndarray, rigid_coordinates: np.ndarray
+) -> np.ndarray:
     """The admissible field x = T q with T' K T q + T' M R lambda = T' load and R' M x = the
     given rigid-body coordinates: Eq. (C3) of :func:`carry_over`.
 
@@ -380,7 +434,7 @@ def _inertia_relief(T: np.ndarray, K: np.ndarray, M: np.ndarray, R: np.ndarray, 
     r = R.shape[1]
     bordered = np.block([[A, scale * B], [scale * B.T, np.zeros((r, r))]])
     rhs = np.concatenate([T.T @ load, scale * rigid_coordinates])
-    return T @ np.linalg.solve(bordered, rhs)[:A.shape[0]]
+    return T @ np.linalg.solve(bordered, rhs)[: A.shape[0]]
 
 
 def discrete_loop(form: PlantForm, G: np.ndarray | None, delay: bool, rolloff_pole: float = 0.0) -> np.ndarray:

@@ -25,16 +25,36 @@ from typing import Any
 
 import numpy as np
 
-from cmr_kb.control import (SETTLING_LEVEL, DesignReport, evaluation_model, loop_margins, output_feedback_cost,
-                            state_weight)
+from cmr_kb.control import (
+    SETTLING_LEVEL,
+    DesignReport,
+    evaluation_model,
+    loop_margins,
+    output_feedback_cost,
+    state_weight,
+)
 from cmr_kb.control.sampled import discrete_output_feedback_cost, sampled_problem
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.loop.runner import UNCONTROLLED, GainEpoch, LoopRun, MethodRun
 from cmr_kb.loop.simulation import PlantForm, loop_poles
 
-__all__ = ["ChangeResult", "Study", "study", "gain_error_pct", "cost_increase_pct", "uncontrolled_settling", "parameter_error_pct", "first_mode_damping",
-           "settling_after", "reported_poles", "gain_used", "energy_at_end", "last_alarm", "PARAMETER_SLOTS",
-           "POLE_BAND_FACTOR"]
+__all__ = [
+    "ChangeResult",
+    "Study",
+    "study",
+    "gain_error_pct",
+    "cost_increase_pct",
+    "uncontrolled_settling",
+    "parameter_error_pct",
+    "first_mode_damping",
+    "settling_after",
+    "reported_poles",
+    "gain_used",
+    "energy_at_end",
+    "last_alarm",
+    "PARAMETER_SLOTS",
+    "POLE_BAND_FACTOR",
+]
 
 #: ``closed_loop_poles`` lists the poles up to this many times the highest mode frequency of the true
 #: form's design model (and every pole with re >= 0 wherever it is).
@@ -65,8 +85,9 @@ def _effective(kb: KnowledgeBase, frame: str, overrides: dict[str, Any]) -> dict
     return values
 
 
-def parameter_error_pct(kb: KnowledgeBase, model: str, parameters: dict[str, Any], true_frame: str,
-                        true_overrides: dict[str, Any]) -> float:
+def parameter_error_pct(
+    kb: KnowledgeBase, model: str, parameters: dict[str, Any], true_frame: str, true_overrides: dict[str, Any]
+) -> float:
     """Mean relative error [%] of the design model's physical parameters against the plant's.
 
     Over the slots of PARAMETER_SLOTS that the plant or the model has (a value other than
@@ -103,10 +124,12 @@ def cost_increase_pct(G: np.ndarray, ideal: DesignReport, rolloff_pole: float = 
     Q = state_weight(ideal.settings["q"], d.omega)
     R = ideal.settings["r"] * np.eye(d.B.shape[1])
     if ideal.dt is not None:
-        J, _ = discrete_output_feedback_cost(sampled_problem(d, Q, R, ideal.dt, ideal.delay, rolloff_pole),
-                                             np.asarray(G))
+        J, _ = discrete_output_feedback_cost(
+            sampled_problem(d, Q, R, ideal.dt, ideal.delay, rolloff_pole), np.asarray(G)
+        )
         J_ideal, _ = discrete_output_feedback_cost(
-            sampled_problem(d, Q, R, ideal.dt, ideal.delay, ideal.rolloff_pole), ideal.G)
+            sampled_problem(d, Q, R, ideal.dt, ideal.delay, ideal.rolloff_pole), ideal.G
+        )
         return float(100.0 * (J - J_ideal) / J_ideal)
     J, _ = output_feedback_cost(d.A, d.B, d.C, Q, R, np.eye(d.A.shape[0]), np.asarray(G))
     J_ideal, _ = output_feedback_cost(d.A, d.B, d.C, Q, R, np.eye(d.A.shape[0]), ideal.G)
@@ -122,8 +145,9 @@ def first_mode_damping(poles: np.ndarray, form: PlantForm) -> float:
     return float(-pole.real / abs(pole))
 
 
-def settling_after(t: np.ndarray, signal: np.ndarray, start: float, end: float,
-                   level: float = SETTLING_LEVEL) -> float | None:
+def settling_after(
+    t: np.ndarray, signal: np.ndarray, start: float, end: float, level: float = SETTLING_LEVEL
+) -> float | None:
     """Time [s] from ``start`` after which |signal| stays below ``level`` of its peak in [start, end).
 
     None when it does not settle before ``end`` (or the run diverged).
@@ -246,34 +270,36 @@ class ChangeResult:
 
     def to_dict(self) -> dict[str, Any]:
         """The entry of the ``run --json`` document (the issue's contract); a non-finite number is null."""
-        return _finite({
-            "t": self.t,
-            "true_form": self.true_form,
-            "identified_form": self.identified_form,
-            "param_error_pct": self.param_error_pct,
-            "gain_error_pct": self.gain_error_pct,
-            "cost_increase_pct": self.cost_increase_pct,
-            "stable": self.stable,
-            "reached": self.reached,
-            "diverged_at_s": self.diverged_at_s,
-            "first_mode_damping": self.first_mode_damping,
-            "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
-            "settling_time_s": self.settling_time_s,
-            "control_effort": {"peak": self.peak_input, "rms": self.rms_input},
-            "swap_delay_s": self.swap_delay_s,
-            "r": self.r,
-            "target_damping": self.target_damping,
-            "gain_margin_db": self.gain_margin_db,
-            "delay_margin_samples": self.delay_margin_samples,
-            "rolloff_rad_s": self.rolloff_rad_s,
-            "energy_end_j": self.energy_end_j,
-            "identified_J": self.identified_J,
-            "match": self.match,
-            "gain_used": self.gain_used,
-            "alarm": self.alarm,
-            "energy_before_j": self.energy_before_j,
-            "energy_after_j": self.energy_after_j,
-        })
+        return _finite(
+            {
+                "t": self.t,
+                "true_form": self.true_form,
+                "identified_form": self.identified_form,
+                "param_error_pct": self.param_error_pct,
+                "gain_error_pct": self.gain_error_pct,
+                "cost_increase_pct": self.cost_increase_pct,
+                "stable": self.stable,
+                "reached": self.reached,
+                "diverged_at_s": self.diverged_at_s,
+                "first_mode_damping": self.first_mode_damping,
+                "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
+                "settling_time_s": self.settling_time_s,
+                "control_effort": {"peak": self.peak_input, "rms": self.rms_input},
+                "swap_delay_s": self.swap_delay_s,
+                "r": self.r,
+                "target_damping": self.target_damping,
+                "gain_margin_db": self.gain_margin_db,
+                "delay_margin_samples": self.delay_margin_samples,
+                "rolloff_rad_s": self.rolloff_rad_s,
+                "energy_end_j": self.energy_end_j,
+                "identified_J": self.identified_J,
+                "match": self.match,
+                "gain_used": self.gain_used,
+                "alarm": self.alarm,
+                "energy_before_j": self.energy_before_j,
+                "energy_after_j": self.energy_after_j,
+            }
+        )
 
 
 @dataclass
@@ -286,8 +312,10 @@ class Study:
     def to_dict(self) -> dict[str, Any]:
         """``{"scenario", "methods": {name: {"changes": [...]}}}``: the ``run --json`` document without
         its verdict (:func:`cmr_kb.loop.report.results_document` adds it)."""
-        return {"scenario": self.run.scenario.name,
-                "methods": {m: {"changes": [c.to_dict() for c in rows]} for m, rows in self.results.items()}}
+        return {
+            "scenario": self.run.scenario.name,
+            "methods": {m: {"changes": [c.to_dict() for c in rows]} for m, rows in self.results.items()},
+        }
 
 
 def _last_identified(run: MethodRun, start: float, end: float) -> tuple[dict[str, Any] | None, int]:
@@ -299,8 +327,14 @@ def _last_identified(run: MethodRun, start: float, end: float) -> tuple[dict[str
 def last_alarm(run: MethodRun, start: float, end: float) -> str | None:
     """The last alarm the rules raised in [start, end) [s]: the decision's kind ("alarm (rule)" for a
     knowledge file's alarm rule, whose kind is only "alarm"); None when none was raised."""
-    found = [e for e in run.log.events if e["type"] == "decision" and start <= e["t"] < end
-             and isinstance(e.get("details"), dict) and e["details"].get("alarm")]
+    found = [
+        e
+        for e in run.log.events
+        if e["type"] == "decision"
+        and start <= e["t"] < end
+        and isinstance(e.get("details"), dict)
+        and e["details"].get("alarm")
+    ]
     if not found:
         return None
     e = found[-1]
@@ -362,8 +396,9 @@ def _margins(run: LoopRun, epoch: GainEpoch) -> tuple[float | None, float | None
         return None, None
     if np.array_equal(np.asarray(epoch.G), design.G) and epoch.rolloff_pole == design.rolloff_pole:
         return design.margins.gain_margin_db, design.margins.delay_margin_samples
-    m = loop_margins(evaluation_model(design.design), np.asarray(epoch.G), design.dt, design.delay_samples,
-                     epoch.rolloff_pole)
+    m = loop_margins(
+        evaluation_model(design.design), np.asarray(epoch.G), design.dt, design.delay_samples, epoch.rolloff_pole
+    )
     return m.gain_margin_db, m.delay_margin_samples
 
 
@@ -404,31 +439,46 @@ def study(run: LoopRun) -> Study:
             gain_margin, delay_margin = _margins(run, epoch)
             band = POLE_BAND_FACTOR * float(np.max(run.ideal[i].design.omega))
             switch = [a for a in mrun.energy if i > 0 and round(a.t / run.dt) == round(start / run.dt)]
-            rows.append(ChangeResult(
-                index=i, t=start, end=end, true_form=cfg.form_name,
-                identified_form=last_id["model"] if last_id is not None else epoch.model,
-                controller_model=epoch.model,
-                param_error_pct=parameter_error_pct(kb, epoch.model, epoch.parameters, cfg.frame, cfg.overrides),
-                gain=np.asarray(epoch.G), ideal_gain=ideal, gain_error_pct=gain_error_pct(epoch.G, ideal),
-                cost_increase_pct=cost_increase_pct(epoch.G, run.ideal[i], epoch.rolloff_pole),
-                poles=poles, stable=bool(np.max(poles.real) < 0) and not diverged,
-                first_mode_damping=first_mode_damping(poles, form),
-                settling_time_s=None if diverged else settling_after(mrun.t, mrun.velocity, settle_from, end),
-                settling_from=settle_from,
-                peak_input=None if diverged else float(np.abs(u).max()),
-                rms_input=None if diverged else float(np.sqrt(np.mean(np.sum(u**2, axis=0)))),
-                swap_delay_s=(swaps[0] - start) if swaps and i > 0 else None,
-                identifications=count, reached=reached, diverged_at_s=mrun.diverged_at if diverged else None,
-                closed_loop_poles=reported_poles(poles, band), r=r, target_damping=target,
-                gain_margin_db=gain_margin, delay_margin_samples=delay_margin,
-                rolloff_pole=epoch.rolloff_pole,
-                rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None,
-                energy_end_j=None if diverged else energy_at_end(run, mrun, end, i == len(starts) - 1),
-                identified_J=identified_J,
-                match=None if identified_J is None else bool(identified_J <= kb.header.epsilon),
-                gain_used=gain_used(epoch, G_end), alarm=last_alarm(mrun, start, end),
-                energy_before_j=switch[0].before if switch else None,
-                energy_after_j=switch[0].after if switch else None))
+            rows.append(
+                ChangeResult(
+                    index=i,
+                    t=start,
+                    end=end,
+                    true_form=cfg.form_name,
+                    identified_form=last_id["model"] if last_id is not None else epoch.model,
+                    controller_model=epoch.model,
+                    param_error_pct=parameter_error_pct(kb, epoch.model, epoch.parameters, cfg.frame, cfg.overrides),
+                    gain=np.asarray(epoch.G),
+                    ideal_gain=ideal,
+                    gain_error_pct=gain_error_pct(epoch.G, ideal),
+                    cost_increase_pct=cost_increase_pct(epoch.G, run.ideal[i], epoch.rolloff_pole),
+                    poles=poles,
+                    stable=bool(np.max(poles.real) < 0) and not diverged,
+                    first_mode_damping=first_mode_damping(poles, form),
+                    settling_time_s=None if diverged else settling_after(mrun.t, mrun.velocity, settle_from, end),
+                    settling_from=settle_from,
+                    peak_input=None if diverged else float(np.abs(u).max()),
+                    rms_input=None if diverged else float(np.sqrt(np.mean(np.sum(u**2, axis=0)))),
+                    swap_delay_s=(swaps[0] - start) if swaps and i > 0 else None,
+                    identifications=count,
+                    reached=reached,
+                    diverged_at_s=mrun.diverged_at if diverged else None,
+                    closed_loop_poles=reported_poles(poles, band),
+                    r=r,
+                    target_damping=target,
+                    gain_margin_db=gain_margin,
+                    delay_margin_samples=delay_margin,
+                    rolloff_pole=epoch.rolloff_pole,
+                    rolloff_rad_s=-math.log(epoch.rolloff_pole) / run.dt if epoch.rolloff_pole > 0 else None,
+                    energy_end_j=None if diverged else energy_at_end(run, mrun, end, i == len(starts) - 1),
+                    identified_J=identified_J,
+                    match=None if identified_J is None else bool(identified_J <= kb.header.epsilon),
+                    gain_used=gain_used(epoch, G_end),
+                    alarm=last_alarm(mrun, start, end),
+                    energy_before_j=switch[0].before if switch else None,
+                    energy_after_j=switch[0].after if switch else None,
+                )
+            )
         results[name] = rows
     return Study(run, results)
 

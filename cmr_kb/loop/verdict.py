@@ -52,9 +52,22 @@ from typing import Any, Callable, Mapping, Sequence
 from cmr_kb.loop.runner import input_unit
 from cmr_kb.loop.study import ChangeResult, Study
 
-__all__ = ["Metric", "MetricVerdict", "ChangeVerdict", "METRICS", "TIE_RELATIVE", "metrics_for", "verdict",
-           "verdict_of_configuration", "verdict_table", "VERDICT_TITLE", "verdict_legend", "verdict_summary",
-           "input_unit", "loop_status"]
+__all__ = [
+    "Metric",
+    "MetricVerdict",
+    "ChangeVerdict",
+    "METRICS",
+    "TIE_RELATIVE",
+    "metrics_for",
+    "verdict",
+    "verdict_of_configuration",
+    "verdict_table",
+    "VERDICT_TITLE",
+    "verdict_legend",
+    "verdict_summary",
+    "input_unit",
+    "loop_status",
+]
 
 #: Two values tie when they differ by no more than this fraction of the larger (see the module doc).
 TIE_RELATIVE = 0.01
@@ -85,12 +98,12 @@ class Metric:
 
     @property
     def heading(self) -> str:
-        """"label [unit]", as every header shows it."""
+        """ "label [unit]", as every header shows it."""
         return f"{self.label} [{self.unit}]"
 
     @property
     def short_heading(self) -> str:
-        """"short [unit]" for narrow tables."""
+        """ "short [unit]" for narrow tables."""
         return f"{self.short or self.label} [{self.unit}]"
 
 
@@ -99,8 +112,15 @@ def metrics_for(sensing: str, dt: float) -> tuple[Metric, ...]:
     u = input_unit(sensing)
     return (
         Metric("gain_error", "gain error", "% of ideal", False, lambda r: r.gain_error_pct, short="gain err"),
-        Metric("design_cost", "design cost on the true model", "% above ideal J", False,
-               lambda r: r.cost_increase_pct, offset=100.0, short="cost"),
+        Metric(
+            "design_cost",
+            "design cost on the true model",
+            "% above ideal J",
+            False,
+            lambda r: r.cost_increase_pct,
+            offset=100.0,
+            short="cost",
+        ),
         Metric("damping", "first-mode damping", "1", True, lambda r: r.first_mode_damping, short="zeta_1"),
         Metric("settling", "settling time", "s", False, lambda r: r.settling_time_s, resolution=dt, short="settle"),
         Metric("energy_end", "energy left at the end", "J", False, lambda r: r.energy_end_j, short="energy"),
@@ -115,7 +135,7 @@ METRICS = tuple(m.key for m in metrics_for("disp-vel", 0.0))
 
 
 def loop_status(r: ChangeResult) -> str:
-    """"stable", "unstable", "diverged" (in this configuration) or "not reached" (diverged before)."""
+    """ "stable", "unstable", "diverged" (in this configuration) or "not reached" (diverged before)."""
     if not r.reached:
         return "not reached"
     if r.diverged:
@@ -154,14 +174,24 @@ class MetricVerdict:
 
     def to_dict(self) -> dict[str, Any]:
         """The entry of ``run --json``'s ``verdict[].metrics``; a non-finite number is null."""
+
         def finite(v: float | None) -> float | None:
             return v if v is not None and math.isfinite(v) else None
 
-        return {"metric": self.metric.key, "label": self.metric.label, "unit": self.metric.unit,
-                "better": self.metric.better, "values": {m: finite(v) for m, v in self.values.items()},
-                "compared": list(self.compared), "winners": list(self.winners), "tie": self.tie,
-                "runner_up": self.runner_up, "margin": finite(self.margin),
-                "relative_margin_pct": finite(self.relative_margin_pct), "note": self.note}
+        return {
+            "metric": self.metric.key,
+            "label": self.metric.label,
+            "unit": self.metric.unit,
+            "better": self.metric.better,
+            "values": {m: finite(v) for m, v in self.values.items()},
+            "compared": list(self.compared),
+            "winners": list(self.winners),
+            "tie": self.tie,
+            "runner_up": self.runner_up,
+            "margin": finite(self.margin),
+            "relative_margin_pct": finite(self.relative_margin_pct),
+            "note": self.note,
+        }
 
 
 @dataclass(frozen=True)
@@ -177,8 +207,14 @@ class ChangeVerdict:
 
     def to_dict(self) -> dict[str, Any]:
         """The entry of the ``verdict`` list of ``run --json``."""
-        return {"index": self.index, "t": self.t, "end": self.end, "true_form": self.true_form,
-                "status": dict(self.status), "metrics": [m.to_dict() for m in self.metrics]}
+        return {
+            "index": self.index,
+            "t": self.t,
+            "end": self.end,
+            "true_form": self.true_form,
+            "status": dict(self.status),
+            "metrics": [m.to_dict() for m in self.metrics],
+        }
 
 
 def _ties(metric: Metric, a: float, b: float) -> bool:
@@ -200,8 +236,11 @@ def _judge(metric: Metric, rows: Mapping[str, ChangeResult]) -> MetricVerdict:
     ranked = sorted(numbered, key=lambda m: sign * numbers[m])
     others = [m for m in rows if m not in stable]
     if not ranked:
-        note = ("no stable loop" if not stable else
-                f"no stable loop has a number ({metric.label} missing for {', '.join(stable)})")
+        note = (
+            "no stable loop"
+            if not stable
+            else f"no stable loop has a number ({metric.label} missing for {', '.join(stable)})"
+        )
         return MetricVerdict(metric, values, tuple(numbered), (), None, None, None, note)
     best = numbers[ranked[0]]
     winners = tuple(m for m in ranked if _ties(metric, numbers[m], best))
@@ -213,8 +252,9 @@ def _judge(metric: Metric, rows: Mapping[str, ChangeResult]) -> MetricVerdict:
         margin = abs(second - best)
         base = abs(second + metric.offset)
         relative = 100.0 * margin / base if base > 0 else math.inf
-        return MetricVerdict(metric, values, tuple(numbered), winners, runner_up, margin, relative,
-                             "tie" if len(winners) > 1 else "")
+        return MetricVerdict(
+            metric, values, tuple(numbered), winners, runner_up, margin, relative, "tie" if len(winners) > 1 else ""
+        )
     reasons = []
     if missing:
         reasons.append(f"{', '.join(missing)}: no number")
@@ -223,25 +263,32 @@ def _judge(metric: Metric, rows: Mapping[str, ChangeResult]) -> MetricVerdict:
     if len(winners) > 1:
         note = "tie" + (f"; {'; '.join(reasons)}" if reasons else "")
     else:
-        note = ("the only stable loop with a number" + (f" ({'; '.join(reasons)})" if reasons else "")
-                if len(rows) > 1 else "the only method")
+        note = (
+            "the only stable loop with a number" + (f" ({'; '.join(reasons)})" if reasons else "")
+            if len(rows) > 1
+            else "the only method"
+        )
     return MetricVerdict(metric, values, tuple(numbered), winners, None, None, None, note)
 
 
-def verdict_of_configuration(index: int, rows: Mapping[str, ChangeResult],
-                             metrics: Sequence[Metric]) -> ChangeVerdict:
+def verdict_of_configuration(index: int, rows: Mapping[str, ChangeResult], metrics: Sequence[Metric]) -> ChangeVerdict:
     """The verdict on one configuration from each method's result in it (``rows``: method -> result)."""
     first = next(iter(rows.values()))
-    return ChangeVerdict(index, first.t, first.end, first.true_form, {m: loop_status(r) for m, r in rows.items()},
-                         tuple(_judge(metric, rows) for metric in metrics))
+    return ChangeVerdict(
+        index,
+        first.t,
+        first.end,
+        first.true_form,
+        {m: loop_status(r) for m, r in rows.items()},
+        tuple(_judge(metric, rows) for metric in metrics),
+    )
 
 
 def verdict(st: Study) -> list[ChangeVerdict]:
     """The verdict on every configuration of a study, with the metrics of its loop (:func:`metrics_for`)."""
     metrics = metrics_for(st.run.scenario.controller.sensing, st.run.dt)
     count = len(st.run.scenario.configuration)
-    return [verdict_of_configuration(i, {m: rows[i] for m, rows in st.results.items()}, metrics)
-            for i in range(count)]
+    return [verdict_of_configuration(i, {m: rows[i] for m, rows in st.results.items()}, metrics) for i in range(count)]
 
 
 def _num(value: float | None) -> str:
@@ -258,8 +305,17 @@ def verdict_table(verdicts: Sequence[ChangeVerdict]) -> str:
     if not verdicts:
         return ""
     methods = list(verdicts[0].status)
-    header = ["t [s]", "true form", "metric [unit]", "better", *(f"{m}" for m in methods), "winner",
-              "margin [metric unit]", "margin [% of runner-up]", "runner-up"]
+    header = [
+        "t [s]",
+        "true form",
+        "metric [unit]",
+        "better",
+        *(f"{m}" for m in methods),
+        "winner",
+        "margin [metric unit]",
+        "margin [% of runner-up]",
+        "runner-up",
+    ]
     rows = []
     for v in verdicts:
         for mv in v.metrics:
@@ -268,8 +324,19 @@ def verdict_table(verdicts: Sequence[ChangeVerdict]) -> str:
                 status = v.status[m]
                 cells.append(_num(mv.values[m]) if status == "stable" else status)
             winner = " = ".join(mv.winners) if mv.winners else "none"
-            rows.append([f"{v.t:g}", v.true_form, mv.metric.heading, mv.metric.better, *cells, winner,
-                         _num(mv.margin), _num(mv.relative_margin_pct), mv.runner_up or "-"])
+            rows.append(
+                [
+                    f"{v.t:g}",
+                    v.true_form,
+                    mv.metric.heading,
+                    mv.metric.better,
+                    *cells,
+                    winner,
+                    _num(mv.margin),
+                    _num(mv.relative_margin_pct),
+                    mv.runner_up or "-",
+                ]
+            )
     widths = [max(len(h), *(len(r[j]) for r in rows)) for j, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip(), "  ".join("-" * w for w in widths)]
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
@@ -292,14 +359,18 @@ def verdict_summary(verdicts: Sequence[ChangeVerdict]) -> str:
                 ties += 1
             else:
                 outright[mv.winners[0]] += 1
-    text = (f"wins outright of {total} (configuration, metric) verdicts: "
-            + ", ".join(f"{m} {n}" for m, n in outright.items()) + f"; ties {ties}")
+    text = (
+        f"wins outright of {total} (configuration, metric) verdicts: "
+        + ", ".join(f"{m} {n}" for m, n in outright.items())
+        + f"; ties {ties}"
+    )
     return text + (f"; no winner {none}" if none else "")
 
 
 #: The verdict table's title.
-VERDICT_TITLE = ("Verdict: per configuration and metric, the winner among the stable loops and its margin over "
-                 "the runner-up")
+VERDICT_TITLE = (
+    "Verdict: per configuration and metric, the winner among the stable loops and its margin over the runner-up"
+)
 
 
 def verdict_legend(tie_resolution_s: float | None = None) -> list[str]:

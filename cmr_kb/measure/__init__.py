@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from cmr_kb.lazy import export_names, load_export
 from typing import TYPE_CHECKING, Any
+
+from cmr_kb.lazy import export_names, load_export
 
 # The names load on first use (PEP 562): identification reads packets only, and importing
 # extraction and FRF estimation with them pulled scipy.signal, scipy.stats and
 # scipy.optimize into every `cmr-kb identify` (0.55 s of its 1.05 s CPU).
 # `excitation` is both a submodule and a function: loaded lazily, the submodule (set on the
 # package by any import of it) would shadow the function, so these load now (numpy only).
-from cmr_kb.measure.excitation import EXCITATIONS, add_noise, excitation
+from cmr_kb.measure.excitation import EXCITATIONS, add_noise, excitation  # noqa: F401 -- exported
 
 _EXPORTS = {
     "ExtractedMode": "cmr_kb.measure.extraction",
@@ -50,27 +51,40 @@ _EXPORTS = {
 }
 
 if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load lazily at run time)
-    from cmr_kb.measure.extraction import (ExtractedMode as ExtractedMode, ModalExtraction as ModalExtraction,
-                                           extract_modes as extract_modes)
-    from cmr_kb.measure.files import read_measurement as read_measurement, write_measurement as write_measurement
-    from cmr_kb.measure.frf import (WINDOWS as WINDOWS, FRFData as FRFData, estimate_frf as estimate_frf,
-                                    fast_segment_length as fast_segment_length,
-                                    is_impulse_record as is_impulse_record,
-                                    remove_window_decay as remove_window_decay,
-                                    resolution_warning as resolution_warning, window_warning as window_warning)
-    from cmr_kb.measure.packet import (ModalPacket as ModalPacket, load_packet as load_packet,
-                                       packet_from_mapping as packet_from_mapping, write_packet as write_packet)
-    from cmr_kb.measure.lscf import (StabilizationDiagram as StabilizationDiagram,
-                                     extract_modes_lscf as extract_modes_lscf, lscf_poles as lscf_poles)
+    from cmr_kb.measure.extraction import ExtractedMode as ExtractedMode
+    from cmr_kb.measure.extraction import ModalExtraction as ModalExtraction
+    from cmr_kb.measure.extraction import extract_modes as extract_modes
+    from cmr_kb.measure.files import read_measurement as read_measurement
+    from cmr_kb.measure.files import write_measurement as write_measurement
+    from cmr_kb.measure.frf import WINDOWS as WINDOWS
+    from cmr_kb.measure.frf import FRFData as FRFData
+    from cmr_kb.measure.frf import estimate_frf as estimate_frf
+    from cmr_kb.measure.frf import fast_segment_length as fast_segment_length
+    from cmr_kb.measure.frf import is_impulse_record as is_impulse_record
+    from cmr_kb.measure.frf import remove_window_decay as remove_window_decay
+    from cmr_kb.measure.frf import resolution_warning as resolution_warning
+    from cmr_kb.measure.frf import window_warning as window_warning
+    from cmr_kb.measure.lscf import StabilizationDiagram as StabilizationDiagram
+    from cmr_kb.measure.lscf import extract_modes_lscf as extract_modes_lscf
+    from cmr_kb.measure.lscf import lscf_poles as lscf_poles
     from cmr_kb.measure.mode_count import mode_count_warning as mode_count_warning
-    from cmr_kb.measure.pipeline import (METHODS as METHODS, SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE,
-                                         modal_analysis as modal_analysis,
-                                         sample_rate_warning as sample_rate_warning, simulate_test as simulate_test)
-    from cmr_kb.measure.plant import (SENSOR_KINDS as SENSOR_KINDS, Plant as Plant, load_plant as load_plant,
-                                      make_plant as make_plant)
+    from cmr_kb.measure.packet import ModalPacket as ModalPacket
+    from cmr_kb.measure.packet import load_packet as load_packet
+    from cmr_kb.measure.packet import packet_from_mapping as packet_from_mapping
+    from cmr_kb.measure.packet import write_packet as write_packet
+    from cmr_kb.measure.pipeline import METHODS as METHODS
+    from cmr_kb.measure.pipeline import SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE
+    from cmr_kb.measure.pipeline import modal_analysis as modal_analysis
+    from cmr_kb.measure.pipeline import sample_rate_warning as sample_rate_warning
+    from cmr_kb.measure.pipeline import simulate_test as simulate_test
+    from cmr_kb.measure.plant import SENSOR_KINDS as SENSOR_KINDS
+    from cmr_kb.measure.plant import Plant as Plant
+    from cmr_kb.measure.plant import load_plant as load_plant
+    from cmr_kb.measure.plant import make_plant as make_plant
     from cmr_kb.measure.plant_record import PlantRecord as PlantRecord
-    from cmr_kb.measure.simulate import (FORCE_MODELS as FORCE_MODELS, TimeData as TimeData,
-                                         simulate_plant as simulate_plant)
+    from cmr_kb.measure.simulate import FORCE_MODELS as FORCE_MODELS
+    from cmr_kb.measure.simulate import TimeData as TimeData
+    from cmr_kb.measure.simulate import simulate_plant as simulate_plant
 
 __all__ = sorted([*_EXPORTS, "EXCITATIONS", "add_noise", "excitation"])
 

@@ -11,8 +11,15 @@ __all__ = ["excitation", "add_noise", "EXCITATIONS"]
 EXCITATIONS = ("impulse", "random", "burst", "sweep")
 
 
-def excitation(kind: str, fs: float, duration: float, band: tuple[float, float] | None = None,
-               seed: int | np.random.SeedSequence = 0, amplitude: float = 1.0, hits: int = 1) -> np.ndarray:
+def excitation(
+    kind: str,
+    fs: float,
+    duration: float,
+    band: tuple[float, float] | None = None,
+    seed: int | np.random.SeedSequence = 0,
+    amplitude: float = 1.0,
+    hits: int = 1,
+) -> np.ndarray:
     """A force signal [N] sampled at ``fs`` [Hz] for ``duration`` [s].
 
     ``seed`` is an integer or a ``numpy.random.SeedSequence`` (one spawned stream of a test).
@@ -34,7 +41,7 @@ def excitation(kind: str, fs: float, duration: float, band: tuple[float, float] 
             raise ModelError(f"hits must be between 1 and {n // 16} for {n} samples, not {hits}")
         f = np.zeros(n)
         for start in range(0, hits * (n // hits), n // hits):
-            f[start:start + 3] = amplitude * np.sin(np.pi * (np.arange(3) + 0.5) / 3)
+            f[start : start + 3] = amplitude * np.sin(np.pi * (np.arange(3) + 0.5) / 3)
         return f
     if kind == "random":
         return amplitude * rng.standard_normal(n)

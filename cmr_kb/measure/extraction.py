@@ -89,13 +89,22 @@ class ModalExtraction:
         if not modes:
             raise ModelError("no modes were found in the FRFs")
         omega = np.array([2 * np.pi * m.frequency_hz for m in modes])
-        packet = ModalPacket.from_response(omega, np.array([m.shape for m in modes]), self.sensors_x,
-                                           np.array([m.damping for m in modes]), source)
+        packet = ModalPacket.from_response(
+            omega, np.array([m.shape for m in modes]), self.sensors_x, np.array([m.damping for m in modes]), source
+        )
         coherence = min(m.coherence for m in modes)
-        return ModalPacket(packet.omega, packet.damping, packet.sensors_x, packet.shapes, packet.source,
-                           coherence=None if np.isnan(coherence) else float(coherence), plant=self.plant,
-                           driving_point_x=self.driving_point_x, scaling=self.scaling,
-                           scaling_method=self.scaling_method)
+        return ModalPacket(
+            packet.omega,
+            packet.damping,
+            packet.sensors_x,
+            packet.shapes,
+            packet.source,
+            coherence=None if np.isnan(coherence) else float(coherence),
+            plant=self.plant,
+            driving_point_x=self.driving_point_x,
+            scaling=self.scaling,
+            scaling_method=self.scaling_method,
+        )
 
     @property
     def scaling(self) -> str:
@@ -107,15 +116,18 @@ class ModalExtraction:
         """How the shapes were scaled, in words, for the packet's ``scaling_method``."""
         x = self.driving_point_x
         if self.mass_scaled:
-            return (f"{self.method}: residues A_aa = phi_a^2 of the sensor at the driving point x = {x:g} m, "
-                    "per unit measured force")
+            return (
+                f"{self.method}: residues A_aa = phi_a^2 of the sensor at the driving point x = {x:g} m, "
+                "per unit measured force"
+            )
         if x is None:
             return f"{self.method}: no measured force, shapes scaled to unit length"
         return f"{self.method}: no sensor at the driving point x = {x:g} m, shapes scaled to unit length"
 
 
-def real_normal_mode(residues: np.ndarray, sensors_x: tuple[float, ...],
-                     excitation_x: float) -> tuple[np.ndarray, float]:
+def real_normal_mode(
+    residues: np.ndarray, sensors_x: tuple[float, ...], excitation_x: float
+) -> tuple[np.ndarray, float]:
     """The real normal mode in one mode's complex residues, and their phase collinearity.
 
     Parameters
@@ -156,8 +168,9 @@ def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float) -> tuple[fl
     def solve(params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         wr, z = params
         # One mode, and the other modes as a residual C + D (w / w_r)^2 over the window.
-        basis = np.stack([1.0 / (wr**2 - w**2 + 2j * z * wr * w), np.ones_like(w, dtype=complex),
-                          (w / wr) ** 2 + 0j], axis=1)
+        basis = np.stack(
+            [1.0 / (wr**2 - w**2 + 2j * z * wr * w), np.ones_like(w, dtype=complex), (w / wr) ** 2 + 0j], axis=1
+        )
         coef, *_ = np.linalg.lstsq(basis, H.T, rcond=None)  # (3, p)
         return coef, H.T - basis @ coef
 
@@ -168,15 +181,22 @@ def _fit_mode(w: np.ndarray, H: np.ndarray, w0: float, zeta0: float) -> tuple[fl
     lo = [w.min(), 1e-5]
     hi = [w.max(), 0.5]
     x0 = [min(max(w0, lo[0] * 1.0001), hi[0] * 0.9999), min(max(zeta0, 2e-5), 0.4)]
-    res = scipy.optimize.least_squares(residual, x0, bounds=(lo, hi), x_scale=[w0 * 0.01, zeta0],
-                                       xtol=1e-12, ftol=1e-12)
+    res = scipy.optimize.least_squares(
+        residual, x0, bounds=(lo, hi), x_scale=[w0 * 0.01, zeta0], xtol=1e-12, ftol=1e-12
+    )
     coef, _ = solve(res.x)
     return float(res.x[0]), float(res.x[1]), coef[0], float(res.cost)
 
 
-def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = None,
-                  max_modes: int = 12, prominence: float = 0.5, min_coherence: float = 0.6,
-                  min_mpc: float = 0.8) -> ModalExtraction:
+def extract_modes(
+    frf: FRFData,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    max_modes: int = 12,
+    prominence: float = 0.5,
+    min_coherence: float = 0.6,
+    min_mpc: float = 0.8,
+) -> ModalExtraction:
     """Find the modes in a set of FRFs.
 
     Parameters
@@ -235,8 +255,10 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         wr, zeta, A, _ = _fit_mode(w_all[win], R[:, win], w_all[p], zeta0)
         shape, mpc = real_normal_mode(A, frf.sensors_x, frf.excitation_x)
         if mpc < min_mpc:
-            warnings.append(f"discarded a peak at {wr / (2 * np.pi):.4g} Hz: its residues are complex "
-                            f"(MPC {mpc:.2f} < {min_mpc:g}), not a normal mode")
+            warnings.append(
+                f"discarded a peak at {wr / (2 * np.pi):.4g} Hz: its residues are complex "
+                f"(MPC {mpc:.2f} < {min_mpc:g}), not a normal mode"
+            )
             continue
         # Coherence at the resonance line, the sensor mean: anti-resonances in the
         # window have low coherence by nature and say nothing about the mode.
@@ -250,5 +272,12 @@ def extract_modes(frf: FRFData, fmin: float | None = None, fmax: float | None = 
         message = resolution_warning(frf.df, wr / (2 * np.pi), zeta, frf.transient, frf.window)
         if message and not any(w.startswith("frequency resolution") for w in warnings):
             warnings.append(message)
-    return ModalExtraction(modes, frf.sensors_x, warnings, plant=frf.plant, driving_point_x=frf.excitation_x,
-                           mass_scaled=frf.excitation_x in frf.sensors_x, method="circle")
+    return ModalExtraction(
+        modes,
+        frf.sensors_x,
+        warnings,
+        plant=frf.plant,
+        driving_point_x=frf.excitation_x,
+        mass_scaled=frf.excitation_x in frf.sensors_x,
+        method="circle",
+    )

@@ -60,17 +60,28 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
     if path.suffix.lower() != ".npz":
         raise InputFormatError(f"unknown measurement format '{path.suffix}' (use .npz, .csv or .uff)", path)
     # Any: np.savez's stubs would match a dict of arrays against its allow_pickle keyword.
-    common: dict[str, Any] = dict(sensors_x=np.array(data.sensors_x), sensor_kind=np.array(data.sensor_kind),
-                                  excitation_x=np.array(data.excitation_x))
+    common: dict[str, Any] = dict(
+        sensors_x=np.array(data.sensors_x),
+        sensor_kind=np.array(data.sensor_kind),
+        excitation_x=np.array(data.excitation_x),
+    )
     if data.plant is not None:
         common["plant"] = np.array(data.plant.to_json())
     with atomic_output(path, ".npz") as tmp:
         if isinstance(data, TimeData):
             np.savez(tmp, fs=np.array(data.fs), force=data.force, responses=data.responses, **common)
         else:
-            np.savez(tmp, f=data.f, H=data.H, coherence=data.coherence, estimator=np.array(data.estimator),
-                     window=np.array(data.window), window_decay=np.array(data.window_decay),
-                     transient=np.array(float(data.transient)), **common)
+            np.savez(
+                tmp,
+                f=data.f,
+                H=data.H,
+                coherence=data.coherence,
+                estimator=np.array(data.estimator),
+                window=np.array(data.window),
+                window_decay=np.array(data.window_decay),
+                transient=np.array(float(data.transient)),
+                **common,
+            )
 
 
 def read_measurement(path: str | Path) -> Measurement:
@@ -120,8 +131,11 @@ def _read_measurement(path: Path) -> Measurement:
     if kind not in SENSOR_KIND_NAMES:
         raise InputFormatError(f"'sensor_kind' must be one of {', '.join(SENSOR_KIND_NAMES)}, not {kind!r}", path)
     excitation_x = fields.scalar("excitation_x")
-    plant = (PlantRecord.from_json(fields.string("plant"), lambda message: InputFormatError(message, path))
-             if "plant" in data else None)
+    plant = (
+        PlantRecord.from_json(fields.string("plant"), lambda message: InputFormatError(message, path))
+        if "plant" in data
+        else None
+    )
     if "force" in data:
         fs = fields.scalar("fs")
         force = fields.real("force", ndims=(1,))
@@ -129,14 +143,16 @@ def _read_measurement(path: Path) -> Measurement:
         if not fs > 0:
             raise InputFormatError(f"'fs' must be positive, not {fs:g}", path)
         if responses.shape != (len(sensors_x), len(force)):
-            raise InputFormatError(f"'responses' has shape {responses.shape}, expected ({len(sensors_x)}, "
-                                   f"{len(force)}) for the sensors and samples", path)
+            raise InputFormatError(
+                f"'responses' has shape {responses.shape}, expected ({len(sensors_x)}, "
+                f"{len(force)}) for the sensors and samples",
+                path,
+            )
         return TimeData(fs, force, responses, sensors_x, kind, excitation_x, plant=plant)
     if "H" in data:
         f = fields.real("f", ndims=(1,))
         H = np.atleast_2d(fields.complex("H", ndims=(1, 2)))
-        coherence = (np.atleast_2d(fields.real("coherence", ndims=(1, 2))) if "coherence" in data
-                     else np.ones(H.shape))
+        coherence = np.atleast_2d(fields.real("coherence", ndims=(1, 2))) if "coherence" in data else np.ones(H.shape)
         if H.shape != (len(sensors_x), len(f)) or coherence.shape != H.shape:
             raise InputFormatError(f"'H' has shape {H.shape}, expected ({len(sensors_x)}, {len(f)})", path)
         estimator = fields.string("estimator") if "estimator" in data else "H1"
@@ -147,14 +163,41 @@ def _read_measurement(path: Path) -> Measurement:
         if decay < 0:
             raise InputFormatError(f"'window_decay' must be a rate >= 0, not {decay:g}", path)
         transient = bool(fields.scalar("transient")) if "transient" in data else False
-        return FRFData(f, H, coherence, sensors_x, kind, excitation_x, estimator, window=window,
-                       window_decay=decay, transient=transient, plant=plant)
+        return FRFData(
+            f,
+            H,
+            coherence,
+            sensors_x,
+            kind,
+            excitation_x,
+            estimator,
+            window=window,
+            window_decay=decay,
+            transient=transient,
+            plant=plant,
+        )
     raise InputFormatError("neither time data ('force') nor FRFs ('H')", path)
 
 
 #: The members of a measurement's .npz file; any other is not read.
-_NPZ_FIELDS = frozenset({"sensors_x", "sensor_kind", "excitation_x", "plant", "fs", "force", "responses", "f",
-                         "H", "coherence", "estimator", "window", "window_decay", "transient"})
+_NPZ_FIELDS = frozenset(
+    {
+        "sensors_x",
+        "sensor_kind",
+        "excitation_x",
+        "plant",
+        "fs",
+        "force",
+        "responses",
+        "f",
+        "H",
+        "coherence",
+        "estimator",
+        "window",
+        "window_decay",
+        "transient",
+    }
+)
 
 #: The most values one member of a measurement's .npz may hold (responses: sensors x samples):
 #: beyond it the arrays the FRF estimate and the extraction make from it no longer fit in memory.
@@ -176,8 +219,11 @@ def _check_member_size(z: Any, key: str, path: Path) -> None:
             return
     values = math.prod(int(n) for n in shape)
     if values > MAX_NPZ_VALUES:
-        raise InputFormatError(f"'{key}' has shape {tuple(shape)}, {values:.4g} values, more than a measurement "
-                               f"may hold ({MAX_NPZ_VALUES:,})", path)
+        raise InputFormatError(
+            f"'{key}' has shape {tuple(shape)}, {values:.4g} values, more than a measurement "
+            f"may hold ({MAX_NPZ_VALUES:,})",
+            path,
+        )
 
 
 class _NpzFields:
@@ -201,8 +247,9 @@ class _NpzFields:
         if arr.dtype.kind not in kinds:
             raise InputFormatError(f"'{key}' must hold {what}, not {arr.dtype}", self.path)
         if arr.ndim not in ndims:
-            raise InputFormatError(f"'{key}' must have {' or '.join(map(str, ndims))} dimension(s), "
-                                   f"not shape {arr.shape}", self.path)
+            raise InputFormatError(
+                f"'{key}' must have {' or '.join(map(str, ndims))} dimension(s), not shape {arr.shape}", self.path
+            )
         if not np.all(np.isfinite(arr)):
             raise InputFormatError(f"'{key}' holds NaN or infinite values", self.path)
         return arr
@@ -222,19 +269,23 @@ class _NpzFields:
     def string(self, key: str) -> str:
         arr = self._need(key)
         if arr.dtype.kind != "U" or arr.ndim != 0:
-            raise InputFormatError(f"'{key}' must be one text value, not {arr.dtype} of shape {arr.shape}",
-                                   self.path)
+            raise InputFormatError(f"'{key}' must be one text value, not {arr.dtype} of shape {arr.shape}", self.path)
         return str(arr)
 
 
 def _write_csv(data: Measurement, path: Path) -> None:
     if not isinstance(data, TimeData):
         raise InputFormatError("CSV holds time data only; write FRFs to .npz or .uff", path)
-    header = "\n".join([f"# fs = {data.fs!r}", f"# sensor_kind = {data.sensor_kind}",
-                        f"# excitation_x = {data.excitation_x!r}",
-                        "# sensors_x = " + ", ".join(repr(x) for x in data.sensors_x),
-                        *([f"# plant = {data.plant.to_json()}"] if data.plant is not None else []),
-                        ",".join(["t", "force"] + [f"s{i + 1}" for i in range(len(data.sensors_x))])])
+    header = "\n".join(
+        [
+            f"# fs = {data.fs!r}",
+            f"# sensor_kind = {data.sensor_kind}",
+            f"# excitation_x = {data.excitation_x!r}",
+            "# sensors_x = " + ", ".join(repr(x) for x in data.sensors_x),
+            *([f"# plant = {data.plant.to_json()}"] if data.plant is not None else []),
+            ",".join(["t", "force"] + [f"s{i + 1}" for i in range(len(data.sensors_x))]),
+        ]
+    )
     table = np.column_stack([data.t, data.force, data.responses.T])
     with atomic_output(path) as tmp:
         np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.17g")
@@ -282,7 +333,9 @@ def _read_csv(path: Path) -> TimeData:
         raise InputFormatError(f"fs must be positive, not {fs:g}", path)
     plant = None
     if "plant" in meta:
-        plant = PlantRecord.from_json(meta["plant"],
-                                      lambda message: InputFormatError(message, path, meta_lines["plant"]))
-    return TimeData(fs, table[:, 1].copy(), table[:, 2:].T.copy(), sensors_x, meta["sensor_kind"], excitation_x,
-                    plant=plant)
+        plant = PlantRecord.from_json(
+            meta["plant"], lambda message: InputFormatError(message, path, meta_lines["plant"])
+        )
+    return TimeData(
+        fs, table[:, 1].copy(), table[:, 2:].T.copy(), sensors_x, meta["sensor_kind"], excitation_x, plant=plant
+    )

@@ -37,8 +37,16 @@ from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
-__all__ = ["FRFData", "estimate_frf", "fast_segment_length", "resolution_warning", "is_impulse_record", "remove_window_decay",
-           "window_warning", "WINDOWS"]
+__all__ = [
+    "FRFData",
+    "estimate_frf",
+    "fast_segment_length",
+    "resolution_warning",
+    "is_impulse_record",
+    "remove_window_decay",
+    "window_warning",
+    "WINDOWS",
+]
 
 WINDOWS = ("hann", "exponential")
 
@@ -116,7 +124,7 @@ def is_impulse_record(force: np.ndarray) -> bool:
     if total == 0:
         return False
     most = int(max(0.01 * len(energy), 1))  # the most samples a blow may take
-    largest = np.partition(energy, len(energy) - most)[len(energy) - most:]
+    largest = np.partition(energy, len(energy) - most)[len(energy) - most :]
     return bool(largest.sum() >= 0.95 * total)
 
 
@@ -155,8 +163,8 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
     S_fy = np.zeros((data.responses.shape[0], block // 2 + 1), dtype=complex)
     S_yy = np.zeros(S_fy.shape)
     for start in hits:
-        f = force[start:start + block]
-        y = data.responses[:, start:start + block]
+        f = force[start : start + block]
+        y = data.responses[:, start : start + block]
         # The pulse: samples from the blow above 5% of it, and as many again after;
         # the force channel holds only noise elsewhere.
         above = np.abs(f) >= 0.05 * abs(f[0])
@@ -164,7 +172,7 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
         while width < block and above[width]:
             width += 1
         force_window = np.zeros(block)
-        force_window[:min(2 * width + 1, block)] = 1.0
+        force_window[: min(2 * width + 1, block)] = 1.0
         F = np.fft.rfft(f * force_window * exp_window)
         Y = np.fft.rfft(y * exp_window[None, :], axis=1)
         S_ff = S_ff + np.abs(F) ** 2
@@ -176,9 +184,19 @@ def _impulse_frf(data: TimeData, estimator: str, end_level: float) -> FRFData:
         H = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
         coh = np.abs(S_fy) ** 2 / (S_ff * S_yy) if len(hits) > 1 else np.ones(S_fy.shape)
     freq = np.fft.rfftfreq(block, 1 / data.fs)
-    return FRFData(freq, np.nan_to_num(H), np.nan_to_num(coh), data.sensors_x, data.sensor_kind,
-                   data.excitation_x, estimator, window="exponential", window_decay=float(decay), transient=True,
-                   plant=data.plant)
+    return FRFData(
+        freq,
+        np.nan_to_num(H),
+        np.nan_to_num(coh),
+        data.sensors_x,
+        data.sensor_kind,
+        data.excitation_x,
+        estimator,
+        window="exponential",
+        window_decay=float(decay),
+        transient=True,
+        plant=data.plant,
+    )
 
 
 def fast_segment_length(target: int) -> int:
@@ -200,8 +218,9 @@ def fast_segment_length(target: int) -> int:
 _BATCH_BYTES = 256 * 2**20
 
 
-def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
-                   window: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _welch_spectra(
+    force: np.ndarray, responses: np.ndarray, nperseg: int, window: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Welch auto- and cross-spectra from one short-time FFT of all channels.
 
     The segments are those of ``scipy.signal.csd`` / ``welch`` with their
@@ -238,14 +257,19 @@ def _welch_spectra(force: np.ndarray, responses: np.ndarray, nperseg: int,
     # transforms never take much more memory than the record.
     batch = max(1, int(_BATCH_BYTES // (16 * F.size)))
     for start in range(0, p, batch):
-        Y = transform(responses[start:start + batch])
-        S_fy[start:start + batch] = np.sum(np.conj(F)[None, :, :] * Y, axis=1)
-        S_yy[start:start + batch] = np.sum(np.abs(Y) ** 2, axis=1)
+        Y = transform(responses[start : start + batch])
+        S_fy[start : start + batch] = np.sum(np.conj(F)[None, :, :] * Y, axis=1)
+        S_yy[start : start + batch] = np.sum(np.abs(Y) ** 2, axis=1)
     return S_ff, S_fy, S_yy
 
 
-def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = None,
-                 window: str | None = None, end_level: float = 0.01) -> FRFData:
+def estimate_frf(
+    data: TimeData,
+    estimator: str = "H1",
+    nperseg: int | None = None,
+    window: str | None = None,
+    end_level: float = 0.01,
+) -> FRFData:
     """Estimate the FRFs of a test: Welch averaging, or for an impulse record the exponential window.
 
     Parameters
@@ -288,12 +312,23 @@ def estimate_frf(data: TimeData, estimator: str = "H1", nperseg: int | None = No
     with np.errstate(divide="ignore", invalid="ignore"):
         H = S_fy / S_ff if estimator == "H1" else S_yy / np.conj(S_fy)
         coh = np.abs(S_fy) ** 2 / (S_ff * S_yy)
-    return FRFData(freq, H, np.nan_to_num(coh), data.sensors_x, data.sensor_kind, data.excitation_x, estimator,
-                   window=window, transient=transient, plant=data.plant)
+    return FRFData(
+        freq,
+        H,
+        np.nan_to_num(coh),
+        data.sensors_x,
+        data.sensor_kind,
+        data.excitation_x,
+        estimator,
+        window=window,
+        transient=transient,
+        plant=data.plant,
+    )
 
 
-def resolution_warning(df: float, frequency_hz: float, damping: float, transient: bool = False,
-                       window: str = "hann") -> str | None:
+def resolution_warning(
+    df: float, frequency_hz: float, damping: float, transient: bool = False, window: str = "hann"
+) -> str | None:
     """A warning when the step df [Hz] is coarser than 0.2 x the half-power bandwidth of a mode.
 
     The bias has a direction: for steady excitation under Welch's Hann window the
@@ -306,11 +341,15 @@ def resolution_warning(df: float, frequency_hz: float, damping: float, transient
         return None
     bandwidth = 2 * damping * frequency_hz
     if df > 0.2 * bandwidth:
-        head = (f"frequency resolution {df:.4g} Hz is coarser than 0.2 x the half-power bandwidth "
-                f"{bandwidth:.4g} Hz of the mode at {frequency_hz:.4g} Hz: damping will be ")
+        head = (
+            f"frequency resolution {df:.4g} Hz is coarser than 0.2 x the half-power bandwidth "
+            f"{bandwidth:.4g} Hz of the mode at {frequency_hz:.4g} Hz: damping will be "
+        )
         if transient:
-            return head + ("underestimated: the Hann window's rising edge hides the decay of a transient; "
-                           "use the exponential window (the default for impulse records)")
+            return head + (
+                "underestimated: the Hann window's rising edge hides the decay of a transient; "
+                "use the exponential window (the default for impulse records)"
+            )
         # A fitted damping of 0 has no bandwidth to resolve: no segment length helps.
         hint = f"; use segments of at least {5 / bandwidth:.3g} s" if bandwidth > 0 else ""
         return head + "overestimated" + hint
@@ -341,7 +380,12 @@ def window_warning(frequency_hz: float, fitted_damping: float, decay: float) -> 
     own = fitted_damping - added
     if added <= 3 * own:
         return None
-    advice = (f"record at least {np.log(100) / (3 * own * w):.3g} s per blow" if own > 0
-              else "the mode's decay is lost in the window's; record longer")
-    return (f"the exponential window added damping {added:.3g} to the mode at {frequency_hz:.4g} Hz, more "
-            f"than 3 x its own ({max(own, 0.0):.3g}): the corrected damping is uncertain; {advice}")
+    advice = (
+        f"record at least {np.log(100) / (3 * own * w):.3g} s per blow"
+        if own > 0
+        else "the mode's decay is lost in the window's; record longer"
+    )
+    return (
+        f"the exponential window added damping {added:.3g} to the mode at {frequency_hz:.4g} Hz, more "
+        f"than 3 x its own ({max(own, 0.0):.3g}): the corrected damping is uncertain; {advice}"
+    )

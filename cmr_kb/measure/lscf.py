@@ -34,6 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from cmr_kb.errors import ModelError
+
 # StabilizationDiagram is defined beside ModalExtraction, which holds one, and re-exported here.
 from cmr_kb.measure.extraction import ExtractedMode, ModalExtraction, StabilizationDiagram, real_normal_mode
 from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning, window_warning
@@ -41,8 +42,7 @@ from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning,
 __all__ = ["StabilizationDiagram", "lscf_poles", "extract_modes_lscf"]
 
 
-def _poles_for_order(R: Sequence[np.ndarray], S: Sequence[np.ndarray], T: Sequence[np.ndarray],
-                     n: int) -> np.ndarray:
+def _poles_for_order(R: Sequence[np.ndarray], S: Sequence[np.ndarray], T: Sequence[np.ndarray], n: int) -> np.ndarray:
     M = np.zeros((n + 1, n + 1))
     for Ro, So, To in zip(R, S, T):
         Ro_n, So_n, To_n = Ro[: n + 1, : n + 1], So[: n + 1, : n + 1], To[: n + 1, : n + 1]
@@ -105,12 +105,16 @@ def _select(diagram: StabilizationDiagram, orders: int, share: float = 0.4) -> l
             clusters[-1].append((f, z))
         else:
             clusters.append([(f, z)])
-    return [(float(np.median([c[0] for c in cl])), float(np.median([c[1] for c in cl])))
-            for cl in clusters if len(cl) >= share * orders]
+    return [
+        (float(np.median([c[0] for c in cl])), float(np.median([c[1] for c in cl])))
+        for cl in clusters
+        if len(cl) >= share * orders
+    ]
 
 
-def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | None = None,
-                       max_order: int = 80) -> ModalExtraction:
+def extract_modes_lscf(
+    frf: FRFData, fmin: float | None = None, fmax: float | None = None, max_order: int = 80
+) -> ModalExtraction:
     """Modes by LSCF, automatic stable-pole selection and LSFD residues."""
     f_lo = fmin if fmin is not None else 4 * frf.df
     f_hi = fmax if fmax is not None else float(frf.f[-1])
@@ -128,14 +132,14 @@ def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | No
     # Fitted in the form measured: the receptance model times (j w)^k, so the residues
     # come out as the receptance residues (phi_o phi_a / (2 j w_d)) and the least squares
     # weighs every line as it was measured.
-    B = np.array(columns).T * (jw ** frf.derivative_order)[:, None]
+    B = np.array(columns).T * (jw**frf.derivative_order)[:, None]
     A = np.vstack([B.real, B.imag])
     modes = []
     if lam:
         coef, *_ = np.linalg.lstsq(A, np.vstack([H.real.T, H.imag.T]), rcond=None)
         for r, ((f, z), l) in enumerate(zip(selected, lam)):
             a = coef[2 * r] + 1j * coef[2 * r + 1]  # residue of the pole l, per sensor
-            v = 2j * l.imag * a                    # phi_o phi_a for a mass-normalized mode
+            v = 2j * l.imag * a  # phi_o phi_a for a mass-normalized mode
             shape, mpc = real_normal_mode(v, frf.sensors_x, frf.excitation_x)
             line = int(np.argmin(np.abs(frf.f - f)))
             modes.append(ExtractedMode(f, z, shape, mpc, float(frf.coherence[:, line].mean())))
@@ -154,6 +158,13 @@ def extract_modes_lscf(frf: FRFData, fmin: float | None = None, fmax: float | No
         if message:
             warnings.append(message)
             break
-    return ModalExtraction(modes, frf.sensors_x, warnings, stabilization=diagram, plant=frf.plant,
-                           driving_point_x=frf.excitation_x, mass_scaled=frf.excitation_x in frf.sensors_x,
-                           method="lscf")
+    return ModalExtraction(
+        modes,
+        frf.sensors_x,
+        warnings,
+        stabilization=diagram,
+        plant=frf.plant,
+        driving_point_x=frf.excitation_x,
+        mass_scaled=frf.excitation_x in frf.sensors_x,
+        method="lscf",
+    )

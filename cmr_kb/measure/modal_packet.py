@@ -54,8 +54,19 @@ from cmr_kb.toml_lines import TomlLineIndex
 
 __all__ = ["ModalPacket", "SCALINGS", "packet_from_mapping"]
 
-_KEYS = ("frequencies_hz", "frequencies_rad_s", "damping_ratios", "sensors_x", "mode_shapes", "coherence",
-         "source", "plant", "driving_point_x", "scaling", "scaling_method")
+_KEYS = (
+    "frequencies_hz",
+    "frequencies_rad_s",
+    "damping_ratios",
+    "sensors_x",
+    "mode_shapes",
+    "coherence",
+    "source",
+    "plant",
+    "driving_point_x",
+    "scaling",
+    "scaling_method",
+)
 
 #: The shape scalings a packet records (see the module docstring).
 SCALINGS = ("unit_modal_mass", "unit_length")
@@ -117,9 +128,14 @@ class ModalPacket:
         return self.shapes is not None
 
     @classmethod
-    def from_response(cls, omega: ArrayLike, shapes: ArrayLike | None = None,
-                      sensors_x: Iterable[float] | None = None, damping: ArrayLike | None = None,
-                      source: str = "") -> "ModalPacket":
+    def from_response(
+        cls,
+        omega: ArrayLike,
+        shapes: ArrayLike | None = None,
+        sensors_x: Iterable[float] | None = None,
+        damping: ArrayLike | None = None,
+        source: str = "",
+    ) -> "ModalPacket":
         """A packet holding a model's modes (e.g. a noise-free reference), sorted by frequency."""
         omega = np.asarray(omega, dtype=float)
         order = np.argsort(omega, kind="stable")
@@ -136,8 +152,7 @@ class ModalPacket:
         """The exact packet of a plant: its first ``n_modes`` elastic modes at its sensors,
         mass-normalized, with its modal damping (``spec``: a :class:`cmr_kb.structures.BeamSpec`)."""
         r = modal_response(spec, n_modes)
-        return cls.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio),
-                                 source)
+        return cls.from_response(r.omega, r.shapes, spec.sensors_x, np.full(len(r.omega), spec.damping_ratio), source)
 
     def with_noise(self, level: float, rng: np.random.Generator) -> "ModalPacket":
         """The packet with multiplicative noise, uniform in [-level, +level], on every
@@ -146,8 +161,14 @@ class ModalPacket:
         shapes = None if self.shapes is None else self.shapes * (1 + rng.uniform(-level, level, self.shapes.shape))
         noisy = ModalPacket.from_response(omega, shapes, self.sensors_x, self.damping, self.source)
         # The scaling stays what it was, up to the noise, as a measured packet's does.
-        return replace(noisy, coherence=self.coherence, plant=self.plant, driving_point_x=self.driving_point_x,
-                       scaling=self.scaling, scaling_method=self.scaling_method)
+        return replace(
+            noisy,
+            coherence=self.coherence,
+            plant=self.plant,
+            driving_point_x=self.driving_point_x,
+            scaling=self.scaling,
+            scaling_method=self.scaling_method,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The packet as a JSON-ready mapping in the file format."""
@@ -192,8 +213,9 @@ def _numbers(value: Any, field: str, fail: Callable[..., None]) -> list[float]:
     return out
 
 
-def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
-                        lines: TomlLineIndex | None = None) -> ModalPacket:
+def packet_from_mapping(
+    data: Mapping[str, Any], path: str | Path | None = None, lines: TomlLineIndex | None = None
+) -> ModalPacket:
     """Validate a packet mapping; errors name ``path``, the line (TOML) and the field."""
     where = str(path) if path is not None else "<packet>"
 
@@ -218,8 +240,7 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
     # "frequency" is no elastic mode, and 1e-320 Hz overflowed J's relative errors.
     if np.any(omega < 2 * np.pi * LOWEST_ELASTIC_HZ):
         low = float(omega[omega < 2 * np.pi * LOWEST_ELASTIC_HZ][0] / (2 * np.pi))
-        fail(f"'{field}': {low:.3g} Hz is below {LOWEST_ELASTIC_HZ:g} Hz, not an elastic mode of a structure",
-             field)
+        fail(f"'{field}': {low:.3g} Hz is below {LOWEST_ELASTIC_HZ:g} Hz, not an elastic mode of a structure", field)
     n = len(omega)
 
     damping = None
@@ -264,6 +285,7 @@ def packet_from_mapping(data: Mapping[str, Any], path: str | Path | None = None,
 
     plant = None
     if "plant" in data:
+
         def bad(message: str) -> PacketError:
             line = lines.line_of(("plant",)) if lines is not None else None
             return PacketError(message, where, line)

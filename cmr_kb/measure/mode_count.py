@@ -13,5 +13,7 @@ def mode_count_warning(found: int, needed: int, top_hz: float | None = None) -> 
     if found >= needed:
         return None
     band = f" up to {top_hz:.4g} Hz, the highest frequency measured" if top_hz is not None else ""
-    return (f"{found} mode(s){band}, fewer than the {needed} J compares (the knowledge file's modes): "
-            f"the sample rate or the band is too low, and J on {found} mode(s) can match the wrong model")
+    return (
+        f"{found} mode(s){band}, fewer than the {needed} J compares (the knowledge file's modes): "
+        f"the sample rate or the band is too low, and J on {found} mode(s) can match the wrong model"
+    )

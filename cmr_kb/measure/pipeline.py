@@ -11,14 +11,22 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.measure.excitation import add_noise, excitation
 from cmr_kb.measure.extraction import ModalExtraction, extract_modes
 from cmr_kb.measure.frf import FRFData, estimate_frf, fast_segment_length
-from cmr_kb.measure.mode_count import mode_count_warning  # re-exported: defined apart, so identify loads no scipy.signal
+from cmr_kb.measure.mode_count import (
+    mode_count_warning,  # re-exported: defined apart, so identify loads no scipy.signal
+)
 from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
 from cmr_kb.structures.threads import with_single_blas_thread
 
-__all__ = ["simulate_test", "modal_analysis", "METHODS", "SAMPLES_PER_CYCLE", "MAX_RECORD_BYTES",
-           "sample_rate_warning",
-           "mode_count_warning"]
+__all__ = [
+    "simulate_test",
+    "modal_analysis",
+    "METHODS",
+    "SAMPLES_PER_CYCLE",
+    "MAX_RECORD_BYTES",
+    "sample_rate_warning",
+    "mode_count_warning",
+]
 
 #: Samples per period of the highest frequency a test is to measure: fs = 2.56 f_max
 #: leaves room for the anti-aliasing filter's roll-off below the Nyquist frequency.
@@ -44,16 +52,28 @@ def sample_rate_warning(fs: float, frequencies_hz: np.ndarray) -> str | None:
     if fs >= SAMPLES_PER_CYCLE * top:
         return None
     below = int(np.sum(frequencies_hz < fs / SAMPLES_PER_CYCLE))
-    return (f"fs = {fs:g} Hz is too low for the {frequencies_hz.size} modes J compares (up to {top:.4g} Hz): "
-            f"{below} of them lie below fs / {SAMPLES_PER_CYCLE:g} = {fs / SAMPLES_PER_CYCLE:.4g} Hz; "
-            f"use fs >= {SAMPLES_PER_CYCLE * top:.4g} Hz")
+    return (
+        f"fs = {fs:g} Hz is too low for the {frequencies_hz.size} modes J compares (up to {top:.4g} Hz): "
+        f"{below} of them lie below fs / {SAMPLES_PER_CYCLE:g} = {fs / SAMPLES_PER_CYCLE:.4g} Hz; "
+        f"use fs >= {SAMPLES_PER_CYCLE * top:.4g} Hz"
+    )
 
 
-def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str, Any] | None = None,
-                  elements: int | None = None, damping_ratio: float | None = None,
-                  kind: str = "random", duration: float | None = None, fs: float | None = None,
-                  noise: float = 0.0, seed: int = 0, sensor: str = "acceleration",
-                  input_noise: float = 0.0, progress: Callable[[int, int], None] | None = None) -> TimeData:
+def simulate_test(
+    kb: KnowledgeBase,
+    frame: str | Plant,
+    overrides: Mapping[str, Any] | None = None,
+    elements: int | None = None,
+    damping_ratio: float | None = None,
+    kind: str = "random",
+    duration: float | None = None,
+    fs: float | None = None,
+    noise: float = 0.0,
+    seed: int = 0,
+    sensor: str = "acceleration",
+    input_noise: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> TimeData:
     """Simulate a modal test of a plant made from ``frame`` (or of a given Plant).
 
     Defaults choose the test from the plant: ``fs`` = 2.56 x the fourth elastic
@@ -66,13 +86,15 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
     """
     plant = frame if isinstance(frame, Plant) else make_plant(kb, frame, overrides, elements, damping_ratio, sensor)
     sol = plant.solution
-    elastic = sol.omega[sol.rigid_body_modes:] / (2 * np.pi)
+    elastic = sol.omega[sol.rigid_body_modes :] / (2 * np.pi)
     if elastic.size == 0:
         raise ModelError("the plant has no elastic mode")
     fs = fs or max(32.0, 2.56 * float(elastic[min(3, elastic.size - 1)]))
     if fs < 2.56 * float(elastic[0]):
-        raise ModelError(f"fs = {fs:g} Hz is too low for the band: the first mode is at {elastic[0]:.4g} Hz "
-                         f"(use at least 2.56 x that)")
+        raise ModelError(
+            f"fs = {fs:g} Hz is too low for the band: the first mode is at {elastic[0]:.4g} Hz "
+            f"(use at least 2.56 x that)"
+        )
     zeta = max(plant.spec.damping_ratio, 1e-4)
     if duration is None:
         duration = 4.5 * 10 / (2 * zeta * float(elastic[0]))
@@ -83,12 +105,14 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
     samples = fs * duration + 1
     needed = samples * (3 * (len(plant.sensors) + 1) + 4) * 8
     if needed > MAX_RECORD_BYTES:
-        raise ModelError(f"the record needs {samples:.3g} samples ({duration:g} s at {fs:g} Hz) x "
-                         f"{len(plant.sensors)} sensors, about {needed / 2**30:.3g} GiB of memory, above the "
-                         f"{MAX_RECORD_BYTES / 2**30:g} GiB a simulated test may take; shorten the duration or "
-                         "lower the sample rate")
+        raise ModelError(
+            f"the record needs {samples:.3g} samples ({duration:g} s at {fs:g} Hz) x "
+            f"{len(plant.sensors)} sensors, about {needed / 2**30:.3g} GiB of memory, above the "
+            f"{MAX_RECORD_BYTES / 2**30:g} GiB a simulated test may take; shorten the duration or "
+            "lower the sample rate"
+        )
     force_stream, sensor_stream, input_stream = np.random.SeedSequence(seed).spawn(3)
-    warning = sample_rate_warning(fs, elastic[:kb.header.modes])
+    warning = sample_rate_warning(fs, elastic[: kb.header.modes])
     hits = 1
     if kind == "impulse":
         # As many blows as leave each block time for the first mode to ring down to 1e-4
@@ -98,10 +122,19 @@ def simulate_test(kb: KnowledgeBase, frame: str | Plant, overrides: Mapping[str,
     force = excitation(kind, fs, duration, seed=force_stream, hits=hits)
     data = simulate_plant(plant, force, fs, progress)
     responses = add_noise(data.responses, noise, np.random.default_rng(sensor_stream)) if noise else data.responses
-    measured_force = (add_noise(data.force, input_noise, np.random.default_rng(input_stream))[0] if input_noise
-                      else data.force)
-    return TimeData(data.fs, measured_force, responses, data.sensors_x, data.sensor_kind, data.excitation_x,
-                    warnings=(warning,) if warning else (), plant=data.plant)
+    measured_force = (
+        add_noise(data.force, input_noise, np.random.default_rng(input_stream))[0] if input_noise else data.force
+    )
+    return TimeData(
+        data.fs,
+        measured_force,
+        responses,
+        data.sensors_x,
+        data.sensor_kind,
+        data.excitation_x,
+        warnings=(warning,) if warning else (),
+        plant=data.plant,
+    )
 
 
 #: The extraction methods: two on FRFs, two in the time domain (:mod:`cmr_kb.measure.subspace`).
@@ -109,9 +142,14 @@ METHODS = ("circle", "lscf", "era", "ssi")
 
 
 @with_single_blas_thread
-def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimator: str = "H1",
-                   nperseg: int | None = None, fmax: float | None = None,
-                   method: str = "circle") -> tuple[FRFData, ModalExtraction]:
+def modal_analysis(
+    data: TimeData | FRFData,
+    n_modes: int | None = None,
+    estimator: str = "H1",
+    nperseg: int | None = None,
+    fmax: float | None = None,
+    method: str = "circle",
+) -> tuple[FRFData, ModalExtraction]:
     """FRFs (when given time data) and the modes in them.
 
     ``method``: "circle", peak picking with a local least-squares single-mode
@@ -129,11 +167,15 @@ def modal_analysis(data: TimeData | FRFData, n_modes: int | None = None, estimat
     if fmax is not None:
         nyquist = data.fs / 2 if isinstance(data, TimeData) else float(data.f[-1])
         if fmax > nyquist:
-            raise ModelError(f"the sample rate is too low for the band: fmax = {fmax:g} Hz is above "
-                             f"{nyquist:g} Hz, the highest frequency measured")
+            raise ModelError(
+                f"the sample rate is too low for the band: fmax = {fmax:g} Hz is above "
+                f"{nyquist:g} Hz, the highest frequency measured"
+            )
     if data.sensor_kind == "moment_rate":
-        raise ModelError("modal packets need displacement, velocity or acceleration sensors: moment-rate "
-                         "sensors measure slope differences, not the transverse mode shapes")
+        raise ModelError(
+            "modal packets need displacement, velocity or acceleration sensors: moment-rate "
+            "sensors measure slope differences, not the transverse mode shapes"
+        )
     time_domain = method in ("era", "ssi")
     if time_domain and not isinstance(data, TimeData):
         raise ModelError(f"method {method!r} identifies modes from time data; these are FRFs (use circle or lscf)")

@@ -12,10 +12,8 @@ from __future__ import annotations
 import difflib
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
-
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Iterable, Literal, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -34,9 +32,15 @@ from cmr_kb.structures.instruments import (
 from cmr_kb.structures.modal import ModalSolution, solve_modes
 from cmr_kb.structures.spec import BeamSpec, parse_zone_parameter, spec_for_frame
 
-__all__ = ["Plant", "make_plant", "load_plant", "check_overrides", "parse_assignments", "parse_overrides",
-           "SENSOR_KINDS"]
-
+__all__ = [
+    "Plant",
+    "make_plant",
+    "load_plant",
+    "check_overrides",
+    "parse_assignments",
+    "parse_overrides",
+    "SENSOR_KINDS",
+]
 
 
 @dataclass
@@ -74,9 +78,18 @@ class Plant:
     def record(self) -> PlantRecord:
         """What a simulated measurement records of this plant: frame, overrides, true slot values."""
         values = {slot: float(getattr(self.spec, slot)) for slot in RECORDED_SLOTS}
-        return PlantRecord(self.frame, {str(k): float(v) for k, v in self.overrides.items()
-                                        if isinstance(v, (int, float)) and not isinstance(v, bool)},
-                           values, tuple(self.spec.EI_zones), tuple(self.spec.rhoA_zones), self.spec.elements)
+        return PlantRecord(
+            self.frame,
+            {
+                str(k): float(v)
+                for k, v in self.overrides.items()
+                if isinstance(v, (int, float)) and not isinstance(v, bool)
+            },
+            values,
+            tuple(self.spec.EI_zones),
+            tuple(self.spec.rhoA_zones),
+            self.spec.elements,
+        )
 
     @property
     def sensors_x(self) -> tuple[float, ...]:
@@ -111,8 +124,8 @@ def check_overrides(overrides: Mapping[str, Any]) -> None:
             raise ModelError(f"unknown slot '{slot}'{hint}")
         value = overrides[slot]
         if parse_zone_parameter(str(slot)) is not None and (
-                isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
-                or value <= 0):
+            isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0
+        ):
             # A zone's EI or rhoA, in the slot's own unit, as the knowledge file's EI_zones factors.
             raise ModelError(f"slot '{slot}': must be a positive finite number, not {value!r}")
     try:
@@ -158,9 +171,15 @@ def parse_overrides(items: Iterable[str]) -> dict[str, float]:
     return out
 
 
-def make_plant(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | None = None,
-               elements: int | None = None, damping_ratio: float | None = None,
-               sensor: str = "acceleration", excitation_x: float | None = None) -> Plant:
+def make_plant(
+    kb: KnowledgeBase,
+    frame: str,
+    overrides: Mapping[str, Any] | None = None,
+    elements: int | None = None,
+    damping_ratio: float | None = None,
+    sensor: str = "acceleration",
+    excitation_x: float | None = None,
+) -> Plant:
     """A plant from a frame: overrides, ``elements`` (default 4x the frame's), damping and instrumentation.
 
     Parameters
@@ -190,8 +209,11 @@ def make_plant(kb: KnowledgeBase, frame: str, overrides: Mapping[str, Any] | Non
     if damping_ratio is not None:
         slots["damping_ratio"] = damping_ratio
     spec = spec_for_frame(kb, frame, slots)
-    x_exc = excitation_x if excitation_x is not None else (
-        spec.excitation_x if spec.excitation_x is not None else max(spec.actuators_x or (spec.length,)))
+    x_exc = (
+        excitation_x
+        if excitation_x is not None
+        else (spec.excitation_x if spec.excitation_x is not None else max(spec.actuators_x or (spec.length,)))
+    )
     if not 0 <= x_exc <= spec.length:
         raise ModelError(f"excitation at x = {x_exc:g} m is outside the beam [0, {spec.length:g}] m")
     sensors = [SENSOR_KINDS[sensor](x) for x in spec.sensors_x]
@@ -226,19 +248,20 @@ class _PlantFile(_Closed):
 def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
     """A plant from a plant TOML file::
 
-        frame = "ClMass"            # the frame it is made from
-        elements = 80               # optional: the mesh (default 4x the frame's)
-        damping_ratio = 0.01        # optional
-        [overrides]                 # optional slot overrides
-        EI = 8.27
-        [excitation]                # optional: point_force at x (default the frame's
-        kind = "point_force"        # excitation_x), or moment_pair between x1 and x2
-        x = 0.4
-        [sensors]                   # optional: displacement, velocity, acceleration
-        kind = "acceleration"       # at x (default the frame's sensors_x), or moment_rate
-        x = [0.25, 0.5, 1.0]        # over the segments between consecutive x, from 0
+    frame = "ClMass"            # the frame it is made from
+    elements = 80               # optional: the mesh (default 4x the frame's)
+    damping_ratio = 0.01        # optional
+    [overrides]                 # optional slot overrides
+    EI = 8.27
+    [excitation]                # optional: point_force at x (default the frame's
+    kind = "point_force"        # excitation_x), or moment_pair between x1 and x2
+    x = 0.4
+    [sensors]                   # optional: displacement, velocity, acceleration
+    kind = "acceleration"       # at x (default the frame's sensors_x), or moment_rate
+    x = [0.25, 0.5, 1.0]        # over the segments between consecutive x, from 0
     """
     from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
+
     path = Path(path)
     data, lines = parse_toml(read_input_text(path, "plant file", InputFormatError), path, InputFormatError)
     spec = validate_file_model(_PlantFile, data, path, lines, InputFormatError)
@@ -253,9 +276,15 @@ def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
     if problems:
         raise InputFormatError(problems)
     try:
-        plant = make_plant(kb, spec.frame, spec.overrides, spec.elements, spec.damping_ratio,
-                           "acceleration" if spec.sensors.kind == "moment_rate" else spec.sensors.kind,
-                           spec.excitation.x)
+        plant = make_plant(
+            kb,
+            spec.frame,
+            spec.overrides,
+            spec.elements,
+            spec.damping_ratio,
+            "acceleration" if spec.sensors.kind == "moment_rate" else spec.sensors.kind,
+            spec.excitation.x,
+        )
     except ModelError as exc:
         raise InputFormatError(str(exc), path) from None
     length = plant.spec.length
@@ -266,15 +295,22 @@ def load_plant(path: str | Path, kb: KnowledgeBase) -> Plant:
         if not (0 <= x1 < x2 <= length):
             # Equal moments at x1 = x2 cancel (the response is zero); x1 > x2 is the pair
             # reversed, almost surely a slip; either end off the beam acts on nothing.
-            why = ("x1 must be below x2 (equal x cancel, the response is zero)" if x1 >= x2 else
-                   f"x1 and x2 must lie on the beam [0, {length:g}] m")
-            raise InputFormatError(f"excitation: a moment pair between x1 = {x1:g} and x2 = {x2:g} m: {why}", path,
-                                   lines.line_of(("excitation", "x1")))
+            why = (
+                "x1 must be below x2 (equal x cancel, the response is zero)"
+                if x1 >= x2
+                else f"x1 and x2 must lie on the beam [0, {length:g}] m"
+            )
+            raise InputFormatError(
+                f"excitation: a moment pair between x1 = {x1:g} and x2 = {x2:g} m: {why}",
+                path,
+                lines.line_of(("excitation", "x1")),
+            )
         plant.actuator = MomentPair(spec.excitation.x1, spec.excitation.x2)
     xs = spec.sensors.x if spec.sensors.x is not None else list(plant.spec.sensors_x)
     if any(not 0 <= x <= length for x in xs):
-        raise InputFormatError(f"sensors: positions must lie on the beam [0, {length:g}] m", path,
-                               lines.line_of(("sensors", "x")))
+        raise InputFormatError(
+            f"sensors: positions must lie on the beam [0, {length:g}] m", path, lines.line_of(("sensors", "x"))
+        )
     if spec.sensors.kind == "moment_rate":
         ends = [0.0] + sorted(xs)
         plant.sensors = [MomentRate(a, b) for a, b in zip(ends, ends[1:])]

@@ -30,8 +30,18 @@ from cmr_kb.structures.spec import element_zone, parse_zone_parameter
 __all__ = ["PlantRecord", "RECORDED_SLOTS"]
 
 #: The numeric slots whose effective values a record keeps.
-RECORDED_SLOTS = ("length", "EI", "rhoA", "tip_mass", "tip_inertia", "left_k", "left_kr", "right_k",
-                  "right_kr", "damping_ratio")
+RECORDED_SLOTS = (
+    "length",
+    "EI",
+    "rhoA",
+    "tip_mass",
+    "tip_inertia",
+    "left_k",
+    "left_kr",
+    "right_k",
+    "right_kr",
+    "damping_ratio",
+)
 
 _FIELDS = ("frame", "overrides", "values", "EI_zones", "rhoA_zones", "elements")
 
@@ -110,8 +120,9 @@ class PlantRecord:
 
         def factors(name: str) -> tuple[float, ...]:
             values = data.get(name, [])
-            if not isinstance(values, list) or any(isinstance(v, bool) or not isinstance(v, (int, float))
-                                                   or not math.isfinite(v) or v <= 0 for v in values):
+            if not isinstance(values, list) or any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0 for v in values
+            ):
                 raise fail(f"plant.{name} must be a list of positive numbers")
             return tuple(float(v) for v in values)
 
@@ -131,8 +142,9 @@ class PlantRecord:
         except json.JSONDecodeError as exc:
             raise fail(f"plant is not valid JSON ({exc.msg} at character {exc.pos})") from None
         except (ValueError, RecursionError):  # an integer beyond the digit limit, or too deep
-            raise fail("plant is JSON this reader does not take (an integer of thousands of digits, "
-                       "or nested too deeply)") from None
+            raise fail(
+                "plant is JSON this reader does not take (an integer of thousands of digits, or nested too deeply)"
+            ) from None
         return cls.from_mapping(data, fail)
 
     def true_value(self, name: str, zones: int = 1) -> float | None:
@@ -154,6 +166,9 @@ class PlantRecord:
         if not factors:
             return base
         elements = self.elements or len(factors)
-        inside = [factors[element_zone(e, elements, len(factors))] for e in range(elements)
-                  if element_zone(e, elements, zones) == k - 1]
+        inside = [
+            factors[element_zone(e, elements, len(factors))]
+            for e in range(elements)
+            if element_zone(e, elements, zones) == k - 1
+        ]
         return base * sum(inside) / len(inside) if inside else None

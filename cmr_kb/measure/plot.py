@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from cmr_kb.errors import ModelError
-from cmr_kb.plotting import pyplot, save_png
 from cmr_kb.measure.extraction import ModalExtraction
 from cmr_kb.measure.frf import FRFData
+from cmr_kb.plotting import pyplot, save_png
 
 __all__ = ["plot_extraction"]
 

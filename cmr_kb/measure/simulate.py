@@ -91,9 +91,13 @@ def _zoh_mode(w: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]
     return E[:2, :2], E[:2, 2:]
 
 
-def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
-                   progress: Callable[[int, int], None] | None = None,
-                   force_model: Literal["band-limited", "zero-order-hold"] = "band-limited") -> TimeData:
+def simulate_plant(
+    plant: Plant,
+    force: np.ndarray,
+    fs: float,
+    progress: Callable[[int, int], None] | None = None,
+    force_model: Literal["band-limited", "zero-order-hold"] = "band-limited",
+) -> TimeData:
     """Responses of the plant's sensors to ``force`` [N] sampled at ``fs`` [Hz].
 
     ``force_model``: what the force is between its samples, "band-limited" (the
@@ -120,8 +124,9 @@ def simulate_plant(plant: Plant, force: np.ndarray, fs: float,
     return TimeData(fs, force, out, plant.sensors_x, kind, excitation_x, plant=plant.record())
 
 
-def _driven_modes(modes: list[tuple[int, int]], b: np.ndarray,
-                  progress: Callable[[int, int], None] | None) -> Iterator[int]:
+def _driven_modes(
+    modes: list[tuple[int, int]], b: np.ndarray, progress: Callable[[int, int], None] | None
+) -> Iterator[int]:
     """The indices of ``modes`` ((count so far, mode index) pairs) that the force drives
     (b_i != 0), reporting ``progress`` for every mode as it comes, driven or not."""
     for done, i in modes:
@@ -131,9 +136,16 @@ def _driven_modes(modes: list[tuple[int, int]], b: np.ndarray,
             yield i
 
 
-def _zoh_responses(omega: np.ndarray, b: np.ndarray, coefs: list[tuple[np.ndarray, int]], zeta: float,
-                   force: np.ndarray, fs: float,
-                   modes: list[tuple[int, int]], progress: Callable[[int, int], None] | None) -> np.ndarray:
+def _zoh_responses(
+    omega: np.ndarray,
+    b: np.ndarray,
+    coefs: list[tuple[np.ndarray, int]],
+    zeta: float,
+    force: np.ndarray,
+    fs: float,
+    modes: list[tuple[int, int]],
+    progress: Callable[[int, int], None] | None,
+) -> np.ndarray:
     """Sensor responses, shape (p, k), to the force held over each sample (exact ZOH discretization)."""
     dt = 1.0 / fs
     out = np.zeros((len(coefs), len(force)))
@@ -158,8 +170,16 @@ def _first_sample(spectrum: np.ndarray, n: int) -> float:
     return float(total / n)
 
 
-def _add_rigid_body_mode(spectra: np.ndarray, free: np.ndarray, b: float, F: np.ndarray, w_line: np.ndarray,
-                         powers: tuple[np.ndarray, ...], coefs: list[tuple[float, int]], t: np.ndarray) -> None:
+def _add_rigid_body_mode(
+    spectra: np.ndarray,
+    free: np.ndarray,
+    b: float,
+    F: np.ndarray,
+    w_line: np.ndarray,
+    powers: tuple[np.ndarray, ...],
+    coefs: list[tuple[float, int]],
+    t: np.ndarray,
+) -> None:
     """A rigid-body mode, eta'' = b f(t), from rest, into ``spectra`` and ``free`` (in place).
 
     The force's mean f0 (its DC line) gives b f0 t^2 / 2; the rest has the periodic
@@ -178,10 +198,16 @@ def _add_rigid_body_mode(spectra: np.ndarray, free: np.ndarray, b: float, F: np.
             free[row] += c * derivatives[order]
 
 
-def _band_limited_responses(omega: np.ndarray, b: np.ndarray, coefs: list[tuple[np.ndarray, int]], zeta: float,
-                            force: np.ndarray,
-                            fs: float, modes: list[tuple[int, int]],
-                            progress: Callable[[int, int], None] | None) -> np.ndarray:
+def _band_limited_responses(
+    omega: np.ndarray,
+    b: np.ndarray,
+    coefs: list[tuple[np.ndarray, int]],
+    zeta: float,
+    force: np.ndarray,
+    fs: float,
+    modes: list[tuple[int, int]],
+    progress: Callable[[int, int], None] | None,
+) -> np.ndarray:
     """Sensor responses, shape (p, k), to the band-limited force of these samples, from rest at t = 0.
 
     Per mode: the periodic solution of the record-length band-limited force from its
@@ -206,8 +232,10 @@ def _band_limited_responses(omega: np.ndarray, b: np.ndarray, coefs: list[tuple[
             continue
         den = w * w - w_line**2 + 2j * zeta * w * w_line
         if np.any(den == 0):  # an undamped mode exactly on a line has no periodic solution
-            raise ModelError(f"an undamped mode at {w / (2 * np.pi):g} Hz lies exactly on a line of the "
-                             f"record ({k} samples at {fs:g} Hz); change the duration by a sample")
+            raise ModelError(
+                f"an undamped mode at {w / (2 * np.pi):g} Hz lies exactly on a line of the "
+                f"record ({k} samples at {fs:g} Hz); change the duration by a sample"
+            )
         eta_line = b[i] * F / den
         for row, (c, order) in enumerate(coefs):
             if c[i] != 0:

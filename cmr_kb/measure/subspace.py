@@ -77,8 +77,18 @@ from cmr_kb.measure.frf import is_impulse_record
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
-__all__ = ["TIME_METHODS", "MAX_ORDER", "era", "okid_markov", "ssi_cov_models", "era_models", "modal_poles",
-           "stabilization", "time_domain_residues", "extract_modes_time"]
+__all__ = [
+    "TIME_METHODS",
+    "MAX_ORDER",
+    "era",
+    "okid_markov",
+    "ssi_cov_models",
+    "era_models",
+    "modal_poles",
+    "stabilization",
+    "time_domain_residues",
+    "extract_modes_time",
+]
 
 #: The time-domain methods of :func:`extract_modes_time`.
 TIME_METHODS = ("era", "ssi")
@@ -112,11 +122,15 @@ def _check_order(max_order: int, rows: int, outputs: int) -> None:
     if not isinstance(rows, (int, np.integer)) or rows < 2:
         raise ModelError(f"block_rows must be an integer >= 2, not {rows!r}")
     if rows * outputs > MAX_HANKEL_SIDE:
-        raise ModelError(f"block_rows = {rows} x {outputs} sensors exceeds the {MAX_HANKEL_SIDE} rows a "
-                         "Hankel matrix may have; use fewer block rows")
+        raise ModelError(
+            f"block_rows = {rows} x {outputs} sensors exceeds the {MAX_HANKEL_SIDE} rows a "
+            "Hankel matrix may have; use fewer block rows"
+        )
     if rows * outputs < max_order:
-        raise ModelError(f"max_order = {max_order} exceeds block_rows x sensors = {rows * outputs}, "
-                         "the rank the Hankel matrix can have; use more block rows")
+        raise ModelError(
+            f"max_order = {max_order} exceeds block_rows x sensors = {rows * outputs}, "
+            "the rank the Hankel matrix can have; use more block rows"
+        )
 
 
 def era(markov: np.ndarray, order: int, block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -159,13 +173,14 @@ def _hankels(markov: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
     H1 = np.empty((rows * p, rows * m))
     for j in range(rows):
         for k in range(rows):
-            H0[j * p:(j + 1) * p, k * m:(k + 1) * m] = markov[j + k]
-            H1[j * p:(j + 1) * p, k * m:(k + 1) * m] = markov[j + k + 1]
+            H0[j * p : (j + 1) * p, k * m : (k + 1) * m] = markov[j + k]
+            H1[j * p : (j + 1) * p, k * m : (k + 1) * m] = markov[j + k + 1]
     return H0, H1
 
 
-def _era_at(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, H1: np.ndarray, n: int,
-            p: int) -> tuple[np.ndarray, np.ndarray]:
+def _era_at(
+    U: np.ndarray, s: np.ndarray, Vt: np.ndarray, H1: np.ndarray, n: int, p: int
+) -> tuple[np.ndarray, np.ndarray]:
     inv_root = 1.0 / np.sqrt(np.maximum(s[:n], 1e-300))
     A = (inv_root[:, None] * (U[:, :n].T @ H1 @ Vt[:n].T)) * inv_root[None, :]
     C = U[:p, :n] * np.sqrt(s[:n])[None, :]
@@ -190,15 +205,16 @@ def okid_markov(u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: floa
     p = y.shape[0]
     width = m + lags * (m + p)
     if not 1 <= lags or N - lags < 2 * width:
-        raise ModelError(f"{N} samples are too few for an ARX model of {lags} lags on {p} sensors "
-                         f"(needs {lags + 2 * width})")
+        raise ModelError(
+            f"{N} samples are too few for an ARX model of {lags} lags on {p} sensors (needs {lags + 2 * width})"
+        )
     rows = N - lags
     X = np.empty((rows, width))
     X[:, :m] = u[:, lags:].T
     for i in range(1, lags + 1):
         col = m + (i - 1) * (m + p)
-        X[:, col:col + m] = u[:, lags - i:N - i].T
-        X[:, col + m:col + m + p] = y[:, lags - i:N - i].T
+        X[:, col : col + m] = u[:, lags - i : N - i].T
+        X[:, col + m : col + m + p] = y[:, lags - i : N - i].T
     # Columns scaled to unit norm: force [N] and responses [m/s^2] differ by decades.
     norm = np.linalg.norm(X, axis=0)
     norm[norm == 0] = 1.0
@@ -209,8 +225,8 @@ def okid_markov(u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: floa
     theta, *_ = np.linalg.lstsq(Xn, target, rcond=None)
     theta = (theta / norm[:, None]).T  # (p, width)
     D = theta[:, :m]
-    b = [theta[:, m + i * (m + p):m + i * (m + p) + m] for i in range(lags)]
-    a = [theta[:, m + i * (m + p) + m:m + (i + 1) * (m + p)] for i in range(lags)]
+    b = [theta[:, m + i * (m + p) : m + i * (m + p) + m] for i in range(lags)]
+    a = [theta[:, m + i * (m + p) + m : m + (i + 1) * (m + p)] for i in range(lags)]
     # The ARX's own poles (its companion matrix): an unstable one, fitted to noise or to what
     # no finite discrete model holds (a band-limited force between samples), makes the
     # impulse response grow without bound past the lags.
@@ -229,8 +245,9 @@ def okid_markov(u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: floa
     return Y
 
 
-def era_models(u: np.ndarray, y: np.ndarray, max_order: int, block_rows: int,
-               lags: int) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+def era_models(
+    u: np.ndarray, y: np.ndarray, max_order: int, block_rows: int, lags: int
+) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """(order, A, C) for orders 2, 4, ..., max_order by OKID and ERA from one SVD."""
     p = y.shape[0]
     _check_order(max_order, block_rows, p)
@@ -245,8 +262,10 @@ def era_models(u: np.ndarray, y: np.ndarray, max_order: int, block_rows: int,
         except _UnstableARX:
             continue
     else:
-        raise ModelError("OKID: the ARX model is unstable at every lag count; the record does not determine "
-                         "the structure's Markov parameters (try ssi)")
+        raise ModelError(
+            "OKID: the ARX model is unstable at every lag count; the record does not determine "
+            "the structure's Markov parameters (try ssi)"
+        )
     H0, H1 = _hankels(markov[1:], block_rows)
     U, s, Vt = np.linalg.svd(H0, full_matrices=False)
     for n in range(2, max_order + 1, 2):
@@ -270,7 +289,7 @@ def ssi_cov_models(y: np.ndarray, max_order: int, block_rows: int) -> Iterator[t
     W = np.linalg.svd(y, full_matrices=False)[0][:, :refs]
     y_ref = W.T @ y
     # R_i = E[y_{k+i} y_ref_k^T] for i = 0 .. 2 block_rows, each the mean over its lag's samples.
-    R = np.array([y[:, i:] @ y_ref[:, :N - i].T / (N - i) for i in range(2 * block_rows + 1)])
+    R = np.array([y[:, i:] @ y_ref[:, : N - i].T / (N - i) for i in range(2 * block_rows + 1)])
     i = block_rows
     # T[j, k] = R_{i + j - k}: lags 1 .. 2i - 1 (R_0, which sensor noise biases, is absent).
     T = np.block([[R[i + j - k] for k in range(i)] for j in range(i)])
@@ -314,8 +333,9 @@ def modal_poles(A: np.ndarray, C: np.ndarray, fs: float) -> list[Pole]:
     return out
 
 
-def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: float, f_lo: float,
-                  f_hi: float) -> tuple[StabilizationDiagram, list[Pole]]:
+def stabilization(
+    models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: float, f_lo: float, f_hi: float
+) -> tuple[StabilizationDiagram, list[Pole]]:
     """The stabilization diagram of a sequence of models, and the selected poles (eq. (3))."""
     rows: list[tuple[int, float, float, bool]] = []
     stable_poles: list[tuple[int, Pole]] = []
@@ -323,13 +343,18 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
     orders = []
     for n, A, C in models:
         orders.append(n)
-        current = [q for q in modal_poles(A, C, fs)
-                   if f_lo <= q.frequency_hz <= f_hi and 0 < q.damping < _ZETA_MAX and q.mpc >= _MPC]
+        current = [
+            q
+            for q in modal_poles(A, C, fs)
+            if f_lo <= q.frequency_hz <= f_hi and 0 < q.damping < _ZETA_MAX and q.mpc >= _MPC
+        ]
         for q in current:
-            stable = any(abs(q.frequency_hz - r.frequency_hz) <= _DF * q.frequency_hz
-                         and abs(q.damping - r.damping) <= _DZ * q.damping
-                         and complex_mac(q.shape, r.shape) >= _MAC
-                         for r in previous)
+            stable = any(
+                abs(q.frequency_hz - r.frequency_hz) <= _DF * q.frequency_hz
+                and abs(q.damping - r.damping) <= _DZ * q.damping
+                and complex_mac(q.shape, r.shape) >= _MAC
+                for r in previous
+            )
             rows.append((n, q.frequency_hz, q.damping, stable))
             if stable:
                 stable_poles.append((n, q))
@@ -337,8 +362,10 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
     stable_poles.sort(key=lambda item: item[1].frequency_hz)
     clusters: list[list[tuple[int, Pole]]] = []
     for n, q in stable_poles:
-        if clusters and abs(q.frequency_hz - np.median([c.frequency_hz for _, c in clusters[-1]])) \
-                <= _DF * q.frequency_hz:
+        if (
+            clusters
+            and abs(q.frequency_hz - np.median([c.frequency_hz for _, c in clusters[-1]])) <= _DF * q.frequency_hz
+        ):
             clusters[-1].append((n, q))
         else:
             clusters.append([(n, q)])
@@ -351,8 +378,9 @@ def stabilization(models: Iterator[tuple[int, np.ndarray, np.ndarray]], fs: floa
             f_med = float(np.median([q.frequency_hz for _, q in cluster]))
             z_med = float(np.median([q.damping for _, q in cluster]))
             # The cluster's pole nearest its median frequency and damping stands for it.
-            _, best = min(cluster, key=lambda item: abs(item[1].frequency_hz / f_med - 1)
-                          + abs(item[1].damping / z_med - 1))
+            _, best = min(
+                cluster, key=lambda item: abs(item[1].frequency_hz / f_med - 1) + abs(item[1].damping / z_med - 1)
+            )
             chosen.append((present, best))
     # Clusters with one shape are one mode split by noise (the distinct modes of a
     # structure seen by enough sensors have MACs far below 1): the one stable at the most
@@ -393,8 +421,7 @@ def _solve(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return coef, y.T - X @ coef
 
 
-def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray,
-                         free: bool = True) -> tuple[np.ndarray, float]:
+def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray, free: bool = True) -> tuple[np.ndarray, float]:
     """Discrete residues rho (p, r) of poles ``mu`` (r,) in outputs ``y`` (p, N) driven by ``u`` (N,)
     by least squares on eq. (5), with a feedthrough and (``free``) the initial state; and
     the fit's relative residual RMS."""
@@ -402,7 +429,7 @@ def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray,
     coef, residual = _solve(_regressors(mu, u, free), y)
     rel = float(np.sqrt(np.mean(residual**2)) / max(np.sqrt(np.mean(y**2)), 1e-300))
     # 2 Re(rho g) = 2 Re(rho) Re(g) - 2 Im(rho) Im(g): coef = (2 Re rho, 2 Im rho).
-    rho = 0.5 * (coef[0:w * len(mu):w] + 1j * coef[1:w * len(mu):w]).T
+    rho = 0.5 * (coef[0 : w * len(mu) : w] + 1j * coef[1 : w * len(mu) : w]).T
     return rho, rel
 
 
@@ -415,8 +442,9 @@ def _mode_columns(m: complex, u: np.ndarray, free: bool = True) -> np.ndarray:
     return np.array([g.real, -g.imag, decay.real, -decay.imag]).T
 
 
-def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweeps: int = 2,
-                 free: bool = True) -> np.ndarray:
+def refine_poles(
+    lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweeps: int = 2, free: bool = True
+) -> np.ndarray:
     """The poles ``lam`` [rad/s] refined by output-error least squares on eq. (5) (variable projection).
 
     The residues are linear given the poles, so only the poles' natural frequencies
@@ -438,7 +466,7 @@ def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweep
             z0 = float(np.clip(-lam[r].real / w0, 2e-5, 0.29))
             # The other poles' columns are fixed while this one moves: project them out once,
             # leaving a 4-column least squares per evaluation.
-            others = np.delete(X, np.s_[w * r:w * r + w], axis=1)
+            others = np.delete(X, np.s_[w * r : w * r + w], axis=1)
             norm = np.linalg.norm(others, axis=0)
             Q, _ = np.linalg.qr(others / np.where(norm == 0, 1.0, norm))
             y_perp = y.T - Q @ (Q.T @ y.T)
@@ -453,11 +481,17 @@ def refine_poles(lam: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, sweep
                 coef, *_ = np.linalg.lstsq(c_perp, y_perp, rcond=None)
                 return (y_perp - c_perp @ coef).ravel() / scale
 
-            res = scipy.optimize.least_squares(residual, [1.0, z0], bounds=([0.95, 1e-5], [1.05, 0.3]),
-                                               x_scale=[1e-3, max(z0, 1e-4)], xtol=1e-10, ftol=1e-12,
-                                               max_nfev=200)
+            res = scipy.optimize.least_squares(
+                residual,
+                [1.0, z0],
+                bounds=([0.95, 1e-5], [1.05, 0.3]),
+                x_scale=[1e-3, max(z0, 1e-4)],
+                xtol=1e-10,
+                ftol=1e-12,
+                max_nfev=200,
+            )
             lam[r] = pole(res.x)
-            X[:, w * r:w * r + w] = _mode_columns(np.exp(lam[r] / fs), u, free)
+            X[:, w * r : w * r + w] = _mode_columns(np.exp(lam[r] / fs), u, free)
     return lam
 
 
@@ -496,9 +530,14 @@ def _stages(fs: float, samples: int, f_lo: float, f_hi: float) -> list[tuple[int
         q, hi = nxt, lo
 
 
-def extract_modes_time(data: TimeData, method: str = "era", fmin: float | None = None,
-                       fmax: float | None = None, max_order: int = 30,
-                       block_rows: int | None = None) -> ModalExtraction:
+def extract_modes_time(
+    data: TimeData,
+    method: str = "era",
+    fmin: float | None = None,
+    fmax: float | None = None,
+    max_order: int = 30,
+    block_rows: int | None = None,
+) -> ModalExtraction:
     """Modes from time data by ERA (OKID Markov parameters) or SSI-cov, selected automatically.
 
     The band is split into stages: the full rate for its top, then the record
@@ -591,8 +630,9 @@ def extract_modes_time(data: TimeData, method: str = "era", fmin: float | None =
             receptance = rho[:, r] / (mu[r] / fs) / l**k  # eq. (5): continuous residue, then receptance
             shape, mpc = real_normal_mode(2j * l.imag * receptance, data.sensors_x, data.excitation_x)
             if mpc >= _MPC:
-                candidates.append((abs(l) / (2 * np.pi), -l.real / abs(l), shape, mpc,
-                                   float(np.linalg.norm(receptance))))
+                candidates.append(
+                    (abs(l) / (2 * np.pi), -l.real / abs(l), shape, mpc, float(np.linalg.norm(receptance)))
+                )
         for f, z, shape, mpc, size in candidates:
             if modes and abs(f - modes[-1][0].frequency_hz) <= _DF * f:
                 # Two poles refined to one mode (from two stages, or a spurious pole beside a
@@ -606,7 +646,13 @@ def extract_modes_time(data: TimeData, method: str = "era", fmin: float | None =
             # No force: no residues to scale by; NaN is no sensor position, so unit length.
             shape, mpc = real_normal_mode(pole.shape, data.sensors_x, float("nan"))
             modes.append((ExtractedMode(pole.frequency_hz, pole.damping, shape, mpc, float("nan")), 0.0))
-    return ModalExtraction([m for m, _ in modes], data.sensors_x, warnings,
-                           stabilization=StabilizationDiagram(tuple(rows_all)), plant=data.plant,
-                           driving_point_x=data.excitation_x if measured else None,
-                           mass_scaled=measured and data.excitation_x in data.sensors_x, method=method)
+    return ModalExtraction(
+        [m for m, _ in modes],
+        data.sensors_x,
+        warnings,
+        stabilization=StabilizationDiagram(tuple(rows_all)),
+        plant=data.plant,
+        driving_point_x=data.excitation_x if measured else None,
+        mass_scaled=measured and data.excitation_x in data.sensors_x,
+        method=method,
+    )

@@ -71,9 +71,12 @@ _METHOD_TAG = "scaling_method="
 
 def _text_ids(tag: str, text: str) -> dict[str, str]:
     """``tag + text`` over ID lines 2-5, cut to their 320 characters."""
-    full = (tag + text)[:len(_ID_LINES) * _ID_WIDTH]
-    return {key: full[i * _ID_WIDTH:(i + 1) * _ID_WIDTH] for i, key in enumerate(_ID_LINES)
-            if full[i * _ID_WIDTH:(i + 1) * _ID_WIDTH]}
+    full = (tag + text)[: len(_ID_LINES) * _ID_WIDTH]
+    return {
+        key: full[i * _ID_WIDTH : (i + 1) * _ID_WIDTH]
+        for i, key in enumerate(_ID_LINES)
+        if full[i * _ID_WIDTH : (i + 1) * _ID_WIDTH]
+    }
 
 
 def _id_text(s: dict[str, Any]) -> str:
@@ -98,7 +101,7 @@ def _scaling_of(sets: list[dict[str, Any]], path: Path) -> dict[str, Any]:
     for s in sets:
         text = _id_text(s).strip()
         if text.startswith(_METHOD_TAG):
-            out["scaling_method"] = urllib.parse.unquote(text[len(_METHOD_TAG):])
+            out["scaling_method"] = urllib.parse.unquote(text[len(_METHOD_TAG) :])
     return out
 
 
@@ -110,7 +113,7 @@ def _plant_ids(plant: PlantRecord | None) -> dict[str, str]:
     for record in (plant, plant.brief()):
         text = _PLANT_TAG + record.to_json()
         if len(text) <= room:
-            return {key: text[i * _ID_WIDTH:(i + 1) * _ID_WIDTH] for i, key in enumerate(_ID_LINES)}
+            return {key: text[i * _ID_WIDTH : (i + 1) * _ID_WIDTH] for i, key in enumerate(_ID_LINES)}
     return {}
 
 
@@ -120,7 +123,7 @@ def _plant_of(sets: list[dict[str, Any]], path: Path) -> PlantRecord | None:
         # pyuff reads an unset ID line as "NONE".
         text = _id_text(s).strip()
         if text.startswith(_PLANT_TAG):
-            return PlantRecord.from_json(text[len(_PLANT_TAG):], lambda message: InputFormatError(message, path))
+            return PlantRecord.from_json(text[len(_PLANT_TAG) :], lambda message: InputFormatError(message, path))
     return None
 
 
@@ -136,13 +139,21 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
     """Write time data or FRFs (dataset 58) or a modal packet (dataset 55), with the nodes (15)."""
     pyuff = _pyuff()
     path = Path(path)
-    arrays = ([data.force, data.responses] if isinstance(data, TimeData) else
-              [data.H] if isinstance(data, FRFData) else [data.omega] + ([data.shapes] if data.shapes is not None else []))
+    arrays = (
+        [data.force, data.responses]
+        if isinstance(data, TimeData)
+        else [data.H]
+        if isinstance(data, FRFData)
+        else [data.omega] + ([data.shapes] if data.shapes is not None else [])
+    )
     if getattr(data, "sensor_kind", None) == "moment_rate":
         raise InputFormatError("UFF has no data type for moment-rate sensors; write .npz", path)
     if getattr(data, "window_decay", 0.0) > 0:
-        raise InputFormatError("UFF dataset 58 has no field for the exponential window's decay rate, which "
-                               "modal extraction must take off the poles; write .npz", path)
+        raise InputFormatError(
+            "UFF dataset 58 has no field for the exponential window's decay rate, which "
+            "modal extraction must take off the poles; write .npz",
+            path,
+        )
     if not all(np.all(np.isfinite(a)) for a in arrays):
         # pyuff would write NaN as 0 without a word.
         raise InputFormatError("will not write NaN or infinite values to a UFF file", path)
@@ -153,34 +164,75 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
     else:
         xs, ref = _nodes(data.sensors_x, data.excitation_x)
     n = len(xs)
-    sets = [pyuff.prepare_15(node_nums=list(range(1, n + 1)), def_cs=[0] * n, disp_cs=[0] * n, color=[1] * n,
-                             x=xs, y=[0.0] * n, z=[0.0] * n)]
+    sets = [
+        pyuff.prepare_15(
+            node_nums=list(range(1, n + 1)),
+            def_cs=[0] * n,
+            disp_cs=[0] * n,
+            color=[1] * n,
+            x=xs,
+            y=[0.0] * n,
+            z=[0.0] * n,
+        )
+    ]
     plant_ids = _plant_ids(data.plant)
     if isinstance(data, TimeData):
         dt = 1.0 / data.fs
         t = np.arange(len(data.force)) * dt
         channels = [(ref, _FORCE, data.force, "force")]
-        channels += [(i + 1, _KIND_CODE[data.sensor_kind], row, data.sensor_kind) for i, row in enumerate(data.responses)]
+        channels += [
+            (i + 1, _KIND_CODE[data.sensor_kind], row, data.sensor_kind) for i, row in enumerate(data.responses)
+        ]
         for node, code, row, label in channels:
-            sets.append(pyuff.prepare_58(func_type=1, rsp_node=node, rsp_dir=3, ref_node=ref, ref_dir=3,
-                                         ordinate_spec_data_type=code, orddenom_spec_data_type=0,
-                                         abscissa_spec_data_type=17, abscissa_spacing=1, abscissa_min=0.0,
-                                         abscissa_inc=dt, data=np.asarray(row, dtype=float), x=t, id1=label,
-                                         rsp_ent_name="beam", ref_ent_name="beam",
-                                         **(plant_ids if label == "force" else {})))
+            sets.append(
+                pyuff.prepare_58(
+                    func_type=1,
+                    rsp_node=node,
+                    rsp_dir=3,
+                    ref_node=ref,
+                    ref_dir=3,
+                    ordinate_spec_data_type=code,
+                    orddenom_spec_data_type=0,
+                    abscissa_spec_data_type=17,
+                    abscissa_spacing=1,
+                    abscissa_min=0.0,
+                    abscissa_inc=dt,
+                    data=np.asarray(row, dtype=float),
+                    x=t,
+                    id1=label,
+                    rsp_ent_name="beam",
+                    ref_ent_name="beam",
+                    **(plant_ids if label == "force" else {}),
+                )
+            )
     elif isinstance(data, FRFData):
         for i, row in enumerate(data.H):
-            sets.append(pyuff.prepare_58(func_type=4, rsp_node=i + 1, rsp_dir=3, ref_node=ref, ref_dir=3,
-                                         ordinate_spec_data_type=_KIND_CODE[data.sensor_kind],
-                                         orddenom_spec_data_type=_FORCE, abscissa_spec_data_type=18,
-                                         abscissa_spacing=1, abscissa_min=float(data.f[0]),
-                                         abscissa_inc=float(data.f[1] - data.f[0]),
-                                         data=np.asarray(row, dtype=complex), x=data.f, id1=f"{data.estimator} FRF",
-                                         rsp_ent_name="beam", ref_ent_name="beam", **(plant_ids if i == 0 else {})))
+            sets.append(
+                pyuff.prepare_58(
+                    func_type=4,
+                    rsp_node=i + 1,
+                    rsp_dir=3,
+                    ref_node=ref,
+                    ref_dir=3,
+                    ordinate_spec_data_type=_KIND_CODE[data.sensor_kind],
+                    orddenom_spec_data_type=_FORCE,
+                    abscissa_spec_data_type=18,
+                    abscissa_spacing=1,
+                    abscissa_min=float(data.f[0]),
+                    abscissa_inc=float(data.f[1] - data.f[0]),
+                    data=np.asarray(row, dtype=complex),
+                    x=data.f,
+                    id1=f"{data.estimator} FRF",
+                    rsp_ent_name="beam",
+                    ref_ent_name="beam",
+                    **(plant_ids if i == 0 else {}),
+                )
+            )
     else:
         assert data.shapes is not None  # refused above; this tells the type checker
-        record = {k: v for k, v in (("scaling", data.scaling), ("driving_point_x", data.driving_point_x))
-                  if v is not None}
+        record = {
+            k: v for k, v in (("scaling", data.scaling), ("driving_point_x", data.driving_point_x)) if v is not None
+        }
         last = len(data.omega) - 1
         # Percent-encoded: pyuff strips the spaces at the ends of ID lines, which would lose
         # any space at a line boundary.
@@ -191,12 +243,28 @@ def write_uff(data: TimeData | FRFData | ModalPacket, path: str | Path) -> None:
             if i == last and not (ids and i == 0):
                 ids = method_ids
             id1 = f"mode {i + 1}" + (" " + json.dumps(record, separators=(",", ":")) if record else "")
-            sets.append(pyuff.prepare_55(model_type=1, analysis_type=2, data_ch=2, spec_data_type=8, data_type=2,
-                                         n_data_per_node=3, node_nums=np.arange(1, n + 1), r1=np.zeros(n),
-                                         r2=np.zeros(n), r3=np.asarray(shape, dtype=float), load_case=1,
-                                         mode_n=i + 1, freq=float(w / (2 * np.pi)),
-                                         modal_m=1.0 if data.mass_normalized else 0.0,
-                                         modal_damp_vis=zeta, modal_damp_his=0.0, id1=id1[:_ID_WIDTH], **ids))
+            sets.append(
+                pyuff.prepare_55(
+                    model_type=1,
+                    analysis_type=2,
+                    data_ch=2,
+                    spec_data_type=8,
+                    data_type=2,
+                    n_data_per_node=3,
+                    node_nums=np.arange(1, n + 1),
+                    r1=np.zeros(n),
+                    r2=np.zeros(n),
+                    r3=np.asarray(shape, dtype=float),
+                    load_case=1,
+                    mode_n=i + 1,
+                    freq=float(w / (2 * np.pi)),
+                    modal_m=1.0 if data.mass_normalized else 0.0,
+                    modal_damp_vis=zeta,
+                    modal_damp_his=0.0,
+                    id1=id1[:_ID_WIDTH],
+                    **ids,
+                )
+            )
     with atomic_output(path) as tmp:
         try:
             pyuff.UFF(str(tmp)).write_sets(sets, mode="overwrite")
@@ -236,8 +304,9 @@ def read_uff(path: str | Path) -> TimeData | FRFData | ModalPacket:
         # missing field, a text where a number belongs.
         if isinstance(exc, CmrKbError):  # a located error of the project's own: as it is
             raise
-        raise InputFormatError(f"a dataset holds a value that cannot be used ({exc.__class__.__name__}: "
-                               f"{str(exc)[:80]})", path) from None
+        raise InputFormatError(
+            f"a dataset holds a value that cannot be used ({exc.__class__.__name__}: {str(exc)[:80]})", path
+        ) from None
 
 
 def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
@@ -277,8 +346,12 @@ def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
         if scaling:
             # Checked as a TOML or JSON packet's fields are, with the file's values.
             checked = packet_from_mapping({**packet.to_dict(), **scaling}, path)
-            packet = replace(packet, driving_point_x=checked.driving_point_x, scaling=checked.scaling,
-                             scaling_method=checked.scaling_method)
+            packet = replace(
+                packet,
+                driving_point_x=checked.driving_point_x,
+                scaling=checked.scaling,
+                scaling_method=checked.scaling_method,
+            )
         return packet if plant is None else replace(packet, plant=plant)
     func = {int(s.get("func_type", 0)) for s in d58}
     if func == {4}:
@@ -290,12 +363,22 @@ def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
         if not np.all(np.isfinite(H)):
             raise InputFormatError("the FRFs hold NaN or infinite values", path)
         kind = _CODE_KIND.get(int(d58[0].get("ordinate_spec_data_type", 12)), "acceleration")
-        return FRFData(f, H, np.ones(H.shape), tuple(x_of(int(s["rsp_node"])) for s in d58), kind,
-                       x_of(int(d58[0]["ref_node"])), "H1", plant=_plant_of(d58, path))
+        return FRFData(
+            f,
+            H,
+            np.ones(H.shape),
+            tuple(x_of(int(s["rsp_node"])) for s in d58),
+            kind,
+            x_of(int(d58[0]["ref_node"])),
+            "H1",
+            plant=_plant_of(d58, path),
+        )
     if func == {1}:
         forces = [s for s in d58 if int(s.get("ordinate_spec_data_type", 0)) == _FORCE]
-        responses = sorted((s for s in d58 if int(s.get("ordinate_spec_data_type", 0)) != _FORCE),
-                           key=lambda s: x_of(int(s["rsp_node"])))
+        responses = sorted(
+            (s for s in d58 if int(s.get("ordinate_spec_data_type", 0)) != _FORCE),
+            key=lambda s: x_of(int(s["rsp_node"])),
+        )
         if len(forces) != 1 or not responses:
             raise InputFormatError("time data need one force channel (spec type 13) and responses", path)
         t = np.asarray(forces[0]["x"], dtype=float)
@@ -309,6 +392,13 @@ def _interpret(sets: Any, path: Path) -> TimeData | FRFData | ModalPacket:
         if not (np.all(np.isfinite(force)) and np.all(np.isfinite(rows))):
             raise InputFormatError("the time data hold NaN or infinite samples", path)
         kind = _CODE_KIND.get(int(responses[0].get("ordinate_spec_data_type", 12)), "acceleration")
-        return TimeData(fs, force, rows, tuple(x_of(int(s["rsp_node"])) for s in responses), kind,
-                        x_of(int(forces[0]["rsp_node"])), plant=_plant_of(forces, path))
+        return TimeData(
+            fs,
+            force,
+            rows,
+            tuple(x_of(int(s["rsp_node"])) for s in responses),
+            kind,
+            x_of(int(forces[0]["rsp_node"])),
+            plant=_plant_of(forces, path),
+        )
     raise InputFormatError(f"dataset 58 function types {sorted(func)}: expected 1 (time) or 4 (FRF)", path)

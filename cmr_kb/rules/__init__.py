@@ -2,8 +2,15 @@
 
 from cmr_kb.rules.compat import import_experta
 from cmr_kb.rules.declarative import engine_class_for, rule_table
-from cmr_kb.rules.engine import (DEFAULT_STEP_LIMIT, RULE_NAMES, Decision, FiredRule, MonitorRules, RuleLoopError,
-                                 rule_names)
+from cmr_kb.rules.engine import (
+    DEFAULT_STEP_LIMIT,
+    RULE_NAMES,
+    Decision,
+    FiredRule,
+    MonitorRules,
+    RuleLoopError,
+    rule_names,
+)
 from cmr_kb.rules.eventlog import EventLog, format_event, read_events
 from cmr_kb.rules.monitor import ControllerInUse, Monitor, monitoring_criterion
 from cmr_kb.rules.strategy import CompleteDepthStrategy

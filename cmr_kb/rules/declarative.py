@@ -46,12 +46,21 @@ MATCH, NOT, TEST, AS, Rule = experta.MATCH, experta.NOT, experta.TEST, experta.A
 __all__ = ["engine_class_for", "compile_rules", "variable_name", "declared_rules", "rule_table"]
 
 _COMPARE: dict[type, Callable[[Any, Any], bool]] = {
-    ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge,
-    ast.Eq: operator.eq, ast.NotEq: operator.ne,
-    ast.In: lambda a, b: a in b, ast.NotIn: lambda a, b: a not in b,
+    ast.Lt: operator.lt,
+    ast.LtE: operator.le,
+    ast.Gt: operator.gt,
+    ast.GtE: operator.ge,
+    ast.Eq: operator.eq,
+    ast.NotEq: operator.ne,
+    ast.In: lambda a, b: a in b,
+    ast.NotIn: lambda a, b: a not in b,
 }
-_ARITH: dict[type, Callable[[Any, Any], Any]] = {ast.Add: operator.add, ast.Sub: operator.sub,
-                                                 ast.Mult: operator.mul, ast.Div: operator.truediv}
+_ARITH: dict[type, Callable[[Any, Any], Any]] = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+}
 
 
 def variable_name(fact: str, field: str) -> str:
@@ -87,8 +96,10 @@ def _holds(condition: Condition, values: Mapping[str, Any]) -> bool:
     assert isinstance(node, ast.Compare)
     operands = [node.left, *node.comparators]
     try:
-        return all(_COMPARE[type(op)](_value(a, values), _value(b, values))
-                   for op, a, b in zip(node.ops, operands, operands[1:]))
+        return all(
+            _COMPARE[type(op)](_value(a, values), _value(b, values))
+            for op, a, b in zip(node.ops, operands, operands[1:])
+        )
     except TypeError:
         return False  # a missing value (None) in a comparison: the condition does not hold
     except ArithmeticError:
@@ -110,7 +121,8 @@ def _condition_test(spec: RuleSpec, number: int, condition: Condition, negate: b
     test.__name__ = test.__qualname__ = name
     test.__doc__ = f"Condition {number} of rule {spec.name} ({spec.file}:{condition.line})."
     test.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
-        [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY) for n in names])
+        [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY) for n in names]
+    )
     # why-not says the condition as written in the file, and its fields by their fact names.
     test.condition = condition.text  # type: ignore[attr-defined]
     test.fields = {variable_name(f, field): f"{f}.{field}" for f, field in condition.fields}  # type: ignore[attr-defined]
@@ -129,7 +141,8 @@ def _all_hold_test(spec: RuleSpec) -> Callable[..., bool]:
     test.__name__ = test.__qualname__ = f"release_{spec.name}_when"
     test.__doc__ = f"Not every condition of rule {spec.name} holds any more."
     test.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
-        [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY) for n in names])
+        [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY) for n in names]
+    )
     test.condition = "not (" + " and ".join(c.text for c in spec.conditions) + ")"  # type: ignore[attr-defined]
     return test
 
@@ -154,21 +167,26 @@ def _bound(values: Mapping[str, Any], spec: RuleSpec) -> dict[str, Any]:
 
 def _action(spec: RuleSpec) -> Callable[..., None]:
     if spec.action == "alarm":
+
         def act(self: MonitorRules, **values: Any) -> None:
             self.decide("alarm", message=spec.message, alarm=True, values=_bound(values, spec))
     elif spec.action == "request_identification":
+
         def act(self: MonitorRules, **values: Any) -> None:
             self.modify(values["tracker_fact"], identifying=True)
             self.declare(Request(kind="identify", source=spec.name))
             self.decide("request_identification", values=_bound(values, spec))
     elif spec.action == "request_probe":
+
         def act(self: MonitorRules, **values: Any) -> None:
             self.declare(Request(kind="probe", source=spec.name))
             self.decide("request_probe", values=_bound(values, spec))
     else:  # hold_swap
+
         def act(self: MonitorRules, **values: Any) -> None:
             self.declare(Hold(rule=spec.name))
             self.decide("hold_swap_on", values=_bound(values, spec))
+
     act.__name__ = act.__qualname__ = spec.name
     act.__doc__ = spec.because
     return act
@@ -187,8 +205,14 @@ def compile_rules(specs: tuple[RuleSpec, ...] | list[RuleSpec]) -> dict[str, Any
     for spec in specs:
         for name in (spec.name, f"release_{spec.name}") if spec.action == "hold_swap" else (spec.name,):
             if hasattr(MonitorRules, name) or hasattr(experta.KnowledgeEngine, name):
-                problems.append(Problem(f"[[rules]] '{spec.name}': the name '{name}' is taken by a built-in rule "
-                                        f"or the engine itself; choose another", spec.file, spec.line))
+                problems.append(
+                    Problem(
+                        f"[[rules]] '{spec.name}': the name '{name}' is taken by a built-in rule "
+                        f"or the engine itself; choose another",
+                        spec.file,
+                        spec.line,
+                    )
+                )
     if problems:
         raise KnowledgeFileError(problems)
     for spec in specs:
@@ -216,8 +240,9 @@ def _release_rule(spec: RuleSpec) -> Any:
 
     release.__name__ = release.__qualname__ = f"release_{name}"
     release.__doc__ = f"The conditions of rule {name} no longer hold: its hold on controller swaps is released."
-    return Rule(AS.hold_fact << Hold(rule=name), *_patterns(spec), TEST(_all_hold_test(spec)),
-                salience=spec.salience)(release)
+    return Rule(AS.hold_fact << Hold(rule=name), *_patterns(spec), TEST(_all_hold_test(spec)), salience=spec.salience)(
+        release
+    )
 
 
 #: Compiled engine classes per loaded knowledge base (a study builds many monitors on one kb;
@@ -234,8 +259,9 @@ def engine_class_for(kb: KnowledgeBase) -> type[MonitorRules]:
         return cached
     rules = compile_rules(kb.rules)
     name = f"MonitorRules_{kb.header.name}".replace("-", "_")
-    engine = type(name, (MonitorRules,), {**rules, "DECLARATIVE": tuple(kb.rules),
-                                          "__module__": MonitorRules.__module__})
+    engine = type(
+        name, (MonitorRules,), {**rules, "DECLARATIVE": tuple(kb.rules), "__module__": MonitorRules.__module__}
+    )
     _COMPILED[id(kb)] = engine
     weakref.finalize(kb, _COMPILED.pop, id(kb), None)
     return engine
@@ -259,6 +285,12 @@ def rule_table(engine_class: type = MonitorRules) -> list[dict[str, Any]]:
     for name in rule_names(engine_class):
         rule = getattr(engine_class, name)
         spec = declared.get(name)
-        rows.append({"rule": name, "salience": rule.salience, "because": " ".join((rule.__doc__ or "").split()),
-                     "source": "built-in" if spec is None else f"{spec.file}:{spec.line}"})
+        rows.append(
+            {
+                "rule": name,
+                "salience": rule.salience,
+                "because": " ".join((rule.__doc__ or "").split()),
+                "source": "built-in" if spec is None else f"{spec.file}:{spec.line}",
+            }
+        )
     return rows

@@ -14,8 +14,18 @@ from typing import Any
 
 from cmr_kb.errors import RuleLoopError
 from cmr_kb.rules.compat import import_experta
-from cmr_kb.rules.facts import (Controller, Design, Drift, Hold, Identification, Packet, Pending, Request, Settings,
-                                Tracker)
+from cmr_kb.rules.facts import (
+    Controller,
+    Design,
+    Drift,
+    Hold,
+    Identification,
+    Packet,
+    Pending,
+    Request,
+    Settings,
+    Tracker,
+)
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 
 experta: Any = import_experta()  # no type information: its classes are only known at run time
@@ -42,14 +52,14 @@ def _unchecked_tokens(token_cls: type, fact_cls: type) -> None:
     make = tuple.__new__
 
     def __new__(cls: type, tag: Any, data: Any, context: Any = None) -> Any:
-        return make(cls, (tag, {data} if isinstance(data, fact_cls) else set(data),
-                          {} if context is None else context))
+        return make(cls, (tag, {data} if isinstance(data, fact_cls) else set(data), {} if context is None else context))
 
     def copy(self: Any) -> Any:
         return make(type(self), (self.tag, self.data.copy(), self.context.copy()))
 
-    setattr(token_cls, "__new__", __new__)
-    setattr(token_cls, "copy", copy)
+    # setattr: the class is experta's, known only at run time (no attributes to type-check).
+    setattr(token_cls, "__new__", __new__)  # noqa: B010
+    setattr(token_cls, "copy", copy)  # noqa: B010
 
 
 _Token = experta.matchers.rete.token.Token
@@ -94,8 +104,14 @@ class Decision:
     details: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "rule": self.rule, "because": self.because,
-                "facts": list(self.facts), "bindings": self.bindings, "details": self.details}
+        return {
+            "kind": self.kind,
+            "rule": self.rule,
+            "because": self.because,
+            "facts": list(self.facts),
+            "bindings": self.bindings,
+            "details": self.details,
+        }
 
 
 #: Field values ``Fact.as_dict`` hands back as they are (it unfreezes only frozen containers).
@@ -108,8 +124,11 @@ def _plain(fact: Any) -> dict[str, Any]:
     As ``fact.as_dict()`` filtered, without its per-field dispatch for the scalar fields
     that make up nearly every fact (two to three of these a rule firing).
     """
-    data = {k: (v if isinstance(v, _AS_IS) else unfreeze(v)) for k, v in fact.items()
-            if not (isinstance(k, str) and k.startswith("__"))}
+    data = {
+        k: (v if isinstance(v, _AS_IS) else unfreeze(v))
+        for k, v in fact.items()
+        if not (isinstance(k, str) and k.startswith("__"))
+    }
     data["__type__"] = type(fact).__name__
     return data
 
@@ -198,9 +217,16 @@ class MonitorRules(experta.KnowledgeEngine):
         """Record a decision of the rule now firing."""
         current = self._current
         because = self._because(current.rule) if current else ""
-        self.decisions.append(Decision(kind, current.rule if current else "", because,
-                                       current.facts if current else (), dict(current.bindings) if current else {},
-                                       details))
+        self.decisions.append(
+            Decision(
+                kind,
+                current.rule if current else "",
+                because,
+                current.facts if current else (),
+                dict(current.bindings) if current else {},
+                details,
+            )
+        )
 
     def _because(self, rule: str) -> str:
         """The because-text of ``rule``: its docstring on one line (made once per rule)."""
@@ -227,15 +253,16 @@ class MonitorRules(experta.KnowledgeEngine):
                 if activation is None:
                     return
                 if steps <= 0:
-                    raise RuleLoopError(f"the rules did not settle within the step limit; "
-                                        f"still firing {activation.rule.__name__}")
+                    raise RuleLoopError(
+                        f"the rules did not settle within the step limit; still firing {activation.rule.__name__}"
+                    )
                 steps -= 1
                 bindings = {k: v for k, v in activation.context.items() if not k.startswith("__")}
-                self._current = FiredRule(activation.rule.__name__,
-                                          tuple(_plain(f) for f in sorted(activation.facts,
-                                                                          key=lambda f: f["__factid__"])),
-                                          {k: (_plain(v) if isinstance(v, experta.Fact) else v)
-                                           for k, v in bindings.items()})
+                self._current = FiredRule(
+                    activation.rule.__name__,
+                    tuple(_plain(f) for f in sorted(activation.facts, key=lambda f: f["__factid__"])),
+                    {k: (_plain(v) if isinstance(v, experta.Fact) else v) for k, v in bindings.items()},
+                )
                 self.fired.append(self._current)
                 activation.rule(self, **bindings)
         finally:
@@ -243,8 +270,15 @@ class MonitorRules(experta.KnowledgeEngine):
             self.running = False
 
     # -- rules ---------------------------------------------------------------------------
-    @Rule(AS.pending << Pending(model=MATCH.model), Packet(t=MATCH.t), Controller(since=MATCH.since),
-          Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), NOT(Hold()), salience=50)
+    @Rule(
+        AS.pending << Pending(model=MATCH.model),
+        Packet(t=MATCH.t),
+        Controller(since=MATCH.since),
+        Settings(dwell_time=MATCH.dwell_time),
+        TEST(dwell_elapsed),
+        NOT(Hold()),
+        salience=50,
+    )
     def swap_when_dwell_elapsed(self, pending: Pending, model: str, t: float, since: float, dwell_time: float) -> None:
         """The dwell time since the last swap has passed, so the controller designed meanwhile goes in."""
         self.retract(pending)
@@ -259,16 +293,26 @@ class MonitorRules(experta.KnowledgeEngine):
         self.modify(tracker, bad=bad + 1)
         self.decide("ignore_bad_packet", reason=reason, bad_in_a_row=bad + 1)
 
-    @Rule(Tracker(bad=MATCH.bad), Settings(probe_after=MATCH.probe_after), TEST(bad_packets_persist),
-          NOT(Request(kind="probe")), salience=39)
+    @Rule(
+        Tracker(bad=MATCH.bad),
+        Settings(probe_after=MATCH.probe_after),
+        TEST(bad_packets_persist),
+        NOT(Request(kind="probe")),
+        salience=39,
+    )
     def request_probe(self, bad: int, probe_after: int) -> None:
         """Bad packets persist: the responses cannot be measured from the disturbances alone,
         so a probing signal is needed."""
         self.declare(Request(kind="probe"))
         self.decide("request_probe", bad_in_a_row=bad)
 
-    @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(outlier_bound=MATCH.outlier_bound),
-          TEST(gross_outlier), AS.tracker << Tracker(suspect=0, outlier=0), salience=30)
+    @Rule(
+        AS.packet << Packet(status="ok", h=MATCH.h),
+        Settings(outlier_bound=MATCH.outlier_bound),
+        TEST(gross_outlier),
+        AS.tracker << Tracker(suspect=0, outlier=0),
+        salience=30,
+    )
     def hold_gross_outlier(self, packet: Packet, h: float, outlier_bound: float, tracker: Tracker) -> None:
         """A single gross outlier is more likely a measurement fault than a model change:
         wait for the next packet to confirm it."""
@@ -276,10 +320,16 @@ class MonitorRules(experta.KnowledgeEngine):
         self.modify(tracker, outlier=1, bad=0)
         self.decide("hold_outlier", h=h)
 
-    @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(tolerance=MATCH.tolerance), TEST(beyond_tolerance),
-          AS.tracker << Tracker(suspect=MATCH.suspect, outlier=MATCH.outlier), salience=20)
-    def count_beyond_tolerance(self, packet: Packet, h: float, tolerance: float, tracker: Tracker, suspect: int,
-                               outlier: int) -> None:
+    @Rule(
+        AS.packet << Packet(status="ok", h=MATCH.h),
+        Settings(tolerance=MATCH.tolerance),
+        TEST(beyond_tolerance),
+        AS.tracker << Tracker(suspect=MATCH.suspect, outlier=MATCH.outlier),
+        salience=20,
+    )
+    def count_beyond_tolerance(
+        self, packet: Packet, h: float, tolerance: float, tracker: Tracker, suspect: int, outlier: int
+    ) -> None:
         """The current model no longer matches this packet (h beyond tolerance); a change is
         suspected once it persists."""
         self.retract(packet)
@@ -287,35 +337,53 @@ class MonitorRules(experta.KnowledgeEngine):
         self.modify(tracker, suspect=count, outlier=0, bad=0)
         self.decide("beyond_tolerance", h=h, in_a_row=count)
 
-    @Rule(AS.packet << Packet(status="ok", h=MATCH.h),
-          Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis), TEST(within_hysteresis_band),
-          AS.tracker << Tracker(suspect=P(lambda k: k > 0)), salience=20)
-    def hold_suspicion_in_hysteresis(self, packet: Packet, h: float, tolerance: float, hysteresis: float,
-                                     tracker: Tracker) -> None:
+    @Rule(
+        AS.packet << Packet(status="ok", h=MATCH.h),
+        Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis),
+        TEST(within_hysteresis_band),
+        AS.tracker << Tracker(suspect=P(lambda k: k > 0)),
+        salience=20,
+    )
+    def hold_suspicion_in_hysteresis(
+        self, packet: Packet, h: float, tolerance: float, hysteresis: float, tracker: Tracker
+    ) -> None:
         """h is back within tolerance but not clearly: hysteresis keeps the suspicion until it is."""
         self.retract(packet)
         self.modify(tracker, outlier=0, bad=0)
         self.decide("hold_suspicion", h=h)
 
-    @Rule(AS.packet << Packet(status="ok", h=MATCH.h), Settings(tolerance=MATCH.tolerance),
-          TEST(within_tolerance), AS.tracker << Tracker(suspect=0), salience=20)
+    @Rule(
+        AS.packet << Packet(status="ok", h=MATCH.h),
+        Settings(tolerance=MATCH.tolerance),
+        TEST(within_tolerance),
+        AS.tracker << Tracker(suspect=0),
+        salience=20,
+    )
     def healthy(self, packet: Packet, h: float, tolerance: float, tracker: Tracker) -> None:
         """h is within tolerance: the structure matches the current model."""
         self.retract(packet)
         self.modify(tracker, outlier=0, bad=0)
         self.decide("healthy", h=h)
 
-    @Rule(AS.packet << Packet(status="ok", h=MATCH.h),
-          Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis), TEST(clearly_within_tolerance),
-          AS.tracker << Tracker(suspect=P(lambda k: k > 0)), salience=20)
+    @Rule(
+        AS.packet << Packet(status="ok", h=MATCH.h),
+        Settings(tolerance=MATCH.tolerance, hysteresis=MATCH.hysteresis),
+        TEST(clearly_within_tolerance),
+        AS.tracker << Tracker(suspect=P(lambda k: k > 0)),
+        salience=20,
+    )
     def clear_suspicion(self, packet: Packet, h: float, tolerance: float, hysteresis: float, tracker: Tracker) -> None:
         """h is clearly back within tolerance (below it by the hysteresis): the suspicion is cleared."""
         self.retract(packet)
         self.modify(tracker, suspect=0, outlier=0, bad=0)
         self.decide("healthy", h=h, cleared=True)
 
-    @Rule(AS.tracker << Tracker(suspect=MATCH.suspect, identifying=False), Settings(persistence=MATCH.persistence),
-          TEST(suspicion_persists), salience=10)
+    @Rule(
+        AS.tracker << Tracker(suspect=MATCH.suspect, identifying=False),
+        Settings(persistence=MATCH.persistence),
+        TEST(suspicion_persists),
+        salience=10,
+    )
     def request_identification(self, tracker: Tracker, suspect: int, persistence: int) -> None:
         """h has stayed beyond tolerance for `persistence` packets: the change is real, so the
         identification cycle runs."""
@@ -323,11 +391,23 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Request(kind="identify"))
         self.decide("request_identification", in_a_row=suspect)
 
-    @Rule(AS.drift << Drift(residual=MATCH.residual, h=MATCH.h),
-          Settings(frequency_tolerance=MATCH.frequency_tolerance, tolerance=MATCH.tolerance),
-          TEST(frequency_drift), AS.tracker << Tracker(drifting=MATCH.drifting), salience=19)
-    def count_frequency_drift(self, drift: Drift, residual: float, h: float, frequency_tolerance: float,
-                              tolerance: float, tracker: Tracker, drifting: int) -> None:
+    @Rule(
+        AS.drift << Drift(residual=MATCH.residual, h=MATCH.h),
+        Settings(frequency_tolerance=MATCH.frequency_tolerance, tolerance=MATCH.tolerance),
+        TEST(frequency_drift),
+        AS.tracker << Tracker(drifting=MATCH.drifting),
+        salience=19,
+    )
+    def count_frequency_drift(
+        self,
+        drift: Drift,
+        residual: float,
+        h: float,
+        frequency_tolerance: float,
+        tolerance: float,
+        tracker: Tracker,
+        drifting: int,
+    ) -> None:
         """The form matches (h within tolerance) but the frequencies are off the model in use by
         more than their tolerance, which J's shape term can hide (a uniform stiffness loss keeps
         the shapes): drift within the same form is suspected once it persists."""
@@ -335,26 +415,41 @@ class MonitorRules(experta.KnowledgeEngine):
         self.modify(tracker, drifting=drifting + 1)
         self.decide("frequency_drift", residual=residual, in_a_row=drifting + 1)
 
-    @Rule(AS.drift << Drift(residual=MATCH.residual), Settings(frequency_tolerance=MATCH.frequency_tolerance),
-          TEST(frequency_within), AS.tracker << Tracker(drifting=P(lambda k: k > 0)), salience=19)
-    def clear_frequency_drift(self, drift: Drift, residual: float, frequency_tolerance: float,
-                              tracker: Tracker) -> None:
+    @Rule(
+        AS.drift << Drift(residual=MATCH.residual),
+        Settings(frequency_tolerance=MATCH.frequency_tolerance),
+        TEST(frequency_within),
+        AS.tracker << Tracker(drifting=P(lambda k: k > 0)),
+        salience=19,
+    )
+    def clear_frequency_drift(
+        self, drift: Drift, residual: float, frequency_tolerance: float, tracker: Tracker
+    ) -> None:
         """The frequencies are back within their tolerance: the drift suspicion is cleared."""
         self.retract(drift)
         self.modify(tracker, drifting=0)
         self.decide("frequency_drift_cleared", residual=residual)
 
-    @Rule(AS.drift << Drift(residual=MATCH.residual, h=MATCH.h),
-          Settings(frequency_tolerance=MATCH.frequency_tolerance, tolerance=MATCH.tolerance),
-          TEST(drift_not_counted), Tracker(drifting=0), salience=18)
-    def frequencies_not_drifting(self, drift: Drift, residual: float, h: float, frequency_tolerance: float,
-                                 tolerance: float) -> None:
+    @Rule(
+        AS.drift << Drift(residual=MATCH.residual, h=MATCH.h),
+        Settings(frequency_tolerance=MATCH.frequency_tolerance, tolerance=MATCH.tolerance),
+        TEST(drift_not_counted),
+        Tracker(drifting=0),
+        salience=18,
+    )
+    def frequencies_not_drifting(
+        self, drift: Drift, residual: float, h: float, frequency_tolerance: float, tolerance: float
+    ) -> None:
         """No drift to count: the frequencies match the model in use, or h is beyond tolerance
         and a change of form is judged instead."""
         self.retract(drift)
 
-    @Rule(AS.tracker << Tracker(drifting=MATCH.drifting, suspect=0, identifying=False),
-          Settings(persistence=MATCH.persistence), TEST(drift_persists), salience=9)
+    @Rule(
+        AS.tracker << Tracker(drifting=MATCH.drifting, suspect=0, identifying=False),
+        Settings(persistence=MATCH.persistence),
+        TEST(drift_persists),
+        salience=9,
+    )
     def request_parameter_identification(self, tracker: Tracker, drifting: int, persistence: int) -> None:
         """The frequencies have stayed off the model in use for `persistence` packets while h
         is within tolerance: the form still matches but its parameters have drifted, so
@@ -363,8 +458,11 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Request(kind="identify_parameters"))
         self.decide("request_parameter_identification", in_a_row=drifting)
 
-    @Rule(AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J),
-          Settings(outside_model_space="keep"), salience=14)
+    @Rule(
+        AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J),
+        Settings(outside_model_space="keep"),
+        salience=14,
+    )
     def keep_controller_outside_model_space(self, ident: Identification, model: str, J: float) -> None:
         """No model of R is within epsilon: the plant may not be in the model space, and a
         controller designed for a model the data do not match may do worse than the one in
@@ -372,8 +470,11 @@ class MonitorRules(experta.KnowledgeEngine):
         self.retract(ident)
         self.decide("outside_model_space", model=model, J=J, alarm=True, action="keep")
 
-    @Rule(AS.ident << Identification(model=MATCH.model, J=MATCH.J, match=MATCH.match, differs_from_in_use=False),
-          Controller(model=MATCH.model), salience=13)
+    @Rule(
+        AS.ident << Identification(model=MATCH.model, J=MATCH.J, match=MATCH.match, differs_from_in_use=False),
+        Controller(model=MATCH.model),
+        salience=13,
+    )
     def identified_model_in_use(self, ident: Identification, model: str, J: float, match: bool) -> None:
         """The identification returns the model the controller in use was designed for, at
         parameters within the cache tolerance of its own: nothing new is scheduled, and a
@@ -382,22 +483,39 @@ class MonitorRules(experta.KnowledgeEngine):
         dropped = self._drop_pending()
         self.decide("model_in_use", model=model, J=J, match=match, dropped_pending=dropped)
 
-    @Rule(AS.ident << Identification(model=MATCH.model, J=MATCH.J, differs_from_pending=False),
-          Pending(model=MATCH.model), salience=13)
+    @Rule(
+        AS.ident << Identification(model=MATCH.model, J=MATCH.J, differs_from_pending=False),
+        Pending(model=MATCH.model),
+        salience=13,
+    )
     def identified_model_pending(self, ident: Identification, model: str, J: float) -> None:
         """The identification returns the model whose controller already waits for the dwell
         time, at parameters within the cache tolerance of its own: nothing new is scheduled."""
         self.retract(ident)
         self.decide("already_pending", model=model, J=J)
 
-    @Rule(AS.ident << Identification(match=True, cached=True, model=MATCH.model, t=MATCH.t,
-                                     current_unstable=MATCH.current_unstable), salience=12)
+    @Rule(
+        AS.ident
+        << Identification(
+            match=True, cached=True, model=MATCH.model, t=MATCH.t, current_unstable=MATCH.current_unstable
+        ),
+        salience=12,
+    )
     def reuse_cached_gain(self, ident: Identification, model: str, t: float, current_unstable: bool) -> None:
         """A gain precomputed for this model and a parameter set within the cache tolerance is
         stored with the model: reuse it instead of redesigning."""
         self.retract(ident)
-        self.declare(Design(model=model, ok=True, stable=True, current_unstable=current_unstable, t=t,
-                            reason="cached", source="cache"))
+        self.declare(
+            Design(
+                model=model,
+                ok=True,
+                stable=True,
+                current_unstable=current_unstable,
+                t=t,
+                reason="cached",
+                source="cache",
+            )
+        )
         self.decide("reuse_cached_gain", model=model)
 
     @Rule(AS.ident << Identification(match=True, cached=False, model=MATCH.model, J=MATCH.J), salience=10)
@@ -407,8 +525,11 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Request(kind="design", model=model))
         self.decide("request_design", model=model, J=J)
 
-    @Rule(AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J),
-          Settings(outside_model_space="best"), salience=10)
+    @Rule(
+        AS.ident << Identification(match=False, model=MATCH.model, J=MATCH.J),
+        Settings(outside_model_space="best"),
+        salience=10,
+    )
     def warn_outside_model_space(self, ident: Identification, model: str, J: float) -> None:
         """No model of R is within epsilon, and the knowledge file asks for the best model
         found (outside_model_space = "best"): it is used, with a warning."""
@@ -437,9 +558,14 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Request(kind="swap", model=model, source="design"))
         self.decide("swap_controller", model=model, instability=True)
 
-    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
-          Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_elapsed), NOT(Hold()),
-          salience=12)
+    @Rule(
+        AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
+        Controller(since=MATCH.since),
+        Settings(dwell_time=MATCH.dwell_time),
+        TEST(dwell_elapsed),
+        NOT(Hold()),
+        salience=12,
+    )
     def swap_controller(self, design: Design, model: str, t: float, since: float, dwell_time: float) -> None:
         """A stable controller for the identified model is ready and the dwell time has passed: swap."""
         self.retract(design)
@@ -447,9 +573,14 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Request(kind="swap", model=model, source="design"))
         self.decide("swap_controller", model=model)
 
-    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
-          Controller(since=MATCH.since), Settings(dwell_time=MATCH.dwell_time), TEST(dwell_not_elapsed),
-          NOT(Hold()), salience=12)
+    @Rule(
+        AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model, t=MATCH.t),
+        Controller(since=MATCH.since),
+        Settings(dwell_time=MATCH.dwell_time),
+        TEST(dwell_not_elapsed),
+        NOT(Hold()),
+        salience=12,
+    )
     def defer_swap_for_dwell(self, design: Design, model: str, t: float, since: float, dwell_time: float) -> None:
         """The last swap was less than the dwell time ago and nothing is unstable: the new
         controller waits, so switching does not chatter."""
@@ -458,8 +589,11 @@ class MonitorRules(experta.KnowledgeEngine):
         self.declare(Pending(model=model))
         self.decide("defer_swap", model=model, wait_s=dwell_time - (t - since), replaced=replaced)
 
-    @Rule(AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model),
-          Hold(rule=MATCH.hold), salience=13)
+    @Rule(
+        AS.design << Design(ok=True, stable=True, current_unstable=False, model=MATCH.model),
+        Hold(rule=MATCH.hold),
+        salience=13,
+    )
     def hold_swap_for_rule(self, design: Design, model: str, hold: str) -> None:
         """A rule of the knowledge file holds controller swaps: the controller designed for the
         identified model waits as pending until the hold is released (instability is not held)."""

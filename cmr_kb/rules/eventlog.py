@@ -42,8 +42,9 @@ def _check_first_line(head: bytes, path: Path) -> None:
     except ValueError:  # not UTF-8, not JSON (a first line torn by a kill is cut off below)
         event = {"type": ""} if b"\n" not in head else None
     if not isinstance(event, dict) or not isinstance(event.get("type"), str):
-        raise InputFormatError("is not an event log (its first line is not an event); nothing is appended to it",
-                               path, 1)
+        raise InputFormatError(
+            "is not an event log (its first line is not an event); nothing is appended to it", path, 1
+        )
 
 
 def _open_for_append(path: Path) -> TextIO:
@@ -63,8 +64,7 @@ def _open_for_append(path: Path) -> TextIO:
         raise InputFormatError(f"{os_error_reason(exc)} (the event log)", path) from None
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise InputFormatError("is not a plain file (a FIFO or a device); the event log is written to a "
-                                   "file", path)
+            raise InputFormatError("is not a plain file (a FIFO or a device); the event log is written to a file", path)
         os.set_blocking(fd, True)
         size = os.fstat(fd).st_size
         if size:
@@ -73,16 +73,25 @@ def _open_for_append(path: Path) -> TextIO:
             tail = os.pread(fd, size - tail_start, tail_start)
             if not tail.endswith(b"\n"):
                 cut = tail.rfind(b"\n")
-                torn = tail[cut + 1:]
+                torn = tail[cut + 1 :]
                 if cut < 0 and tail_start > 0:
-                    raise InputFormatError("its last line is longer than 64 KiB and has no end; not an event "
-                                           "log this program wrote, left unchanged", path)
+                    raise InputFormatError(
+                        "its last line is longer than 64 KiB and has no end; not an event "
+                        "log this program wrote, left unchanged",
+                        path,
+                    )
                 if not torn.startswith(_EVENT_START):
-                    raise InputFormatError("its last line has no end and is not an event; not an event log "
-                                           "this program wrote, left unchanged", path)
+                    raise InputFormatError(
+                        "its last line has no end and is not an event; not an event log "
+                        "this program wrote, left unchanged",
+                        path,
+                    )
                 os.ftruncate(fd, tail_start + cut + 1)
-                warnings.warn(f"{path}: its torn last line ({len(torn)} bytes, a cut event) was removed "
-                              "before appending", TornLogWarning, stacklevel=3)
+                warnings.warn(
+                    f"{path}: its torn last line ({len(torn)} bytes, a cut event) was removed before appending",
+                    TornLogWarning,
+                    stacklevel=3,
+                )
         return os.fdopen(fd, "a", encoding="utf-8")
     except BaseException:
         os.close(fd)
@@ -195,13 +204,14 @@ def read_events(path: str | Path) -> Iterator[dict[str, Any]]:
             except ValueError:  # an integer beyond Python's digit limit for reading one (4300)
                 raise InputFormatError("an integer of more digits than this reader takes", path, number) from None
             if not isinstance(event, dict) or not isinstance(event.get("type"), str):
-                raise InputFormatError("an event needs a \"type\" (text)", path, number)
+                raise InputFormatError('an event needs a "type" (text)', path, number)
             yield event
 
 
 def _warn_torn(path: Path, number: int) -> None:
-    warnings.warn(f"{path}:{number}: the last line is torn (no end, not a whole event); left out",
-                  TornLogWarning, stacklevel=3)
+    warnings.warn(
+        f"{path}:{number}: the last line is torn (no end, not a whole event); left out", TornLogWarning, stacklevel=3
+    )
 
 
 def _is_number(value: Any) -> bool:
@@ -223,13 +233,16 @@ def _number(value: Any, spec: str) -> str:
 
 
 def _changed(event: dict[str, Any]) -> str:
-    """", EI 7.875 -> 8.1" for the parameters a retune changed (the slots a log holds, as they are)."""
+    """ ", EI 7.875 -> 8.1" for the parameters a retune changed (the slots a log holds, as they are)."""
     before, after = event.get("parameters_before"), event.get("parameters_after")
     if not isinstance(before, dict) or not isinstance(after, dict):
         return ""
     # A slot the old set lacks had its a-priori value (the knowledge file's).
-    moved = [f"{k} {'a priori' if k not in before else _number(before[k], '.4g')} -> {_number(v, '.4g')}"
-             for k, v in after.items() if before.get(k) != v]
+    moved = [
+        f"{k} {'a priori' if k not in before else _number(before[k], '.4g')} -> {_number(v, '.4g')}"
+        for k, v in after.items()
+        if before.get(k) != v
+    ]
     return (", " + ", ".join(moved)) if moved else ""
 
 
@@ -245,20 +258,30 @@ def format_event(event: dict[str, Any]) -> str:
         raw = event.get("details")
         items = raw.items() if isinstance(raw, dict) else ([("details", raw)] if raw else [])
         details = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in items)
-        return f"{stamp}{event.get('kind')} [{event.get('rule')}] {details}\n{' ' * 13}  because: {event.get('because')}"
+        return (
+            f"{stamp}{event.get('kind')} [{event.get('rule')}] {details}\n{' ' * 13}  because: {event.get('because')}"
+        )
     if kind == "identification":
         # "match" is J <= epsilon; a fit taken without one (a self-tuner's) says so.
-        verdict = (f"match={event.get('match')}" if not event.get("accepted") else
-                   "match=False, fit taken anyway (the method takes its fit whatever J)")
-        return (f"{stamp}identified {event.get('model')} J={_number(event.get('J'), '.4g')} "
-                f"{verdict} ({event.get('evaluations')} of {event.get('models_in_space')} models)")
+        verdict = (
+            f"match={event.get('match')}"
+            if not event.get("accepted")
+            else "match=False, fit taken anyway (the method takes its fit whatever J)"
+        )
+        return (
+            f"{stamp}identified {event.get('model')} J={_number(event.get('J'), '.4g')} "
+            f"{verdict} ({event.get('evaluations')} of {event.get('models_in_space')} models)"
+        )
     if kind == "swap":
         return f"{stamp}controller swap: {event.get('from')} -> {event.get('to')} ({event.get('source')})"
     if kind == "retune":
-        return (f"{stamp}controller retune: {event.get('model')} at new parameters{_changed(event)} "
-                f"({event.get('source')})")
+        return (
+            f"{stamp}controller retune: {event.get('model')} at new parameters{_changed(event)} ({event.get('source')})"
+        )
     if kind == "design":
-        return (f"{stamp}design for {event.get('model')}: ok={event.get('ok')} stable={event.get('stable')} "
-                f"{event.get('reason') or ''}").rstrip()
+        return (
+            f"{stamp}design for {event.get('model')}: ok={event.get('ok')} stable={event.get('stable')} "
+            f"{event.get('reason') or ''}"
+        ).rstrip()
     rest = {k: v for k, v in event.items() if k not in ("type", "t")}
     return f"{stamp}{kind}: {json.dumps(rest)}"

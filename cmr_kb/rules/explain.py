@@ -37,12 +37,21 @@ from cmr_kb.rules.facts import FACT_TYPES, Packet
 
 experta = import_experta()
 
-__all__ = ["UnknownRuleError", "why_not", "memory_snapshot", "facts_from_snapshot", "explain_packet", "explain_logged_packet",
-           "PacketExplanation", "MEMORY_EVENT", "packet_rules", "SeveralRunsWarning"]
+__all__ = [
+    "UnknownRuleError",
+    "why_not",
+    "memory_snapshot",
+    "facts_from_snapshot",
+    "explain_packet",
+    "explain_logged_packet",
+    "PacketExplanation",
+    "MEMORY_EVENT",
+    "packet_rules",
+    "SeveralRunsWarning",
+]
 
 #: Event type of a working-memory record in an event log.
 MEMORY_EVENT = "memory"
-
 
 
 class UnknownRuleError(InvalidArgumentError):
@@ -104,11 +113,14 @@ def _predicate_text(func: Any, field: str) -> str:
         return _first_sentence(func.__doc__) or f"{func.__name__}({field})"
     tree = _module_tree(func)
     code = func.__code__
-    args = list(code.co_varnames[:code.co_argcount])
+    args = list(code.co_varnames[: code.co_argcount])
     if tree is not None and len(args) == 1:
         for node in ast.walk(tree):
-            if isinstance(node, ast.Lambda) and node.lineno == code.co_firstlineno \
-                    and [a.arg for a in node.args.args] == args:
+            if (
+                isinstance(node, ast.Lambda)
+                and node.lineno == code.co_firstlineno
+                and [a.arg for a in node.args.args] == args
+            ):
                 return ast.unparse(_Rename(args[0], field).visit(node.body))
     return f"a test on {field}"
 
@@ -207,8 +219,7 @@ def why_not(facts: Iterable[Any], rule: str, engine_class: type = MonitorRules) 
     for pattern in _patterns(rule_obj):
         if type(pattern) is not experta.Fact and type(pattern) not in present:
             meaning = _first_sentence(type(pattern).__doc__)
-            reasons.append(f"no {type(pattern).__name__} fact in working memory "
-                           f"({meaning[:1].lower() + meaning[1:]})")
+            reasons.append(f"no {type(pattern).__name__} fact in working memory ({meaning[:1].lower() + meaning[1:]})")
     handler = _Collect()
     watcher = experta.watchers.MATCH
     old_level, old_propagate = watcher.level, watcher.propagate
@@ -236,8 +247,7 @@ def why_not(facts: Iterable[Any], rule: str, engine_class: type = MonitorRules) 
         m = _TEST.search(message)
         if m:
             name = m.group(1)
-            reasons.append(_say_test(_test_function(rule_obj, name, engine_class), name,
-                                     ast.literal_eval(m.group(2))))
+            reasons.append(_say_test(_test_function(rule_obj, name, engine_class), name, ast.literal_eval(m.group(2))))
             continue
         m = _FIELD.search(message)
         if m:
@@ -249,8 +259,9 @@ def why_not(facts: Iterable[Any], rule: str, engine_class: type = MonitorRules) 
             reasons.append(f"{name}.{field} is {value}; the rule needs {need}")
     reasons += _declarative_conditions(rule_obj, facts)
     if not reasons:
-        reasons.append("its conditions hold one by one but not together (a shared variable or a "
-                       "NOT(...) condition fails)")
+        reasons.append(
+            "its conditions hold one by one but not together (a shared variable or a NOT(...) condition fails)"
+        )
     return list(dict.fromkeys(reasons))
 
 
@@ -292,7 +303,7 @@ def memory_snapshot(facts: Iterable[Any]) -> list[dict[str, Any]]:
 def facts_from_snapshot(snapshot: Sequence[Mapping[str, Any]]) -> list[Any]:
     """The facts of a :func:`memory_snapshot` record (an unknown fact type is an error)."""
     if not isinstance(snapshot, (list, tuple)) or not all(isinstance(d, Mapping) for d in snapshot):
-        raise CmrKbError("working memory record: \"facts\" must be a list of facts")
+        raise CmrKbError('working memory record: "facts" must be a list of facts')
     facts = []
     for data in snapshot:
         kind = data.get("__type__")
@@ -310,8 +321,9 @@ def _known(rule: str, engine_class: type) -> None:
 
 def packet_rules(engine_class: type = MonitorRules) -> tuple[str, ...]:
     """The rules that match a Packet fact (they are judged on the memory as a packet arrived)."""
-    return tuple(r for r in rule_names(engine_class)
-                 if any(isinstance(p, Packet) for p in _patterns(getattr(engine_class, r))))
+    return tuple(
+        r for r in rule_names(engine_class) if any(isinstance(p, Packet) for p in _patterns(getattr(engine_class, r)))
+    )
 
 
 @dataclass(frozen=True)
@@ -341,17 +353,27 @@ class PacketExplanation:
         """One readable paragraph."""
         if self.fired:
             return f"{self.rule} fired on packet #{self.seq}."
-        when = "as packet #%d arrived" % self.seq if self.judged_on == "arrival" else \
-            "after packet #%d was handled" % self.seq
+        when = (
+            "as packet #%d arrived" % self.seq
+            if self.judged_on == "arrival"
+            else "after packet #%d was handled" % self.seq
+        )
         if not self.reasons:
             return f"{self.rule} did not fire on packet #{self.seq}, but its conditions hold {when}."
-        return f"{self.rule} did not fire on packet #{self.seq}; {when}:\n" + \
-            "\n".join(f"  - {r}" for r in self.reasons)
+        return f"{self.rule} did not fire on packet #{self.seq}; {when}:\n" + "\n".join(
+            f"  - {r}" for r in self.reasons
+        )
 
 
-def explain_packet(rule: str, seq: int, before: Sequence[Mapping[str, Any]], packet: Mapping[str, Any],
-                   after: Sequence[Mapping[str, Any]], fired: Iterable[str] = (),
-                   engine_class: type = MonitorRules) -> PacketExplanation:
+def explain_packet(
+    rule: str,
+    seq: int,
+    before: Sequence[Mapping[str, Any]],
+    packet: Mapping[str, Any],
+    after: Sequence[Mapping[str, Any]],
+    fired: Iterable[str] = (),
+    engine_class: type = MonitorRules,
+) -> PacketExplanation:
     """Why ``rule`` did not fire on packet ``seq``.
 
     Parameters
@@ -383,13 +405,13 @@ def explain_packet(rule: str, seq: int, before: Sequence[Mapping[str, Any]], pac
     return PacketExplanation(rule, seq, False, judged, tuple(why_not(memory, rule, engine_class)))
 
 
-
 class SeveralRunsWarning(UserWarning):
     """An event log holds several monitor runs with the packet number asked about."""
 
 
-def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: int,
-                          source: str = "the log", engine_class: type = MonitorRules) -> PacketExplanation:
+def explain_logged_packet(
+    events: Sequence[Mapping[str, Any]], rule: str, seq: int, source: str = "the log", engine_class: type = MonitorRules
+) -> PacketExplanation:
     """:func:`explain_packet` from an event log holding ``memory`` records (``cmr-kb monitor --log``).
 
     The memory before packet ``seq`` is the record written after packet
@@ -423,13 +445,19 @@ def explain_logged_packet(events: Sequence[Mapping[str, Any]], rule: str, seq: i
     if answer is None:
         if packet is None:
             raise CmrKbError(f"{source}: no packet #{seq}")
-        raise CmrKbError(f"{source}: no working-memory records around packet #{seq}; "
-                         f"write the log with `cmr-kb monitor --log`")
+        raise CmrKbError(
+            f"{source}: no working-memory records around packet #{seq}; write the log with `cmr-kb monitor --log`"
+        )
     before, packet, after, fired = answer
     if runs_with_seq > 1:
-        warnings.warn(f"{source}: {runs} runs were appended to this log and {runs_with_seq} of them have a "
-                      f"packet #{seq}; explained from the last of them", SeveralRunsWarning, stacklevel=2)
+        warnings.warn(
+            f"{source}: {runs} runs were appended to this log and {runs_with_seq} of them have a "
+            f"packet #{seq}; explained from the last of them",
+            SeveralRunsWarning,
+            stacklevel=2,
+        )
     if before is None:
-        raise CmrKbError(f"{source}: no working-memory record before packet #{seq}; "
-                         f"write the log with `cmr-kb monitor --log`")
+        raise CmrKbError(
+            f"{source}: no working-memory record before packet #{seq}; write the log with `cmr-kb monitor --log`"
+        )
     return explain_packet(rule, seq, before, packet, after, fired, engine_class)

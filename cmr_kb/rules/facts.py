@@ -15,8 +15,24 @@ experta = import_experta()
 # experta ships no type information: its Fact is a class only known at run time.
 Fact: Any = experta.Fact
 
-__all__ = ["Settings", "Tracker", "Controller", "Packet", "Drift", "Request", "Identification", "Design", "Pending",
-           "Changes", "Hold", "FACT_TYPES", "settings_fact", "no_changes", "initial_fields", "initial_facts"]
+__all__ = [
+    "Settings",
+    "Tracker",
+    "Controller",
+    "Packet",
+    "Drift",
+    "Request",
+    "Identification",
+    "Design",
+    "Pending",
+    "Changes",
+    "Hold",
+    "FACT_TYPES",
+    "settings_fact",
+    "no_changes",
+    "initial_fields",
+    "initial_facts",
+]
 
 
 class Settings(Fact):
@@ -76,8 +92,10 @@ class Hold(Fact):
     """A declarative ``hold_swap`` rule holds controller swaps while its conditions hold: ``rule``."""
 
 
-FACT_TYPES = {cls.__name__: cls for cls in (Settings, Tracker, Controller, Packet, Drift, Request, Identification,
-                                            Design, Pending, Changes, Hold)}
+FACT_TYPES = {
+    cls.__name__: cls
+    for cls in (Settings, Tracker, Controller, Packet, Drift, Request, Identification, Design, Pending, Changes, Hold)
+}
 
 
 def no_changes(characteristic_slots: Sequence[str]) -> Changes:
@@ -88,10 +106,17 @@ def no_changes(characteristic_slots: Sequence[str]) -> Changes:
 def settings_fact(monitoring: MonitoringSettings) -> Settings:
     """The Settings fact of a knowledge file's ``[monitoring]`` table (a MonitoringSettings)."""
     m = monitoring
-    return Settings(tolerance=m.tolerance, persistence=m.persistence, hysteresis=m.hysteresis,
-                    dwell_time=m.dwell_time, outlier_bound=m.outlier_bound, probe_after=m.probe_after,
-                    outside_model_space=m.outside_model_space, frequency_tolerance=m.frequency_tolerance,
-                    change_window=m.change_window)
+    return Settings(
+        tolerance=m.tolerance,
+        persistence=m.persistence,
+        hysteresis=m.hysteresis,
+        dwell_time=m.dwell_time,
+        outlier_bound=m.outlier_bound,
+        probe_after=m.probe_after,
+        outside_model_space=m.outside_model_space,
+        frequency_tolerance=m.frequency_tolerance,
+        change_window=m.change_window,
+    )
 
 
 def initial_fields(model: str, change_slots: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
@@ -102,14 +127,20 @@ def initial_fields(model: str, change_slots: Sequence[str] = ()) -> dict[str, di
     packet (t = -1e300 s, so the dwell time has passed), and Changes with every
     count 0 for the characteristic slots ``change_slots``.
     """
-    return {"Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False, drifting=0),
-            "Controller": dict(model=model, since=-1e300),
-            "Changes": no_changes(change_slots).as_dict()}
+    return {
+        "Tracker": dict(suspect=0, bad=0, outlier=0, identifying=False, drifting=0),
+        "Controller": dict(model=model, since=-1e300),
+        "Changes": no_changes(change_slots).as_dict(),
+    }
 
 
 def initial_facts(monitoring: MonitoringSettings, model: str, change_slots: Sequence[str] = ()) -> list[Any]:
     """The facts a monitor declares before its first packet, in declaration order:
     Settings from ``monitoring`` (a MonitoringSettings), then those of :func:`initial_fields`."""
     fields = initial_fields(model, change_slots)
-    return [settings_fact(monitoring), Tracker(**fields["Tracker"]), Controller(**fields["Controller"]),
-            Changes(**fields["Changes"])]
+    return [
+        settings_fact(monitoring),
+        Tracker(**fields["Tracker"]),
+        Controller(**fields["Controller"]),
+        Changes(**fields["Changes"]),
+    ]

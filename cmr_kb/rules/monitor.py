@@ -14,7 +14,6 @@ controller stays in use until a new one is swapped in.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
@@ -29,8 +28,17 @@ from cmr_kb.measure import ModalPacket, packet_from_mapping
 from cmr_kb.rules.declarative import engine_class_for
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision
 from cmr_kb.rules.eventlog import EventLog
-from cmr_kb.rules.facts import (Changes, Controller, Drift, Identification, Packet, Pending, Request, Tracker,
-                                initial_facts)
+from cmr_kb.rules.facts import (
+    Changes,
+    Controller,
+    Drift,
+    Identification,
+    Packet,
+    Pending,
+    Request,
+    Tracker,
+    initial_facts,
+)
 from cmr_kb.rules.facts import Design as DesignFact
 
 __all__ = ["Monitor", "ControllerInUse", "monitoring_criterion"]
@@ -59,8 +67,9 @@ class ControllerInUse:
     off: bool = False
 
 
-def monitoring_criterion(kb: KnowledgeBase, packet: ModalPacket, model: str,
-                         parameters: Mapping[str, Any] | None = None) -> float:
+def monitoring_criterion(
+    kb: KnowledgeBase, packet: ModalPacket, model: str, parameters: Mapping[str, Any] | None = None
+) -> float:
     """h: the model evaluation J of Eq. (56) of ``packet`` against ``model`` (Sec. III, V)."""
     return ModelEvaluator.for_knowledge(kb, packet, parameters).J(model)
 
@@ -125,10 +134,17 @@ class Monitor:
         identification cycle plug in here).
     """
 
-    def __init__(self, kb: KnowledgeBase, model: str, parameters: Mapping[str, Any] | None = None,
-                 G: np.ndarray | None = None, design_options: Mapping[str, Any] | None = None,
-                 log: EventLog | None = None, step_limit: int = DEFAULT_STEP_LIMIT,
-                 identify: Callable[..., Any] | None = None):
+    def __init__(
+        self,
+        kb: KnowledgeBase,
+        model: str,
+        parameters: Mapping[str, Any] | None = None,
+        G: np.ndarray | None = None,
+        design_options: Mapping[str, Any] | None = None,
+        log: EventLog | None = None,
+        step_limit: int = DEFAULT_STEP_LIMIT,
+        identify: Callable[..., Any] | None = None,
+    ):
         kb.frame(model)
         self.identify = identify or identify_model
         self.kb = kb
@@ -243,8 +259,7 @@ class Monitor:
         if len(packet.omega) < self.settings.min_modes:
             return packet, "bad", f"{len(packet.omega)} modes, fewer than {self.settings.min_modes}", h, drift
         if packet.coherence is not None and packet.coherence < self.settings.min_coherence:
-            return (packet, "bad", f"coherence {packet.coherence:.3g} below {self.settings.min_coherence:g}", h,
-                    drift)
+            return (packet, "bad", f"coherence {packet.coherence:.3g} below {self.settings.min_coherence:g}", h, drift)
         reference = self.judged_against
         # One evaluation of the model serves h and the frequency residual.
         evaluator = ModelEvaluator.for_knowledge(self.kb, packet, reference.parameters)
@@ -264,13 +279,16 @@ class Monitor:
         if not math.isfinite(value):
             return fallback, f"packet time {str(t)[:40]} is not a finite number of seconds; packet refused"
         if value < self.last_time:
-            return fallback, (f"packet time {value:.6g} s is earlier than the previous packet's "
-                              f"({self.last_time:.6g} s); packet refused")
+            return fallback, (
+                f"packet time {value:.6g} s is earlier than the previous packet's "
+                f"({self.last_time:.6g} s); packet refused"
+            )
         self.last_time = value
         return value, ""
 
-    def _kept_responses(self, response_of: Callable[[str], Any], reference: ControllerInUse,
-                        packet: ModalPacket) -> Callable[[str], Any]:
+    def _kept_responses(
+        self, response_of: Callable[[str], Any], reference: ControllerInUse, packet: ModalPacket
+    ) -> Callable[[str], Any]:
         """``response_of`` with the responses kept while the parameter set and sensors stay.
 
         The model judged against changes only on a swap or a design, yet resolving its
@@ -288,6 +306,7 @@ class Monitor:
             if found is None:
                 found = kept[name] = response_of(name)
             return found
+
         return response
 
     def _screen_sensors(self, packet: ModalPacket, t: float) -> ModalPacket:
@@ -330,20 +349,35 @@ class Monitor:
             if any(live[j] and known[j] and not repeats[j] for j in range(len(xs))):
                 for j, x in enumerate(xs):
                     if live[j] and repeats[j] and x not in found:
-                        found[x] = ("stuck", "its column repeats the previous packet's exactly while other "
-                                             "sensors' changed")
+                        found[x] = (
+                            "stuck",
+                            "its column repeats the previous packet's exactly while other sensors' changed",
+                        )
         self._known_sensors.update(xs)
         for x in sorted(self._known_sensors):
             if x not in xs:
                 found[x] = ("missing", "in earlier packets, absent from this one")
         for x, (state, reason) in found.items():
             if self.sensor_faults.get(x) != state:
-                self.log.write("sensor_fault", t=t, x=x, state=state, reason=reason,
-                               action="left out of h and of identification" if state != "missing" else
-                               "h and identification use the sensors present")
+                self.log.write(
+                    "sensor_fault",
+                    t=t,
+                    x=x,
+                    state=state,
+                    reason=reason,
+                    action="left out of h and of identification"
+                    if state != "missing"
+                    else "h and identification use the sensors present",
+                )
         for x in [x for x in self.sensor_faults if x not in found]:
-            self.log.write("sensor_recovered", t=t, x=x, was=self.sensor_faults[x],
-                           reason="its data look live again", action="back in h and identification")
+            self.log.write(
+                "sensor_recovered",
+                t=t,
+                x=x,
+                was=self.sensor_faults[x],
+                reason="its data look live again",
+                action="back in h and identification",
+            )
         self.sensor_faults = {x: state for x, (state, _) in found.items()}
         drop = [j for j, x in enumerate(xs) if x in found]
         if not drop:
@@ -354,11 +388,13 @@ class Monitor:
     def _run(self, t: float, seq: int) -> None:
         """Run the rules and log their decisions as they are made, before any work they request."""
         self.engine.run(self.step_limit)
-        for d in self.engine.decisions[self._logged:]:
+        for d in self.engine.decisions[self._logged :]:
             self.log.write("decision", t=t, seq=seq, **d.to_dict())
         self._logged = len(self.engine.decisions)
         pending = self._fact(Pending)
-        self.pending = None if pending is None else self._cached(pending["model"], self._parameters_for(pending["model"]))
+        self.pending = (
+            None if pending is None else self._cached(pending["model"], self._parameters_for(pending["model"]))
+        )
 
     def _serve(self, t: float, seq: int) -> None:
         # One identification per packet: a file's rule whose conditions still hold after an
@@ -370,8 +406,14 @@ class Monitor:
                 self.engine.retract(request)
                 if kind in ("identify", "identify_parameters"):
                     if identified:
-                        self.log.write("request_dropped", t=t, seq=seq, kind=kind, source=request.get("source", ""),
-                                       reason="one identification per packet")
+                        self.log.write(
+                            "request_dropped",
+                            t=t,
+                            seq=seq,
+                            kind=kind,
+                            source=request.get("source", ""),
+                            reason="one identification per packet",
+                        )
                         # The tracker stays "identifying" for the rest of this packet (so the rule
                         # does not ask again at once); the next packet clears it.
                         self._stale_identifying = True
@@ -403,8 +445,9 @@ class Monitor:
         # An identification that fits parameters too (the cycle, EST) hands them over; model
         # identification alone keeps the parameter set it searched at.
         found = dict(getattr(result, "parameters", None) or params)
-        self._declare_identification(result.model, result.J, result.match, found, result.evaluations,
-                                     result.models_in_space, t)
+        self._declare_identification(
+            result.model, result.J, result.match, found, result.evaluations, result.models_in_space, t
+        )
 
     def _identify_parameters(self, t: float) -> None:
         """Parameter identification on the form in use (the frequencies drifted, the form holds)."""
@@ -413,28 +456,59 @@ class Monitor:
             return
         model = self.controller.model
         fit = identify_parameters(self.kb, model, packet, prior=self.controller.parameters or None)
-        self._declare_identification(model, fit.J, fit.J <= self.kb.header.epsilon, dict(fit.parameters), 0,
-                                     self.net.models_in_space, t)
+        self._declare_identification(
+            model, fit.J, fit.J <= self.kb.header.epsilon, dict(fit.parameters), 0, self.net.models_in_space, t
+        )
 
-    def _declare_identification(self, model: str, J: float, match: bool, found: dict[str, float],
-                                evaluations: int, models_in_space: int, t: float) -> None:
+    def _declare_identification(
+        self,
+        model: str,
+        J: float,
+        match: bool,
+        found: dict[str, float],
+        evaluations: int,
+        models_in_space: int,
+        t: float,
+    ) -> None:
         self._identified[model] = found
-        in_use = (not self.controller.off and model == self.controller.model
-                  and self._close(found, self.controller.parameters))
-        pending = self.pending is not None and model == self.pending.model and \
-            self._close(found, self.pending.parameters)
+        in_use = (
+            not self.controller.off
+            and model == self.controller.model
+            and self._close(found, self.controller.parameters)
+        )
+        pending = (
+            self.pending is not None and model == self.pending.model and self._close(found, self.pending.parameters)
+        )
         self.identifications += 1
         self._record_change(model, match, t)
         # The log says "match" only for J <= epsilon.  An identification may still be taken without
         # one (a self-tuner takes its fit whatever J): that is logged as accepted, not as a match.
         within = bool(J <= self.kb.header.epsilon)
         taken = {"accepted": True} if match and not within else {}
-        self.log.write("identification", t=t, model=model, J=J, match=within, evaluations=evaluations,
-                       models_in_space=models_in_space, parameters=found, **taken)
+        self.log.write(
+            "identification",
+            t=t,
+            model=model,
+            J=J,
+            match=within,
+            evaluations=evaluations,
+            models_in_space=models_in_space,
+            parameters=found,
+            **taken,
+        )
         cached = self._cached(model, found)
-        self.engine.declare(Identification(model=model, J=J, match=match, cached=cached is not None, t=t,
-                                           differs_from_in_use=not in_use, differs_from_pending=not pending,
-                                           current_unstable=self._current_unstable(model, found)))
+        self.engine.declare(
+            Identification(
+                model=model,
+                J=J,
+                match=match,
+                cached=cached is not None,
+                t=t,
+                differs_from_in_use=not in_use,
+                differs_from_pending=not pending,
+                current_unstable=self._current_unstable(model, found),
+            )
+        )
 
     def _record_change(self, model: str, match: bool, t: float) -> None:
         """Note an identification within epsilon that returned another model than the last one,
@@ -443,8 +517,11 @@ class Monitor:
             return
         before, after = self.kb.slot_values(self._last_identified), self.kb.slot_values(model)
         # An unset end is free and an unset tip mass 0: compare the values a model takes.
-        changed = {slot for slot in self._change_slots
-                   if before.get(slot, _UNSET.get(slot)) != after.get(slot, _UNSET.get(slot))}
+        changed = {
+            slot
+            for slot in self._change_slots
+            if before.get(slot, _UNSET.get(slot)) != after.get(slot, _UNSET.get(slot))
+        }
         self._changes.append((t, frozenset({"model", *changed})))
         self._last_identified = model
         self._count_changes(t)
@@ -485,7 +562,11 @@ class Monitor:
         G = self.controller.G
         if G is None:
             return False
-        options = {k: v for k, v in self.design_options.items() if k in ("sensing", "pairs", "damping_ratio", "zeta", "n_modes")}
+        options = {
+            k: v
+            for k, v in self.design_options.items()
+            if k in ("sensing", "pairs", "damping_ratio", "zeta", "n_modes")
+        }
         try:
             ss = design_model(self.kb, model, parameters=params, **options)
         except CmrKbError:
@@ -496,8 +577,7 @@ class Monitor:
         if rate is not None:
             # The controller runs sampled and delayed: judge the gain so, on all the model's modes.
             delay = 1.0 if self.design_options.get("delay", True) else 0.0
-            return not is_stable(evaluation_model(ss), G, 1.0 / rate, delay,
-                                 rolloff_pole=self.controller.rolloff_pole)
+            return not is_stable(evaluation_model(ss), G, 1.0 / rate, delay, rolloff_pole=self.controller.rolloff_pole)
         return spectral_abscissa(ss.A - ss.B @ G @ ss.C) >= 0
 
     def feedback_off(self, t: float) -> None:
@@ -505,8 +585,9 @@ class Monitor:
         :class:`cmr_kb.loop.guard.DivergenceWatch`): no gain acts until the next swap, and the form
         is identified again at the next packet."""
         G = self.controller.G
-        self.controller = replace(self.controller, G=None if G is None else np.zeros_like(G), design=None,
-                                  rolloff_pole=0.0, off=True)
+        self.controller = replace(
+            self.controller, G=None if G is None else np.zeros_like(G), design=None, rolloff_pole=0.0, off=True
+        )
         self.engine.declare(Request(kind="identify", source="feedback_off"))
         self.log.write("controller_off", t=t, model=self.controller.model)
 
@@ -516,22 +597,47 @@ class Monitor:
             report = design_controller(self.kb, model, parameters=params, simulate=False, **self.design_options)
         except CmrKbError as exc:
             self.log.write("design", t=t, model=model, ok=False, stable=False, reason=str(exc))
-            self.engine.declare(DesignFact(model=model, ok=False, stable=False, current_unstable=False, t=t,
-                                           reason=str(exc)))
+            self.engine.declare(
+                DesignFact(model=model, ok=False, stable=False, current_unstable=False, t=t, reason=str(exc))
+            )
             return
         stable = report.design_loop.stable
-        authority = {} if report.margins is None else {
-            "r": report.settings["r"], "target_damping": report.settings["target_damping"],
-            "gain_margin_db": report.margins.gain_margin_db,
-            "delay_margin_samples": report.margins.delay_margin_samples,
-            "first_mode_damping": report.margins.first_mode_damping, "margins_met": report.margins.meets_goals}
-        self.log.write("design", t=t, model=model, ok=True, stable=stable, J=report.feedback.J,
-                       converged=report.feedback.converged, **authority)
+        authority = (
+            {}
+            if report.margins is None
+            else {
+                "r": report.settings["r"],
+                "target_damping": report.settings["target_damping"],
+                "gain_margin_db": report.margins.gain_margin_db,
+                "delay_margin_samples": report.margins.delay_margin_samples,
+                "first_mode_damping": report.margins.first_mode_damping,
+                "margins_met": report.margins.meets_goals,
+            }
+        )
+        self.log.write(
+            "design",
+            t=t,
+            model=model,
+            ok=True,
+            stable=stable,
+            J=report.feedback.J,
+            converged=report.feedback.converged,
+            **authority,
+        )
         if stable:
-            self.gain_cache.append(ControllerInUse(model, dict(params), report.G, design=report,
-                                                   rolloff_pole=report.rolloff_pole))
-        self.engine.declare(DesignFact(model=model, ok=True, stable=stable,
-                                       current_unstable=self._current_unstable(model, params), t=t, reason=""))
+            self.gain_cache.append(
+                ControllerInUse(model, dict(params), report.G, design=report, rolloff_pole=report.rolloff_pole)
+            )
+        self.engine.declare(
+            DesignFact(
+                model=model,
+                ok=True,
+                stable=stable,
+                current_unstable=self._current_unstable(model, params),
+                t=t,
+                reason="",
+            )
+        )
 
     def _swap(self, model: str, t: float) -> None:
         """Put the controller designed for ``model`` in use.
@@ -545,18 +651,30 @@ class Monitor:
         if new is None:
             return
         old = self.controller
-        if new.model == old.model and new.parameters == old.parameters and (
-                (new.G is None and old.G is None) or (new.G is not None and old.G is not None
-                                                      and np.array_equal(new.G, old.G))):
+        if (
+            new.model == old.model
+            and new.parameters == old.parameters
+            and (
+                (new.G is None and old.G is None)
+                or (new.G is not None and old.G is not None and np.array_equal(new.G, old.G))
+            )
+        ):
             return  # the same controller: not a swap
-        self.controller = ControllerInUse(new.model, dict(new.parameters), new.G, since=t, design=new.design,
-                                          rolloff_pole=new.rolloff_pole)
+        self.controller = ControllerInUse(
+            new.model, dict(new.parameters), new.G, since=t, design=new.design, rolloff_pole=new.rolloff_pole
+        )
         self.engine.modify(self._fact(Controller), model=self.controller.model, since=t)
         # Back on after the divergence watch switched the feedback off: a swap from no feedback.
         if new.model == old.model and not old.off:
             self.retunes += 1
-            self.log.write("retune", t=t, model=new.model, parameters_before=dict(old.parameters),
-                           parameters_after=dict(new.parameters), source="rules")
+            self.log.write(
+                "retune",
+                t=t,
+                model=new.model,
+                parameters_before=dict(old.parameters),
+                parameters_after=dict(new.parameters),
+                source="rules",
+            )
             return
         self.swaps += 1
         self.log.write("swap", t=t, **{"from": old.model, "to": self.controller.model, "source": "rules"})

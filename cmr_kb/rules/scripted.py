@@ -49,8 +49,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from cmr_kb.errors import InputFormatError, KnowledgeFileError, Problem
-from cmr_kb.toml_lines import TomlLineIndex
+from cmr_kb.errors import InputFormatError, Problem
 from cmr_kb.inputs import parse_toml, read_input_text, validate_file_model
 from cmr_kb.kb import KnowledgeBase, default_knowledge_path, load_knowledge
 from cmr_kb.kb.rulespec import FACT_FIELDS
@@ -59,6 +58,7 @@ from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, RULE_NAMES, rule_names
 from cmr_kb.rules.facts import FACT_TYPES, Controller, Drift, Packet, Tracker, initial_fields, settings_fact
 from cmr_kb.rules.monitor import Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
+from cmr_kb.toml_lines import TomlLineIndex
 
 __all__ = ["RuleTest", "RuleTestResult", "load_rule_test", "run_rule_test", "run_rule_tests", "coverage"]
 
@@ -121,8 +121,9 @@ class RuleTestResult:
 
 
 #: Fact fields the rules use as numbers, and as flags (Changes counts are numbers too).
-_NUMBER_FIELDS = {f for fact, fields in FACT_FIELDS.items() if fact != "Changes"
-                  for f, kind in fields.items() if kind == "number"}
+_NUMBER_FIELDS = {
+    f for fact, fields in FACT_FIELDS.items() if fact != "Changes" for f, kind in fields.items() if kind == "number"
+}
 _FLAG_FIELDS = {f for fields in FACT_FIELDS.values() for f, kind in fields.items() if kind == "flag"} | {"warning"}
 
 
@@ -197,8 +198,7 @@ def _run_rules(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str],
     engine.run(test.step_limit)
     for i, p in enumerate(test.packets):
         t = float(i) if p.t is None else p.t
-        engine.declare(Packet(seq=i, t=t, h=p.h if p.h is not None else float("nan"), status=p.status,
-                              reason=p.reason))
+        engine.declare(Packet(seq=i, t=t, h=p.h if p.h is not None else float("nan"), status=p.status, reason=p.reason))
         if p.frequency_residual is not None:
             engine.declare(Drift(residual=p.frequency_residual, h=p.h if p.h is not None else float("nan"), t=t))
         engine.run(test.step_limit)
@@ -224,8 +224,12 @@ def _run_monitor(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str
             fired += monitor.last_fired
             decisions += [d.kind for d in out]
             t += p.t_step
-    summary = {"identifications": monitor.identifications, "swaps": monitor.swaps, "retunes": monitor.retunes,
-               "controller": monitor.controller.model}
+    summary = {
+        "identifications": monitor.identifications,
+        "swaps": monitor.swaps,
+        "retunes": monitor.retunes,
+        "controller": monitor.controller.model,
+    }
     return fired, decisions, summary
 
 
@@ -240,8 +244,10 @@ def run_rule_test(path: str | Path) -> RuleTestResult:
     names = rule_names(engine_class_for(kb))
     for name in (test.expect.fired or []) + test.expect.not_fired:
         if name not in names:
-            problems.insert(0, Problem(f"expect: unknown rule '{name}' (rules: {', '.join(names)})", path,
-                                       lines.line_of(("expect",))))
+            problems.insert(
+                0,
+                Problem(f"expect: unknown rule '{name}' (rules: {', '.join(names)})", path, lines.line_of(("expect",))),
+            )
     if problems:
         raise InputFormatError(problems)
     run = _run_monitor if test.mode == "monitor" else _run_rules

@@ -8,17 +8,7 @@ from cmr_kb.structures.beam_fe import (
     hermite_shape,
     locate,
 )
-from cmr_kb.structures.modal import (
-    EIGENSOLVERS,
-    RIGID_BODY_TOLERANCE,
-    SPARSE_FROM_ELEMENTS,
-    ModalResponse,
-    ModalSolution,
-    check_solvable,
-    clear_response_cache,
-    modal_response,
-    solve_modes,
-)
+from cmr_kb.structures.describe import PHYSICS_DEFAULTS, describe_frame, describe_modes
 from cmr_kb.structures.instruments import (
     SENSOR_DERIVATIVE,
     SENSOR_KIND_NAMES,
@@ -37,7 +27,17 @@ from cmr_kb.structures.instruments import (
     sensor_kind,
 )
 from cmr_kb.structures.mac import mac, mac_matrix
-from cmr_kb.structures.describe import PHYSICS_DEFAULTS, describe_frame, describe_modes
+from cmr_kb.structures.modal import (
+    EIGENSOLVERS,
+    RIGID_BODY_TOLERANCE,
+    SPARSE_FROM_ELEMENTS,
+    ModalResponse,
+    ModalSolution,
+    check_solvable,  # noqa: F401 -- exported
+    clear_response_cache,
+    modal_response,
+    solve_modes,
+)
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 

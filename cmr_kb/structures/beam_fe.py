@@ -29,22 +29,35 @@ __all__ = [
 
 def element_stiffness(EI: float, h: float) -> np.ndarray:
     """Element bending stiffness [N/m, N, N m] for DOFs (w1, theta1, w2, theta2)."""
-    return EI / h**3 * np.array([
-        [12.0, 6 * h, -12.0, 6 * h],
-        [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-        [-12.0, -6 * h, 12.0, -6 * h],
-        [6 * h, 2 * h * h, -6 * h, 4 * h * h],
-    ])
+    return (
+        EI
+        / h**3
+        * np.array(
+            [
+                [12.0, 6 * h, -12.0, 6 * h],
+                [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                [-12.0, -6 * h, 12.0, -6 * h],
+                [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+            ]
+        )
+    )
 
 
 def element_mass(rhoA: float, h: float) -> np.ndarray:
     """Consistent element mass [kg, kg m, kg m^2] for DOFs (w1, theta1, w2, theta2)."""
-    return rhoA * h / 420.0 * np.array([
-        [156.0, 22 * h, 54.0, -13 * h],
-        [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-        [54.0, 13 * h, 156.0, -22 * h],
-        [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
-    ])
+    return (
+        rhoA
+        * h
+        / 420.0
+        * np.array(
+            [
+                [156.0, 22 * h, 54.0, -13 * h],
+                [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                [54.0, 13 * h, 156.0, -22 * h],
+                [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+            ]
+        )
+    )
 
 
 def hermite_shape(xi: float | np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -56,18 +69,24 @@ def hermite_shape(xi: float | np.ndarray, h: float) -> tuple[np.ndarray, np.ndar
         w(x) = N @ u_e and dw/dx = dN @ u_e for element DOFs u_e.
     """
     xi = np.asarray(xi, dtype=float)
-    N = np.stack([
-        1 - 3 * xi**2 + 2 * xi**3,
-        h * (xi - 2 * xi**2 + xi**3),
-        3 * xi**2 - 2 * xi**3,
-        h * (-(xi**2) + xi**3),
-    ], axis=-1)
-    dN = np.stack([
-        (-6 * xi + 6 * xi**2) / h,
-        1 - 4 * xi + 3 * xi**2,
-        (6 * xi - 6 * xi**2) / h,
-        -2 * xi + 3 * xi**2,
-    ], axis=-1)
+    N = np.stack(
+        [
+            1 - 3 * xi**2 + 2 * xi**3,
+            h * (xi - 2 * xi**2 + xi**3),
+            3 * xi**2 - 2 * xi**3,
+            h * (-(xi**2) + xi**3),
+        ],
+        axis=-1,
+    )
+    dN = np.stack(
+        [
+            (-6 * xi + 6 * xi**2) / h,
+            1 - 4 * xi + 3 * xi**2,
+            (6 * xi - 6 * xi**2) / h,
+            -2 * xi + 3 * xi**2,
+        ],
+        axis=-1,
+    )
     return N, dN
 
 
@@ -171,8 +190,10 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
         K[s, s] += k * np.outer(N, N) + kr * np.outer(dN, dN)
 
     fixed: list[int] = []
-    for end, node_dof, k, kr in ((spec.left, 0, spec.left_k, spec.left_kr),
-                                 (spec.right, last, spec.right_k, spec.right_kr)):
+    for end, node_dof, k, kr in (
+        (spec.left, 0, spec.left_k, spec.left_kr),
+        (spec.right, last, spec.right_k, spec.right_kr),
+    ):
         if end == "clamped":
             fixed += [node_dof, node_dof + 1]
         elif end == "pinned":
@@ -193,7 +214,7 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
         else:
             row = np.zeros(n_dof)
             N, _ = hermite_shape(xi, h)
-            row[2 * e:2 * e + 4] = N
+            row[2 * e : 2 * e + 4] = N
             off_node.append(row)
 
     free = np.setdiff1d(np.arange(n_dof), np.array(sorted(set(fixed)), dtype=int))

@@ -18,9 +18,23 @@ import numpy as np
 
 from cmr_kb.structures.modal import ModalSolution
 
-__all__ = ["PointForce", "MomentPair", "Displacement", "Velocity", "Acceleration", "MomentRate", "Actuator",
-           "Sensor", "SensorKind", "SENSOR_KIND_NAMES", "SENSOR_KINDS", "SENSOR_DERIVATIVE", "sensor_kind",
-           "actuator_coefficients", "sensor_coefficients"]
+__all__ = [
+    "PointForce",
+    "MomentPair",
+    "Displacement",
+    "Velocity",
+    "Acceleration",
+    "MomentRate",
+    "Actuator",
+    "Sensor",
+    "SensorKind",
+    "SENSOR_KIND_NAMES",
+    "SENSOR_KINDS",
+    "SENSOR_DERIVATIVE",
+    "sensor_kind",
+    "actuator_coefficients",
+    "sensor_coefficients",
+]
 
 
 @dataclass(frozen=True)
@@ -112,7 +126,6 @@ def sensor_kind(sensor: Sensor) -> str:
         return _KIND_OF_CLASS[type(sensor)]
     except KeyError:
         raise TypeError(f"unknown sensor {sensor!r}") from None
-
 
 
 def actuator_coefficients(solution: ModalSolution, actuator: Actuator, n: int) -> np.ndarray:

@@ -14,10 +14,10 @@ from functools import lru_cache
 from typing import Iterable
 
 import numpy as np
-from numpy.typing import ArrayLike
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
+from numpy.typing import ArrayLike
 
 from cmr_kb.errors import ModelError
 from cmr_kb.kb.physics import eigen_scale_problem
@@ -25,7 +25,9 @@ from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, loc
 from cmr_kb.structures.spec import BeamSpec
 from cmr_kb.structures.threads import with_single_blas_thread
 
-__all__ = ["expected_rigid_body_modes", "LOWEST_ELASTIC_HZ", 
+__all__ = [
+    "expected_rigid_body_modes",
+    "LOWEST_ELASTIC_HZ",
     "ModalSolution",
     "ModalResponse",
     "solve_modes",
@@ -175,8 +177,9 @@ def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> Moda
     # and come out with relative accuracy.  The shift keeps K + sigma M positive
     # definite when there are rigid-body modes.
     sigma = scale
-    sparse = eigensolver == "sparse" or (eigensolver == "auto" and spec.elements >= SPARSE_FROM_ELEMENTS
-                                         and 4 * n <= n_free)
+    sparse = eigensolver == "sparse" or (
+        eigensolver == "auto" and spec.elements >= SPARSE_FROM_ELEMENTS and 4 * n <= n_free
+    )
     if sparse and n >= n_free - 1:
         sparse = False  # ARPACK needs k < n_free - 1
     try:
@@ -192,8 +195,10 @@ def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> Moda
     with np.errstate(all="ignore"):
         q = q / np.sqrt(np.einsum("ij,ij->j", q, Mf @ q))
     if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(q))):
-        raise ModelError("the eigen-solution is not finite: the slot values are too far apart in scale "
-                         f"(EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, tip_mass = {spec.tip_mass:g})")
+        raise ModelError(
+            "the eigen-solution is not finite: the slot values are too far apart in scale "
+            f"(EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, tip_mass = {spec.tip_mass:g})"
+        )
     rigid = lam < RIGID_BODY_TOLERANCE * scale
     lam = np.where(rigid, 0.0, lam)
     expected = expected_rigid_body_modes(spec)
@@ -201,15 +206,19 @@ def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> Moda
         # A clamped beam cannot move as a rigid body; a solver that says it does has lost
         # its accuracy (tip_mass = 1e9 on a 0.4 kg beam: lambda_1 drowns in the round-off
         # of the shift sigma). Passing the mode on would design for a mode that is not there.
-        raise ModelError(f"the eigen-solution has lost its accuracy: a beam held against rigid motion "
-                         f"({expected} rigid-body mode(s) possible) came out with {int(rigid.sum())}; the masses "
-                         f"are too far apart in scale (rhoA = {spec.rhoA:g} kg/m over length = {spec.length:g} m, tip_mass = "
-                         f"{spec.tip_mass:g} kg, point masses {sum(m for _, m, _ in spec.masses):g} kg)")
+        raise ModelError(
+            f"the eigen-solution has lost its accuracy: a beam held against rigid motion "
+            f"({expected} rigid-body mode(s) possible) came out with {int(rigid.sum())}; the masses "
+            f"are too far apart in scale (rhoA = {spec.rhoA:g} kg/m over length = {spec.length:g} m, tip_mass = "
+            f"{spec.tip_mass:g} kg, point masses {sum(m for _, m, _ in spec.masses):g} kg)"
+        )
     elastic = np.sqrt(lam[~rigid]) / (2 * np.pi)
     if elastic.size and elastic[0] < LOWEST_ELASTIC_HZ:
-        raise ModelError(f"the first elastic frequency is {elastic[0]:.3g} Hz, below {LOWEST_ELASTIC_HZ:g} Hz: "
-                         f"not a structure that vibrates (EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, "
-                         f"length = {spec.length:g})")
+        raise ModelError(
+            f"the first elastic frequency is {elastic[0]:.3g} Hz, below {LOWEST_ELASTIC_HZ:g} Hz: "
+            f"not a structure that vibrates (EI = {spec.EI:g}, rhoA = {spec.rhoA:g}, "
+            f"length = {spec.length:g})"
+        )
     vectors = asm.expand(q)
     # A fixed sign convention (largest DOF displacement positive) makes shapes reproducible.
     w = vectors[0::2]
@@ -269,8 +278,8 @@ def _cached_response(spec: BeamSpec, sensors_x: tuple[float, ...], n_modes: int)
     # Rigid-body modes come first; at most 2 of them for a beam in the plane.
     sol = solve_modes(spec, n_modes + 2)
     r = sol.rigid_body_modes
-    omega = sol.omega[r:r + n_modes]
-    shapes = sol.displacement_at(sensors_x)[:, r:r + n_modes].T if sensors_x else np.zeros((len(omega), 0))
+    omega = sol.omega[r : r + n_modes]
+    shapes = sol.displacement_at(sensors_x)[:, r : r + n_modes].T if sensors_x else np.zeros((len(omega), 0))
     omega.setflags(write=False)
     shapes.setflags(write=False)
     return ModalResponse(omega, shapes, sensors_x, r, spec.damping_ratio)

@@ -9,11 +9,10 @@ from typing import Any, Mapping
 
 from cmr_kb.errors import ModelError
 from cmr_kb.kb.frames import KnowledgeBase
-from cmr_kb.kb.schema import END_CONDITIONS
 from cmr_kb.kb.physics import physical_problems
+from cmr_kb.kb.schema import END_CONDITIONS
 
-__all__ = ["BeamSpec", "spec_for_frame", "ZONE_SLOTS", "zone_parameter", "parse_zone_parameter",
-           "element_zone"]
+__all__ = ["BeamSpec", "spec_for_frame", "ZONE_SLOTS", "zone_parameter", "parse_zone_parameter", "element_zone"]
 
 #: Slots that may vary along the beam in N equal zones, as factors on the uniform value.
 ZONE_SLOTS = {"EI": "EI_zones", "rhoA": "rhoA_zones"}
@@ -119,10 +118,18 @@ class BeamSpec:
             if len(factors) > self.elements:
                 raise ModelError(f"{name} has {len(factors)} zones but the beam only {self.elements} elements")
         # The same judgement as the knowledge-file loader's, for a spec built from overrides.
-        problems = physical_problems({"length": self.length, "EI": self.EI, "rhoA": self.rhoA,
-                                      "left": self.left, "right": self.right,
-                                      "supports": self.supports, "sensors_x": self.sensors_x,
-                                      "excitation_x": self.excitation_x})
+        problems = physical_problems(
+            {
+                "length": self.length,
+                "EI": self.EI,
+                "rhoA": self.rhoA,
+                "left": self.left,
+                "right": self.right,
+                "supports": self.supports,
+                "sensors_x": self.sensors_x,
+                "excitation_x": self.excitation_x,
+            }
+        )
         if problems:
             raise ModelError("; ".join(f"slot '{slot}': {message}" for slot, message in problems))
 

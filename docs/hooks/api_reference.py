@@ -28,12 +28,10 @@ def modules(spec: str) -> list[str]:
             package = token[:-2]
             folder = ROOT.joinpath(*package.split("."))
             names.append(package)
-            names += [f"{package}.{p.stem}" for p in sorted(folder.glob("*.py"))
-                      if not p.stem.startswith("_")]
+            names += [f"{package}.{p.stem}" for p in sorted(folder.glob("*.py")) if not p.stem.startswith("_")]
         else:
             names.append(token)
-    return [n for n in names
-            if not any(fnmatch.fnmatch(n.rsplit(".", 1)[-1], pattern) for pattern in excluded)]
+    return [n for n in names if not any(fnmatch.fnmatch(n.rsplit(".", 1)[-1], pattern) for pattern in excluded)]
 
 
 def _block(name: str) -> str:

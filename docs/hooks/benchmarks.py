@@ -26,14 +26,18 @@ def _fmt(value: Any) -> str:
     if isinstance(value, (list, dict)) and not value:
         return "none"
     if isinstance(value, list):
-        return ", ".join(_fmt(v) for v in value) if all(not isinstance(v, (dict, list)) for v in value) \
+        return (
+            ", ".join(_fmt(v) for v in value)
+            if all(not isinstance(v, (dict, list)) for v in value)
             else f"({len(value)} entries)"
+        )
     return str(value).replace("|", "\\|").replace("\n", " ")
 
 
 def _scalar(value: Any) -> bool:
     return not isinstance(value, (dict, list)) or (
-        isinstance(value, list) and all(not isinstance(v, (dict, list)) for v in value))
+        isinstance(value, list) and all(not isinstance(v, (dict, list)) for v in value)
+    )
 
 
 def _flat(row: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -70,14 +74,16 @@ def _render(obj: Any, path: str) -> str:
     parts = []
     scalars = {k: v for k, v in obj.items() if _scalar(v)}
     if scalars:
-        parts.append("| field | value |\n|---|---|\n"
-                     + "".join(f"| `{k}` | {_fmt(v)} |\n" for k, v in scalars.items()))
+        parts.append("| field | value |\n|---|---|\n" + "".join(f"| `{k}` | {_fmt(v)} |\n" for k, v in scalars.items()))
     for key, value in obj.items():
         if key in scalars:
             continue
         label = f"{path}.{key}" if path else key
-        if isinstance(value, dict) and value and all(isinstance(v, dict) and all(_scalar(x) for x in v.values())
-                                                     for v in value.values()):
+        if (
+            isinstance(value, dict)
+            and value
+            and all(isinstance(v, dict) and all(_scalar(x) for x in v.values()) for v in value.values())
+        ):
             parts.append(f"**`{label}`**\n\n" + _table([{"": k, **v} for k, v in value.items()], first=""))
         else:
             parts.append(f"**`{label}`**\n\n" + _render(value, label))
@@ -87,10 +93,12 @@ def _render(obj: Any, path: str) -> str:
 def render_one(data: dict[str, Any]) -> str:
     m = data["measured_on"]
     versions = ", ".join(f"{k} {v}" for k, v in m.get("versions", {}).items() if v)
-    head = (f"### {data['benchmark']}\n\n`{data['command']}`\n\n"
-            f"Measured {m['date']} on {m['cores']} cores ({m['processor']}, {m['machine']}, "
-            f"{m['system']}), load average {m['load_average_before']} before and "
-            f"{m['load_average_after']} after; Python {m['python']}; {versions}.\n\n")
+    head = (
+        f"### {data['benchmark']}\n\n`{data['command']}`\n\n"
+        f"Measured {m['date']} on {m['cores']} cores ({m['processor']}, {m['machine']}, "
+        f"{m['system']}), load average {m['load_average_before']} before and "
+        f"{m['load_average_after']} after; Python {m['python']}; {versions}.\n\n"
+    )
     return head + _render(data["result"], "")
 
 

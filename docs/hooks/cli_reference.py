@@ -24,8 +24,9 @@ def _children(parser: argparse.ArgumentParser) -> list[tuple[str, argparse.Argum
     return []
 
 
-def commands(parser: argparse.ArgumentParser | None = None,
-             path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], argparse.ArgumentParser]]:
+def commands(
+    parser: argparse.ArgumentParser | None = None, path: tuple[str, ...] = ()
+) -> Iterator[tuple[tuple[str, ...], argparse.ArgumentParser]]:
     """Every (command path, parser), the top-level ``cmr-kb`` first, depth first."""
     if parser is None:
         from cmr_kb.cli import build_parser

@@ -37,8 +37,16 @@ BENCHMARKS = {
     "fuzz": ["benchmarks/fuzz.py", "--cases", "300", "--json"],
     "design": ["benchmarks/design.py", "--json"],
     "rules": ["benchmarks/rules.py", "--json"],
-    "monitor": ["benchmarks/monitor.py", "--packets", "1000", "--repeats", "1",
-                "--memory-packets", "2000,4000", "--json"],
+    "monitor": [
+        "benchmarks/monitor.py",
+        "--packets",
+        "1000",
+        "--repeats",
+        "1",
+        "--memory-packets",
+        "2000,4000",
+        "--json",
+    ],
     "measure": ["benchmarks/measure.py", "--json"],
 }
 
@@ -61,8 +69,14 @@ def machine() -> dict[str, object]:
             versions[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             versions[dist] = None
-    return {"cores": os.cpu_count(), "processor": _cpu_model(), "machine": platform.machine(),
-            "system": platform.system(), "python": platform.python_version(), "versions": versions}
+    return {
+        "cores": os.cpu_count(),
+        "processor": _cpu_model(),
+        "machine": platform.machine(),
+        "system": platform.system(),
+        "python": platform.python_version(),
+        "versions": versions,
+    }
 
 
 def record(name: str) -> Path:
@@ -72,11 +86,17 @@ def record(name: str) -> Path:
     proc = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, check=True)
     out = OUT / f"{name}.json"
     OUT.mkdir(parents=True, exist_ok=True)
-    data = {"benchmark": name, "command": "python " + " ".join(args),
-            "measured_on": {"date": started.strftime("%Y-%m-%d %H:%M UTC"),
-                            "load_average_before": round(load_before, 2),
-                            "load_average_after": round(os.getloadavg()[0], 2), **machine()},
-            "result": json.loads(proc.stdout)}
+    data = {
+        "benchmark": name,
+        "command": "python " + " ".join(args),
+        "measured_on": {
+            "date": started.strftime("%Y-%m-%d %H:%M UTC"),
+            "load_average_before": round(load_before, 2),
+            "load_average_after": round(os.getloadavg()[0], 2),
+            **machine(),
+        },
+        "result": json.loads(proc.stdout),
+    }
     out.write_text(json.dumps(data, indent=1) + "\n")
     return out
 

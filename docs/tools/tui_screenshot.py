@@ -19,8 +19,16 @@ from cmr_kb.kb import load_knowledge
 from cmr_kb_tui import CmrKbApp
 
 #: Tab id -> its footer key.
-KEYS = {"net": "n", "measure": "m", "identify": "i", "control": "c", "rules": "r",
-        "loop": "l", "campaign": "g", "edit": "e"}
+KEYS = {
+    "net": "n",
+    "measure": "m",
+    "identify": "i",
+    "control": "c",
+    "rules": "r",
+    "loop": "l",
+    "campaign": "g",
+    "edit": "e",
+}
 
 
 async def picture(tab: str, out: Path) -> None:

@@ -54,7 +54,7 @@ def test_response_starts_from_the_impulse_and_decays(clmass_design):
     v = r.outputs[0]
     assert v[0] > 0  # a positive impulse gives a positive initial velocity
     n = len(v)
-    assert np.abs(v[-n // 10:]).max() < 0.05 * np.abs(v).max()
+    assert np.abs(v[-n // 10 :]).max() < 0.05 * np.abs(v).max()
 
 
 def test_pinned_root_with_moment_pairs_is_refused(beams_kb):
@@ -107,6 +107,7 @@ def test_python_control_export_agrees(clmass_design):
 
 
 # --- issue 13, section 3 --------------------------------------------------------------------------
+
 
 def _first_mode_damping(A):
     """Damping ratio of the eigenvalue of least |s| with Im > 0 (numpy directly, not loop_modes)."""

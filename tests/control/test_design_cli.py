@@ -37,17 +37,31 @@ def test_design_default_r_and_added_damping_in_text(capsys):
     code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005")
     assert code == 0 and "sampled at 500 Hz, one-sample delay" in out and "gain margin" in out
     assert "delay margin" in out and "evaluation model (40 modes of the design mesh)" in out
-    code, out, _ = run(capsys, "design", "ClMass", "--damping-ratio", "0.005", "--q", "inverse-eig", "--r", "1",
-                       "--rate-hz", "continuous")
+    code, out, _ = run(
+        capsys,
+        "design",
+        "ClMass",
+        "--damping-ratio",
+        "0.005",
+        "--q",
+        "inverse-eig",
+        "--r",
+        "1",
+        "--rate-hz",
+        "continuous",
+    )
     assert "note: mode(s) 2, 3 (*): closed-loop damping within 10% of open loop" in out
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["design", "ClMass", "--r", "1e-12"], "--r: r = 1e-12 is outside [1e-10, 1e+10]"),
-    (["design", "ClMass", "--r", "lots"], "--r 'lots': expected a positive number or 'auto'"),
-    (["design", "ClMass", "--plant-set", "foo=1"], "--plant-set: unknown slot 'foo'"),
-    (["design", "ClMass", "--plant-set", "EI"], "--plant-set: 'EI': expected SLOT=NUMBER"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["design", "ClMass", "--r", "1e-12"], "--r: r = 1e-12 is outside [1e-10, 1e+10]"),
+        (["design", "ClMass", "--r", "lots"], "--r 'lots': expected a positive number or 'auto'"),
+        (["design", "ClMass", "--plant-set", "foo=1"], "--plant-set: unknown slot 'foo'"),
+        (["design", "ClMass", "--plant-set", "EI"], "--plant-set: 'EI': expected SLOT=NUMBER"),
+    ],
+)
 def test_design_r_and_plant_set_refusals(capsys, args, fragment):
     code, out, err = run(capsys, *args)
     assert code == 2 and out == "" and fragment in err and len(err.strip().splitlines()) == 1

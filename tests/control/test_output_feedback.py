@@ -34,8 +34,9 @@ def test_levine_athans_example():
     assert result.G[0, 0] == pytest.approx(np.sqrt(2 / 3), rel=1e-9)
     assert result.J == pytest.approx(np.sqrt(6), rel=1e-12)
     for g in (0.3, 1.0, 2.0):
-        assert output_feedback_cost(A, B, C, np.diag([1.0, 0.0]), np.eye(1), np.eye(2), np.array([[g]]))[0] == \
-            pytest.approx(1.5 * g + 1 / g, rel=1e-10)
+        assert output_feedback_cost(A, B, C, np.diag([1.0, 0.0]), np.eye(1), np.eye(2), np.array([[g]]))[
+            0
+        ] == pytest.approx(1.5 * g + 1 / g, rel=1e-10)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -112,12 +113,15 @@ def test_warm_start_from_a_stabilizing_gain():
     np.testing.assert_allclose(warm.G, cold.G, rtol=1e-7)
 
 
-@pytest.mark.parametrize("change,match", [
-    (lambda A, B, C, Q, R, X0: (A, B, C, Q, -R, X0), "R must be symmetric positive definite"),
-    (lambda A, B, C, Q, R, X0: (A, B, C, Q, R, 0 * X0), "X0"),
-    (lambda A, B, C, Q, R, X0: (A, B, np.vstack([C, C[:1]]), Q, R, X0), "full row rank"),
-    (lambda A, B, C, Q, R, X0: (A, B, C, -Q, R, X0), "positive semidefinite"),
-])
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        (lambda A, B, C, Q, R, X0: (A, B, C, Q, -R, X0), "R must be symmetric positive definite"),
+        (lambda A, B, C, Q, R, X0: (A, B, C, Q, R, 0 * X0), "X0"),
+        (lambda A, B, C, Q, R, X0: (A, B, np.vstack([C, C[:1]]), Q, R, X0), "full row rank"),
+        (lambda A, B, C, Q, R, X0: (A, B, C, -Q, R, X0), "positive semidefinite"),
+    ],
+)
 def test_assumptions_are_checked_with_clear_messages(change, match):
     A, B, C = chain()
     args = change(A, B, C, np.eye(6), np.eye(1), np.eye(6))
@@ -212,7 +216,7 @@ def test_stalled_mimo_case_converges_to_the_optimum_from_many_starts():
 
     rng = np.random.default_rng(4)
     best = None
-    for k in range(4):
+    for _ in range(4):
         g0 = result.G.ravel() * (1 + 0.05 * rng.standard_normal(m * p))
         res = scipy.optimize.minimize(cost, g0, method="BFGS", jac="3-point", options={"gtol": 1e-9})
         if best is None or res.fun < best.fun:

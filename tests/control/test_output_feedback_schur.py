@@ -164,7 +164,8 @@ def assert_optimal(A, B, C, Q, R, X0, G, start):
     # The bound must say something: well below the gain itself.
     assert bound < 1e-5 * np.linalg.norm(G_ref)
     assert np.linalg.norm(G - G_ref) <= bound, (
-        f"|G - G*|_F = {np.linalg.norm(G - G_ref):.3g} > {bound:.3g} (|G*|_F = {np.linalg.norm(G_ref):.3g})")
+        f"|G - G*|_F = {np.linalg.norm(G - G_ref):.3g} > {bound:.3g} (|G*|_F = {np.linalg.norm(G_ref):.3g})"
+    )
 
 
 # Two states per mode: 20 to 160 states.

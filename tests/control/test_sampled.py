@@ -94,8 +94,12 @@ def test_discrete_optimum_matches_a_general_optimizer(clmass, rate, delay):
     assert J == pytest.approx(fb.J, rel=1e-12)
     # Nelder-Mead on the independent cost from G = 0 finds the same minimum: J to 1e-8
     # (its simplex tolerance), G to 1e-3 relative (J is flat to second order near it).
-    res = scipy.optimize.minimize(lambda g: _stein_cost(pr, g.reshape(fb.G.shape)), np.zeros(fb.G.size),
-                                  method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 40000})
+    res = scipy.optimize.minimize(
+        lambda g: _stein_cost(pr, g.reshape(fb.G.shape)),
+        np.zeros(fb.G.size),
+        method="Nelder-Mead",
+        options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 40000},
+    )
     assert res.fun >= fb.J * (1 - 1e-9)
     assert res.fun == pytest.approx(fb.J, rel=1e-8)
     np.testing.assert_allclose(res.x.reshape(fb.G.shape), fb.G, rtol=0, atol=1e-3 * np.abs(fb.G).max())
@@ -143,11 +147,11 @@ def _fine_loop(form, G, delay_samples, gain=1.0, a=0.0):
             M[:n2, :n2] -= Gam @ Kz
             M[:n2, n2:h] -= Gam @ Kf
         else:
-            M[:n2, h + (lag - 1) * m:h + lag * m] += Gam
-    M[h:h + m, :n2] = -Kz
-    M[h:h + m, n2:h] = -Kf
+            M[:n2, h + (lag - 1) * m : h + lag * m] += Gam
+    M[h : h + m, :n2] = -Kz
+    M[h : h + m, n2:h] = -Kf
     for j in range(1, L):
-        M[h + j * m:h + (j + 1) * m, h + (j - 1) * m:h + j * m] = np.eye(m)
+        M[h + j * m : h + (j + 1) * m, h + (j - 1) * m : h + j * m] = np.eye(m)
     return np.abs(np.linalg.eigvals(M)).max() < 1 - 1e-10
 
 
@@ -164,12 +168,14 @@ def _margin(stable_at, lo, hi, steps=30):
 def test_gain_holds_on_a_finer_mesh_of_the_same_form(beams_kb, rate, delay):
     """The gain is stable on a 4x finer FE model of the form, sampled and delayed, and its
     margins there match the reported ones within 10 %."""
-    report = design_controller(beams_kb, "ClMass", "disp-vel", 1, q="energy", damping_ratio=0.005,
-                               rate_hz=rate, delay=delay, simulate=False)
+    report = design_controller(
+        beams_kb, "ClMass", "disp-vel", 1, q="energy", damping_ratio=0.005, rate_hz=rate, delay=delay, simulate=False
+    )
     m = report.margins
     assert m is not None and m.stable
-    form = build_plant_form(beams_kb, "ClMass", {}, sensing="disp-vel", pairs=1, damping_ratio=0.005,
-                            dt=1 / rate, modes_below_hz=1e9)
+    form = build_plant_form(
+        beams_kb, "ClMass", {}, sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1 / rate, modes_below_hz=1e9
+    )
     G = report.G
     d = 1.0 if delay else 0.0
     # The controller filters its outputs with its corner at 3x the first elastic mode (Eq. 1 of
@@ -187,8 +193,9 @@ def test_gain_holds_on_a_finer_mesh_of_the_same_form(beams_kb, rate, delay):
 
 
 def test_auto_r_keeps_the_margins_and_reports_them(beams_kb):
-    report = design_controller(beams_kb, "Supported", "disp-vel", 1, q="energy", damping_ratio=0.005,
-                               rate_hz=500.0, delay=True, simulate=False)
+    report = design_controller(
+        beams_kb, "Supported", "disp-vel", 1, q="energy", damping_ratio=0.005, rate_hz=500.0, delay=True, simulate=False
+    )
     choice, m = report.r_choice, report.margins
     assert choice is not None and choice.designs <= 30
     assert m.meets_goals
@@ -200,8 +207,7 @@ def test_auto_r_keeps_the_margins_and_reports_them(beams_kb):
     ev = evaluation_model(report.design)
     if not m.gain_margin_is_bound:
         k = 10 ** ((m.gain_margin_db + 0.2) / 20)
-        assert np.abs(np.linalg.eigvals(sampled_loop(ev, report.G, 1 / 500, 1.0, k,
-                                                     report.rolloff_pole))).max() >= 1
+        assert np.abs(np.linalg.eigvals(sampled_loop(ev, report.G, 1 / 500, 1.0, k, report.rolloff_pole))).max() >= 1
     data = report.to_dict()
     assert data["gain_margin_db"] == m.gain_margin_db
     assert data["delay_margin_samples"] == m.delay_margin_samples
@@ -234,13 +240,13 @@ def test_filtered_optimum_matches_a_general_optimizer(clmass, delay):
     if delay:
         size = n + p + m
         A = np.zeros((size, size))
-        A[:n, :n], A[:n, n + p:] = Ad, Bd
-        A[n:n + p, :n], A[n:n + p, n:n + p] = (1 - a) * C, a * np.eye(p)
+        A[:n, :n], A[:n, n + p :] = Ad, Bd
+        A[n : n + p, :n], A[n : n + p, n : n + p] = (1 - a) * C, a * np.eye(p)
         B = np.zeros((size, m))
-        B[n + p:] = np.eye(m)
+        B[n + p :] = np.eye(m)
         Cf = np.hstack([(1 - a) * C, a * np.eye(p), np.zeros((p, m))])
         Qx = np.zeros((size, size))
-        idx = np.r_[0:n, n + p:size]
+        idx = np.r_[0:n, n + p : size]
         Qx[np.ix_(idx, idx)] = W
         N, R = np.zeros((size, m)), np.zeros((m, m))
     else:
@@ -263,8 +269,12 @@ def test_filtered_optimum_matches_a_general_optimizer(clmass, delay):
     pr = Problem()
     pr.A, pr.B, pr.C, pr.Q, pr.N, pr.R, pr.X0 = A, B, Cf, Qx, N, R, X0
     assert fb.J == pytest.approx(_stein_cost(pr, fb.G), rel=1e-8)
-    res = scipy.optimize.minimize(lambda g: _stein_cost(pr, g.reshape(fb.G.shape)), np.zeros(fb.G.size),
-                                  method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 40000})
+    res = scipy.optimize.minimize(
+        lambda g: _stein_cost(pr, g.reshape(fb.G.shape)),
+        np.zeros(fb.G.size),
+        method="Nelder-Mead",
+        options={"xatol": 1e-12, "fatol": 1e-14, "maxiter": 40000},
+    )
     if delay:
         # Not below the iteration's J beyond the two Stein solvers' agreement (1e-8, above).
         assert res.fun >= fb.J * (1 - 1e-8)
@@ -275,8 +285,7 @@ def test_filtered_optimum_matches_a_general_optimizer(clmass, delay):
         # 21749, measured).  Both are stationary: the iteration started at Nelder-Mead's point
         # stays there.
         assert res.fun <= fb.J
-        there, _ = sampled_output_feedback(clmass, Q, r, 1 / rate, delay, G0=res.x.reshape(fb.G.shape),
-                                           rolloff_pole=a)
+        there, _ = sampled_output_feedback(clmass, Q, r, 1 / rate, delay, G0=res.x.reshape(fb.G.shape), rolloff_pole=a)
         assert there.J == pytest.approx(res.fun, rel=1e-8)
         np.testing.assert_allclose(there.G, res.x.reshape(fb.G.shape), rtol=0, atol=1e-3 * np.abs(there.G).max())
 
@@ -285,8 +294,9 @@ def test_rolloff_lets_the_moment_rate_design_reach_the_target_within_the_margins
     # Without the filter, spillover through the hold and the delay into the residual modes
     # (moment-rate sensing weighs mode n by its curvature) limits the first mode to about
     # 0.009 at the 6 dB margin (measured); with the corner at 3 omega_1 the target is met.
-    kw = dict(sensing="moment-rate", pairs=2, q="inverse-eig", damping_ratio=0.005, rate_hz=500.0, delay=True,
-              simulate=False)
+    kw = dict(
+        sensing="moment-rate", pairs=2, q="inverse-eig", damping_ratio=0.005, rate_hz=500.0, delay=True, simulate=False
+    )
     bare = design_controller(beams_kb, "ClFree", rolloff=None, **kw)
     filtered = design_controller(beams_kb, "ClFree", **kw)
     assert bare.r_choice.limited_by == "margins" and bare.margins.first_mode_damping < 0.02
@@ -297,10 +307,21 @@ def test_rolloff_lets_the_moment_rate_design_reach_the_target_within_the_margins
 def test_a_filter_that_costs_first_mode_damping_is_dropped_and_said_so(beams_kb):
     # Energy Q with moment-rate sensing spends the gain on the higher modes; behind the filter's
     # lag the first mode then reaches less than without it (measured 0.0043 against 0.0052).
-    report = design_controller(beams_kb, "ClMass", "moment-rate", 2, q="energy", damping_ratio=0.005,
-                               rate_hz=500.0, delay=True, simulate=False)
-    bare = design_controller(beams_kb, "ClMass", "moment-rate", 2, q="energy", damping_ratio=0.005,
-                             rate_hz=500.0, delay=True, simulate=False, rolloff=None)
+    report = design_controller(
+        beams_kb, "ClMass", "moment-rate", 2, q="energy", damping_ratio=0.005, rate_hz=500.0, delay=True, simulate=False
+    )
+    bare = design_controller(
+        beams_kb,
+        "ClMass",
+        "moment-rate",
+        2,
+        q="energy",
+        damping_ratio=0.005,
+        rate_hz=500.0,
+        delay=True,
+        simulate=False,
+        rolloff=None,
+    )
     assert report.rolloff_rad_s is None and report.rolloff_pole == 0.0
     dropped = report.settings["rolloff_dropped"]
     assert dropped["factor"] == 3.0

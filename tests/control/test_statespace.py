@@ -37,7 +37,7 @@ def physical_frf(spec, sol, omega, force_x, sensor_x, zeta):
         e, xi = locate(x, spec.length, spec.elements)
         N, _ = hermite_shape(xi, spec.length / spec.elements)
         r = np.zeros(asm.K.shape[0])
-        r[2 * e:2 * e + 4] = N
+        r[2 * e : 2 * e + 4] = N
         return r @ T
 
     f, c = row(force_x), row(sensor_x)
@@ -60,8 +60,9 @@ def test_eigenvalues_of_a_are_the_damped_modes():
     ss = modal_state_space(sol, [PointForce(1.0)], [Velocity(1.0)])
     eig = np.sort_complex(np.linalg.eigvals(ss.A))
     w = sol.omega
-    expected = np.sort_complex(np.concatenate([-0.05 * w + 1j * w * np.sqrt(1 - 0.05**2),
-                                               -0.05 * w - 1j * w * np.sqrt(1 - 0.05**2)]))
+    expected = np.sort_complex(
+        np.concatenate([-0.05 * w + 1j * w * np.sqrt(1 - 0.05**2), -0.05 * w - 1j * w * np.sqrt(1 - 0.05**2)])
+    )
     np.testing.assert_allclose(eig, expected, rtol=1e-12)
 
 

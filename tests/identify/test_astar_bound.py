@@ -24,8 +24,10 @@ def payload_space(folder: Path, payloads: int) -> Path:
     configuration (7 + 7P + 7P^2 models), as ``benchmarks/search.py --fe-payloads P``."""
     text = default_knowledge_path().read_text()
     head = text[: text.index("# ---- level 2")]
-    head = head.replace('characteristics = [["left", "right"], "tip_mass"]',
-                        'characteristics = [["left", "right"], "tip_mass", "tip_inertia"]')
+    head = head.replace(
+        'characteristics = [["left", "right"], "tip_mass"]',
+        'characteristics = [["left", "right"], "tip_mass", "tip_inertia"]',
+    )
     parts = [head]
     for config in re.findall(r'\[frames\.(\w+)\]\nis_a = "Beam"', head):
         for i in range(payloads):
@@ -146,8 +148,16 @@ def test_bracket_extremes_and_preconditions():
     base = _spec(left="clamped", right="spring", right_k=400.0, tip_mass=0.02)
     bracket = rayleigh_bracket(base, [{"tip_mass": 0.1, "doc": "x"}, {"right_k": 40.0}, {"tip_inertia": 1e-4}])
     assert bracket is not None
-    assert (bracket.heavy_soft.tip_mass, bracket.heavy_soft.tip_inertia, bracket.heavy_soft.right_k) == (0.1, 1e-4, 40.0)
-    assert (bracket.light_stiff.tip_mass, bracket.light_stiff.tip_inertia, bracket.light_stiff.right_k) == (0.02, 0.0, 400.0)
+    assert (bracket.heavy_soft.tip_mass, bracket.heavy_soft.tip_inertia, bracket.heavy_soft.right_k) == (
+        0.1,
+        1e-4,
+        40.0,
+    )
+    assert (bracket.light_stiff.tip_mass, bracket.light_stiff.tip_inertia, bracket.light_stiff.right_k) == (
+        0.02,
+        0.0,
+        400.0,
+    )
     # Anything else that builds K or M below the node: no bracket (the exact bound is used).
     assert rayleigh_bracket(base, [{"right": "pinned"}]) is None
     assert rayleigh_bracket(base, [{"EI": 8.0}]) is None
@@ -181,8 +191,9 @@ def test_astar_with_a_loose_bound_refined_on_demand():
     for truth in space.bottom_models[::9]:
         packet = space.packet(truth, 0.02, rng)
         ev = space.evaluator(packet)
-        result = astar(space.net, ev.J, lambda node: 0.0, space.epsilon,
-                       refine=lambda node: ev.lower_bound(space.net, node))
+        result = astar(
+            space.net, ev.J, lambda node: 0.0, space.epsilon, refine=lambda node: ev.lower_bound(space.net, node)
+        )
         reference = exhaustive(space.net, space.evaluator(packet).J, space.epsilon)
         assert (result.model, result.J) == (reference.model, reference.J)
         assert any(step.action.startswith("refine the bound") for step in result.trace)

@@ -21,7 +21,7 @@ from cmr_kb.structures.spec import spec_for_frame
 ROOT = Path(__file__).resolve().parents[2]
 LAB = load_knowledge(ROOT / "examples" / "lab_beams.toml")
 KB = load_knowledge(default_knowledge_path())
-EI0, RHOA0 = 7.875, 0.405   # knowledge/beams.toml
+EI0, RHOA0 = 7.875, 0.405  # knowledge/beams.toml
 
 
 def packet(kb, frame, truth, shapes=True):
@@ -30,7 +30,7 @@ def packet(kb, frame, truth, shapes=True):
 
 
 def test_free_free_with_a_prior_25_percent_stiff_ends_on_free_free():
-    nominal = {"EI": 42.67}   # the strip's EI; the file's a priori value is 66.67
+    nominal = {"EI": 42.67}  # the strip's EI; the file's a priori value is 66.67
     p = packet(LAB, "FreeFree", nominal, shapes=False)
     # First elastic free-free mode: f = (4.7300)^2 / (2 pi L^2) sqrt(EI / rhoA) (Blevins, Table 8-1).
     assert p.freq_hz[0] == pytest.approx(4.7300**2 / (2 * math.pi * 0.8**2) * math.sqrt(42.67 / 1.256), rel=1e-4)
@@ -42,12 +42,18 @@ def test_free_free_with_a_prior_25_percent_stiff_ends_on_free_free():
     assert result.cycles[0].competing["FreeFree"] < result.cycles[0].competing["PinnedFree"]
     ratio = math.sqrt(result.parameters["EI"] / result.parameters["rhoA"])
     assert ratio == pytest.approx(math.sqrt(42.67 / 1.256), rel=1e-3)
-    assert not result.fit.identifiable["EI"]   # frequencies alone fix only the ratio
+    assert not result.fit.identifiable["EI"]  # frequencies alone fix only the ratio
 
 
-@pytest.mark.parametrize("frame, scale_EI, scale_rhoA", [
-    ("ClMass", 0.72, 1.25), ("Supported", 1.3, 0.75), ("SprgFree", 1.25, 1.0), ("SMass", 0.8, 0.8),
-])
+@pytest.mark.parametrize(
+    "frame, scale_EI, scale_rhoA",
+    [
+        ("ClMass", 0.72, 1.25),
+        ("Supported", 1.3, 0.75),
+        ("SprgFree", 1.25, 1.0),
+        ("SMass", 0.8, 0.8),
+    ],
+)
 def test_cycle_converges_from_priors_30_percent_off(frame, scale_EI, scale_rhoA):
     truth = {"EI": EI0, "rhoA": RHOA0}
     prior = {"EI": EI0 * scale_EI, "rhoA": RHOA0 * scale_rhoA}
@@ -67,7 +73,7 @@ def test_est_distorts_its_parameters_where_cmr_changes_form():
     est = estimate_est(KB, p, "ClFree")
     assert cmr.model == "ClSupp" and est.frame == "ClFree"
     est_errors = parameter_errors(est.parameters, truth)
-    assert max(abs(e) for e in est_errors.values()) > 10.0          # distorted
+    assert max(abs(e) for e in est_errors.values()) > 10.0  # distorted
     cmr_ratio = math.sqrt(cmr.parameters["EI"] / cmr.parameters["rhoA"])
     assert cmr_ratio == pytest.approx(math.sqrt(truth["EI"] / truth["rhoA"]), rel=1e-3)
     assert est.frequency_rms > 10 * cmr.fit.frequency_rms
@@ -78,7 +84,7 @@ def test_est_distorts_its_parameters_where_cmr_changes_form():
 def test_a_file_without_parameters_identifies_the_stiffness_scale(tmp_path):
     text = (ROOT / "examples" / "lab_beams.toml").read_text()
     start = text.index("[parameters]")
-    stripped = text[:start] + text[text.index("[frames.Strip]"):]
+    stripped = text[:start] + text[text.index("[frames.Strip]") :]
     path = tmp_path / "lab.toml"
     path.write_text(stripped)
     kb = load_knowledge(path)

@@ -24,6 +24,7 @@ def test_half_the_stiffness_shows_as_sqrt_half():
     # J of the same packet stays below the shipped tolerance 3 (issue 8: h = 2.0).
     nominal = modal_response(spec_for_frame(KB, "ClMass"), 6)
     from cmr_kb.identify import Weights
+
     h = evaluate_j(packet.omega, packet.shapes, nominal.omega, nominal.shapes, Weights(1.0, 60.0, 50.0)).J
     assert h < KB.monitoring.tolerance
 

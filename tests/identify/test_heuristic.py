@@ -91,8 +91,10 @@ def test_lower_bound_never_exceeds_j_of_any_model_in_the_spread():
         bound = lower_bound_j(measured, meas_shapes, ref_omega, ref_shapes, spread, w)
         for omega, shapes in others:
             assert bound <= evaluate_j(measured, meas_shapes, omega, shapes, w).J + 1e-9
-        assert lower_bound_j(measured, None, ref_omega, None, spread, w) <= min(
-            evaluate_j(measured, None, o, None, w).J for o, _ in others) + 1e-9
+        assert (
+            lower_bound_j(measured, None, ref_omega, None, spread, w)
+            <= min(evaluate_j(measured, None, o, None, w).J for o, _ in others) + 1e-9
+        )
 
 
 def test_subtree_spread_matches_a_model_by_model_reference():
@@ -101,8 +103,10 @@ def test_subtree_spread_matches_a_model_by_model_reference():
     for _ in range(50):
         ref_omega = np.sort(rng.uniform(1, 100, 6))
         ref_shapes = rng.standard_normal((6, 7))
-        others = [(ref_omega * np.exp(rng.normal(0, 0.2, 6)), ref_shapes + rng.normal(0, 0.4, (6, 7)))
-                  for _ in range(rng.integers(1, 30))]
+        others = [
+            (ref_omega * np.exp(rng.normal(0, 0.2, 6)), ref_shapes + rng.normal(0, 0.4, (6, 7)))
+            for _ in range(rng.integers(1, 30))
+        ]
         spread = subtree_spread(ref_omega, ref_shapes, others)
         ratios = np.array([o / ref_omega for o, _ in others])
         angles = np.array([[np.arccos(np.sqrt(mac(ref_shapes[j], s[j]))) for j in range(6)] for _, s in others])

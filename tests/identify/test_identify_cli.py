@@ -51,8 +51,9 @@ def test_lab_trap_text_and_json(capsys):
 def test_params_json_is_an_identified_model_for_design(tmp_path, capsys):
     truth = {"EI": 7.875 * 1.2, "tip_mass": 0.05}
     packet = packet_file(tmp_path, "ClMass", truth)
-    code, out, _ = run(capsys, "identify", packet, "--params", "--json", "--prior", "rhoA=0.405",
-                       "--mck", tmp_path / "mck.npz")
+    code, out, _ = run(
+        capsys, "identify", packet, "--params", "--json", "--prior", "rhoA=0.405", "--mck", tmp_path / "mck.npz"
+    )
     assert code == 0
     data = json.loads(out)
     assert data["model"] == "ClMass"
@@ -83,17 +84,20 @@ def test_est_stays_on_the_a_priori_form(tmp_path, capsys):
     assert code == 0 and "model: ClSupp" in out and "EST on the a priori form" in out
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--params", "--prior", "EI"], "--prior: 'EI': expected SLOT=NUMBER"),
-    (["--params", "--prior", "left=1"], "not a numeric model slot"),
-    (["--params", "--prior", "EI=-2"], "'EI' must be positive"),
-    (["--est", "--prior", "tip_mass=-0.1"], "'tip_mass' cannot be negative"),
-    (["--params", "--prior", "damping_ratio=1.2"], "must be in [0, 1)"),
-    (["--mck", "x.npz"], "go with --params or --est"),
-    (["--params", "--est"], "choose one"),
-    (["--params", "--mck", "out.txt"], "written as .npz"),
-    (["--est", "Nope"], "Nope"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--params", "--prior", "EI"], "--prior: 'EI': expected SLOT=NUMBER"),
+        (["--params", "--prior", "left=1"], "not a numeric model slot"),
+        (["--params", "--prior", "EI=-2"], "'EI' must be positive"),
+        (["--est", "--prior", "tip_mass=-0.1"], "'tip_mass' cannot be negative"),
+        (["--params", "--prior", "damping_ratio=1.2"], "must be in [0, 1)"),
+        (["--mck", "x.npz"], "go with --params or --est"),
+        (["--params", "--est"], "choose one"),
+        (["--params", "--mck", "out.txt"], "written as .npz"),
+        (["--est", "Nope"], "Nope"),
+    ],
+)
 def test_bad_requests_exit_2_with_one_line(tmp_path, capsys, extra, message):
     packet = packet_file(tmp_path, "ClFree", {})
     code, out, err = run(capsys, "identify", packet, *extra)

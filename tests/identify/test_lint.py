@@ -75,12 +75,14 @@ def test_the_shipped_space_has_no_errors_and_names_pinned_free_against_clamped_s
 def test_kb_lint_exits_1_on_an_error(tmp_path):
     path = tmp_path / "pin.toml"
     path.write_text(space(PIN, NEAR_PIN))
-    out = subprocess.run([sys.executable, "-m", "cmr_kb", "--kb", str(path), "kb", "lint"],
-                         capture_output=True, text=True, cwd=ROOT)
+    out = subprocess.run(
+        [sys.executable, "-m", "cmr_kb", "--kb", str(path), "kb", "lint"], capture_output=True, text=True, cwd=ROOT
+    )
     assert out.returncode == 1, out.stderr
     assert "error: [distinct] the sensors cannot separate ClPin and FreePin" in out.stdout
-    out = subprocess.run([sys.executable, "-m", "cmr_kb", "kb", "lint", "--json"], capture_output=True,
-                         text=True, cwd=ROOT)
+    out = subprocess.run(
+        [sys.executable, "-m", "cmr_kb", "kb", "lint", "--json"], capture_output=True, text=True, cwd=ROOT
+    )
     assert out.returncode == 0 and '"errors": 0' in out.stdout
 
 
@@ -92,7 +94,7 @@ def test_kb_lint_exits_1_on_an_error(tmp_path):
 # - pinned root with a rotational spring kr (EI w''(0) = kr w'(0)), free tip, K = kr L / EI:
 #   the determinant of w(0) = 0, w''(0) = K w'(0), w''(1) = w'''(1) = 0 in (B, C, D) with A = -C.
 # Their roots coincide when K = 1 / mu; the test finds both sets independently, by bracketing.
-MU = 0.02                     # tip mass 2% of the beam's mass
+MU = 0.02  # tip mass 2% of the beam's mass
 EI, RHOA, LENGTH = 7.875, 0.405, 1.0
 
 
@@ -147,7 +149,7 @@ def test_tip_mass_and_spring_hinge_frequency_equations_coincide_and_the_models_f
     b_mass, b_spring = _roots(lambda b: _tip_mass_equation(b, MU)), _roots(lambda b: _spring_hinge_equation(b, 1 / MU))
     assert b_mass == pytest.approx(b_spring, rel=1e-9)
     assert _roots(lambda b: _spring_hinge_equation(b, 2 / MU))[0] > b_mass[0] * 1.001  # another K does not
-    analytic = b_mass ** 2 * np.sqrt(EI / (RHOA * LENGTH ** 4))  # rad/s
+    analytic = b_mass**2 * np.sqrt(EI / (RHOA * LENGTH**4))  # rad/s
     kb = parse_knowledge(dual_space(TIP_SENSORS))
     for name in ("ClMass", "PinSpring"):
         fe = modal_response(spec_for_frame(kb, name), 4).omega
@@ -172,6 +174,8 @@ def test_sensors_near_the_tip_separate_them_by_shapes_alone():
 
 
 def test_a_spring_off_the_dual_value_is_not_named_as_the_coincidence():
-    kb = parse_knowledge(dual_space(TIP_SENSORS).replace(f"kr = {EI / (MU * LENGTH)}", f"kr = {2 * EI / (MU * LENGTH)}"))
+    kb = parse_knowledge(
+        dual_space(TIP_SENSORS).replace(f"kr = {EI / (MU * LENGTH)}", f"kr = {2 * EI / (MU * LENGTH)}")
+    )
     assert shared_frequency_equation(kb, "ClMass", "PinSpring") == ""
     assert distinct(lint_knowledge(kb)) == set()

@@ -26,8 +26,9 @@ def test_reduced_model_reproduces_the_identified_modes(frame, tmp_path):
     sol = solve_modes(spec_for_frame(KB, frame, truth), 8)
     r = sol.rigid_body_modes
     x = KB.slot_values(frame)["sensors_x"]
-    packet = ModalPacket.from_response(sol.omega[r:r + 4], sol.displacement_at(x)[:, r:r + 4].T, x,
-                                       [0.02, 0.015, 0.01, 0.01])
+    packet = ModalPacket.from_response(
+        sol.omega[r : r + 4], sol.displacement_at(x)[:, r : r + 4].T, x, [0.02, 0.015, 0.01, 0.01]
+    )
     fit = identify_parameters(KB, frame, packet)
     model = reduced_model(KB, frame, fit.parameters, sensors_x=x, damping=packet.damping)
     for A in (model.M, model.C, model.K):
@@ -41,8 +42,9 @@ def test_reduced_model_reproduces_the_identified_modes(frame, tmp_path):
         assert mac(vec[:, i], packet.shapes[i, idx]) >= 0.99
     # C carries the identified damping: poles -zeta w +- j w sqrt(1 - zeta^2).
     n = 4
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, model.C)]])
+    A = np.block(
+        [[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(model.M, model.K), -np.linalg.solve(model.M, model.C)]]
+    )
     poles = np.linalg.eigvals(A)
     poles = poles[poles.imag > 0]
     poles = poles[np.argsort(np.abs(poles))]

@@ -16,8 +16,9 @@ def test_best_first_misses_clsupp_in_a_tree_ordered_by_root_then_tip(beams_text)
     # The paper's alternative order (root condition, then tip condition, then payload)
     # puts clamped-supported under the cantilever; its response is closer to the
     # pinned-root family, so best-first goes down the wrong branch.
-    text = beams_text.replace('characteristics = [["left", "right"], "tip_mass"]',
-                              'characteristics = ["left", "right", "tip_mass"]')
+    text = beams_text.replace(
+        'characteristics = [["left", "right"], "tip_mass"]', 'characteristics = ["left", "right", "tip_mass"]'
+    )
     text = text.replace('[frames.ClSupp]\nis_a = "Beam"', '[frames.ClSupp]\nis_a = "ClFree"')
     text = text.replace('[frames.ClSprg]\nis_a = "Beam"', '[frames.ClSprg]\nis_a = "ClFree"')
     text = text.replace('[frames.Supported]\nis_a = "Beam"', '[frames.Supported]\nis_a = "PinFree"')

@@ -29,7 +29,9 @@ def test_no_table_means_the_stiffness_scale_alone(tmp_path):
 
 
 def test_frames_add_narrow_and_remove(tmp_path):
-    text = BASE + """
+    text = (
+        BASE
+        + """
 [frames.Loaded.parameters]
 tip_mass = { bounds = [0.0, 2.0] }
 EI = { scale = [0.9, 1.1] }
@@ -39,16 +41,19 @@ rhoA = { free = false }
 EI = { scale = [0.5, 2.0] }
 rhoA = { scale = [0.5, 2.0] }
 """
+    )
     kb = load(tmp_path, text)
     assert set(kb.declared_parameters("Clamped")) == {"EI", "rhoA"}
     loaded = kb.declared_parameters("Loaded")
     assert set(loaded) == {"EI", "tip_mass"}
-    assert loaded["EI"] [0].scale == [0.9, 1.1] and loaded["EI"][1] == "Loaded"
+    assert loaded["EI"][0].scale == [0.9, 1.1] and loaded["EI"][1] == "Loaded"
     assert loaded["tip_mass"][0].bounds == [0.0, 2.0]
 
 
 def test_bad_entries_name_file_and_line(tmp_path):
-    text = BASE + """
+    text = (
+        BASE
+        + """
 [parameters]
 tipmass = { scale = [0.5, 2.0] }
 rhoA = { scale = [2.0, 0.5] }
@@ -56,9 +61,12 @@ tip_mass = { scale = [0.5, 2.0], bounds = [0.0, 1.0] }
 damping_ratio = { bounds = [0.0, 1.5] }
 EI = { scale = [0.8, 0.9] }
 """
+    )
     found = problems(tmp_path, text)
     path = str(tmp_path / "kb.toml")
-    assert any(p.startswith(f"{path}:23:") and "'tipmass' cannot be identified (did you mean 'tip_mass'?)" in p for p in found)
+    assert any(
+        p.startswith(f"{path}:23:") and "'tipmass' cannot be identified (did you mean 'tip_mass'?)" in p for p in found
+    )
     assert any(p.startswith(f"{path}:24:") and "must be below the upper bound" in p for p in found)
     assert any(p.startswith(f"{path}:25:") and "exactly one of scale" in p for p in found)
     assert any(p.startswith(f"{path}:26:") and "[0, 1)" in p for p in found)
@@ -67,11 +75,14 @@ EI = { scale = [0.8, 0.9] }
 
 # Alike in shape to the test above: another table and other findings (the model, not the entry).
 def test_parameters_that_do_not_enter_the_model_are_refused(tmp_path):
-    text = BASE + """
+    text = (
+        BASE
+        + """
 [frames.Clamped.parameters]
 tip_mass = { scale = [0.5, 2.0] }
 right_k = { bounds = [0.0, 100.0] }
 """
+    )
     found = problems(tmp_path, text)
     path = str(tmp_path / "kb.toml")
     # Clamped has no tip mass: a scale of 0 is 0.

@@ -18,22 +18,24 @@ from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import spec_for_frame
 
 KB = load_knowledge(default_knowledge_path())
-EI0, RHOA0 = 7.875, 0.405   # knowledge/beams.toml, frames.Beam
+EI0, RHOA0 = 7.875, 0.405  # knowledge/beams.toml, frames.Beam
 
 
 def packet(frame, truth, elements=None, damping=None):
     overrides = dict(truth, **({"elements": elements} if elements else {}))
     r = modal_response(spec_for_frame(KB, frame, overrides), 4)
-    return ModalPacket.from_response(r.omega, r.shapes, r.sensors_x,
-                                     None if damping is None else [damping] * 4)
+    return ModalPacket.from_response(r.omega, r.shapes, r.sensors_x, None if damping is None else [damping] * 4)
 
 
-@pytest.mark.parametrize("frame, truth", [
-    ("ClFree", {"EI": EI0 * 1.25, "rhoA": RHOA0 * 0.8}),
-    ("ClMass", {"EI": EI0 * 0.75, "rhoA": RHOA0 * 1.2, "tip_mass": 0.06}),
-    ("SprgFree", {"EI": EI0 * 1.1, "rhoA": RHOA0 * 0.9, "left_k": 3.0e4, "left_kr": 60.0}),
-    ("PinFree", {"EI": EI0 * 0.7, "rhoA": RHOA0 * 1.3}),
-])
+@pytest.mark.parametrize(
+    "frame, truth",
+    [
+        ("ClFree", {"EI": EI0 * 1.25, "rhoA": RHOA0 * 0.8}),
+        ("ClMass", {"EI": EI0 * 0.75, "rhoA": RHOA0 * 1.2, "tip_mass": 0.06}),
+        ("SprgFree", {"EI": EI0 * 1.1, "rhoA": RHOA0 * 0.9, "left_k": 3.0e4, "left_kr": 60.0}),
+        ("PinFree", {"EI": EI0 * 0.7, "rhoA": RHOA0 * 1.3}),
+    ],
+)
 def test_exact_mass_normalized_packets_give_the_truth(frame, truth):
     fit = identify_parameters(KB, frame, packet(frame, truth), mass_normalized=True)
     errors = parameter_errors(fit.parameters, truth)
@@ -51,7 +53,7 @@ def test_frequencies_and_unscaled_shapes_fix_only_the_ratio():
     assert fit.identifiability.rank == 1
     assert not fit.identifiable["EI"] and not fit.identifiable["rhoA"]
     assert fit.stderr["EI"] is None
-    (a, b, rho), = fit.identifiability.correlated
+    ((a, b, rho),) = fit.identifiability.correlated
     assert {a, b} == {"EI", "rhoA"} and rho > 0.95
     assert any("sqrt(EI/rhoA)" in note for note in fit.identifiability.notes)
     # Along the direction the data do not see, the Tikhonov term picks the point of the
@@ -78,7 +80,7 @@ def test_noisy_packets_of_a_finer_mesh():
 
 def test_damping_is_identified_from_the_packet():
     fit = identify_parameters(KB, "ClFree", packet("ClFree", {}, damping=0.02))
-    assert fit.parameters["damping_ratio"] == pytest.approx(0.02, rel=1e-4)   # the Tikhonov pull is 1e-5
+    assert fit.parameters["damping_ratio"] == pytest.approx(0.02, rel=1e-4)  # the Tikhonov pull is 1e-5
     assert fit.identifiable["damping_ratio"]
 
 
@@ -96,8 +98,9 @@ def test_bounds_hold_and_bad_requests_are_refused():
 
 def test_prior_overrides_the_knowledge_file():
     truth = {"EI": EI0 * 1.25}
-    fit = identify_parameters(KB, "ClFree", packet("ClFree", truth), prior={"EI": EI0 * 1.2, "rhoA": RHOA0},
-                              free=["EI"])
+    fit = identify_parameters(
+        KB, "ClFree", packet("ClFree", truth), prior={"EI": EI0 * 1.2, "rhoA": RHOA0}, free=["EI"]
+    )
     assert fit.prior["EI"] == pytest.approx(EI0 * 1.2)
     assert fit.parameters["EI"] == pytest.approx(EI0 * 1.25, rel=1e-4)
     assert fit.parameters["rhoA"] == RHOA0

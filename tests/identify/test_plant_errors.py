@@ -22,8 +22,9 @@ TRUE_RHOA = 0.405  # kg/m, unchanged
 @pytest.mark.parametrize("suffix", [".npz", ".uff"])  # CSV: tests/measure/test_plant_record.py
 def test_identify_reports_errors_against_the_simulated_plant(tmp_path, capsys, suffix):
     data = tmp_path / f"m{suffix}"
-    assert main(["simulate", "ClFree", "--set", f"EI={TRUE_EI!r}", "--noise", "0.1", "--seed", "4",
-                 "-o", str(data)]) == 0
+    assert (
+        main(["simulate", "ClFree", "--set", f"EI={TRUE_EI!r}", "--noise", "0.1", "--seed", "4", "-o", str(data)]) == 0
+    )
     capsys.readouterr()
     assert main(["identify", str(data), "--params", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
@@ -51,8 +52,9 @@ def test_a_measurement_without_a_plant_reports_no_errors(tmp_path, capsys):
 def test_zonal_truth_is_the_plant_slot_over_the_zone():
     # A plant of 80 elements with EI 7.0 in zone 3 of 3 (elements 53-79 by their midpoints:
     # (e + 0.5) * 3 / 80 >= 2) and 9.0 elsewhere.
-    record = PlantRecord("ClFree", {"EI": 9.0, "EI@zone3": 7.0}, {"EI": 9.0, "rhoA": 0.4},
-                         EI_zones=(1.0, 1.0, 7.0 / 9.0), elements=80)
+    record = PlantRecord(
+        "ClFree", {"EI": 9.0, "EI@zone3": 7.0}, {"EI": 9.0, "rhoA": 0.4}, EI_zones=(1.0, 1.0, 7.0 / 9.0), elements=80
+    )
     three = true_parameter_values(["EI@zone1", "EI@zone2", "EI@zone3"], record)
     assert three == pytest.approx({"EI@zone1": 9.0, "EI@zone2": 9.0, "EI@zone3": 7.0})
     # Identified in 2 zones: zone 2 holds elements 40-79, 13 at 9.0 and 27 at 7.0.

@@ -12,9 +12,11 @@ from cmr_kb.structures import modal_response, spec_for_frame
 
 def run_all(space, packet):
     ev = space.evaluator(packet)
-    return (best_first(space.net, space.evaluator(packet).J, space.epsilon),
-            astar(space.net, ev.J, lambda node: ev.lower_bound(space.net, node), space.epsilon),
-            exhaustive(space.net, space.evaluator(packet).J, space.epsilon))
+    return (
+        best_first(space.net, space.evaluator(packet).J, space.epsilon),
+        astar(space.net, ev.J, lambda node: ev.lower_bound(space.net, node), space.epsilon),
+        exhaustive(space.net, space.evaluator(packet).J, space.epsilon),
+    )
 
 
 @pytest.mark.parametrize("n,k", [(2, 3), (3, 3), (4, 3), (4, 5)])
@@ -101,8 +103,9 @@ def test_gaussian_ten_percent_noise_still_identifies(beams_kb, beams_net):
             omega = r.omega * (1 + 0.1 * rng.standard_normal(r.omega.shape))
             shapes = r.shapes * (1 + 0.1 * rng.standard_normal(r.shapes.shape))
             order = np.argsort(omega)
-            result = identify_model(beams_kb, ModalPacket(omega[order], None, spec.sensors_x, shapes[order]),
-                                    net=beams_net)
+            result = identify_model(
+                beams_kb, ModalPacket(omega[order], None, spec.sensors_x, shapes[order]), net=beams_net
+            )
             right += result.model == name
             total += 1
     assert right / total >= 0.95
@@ -143,9 +146,11 @@ def test_astar_with_spreads_kept_across_packets_still_finds_the_global_minimum(b
     for _ in range(30):
         truth = names[int(rng.integers(len(names)))]
         r = modal_response(spec_for_frame(beams_kb, truth), 4, beams_kb.slot_values(truth)["sensors_x"])
-        packet = ModalPacket(omega=r.omega * rng.uniform(0.85, 1.15, 4),
-                             shapes=r.shapes * rng.uniform(0.8, 1.2, r.shapes.shape),
-                             sensors_x=tuple(beams_kb.slot_values(truth)["sensors_x"]))
+        packet = ModalPacket(
+            omega=r.omega * rng.uniform(0.85, 1.15, 4),
+            shapes=r.shapes * rng.uniform(0.8, 1.2, r.shapes.shape),
+            sensors_x=tuple(beams_kb.slot_values(truth)["sensors_x"]),
+        )
         a = identify_model(beams_kb, packet, "astar", net=beams_net)
         ex = identify_model(beams_kb, packet, "exhaustive", net=beams_net)
         assert a.model == ex.model and a.J == pytest.approx(ex.J)

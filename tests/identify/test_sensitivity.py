@@ -24,7 +24,7 @@ def spec(**changes):
 def eig(s, n=4):
     sol = solve_modes(s, n + 2)
     r = sol.rigid_body_modes
-    return sol.omega[r:r + n] ** 2, sol.displacement_at(SENSORS)[:, r:r + n].T
+    return sol.omega[r : r + n] ** 2, sol.displacement_at(SENSORS)[:, r : r + n].T
 
 
 def sixth_order(s, slot, h):
@@ -42,7 +42,7 @@ def sixth_order(s, slot, h):
 
 
 def test_stiffness_and_mass_scale_follow_homogeneity():
-    s = spec(elements=60)   # a fine mesh, where eigenvalue differences lose accuracy
+    s = spec(elements=60)  # a fine mesh, where eigenvalue differences lose accuracy
     sens = modal_sensitivities(s, ["EI", "rhoA"], 4)
     lam = sens.omega**2
     np.testing.assert_allclose(sens.d_lambda[:, 0], lam / s.EI, rtol=1e-7)
@@ -52,14 +52,17 @@ def test_stiffness_and_mass_scale_follow_homogeneity():
     np.testing.assert_allclose(sens.d_shapes[:, :, 1], -sens.shapes / (2 * s.rhoA), atol=1e-9 * scale / s.rhoA)
 
 
-@pytest.mark.parametrize("changes, slot, h", [
-    ({"tip_mass": 0.05}, "tip_mass", 1e-3),
-    ({"left": "spring", "left_k": 2e4, "left_kr": 40.0}, "left_kr", 0.5),
-    ({"left": "spring", "left_k": 2e4, "left_kr": 40.0}, "left_k", 500.0),
-    ({"right": "spring", "right_k": 400.0}, "right_k", 5.0),
-    ({"left": "pinned", "tip_mass": 0.02}, "tip_mass", 1e-3),
-    ({"left": "free", "right": "free"}, "rhoA", 1e-3),
-])
+@pytest.mark.parametrize(
+    "changes, slot, h",
+    [
+        ({"tip_mass": 0.05}, "tip_mass", 1e-3),
+        ({"left": "spring", "left_k": 2e4, "left_kr": 40.0}, "left_kr", 0.5),
+        ({"left": "spring", "left_k": 2e4, "left_kr": 40.0}, "left_k", 500.0),
+        ({"right": "spring", "right_k": 400.0}, "right_k", 5.0),
+        ({"left": "pinned", "tip_mass": 0.02}, "tip_mass", 1e-3),
+        ({"left": "free", "right": "free"}, "rhoA", 1e-3),
+    ],
+)
 def test_against_sixth_order_differences(changes, slot, h):
     s = spec(**changes)
     sens = modal_sensitivities(s, [slot], 4)

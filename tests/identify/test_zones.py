@@ -17,8 +17,11 @@ from cmr_kb.structures.beam_fe import assemble, element_stiffness
 from cmr_kb.structures.modal import modal_response, solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
 
-ZONAL = default_knowledge_path().read_text().replace(
-    "EI = { scale = [0.5, 2.0] }", "EI = { scale = [0.5, 2.0], zones = 4 }", 1)
+ZONAL = (
+    default_knowledge_path()
+    .read_text()
+    .replace("EI = { scale = [0.5, 2.0] }", "EI = { scale = [0.5, 2.0], zones = 4 }", 1)
+)
 KB = parse_knowledge(ZONAL)
 
 
@@ -28,13 +31,21 @@ def test_zone_factors_scale_their_elements():
     h = 1.0 / 8
     expected = np.zeros_like(K)
     for e in range(8):
-        expected[2 * e:2 * e + 4, 2 * e:2 * e + 4] += element_stiffness(2.0 if e < 4 else 1.0, h)
+        expected[2 * e : 2 * e + 4, 2 * e : 2 * e + 4] += element_stiffness(2.0 if e < 4 else 1.0, h)
     np.testing.assert_allclose(K, expected, rtol=1e-14)
 
 
 def test_zone_sensitivity_against_sixth_order_differences():
-    spec = BeamSpec(length=1.0, EI=7.875, rhoA=0.405, elements=24, left="clamped", sensors_x=(0.25, 0.5, 1.0),
-                    EI_zones=(1.0, 0.8, 1.0), rhoA_zones=(1.0, 1.0, 1.3))
+    spec = BeamSpec(
+        length=1.0,
+        EI=7.875,
+        rhoA=0.405,
+        elements=24,
+        left="clamped",
+        sensors_x=(0.25, 0.5, 1.0),
+        EI_zones=(1.0, 0.8, 1.0),
+        rhoA_zones=(1.0, 1.0, 1.3),
+    )
     for name, slot, k in (("EI@zone2", "EI_zones", 1), ("rhoA@zone3", "rhoA_zones", 2)):
         sens = modal_sensitivities(spec, [name], 4)
         base = spec.EI if slot == "EI_zones" else spec.rhoA
@@ -86,7 +97,8 @@ def test_zones_are_validated(tmp_path):
     bad = ZONAL.replace("zones = 4", "zones = 40")
     with pytest.raises(KnowledgeFileError, match="40 zones but frame ClFree only 20 elements"):
         parse_knowledge(bad, "zonal.toml")
-    bad = ZONAL.replace("damping_ratio = { bounds = [0.0005, 0.1] }",
-                        "damping_ratio = { bounds = [0.0005, 0.1], zones = 2 }")
+    bad = ZONAL.replace(
+        "damping_ratio = { bounds = [0.0005, 0.1] }", "damping_ratio = { bounds = [0.0005, 0.1], zones = 2 }"
+    )
     with pytest.raises(KnowledgeFileError, match="zones apply to EI and rhoA only"):
         parse_knowledge(bad, "zonal.toml")

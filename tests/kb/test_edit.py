@@ -39,11 +39,16 @@ def test_add_rename_and_move_give_the_net_the_file_describes(copy):
         e.add("ClMassXL", "ClFree", "a very heavy payload", {"tip_mass": 0.25})
         e.rename("ClFree", "Cantilever")
         e.move("SprgMass", "Cantilever")
+
     result = edit_knowledge(copy, edits)
     data = tomllib.loads(copy.read_text())["frames"]
     assert "ClFree" not in data and data["Cantilever"]["left"] == "clamped"
-    assert {n for n, t in data.items() if t.get("is_a") == "Cantilever"} == {"ClMass", "ClMassLg", "ClMassXL",
-                                                                           "SprgMass"}
+    assert {n for n, t in data.items() if t.get("is_a") == "Cantilever"} == {
+        "ClMass",
+        "ClMassLg",
+        "ClMassXL",
+        "SprgMass",
+    }
     kb = load_knowledge(copy)
     assert kb.slot_values("ClMassXL")["tip_mass"] == 0.25 and kb.slot_values("ClMassXL")["left"] == "clamped"
     assert result.action == "add+rename+mv"
@@ -102,17 +107,24 @@ def test_new_files_are_valid_and_never_overwrite(tmp_path):
         create_knowledge_file(copied)
 
 
-@pytest.mark.parametrize("text,expected", [("EI=8.3", ("EI", 8.3)), ("left=clamped", ("left", "clamped")),
-                                           ("sensors_x=[0.5, 1.0]", ("sensors_x", [0.5, 1.0])),
-                                           ('doc="two words"', ("doc", "two words"))])
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("EI=8.3", ("EI", 8.3)),
+        ("left=clamped", ("left", "clamped")),
+        ("sensors_x=[0.5, 1.0]", ("sensors_x", [0.5, 1.0])),
+        ('doc="two words"', ("doc", "two words")),
+    ],
+)
 def test_slot_assignments_are_toml_values(text, expected):
     assert parse_slot_assignment(text) == expected
 
 
 def test_the_edit_commands_report_located_errors_and_exit_2(copy):
     before = copy.read_bytes()
-    run = lambda *a: subprocess.run([sys.executable, "-m", "cmr_kb", "kb", *a, "--kb", str(copy)],
-                                    capture_output=True, text=True, cwd=ROOT)
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "cmr_kb", "kb", *a, "--kb", str(copy)], capture_output=True, text=True, cwd=ROOT
+    )
     out = run("set", "ClSprg", "EI=-1")
     assert out.returncode == 2 and "Traceback" not in out.stderr
     file_part, line, message = out.stderr.splitlines()[0].split(":", 2)
@@ -124,16 +136,19 @@ def test_the_edit_commands_report_located_errors_and_exit_2(copy):
 
 
 def test_rename_carries_the_frames_parameter_table_and_the_rules_that_name_it(copy):
-    copy.write_text(copy.read_text() + '\n[[rules]]\nname = "spring_probe"\nsalience = 5\nbecause = "b"\n'
-                    'when = ["Controller.model in [\'SprgFree\', \'ClSupp\']", "Tracker.bad > 2"]\n'
-                    'action = "request_probe"\n')
+    copy.write_text(
+        copy.read_text() + '\n[[rules]]\nname = "spring_probe"\nsalience = 5\nbecause = "b"\n'
+        "when = [\"Controller.model in ['SprgFree', 'ClSupp']\", \"Tracker.bad > 2\"]\n"
+        'action = "request_probe"\n'
+    )
     before = copy.read_text()
     edit_knowledge(copy, lambda e: e.rename("SprgFree", "SpringFree"))
     after = copy.read_text()
     # Exactly the lines a textual rename changes: the header, its [parameters] subtable, the
     # child's is_a and the rule's condition; comments and layout stay.
-    assert changed_lines(before, after) == [(x, x.replace("SprgFree", "SpringFree"))
-                                            for x in before.splitlines() if "SprgFree" in x]
+    assert changed_lines(before, after) == [
+        (x, x.replace("SprgFree", "SpringFree")) for x in before.splitlines() if "SprgFree" in x
+    ]
     kb = load_knowledge(copy)
     assert "left_k" in kb.declared_parameters("SpringFree")
     assert kb.rules[-1].conditions[0].text == "Controller.model in ['SpringFree', 'ClSupp']"

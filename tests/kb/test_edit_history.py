@@ -91,10 +91,21 @@ def test_own_values_are_the_frame_table_as_written(copy):
     assert editor.own_values("ClMass") == {"tip_mass": 0.04}
 
 
-@pytest.mark.parametrize("value,text", [
-    (8.3, "8.3"), (20, "20"), (1e-05, "1e-05"), ("clamped", "clamped"), ("true", '"true"'),
-    ("two words", '"two words"'), (True, "true"), ([0.5, 1.0], "[0.5, 1.0]"),
-    ([{"x": 0.5, "m": 0.1}], "[{ x = 0.5, m = 0.1 }]"), (["a b", "c"], '["a b", "c"]')])
+@pytest.mark.parametrize(
+    "value,text",
+    [
+        (8.3, "8.3"),
+        (20, "20"),
+        (1e-05, "1e-05"),
+        ("clamped", "clamped"),
+        ("true", '"true"'),
+        ("two words", '"two words"'),
+        (True, "true"),
+        ([0.5, 1.0], "[0.5, 1.0]"),
+        ([{"x": 0.5, "m": 0.1}], "[{ x = 0.5, m = 0.1 }]"),
+        (["a b", "c"], '["a b", "c"]'),
+    ],
+)
 def test_slot_values_are_written_as_parse_slot_assignment_reads_them(value, text):
     assert format_slot_value(value) == text
     assert parse_slot_assignment(f"slot={text}") == ("slot", value)

@@ -87,6 +87,7 @@ class _FullDisk:
                 handle.write(data[:room])
                 handle.flush()
                 raise OSError(errno.ENOSPC, "No space left on device")
+
         return Handle()
 
 

@@ -15,7 +15,7 @@ from cmr_kb.measure import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 
 LAB = shipped_knowledge_dir() / "lab_beams.toml"
-EI, RHOA, L = 42.67, 1.256, 0.8   # the strip of the file's header: 0.8 m x 40 mm x 4 mm steel
+EI, RHOA, L = 42.67, 1.256, 0.8  # the strip of the file's header: 0.8 m x 40 mm x 4 mm steel
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +26,7 @@ def lab():
 def test_it_loads_with_two_levels_and_its_thresholds(lab):
     net = DiscriminationNet.from_knowledge(lab)
     assert net.models_in_space == 8 and net.depth == 2
-    assert sorted(n for n in lab.candidates() if lab.level(n) == 1) == ["ClampFree", "FreeFree", "PinPin",
-                                                                        "Suspended"]
+    assert sorted(n for n in lab.candidates() if lab.level(n) == 1) == ["ClampFree", "FreeFree", "PinPin", "Suspended"]
     assert lab.monitoring.tolerance == 3.0 and lab.monitoring.min_modes == 3
     assert set(lab.declared_parameters("SuspendedMass")) == {"EI", "rhoA", "damping_ratio", "left_k", "right_k"}
     assert set(lab.declared_parameters("PinPin")) == {"EI", "rhoA", "damping_ratio"}
@@ -36,7 +35,7 @@ def test_it_loads_with_two_levels_and_its_thresholds(lab):
 def test_frames_follow_the_analytic_frequencies(lab):
     """Blevins, Table 8-1: f_n = (beta_n L)^2 / (2 pi) sqrt(EI / (rhoA L^4)); beta L = n pi for
     pinned-pinned, 4.7300, 7.8532 for free-free, 1.8751, 4.6941 for clamped-free."""
-    scale = np.sqrt(EI / (RHOA * L ** 4)) / (2 * np.pi)
+    scale = np.sqrt(EI / (RHOA * L**4)) / (2 * np.pi)
     expected = {"PinPin": [np.pi, 2 * np.pi], "FreeFree": [4.7300, 7.8532], "ClampFree": [1.8751, 4.6941]}
     for frame, betas in expected.items():
         f = modal_response(spec_for_frame(lab, frame), 4).omega[:2] / (2 * np.pi)

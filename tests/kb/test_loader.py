@@ -34,7 +34,7 @@ def test_minimal_file_loads_with_inheritance():
 
 
 def test_own_value_overrides_inherited():
-    kb = parse_knowledge(MINIMAL.replace('tip_mass = 0.5', 'tip_mass = 0.5\nEI = 12.0'))
+    kb = parse_knowledge(MINIMAL.replace("tip_mass = 0.5", "tip_mass = 0.5\nEI = 12.0"))
     assert kb.effective_slots("Loaded")["EI"].value == 12.0
     assert kb.effective_slots("Clamped")["EI"].value == 10.0
 
@@ -49,8 +49,20 @@ def test_inheritance_count_equations_6_and_7():
 
 def test_shipped_beams_file_is_valid(beams_kb):
     assert beams_kb.root == "Beam"
-    expected = {"ClFree", "ClMass", "ClMassLg", "ClSupp", "ClSprg", "PinFree", "SMass", "SMassLg",
-                "Supported", "SprgFree", "SprgSupp", "SprgMass"}
+    expected = {
+        "ClFree",
+        "ClMass",
+        "ClMassLg",
+        "ClSupp",
+        "ClSprg",
+        "PinFree",
+        "SMass",
+        "SMassLg",
+        "Supported",
+        "SprgFree",
+        "SprgSupp",
+        "SprgMass",
+    }
     assert set(beams_kb.candidates()) == expected
     assert check_knowledge(beams_kb.path) == []
 
@@ -105,7 +117,7 @@ def test_duplicate_frame(tmp_path):
 
 
 def test_second_root(tmp_path):
-    problems, _ = problems_of(tmp_path, MINIMAL + '\n[frames.Orphan]\nlength = 1.0\n')
+    problems, _ = problems_of(tmp_path, MINIMAL + "\n[frames.Orphan]\nlength = 1.0\n")
     assert problems[0].line == 22 and "second root" in problems[0].message
 
 
@@ -148,7 +160,9 @@ def test_errors_derive_from_project_root_and_builtins(tmp_path):
 
 
 def test_grouped_characteristic_counts_once():
-    text = MINIMAL.replace('characteristics = ["left", "tip_mass"]', 'characteristics = [["left", "right"], "tip_mass"]')
+    text = MINIMAL.replace(
+        'characteristics = ["left", "tip_mass"]', 'characteristics = [["left", "right"], "tip_mass"]'
+    )
     text += '\n[frames.Supp]\nis_a = "Root"\nleft = "clamped"\nright = "pinned"\n'
     kb = parse_knowledge(text)
     assert kb.level("Supp") == 1 and kb.level_of_abstraction("Supp") == 1

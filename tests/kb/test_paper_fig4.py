@@ -21,9 +21,17 @@ def paper():
 
 def test_the_tree_is_fig_4_as_read(paper):
     parents = {name: paper.frames[name].parent for name in paper.candidates()}
-    assert parents == {"SFree": "Beam", "ClFree": "Beam", "SprgFree": "Beam", "Supported": "Beam",
-                       "SprgSupp": "Beam", "ClSupp": "ClFree", "ClMass": "ClFree", "SMass": "SFree",
-                       "SMassLg": "SFree"}
+    assert parents == {
+        "SFree": "Beam",
+        "ClFree": "Beam",
+        "SprgFree": "Beam",
+        "Supported": "Beam",
+        "SprgSupp": "Beam",
+        "ClSupp": "ClFree",
+        "ClMass": "ClFree",
+        "SMass": "SFree",
+        "SMassLg": "SFree",
+    }
     # Fig. 7's 16D is not in the paper's R.
     assert "ClSprg" not in paper.frames
 

@@ -40,9 +40,13 @@ def sampled_delayed_poles(form, G, dt, a=0.0):
     aug[:n, :n], aug[:n, n:] = A, B
     E = scipy.linalg.expm(aug * dt)
     # u held[k+1] = -G f[k] = -G ((1 - a) C z[k] + a f[k-1]);  f[k] becomes the next f[k-1].
-    loop = np.block([[E[:n, :n], np.zeros((n, p)), E[:n, n:]],
-                     [(1 - a) * C, a * np.eye(p), np.zeros((p, m))],
-                     [-(1 - a) * G @ C, -a * G, np.zeros((m, m))]])
+    loop = np.block(
+        [
+            [E[:n, :n], np.zeros((n, p)), E[:n, n:]],
+            [(1 - a) * C, a * np.eye(p), np.zeros((p, m))],
+            [-(1 - a) * G @ C, -a * G, np.zeros((m, m))],
+        ]
+    )
     z = np.linalg.eigvals(loop)
     z = z[np.abs(z) > 1e-12]
     return np.log(z.astype(complex)) / dt

@@ -96,8 +96,9 @@ def _run(threads: int, *paths: Path) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in THREAD_VARIABLES}
     env["OPENBLAS_NUM_THREADS"] = str(threads)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    done = subprocess.run([sys.executable, "-c", CHILD, *map(str, paths)], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-c", CHILD, *map(str, paths)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
 
@@ -142,8 +143,9 @@ def test_one_and_two_blas_threads_give_the_same_results(tmp_path):
     changes = one["stable"]["methods"]["cmr"]["changes"]
     assert [c["identified_form"] for c in changes] == ["ClFree", "ClMass", "PinFree"]
     assert all(c["stable"] for c in changes)
-    assert all(c["reached"] and c["diverged_at_s"] is None for m in one["stable"]["methods"].values()
-               for c in m["changes"])
+    assert all(
+        c["reached"] and c["diverged_at_s"] is None for m in one["stable"]["methods"].values() for c in m["changes"]
+    )
     # The diverging run diverges, at the same sample with either count (EXACT).
     assert all(c["diverged_at_s"] is not None for c in one["diverging"]["methods"]["fixed"]["changes"][1:])
     problems: list[str] = []

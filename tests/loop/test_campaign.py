@@ -65,6 +65,7 @@ def _results(directory: Path) -> dict[str, dict]:
 
 # --- intervals against published tables -------------------------------------------------
 
+
 def test_wilson_interval_matches_the_closed_form():
     # Wilson (1927): (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), z = 1.959964.
     z = 1.959963984540054
@@ -88,18 +89,34 @@ def test_poisson_rate_interval_matches_the_exact_tables():
 
 # --- validation ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("replace, by, message, line_text", [
-    ("noise = [0.0, 0.15]", "noise = [0.0, 1.5]", "grid.noise: 1.5 is not a fraction", "noise ="),
-    ('frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]', 'frames = ["ClFree", "ClMas"]',
-     "unknown model 'ClMas'", "frames ="),
-    ('identify = "model"', 'identify = "guess"', "'identify'", "identify ="),
-    ("replicates = 2", "replicates = 0", "'replicates'", "replicates ="),
-    ("offset = [0.0, 0.05]", "offset = [0.0, 0.05]\ntolerance = [2.0]", "grid.tolerance: not an axis",
-     "tolerance ="),
-    ("noise = [0.0, 0.15]", "noise = [0.1, 0.1]", "listed twice", "noise ="),
-    ('study = "identification"', 'study = "identification"\nmetrics = ["speed"]', "'speed' is not a metric",
-     "metrics ="),
-])
+
+@pytest.mark.parametrize(
+    "replace, by, message, line_text",
+    [
+        ("noise = [0.0, 0.15]", "noise = [0.0, 1.5]", "grid.noise: 1.5 is not a fraction", "noise ="),
+        (
+            'frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]',
+            'frames = ["ClFree", "ClMas"]',
+            "unknown model 'ClMas'",
+            "frames =",
+        ),
+        ('identify = "model"', 'identify = "guess"', "'identify'", "identify ="),
+        ("replicates = 2", "replicates = 0", "'replicates'", "replicates ="),
+        (
+            "offset = [0.0, 0.05]",
+            "offset = [0.0, 0.05]\ntolerance = [2.0]",
+            "grid.tolerance: not an axis",
+            "tolerance =",
+        ),
+        ("noise = [0.0, 0.15]", "noise = [0.1, 0.1]", "listed twice", "noise ="),
+        (
+            'study = "identification"',
+            'study = "identification"\nmetrics = ["speed"]',
+            "'speed' is not a metric",
+            "metrics =",
+        ),
+    ],
+)
 def test_a_bad_campaign_is_refused_at_its_line(tmp_path, replace, by, message, line_text):
     text = IDENTIFICATION.replace(replace, by)
     path = _write(tmp_path, text)
@@ -132,6 +149,7 @@ def test_results_of_another_campaign_are_not_mixed_in(tmp_path, capsys):
 
 # --- seeds, resuming, failures ------------------------------------------------------------
 
+
 def test_trial_keys_are_unique_and_the_grid_is_complete(tmp_path):
     loaded = parse_campaign(IDENTIFICATION, _write(tmp_path, IDENTIFICATION))
     keys = [t.key for t in loaded.trials()]
@@ -157,11 +175,15 @@ def test_two_dask_workers_give_the_results_of_one_process(tmp_path, monkeypatch)
     with local_cluster(1) as cluster, Client(cluster) as client:
         # The nannies' OMP_NUM_THREADS=1 stays theirs: this process keeps its own environment.
         assert {name: os.environ.get(name) for name in before} == before
-        settings = client.run(lambda dask_worker: (sorted(dask_worker.periodic_callbacks),
-                                                   dask_worker.periodic_callbacks["memory_monitor"].callback_time,
-                                                   dask_worker.periodic_callbacks["tick"].callback_time))
+        settings = client.run(
+            lambda dask_worker: (
+                sorted(dask_worker.periodic_callbacks),
+                dask_worker.periodic_callbacks["memory_monitor"].callback_time,
+                dask_worker.periodic_callbacks["tick"].callback_time,
+            )
+        )
         remote = run_campaign(loaded, tmp_path / "remote", scheduler=cluster.scheduler_address, batch_size=7)
-    (callbacks, memory_ms, tick_ms), = settings.values()
+    ((callbacks, memory_ms, tick_ms),) = settings.values()
     assert "profile" not in callbacks and memory_ms == 1000 and tick_ms == 1000
     assert remote.ran == loaded.trial_count
     assert _results(tmp_path / "remote") == _results(tmp_path / "alone")
@@ -233,11 +255,13 @@ def test_without_dask_the_command_says_how_to_install_it(tmp_path, monkeypatch, 
 
 # --- figures against known truths ---------------------------------------------------------
 
+
 def test_exact_data_identify_every_form_and_raise_no_alarm(tmp_path):
     loaded = parse_campaign(IDENTIFICATION, _write(tmp_path, IDENTIFICATION))
     run = run_campaign(loaded, tmp_path / "id", workers=0)
-    exact = [r for r in summarize(loaded, run.records) if r.conditions["noise"] == 0.0
-             and r.conditions["offset"] == 0.0]
+    exact = [
+        r for r in summarize(loaded, run.records) if r.conditions["noise"] == 0.0 and r.conditions["offset"] == 0.0
+    ]
     assert len(exact) == 4 and all(r.figures["accuracy"] == 1.0 for r in exact)
     fa = parse_campaign(FALSE_ALARM, _write(tmp_path, FALSE_ALARM, "fa.toml"))
     rows = summarize(fa, run_campaign(fa, tmp_path / "fa", workers=0).records)
@@ -279,8 +303,24 @@ offset = [0.25]
 def test_the_command_pools_by_an_axis_and_writes_the_report(tmp_path, capsys):
     path = _write(tmp_path, IDENTIFICATION)
     report = tmp_path / "report"
-    assert main(["campaign", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--by", "noise",
-                 "--report", str(report), "--json"]) == 0
+    assert (
+        main(
+            [
+                "campaign",
+                str(path),
+                "--workers",
+                "0",
+                "--out",
+                str(tmp_path / "out"),
+                "--by",
+                "noise",
+                "--report",
+                str(report),
+                "--json",
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     # Pooled over 4 plants x 2 offsets x 2 replicates per noise level.
     assert [(r["noise"], r["trials"]) for r in summary["summary"]] == [(0.0, 16), (0.15, 16)]
@@ -303,9 +343,9 @@ def test_the_knowledge_is_parsed_once_per_process_not_per_trial(tmp_path, monkey
 
 # --- modes per packet and sensor sets -----------------------------------------------------
 
-MODES_AND_SENSORS = IDENTIFICATION.replace('frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]',
-                                           'frames = ["ClFree", "ClMass"]').replace(
-    "offset = [0.0, 0.05]", 'modes = [1, 4]\nsensors = [[0.4], [0.25, 0.55, 0.85]]\nsearch = ["astar"]')
+MODES_AND_SENSORS = IDENTIFICATION.replace(
+    'frames = ["ClFree", "ClMass", "PinFree", "ClSupp"]', 'frames = ["ClFree", "ClMass"]'
+).replace("offset = [0.0, 0.05]", 'modes = [1, 4]\nsensors = [[0.4], [0.25, 0.55, 0.85]]\nsearch = ["astar"]')
 
 
 def test_packets_carry_the_modes_and_sensors_of_their_grid_point(tmp_path):
@@ -314,8 +354,7 @@ def test_packets_carry_the_modes_and_sensors_of_their_grid_point(tmp_path):
     loaded = parse_campaign(MODES_AND_SENSORS, _write(tmp_path, MODES_AND_SENSORS))
     assert loaded.axes[-2:] == ("modes", "sensors")
     assert loaded.trial_count == 2 * 2 * 2 * 2 * 2
-    packet, normalized = _measured_packet(loaded.kb, "ClFree", {}, 0.0, "packets", np.random.default_rng(0),
-                                          1, [0.4])
+    packet, normalized = _measured_packet(loaded.kb, "ClFree", {}, 0.0, "packets", np.random.default_rng(0), 1, [0.4])
     # The cantilever's first mode (Euler-Bernoulli, beta L = 1.875104), unit modal mass:
     # phi(x) = (cosh bx - cos bx - s (sinh bx - sin bx)) / sqrt(rhoA L), s = (cosh bL + cos bL) / (sinh bL + sin bL).
     # 20 cubic Hermite elements put the first frequency within 1e-7 and the shape within 1e-5
@@ -346,13 +385,16 @@ def test_a_campaign_without_the_new_axes_keeps_its_trials():
     assert first.spawn_key == (0, 0, 0, 0, 0, 0)
 
 
-@pytest.mark.parametrize("grid, message", [
-    ("sensors = [[0.4, 1.2]]", "grid.sensors[0]: x = 1.2 m is outside ClFree's beam [0, 1] m"),
-    ("sensors = [[0.4, 0.4]]", "grid.sensors[0]: a position is listed twice"),
-    ("sensors = [[0.4], [0.4]]", "grid.sensors: a value is listed twice"),
-    ("modes = [0]", "grid.modes.0"),
-    ("modes = [2, 2]", "grid.modes: a value is listed twice"),
-])
+@pytest.mark.parametrize(
+    "grid, message",
+    [
+        ("sensors = [[0.4, 1.2]]", "grid.sensors[0]: x = 1.2 m is outside ClFree's beam [0, 1] m"),
+        ("sensors = [[0.4, 0.4]]", "grid.sensors[0]: a position is listed twice"),
+        ("sensors = [[0.4], [0.4]]", "grid.sensors: a value is listed twice"),
+        ("modes = [0]", "grid.modes.0"),
+        ("modes = [2, 2]", "grid.modes: a value is listed twice"),
+    ],
+)
 def test_bad_modes_and_sensors_are_refused_at_their_line(tmp_path, grid, message):
     text = IDENTIFICATION.replace("offset = [0.0, 0.05]", f"offset = [0.0, 0.05]\n{grid}")
     path = _write(tmp_path, text)
@@ -373,7 +415,7 @@ def test_modes_and_sensors_are_not_axes_of_a_false_alarm_study(tmp_path):
 STUDY = f"""\
 name = "study_test"
 study = "study"
-scenario = "{(ROOT / 'tests' / 'loop' / 'short.toml').as_posix()}"
+scenario = "{(ROOT / "tests" / "loop" / "short.toml").as_posix()}"
 seed = 5
 replicates = 2
 
@@ -387,28 +429,40 @@ def _case(cmr, est, fixed):
     return {name: dict(zip(keys, values)) for name, values in (("cmr", cmr), ("est", est), ("fixed", fixed))}
 
 
-@pytest.mark.parametrize("case, holds", [
-    # stable, cost +%, zeta_1, settling [s]
-    (_case((True, 0.1, 0.05, 1.0), (True, 5.0, 0.04, 2.0), (True, 30.0, 0.02, 3.0)),
-     {"cmr_stable", "cmr_cost_below_both", "cmr_damping_at_least_fixed", "cmr_settles_faster"}),
-    # EST diverged: no cost, no settling (infinite); Fixed equal to CMR on damping and cost.
-    (_case((True, 0.1, 0.05, 1.0), (False, None, -0.01, None), (True, 0.1, 0.05, 0.5)),
-     {"cmr_stable", "cmr_damping_at_least_fixed", "est_or_fixed_unstable"}),
-    # CMR diverged too: nothing CMR claims holds, the others' instability does.
-    (_case((False, None, None, None), (False, None, None, None), (True, 2.0, 0.01, 4.0)),
-     {"est_or_fixed_unstable"}),
-])
+@pytest.mark.parametrize(
+    "case, holds",
+    [
+        # stable, cost +%, zeta_1, settling [s]
+        (
+            _case((True, 0.1, 0.05, 1.0), (True, 5.0, 0.04, 2.0), (True, 30.0, 0.02, 3.0)),
+            {"cmr_stable", "cmr_cost_below_both", "cmr_damping_at_least_fixed", "cmr_settles_faster"},
+        ),
+        # EST diverged: no cost, no settling (infinite); Fixed equal to CMR on damping and cost.
+        (
+            _case((True, 0.1, 0.05, 1.0), (False, None, -0.01, None), (True, 0.1, 0.05, 0.5)),
+            {"cmr_stable", "cmr_damping_at_least_fixed", "est_or_fixed_unstable"},
+        ),
+        # CMR diverged too: nothing CMR claims holds, the others' instability does.
+        (
+            _case((False, None, None, None), (False, None, None, None), (True, 2.0, 0.01, 4.0)),
+            {"est_or_fixed_unstable"},
+        ),
+    ],
+)
 def test_each_claim_is_judged_on_one_case_as_stated(case, holds):
     from cmr_kb.loop.campaign_report import CLAIMS, claim_holds
 
     assert {c for c in CLAIMS if claim_holds(c, case)} == holds
 
 
-@pytest.mark.parametrize("replace, by, message", [
-    ("replicates = 2", "replicates = 2\n[grid]\nnoise = [0.1]", "grid: a study campaign has no grid"),
-    ("spread = 0.20", "spread = 1.0", "plants.spread"),
-    ('study = "study"', 'study = "identification"', "plants: only a study campaign draws plants"),
-])
+@pytest.mark.parametrize(
+    "replace, by, message",
+    [
+        ("replicates = 2", "replicates = 2\n[grid]\nnoise = [0.1]", "grid: a study campaign has no grid"),
+        ("spread = 0.20", "spread = 1.0", "plants.spread"),
+        ('study = "study"', 'study = "identification"', "plants: only a study campaign draws plants"),
+    ],
+)
 def test_a_bad_study_campaign_is_refused(tmp_path, replace, by, message):
     text = STUDY.replace(replace, by)
     with pytest.raises(InputFormatError, match=message.replace("(", r"\(")):
@@ -422,8 +476,11 @@ def test_only_loop_and_study_campaigns_run_a_scenario(tmp_path):
 
 
 def test_a_study_needs_all_three_methods(tmp_path):
-    scenario = (ROOT / "tests" / "loop" / "short.toml").read_text().replace(
-        'methods = ["cmr", "est", "fixed"]', 'methods = ["cmr"]')
+    scenario = (
+        (ROOT / "tests" / "loop" / "short.toml")
+        .read_text()
+        .replace('methods = ["cmr", "est", "fixed"]', 'methods = ["cmr"]')
+    )
     path = _write(tmp_path, scenario, "one.toml")
     text = STUDY.replace((ROOT / "tests" / "loop" / "short.toml").as_posix(), path.as_posix())
     with pytest.raises(InputFormatError, match="a study compares CMR, EST and Fixed"):
@@ -450,5 +507,4 @@ def test_a_study_draws_one_beam_and_each_payload_and_summarises_the_claims(tmp_p
 
         k = sum(claim_holds("cmr_stable", c) for c in cases)
         assert row.figures["cases"] == 2 and row.figures["cmr_stable"] == k / 2
-        assert (row.figures["cmr_stable_low"], row.figures["cmr_stable_high"]) == pytest.approx(
-            wilson_interval(k, 2))
+        assert (row.figures["cmr_stable_low"], row.figures["cmr_stable_high"]) == pytest.approx(wilson_interval(k, 2))

@@ -8,7 +8,6 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 from cmr_kb.cli import main
 from cmr_kb.loop.campaign import LOCK_FILE

@@ -11,8 +11,10 @@ SETTINGS = dict(sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1 / 500, mo
 
 @pytest.fixture(scope="module")
 def forms(beams_kb):
-    return {name: build_plant_form(beams_kb, name, {"EI": 8.505}, **SETTINGS)
-            for name in ("ClFree", "ClMass", "ClSupp", "Supported", "PinFree", "ClSprg")}
+    return {
+        name: build_plant_form(beams_kb, name, {"EI": 8.505}, **SETTINGS)
+        for name in ("ClFree", "ClMass", "ClSupp", "Supported", "PinFree", "ClSprg")
+    }
 
 
 def _state(form, seed=0):
@@ -38,8 +40,8 @@ def _modal_sum_rtol(form, u):
     eigenvectors' part in the modal coordinates.
     """
     solution = form.plant.solution
-    omega = solution.omega[solution.rigid_body_modes:]
-    eta = solution.vectors[:, solution.rigid_body_modes:].T @ (form.M @ u)
+    omega = solution.omega[solution.rigid_body_modes :]
+    eta = solution.vectors[:, solution.rigid_body_modes :].T @ (form.M @ u)
     energy = omega**2 * eta**2
     return 10 * np.finfo(float).eps * float(energy @ (omega / omega[0]) ** 2 / energy.sum())
 
@@ -190,7 +192,7 @@ def test_a_joint_that_locks_stops_the_rigid_body_motion_and_keeps_no_rigid_displ
     rotation[0::2] = np.linspace(0.0, old.plant.spec.length, nodes)
     rotation[1::2] = 1.0
     u = 0.05 * rotation  # 0.05 rad about the pin
-    v = 0.5 * rotation   # 0.5 rad/s
+    v = 0.5 * rotation  # 0.5 rad/s
     u_all, v_all = carried_fields(old, new, u, v)
     # K u is round-off for a rigid rotation (measured 1e-9 N at most), so what the locked beam
     # keeps is of that order (measured 8e-12 m), where keeping the rotation would store 0.5 J in

@@ -12,13 +12,49 @@ from cmr_kb.control import state_weight
 from cmr_kb.loop import write_report
 from tests.loop.conftest import SHORT, sampled_delayed_poles
 
-CHANGE_KEYS = {"t", "true_form", "identified_form", "param_error_pct", "gain_error_pct", "cost_increase_pct",
-               "stable", "reached", "diverged_at_s", "first_mode_damping", "closed_loop_poles", "settling_time_s",
-               "control_effort", "swap_delay_s", "r", "target_damping", "gain_margin_db", "delay_margin_samples",
-               "rolloff_rad_s", "energy_end_j", "identified_J", "match", "gain_used", "alarm", "energy_before_j", "energy_after_j"}
+CHANGE_KEYS = {
+    "t",
+    "true_form",
+    "identified_form",
+    "param_error_pct",
+    "gain_error_pct",
+    "cost_increase_pct",
+    "stable",
+    "reached",
+    "diverged_at_s",
+    "first_mode_damping",
+    "closed_loop_poles",
+    "settling_time_s",
+    "control_effort",
+    "swap_delay_s",
+    "r",
+    "target_damping",
+    "gain_margin_db",
+    "delay_margin_samples",
+    "rolloff_rad_s",
+    "energy_end_j",
+    "identified_J",
+    "match",
+    "gain_used",
+    "alarm",
+    "energy_before_j",
+    "energy_after_j",
+}
 VERDICT_KEYS = {"index", "t", "end", "true_form", "status", "metrics"}
-METRIC_KEYS = {"metric", "label", "unit", "better", "values", "compared", "winners", "tie", "runner_up", "margin",
-               "relative_margin_pct", "note"}
+METRIC_KEYS = {
+    "metric",
+    "label",
+    "unit",
+    "better",
+    "values",
+    "compared",
+    "winners",
+    "tie",
+    "runner_up",
+    "margin",
+    "relative_margin_pct",
+    "note",
+}
 
 
 def _check_contract(doc):
@@ -65,8 +101,14 @@ def test_run_json_and_report(tmp_path, capsys):
     report = (tmp_path / "rep" / "report.md").read_text()
     assert "Table 2 layout" in report and "| g11 |" in report
     assert "## Decision log (cmr)" in report and "controller swap: ClFree -> ClMass" in report
-    for name in ("parameter_errors.png", "gain_errors.png", "monitoring_h.png", "tip_velocity.png",
-                 "control_input.png", "plant_energy.png"):
+    for name in (
+        "parameter_errors.png",
+        "gain_errors.png",
+        "monitoring_h.png",
+        "tip_velocity.png",
+        "control_input.png",
+        "plant_energy.png",
+    ):
         assert (tmp_path / "rep" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -157,12 +199,15 @@ def test_report_without_matplotlib_says_how_to_install(short_study, tmp_path, mo
     assert not list(tmp_path.glob("*.png")) and not list(tmp_path.glob(".*tmp*"))
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["run", str(SHORT), "--method", "cmr,magic"], "cmr-kb: --method: unknown method 'magic'"),
-    (["run", "no_such_scenario"], "no_such_scenario.toml: scenario file not found"),
-    (["run", str(SHORT), "--seed", "-1"], "cmr-kb: --seed must be >= 0"),
-    (["run", str(SHORT), "--report", str(SHORT)], "exists and is not a directory"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["run", str(SHORT), "--method", "cmr,magic"], "cmr-kb: --method: unknown method 'magic'"),
+        (["run", "no_such_scenario"], "no_such_scenario.toml: scenario file not found"),
+        (["run", str(SHORT), "--seed", "-1"], "cmr-kb: --seed must be >= 0"),
+        (["run", str(SHORT), "--report", str(SHORT)], "exists and is not a directory"),
+    ],
+)
 def test_run_refuses_bad_arguments_in_one_line(argv, message, capsys):
     """Refused before anything runs."""
     code = main(argv)

@@ -53,8 +53,9 @@ def test_a_stable_lightly_damped_structure_never_trips_it():
     v = np.zeros(t.size)
     for f_hz, zeta, phi in ((2.5, 0.005, 1.0), (15.5, 0.01, 0.7)):
         wn = 2 * math.pi * f_hz
-        system = scipy.signal.StateSpace([[0, 1], [-wn**2, -2 * zeta * wn]], [[0], [phi]], [[phi, 0], [0, phi]],
-                                         [[0], [0]])
+        system = scipy.signal.StateSpace(
+            [[0, 1], [-(wn**2), -2 * zeta * wn]], [[0], [phi]], [[phi, 0], [0, phi]], [[0], [0]]
+        )
         _, out, _ = scipy.signal.lsim(system, force, t)
         w += out[:, 0]
         v += out[:, 1]

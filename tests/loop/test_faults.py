@@ -21,8 +21,8 @@ import pytest
 
 from cmr_kb.errors import InputFormatError
 from cmr_kb.loop import load_scenario, parse_scenario, run_scenario
-from cmr_kb.loop.scenario import scenario_path
 from cmr_kb.loop.fault_cases import fault_outcomes, fault_table, max_pole_magnitude
+from cmr_kb.loop.scenario import scenario_path
 from cmr_kb.rules import EventLog
 from cmr_kb.rules.eventlog import read_events
 
@@ -84,8 +84,17 @@ def test_every_fault_case_has_a_scenario():
     kinds = set()
     for path in SCENARIOS:
         kinds |= {f.kind for f in load_scenario(path).scenario.fault}
-    assert kinds == {"sensor_dropout", "stuck_sensor", "sensor_drift", "nan_packets", "actuator_saturation",
-                     "structural_change", "crack", "free_free", "knowledge_edit"}
+    assert kinds == {
+        "sensor_dropout",
+        "stuck_sensor",
+        "sensor_drift",
+        "nan_packets",
+        "actuator_saturation",
+        "structural_change",
+        "crack",
+        "free_free",
+        "knowledge_edit",
+    }
     assert {(p.stem, i) for p in SCENARIOS for i in range(len(load_scenario(p).scenario.fault))} == set(EXPECTED)
     # A shipped fault case runs by name: `cmr-kb run faults/crack`.
     assert scenario_path("faults/crack") == ROOT / "scenarios" / "faults" / "crack.toml"
@@ -226,7 +235,7 @@ def test_actuator_check_recovers_after_its_quiet_time():
     commanded = np.where(t < 1.0, 3.0 * np.sin(2 * np.pi * 2.0 * t), 0.5 * np.sin(2 * np.pi * 2.0 * t))
     applied = np.clip(commanded, -1.0, 1.0)
     for k in range(t.size):
-        check.check(float(t[k]), commanded[k:k + 1], applied[k:k + 1])
+        check.check(float(t[k]), commanded[k : k + 1], applied[k : k + 1])
     check.finish(float(t[-1]))
     events = list(log.events)
     assert [e["type"] for e in events] == ["actuator_limited", "actuator_recovered"]
@@ -280,17 +289,20 @@ def test_no_log_data_lost(fault_runs):
 BASE = (ROOT / "tests" / "loop" / "short.toml").read_text(encoding="utf-8")
 
 
-@pytest.mark.parametrize("table, message", [
-    ('kind = "stuck_sensor"\nt = 1.0\noutput = 2', "output = 2 but the controller measures 2 outputs"),
-    ('kind = "sensor_dropout"\nt = 1.0\ntarget = "packet"\nx = 0.3', "no packet sensor at x = 0.3 m"),
-    ('kind = "sensor_drift"\nt = 1.0\noutput = 1\nrate_per_s = -0.5', "reaches 0 before t = 4 s"),
-    ('kind = "crack"\nt = 1.0\nt_end = 2.0\nx = 0.5\nwidth = 0.05\nei_factor = 0.3', "t_end makes no sense"),
-    ('kind = "crack"\nt = 1.0\nx = 0.5\nwidth = 0.05\nei_factor = 1.5', "less than 1"),
-    ('kind = "actuator_saturation"\nt = 0.0\nlimit = 0.0', "greater than 0"),
-    ('kind = "nan_packets"\nt = 5.0', "not before the end of the run"),
-    ('kind = "melted"\nt = 1.0', "does not match any of the expected tags"),
-    ('kind = "structural_change"\nt = 2.5\nframe = "Nope"', "unknown model 'Nope'"),
-])
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ('kind = "stuck_sensor"\nt = 1.0\noutput = 2', "output = 2 but the controller measures 2 outputs"),
+        ('kind = "sensor_dropout"\nt = 1.0\ntarget = "packet"\nx = 0.3', "no packet sensor at x = 0.3 m"),
+        ('kind = "sensor_drift"\nt = 1.0\noutput = 1\nrate_per_s = -0.5', "reaches 0 before t = 4 s"),
+        ('kind = "crack"\nt = 1.0\nt_end = 2.0\nx = 0.5\nwidth = 0.05\nei_factor = 0.3', "t_end makes no sense"),
+        ('kind = "crack"\nt = 1.0\nx = 0.5\nwidth = 0.05\nei_factor = 1.5', "less than 1"),
+        ('kind = "actuator_saturation"\nt = 0.0\nlimit = 0.0', "greater than 0"),
+        ('kind = "nan_packets"\nt = 5.0', "not before the end of the run"),
+        ('kind = "melted"\nt = 1.0', "does not match any of the expected tags"),
+        ('kind = "structural_change"\nt = 2.5\nframe = "Nope"', "unknown model 'Nope'"),
+    ],
+)
 def test_impossible_faults_are_refused_with_their_line(table, message):
     text = BASE + "\n[[fault]]\n" + table + "\n"
     header = len(BASE.splitlines()) + 2

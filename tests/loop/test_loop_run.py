@@ -61,8 +61,9 @@ def test_fixed_keeps_the_initial_design(short_study, short_loaded):
 def test_uncontrolled_impulse_response_matches_the_modal_sum(short_loaded):
     """The sampled plant against the analytic free decay of each damped mode after a knock."""
     kb, s = short_loaded.kb, short_loaded.scenario
-    form = build_plant_form(kb, "ClFree", {"EI": 8.505}, sensing="disp-vel", pairs=1, damping_ratio=0.005,
-                            dt=1 / 200, modes_below_hz=90.0)
+    form = build_plant_form(
+        kb, "ClFree", {"EI": 8.505}, sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1 / 200, modes_below_hz=90.0
+    )
     sol = form.plant.solution
     n = form.n_modes
     x_imp, amplitude, t0 = 0.7, 0.01, 0.05
@@ -88,8 +89,9 @@ def test_sampled_loop_poles_approach_the_continuous_closed_loop(short_loaded):
     # r = 1 as when the test was written; the default r (auto) gains more, and the sampled
     # loop then departs further from the continuous one at this rate.
     report = design_controller(kb, "ClFree", sensing="disp-vel", pairs=1, damping_ratio=0.005, r=1.0, simulate=False)
-    form = build_plant_form(kb, "ClFree", {}, sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1e-4,
-                            modes_below_hz=2000.0)
+    form = build_plant_form(
+        kb, "ClFree", {}, sensing="disp-vel", pairs=1, damping_ratio=0.005, dt=1e-4, modes_below_hz=2000.0
+    )
     sampled = sorted((p for p in loop_poles(form, report.G, delay=False) if p.imag > 0), key=abs)[:3]
     continuous = report.plant_loop.poles[:3]
     for s_, p in zip(sampled, continuous):

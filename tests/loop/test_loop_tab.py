@@ -2,8 +2,8 @@
 
 import asyncio
 
-from tests.loop.conftest import DIVERGING, SHORT
 from cmr_kb_tui import CmrKbApp
+from tests.loop.conftest import DIVERGING, SHORT
 
 
 def cells(table):
@@ -27,10 +27,14 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             pane = app.query_one(LoopPane)
             assert pane.result is not None
             rows = cells(app.query_one("#loop-table"))
-            assert [r[:4] for r in rows] == [["0", "ClFree", "cmr", "ClFree"], ["0", "ClFree", "est", "ClFree"],
-                                            ["0", "ClFree", "fixed", "ClFree"], ["1.5", "ClMass", "cmr", "ClMass"],
-                                            ["1.5", "ClMass", "est", "ClFree (no match)"],
-                                            ["1.5", "ClMass", "fixed", "ClFree"]]
+            assert [r[:4] for r in rows] == [
+                ["0", "ClFree", "cmr", "ClFree"],
+                ["0", "ClFree", "est", "ClFree"],
+                ["0", "ClFree", "fixed", "ClFree"],
+                ["1.5", "ClMass", "cmr", "ClMass"],
+                ["1.5", "ClMass", "est", "ClFree (no match)"],
+                ["1.5", "ClMass", "fixed", "ClFree"],
+            ]
             assert rows[3][9] == f"{pane.result.results['cmr'][1].swap_delay_s:.3g}"
             # The authority: r of the design in the loop (r = auto, each design its own).
             results = [pane.result.results[m][i] for i in (0, 1) for m in ("cmr", "est", "fixed")]
@@ -38,8 +42,11 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             # The verdict: per configuration and metric the winner and the margin in the metric's unit.
             from cmr_kb.loop.verdict import verdict
 
-            expected = [(f"{v.t:g}", mv.metric.short_heading, " = ".join(mv.winners) or "none")
-                        for v in verdict(pane.result) for mv in v.metrics]
+            expected = [
+                (f"{v.t:g}", mv.metric.short_heading, " = ".join(mv.winners) or "none")
+                for v in verdict(pane.result)
+                for mv in v.metrics
+            ]
             shown = cells(app.query_one("#loop-verdict"))
             assert [tuple(r[:3]) for r in shown] == expected
             gain = next(r for r in shown if r[0] == "1.5" and r[1] == "gain err [% of ideal]")
@@ -59,8 +66,11 @@ def test_loop_tab_runs_a_scenario_in_a_worker(beams_kb, tmp_path):
             await pilot.pause()
             rows = cells(app.query_one("#loop-table"))
             fixed = [r for r in rows if r[2] == "fixed"]
-            assert [(r[1], r[6]) for r in fixed] == [("ClFree", "yes"), ("ClSupp", "diverged"),
-                                                     ("Supported", "not reached")]
+            assert [(r[1], r[6]) for r in fixed] == [
+                ("ClFree", "yes"),
+                ("ClSupp", "diverged"),
+                ("Supported", "not reached"),
+            ]
             assert [r[8] for r in fixed[1:]] == ["diverged", "diverged"]  # settling
             status = str(app.query_one("#loop-status").render())
             assert "DIVERGED: " in status and "fixed" in status.split("DIVERGED: ")[1]

@@ -18,10 +18,16 @@ PAPER = shipped_knowledge_dir() / "paper_fig4.toml"
 
 #: short.toml on the paper's R with its one-mode packets, and a tip pressing on a 400 N/m spring
 #: (ClSprg, not in that R) from t = 1.5 s instead of the payload.
-OUTSIDE = SHORT.read_text().replace('knowledge = "beams.toml"', f'knowledge = "{PAPER.as_posix()}"').replace(
-    'frame = "ClMass"\noverrides = { EI = 8.505 }',
-    'frame = "ClFree"\nname = "ClSprg"\noverrides = { EI = 8.505, right = "spring", right_k = 400.0 }').replace(
-    "noise = 0.10", "noise = 0.10\nmodes = 1").replace("duration = 4.0", "duration = 5.0")
+OUTSIDE = (
+    SHORT.read_text()
+    .replace('knowledge = "beams.toml"', f'knowledge = "{PAPER.as_posix()}"')
+    .replace(
+        'frame = "ClMass"\noverrides = { EI = 8.505 }',
+        'frame = "ClFree"\nname = "ClSprg"\noverrides = { EI = 8.505, right = "spring", right_k = 400.0 }',
+    )
+    .replace("noise = 0.10", "noise = 0.10\nmodes = 1")
+    .replace("duration = 4.0", "duration = 5.0")
+)
 
 
 def test_a_packet_with_fewer_modes_than_the_monitor_accepts_is_refused_at_its_line(tmp_path):
@@ -31,15 +37,23 @@ def test_a_packet_with_fewer_modes_than_the_monitor_accepts_is_refused_at_its_li
     line = next(i for i, row in enumerate(text.splitlines(), start=1) if row.startswith("modes = 1"))
     with pytest.raises(InputFormatError) as info:
         parse_scenario(text, path)
-    assert str(info.value).startswith(f"{path}:{line}: packets.modes: 1 mode(s) per packet, fewer than the "
-                                      "knowledge file's [monitoring] min_modes = 2")
+    assert str(info.value).startswith(
+        f"{path}:{line}: packets.modes: 1 mode(s) per packet, fewer than the "
+        "knowledge file's [monitoring] min_modes = 2"
+    )
 
 
 def test_the_shipped_scenario_ends_outside_the_paper_model_space():
     loaded = load_scenario("paper_outside_model_space")
     last = loaded.scenario.configuration[-1]
-    assert [c.form_name for c in loaded.scenario.configuration] == ["ClFree", "ClMass", "ClSupp", "SFree",
-                                                                     "SMass", "ClSprg"]
+    assert [c.form_name for c in loaded.scenario.configuration] == [
+        "ClFree",
+        "ClMass",
+        "ClSupp",
+        "SFree",
+        "SMass",
+        "ClSprg",
+    ]
     assert loaded.scenario.packets.modes == 1
     # A* returns the least J over R: even on exact data no model of R comes within epsilon.
     exact = ModalPacket.of_plant(spec_for_frame(loaded.kb, last.frame, last.overrides), 1)
@@ -66,8 +80,7 @@ def test_cmr_raises_the_alarm_and_keeps_its_controller_outside_the_model_space(o
     log = run.runs["cmr"].log.events
     alarms = [e for e in log if e["type"] == "decision" and e.get("kind") == "outside_model_space"]
     assert alarms and all(e["t"] >= 1.5 for e in alarms)
-    assert all(a.get("alarm") is True and a.get("action") == "keep" for a in
-               (e.get("details", e) for e in alarms))
+    assert all(a.get("alarm") is True and a.get("action") == "keep" for a in (e.get("details", e) for e in alarms))
     # No other gain goes into the loop after the change: the one designed for the cantilever stays.
     assert [e.t for e in run.runs["cmr"].epochs if e.t >= 1.5] == []
     row = result.results["cmr"][1]

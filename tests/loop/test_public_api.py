@@ -5,9 +5,19 @@ import inspect
 
 import pytest
 
-MODULES = ["cmr_kb.loop", "cmr_kb.loop.scenario", "cmr_kb.loop.simulation", "cmr_kb.loop.methods",
-           "cmr_kb.loop.runner", "cmr_kb.loop.study", "cmr_kb.loop.report", "cmr_kb.loop.faults",
-           "cmr_kb.loop.guard", "cmr_kb.loop.fault_cases", "cmr_kb.loop.verdict"]
+MODULES = [
+    "cmr_kb.loop",
+    "cmr_kb.loop.scenario",
+    "cmr_kb.loop.simulation",
+    "cmr_kb.loop.methods",
+    "cmr_kb.loop.runner",
+    "cmr_kb.loop.study",
+    "cmr_kb.loop.report",
+    "cmr_kb.loop.faults",
+    "cmr_kb.loop.guard",
+    "cmr_kb.loop.fault_cases",
+    "cmr_kb.loop.verdict",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)

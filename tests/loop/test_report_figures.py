@@ -60,5 +60,7 @@ sensors = [[0.4], [0.4, 0.7]]
     curves = [len(ax.get_legend().get_texts()) for ax in axes]
     assert sum(curves) == 12 and max(curves) <= LINES_PER_PANEL and len(axes) == 2
     for ax in axes:
-        markers = {line.get_marker() for line in ax.get_lines() if line.get_marker() not in (None, "None", "", "_")}  # "_": the caps
+        markers = {
+            line.get_marker() for line in ax.get_lines() if line.get_marker() not in (None, "None", "", "_")
+        }  # "_": the caps
         assert len(markers) == len(ax.get_legend().get_texts())

@@ -28,11 +28,21 @@ CASES = [
     ("damping_ratio = 0.005", "dampin_ratio = 0.005", "dampin_ratio", 1, "Extra inputs are not permitted"),
     ("damping_ratio = 0.005", "damping_ratio = 1.5", "damping_ratio", 1, "less than 1"),
     ("rate_hz = 200.0", "rate_hz = -200.0", "rate_hz", 1, "greater than 0"),
-    ("overrides = { EI = 8.505 }\n\n[controller]", "overrides = { EJ = 8.505 }\n\n[controller]",
-     "EJ = 8.505", 1, "unknown slot 'EJ'"),
+    (
+        "overrides = { EI = 8.505 }\n\n[controller]",
+        "overrides = { EJ = 8.505 }\n\n[controller]",
+        "EJ = 8.505",
+        1,
+        "unknown slot 'EJ'",
+    ),
     ("modes_below_hz = 90.0", "modes_below_hz = 150.0", "modes_below_hz", 1, "Nyquist"),
-    ('source = "packets"' if 'source = "packets"' in TEXT else "period_s = 0.25",
-     'period_s = 0.25\nsource = "telepathy"', 'source = "telepathy"', 1, "'telepathy' is not available"),
+    (
+        'source = "packets"' if 'source = "packets"' in TEXT else "period_s = 0.25",
+        'period_s = 0.25\nsource = "telepathy"',
+        'source = "telepathy"',
+        1,
+        "'telepathy' is not available",
+    ),
     ("t = 1.5\nframe", "t = 0.0\nframe", "t = 0.0", 2, "times must increase"),
     ("duration = 4.0", "duration = 1.0", "t = 1.5", 2, "not before the end of the run"),
     ("{ t = 2.0, x = 0.7", "{ t = 2.0, x = 1.7", "impulse =", 1, "beyond the beam length"),
@@ -44,8 +54,13 @@ CASES = [
     ("overrides = { EI = 8.505 }", "overrides = { tip_mass = -0.1 }", "tip_mass = -0.1", 1, "greater than or equal"),
     ("overrides = { EI = 8.505 }", "overrides = { elements = 30 }", "elements = 30", 1, "set by [plant] elements"),
     ("overrides = { EI = 8.505 }", "overrides = { supports = [2.0] }", "supports", 1, "outside the beam"),
-    ("overrides = { EI = 8.505 }\n\n[controller]", "overrides = { length = 2.0 }\n\n[controller]", "length = 2.0", 1,
-     "differ from the first configuration"),
+    (
+        "overrides = { EI = 8.505 }\n\n[controller]",
+        "overrides = { length = 2.0 }\n\n[controller]",
+        "length = 2.0",
+        1,
+        "differ from the first configuration",
+    ),
 ]
 
 
@@ -79,8 +94,13 @@ def test_cli_exit_2_one_line(tmp_path, capsys):
 def test_shipped_scenarios_are_valid_from_any_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     names = sorted(p.stem for p in shipped_scenarios_dir().glob("*.toml"))
-    assert names == ["fig7_damped_set", "mimo_loaded_cantilever", "paper_outside_model_space", "signals_damped",
-                     "siso_sequence"]
+    assert names == [
+        "fig7_damped_set",
+        "mimo_loaded_cantilever",
+        "paper_outside_model_space",
+        "signals_damped",
+        "siso_sequence",
+    ]
     assert default_scenario_path().name == "siso_sequence.toml"
     frames = {n: [c.frame for c in load_scenario(n).scenario.configuration] for n in names}
     assert frames["siso_sequence"] == ["ClFree", "ClMass", "ClSupp", "Supported"]

@@ -33,8 +33,9 @@ def clfree():
     loaded = load_scenario(scenario_path("faults/stuck_sensor"))
     c = loaded.scenario.controller
     assert c.rate_hz == 1 / DT and c.delay and c.pairs == 1 and c.sensing == "disp-vel"
-    return design_controller(loaded.kb, c.initial_model, parameters=c.initial_parameters, simulate=False,
-                             **design_options(loaded.scenario))
+    return design_controller(
+        loaded.kb, c.initial_model, parameters=c.initial_parameters, simulate=False, **design_options(loaded.scenario)
+    )
 
 
 def _radius(design, G):
@@ -81,7 +82,9 @@ def test_both_degradations_occur_on_the_shipped_initial_controller(clfree):
     # delay), so the first keeps its column and the second falls to rate feedback.
     masks = [(1.0, 0.0), (0.0, 1.0)]
     refs = {mask: _radius(clfree, clfree.G * np.array(mask)[None, :]) for mask in masks}
-    steps = {mask: gain_for_outputs(clfree.G, np.array(mask), clfree.design, DT, True, clfree.rolloff_pole,
-                                    PAIRS).step for mask in masks}
+    steps = {
+        mask: gain_for_outputs(clfree.G, np.array(mask), clfree.design, DT, True, clfree.rolloff_pole, PAIRS).step
+        for mask in masks
+    }
     assert refs[(1.0, 0.0)] < 1 - 1e-6 and refs[(0.0, 1.0)] > 1 + 1e-6
     assert steps == {(1.0, 0.0): "columns", (0.0, 1.0): "rate"}

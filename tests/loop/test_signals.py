@@ -17,12 +17,19 @@ def _line(text, needle):
     return next(i for i, row in enumerate(text.splitlines(), start=1) if row.startswith(needle))
 
 
-@pytest.mark.parametrize("replace, by, message, needle", [
-    ("random_force = [{ x = 0.7, std = 0.01 }]", "random_force = []", "measures the response to a random force",
-     'source = "signals"'),
-    ("window_s = 30.0", "window_s = 200.0", "is not shorter than the run", "window_s"),
-    ("window_s = 30.0", "window_s = 5.0", "shorter than packets.period_s", "window_s"),
-])
+@pytest.mark.parametrize(
+    "replace, by, message, needle",
+    [
+        (
+            "random_force = [{ x = 0.7, std = 0.01 }]",
+            "random_force = []",
+            "measures the response to a random force",
+            'source = "signals"',
+        ),
+        ("window_s = 30.0", "window_s = 200.0", "is not shorter than the run", "window_s"),
+        ("window_s = 30.0", "window_s = 5.0", "shorter than packets.period_s", "window_s"),
+    ],
+)
 def test_a_signals_scenario_without_what_it_needs_is_refused(tmp_path, replace, by, message, needle):
     text = TEXT.replace(replace, by)
     path = tmp_path / "s.toml"
@@ -36,7 +43,7 @@ def test_the_modes_of_a_sensor_window_are_the_closed_loops_eigenvalues(tmp_path,
     # One form, one window: the extracted frequencies and damping against the eigenvalues of
     # the sampled closed loop (plant modes with the initial gain and the one-sample delay).
     text = TEXT.replace("duration = 120.0", "duration = 32.0")
-    text = text[:text.index("[[configuration]]\nt = 40.0")] + text[text.index("[controller]"):]
+    text = text[: text.index("[[configuration]]\nt = 40.0")] + text[text.index("[controller]") :]
     path = tmp_path / "one.toml"
     path.write_text(text)
     loaded = load_scenario(path)
@@ -47,10 +54,9 @@ def test_the_modes_of_a_sensor_window_are_the_closed_loops_eigenvalues(tmp_path,
     assert len(seen) == 1 and seen[0].packet is not None
     packet = seen[0].packet
     poles = loop_poles(run.forms[0], run.initial.G, loaded.scenario.controller.delay, run.initial.rolloff_pole)
-    structural = sorted((p for p in poles if p.imag > 0 and abs(p.imag) < 2 * np.pi * 90),
-                        key=lambda p: p.imag)
-    expected_hz = np.array([abs(p) / (2 * np.pi) for p in structural[:len(packet.omega)]])
-    expected_zeta = np.array([-p.real / abs(p) for p in structural[:len(packet.omega)]])
+    structural = sorted((p for p in poles if p.imag > 0 and abs(p.imag) < 2 * np.pi * 90), key=lambda p: p.imag)
+    expected_hz = np.array([abs(p) / (2 * np.pi) for p in structural[: len(packet.omega)]])
+    expected_zeta = np.array([-p.real / abs(p) for p in structural[: len(packet.omega)]])
     # The frequencies within 1% (segments of 12 s: lines 0.083 Hz apart); all four modes found.
     assert len(packet.omega) == 4
     assert packet.freq_hz == pytest.approx(expected_hz, rel=0.01)

@@ -26,8 +26,7 @@ EPS = np.finfo(float).eps
 def shipped_forms(request):
     """Every form of the file (every frame but the root, which only holds what they share)."""
     kb = load_knowledge(KNOWLEDGE / request.param)
-    return request.param, {name: build_plant_form(kb, name, {}, **SETTINGS)
-                           for name in kb.frames if name != kb.root}
+    return request.param, {name: build_plant_form(kb, name, {}, **SETTINGS) for name in kb.frames if name != kb.root}
 
 
 def _state(form, rng, drift):
@@ -40,7 +39,7 @@ def _state(form, rng, drift):
     if drift:
         r = form.plant.solution.rigid_body_modes
         z[:r] += 0.05
-        z[n:n + r] += 0.5
+        z[n : n + r] += 0.5
     return z
 
 
@@ -71,7 +70,7 @@ def _modal_defect(form, n=None):
     None): how far the modal energy sums are from the finite-element energies, relative."""
     solution = form.plant.solution
     Phi = solution.vectors[:, :n]
-    omega = solution.omega[:Phi.shape[1]]
+    omega = solution.omega[: Phi.shape[1]]
     dm = np.abs(Phi.T @ form.M @ Phi - np.eye(Phi.shape[1])).max()
     dk = np.abs(Phi.T @ form.K @ Phi - np.diag(omega**2)).max() / max(float(omega[-1]) ** 2, 1.0)
     return float(Phi.shape[1] * max(dm, dk))

@@ -11,10 +11,16 @@ import pytest
 
 from cmr_kb.cli import main
 from cmr_kb.loop import load_scenario, run_scenario, study
-from cmr_kb.loop.report import (comparison_table, decision_lines, decision_summary, identified_cell, packet_log_lines,
-                                results_document)
+from cmr_kb.loop.report import (
+    comparison_table,
+    decision_lines,
+    decision_summary,
+    identified_cell,
+    packet_log_lines,
+    results_document,
+)
 from cmr_kb.loop.study import gain_used, parameter_error_pct
-from cmr_kb.loop.verdict import TIE_RELATIVE, metrics_for, verdict, verdict_of_configuration, verdict_table
+from cmr_kb.loop.verdict import TIE_RELATIVE, metrics_for, verdict_of_configuration, verdict_table
 from cmr_kb.rules import EventLog
 from tests.loop.conftest import SHORT
 
@@ -85,9 +91,17 @@ def test_an_unstable_or_diverged_loop_loses_every_metric_and_its_numbers_are_not
     rows = {m: r[1] for m, r in short_study.results.items()}
     metrics = metrics_for("disp-vel", short_study.run.dt)
     # Fixed made best on every metric, but unstable: it still loses them all.
-    best = dataclasses.replace(rows["fixed"], stable=False, gain_error_pct=0.0, cost_increase_pct=-50.0,
-                               first_mode_damping=0.9, settling_time_s=0.0, energy_end_j=0.0, peak_input=0.0,
-                               rms_input=0.0)
+    best = dataclasses.replace(
+        rows["fixed"],
+        stable=False,
+        gain_error_pct=0.0,
+        cost_increase_pct=-50.0,
+        first_mode_damping=0.9,
+        settling_time_s=0.0,
+        energy_end_j=0.0,
+        peak_input=0.0,
+        rms_input=0.0,
+    )
     v = verdict_of_configuration(1, {**rows, "fixed": best}, metrics)
     assert v.status["fixed"] == "unstable"
     for mv in v.metrics:
@@ -117,9 +131,11 @@ def test_ties_are_within_the_stated_tolerance_and_missing_numbers_rank_last(shor
     assert rms.margin == pytest.approx(1.1 * TIE_RELATIVE * base)
     # Settling within one sample ties; a loop that did not settle ranks behind every number.
     t = 1.0
-    rows_s = {"cmr": dataclasses.replace(rows["cmr"], settling_time_s=t),
-              "est": dataclasses.replace(rows["est"], settling_time_s=t + 0.9 * short_study.run.dt),
-              "fixed": dataclasses.replace(rows["fixed"], settling_time_s=None)}
+    rows_s = {
+        "cmr": dataclasses.replace(rows["cmr"], settling_time_s=t),
+        "est": dataclasses.replace(rows["est"], settling_time_s=t + 0.9 * short_study.run.dt),
+        "fixed": dataclasses.replace(rows["fixed"], settling_time_s=None),
+    }
     settle = verdict_of_configuration(1, rows_s, [metrics["settling"]]).metrics[0]
     assert settle.winners == ("cmr", "est") and settle.runner_up is None and "fixed: no number" in settle.note
 
@@ -163,9 +179,17 @@ def test_outside_model_space_lines_name_the_alarm_and_the_gain_in_the_loop(short
     for e in cmr.log.events:
         log.write(e["type"], **{k: v for k, v in e.items() if k != "type"})
     # After the swap (t = 2.25 s the ClMass gain is in the loop) the rules keep it and raise the alarm.
-    log.write("decision", t=3.0, seq=12, kind="outside_model_space", rule="keep_controller_outside_model_space",
-              because="", facts=[], bindings={}, details={"model": "ClSupp", "J": 7.5, "alarm": True,
-                                                         "action": "keep"})
+    log.write(
+        "decision",
+        t=3.0,
+        seq=12,
+        kind="outside_model_space",
+        rule="keep_controller_outside_model_space",
+        because="",
+        facts=[],
+        bindings={},
+        details={"model": "ClSupp", "J": 7.5, "alarm": True, "action": "keep"},
+    )
     copy = dataclasses.replace(run, runs={**run.runs, "cmr": dataclasses.replace(cmr, log=log)})
     line = decision_lines(copy, "cmr")[-1]
     assert line.startswith("t=    3.000s ALARM outside_model_space: no model within epsilon (best ClSupp, J = 7.5)")
@@ -189,15 +213,14 @@ def test_a_wrong_form_parameter_error_counts_missing_and_extra_slots_by_hand(bea
     # Payload model on the bare cantilever: the tip mass is extra.
     assert parameter_error_pct(beams_kb, "ClMass", {}, "ClFree", {"EI": 8.505}) == pytest.approx(100 * (e + 1) / 4)
     # Spring-root model on the cantilever: two extra springs (left_k, left_kr).
-    assert parameter_error_pct(beams_kb, "SprgFree", {}, "ClFree", {"EI": 8.505}) == pytest.approx(
-        100 * (e + 2) / 5)
+    assert parameter_error_pct(beams_kb, "SprgFree", {}, "ClFree", {"EI": 8.505}) == pytest.approx(100 * (e + 2) / 5)
     # Spring-tip model on the spring-root plant: both root springs missing, the tip spring extra.
-    assert parameter_error_pct(beams_kb, "ClSprg", {}, "SprgFree", {"EI": 8.505}) == pytest.approx(
-        100 * (e + 3) / 6)
+    assert parameter_error_pct(beams_kb, "ClSprg", {}, "SprgFree", {"EI": 8.505}) == pytest.approx(100 * (e + 3) / 6)
     # The right form at the right values: no error; the tip mass at half its value: 50% on that slot.
     assert parameter_error_pct(beams_kb, "ClMass", {"EI": 8.505}, "ClMass", {"EI": 8.505}) == 0.0
-    assert parameter_error_pct(beams_kb, "ClMass", {"EI": 8.505, "tip_mass": 0.02}, "ClMass",
-                               {"EI": 8.505}) == pytest.approx(100 * 0.5 / 4)
+    assert parameter_error_pct(
+        beams_kb, "ClMass", {"EI": 8.505, "tip_mass": 0.02}, "ClMass", {"EI": 8.505}
+    ) == pytest.approx(100 * 0.5 / 4)
 
 
 def test_run_prints_the_verdict_units_and_summary_and_the_packet_log_with_verbose(capsys):
@@ -205,8 +228,18 @@ def test_run_prints_the_verdict_units_and_summary_and_the_packet_log_with_verbos
     out = capsys.readouterr().out
     assert "What the monitors decided:" in out and "cmr: 15 packets (0 bad)" in out
     assert "packet #" not in out
-    for heading in ("t [s]", "peak u [N]", "rms u [N]", "energy end [J]", "gain err [% of ideal]", "zeta_1 [1]",
-                    "r [J/N^2]", "settle [s]", "gain used", "alarm"):
+    for heading in (
+        "t [s]",
+        "peak u [N]",
+        "rms u [N]",
+        "energy end [J]",
+        "gain err [% of ideal]",
+        "zeta_1 [1]",
+        "r [J/N^2]",
+        "settle [s]",
+        "gain used",
+        "alarm",
+    ):
         assert heading in out, heading
     assert "Verdict: per configuration and metric" in out
     assert "gain error [% of ideal]" in out and "margin [metric unit]" in out and "margin [% of runner-up]" in out

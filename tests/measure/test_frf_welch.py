@@ -103,7 +103,7 @@ def test_impulse_detection_by_partition_agrees_with_sorting():
     cases = [np.zeros(n), rng.standard_normal(n), np.zeros(50)]
     for width in (1, 5, 60, 99, 100, 101, 150):  # around 1% of the record
         f = 0.01 * rng.standard_normal(n)
-        f[100:100 + width] = 10.0
+        f[100 : 100 + width] = 10.0
         cases.append(f)
     pulse = np.zeros(50)
     pulse[3] = 1.0

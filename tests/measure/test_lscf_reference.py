@@ -49,8 +49,15 @@ def test_lscf_agrees_with_sdypy_ema(clmass_lscf):
     hi = float(frf.f[keep][-1])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model = EMA.Model(frf=frf.H[:, keep], freq=frf.f[keep], lower=lo, upper=hi, pol_order_high=20,
-                          frf_form="accelerance", driving_point=frf.sensors_x.index(frf.excitation_x))
+        model = EMA.Model(
+            frf=frf.H[:, keep],
+            freq=frf.f[keep],
+            lower=lo,
+            upper=hi,
+            pol_order_high=20,
+            frf_form="accelerance",
+            driving_point=frf.sensors_x.index(frf.excitation_x),
+        )
         model.get_poles(show_progress=False)
         model.select_closest_poles([m.frequency_hz for m in ours], f_window=5)
         model.get_constants(whose_poles="own", f_lower=lo, f_upper=hi)
@@ -58,4 +65,4 @@ def test_lscf_agrees_with_sdypy_ema(clmass_lscf):
     for i, m in enumerate(ours):
         assert m.frequency_hz == pytest.approx(model.nat_freq[i], rel=5e-4)  # measured: 4e-6 to 9e-6
         assert m.damping == pytest.approx(model.nat_xi[i], rel=0.01)
-        assert mac(m.shape, shapes[:, i]) >= 0.99997                     # measured: 0.99998 to 1.0
+        assert mac(m.shape, shapes[:, i]) >= 0.99997  # measured: 0.99998 to 1.0

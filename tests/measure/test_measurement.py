@@ -48,14 +48,14 @@ def test_simulation_is_exact_against_the_matrix_exponential(beams_kb):
     A[n:, n:] = -np.diag(2 * 0.01 * sol.omega)
     B = np.concatenate([np.zeros(n), b * keep])
     M = np.zeros((2 * n + 1, 2 * n + 1))
-    M[:2 * n, :2 * n] = A
-    M[:2 * n, -1] = B
+    M[: 2 * n, : 2 * n] = A
+    M[: 2 * n, -1] = B
     E = scipy.linalg.expm(M / fs)
     z = np.zeros(2 * n)
     ref = []
     for fk in force:
         ref.append(c @ z[:n])
-        z = E[:2 * n, :2 * n] @ z + E[:2 * n, -1] * fk
+        z = E[: 2 * n, : 2 * n] @ z + E[: 2 * n, -1] * fk
     ref = np.array(ref)
     assert np.max(np.abs(data.responses[-1] - ref)) < 1e-9 * np.max(np.abs(ref))
 
@@ -82,8 +82,12 @@ def test_band_limited_force_is_exact_against_an_ode_solver(beams_kb):
         return np.concatenate([z[m:], b * np.sin(w * t) - 2 * 0.01 * om * z[m:] - om**2 * z[:m]])
 
     t = np.arange(k) / fs
-    ref = scipy.integrate.solve_ivp(rhs, (0, t[-1]), np.zeros(2 * m), t_eval=t, rtol=1e-11, atol=1e-14,
-                                    method="DOP853").y[:m].T @ c
+    ref = (
+        scipy.integrate.solve_ivp(rhs, (0, t[-1]), np.zeros(2 * m), t_eval=t, rtol=1e-11, atol=1e-14, method="DOP853")
+        .y[:m]
+        .T
+        @ c
+    )
     assert np.max(np.abs(data.responses[-1] - ref)) < 1e-7 * np.max(np.abs(ref))
     # The held force drives the plant with the staircase: its response differs by the hold's
     # sinc(f/fs) and half-sample delay, several percent at this frequency.
@@ -107,7 +111,7 @@ def test_band_limited_rigid_body_mode_from_rest(beams_kb):
     data = simulate_plant(plant, np.ones(k), fs)
     t = np.arange(k) / fs
     moment = scipy.integrate.simpson(plant.spec.rhoA * xs[:, None] * data.responses, x=xs, axis=0)
-    np.testing.assert_allclose(moment[k // 4:], 0.6 * t[k // 4:] ** 2 / 2, rtol=1e-3)
+    np.testing.assert_allclose(moment[k // 4 :], 0.6 * t[k // 4 :] ** 2 / 2, rtol=1e-3)
 
 
 def test_h1_of_a_known_filter():
@@ -136,8 +140,8 @@ def test_every_shipped_model_as_plant_gives_accurate_modes(beams_kb):
         plant = make_plant(beams_kb, frame, damping_ratio=0.01)
         sol = plant.solution
         r = sol.rigid_body_modes
-        true_f = sol.omega[r:r + 3] / (2 * np.pi)
-        true_shapes = sol.displacement_at(list(plant.sensors_x))[:, r:r + 3].T
+        true_f = sol.omega[r : r + 3] / (2 * np.pi)
+        true_shapes = sol.displacement_at(list(plant.sensors_x))[:, r : r + 3].T
         assert len(extraction.modes) >= 3, frame
         for i in range(3):
             m = extraction.modes[i]
@@ -187,8 +191,15 @@ def test_measurement_files_round_trip_and_refuse_bad_content(tmp_path, beams_kb)
     assert isinstance(read_measurement(fpath), FRFData)
     bad = data.responses.copy()
     bad[0, 5] = np.nan
-    np.savez(tmp_path / "nan.npz", fs=64.0, force=data.force, responses=bad, sensors_x=np.array(data.sensors_x),
-             sensor_kind=np.array("acceleration"), excitation_x=np.array(0.4))
+    np.savez(
+        tmp_path / "nan.npz",
+        fs=64.0,
+        force=data.force,
+        responses=bad,
+        sensors_x=np.array(data.sensors_x),
+        sensor_kind=np.array("acceleration"),
+        excitation_x=np.array(0.4),
+    )
     with pytest.raises(InputFormatError, match="'responses' holds NaN"):
         read_measurement(tmp_path / "nan.npz")
     (tmp_path / "trunc.npz").write_bytes(path.read_bytes()[:100])
@@ -204,16 +215,15 @@ def test_measurement_files_round_trip_and_refuse_bad_content(tmp_path, beams_kb)
 # upper modes respond at full strength, the channel RMS is up to 16% higher, and noise of
 # 10% of it buries the first mode deeper.  Under the zero-order hold, whose sinc(f/fs)
 # weakened the upper modes, it was 0.0115 to 0.0117.  At 5%: 0.0106.  An LSCF limit to lift.
-@pytest.mark.parametrize("frame, noise", [("PinFree", 0.10), ("ClSupp", 0.10), ("SMassLg", 0.10),
-                                          ("SprgFree", 0.05)])
+@pytest.mark.parametrize("frame, noise", [("PinFree", 0.10), ("ClSupp", 0.10), ("SMassLg", 0.10), ("SprgFree", 0.05)])
 def test_lscf_with_automatic_pole_selection(beams_kb, frame, noise):
     data = simulate_test(beams_kb, frame, damping_ratio=0.01, noise=noise, seed=5)
     _, extraction = modal_analysis(data, method="lscf")
     plant = make_plant(beams_kb, frame, damping_ratio=0.01)
     sol = plant.solution
     r = sol.rigid_body_modes
-    true_f = sol.omega[r:r + 3] / (2 * np.pi)
-    true_shapes = sol.displacement_at(list(plant.sensors_x))[:, r:r + 3].T
+    true_f = sol.omega[r : r + 3] / (2 * np.pi)
+    true_shapes = sol.displacement_at(list(plant.sensors_x))[:, r : r + 3].T
     assert len(extraction.modes) >= 3
     diagram = extraction.stabilization
     assert any(stable for *_, stable in diagram.rows)
@@ -246,8 +256,10 @@ def test_plant_file_and_input_noise(tmp_path, beams_kb):
     from cmr_kb.measure import load_plant
 
     plant_file = tmp_path / "plant.toml"
-    plant_file.write_text('frame = "ClMass"\nelements = 40\n[overrides]\nEI = 8.3\n[excitation]\n'
-                          'kind = "moment_pair"\nx1 = 0.45\nx2 = 0.9\n[sensors]\nkind = "moment_rate"\nx = [0.45, 0.9]\n')
+    plant_file.write_text(
+        'frame = "ClMass"\nelements = 40\n[overrides]\nEI = 8.3\n[excitation]\n'
+        'kind = "moment_pair"\nx1 = 0.45\nx2 = 0.9\n[sensors]\nkind = "moment_rate"\nx = [0.45, 0.9]\n'
+    )
     plant = load_plant(plant_file, beams_kb)
     assert plant.spec.EI == 8.3 and plant.spec.elements == 40
     assert [type(s).__name__ for s in plant.sensors] == ["MomentRate", "MomentRate"]

@@ -2,15 +2,18 @@
 
 import json
 
-import numpy as np
 import pytest
 
 from cmr_kb.cli import main
 from cmr_kb.errors import PacketError
-from cmr_kb.measure import ModalPacket, load_packet, packet_from_mapping, write_packet
+from cmr_kb.measure import load_packet, packet_from_mapping, write_packet
 
-PACKET = {"frequencies_hz": [2.0, 13.0], "damping_ratios": [0.005, 0.005], "sensors_x": [0.4, 1.0],
-          "mode_shapes": [[0.3, 1.5], [1.1, -0.9]]}
+PACKET = {
+    "frequencies_hz": [2.0, 13.0],
+    "damping_ratios": [0.005, 0.005],
+    "sensors_x": [0.4, 1.0],
+    "mode_shapes": [[0.3, 1.5], [1.1, -0.9]],
+}
 
 
 @pytest.mark.parametrize("suffix", [".toml", ".json", ".uff"])
@@ -35,12 +38,15 @@ def test_packets_without_the_fields_read_as_not_known(tmp_path, suffix):
     assert not back.mass_normalized
 
 
-@pytest.mark.parametrize("fields,expected", [
-    ({"scaling": "per_kg"}, "'scaling' must be one of unit_modal_mass, unit_length"),
-    ({"driving_point_x": -1.0}, "'driving_point_x' must be >= 0"),
-    ({"driving_point_x": "tip"}, "'driving_point_x[0]' must be a number"),
-    ({"scaling_method": 3}, "'scaling_method' must be text"),
-])
+@pytest.mark.parametrize(
+    "fields,expected",
+    [
+        ({"scaling": "per_kg"}, "'scaling' must be one of unit_modal_mass, unit_length"),
+        ({"driving_point_x": -1.0}, "'driving_point_x' must be >= 0"),
+        ({"driving_point_x": "tip"}, "'driving_point_x[0]' must be a number"),
+        ({"scaling_method": 3}, "'scaling_method' must be text"),
+    ],
+)
 def test_bad_scaling_fields_are_named(tmp_path, fields, expected):
     path = tmp_path / "bad.json"
     path.write_text(json.dumps({**PACKET, **fields}))
@@ -65,8 +71,10 @@ def _identify(capsys, path):
 @pytest.mark.parametrize("method", ["circle", "era"])
 def test_identify_params_on_the_packet_modal_wrote_equals_identify_on_its_time_data(tmp_path, capsys, method):
     data = tmp_path / "t.npz"
-    assert main(["simulate", "ClMass", "--duration", "20", "--sensor", "velocity", "--noise", "0.02",
-                 "-o", str(data)]) == 0
+    assert (
+        main(["simulate", "ClMass", "--duration", "20", "--sensor", "velocity", "--noise", "0.02", "-o", str(data)])
+        == 0
+    )
     capsys.readouterr()
     reference = None
     if method == "circle":  # identify on time data extracts with the circle method

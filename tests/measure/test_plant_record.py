@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from cmr_kb.errors import InputFormatError, PacketError
-from cmr_kb.measure import (estimate_frf, load_packet, modal_analysis, read_measurement, simulate_test,
-                            write_measurement, write_packet)
+from cmr_kb.measure import (
+    estimate_frf,
+    load_packet,
+    modal_analysis,
+    read_measurement,
+    simulate_test,
+    write_measurement,
+    write_packet,
+)
 from cmr_kb.measure.plant_record import PlantRecord
 
 
@@ -43,11 +50,19 @@ def test_a_uff_file_keeps_the_brief_record_when_the_full_one_does_not_fit(beams_
 
 def test_a_bad_record_is_refused_naming_the_field(beams_kb, tmp_path):
     data = simulate_test(beams_kb, "ClFree", duration=5.0, seed=1)
-    base = dict(fs=data.fs, force=data.force, responses=data.responses, sensors_x=np.array(data.sensors_x),
-                sensor_kind=np.array("acceleration"), excitation_x=np.array(data.excitation_x))
-    for text, message in [('{"frame": "ClFree", "values": {"EI": "stiff"}}', "plant.values.EI must be a finite"),
-                          ('{"frame": ', "plant is not valid JSON"),
-                          ('{"overrides": {}}', "plant.frame must be a frame name")]:
+    base = dict(
+        fs=data.fs,
+        force=data.force,
+        responses=data.responses,
+        sensors_x=np.array(data.sensors_x),
+        sensor_kind=np.array("acceleration"),
+        excitation_x=np.array(data.excitation_x),
+    )
+    for text, message in [
+        ('{"frame": "ClFree", "values": {"EI": "stiff"}}', "plant.values.EI must be a finite"),
+        ('{"frame": ', "plant is not valid JSON"),
+        ('{"overrides": {}}', "plant.frame must be a frame name"),
+    ]:
         np.savez(tmp_path / "bad.npz", plant=np.array(text), **base)
         with pytest.raises(InputFormatError, match=message):
             read_measurement(tmp_path / "bad.npz")

@@ -9,7 +9,6 @@ fs >= 2.56 x 77.73 = 199 Hz is needed and fs = 20 Hz measures only the first.
 import json
 
 import numpy as np
-import pytest
 
 from cmr_kb.cli import main
 from cmr_kb.measure import make_plant, modal_analysis, sample_rate_warning, simulate_test

@@ -73,8 +73,7 @@ def test_era_recovers_an_analytic_two_dof_system():
     mu, psi = np.linalg.eig(A)
     for r in range(2):
         k = int(np.argmin(np.abs(np.log(mu.astype(complex)) * fs - lam[r])))
-        assert mac(np.real((Cr @ psi[:, k]) * np.exp(-1j * np.angle((Cr @ psi[:, k])[0]))), vectors[:, r]) \
-            > 1 - 1e-10
+        assert mac(np.real((Cr @ psi[:, k]) * np.exp(-1j * np.angle((Cr @ psi[:, k])[0]))), vectors[:, r]) > 1 - 1e-10
 
 
 @pytest.fixture(scope="module")
@@ -127,8 +126,14 @@ def test_era_on_a_hammer_blow(beams_kb, clmass_velocity):
     force[40:43] = data.force[:3]
     clean = simulate_plant(plant, force, data.fs)
     rng = np.random.default_rng(1)
-    noisy = TimeData(clean.fs, clean.force, add_noise(clean.responses, 0.05, rng), clean.sensors_x,
-                     clean.sensor_kind, clean.excitation_x)
+    noisy = TimeData(
+        clean.fs,
+        clean.force,
+        add_noise(clean.responses, 0.05, rng),
+        clean.sensors_x,
+        clean.sensor_kind,
+        clean.excitation_x,
+    )
     _, extraction = modal_analysis(noisy, method="era")
     assert len(extraction.modes) == 4
     for m, phi in zip(extraction.modes, true):
@@ -147,8 +152,14 @@ def test_ssi_on_the_responses_alone_of_a_long_stationary_record(beams_kb, clmass
     plant, f_ref = clmass_velocity
     data = simulate_test(beams_kb, plant, duration=300.0, noise=0.05, seed=0)
     start = int(60 * data.fs)
-    blind = TimeData(data.fs, np.zeros(len(data.force) - start), data.responses[:, start:], data.sensors_x,
-                     data.sensor_kind, data.excitation_x)
+    blind = TimeData(
+        data.fs,
+        np.zeros(len(data.force) - start),
+        data.responses[:, start:],
+        data.sensors_x,
+        data.sensor_kind,
+        data.excitation_x,
+    )
     extraction = with_single_blas_thread(extract_modes_time)(blind, "ssi")
     f = np.array([m.frequency_hz for m in extraction.modes])
     z = np.array([m.damping for m in extraction.modes])
@@ -169,8 +180,9 @@ def test_era_refuses_frfs_a_silent_force_and_unbounded_sizes(beams_kb, clmass_ve
     frf, _ = modal_analysis(data)
     with pytest.raises(ModelError, match="time data"):
         modal_analysis(frf, method="era")
-    blind = TimeData(data.fs, np.zeros_like(data.force), data.responses, data.sensors_x, data.sensor_kind,
-                     data.excitation_x)
+    blind = TimeData(
+        data.fs, np.zeros_like(data.force), data.responses, data.sensors_x, data.sensor_kind, data.excitation_x
+    )
     with pytest.raises(ModelError, match="measured force"):
         extract_modes_time(blind, "era")
     with pytest.raises(ModelError, match="max_order"):

@@ -34,8 +34,12 @@ def test_time_data_written_by_the_project_reads_back_in_pyuff(tmp_path, short_te
     assert len(force) == 1 and len(d58) == 1 + len(short_test.sensors_x)
     np.testing.assert_allclose(force[0]["data"], short_test.force, rtol=1e-10, atol=1e-12)
     responses = sorted((s for s in d58 if s["ordinate_spec_data_type"] == 12), key=lambda s: s["rsp_node"])
-    np.testing.assert_allclose(np.array([s["data"] for s in responses]), short_test.responses, rtol=1e-9,
-                               atol=1e-12 * np.abs(short_test.responses).max())
+    np.testing.assert_allclose(
+        np.array([s["data"] for s in responses]),
+        short_test.responses,
+        rtol=1e-9,
+        atol=1e-12 * np.abs(short_test.responses).max(),
+    )
     nodes = [s for s in sets if s["type"] == 15][0]
     np.testing.assert_allclose(nodes["x"][: len(short_test.sensors_x)], short_test.sensors_x)
     back = read_measurement(path)
@@ -49,8 +53,9 @@ def test_frf_and_modal_round_trip(tmp_path, short_test):
     back = read_measurement(tmp_path / "f.uff")
     assert isinstance(back, FRFData)
     np.testing.assert_allclose(back.H, frf.H, rtol=1e-9, atol=1e-12 * np.abs(frf.H).max())
-    packet = ModalPacket.from_response(np.array([10.0, 60.0]), np.array([[1.0, 2.0], [2.0, -1.0]]), (0.5, 1.0),
-                                       np.array([0.01, 0.02]))
+    packet = ModalPacket.from_response(
+        np.array([10.0, 60.0]), np.array([[1.0, 2.0], [2.0, -1.0]]), (0.5, 1.0), np.array([0.01, 0.02])
+    )
     write_packet(packet, tmp_path / "m.uff")
     loaded = load_packet(tmp_path / "m.uff")
     np.testing.assert_allclose(loaded.omega, packet.omega, rtol=1e-6)
@@ -74,13 +79,33 @@ def test_a_foreign_uff58_frf_file_goes_through_modal_and_identify(tmp_path, beam
     for i, wr in enumerate(sol.omega[:12]):
         H += np.outer(phi_s[:, i] * phi_a[i], -(w**2) / (wr**2 - w**2 + 2j * 0.01 * wr * w))
     nodes = [101 + i for i in range(len(plant.sensors_x))]
-    sets = [pyuff.prepare_15(node_nums=nodes, def_cs=[0] * len(nodes), disp_cs=[0] * len(nodes),
-                             color=[1] * len(nodes), x=list(plant.sensors_x), y=[0.0] * len(nodes),
-                             z=[0.0] * len(nodes))]
+    sets = [
+        pyuff.prepare_15(
+            node_nums=nodes,
+            def_cs=[0] * len(nodes),
+            disp_cs=[0] * len(nodes),
+            color=[1] * len(nodes),
+            x=list(plant.sensors_x),
+            y=[0.0] * len(nodes),
+            z=[0.0] * len(nodes),
+        )
+    ]
     for node, row in zip(nodes, H):
-        sets.append(pyuff.prepare_58(func_type=4, rsp_node=node, rsp_dir=3, ref_node=103, ref_dir=3,
-                                     ordinate_spec_data_type=12, orddenom_spec_data_type=13,
-                                     abscissa_spec_data_type=18, data=row, x=f, id1="foreign"))
+        sets.append(
+            pyuff.prepare_58(
+                func_type=4,
+                rsp_node=node,
+                rsp_dir=3,
+                ref_node=103,
+                ref_dir=3,
+                ordinate_spec_data_type=12,
+                orddenom_spec_data_type=13,
+                abscissa_spec_data_type=18,
+                data=row,
+                x=f,
+                id1="foreign",
+            )
+        )
     path = tmp_path / "foreign.uff"
     pyuff.UFF(str(path)).write_sets(sets, mode="overwrite")
     packet = tmp_path / "p.json"
@@ -90,12 +115,19 @@ def test_a_foreign_uff58_frf_file_goes_through_modal_and_identify(tmp_path, beam
     assert '"model": "Supported"' in out.split("\n{")[-1] or '"model": "Supported"' in out
 
 
-@pytest.mark.parametrize("make,fragment", [
-    (lambda p, src: p.write_text(src.read_text()[:2000]), "truncated UFF file"),
-    (lambda p, src: pyuff.UFF(str(p)).write_sets([pyuff.prepare_15(node_nums=[1], def_cs=[0], disp_cs=[0],
-                                                                   color=[1], x=[0.0], y=[0.0], z=[0.0])],
-                                                 mode="overwrite"), "no dataset 58 or 55"),
-])
+@pytest.mark.parametrize(
+    "make,fragment",
+    [
+        (lambda p, src: p.write_text(src.read_text()[:2000]), "truncated UFF file"),
+        (
+            lambda p, src: pyuff.UFF(str(p)).write_sets(
+                [pyuff.prepare_15(node_nums=[1], def_cs=[0], disp_cs=[0], color=[1], x=[0.0], y=[0.0], z=[0.0])],
+                mode="overwrite",
+            ),
+            "no dataset 58 or 55",
+        ),
+    ],
+)
 def test_bad_uff_files_are_one_line_errors(tmp_path, short_test, capsys, make, fragment):
     good = tmp_path / "good.uff"
     write_measurement(short_test, good)
@@ -108,8 +140,14 @@ def test_bad_uff_files_are_one_line_errors(tmp_path, short_test, capsys, make, f
 
 
 def test_nan_samples_in_uff_are_refused(tmp_path, short_test):
-    bad = TimeData(short_test.fs, short_test.force.copy(), short_test.responses.copy(), short_test.sensors_x,
-                   short_test.sensor_kind, short_test.excitation_x)
+    bad = TimeData(
+        short_test.fs,
+        short_test.force.copy(),
+        short_test.responses.copy(),
+        short_test.sensors_x,
+        short_test.sensor_kind,
+        short_test.excitation_x,
+    )
     bad.responses[2, 10] = np.nan
     path = tmp_path / "nan.uff"
     with pytest.raises(InputFormatError, match="will not write NaN"):  # pyuff would write it as 0

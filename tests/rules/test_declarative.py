@@ -39,7 +39,7 @@ FIRST = len(MINIMAL_KNOWLEDGE.splitlines()) + 2
 
 
 def test_malformed_rules_are_refused_with_their_lines():
-    block = f"""[[rules]]
+    block = """[[rules]]
 name = "fast_h"
 because = "h is high"
 when = ["Packet.hh > 3"]
@@ -76,57 +76,80 @@ action = "request_probe"
     ]
 
 
-@pytest.mark.parametrize("rule, message", [
-    ('when = ["Tracker.suspect >"]', "condition 'Tracker.suspect >': not an expression (invalid syntax)"),
-    ('when = ["Trackr.suspect > 1"]', "unknown fact 'Trackr' (did you mean 'Tracker'?)"),
-    ('when = ["suspect > 1"]', "'suspect' is not a fact field; name one as Fact.field"),
-    ('when = ["Tracker.suspect"]', "a condition must be a comparison"),
-    ('when = ["1 > 0"]', "the condition names no fact field: it is constant"),
-    ('when = ["Controller.model == \'ClampedX\'"]', "'ClampedX' is not a frame of this file (did you mean 'Clamped'?)"),
-    ('when = ["Controller.model in [\'Clamped\', 2]"]', "'Controller.model' is a text, compared with a list of"),
-    ('when = ["Tracker.suspect > 1"]\nsalience = 2000', "salience must be a whole number in [-1000, 1000]"),
-    ('when = ["Packet.h > 1"]\nsalience = 20', "salience 20 is too low to see a Packet fact: the built-in rules "
-                                               "consume it at salience 40"),
-    ('when = ["__import__(\'os\').getpid() > 1"]', "is not allowed in a condition"),
-    ('when = []', "when must be a non-empty list of conditions"),
-    ('when = ["Tracker.suspect > 1"]\ncolour = "red"', "unknown key 'colour'"),
-])
+@pytest.mark.parametrize(
+    "rule, message",
+    [
+        ('when = ["Tracker.suspect >"]', "condition 'Tracker.suspect >': not an expression (invalid syntax)"),
+        ('when = ["Trackr.suspect > 1"]', "unknown fact 'Trackr' (did you mean 'Tracker'?)"),
+        ('when = ["suspect > 1"]', "'suspect' is not a fact field; name one as Fact.field"),
+        ('when = ["Tracker.suspect"]', "a condition must be a comparison"),
+        ('when = ["1 > 0"]', "the condition names no fact field: it is constant"),
+        (
+            "when = [\"Controller.model == 'ClampedX'\"]",
+            "'ClampedX' is not a frame of this file (did you mean 'Clamped'?)",
+        ),
+        ("when = [\"Controller.model in ['Clamped', 2]\"]", "'Controller.model' is a text, compared with a list of"),
+        ('when = ["Tracker.suspect > 1"]\nsalience = 2000', "salience must be a whole number in [-1000, 1000]"),
+        (
+            'when = ["Packet.h > 1"]\nsalience = 20',
+            "salience 20 is too low to see a Packet fact: the built-in rules consume it at salience 40",
+        ),
+        ("when = [\"__import__('os').getpid() > 1\"]", "is not allowed in a condition"),
+        ("when = []", "when must be a non-empty list of conditions"),
+        ('when = ["Tracker.suspect > 1"]\ncolour = "red"', "unknown key 'colour'"),
+    ],
+)
 def test_each_kind_of_bad_rule_is_named(rule, message):
     found = problems(f'[[rules]]\nname = "r"\nbecause = "b"\naction = "request_probe"\n{rule}\n')
     assert len(found) == 1 and message in found[0], found
-    assert found[0].startswith(f"kb.toml:{FIRST}:") or found[0].startswith(f"kb.toml:{FIRST + 4}:") \
+    assert (
+        found[0].startswith(f"kb.toml:{FIRST}:")
+        or found[0].startswith(f"kb.toml:{FIRST + 4}:")
         or found[0].startswith(f"kb.toml:{FIRST + 5}:")
+    )
 
 
 def test_action_specific_checks():
     alarm = problems('[[rules]]\nname = "r"\nbecause = "b"\naction = "alarm"\nwhen = ["Tracker.bad > 1"]\n')
     assert alarm == [f"kb.toml:{FIRST + 3}: [[rules]] #1 'r': an alarm needs a message"]
-    hold = problems('[[rules]]\nname = "r"\nbecause = "b"\naction = "hold_swap"\nsalience = 60\n'
-                    'when = ["Packet.h > 1"]\n')
-    assert hold == [f"kb.toml:{FIRST + 5}: [[rules]] #1 'r': a hold_swap rule's conditions must read facts "
-                    "that persist (Settings, Tracker, Controller, Changes), so the hold can be released; not Packet"]
-    twice = problems('[[rules]]\nname = "r"\nbecause = "b"\naction = "request_probe"\nwhen = ["Tracker.bad > 1"]\n'
-                     '[[rules]]\nname = "r"\nbecause = "b"\naction = "request_probe"\nwhen = ["Tracker.bad > 2"]\n')
+    hold = problems(
+        '[[rules]]\nname = "r"\nbecause = "b"\naction = "hold_swap"\nsalience = 60\nwhen = ["Packet.h > 1"]\n'
+    )
+    assert hold == [
+        f"kb.toml:{FIRST + 5}: [[rules]] #1 'r': a hold_swap rule's conditions must read facts "
+        "that persist (Settings, Tracker, Controller, Changes), so the hold can be released; not Packet"
+    ]
+    twice = problems(
+        '[[rules]]\nname = "r"\nbecause = "b"\naction = "request_probe"\nwhen = ["Tracker.bad > 1"]\n'
+        '[[rules]]\nname = "r"\nbecause = "b"\naction = "request_probe"\nwhen = ["Tracker.bad > 2"]\n'
+    )
     assert twice == [f"kb.toml:{FIRST + 6}: [[rules]] #2 'r': name 'r' is used by another rule (line {FIRST})"]
 
 
 def test_a_rule_named_as_a_built_in_rule_is_refused_when_compiled():
-    kb = parse_knowledge(with_rules('[[rules]]\nname = "healthy"\nbecause = "b"\naction = "request_probe"\n'
-                                    'when = ["Tracker.bad > 1"]\n'), "kb.toml")
+    kb = parse_knowledge(
+        with_rules(
+            '[[rules]]\nname = "healthy"\nbecause = "b"\naction = "request_probe"\nwhen = ["Tracker.bad > 1"]\n'
+        ),
+        "kb.toml",
+    )
     with pytest.raises(KnowledgeFileError, match=f"kb.toml:{FIRST}: .*'healthy' is taken by a built-in rule"):
         engine_class_for(kb)
 
 
 def test_kb_check_refuses_a_malformed_rule_with_exit_2(tmp_path):
     path = tmp_path / "kb.toml"
-    path.write_text(with_rules('[[rules]]\nname = "r"\nbecause = "b"\naction = "page_someone"\n'
-                               'when = ["Tracker.bad > 1"]\n'))
+    path.write_text(
+        with_rules('[[rules]]\nname = "r"\nbecause = "b"\naction = "page_someone"\nwhen = ["Tracker.bad > 1"]\n')
+    )
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = main(["kb", "check", "--kb", str(path)])
     assert code == 2
-    assert err.getvalue().strip() == f"{path}:{FIRST + 3}: [[rules]] #1 'r': unknown action 'page_someone'; " \
-                                     "actions: alarm, request_identification, request_probe, hold_swap"
+    assert (
+        err.getvalue().strip() == f"{path}:{FIRST + 3}: [[rules]] #1 'r': unknown action 'page_someone'; "
+        "actions: alarm, request_identification, request_probe, hold_swap"
+    )
 
 
 # -- the vocabulary is the monitor's -----------------------------------------------------------
@@ -139,7 +162,7 @@ def test_consumed_at_matches_the_built_in_rules():
         for element in rule:
             if isinstance(element, experta.Fact) and "__bind__" in element:
                 kind = type(element).__name__
-                highest[kind] = max(highest.get(kind, -10**6), rule.salience)
+                highest[kind] = max(highest.get(kind, -(10**6)), rule.salience)
     assert {k: highest[k] for k in CONSUMED_AT} == CONSUMED_AT
     assert set(PERSISTENT_FACTS) <= set(FACT_FIELDS)
 
@@ -175,8 +198,18 @@ def engine_for(block, **tracker):
     kb = parse_knowledge(with_rules(block), "kb.toml")
     engine = engine_class_for(kb)()
     engine.reset()
-    engine.declare(Settings(tolerance=2.0, persistence=3, hysteresis=0.2, dwell_time=5.0, outlier_bound=200.0,
-                            probe_after=3, frequency_tolerance=0.1, change_window=60.0))
+    engine.declare(
+        Settings(
+            tolerance=2.0,
+            persistence=3,
+            hysteresis=0.2,
+            dwell_time=5.0,
+            outlier_bound=200.0,
+            probe_after=3,
+            frequency_tolerance=0.1,
+            change_window=60.0,
+        )
+    )
     engine.declare(Tracker(**{"suspect": 0, "bad": 0, "outlier": 0, "identifying": False, "drifting": 0, **tracker}))
     engine.declare(Controller(model="Clamped", since=-1.0))
     engine.declare(no_changes(["left", "tip_mass"]))
@@ -190,8 +223,12 @@ def test_request_identification_and_probe_actions():
     assert [d.kind for d in engine.decisions][:2] == ["request_identification", "beyond_tolerance"]
     first = engine.decisions[0]
     assert first.rule == "early_identification" and first.because.startswith("A very large h")
-    assert first.details["values"] == {"Packet.h": 7.0, "Settings.tolerance": 2.0, "Tracker.suspect": 1,
-                                       "Packet.status": "ok"}
+    assert first.details["values"] == {
+        "Packet.h": 7.0,
+        "Settings.tolerance": 2.0,
+        "Tracker.suspect": 1,
+        "Packet.status": "ok",
+    }
     # The persistence rule does not ask again while the identification is under way.
     assert "request_identification" not in [d.rule for d in engine.decisions]
     assert [f["kind"] for f in engine.facts.values() if isinstance(f, Request)] == ["identify"]
@@ -223,10 +260,14 @@ def test_why_not_explains_a_declarative_rule():
         "is false with Tracker.suspect=0",
     ]
     engine.declare(Packet(seq=1, t=0.0, h=7.0, status="ok", reason=""))
-    assert why_not([f for f in engine.facts.values() if not (isinstance(f, Packet) and f["h"] == 5.0)],
-                   "probe_when_stale", type(engine)) == [
+    assert why_not(
+        [f for f in engine.facts.values() if not (isinstance(f, Packet) and f["h"] == 5.0)],
+        "probe_when_stale",
+        type(engine),
+    ) == [
         f"Condition 1 of rule probe_when_stale (kb.toml:{FIRST + 11}): not met, Tracker.bad >= 1 is false "
-        "with Tracker.bad=0"]
+        "with Tracker.bad=0"
+    ]
 
 
 def test_rules_list_shows_declarative_rules_with_their_source(tmp_path):
@@ -258,6 +299,7 @@ def test_the_monitor_counts_tip_support_changes_and_the_shipped_rule_alarms(beam
     """ClSupp and ClFree differ in the tip condition only (right: pinned / free), so each
     identified alternation is one change of `right`; the fifth within 60 s is the first beyond
     the rule's bound of 4 (counted by hand from the packet sequence)."""
+
     def source(frame):
         spec = spec_for_frame(beams_kb, frame)
         r = modal_response(spec, beams_kb.header.modes)
@@ -291,8 +333,10 @@ def test_a_request_rule_whose_conditions_outlast_the_identification_asks_once_pe
     tracker's other counts): the monitor serves one identification per packet and logs the rest."""
     from cmr_kb.rules import EventLog
 
-    text = (beams_kb.path.read_text() + '\n[[rules]]\nname = "identify_on_bad"\nsalience = 5\nbecause = "b"\n'
-            'when = ["Tracker.bad >= 1"]\naction = "request_identification"\n')
+    text = (
+        beams_kb.path.read_text() + '\n[[rules]]\nname = "identify_on_bad"\nsalience = 5\nbecause = "b"\n'
+        'when = ["Tracker.bad >= 1"]\naction = "request_identification"\n'
+    )
     kb = parse_knowledge(text, "kb.toml")
     log = EventLog()
     monitor = Monitor(kb, "ClFree", log=log)
@@ -324,9 +368,21 @@ def test_rules_why_not_on_a_monitor_log_explains_the_shipped_rule(tmp_path):
     assert answer["judged_on"] == "settled" and not answer["fired"]
     (reason,) = answer["reasons"]
     assert reason.startswith("Condition 1 of rule tip_support_chatter (") and reason.endswith(
-        "not met, Changes.right > 4 is false with Changes.right=0")
+        "not met, Changes.right > 4 is false with Changes.right=0"
+    )
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = main(["rules", "why-not", "tip_support_chatter", "--log", str(log), "--seq", "1",
-                     "--kb", str(ROOT / "knowledge" / "lab_beams.toml")])
+        code = main(
+            [
+                "rules",
+                "why-not",
+                "tip_support_chatter",
+                "--log",
+                str(log),
+                "--seq",
+                "1",
+                "--kb",
+                str(ROOT / "knowledge" / "lab_beams.toml"),
+            ]
+        )
     assert code == 2 and "unknown rule 'tip_support_chatter'" in err.getvalue()

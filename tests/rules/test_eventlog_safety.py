@@ -46,8 +46,9 @@ def test_log_show_prints_the_complete_events_and_warns_in_one_line(tmp_path, cap
     assert main(["log", "show", str(path)]) == 0
     captured = capsys.readouterr()
     assert captured.out.count("packet #") == 3
-    assert captured.err.strip().splitlines() == [f"warning: {path}:4: the last line is torn (no end, not a "
-                                                 "whole event); left out"]
+    assert captured.err.strip().splitlines() == [
+        f"warning: {path}:4: the last line is torn (no end, not a whole event); left out"
+    ]
 
 
 def test_a_torn_line_inside_the_log_is_still_an_error(tmp_path):
@@ -80,8 +81,9 @@ def test_monitor_refuses_a_fifo_log_at_once(tmp_path, capsys):
     fifo = tmp_path / "log.fifo"
     os.mkfifo(fifo)
     result: list[int] = []
-    worker = threading.Thread(target=lambda: result.append(
-        main(["monitor", PACKET, "--model", "ClMass", "--log", str(fifo)])), daemon=True)
+    worker = threading.Thread(
+        target=lambda: result.append(main(["monitor", PACKET, "--model", "ClMass", "--log", str(fifo)])), daemon=True
+    )
     worker.start()
     worker.join(timeout=60)
     assert result == [2], "monitor blocked on a FIFO with no reader"
@@ -105,5 +107,7 @@ def test_why_not_on_a_log_of_two_runs_says_which_run_it_explains(tmp_path, capsy
     capsys.readouterr()
     assert main(["rules", "why-not", "--log", str(log), "--seq", "1", "request_identification"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"warning: {log}: 2 runs were appended to this log and 2 of them have a packet #1; explained "
-                   "from the last of them"]
+    assert err == [
+        f"warning: {log}: 2 runs were appended to this log and 2 of them have a packet #1; explained "
+        "from the last of them"
+    ]

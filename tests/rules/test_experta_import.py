@@ -28,7 +28,9 @@ def test_experta_imports_and_fires_a_rule():
 def test_importing_experta_leaves_root_logging_alone():
     # experta calls logging.basicConfig() at import; in a fresh interpreter the
     # shim must leave the root logger without handlers.
-    code = ("import logging; from cmr_kb.rules import import_experta; import_experta(); "
-            "print(len(logging.getLogger().handlers))")
+    code = (
+        "import logging; from cmr_kb.rules import import_experta; import_experta(); "
+        "print(len(logging.getLogger().handlers))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"

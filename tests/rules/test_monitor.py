@@ -27,17 +27,23 @@ def six_rules_engine(fired):
     for i in range(6):
         name = f"r{i}"
         if i == 2:
+
             def rule(self, name=name):
                 fired.append(name)
+
             namespace[name] = experta.Rule(experta.Fact(go=True), experta.NOT(experta.Fact(stop=True)))(rule)
         elif i == 1:
+
             def rule(self, name=name):
                 fired.append(name)
                 self.declare(experta.Fact(stop=True))
+
             namespace[name] = experta.Rule(experta.Fact(go=True))(rule)
         else:
+
             def rule(self, name=name):
                 fired.append(name)
+
             namespace[name] = experta.Rule(experta.Fact(go=True))(rule)
     return type("SixRules", (experta.KnowledgeEngine,), namespace)
 
@@ -115,8 +121,11 @@ def test_changes_detected_within_persistence_plus_one_and_dwell_respected(beams_
 def test_bad_packets_from_raw_mappings(beams_kb):
     monitor = Monitor(beams_kb, "ClFree")
     kinds = []
-    for raw in ({"frequencies_hz": [2.4, float("nan")]}, {"frequencies_hz": [2.4]},
-                {"frequencies_hz": [2.4, 15.0], "coherence": 0.3}):
+    for raw in (
+        {"frequencies_hz": [2.4, float("nan")]},
+        {"frequencies_hz": [2.4]},
+        {"frequencies_hz": [2.4, 15.0], "coherence": 0.3},
+    ):
         kinds += [d.kind for d in monitor.process(raw)]
     assert kinds == ["ignore_bad_packet", "ignore_bad_packet", "ignore_bad_packet", "request_probe"]
     assert monitor.identifications == 0
@@ -138,8 +147,9 @@ def test_decisions_carry_rule_facts_bindings_and_because(beams_kb):
 def base_engine(**tracker):
     engine = MonitorRules()
     engine.reset()
-    engine.declare(Settings(tolerance=2.0, persistence=3, hysteresis=0.2, dwell_time=5.0, outlier_bound=200.0,
-                            probe_after=3))
+    engine.declare(
+        Settings(tolerance=2.0, persistence=3, hysteresis=0.2, dwell_time=5.0, outlier_bound=200.0, probe_after=3)
+    )
     engine.declare(Tracker(**{"suspect": 0, "bad": 0, "outlier": 0, "identifying": False, **tracker}))
     engine.declare(Controller(model="ClFree", since=0.0))
     return engine
@@ -149,9 +159,11 @@ def test_why_not_names_the_failed_condition():
     engine = base_engine(suspect=1)
     assert why_not(engine.facts.values(), "request_identification") == [
         "h has been beyond tolerance for `persistence` packets in a row: not met, "
-        "suspect >= persistence is false with suspect=1, persistence=3"]
+        "suspect >= persistence is false with suspect=1, persistence=3"
+    ]
     assert why_not(engine.facts.values(), "swap_controller") == [
-        "no Design fact in working memory (result of a controller design)"]
+        "no Design fact in working memory (result of a controller design)"
+    ]
     engine.declare(Packet(seq=0, t=0.0, h=3.0, status="ok", reason=""))
     reasons = why_not(engine.facts.values(), "healthy")
     assert "h is within tolerance: not met, h <= tolerance is false with h=3, tolerance=2" in reasons
@@ -247,8 +259,9 @@ def test_best_model_outside_the_space_is_not_swapped_in_when_already_in_use(beam
     model is the one in use (ClFree for a packet at 1e6 Hz) nothing new is scheduled."""
     import dataclasses
 
-    kb = dataclasses.replace(beams_kb, monitoring=beams_kb.monitoring.model_copy(
-        update={"outside_model_space": "best"}))
+    kb = dataclasses.replace(
+        beams_kb, monitoring=beams_kb.monitoring.model_copy(update={"outside_model_space": "best"})
+    )
     log = EventLog()
     monitor = Monitor(kb, "ClFree", log=log)
     decisions = []

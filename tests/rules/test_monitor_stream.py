@@ -56,8 +56,11 @@ def _with_column(packet: ModalPacket, j: int, column) -> ModalPacket:
 
 def _without_sensor(packet: ModalPacket, j: int) -> ModalPacket:
     keep = [k for k in range(len(packet.sensors_x)) if k != j]
-    return ModalPacket(omega=packet.omega, shapes=np.asarray(packet.shapes)[:, keep],
-                       sensors_x=tuple(packet.sensors_x[k] for k in keep))
+    return ModalPacket(
+        omega=packet.omega,
+        shapes=np.asarray(packet.shapes)[:, keep],
+        sensors_x=tuple(packet.sensors_x[k] for k in keep),
+    )
 
 
 def shipped_stream(kb, perturb=Perturbation()):
@@ -109,8 +112,12 @@ def hold_stream(kb, perturb=Perturbation()):
     rng = np.random.default_rng(5)
     free, supp = _source(kb, "ClFree", perturb), _source(kb, "ClSupp", perturb)
     out, t = [], 0.0
-    for packet in ([free.with_noise(0.10, rng) for _ in range(2)] + [supp.with_noise(0.10, rng) for _ in range(3)]
-                   + [{"frequencies_hz": [2.4]}] + [supp.with_noise(0.10, rng) for _ in range(4)]):
+    for packet in (
+        [free.with_noise(0.10, rng) for _ in range(2)]
+        + [supp.with_noise(0.10, rng) for _ in range(3)]
+        + [{"frequencies_hz": [2.4]}]
+        + [supp.with_noise(0.10, rng) for _ in range(4)]
+    ):
         out.append((t, packet))
         t += 2.0
     return out
@@ -135,12 +142,25 @@ def record_run(kb, model, stream, design_options=None):
     packets = []
     for t, packet in stream:
         decisions = monitor.process(packet, t)
-        packets.append({"decisions": [d.to_dict() for d in decisions], "fired": list(monitor.last_fired),
-                        "agenda": list(monitor.last_agenda)})
-    return _clean({"events": list(log.events), "packets": packets, "memory": _memory(monitor),
-                   "controller": monitor.controller.model, "identifications": monitor.identifications,
-                   "swaps": monitor.swaps, "retunes": monitor.retunes,
-                   "pending": None if monitor.pending is None else monitor.pending.model})
+        packets.append(
+            {
+                "decisions": [d.to_dict() for d in decisions],
+                "fired": list(monitor.last_fired),
+                "agenda": list(monitor.last_agenda),
+            }
+        )
+    return _clean(
+        {
+            "events": list(log.events),
+            "packets": packets,
+            "memory": _memory(monitor),
+            "controller": monitor.controller.model,
+            "identifications": monitor.identifications,
+            "swaps": monitor.swaps,
+            "retunes": monitor.retunes,
+            "pending": None if monitor.pending is None else monitor.pending.model,
+        }
+    )
 
 
 def knowledge():
@@ -154,9 +174,12 @@ def knowledge():
 
 def record(perturb=Perturbation()) -> dict:
     kbs = knowledge()
-    return {"shipped": record_run(kbs["shipped"], "ClFree", shipped_stream(kbs["shipped"], perturb),
-                                  {"sensing": "disp-vel"}),
-            "hold_while_bad": record_run(kbs["hold_while_bad"], "ClFree", hold_stream(kbs["hold_while_bad"], perturb))}
+    return {
+        "shipped": record_run(
+            kbs["shipped"], "ClFree", shipped_stream(kbs["shipped"], perturb), {"sensing": "disp-vel"}
+        ),
+        "hold_while_bad": record_run(kbs["hold_while_bad"], "ClFree", hold_stream(kbs["hold_while_bad"], perturb)),
+    }
 
 
 #: The stopping tolerance of identify_parameters' least-squares fit on the relative decrease of its cost.
@@ -186,8 +209,10 @@ def stream_tolerances(kb, run) -> tuple[float, float, float | None]:
     stream's drift).  The numbers that follow from the fitted parameters (h, residuals, the
     redesign's J) move with them by no more than the parameters do.
     """
-    kappa = max(float((w[-1] / w[0]) ** 2) for w in
-                (modal_response(spec_for_frame(kb, frame, {}), kb.header.modes).omega for frame in kb.candidates()))
+    kappa = max(
+        float((w[-1] / w[0]) ** 2)
+        for w in (modal_response(spec_for_frame(kb, frame, {}), kb.header.modes).omega for frame in kb.candidates())
+    )
     before = EPS * kappa * 1e3
     fits = [e for e in run["events"] if e["type"] == "identification" and e["parameters"]]
     if not fits:
@@ -211,9 +236,13 @@ def _differences(a, b, path, rel):
             return [f"{path}: {len(a)} items against {len(b)}"]
         return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]", rel)]
     if isinstance(a, float) or isinstance(b, float):
-        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool) \
-                and not isinstance(b, bool) and (math.isclose(a, b, rel_tol=rel, abs_tol=rel)
-                                                 or (math.isnan(a) and math.isnan(b))):
+        if (
+            isinstance(a, (int, float))
+            and isinstance(b, (int, float))
+            and not isinstance(a, bool)
+            and not isinstance(b, bool)
+            and (math.isclose(a, b, rel_tol=rel, abs_tol=rel) or (math.isnan(a) and math.isnan(b)))
+        ):
             return []
     elif a == b and type(a) is type(b):
         return []
@@ -232,11 +261,17 @@ def run_differences(kb, got, expected, times):
         if key not in got or key not in expected:
             problems.append(f".{key}: in one record only")
         elif key == "events" and len(got[key]) == len(expected[key]):
-            problems += [d for i, (x, y) in enumerate(zip(got[key], expected[key]))
-                         for d in _differences(x, y, f".events[{i}]", tolerance(y["t"]))]
+            problems += [
+                d
+                for i, (x, y) in enumerate(zip(got[key], expected[key]))
+                for d in _differences(x, y, f".events[{i}]", tolerance(y["t"]))
+            ]
         elif key == "packets" and len(got[key]) == len(expected[key]) == len(times):
-            problems += [d for i, (x, y) in enumerate(zip(got[key], expected[key]))
-                         for d in _differences(x, y, f".packets[{i}]", tolerance(times[i]))]
+            problems += [
+                d
+                for i, (x, y) in enumerate(zip(got[key], expected[key]))
+                for d in _differences(x, y, f".packets[{i}]", tolerance(times[i]))
+            ]
         else:  # the final state, and lists whose lengths already differ
             problems += _differences(got[key], expected[key], f".{key}", after)
     return problems
@@ -247,14 +282,25 @@ def test_a_recorded_stream_gives_the_same_events_decisions_and_firings(perturb):
     got = record(perturb)
     # The stream does reach the paths it is meant to (so the comparison means something).
     kinds = {e.get("kind") or e["type"] for e in got["shipped"]["events"]}
-    assert {"request_probe", "swap", "defer_swap", "sensor_fault", "sensor_recovered", "hold_outlier",
-            "request_parameter_identification", "outside_model_space"} <= kinds, kinds
+    assert {
+        "request_probe",
+        "swap",
+        "defer_swap",
+        "sensor_fault",
+        "sensor_recovered",
+        "hold_outlier",
+        "request_parameter_identification",
+        "outside_model_space",
+    } <= kinds, kinds
     assert {"hold_swap_on", "hold_swap_off"} <= {e.get("kind") for e in got["hold_while_bad"]["events"]}
     kbs = knowledge()
     streams = {"shipped": shipped_stream(kbs["shipped"]), "hold_while_bad": hold_stream(kbs["hold_while_bad"])}
     assert set(got) == set(expected) == set(streams)
-    problems = [f"{name}{d}" for name in streams
-                for d in run_differences(kbs[name], got[name], expected[name], [t for t, _ in streams[name]])]
+    problems = [
+        f"{name}{d}"
+        for name in streams
+        for d in run_differences(kbs[name], got[name], expected[name], [t for t, _ in streams[name]])
+    ]
     assert not problems, "\n".join(problems[:20])
 
 

@@ -8,10 +8,10 @@ import pytest
 
 from cmr_kb.cli import main
 from cmr_kb.kb.rulespec import Condition
+from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.rules.declarative import _holds
 from cmr_kb.structures import modal_response, spec_for_frame
-from cmr_kb.measure import ModalPacket
 from tests.conftest import ROOT
 from tests.rules.test_declarative import FIRST, with_rules
 
@@ -19,12 +19,12 @@ PACKET = str(ROOT / "examples" / "clmass_packet.toml")
 
 
 def _rule(condition: str) -> str:
-    return (f'[[rules]]\nname = "huge"\nbecause = "b"\naction = "alarm"\nmessage = "m"\n'
-            f'when = ["{condition}"]\n')
+    return f'[[rules]]\nname = "huge"\nbecause = "b"\naction = "alarm"\nmessage = "m"\nwhen = ["{condition}"]\n'
 
 
-@pytest.mark.parametrize("condition, shown", [("Packet.h * 1" + "0" * 400 + " > 1", "of 401 digits"),
-                                               ("Packet.h > 1e999", "inf")])
+@pytest.mark.parametrize(
+    "condition, shown", [("Packet.h * 1" + "0" * 400 + " > 1", "of 401 digits"), ("Packet.h > 1e999", "inf")]
+)
 def test_kb_check_refuses_a_constant_beyond_a_double_at_its_line(tmp_path, capsys, condition, shown):
     path = tmp_path / "kb.toml"
     path.write_text(with_rules(_rule(condition)))
@@ -49,7 +49,7 @@ def _packet(beams_kb):
 def test_packets_whose_time_is_not_finite_or_goes_back_are_refused_with_a_reason(beams_kb):
     monitor = Monitor(beams_kb, "ClMass")
     packet = _packet(beams_kb)
-    for t in [0.0, math.nan, math.inf, -5.0, 1.0, 1.0, 10 ** 400, "soon"]:
+    for t in [0.0, math.nan, math.inf, -5.0, 1.0, 1.0, 10**400, "soon"]:
         monitor.process(packet, t=t)
     events = [e for e in monitor.log.events if e["type"] == "packet"]
     assert [e["status"] for e in events] == ["ok", "bad", "bad", "bad", "ok", "ok", "bad", "bad"]

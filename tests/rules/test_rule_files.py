@@ -31,9 +31,8 @@ def project_run():
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_rule_file(project_run, path):
     _, lines = project_run
-    (start,) = [i for i, line in enumerate(lines)
-                if line.startswith((f"PASS {path}: ", f"FAIL {path}: "))]
-    block = [lines[start]] + [line for line in lines[start + 1:] if line.startswith("    ")][:40]
+    (start,) = [i for i, line in enumerate(lines) if line.startswith((f"PASS {path}: ", f"FAIL {path}: "))]
+    block = [lines[start]] + [line for line in lines[start + 1 :] if line.startswith("    ")][:40]
     assert lines[start].startswith(f"PASS {path}: "), "\n".join(block)
 
 
@@ -51,10 +50,12 @@ def test_golden_trace_is_diffed(tmp_path):
     test.write_text('name = "golden"\n[[packets]]\nh = 0.5\n[expect]\ngolden = "trace.json"\n')
     first = run_rule_test(test)
     assert not first.passed and "does not exist" in first.failures[0]
-    (tmp_path / "trace.json").write_text(json.dumps({"fired": first.fired, "decisions": first.decisions}, indent=1)
-                                         + "\n")
+    (tmp_path / "trace.json").write_text(
+        json.dumps({"fired": first.fired, "decisions": first.decisions}, indent=1) + "\n"
+    )
     assert run_rule_test(test).passed
-    (tmp_path / "trace.json").write_text(json.dumps({"fired": ["count_beyond_tolerance"],
-                                                     "decisions": ["beyond_tolerance"]}, indent=1))
+    (tmp_path / "trace.json").write_text(
+        json.dumps({"fired": ["count_beyond_tolerance"], "decisions": ["beyond_tolerance"]}, indent=1)
+    )
     failed = run_rule_test(test)
     assert not failed.passed and '-  "beyond_tolerance"' in failed.failures[0] and '+  "healthy"' in failed.failures[0]

@@ -19,7 +19,7 @@ from tests.structures.reference_values import (
 
 def elastic_lambdas(spec, n=3):
     sol = solve_modes(spec, n + 2)
-    omega = sol.omega[sol.rigid_body_modes:][:n]
+    omega = sol.omega[sol.rigid_body_modes :][:n]
     scale = math.sqrt(spec.EI / spec.rhoA) / spec.length**2
     return np.sqrt(omega / scale), sol.rigid_body_modes
 
@@ -42,8 +42,9 @@ def test_forty_elements_within_1e6_for_the_cantilever_and_2e6_for_all():
         assert err < (1e-6 if ends == ("clamped", "free") else 2.1e-6), ends
 
 
-@pytest.mark.parametrize("table,ends", [(CONSISTENT_CLAMPED_FREE, ("clamped", "free")),
-                                        (CONSISTENT_PINNED_PINNED, ("pinned", "pinned"))])
+@pytest.mark.parametrize(
+    "table,ends", [(CONSISTENT_CLAMPED_FREE, ("clamped", "free")), (CONSISTENT_PINNED_PINNED, ("pinned", "pinned"))]
+)
 def test_consistent_mass_element_reproduces_published_convergence_table(table, ends):
     for elements, ref in table.items():
         spec = BeamSpec(1.0, 1.0, 1.0, elements, left=ends[0], right=ends[1])

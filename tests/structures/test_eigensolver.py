@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from cmr_kb.errors import ModelError
-from cmr_kb.structures import BeamSpec, assemble
-from cmr_kb.structures import modal
+from cmr_kb.structures import BeamSpec, assemble, modal
 from cmr_kb.structures.beam_fe import element_mass, element_stiffness
 from cmr_kb.structures.mac import mac
 
@@ -81,7 +80,9 @@ def test_unknown_eigensolver_refused():
         modal.solve_modes(_spec(20, left="clamped"), 4, "lapack")
 
 
-@pytest.mark.parametrize("kw", FAMILIES + [dict(left="clamped", supports=(0.5,)), dict(left="clamped", supports=(0.33,))])
+@pytest.mark.parametrize(
+    "kw", FAMILIES + [dict(left="clamped", supports=(0.5,)), dict(left="clamped", supports=(0.33,))]
+)
 def test_reduction_by_slicing_equals_the_product(kw):
     asm = assemble(_spec(36, **kw))  # x = 0.5 is a node of 36 elements, x = 0.33 is not
     T = asm.T

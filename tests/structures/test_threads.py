@@ -4,8 +4,7 @@ import numpy as np  # noqa: F401  (loads the BLAS libraries threadpoolctl inspec
 import scipy.linalg  # noqa: F401
 import threadpoolctl
 
-from cmr_kb.structures import single_blas_thread, with_single_blas_thread
-from cmr_kb.structures import threads
+from cmr_kb.structures import single_blas_thread, threads, with_single_blas_thread
 from cmr_kb.structures.threads import THREAD_VARIABLES
 
 

@@ -101,6 +101,12 @@ async def _edit(pilot: Pilot) -> None:
 
 #: Tab id -> how to bring it to the state it is checked in (key as in the footer).
 TABS: dict[str, Callable[[Pilot], Awaitable[None]]] = {
-    "net": _net, "measure": _measure, "identify": _identify, "control": _control, "rules": _rules,
-    "loop": _loop, "campaign": _campaign, "edit": _edit,
+    "net": _net,
+    "measure": _measure,
+    "identify": _identify,
+    "control": _control,
+    "rules": _rules,
+    "loop": _loop,
+    "campaign": _campaign,
+    "edit": _edit,
 }

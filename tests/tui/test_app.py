@@ -108,6 +108,7 @@ def test_preloaded_packet_opens_on_identify(beams_kb):
             await app.workers.wait_for_complete()
             await pilot.pause()
             from cmr_kb_tui.identify_view import IdentifyPane
+
             result = app.query_one(IdentifyPane).result
             assert (result.model, result.match) == ("Supported", True)
             assert "Supported" in str(app.query_one("#search-result").render())
@@ -181,8 +182,9 @@ def test_rules_tab_runs_rule_tests_and_the_monitor(tmp_path, beams_kb):
             log = cells(app.query_one("#decision-log"))
             assert [row[1] for row in log][:3] == ["beyond_tolerance"] * 3
             assert "request_identification" in [row[1] for row in log]
-            assert "swap" in str(app.query_one("#monitor-status").render()) and \
-                "1 swap(s)" in str(app.query_one("#monitor-status").render())
+            assert "swap" in str(app.query_one("#monitor-status").render()) and "1 swap(s)" in str(
+                app.query_one("#monitor-status").render()
+            )
             assert "agenda: count_beyond_tolerance" in str(app.query_one("#agenda").render())
             why = str(app.query_one("#why-not").render())
             assert "healthy did not fire on packet #2" in why and "h is within tolerance: not met" in why

@@ -10,9 +10,9 @@ import asyncio
 import pytest
 
 from cmr_kb.kb import load_knowledge
-from tests.conftest import BEAMS
 from cmr_kb_tui import CmrKbApp
 from cmr_kb_tui.edit_view import EditDialog, EditPane, QuitDialog
+from tests.conftest import BEAMS
 from tests.tui.steps import settle
 
 SIZE = (120, 40)
@@ -188,8 +188,12 @@ def test_add_rename_re_parent_and_remove_frames_with_the_lint_following(copy):
             await settle(app, pilot)
             assert "Cantilever" not in pane.kb.frames and pane.kb.frame("ClMass").parent == "Beam"
             assert pane.frame == "Beam"
-            assert pane.editor.history == ["add ClMassTwin under ClFree", "rename ClFree to Cantilever",
-                                           "move SprgMass under Cantilever", "remove Cantilever"]
+            assert pane.editor.history == [
+                "add ClMassTwin under ClFree",
+                "rename ClFree to Cantilever",
+                "move SprgMass under Cantilever",
+                "remove Cantilever",
+            ]
             app.query_one("#edit-tree").focus()
             await pilot.press("ctrl+z", "ctrl+z", "ctrl+z", "ctrl+z")
             await settle(app, pilot)

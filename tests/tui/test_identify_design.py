@@ -28,10 +28,19 @@ def test_design_for_it_hands_the_identified_parameters(tmp_path, beams_kb):
     write_packet(ModalPacket(r.omega, None, spec.sensors_x, r.shapes), path)
     identified = identify_cycle(beams_kb, load_packet(path))  # the packet as the tab reads it
     assert identified.model == "ClMass"
-    direct = design_controller(beams_kb, "ClMass", sensing="moment-rate", q="energy", r="auto",
-                               parameters=identified.parameters, rate_hz=500.0, delay=True)
-    nominal = design_controller(beams_kb, "ClMass", sensing="moment-rate", q="energy", r="auto",
-                                rate_hz=500.0, delay=True)
+    direct = design_controller(
+        beams_kb,
+        "ClMass",
+        sensing="moment-rate",
+        q="energy",
+        r="auto",
+        parameters=identified.parameters,
+        rate_hz=500.0,
+        delay=True,
+    )
+    nominal = design_controller(
+        beams_kb, "ClMass", sensing="moment-rate", q="energy", r="auto", rate_hz=500.0, delay=True
+    )
     assert not np.allclose(direct.G, nominal.G, rtol=1e-3)
 
     async def scenario():

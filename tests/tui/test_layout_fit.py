@@ -77,8 +77,10 @@ def table_problems(table: DataTable) -> list[str]:
     available = table.scrollable_content_region.width
     widths = {key: column.get_render_width(table) for key, column in table.columns.items()}
     if sum(widths.values()) > available:
-        problems.append(f"{name}: columns need {sum(widths.values())} cells, the table has {available} "
-                        f"({', '.join(f'{c.label.plain or repr(c.label.plain)}={widths[k]}' for k, c in table.columns.items())})")
+        problems.append(
+            f"{name}: columns need {sum(widths.values())} cells, the table has {available} "
+            f"({', '.join(f'{c.label.plain or repr(c.label.plain)}={widths[k]}' for k, c in table.columns.items())})"
+        )
     for key, column in table.columns.items():
         if column.auto_width:
             continue  # sized to its widest cell and heading
@@ -89,8 +91,10 @@ def table_problems(table: DataTable) -> list[str]:
                 continue  # a row of height auto wraps its cells
             cell = table.get_cell(row_key, key)
             if _text_width(cell) > column.width:
-                problems.append(f"{name}: cell {str(cell)!r} of column {column.label.plain!r} is cut "
-                                f"({_text_width(cell)} > {column.width})")
+                problems.append(
+                    f"{name}: cell {str(cell)!r} of column {column.label.plain!r} is cut "
+                    f"({_text_width(cell)} > {column.width})"
+                )
     if _clipped_by_a_fixed_container(table):
         problems.append(f"{name}: the table is clipped by the screen or its container")
     return problems
@@ -134,8 +138,11 @@ def layout_problems(app) -> list[str]:
     for widget in app.screen.query("*"):
         if not _shown(widget):
             continue
-        in_other_tab = active is not None and active not in widget.ancestors_with_self and any(
-            pane in widget.ancestors_with_self for pane in app.query("TabPane"))
+        in_other_tab = (
+            active is not None
+            and active not in widget.ancestors_with_self
+            and any(pane in widget.ancestors_with_self for pane in app.query("TabPane"))
+        )
         if in_other_tab:
             continue
         if isinstance(widget, DataTable):
@@ -147,7 +154,7 @@ def layout_problems(app) -> list[str]:
     # The command-palette key is docked over the footer's right end: a key under it is hidden.
     keys = [key for key in app.screen.query(FooterKey)] if FooterKey else []
     for i, key in enumerate(keys):
-        for other in keys[i + 1:]:
+        for other in keys[i + 1 :]:
             if key.region.overlaps(other.region):
                 problems.append(f"footer keys {str(key.render())!r} and {str(other.render())!r} overlap")
     return problems

@@ -214,10 +214,10 @@ def test_measure_takes_duration_seed_and_sensor(beams_kb):
             assert data.sensor_kind == "velocity"
             assert abs(len(data.force) / data.fs - 40.0) <= 1 / data.fs
             # the seed reaches the library: the same force as a direct call with seed 3, not seed 4
-            same = simulate_test(beams_kb, "ClFree", kind="random", duration=40.0, noise=0.1, seed=3,
-                                 sensor="velocity")
-            other = simulate_test(beams_kb, "ClFree", kind="random", duration=40.0, noise=0.1, seed=4,
-                                  sensor="velocity")
+            same = simulate_test(beams_kb, "ClFree", kind="random", duration=40.0, noise=0.1, seed=3, sensor="velocity")
+            other = simulate_test(
+                beams_kb, "ClFree", kind="random", duration=40.0, noise=0.1, seed=4, sensor="velocity"
+            )
             assert np.array_equal(data.force, same.force) and not np.array_equal(data.force, other.force)
             assert "velocity sensors" in shown(app.query_one("#measure-summary"))
 
@@ -229,8 +229,12 @@ def test_command_palette_offers_the_apps_own_actions(beams_kb):
         app = CmrKbApp(beams_kb)
         async with app.run_test(size=SIZE) as pilot:
             titles = [c.title for c in app.get_system_commands(app.screen)]
-            assert {"Rules tab", "Design the controller", "Design for the identified model",
-                    "Feed the packet to the monitor"} <= set(titles)
+            assert {
+                "Rules tab",
+                "Design the controller",
+                "Design for the identified model",
+                "Feed the packet to the monitor",
+            } <= set(titles)
             assert "Quit the application" in titles or "Quit" in " ".join(titles)  # textual's own stay
             await pilot.press("ctrl+p")
             await pilot.pause()

@@ -18,6 +18,7 @@ def test_a_bug_in_the_monitor_is_one_located_line_not_a_crash(tmp_path, beams_kb
 
     def broken(self, packet, t=None):
         raise OverflowError("int too large to convert to float")
+
     monkeypatch.setattr(Monitor, "process", broken)
 
     async def scenario():

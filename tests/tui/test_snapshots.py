@@ -68,38 +68,47 @@ class _TextualVersionAssertion(SnapshotAssertion):
 @pytest.fixture
 def snapshot(snapshot: SnapshotAssertion) -> SnapshotAssertion:
     # syrupy's own fixture, as the subclass above (the fields are syrupy's public ones).
-    return _TextualVersionAssertion(update_snapshots=snapshot.update_snapshots,
-                                    extension_class=snapshot.extension_class,
-                                    test_location=snapshot.test_location, session=snapshot.session)
+    return _TextualVersionAssertion(
+        update_snapshots=snapshot.update_snapshots,
+        extension_class=snapshot.extension_class,
+        test_location=snapshot.test_location,
+        session=snapshot.session,
+    )
 
 
 def _perturbed_packet(load, perturb):
     def load_perturbed(*args, **kwargs):
         packet = load(*args, **kwargs)
-        return dataclasses.replace(packet, omega=perturb(packet.omega),
-                                   shapes=None if packet.shapes is None else perturb(packet.shapes))
+        return dataclasses.replace(
+            packet, omega=perturb(packet.omega), shapes=None if packet.shapes is None else perturb(packet.shapes)
+        )
+
     return load_perturbed
 
 
 def _perturbed_beam(call, perturb, key):
     """``call`` with the frame's EI and rhoA moved by a few ulps (unless given)."""
+
     def perturbed(kb, *args, **kwargs):
         frame = args[0] if args else kwargs["frame"]
         slots = kb.slot_values(frame)
         given = kwargs.get(key) or {}
         kwargs[key] = {"EI": perturb(float(slots["EI"])), "rhoA": perturb(float(slots["rhoA"])), **given}
         return call(kb, *args, **kwargs)
+
     return perturbed
 
 
 def perturb_inputs(tab, perturb, monkeypatch) -> bool:
     """Move the numbers ``tab`` computes from by a few ulps; False for a tab that computes nothing."""
     if tab == "measure":
-        monkeypatch.setattr(measure_view, "simulate_test", _perturbed_beam(measure_view.simulate_test, perturb,
-                                                                           "overrides"))
+        monkeypatch.setattr(
+            measure_view, "simulate_test", _perturbed_beam(measure_view.simulate_test, perturb, "overrides")
+        )
     elif tab == "control":
-        monkeypatch.setattr(control_view, "design_controller",
-                            _perturbed_beam(control_view.design_controller, perturb, "parameters"))
+        monkeypatch.setattr(
+            control_view, "design_controller", _perturbed_beam(control_view.design_controller, perturb, "parameters")
+        )
     elif tab == "identify":
         monkeypatch.setattr(identify_view, "load_packet", _perturbed_packet(identify_view.load_packet, perturb))
     elif tab == "rules":
@@ -118,9 +127,11 @@ def test_tab_at_120x40(tab, snap_compare, snapshot, monkeypatch, perturb):
     if not snapshot.update_snapshots:
         assert recorded.is_dir(), (
             f"no pictures recorded for textual {TEXTUAL_VERSION} ({recorded}): record them with "
-            f"`python -m pytest {Path(__file__).relative_to(ROOT)} --snapshot-update` and review them")
+            f"`python -m pytest {Path(__file__).relative_to(ROOT)} --snapshot-update` and review them"
+        )
     assert snap_compare(make_app(), terminal_size=SIZE, run_before=TABS[tab]), (
-        f"the {tab} tab differs from its reviewed picture (textual {TEXTUAL_VERSION}): see snapshot_report.html")
+        f"the {tab} tab differs from its reviewed picture (textual {TEXTUAL_VERSION}): see snapshot_report.html"
+    )
 
 
 #: How far, relative, round-off can move what the Measure tab shows: the fit window of each
@@ -144,13 +155,22 @@ def test_the_measure_tab_shows_numbers_away_from_their_rounding_boundaries(monke
 
     found = asyncio.run(extraction())
     assert found is not None and len(found.modes) >= 4
-    formats = {"frequency": measure_view.FREQUENCY_FORMAT, "damping": measure_view.DAMPING_FORMAT,
-               "mpc": measure_view.QUALITY_FORMAT, "coherence": measure_view.QUALITY_FORMAT,
-               "mac": measure_view.QUALITY_FORMAT}
+    formats = {
+        "frequency": measure_view.FREQUENCY_FORMAT,
+        "damping": measure_view.DAMPING_FORMAT,
+        "mpc": measure_view.QUALITY_FORMAT,
+        "coherence": measure_view.QUALITY_FORMAT,
+        "mac": measure_view.QUALITY_FORMAT,
+    }
     too_close = []
     for i, (mode, mac) in enumerate(zip(found.modes, found.neighbour_mac), start=1):
-        values = {"frequency": mode.frequency_hz, "damping": mode.damping, "mpc": mode.mpc,
-                  "coherence": mode.coherence, "mac": mac}
+        values = {
+            "frequency": mode.frequency_hz,
+            "damping": mode.damping,
+            "mpc": mode.mpc,
+            "coherence": mode.coherence,
+            "mac": mac,
+        }
         for name, value in values.items():
             p, fmt = MEASURE_PRECISION[name], formats[name]
             shown = {format(value * (1 + k * p), fmt) for k in (-1, 0, 1)}
