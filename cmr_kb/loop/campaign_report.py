@@ -327,6 +327,15 @@ def _series(rows: Sequence[SummaryRow], by: str, x: str = "noise") -> dict[str, 
     return out
 
 
+def _axis_label(axis: str, value: Any) -> str:
+    """A grid coordinate as a legend reads it: a long sensor set by its count and reach."""
+    if axis == "sensors" and isinstance(value, list):
+        if len(value) > 3:
+            return f"{len(value)} sensors {min(value):g}-{max(value):g} m"
+        return "sensors at " + ", ".join(f"{x:g}" for x in value) + " m"
+    return f"{axis} {value}"
+
+
 #: At most this many curves share a panel of a campaign figure, each with its own marker.
 LINES_PER_PANEL = 8
 MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
@@ -361,19 +370,21 @@ def _figures(
             plotted = summarize(loaded, records, by=["noise", *others])
             curves: dict[str, list[SummaryRow]] = {}
             for r in plotted:
-                curves.setdefault(", ".join(f"{a} {r.conditions[a]}" for a in others), []).append(r)
+                curves.setdefault(", ".join(_axis_label(a, r.conditions[a]) for a in others), []).append(r)
             what = "every plant pooled"
         else:
             curves, what = _series(rows, "frames"), "per plant"
         curve_names = list(curves)
         panels = [curve_names[i : i + LINES_PER_PANEL] for i in range(0, len(curve_names), LINES_PER_PANEL)] or [[]]
-        fig, axes = plt.subplots(len(panels), 1, figsize=(8, 3.4 * len(panels) + 0.6), sharex=True, squeeze=False)
+        # The legend beside each panel, not over its curves.
+        fig, axes = plt.subplots(len(panels), 1, figsize=(12, 3.4 * len(panels) + 0.6), sharex=True, squeeze=False)
         for ax, panel in zip(axes[:, 0], panels):
             for k, name in enumerate(panel):
                 series = sorted(curves[name], key=lambda r: r.conditions["noise"])
                 _plot_with_interval(ax, series, "accuracy", name, 100.0, marker=MARKERS[k % len(MARKERS)])
             ax.set_ylabel("true form identified [%]")
-            ax.legend(fontsize=7, ncol=2)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        fig.subplots_adjust(right=0.62)
         axes[0, 0].set_title(f"identification accuracy, {what} (95% Wilson interval)", fontsize=9)
         axes[-1, 0].set_xlabel("noise [%]")
         save_report_png(fig, directory, "accuracy.png", written)
