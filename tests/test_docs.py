@@ -46,7 +46,7 @@ def test_the_readme_is_at_most_200_lines_and_keeps_the_test_command():
     assert len(text.splitlines()) <= 200
     # .ci/run runs "the README's test command"; the two set-up commands stay too.
     for command in (
-        "pip install '.[test]' && python -m pytest",
+        "pip install '.[test]' && python -m pytest -n auto",
         "pip install . && cmr-kb run",
         "pip install . && cmr-kb identify examples/clmass_packet.toml",
     ):

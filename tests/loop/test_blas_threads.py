@@ -103,12 +103,14 @@ def _run(threads: int, *paths: Path) -> dict:
     return json.loads(done.stdout)
 
 
-def _compare(a, b, path: str, problems: list[str]) -> None:
+def _compare(a, b, path: str, problems: list[str], cost: bool = False) -> None:
     key = path.rsplit("/", 1)[-1]
     if isinstance(a, dict):
         assert set(a) == set(b), path
+        # The verdict's design-cost entry holds the same cost_increase_pct values and their margins.
+        cost = cost or a.get("metric") == "design_cost"
         for k in a:
-            _compare(a[k], b[k], f"{path}/{k}", problems)
+            _compare(a[k], b[k], f"{path}/{k}", problems, cost)
     elif key == "closed_loop_poles":
         assert len(a) == len(b), path
         for (ra, ia), (rb, ib) in zip(a, b):
@@ -118,7 +120,7 @@ def _compare(a, b, path: str, problems: list[str]) -> None:
     elif isinstance(a, list):
         assert len(a) == len(b), path
         for i, (x, y) in enumerate(zip(a, b)):
-            _compare(x, y, f"{path}/{i}", problems)
+            _compare(x, y, f"{path}/{i}", problems, cost)
     elif key in EXACT or not isinstance(a, float) or not isinstance(b, float):
         if a != b:
             problems.append(f"{path}: {a!r} and {b!r}")
@@ -126,7 +128,7 @@ def _compare(a, b, path: str, problems: list[str]) -> None:
         # cost_increase_pct = 100 (J / J* - 1) is a small difference of nearly equal costs: its
         # error is 100x the costs' relative one, so it is held to 1e-6 % absolutely (the costs to
         # 1e-8); every other number to 1e-6 of itself.
-        tolerance = 1e-6 * max(abs(a), abs(b)) + (1e-6 if key == "cost_increase_pct" else 0.0)
+        tolerance = 1e-6 * max(abs(a), abs(b)) + (1e-6 if cost or key == "cost_increase_pct" else 0.0)
         if abs(a - b) > tolerance:
             problems.append(f"{path}: {a!r} and {b!r}")
 
