@@ -477,7 +477,10 @@ def _add_rules_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
 
 def _add_loop_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     """The adaptive loop: `run`, `demo`, `campaign`."""
-    runp = sub.add_parser("run", help="the adaptive loop in time: CMR vs EST vs Fixed on a scenario (the main job)")
+    runp = sub.add_parser(
+        "run",
+        help="the adaptive loop in time: CMR vs EST vs Fixed on a scenario (the main job; exit 1 when a loop diverged)",
+    )
     _kb_option(runp, top=False)
     runp.add_argument(
         "scenario", nargs="?", default=None, help="scenario file or shipped scenario name (default: siso_sequence)"
@@ -640,7 +643,18 @@ def _load(args: argparse.Namespace) -> KnowledgeBase:
 
 
 def _print_json(data: Any) -> None:
-    print(json.dumps(data, indent=2))
+    """Print ``data`` as JSON, with null where a number is infinite or NaN (JSON has neither)."""
+    print(json.dumps(_finite_json(data), indent=2, allow_nan=False))
+
+
+def _finite_json(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_json(v) for v in value]
+    return value
 
 
 def _cmd_kb_check(args: argparse.Namespace) -> int:
@@ -1542,7 +1556,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"wrote {', '.join(files.files)} in {files.directory}", file=sys.stderr)
         if files.note:
             print(f"cmr-kb: figures not written: {files.note}", file=sys.stderr)
-    return 0
+    # A loop that diverged is the run's outcome, for a script as for the table: exit status 1.
+    diverged = [m for m in result.run.methods if result.run.runs[m].diverged_at is not None]
+    return 1 if diverged else 0
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:

@@ -348,3 +348,21 @@ def test_modal_plot_and_sample_rate_too_low(tmp_path, capsys):
     assert code == 0 and png.read_bytes()[:4] == b"\x89PNG"
     code, _, err = run(capsys, "simulate", "ClSupp", "--fs", "5", "-o", str(tmp_path / "low.npz"))
     assert code == 2 and "too low for the band" in err and not (tmp_path / "low.npz").exists()
+
+
+def test_a_new_minimal_knowledge_file_lints_clean_and_its_checks_print_strict_json(tmp_path, capsys, monkeypatch):
+    """`kb new` writes a one-model space: lint and the recovery check must handle it (no rival,
+    an infinite separation) and print JSON without Infinity or NaN, which JSON does not have."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["kb", "new", "mine.toml"]) == 0
+    capsys.readouterr()
+    code, out, err = run(capsys, "kb", "lint", "--kb", "mine.toml")
+    assert code == 0 and "0 errors, 0 warnings" in out and err == ""
+
+    def refuse(name):
+        raise AssertionError(f"{name} in JSON output")
+
+    for command in (["kb", "order"], ["kb", "lint"]):
+        code, out, _ = run(capsys, *command, "--kb", "mine.toml", "--json")
+        doc = json.loads(out, parse_constant=refuse)
+        assert code == 0 and doc["least_separation"] is None

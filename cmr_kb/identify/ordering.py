@@ -138,9 +138,13 @@ def check_net_ordering(
             others = [q for q in step.queue if q.model not in on_path]
             if mine and others and others[0].J - mine[0].J < margin:
                 margin, rival = others[0].J - mine[0].J, others[0].model
-        if separations:
-            nearest = min((n for n in net.models if n != model), key=evaluator.J)
+        others = [n for n in net.models if n != model]
+        if separations and others:
+            nearest = min(others, key=evaluator.J)
             separation = evaluator.J(nearest)
+        elif separations:
+            # A space of one model: nothing to confuse it with.
+            nearest, separation = "", float("inf")
         else:
             nearest, separation = "", float("nan")
         rows.append(OrderingRow(model, walk.model, margin, rival, nearest, separation))

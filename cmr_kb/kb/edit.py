@@ -54,7 +54,7 @@ _FRAME_KEYS = ("is_a", "doc")
 _BARE_WORD = re.compile(r"[A-Za-z_][\w.-]*")
 
 _NEW_FILE = """\
-# A model space R (see the README, "The knowledge file").
+# A model space R (see docs/reference/formats.md, "Knowledge file").
 # Frames form a discrimination net: `is_a` names the parent, every other key is a slot,
 # inherited by every frame below unless it sets its own value.
 
@@ -66,6 +66,9 @@ modes = 4                 # NM, modes used in the model evaluation J
 frequency_weight = 1.0    # a: weight of the frequency error
 shape_weight = 60.0       # b: weight of the mode-shape error (1 - MAC)
 epsilon = 2.0             # J <= epsilon is a match
+pairing_slack = 2         # model modes beyond NM that a measured mode may pair with
+skip_penalty = 50.0       # J added per missed or spurious mode: well above epsilon, so that a
+                          # model cannot match by leaving modes unpaired
 
 [frames.Beam]             # the root: what every model shares
 doc = "The structure."

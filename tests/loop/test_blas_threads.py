@@ -82,7 +82,8 @@ docs = {}
 for name, path in zip(("stable", "diverging"), sys.argv[1:]):
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        assert main(["run", path, "--json"]) == 0
+        # Exit status 1: a loop diverged (the diverging scenario).
+        assert main(["run", path, "--json"]) == (1 if name == "diverging" else 0)
     docs[name] = json.loads(out.getvalue())
 docs["threads"] = sorted({p["num_threads"] for p in threadpoolctl.threadpool_info() if p["user_api"] == "blas"})
 print(json.dumps(docs))

@@ -118,7 +118,8 @@ def test_the_command_line_says_when_the_loop_diverged(capsys):
     from cmr_kb.cli import main
     from tests.loop.conftest import DIVERGING
 
-    assert main(["run", str(DIVERGING), "--method", "fixed"]) == 0
+    # The divergence is the run's outcome: exit status 1.
+    assert main(["run", str(DIVERGING), "--method", "fixed"]) == 1
     out = capsys.readouterr().out
     assert "the loop diverged" in out  # the decision log
     assert "fixed: diverged at t = 2.78 s on ClSupp (configuration 1)" in out
