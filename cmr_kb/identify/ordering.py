@@ -138,9 +138,9 @@ def check_net_ordering(
             others = [q for q in step.queue if q.model not in on_path]
             if mine and others and others[0].J - mine[0].J < margin:
                 margin, rival = others[0].J - mine[0].J, others[0].model
-        others = [n for n in net.models if n != model]
-        if separations and others:
-            nearest = min(others, key=evaluator.J)
+        rest = [n for n in net.models if n != model]
+        if separations and rest:
+            nearest = min(rest, key=evaluator.J)
             separation = evaluator.J(nearest)
         elif separations:
             # A space of one model: nothing to confuse it with.
