@@ -359,7 +359,7 @@ def _add_design_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
         default="auto",
         metavar="VALUE",
         help="control weight, R = VALUE I; 'auto' (default): the largest r whose closed loop damps "
-        "the first mode to 0.05 (see README, Controller design)",
+        "the first mode to 0.05 (see docs/guides/control.md)",
     )
     design.add_argument(
         "--rate-hz",

@@ -1,6 +1,6 @@
 """Campaign files: a study, a grid of conditions, replicates, and the metrics to summarise.
 
-A campaign is a TOML file (see the README's "Campaigns" section)::
+A campaign is a TOML file (docs/reference/formats.md, "Campaign")::
 
     name = "identification_accuracy"
     study = "identification"        # identification | false-alarm | parameters | loop | study

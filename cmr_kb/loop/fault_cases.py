@@ -13,7 +13,7 @@ and measures:
   faulty sensors pass of the dynamics (0 dead, stuck or missing; the drift gain);
 - whether the integration diverged.
 
-:func:`fault_table` writes the Markdown table of the README's "Faults in the loop".
+:func:`fault_table` writes the Markdown table of docs/guides/faults.md.
 """
 
 from __future__ import annotations

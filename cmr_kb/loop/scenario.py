@@ -1,6 +1,6 @@
 """Loop scenarios: the actual plant's sequence of forms, disturbances, noise, controller, methods.
 
-A scenario is a TOML file (see the README's "Scenarios" section)::
+A scenario is a TOML file (docs/reference/formats.md, "Scenario")::
 
     name = "siso_sequence"
     knowledge = "beams.toml"       # beside the scenario, else the shipped knowledge/

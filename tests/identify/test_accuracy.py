@@ -7,7 +7,7 @@ drawn within +-30% (fixed seeds).  The sample rate is simulate's default,
 2.56x the fourth elastic frequency: with the force simulated as the
 band-limited signal its samples describe, the FRFs carry no hold bias (under
 the zero-order hold of the force, EI and rhoA came out 6-10% high here; see
-the README's measured figures).  Measured at these seeds: EI +0.39%, rhoA
+the accuracy table of docs/guides/identify.md).  Measured at these seeds: EI +0.39%, rhoA
 +0.36%, tip mass +0.65% (ClMass); EI +0.49%, left_k +0.96%, left_kr -0.89%
 (SprgFree).
 """

@@ -3,7 +3,7 @@
 Each shipped fault scenario runs once (CMR only, 3-4 s of simulated time).  For every fault:
 the loop's controller is checked stable on the actual plant (sampled closed-loop poles for the
 gain in effect, the faulty sensors' effect included), the loop's own detection is checked
-against the outcome documented in the README's "Faults in the loop" table, and the event log
+against the outcome documented in the table of docs/guides/faults.md, and the event log
 written to a file is checked complete and valid JSON lines.  The table is printed (``-s``) and,
 with CMR_KB_FAULT_TABLE=path, written to that file.
 """
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
 
 #: The documented outcome of each fault (scenario, fault index): the start of the loop's own first
-#: event about it, or None where the loop cannot see the fault in its data (see the README).
+#: event about it, or None where the loop cannot see the fault in its data (docs/guides/faults.md).
 EXPECTED = {
     ("actuator_saturation", 0): None,  # no force measurement: the actuator clips silently
     ("actuator_saturation_measured", 0): "actuator_limited actuator 0",  # a load cell sees it
