@@ -36,8 +36,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cmr_kb.loop.campaign import local_cluster, read_results, run_campaign  # noqa: E402
-from cmr_kb.loop.campaign_spec import parse_campaign  # noqa: E402
+from cmr_kb.campaign.run import local_cluster, read_results, run_campaign  # noqa: E402
+from cmr_kb.campaign.spec import parse_campaign  # noqa: E402
 
 SPEC = """\
 name = "benchmark"

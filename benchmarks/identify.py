@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
     if args.study:
-        from cmr_kb.identify.accuracy import accuracy_study, summarize_accuracy, trial_dict
+        from cmr_kb.campaign.accuracy import accuracy_study, summarize_accuracy, trial_dict
 
         kb = load_knowledge(default_knowledge_path())
         t0 = time.perf_counter()

@@ -1562,10 +1562,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
+    from cmr_kb.campaign.report import summarize, summary_table, write_campaign_report
+    from cmr_kb.campaign.run import run_campaign
+    from cmr_kb.campaign.spec import load_campaign
     from cmr_kb.inputs import check_output_folder
-    from cmr_kb.loop.campaign import run_campaign
-    from cmr_kb.loop.campaign_report import summarize, summary_table, write_campaign_report
-    from cmr_kb.loop.campaign_spec import load_campaign
 
     if args.report is not None:
         check_output_folder(args.report, "report folder")

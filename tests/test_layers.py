@@ -2,7 +2,7 @@
 
 The layers, lowest first: the shared base (errors, user-file reading, the TOML
 line index, matplotlib saving), kb < structures < measure < identify < control
-< rules < loop, then the ``cmr_kb`` package namespace (the API a user starts
+< rules < loop < campaign, then the ``cmr_kb`` package namespace (the API a user starts
 from, which may re-export any layer), then the CLI, then the TUI. A module may
 import its own layer and lower ones, at module level or inside a function; no
 import cycle is allowed anywhere.
@@ -33,6 +33,8 @@ LAYERS = [
     Layer("control", ("cmr_kb.control",)),
     Layer("rules", ("cmr_kb.rules",)),
     Layer("loop", ("cmr_kb.loop",)),
+    # Campaigns run trials of any layer below, the loop included.
+    Layer("campaign", ("cmr_kb.campaign",)),
     # Exactly the package module cmr_kb/__init__.py: longer prefixes above win for
     # every submodule, so only `import cmr_kb` / `from cmr_kb import name` lands here.
     Layer("api", ("cmr_kb",)),

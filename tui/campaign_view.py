@@ -10,10 +10,10 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Static
 from textual_plotext import PlotextPlot
 
+from cmr_kb.campaign import LoadedCampaign, load_campaign, run_campaign, summarize
+from cmr_kb.campaign.run import CampaignRun
+from cmr_kb.campaign.spec import shipped_campaigns_dir
 from cmr_kb.errors import CmrKbError
-from cmr_kb.loop import LoadedCampaign, load_campaign, run_campaign, summarize
-from cmr_kb.loop.campaign import CampaignRun
-from cmr_kb.loop.campaign_spec import shipped_campaigns_dir
 
 from .busy import BusyPane
 

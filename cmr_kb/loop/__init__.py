@@ -1,8 +1,5 @@
 """The adaptive loop in time: scenarios, the sampled plant with form switches, methods, studies, reports."""
 
-from cmr_kb.loop.campaign import CampaignRun, read_results, run_campaign
-from cmr_kb.loop.campaign_report import summarize, summary_table, write_campaign_report
-from cmr_kb.loop.campaign_spec import CampaignSpec, LoadedCampaign, load_campaign, parse_campaign
 from cmr_kb.loop.fault_cases import FaultOutcome, fault_outcomes, fault_table
 from cmr_kb.loop.faults import FAULT_KINDS, FaultInjector, FaultPlan, plant_timeline
 from cmr_kb.loop.guard import KnowledgeWatch, SensorGuard
@@ -32,16 +29,6 @@ from cmr_kb.loop.study import ChangeResult, Study, gain_error_pct, study
 from cmr_kb.loop.verdict import ChangeVerdict, MetricVerdict, verdict, verdict_table
 
 __all__ = [
-    "CampaignRun",
-    "CampaignSpec",
-    "LoadedCampaign",
-    "load_campaign",
-    "parse_campaign",
-    "read_results",
-    "run_campaign",
-    "summarize",
-    "summary_table",
-    "write_campaign_report",
     "ACCEPTED_METHODS",
     "FAULT_KINDS",
     "FaultInjector",

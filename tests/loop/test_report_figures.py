@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cmr_kb.loop.campaign import run_campaign
-from cmr_kb.loop.campaign_report import LINES_PER_PANEL, write_campaign_report
-from cmr_kb.loop.campaign_spec import parse_campaign
+from cmr_kb.campaign.report import LINES_PER_PANEL, write_campaign_report
+from cmr_kb.campaign.run import run_campaign
+from cmr_kb.campaign.spec import parse_campaign
 from cmr_kb.loop.report import moving_rms
 
 

@@ -35,9 +35,9 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from cmr_kb.campaign.spec import LoadedCampaign, Trial
 from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase, parse_knowledge
-from cmr_kb.loop.campaign_spec import LoadedCampaign, Trial
 
 __all__ = [
     "CampaignRun",

@@ -48,7 +48,7 @@ __all__ = [
     "campaign_path",
 ]
 
-#: What a campaign can measure, one trial function each (cmr_kb.loop.campaign).
+#: What a campaign can measure, one trial function each (cmr_kb.campaign.run).
 STUDIES = ("identification", "false-alarm", "parameters", "loop", "study")
 
 #: Where a trial's modal data come from: the true plant's modes with multiplicative noise

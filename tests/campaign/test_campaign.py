@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cmr_kb.campaign import run as campaign_module
+from cmr_kb.campaign.report import poisson_rate_interval, summarize, wilson_interval
+from cmr_kb.campaign.run import local_cluster, read_results, run_campaign
+from cmr_kb.campaign.spec import parse_campaign
 from cmr_kb.cli import main
 from cmr_kb.errors import CmrKbError, InputFormatError
-from cmr_kb.loop import campaign as campaign_module
-from cmr_kb.loop.campaign import local_cluster, read_results, run_campaign
-from cmr_kb.loop.campaign_report import poisson_rate_interval, summarize, wilson_interval
-from cmr_kb.loop.campaign_spec import parse_campaign
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -285,7 +285,7 @@ offset = [0.25]
 """
     loaded = parse_campaign(text, _write(tmp_path, text))
     run = run_campaign(loaded, tmp_path / "out", workers=0)
-    from cmr_kb.loop.campaign import _plant_overrides, trial_rng
+    from cmr_kb.campaign.run import _plant_overrides, trial_rng
     from cmr_kb.structures import spec_for_frame
 
     nominal = spec_for_frame(loaded.kb, "ClFree")
@@ -349,7 +349,7 @@ MODES_AND_SENSORS = IDENTIFICATION.replace(
 
 
 def test_packets_carry_the_modes_and_sensors_of_their_grid_point(tmp_path):
-    from cmr_kb.loop.campaign import _measured_packet
+    from cmr_kb.campaign.run import _measured_packet
 
     loaded = parse_campaign(MODES_AND_SENSORS, _write(tmp_path, MODES_AND_SENSORS))
     assert loaded.axes[-2:] == ("modes", "sensors")
@@ -450,7 +450,7 @@ def _case(cmr, est, fixed):
     ],
 )
 def test_each_claim_is_judged_on_one_case_as_stated(case, holds):
-    from cmr_kb.loop.campaign_report import CLAIMS, claim_holds
+    from cmr_kb.campaign.report import CLAIMS, claim_holds
 
     assert {c for c in CLAIMS if claim_holds(c, case)} == holds
 
@@ -503,7 +503,7 @@ def test_a_study_draws_one_beam_and_each_payload_and_summarises_the_claims(tmp_p
     assert [r.conditions["configuration"] for r in rows] == ["1: ClMass", "every change"]
     for row in rows:
         cases = [r["result"]["configurations"][1] for r in run.records]
-        from cmr_kb.loop.campaign_report import claim_holds
+        from cmr_kb.campaign.report import claim_holds
 
         k = sum(claim_holds("cmr_stable", c) for c in cases)
         assert row.figures["cases"] == 2 and row.figures["cmr_stable"] == k / 2

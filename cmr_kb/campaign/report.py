@@ -16,8 +16,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from cmr_kb.campaign.spec import LoadedCampaign
 from cmr_kb.errors import CmrKbError
-from cmr_kb.loop.campaign_spec import LoadedCampaign
 
 __all__ = [
     "SummaryRow",
@@ -131,7 +131,7 @@ def _loop(ok: list[dict[str, Any]], method: str) -> dict[str, Any]:
     return out
 
 
-#: What each claim of a study campaign asks of one configuration of one plant (cmr_kb.loop.campaign._study):
+#: What each claim of a study campaign asks of one configuration of one plant (cmr_kb.campaign.run._study):
 #: a design cost, a settling time that is missing counts as infinite (the loop diverged or never
 #: settled); a missing damping as minus infinity.
 CLAIMS: dict[str, str] = {

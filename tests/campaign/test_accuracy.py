@@ -12,7 +12,7 @@ the accuracy table of docs/guides/identify.md).  Measured at these seeds: EI +0.
 (SprgFree).
 """
 
-from cmr_kb.identify.accuracy import accuracy_study, summarize_accuracy
+from cmr_kb.campaign.accuracy import accuracy_study, summarize_accuracy
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 
 

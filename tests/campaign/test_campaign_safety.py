@@ -9,9 +9,9 @@ import subprocess
 import sys
 import time
 
+from cmr_kb.campaign.run import LOCK_FILE
 from cmr_kb.cli import main
-from cmr_kb.loop.campaign import LOCK_FILE
-from tests.loop.test_campaign import FALSE_ALARM, ROOT, _write
+from tests.campaign.test_campaign import FALSE_ALARM, ROOT, _write
 
 SMALL = FALSE_ALARM.replace("packets = 30", "packets = 2")
 
