@@ -483,7 +483,11 @@ def _add_loop_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     )
     _kb_option(runp, top=False)
     runp.add_argument(
-        "scenario", nargs="?", default=None, help="scenario file or shipped scenario name (default: siso_sequence)"
+        "scenario",
+        nargs="?",
+        default=None,
+        help=f"scenario file or shipped scenario name ({_shipped_names('scenarios', 'siso_sequence')}; "
+        "default: siso_sequence; a fault case as faults/NAME)",
     )
     runp.add_argument(
         "--method",
@@ -514,8 +518,7 @@ def _add_loop_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     _kb_option(camp, top=False)
     camp.add_argument(
         "spec",
-        help="campaign file (TOML) or shipped campaign name (identification_accuracy, "
-        "cycle_accuracy, false_alarms, parameter_accuracy, loop_noise)",
+        help=f"campaign file (TOML) or shipped campaign name ({_shipped_names('campaigns', 'identification_accuracy')})",
     )
     camp.add_argument(
         "--workers",
@@ -640,6 +643,13 @@ def _load(args: argparse.Namespace) -> KnowledgeBase:
     from cmr_kb.kb import load_knowledge
 
     return load_knowledge(_knowledge_path(args))
+
+
+def _shipped_names(folder: str, marker: str) -> str:
+    """The shipped input files of ``folder`` (scenarios, campaigns) by name, for the help."""
+    from cmr_kb.kb.paths import shipped_data_dir
+
+    return ", ".join(sorted(p.stem for p in shipped_data_dir(folder, f"{marker}.toml").glob("*.toml")))
 
 
 def _print_json(data: Any) -> None:

@@ -561,5 +561,10 @@ def load_scenario(path: str | Path, knowledge: str | Path | None = None) -> Load
     """
     from cmr_kb.inputs import read_input_text
 
+    given = Path(path)
     path = scenario_path(path)
+    if not path.exists() and not given.suffix and len(given.parts) == 1:
+        # A name that is no shipped scenario: say which names there are.
+        names = ", ".join(sorted(p.stem for p in shipped_scenarios_dir().glob("*.toml")))
+        raise InputFormatError(f"no shipped scenario '{given}' and no such file (shipped: {names})", path)
     return parse_scenario(read_input_text(path, "scenario file", InputFormatError), path, knowledge)

@@ -203,7 +203,10 @@ def test_report_without_matplotlib_says_how_to_install(short_study, tmp_path, mo
     "argv, message",
     [
         (["run", str(SHORT), "--method", "cmr,magic"], "cmr-kb: --method: unknown method 'magic'"),
-        (["run", "no_such_scenario"], "no_such_scenario.toml: scenario file not found"),
+        (
+            ["run", "no_such_scenario"],
+            "no_such_scenario.toml: no shipped scenario 'no_such_scenario' and no such file (shipped: fig7_damped_set,",
+        ),
         (["run", str(SHORT), "--seed", "-1"], "cmr-kb: --seed must be >= 0"),
         (["run", str(SHORT), "--report", str(SHORT)], "exists and is not a directory"),
     ],
