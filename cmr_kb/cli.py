@@ -72,10 +72,21 @@ def _kb_option(parser: argparse.ArgumentParser, top: bool) -> None:
     parser.add_argument(
         "--kb",
         metavar="PATH",
-        type=Path,
+        type=_knowledge_ref,
         default=None if top else argparse.SUPPRESS,
-        help="knowledge file (default: the shipped knowledge/beams.toml)",
+        help=f"knowledge file, or a shipped one by name ({_shipped_names('knowledge', 'beams')}; default: beams)",
     )
+
+
+def _knowledge_ref(text: str) -> Path:
+    """``--kb``: a path as given, or the shipped knowledge file of that name (``lab_beams``)."""
+    from cmr_kb.kb.paths import shipped_data_dir
+
+    path = Path(text)
+    if path.exists() or path.suffix or len(path.parts) != 1:
+        return path
+    shipped = shipped_data_dir("knowledge", "beams.toml") / f"{text}.toml"
+    return shipped if shipped.is_file() else path
 
 
 class _Parser(argparse.ArgumentParser):

@@ -366,3 +366,13 @@ def test_a_new_minimal_knowledge_file_lints_clean_and_its_checks_print_strict_js
         code, out, _ = run(capsys, *command, "--kb", "mine.toml", "--json")
         doc = json.loads(out, parse_constant=refuse)
         assert code == 0 and doc["least_separation"] is None
+
+
+def test_kb_takes_a_shipped_knowledge_file_by_name(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(capsys, "kb", "check", "--kb", "lab_beams")
+    assert code == 0 and "lab_beams.toml: valid: 9 frames, 8 models" in out
+    # A file of that name in the working directory is the user's, and wins.
+    (tmp_path / "lab_beams").write_text("not toml [", encoding="utf-8")
+    code, _, err = run(capsys, "kb", "check", "--kb", "lab_beams")
+    assert code == 2 and err.startswith("lab_beams:")

@@ -54,7 +54,10 @@ __all__ = [
 
 RESULTS_FILE = "trials.jsonl"
 META_FILE = "campaign.json"
-DASK_HINT = "dask.distributed is not installed: pip install 'cmr-kb[campaign]', or run in this process with --workers 0"
+DASK_HINT = (
+    "dask.distributed is not installed: pip install '.[campaign]' in a checkout (pip install "
+    "'cmr-kb[campaign]' from an index), or run in this process with --workers 0"
+)
 
 Progress = Callable[[int, int, int], None]  # (done, total, failed)
 

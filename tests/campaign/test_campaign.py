@@ -250,7 +250,7 @@ def test_without_dask_the_command_says_how_to_install_it(tmp_path, monkeypatch, 
     path = _write(tmp_path, FALSE_ALARM)
     assert main(["campaign", str(path), "--workers", "2", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert "pip install 'cmr-kb[campaign]'" in err and "--workers 0" in err
+    assert "pip install '.[campaign]' in a checkout" in err and "'cmr-kb[campaign]'" in err and "--workers 0" in err
 
 
 # --- figures against known truths ---------------------------------------------------------
