@@ -221,7 +221,9 @@ class ControlPane(BusyPane, Vertical):
         if self.identified is not None and self.identified[0] == report.model:
             at = " at the identified " + ", ".join(f"{k} = {v:.5g}" for k, v in self.identified[1].items())
         self.query_one("#design-summary", Static).update(
-            f"[b]{report.model}[/b]{at}: quadratic cost J = {fb.J:.5g} ({state}, {fb.iterations} steps); actual plant "
+            # Not the step count: it follows the floating-point path (5 or 7 steps between numpy
+            # releases for the same gain); `cmr-kb design` prints it.
+            f"[b]{report.model}[/b]{at}: quadratic cost J = {fb.J:.5g} ({state}); actual plant "
             f"({report.plant.n_states} states) {plant}; {settle}; peak input {report.peak_input:.3g}"
             + _authority(report)
         )
