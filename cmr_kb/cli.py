@@ -665,17 +665,9 @@ def _shipped_names(folder: str, marker: str) -> str:
 
 def _print_json(data: Any) -> None:
     """Print ``data`` as JSON, with null where a number is infinite or NaN (JSON has neither)."""
-    print(json.dumps(_finite_json(data), indent=2, allow_nan=False))
+    from cmr_kb.inputs import json_ready
 
-
-def _finite_json(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_json(v) for v in value]
-    return value
+    print(json.dumps(json_ready(data), indent=2, allow_nan=False))
 
 
 def _cmd_kb_check(args: argparse.Namespace) -> int:

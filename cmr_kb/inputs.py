@@ -18,6 +18,7 @@ from cmr_kb.errors import QUOTE_LIMIT, InputFileNotFoundError, InputFormatError,
 from cmr_kb.toml_lines import TomlLineIndex, decode_error_line
 
 __all__ = [
+    "json_ready",
     "read_input_text",
     "parse_toml",
     "parse_json",
@@ -213,6 +214,24 @@ def _fsync_path(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with None where a number is infinite or NaN (JSON has neither) and numpy
+    scalars as Python numbers, in nested dicts, lists and tuples."""
+    import math
+
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
+    return value
 
 
 @contextmanager

@@ -37,6 +37,7 @@ import numpy as np
 
 from cmr_kb.campaign.spec import LoadedCampaign, Trial
 from cmr_kb.errors import CmrKbError, InputFormatError
+from cmr_kb.inputs import json_ready
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase, parse_knowledge
 
 __all__ = [
@@ -206,13 +207,14 @@ def _measured_packet(
     return extraction.packet(nm), data.excitation_x in data.sensors_x
 
 
-def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
-    from cmr_kb.identify import identify_cycle, identify_model, identify_parameters
-
-    frame = trial.value("frames")
-    overrides = _plant_overrides(ctx.kb, frame, trial.value("offset"), rng)
+def _trial_plant_and_packet(
+    kb: KnowledgeBase, frame: str, trial: Trial, rng: np.random.Generator
+) -> tuple[dict[str, float], Any, bool]:
+    """A trial's plant (its drawn EI and rhoA) and the packet measured on it, at the trial's
+    noise, source, modes and sensors; and whether the packet's shapes are mass-normalized."""
+    overrides = _plant_overrides(kb, frame, trial.value("offset"), rng)
     packet, mass_normalized = _measured_packet(
-        ctx.kb,
+        kb,
         frame,
         overrides,
         trial.value("noise"),
@@ -221,6 +223,14 @@ def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.rando
         trial.value("modes"),
         trial.value("sensors"),
     )
+    return overrides, packet, mass_normalized
+
+
+def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
+    from cmr_kb.identify import identify_cycle, identify_model, identify_parameters
+
+    frame = trial.value("frames")
+    overrides, packet, mass_normalized = _trial_plant_and_packet(ctx.kb, frame, trial, rng)
     search = trial.value("search")
     if payload.identify == "model":
         found = identify_model(ctx.kb, packet, search, net=ctx.net)
@@ -285,17 +295,7 @@ def _parameters(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Ge
     from cmr_kb.structures import spec_for_frame
 
     frame = trial.value("frames")
-    overrides = _plant_overrides(ctx.kb, frame, trial.value("offset"), rng)
-    packet, mass_normalized = _measured_packet(
-        ctx.kb,
-        frame,
-        overrides,
-        trial.value("noise"),
-        trial.value("source"),
-        rng,
-        trial.value("modes"),
-        trial.value("sensors"),
-    )
+    overrides, packet, mass_normalized = _trial_plant_and_packet(ctx.kb, frame, trial, rng)
     cycle = identify_cycle(ctx.kb, packet, mass_normalized=mass_normalized)
     true_spec = spec_for_frame(ctx.kb, frame, overrides)
     found_spec = spec_for_frame(ctx.kb, cycle.model, cycle.parameters)
@@ -405,7 +405,7 @@ def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
             cpu0 = time.process_time()
             result, error = None, None
             try:
-                result = _finite(_STUDIES[payload.study](ctx, payload, trial, trial_rng(payload.seed, trial)))
+                result = json_ready(_STUDIES[payload.study](ctx, payload, trial, trial_rng(payload.seed, trial)))
             except Exception as exc:  # noqa: BLE001 -- a failing trial is a result, recorded
                 error = f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
                 logging.getLogger(__name__).debug("trial %s failed\n%s", trial.key, traceback.format_exc())
@@ -421,19 +421,6 @@ def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
                 )
             )
         return out
-
-
-def _finite(value: Any) -> Any:
-    """JSON has no NaN or infinity: None in their place."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, (np.integer, np.bool_)):
-        return value.item()
-    return value
 
 
 # --- the results file --------------------------------------------------------------------
