@@ -87,9 +87,11 @@ def test_the_cli_reference_covers_every_subcommand_of_the_parser():
     assert "usage: cmr-kb kb check" in rendered and "usage: cmr-kb run" in rendered
 
 
+# The build runs this interpreter's mkdocs (`python -m mkdocs`): an mkdocs elsewhere on PATH
+# does not count.
 @pytest.mark.skipif(
-    shutil.which("mkdocs") is None and importlib.util.find_spec("mkdocs") is None,
-    reason="mkdocs is not installed (pip install '.[docs]')",
+    importlib.util.find_spec("mkdocs") is None,
+    reason="mkdocs is not installed for this interpreter (pip install '.[docs]')",
 )
 def test_the_site_builds_without_warnings(tmp_path):
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
