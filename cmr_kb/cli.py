@@ -658,9 +658,9 @@ def _load(args: argparse.Namespace) -> KnowledgeBase:
 
 def _shipped_names(folder: str, marker: str) -> str:
     """The shipped input files of ``folder`` (scenarios, campaigns) by name, for the help."""
-    from cmr_kb.kb.paths import shipped_data_dir
+    from cmr_kb.kb.paths import shipped_data_dir, shipped_names
 
-    return ", ".join(sorted(p.stem for p in shipped_data_dir(folder, f"{marker}.toml").glob("*.toml")))
+    return ", ".join(shipped_names(shipped_data_dir(folder, f"{marker}.toml")))
 
 
 def _print_json(data: Any) -> None:

@@ -14,6 +14,7 @@ from cmr_kb.campaign import LoadedCampaign, load_campaign, run_campaign, summari
 from cmr_kb.campaign.run import CampaignRun
 from cmr_kb.campaign.spec import shipped_campaigns_dir
 from cmr_kb.errors import CmrKbError
+from cmr_kb.kb.paths import shipped_names
 
 from .busy import BusyPane
 
@@ -48,7 +49,7 @@ class CampaignPane(BusyPane, Vertical):
         self.result: CampaignRun | None = None
 
     def compose(self) -> ComposeResult:
-        names = sorted(p.stem for p in shipped_campaigns_dir().glob("*.toml"))
+        names = shipped_names(shipped_campaigns_dir())
         default = "false_alarms" if "false_alarms" in names else (names[0] if names else None)
         with Horizontal(id="campaign-controls"):
             yield Select([(n, n) for n in names], value=default, allow_blank=default is None, id="campaign-name")

@@ -14,6 +14,7 @@ from textual.widgets import Button, DataTable, Input, ProgressBar, RichLog, Sele
 from textual_plotext import PlotextPlot
 
 from cmr_kb.errors import CmrKbError
+from cmr_kb.kb.paths import shipped_names
 from cmr_kb.loop import (
     UNCONTROLLED,
     Study,
@@ -91,7 +92,7 @@ class LoopPane(BusyPane, Vertical):
         self.result: Study | None = None
 
     def compose(self) -> ComposeResult:
-        names = sorted(p.stem for p in shipped_scenarios_dir().glob("*.toml"))
+        names = shipped_names(shipped_scenarios_dir())
         default = "siso_sequence" if "siso_sequence" in names else (names[0] if names else None)
         with Horizontal(id="loop-controls"):
             yield Select([(n, n) for n in names], value=default, allow_blank=default is None, id="loop-scenario")

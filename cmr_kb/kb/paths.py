@@ -21,6 +21,12 @@ def shipped_data_dir(folder: str, marker: str) -> Path:
     return package.parent / folder
 
 
+def shipped_names(directory: Path) -> list[str]:
+    """The names of the input files (``*.toml``) in a shipped folder, sorted: what a user may
+    give by name (``siso_sequence``, ``lab_beams``)."""
+    return sorted(p.stem for p in directory.glob("*.toml"))
+
+
 def shipped_knowledge_dir() -> Path:
     """The folder of shipped knowledge files.
 

@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cmr_kb.errors import CmrKbError, DesignError, InputFormatError, ModelError
 from cmr_kb.kb import KnowledgeBase, load_knowledge, shipped_knowledge_dir
-from cmr_kb.kb.paths import shipped_data_dir
+from cmr_kb.kb.paths import shipped_data_dir, shipped_names
 from cmr_kb.kb.schema import FrameSlots
 from cmr_kb.loop.faults import Fault, check_faults
 from cmr_kb.toml_lines import TomlLineIndex
@@ -565,6 +565,6 @@ def load_scenario(path: str | Path, knowledge: str | Path | None = None) -> Load
     path = scenario_path(path)
     if not path.exists() and not given.suffix and len(given.parts) == 1:
         # A name that is no shipped scenario: say which names there are.
-        names = ", ".join(sorted(p.stem for p in shipped_scenarios_dir().glob("*.toml")))
+        names = ", ".join(shipped_names(shipped_scenarios_dir()))
         raise InputFormatError(f"no shipped scenario '{given}' and no such file (shipped: {names})", path)
     return parse_scenario(read_input_text(path, "scenario file", InputFormatError), path, knowledge)
