@@ -180,6 +180,7 @@ def identify_cycle(
     max_cycles: int = 5,
     tolerance: float = 1e-3,
     mass_normalized: bool = False,
+    astar_fallback: bool = False,
 ) -> CycleResult:
     """Model and parameter identification in turn until both settle (Corollary 3).
 
@@ -199,6 +200,9 @@ def identify_cycle(
         Largest relative parameter change that counts as settled.
     mass_normalized : bool
         Whether the packet's shapes have unit modal mass (driving point).
+    astar_fallback : bool
+        Each cycle's best-first search continues with A* when it finds no model within
+        epsilon (:func:`cmr_kb.identify.identify_model`).
     """
     if max_cycles < 1:
         raise ValueError("max_cycles must be >= 1")
@@ -218,7 +222,7 @@ def identify_cycle(
             for s, v in theta.items()
             if s in shared or s in prior or (parse_zone_parameter(s) or ("",))[0] in shared
         }
-        found = identify_model(kb, packet, search, parameters=at)
+        found = identify_model(kb, packet, search, parameters=at, astar_fallback=astar_fallback)
         competing: dict[str, float] = {}
         for form in _evaluated(found):
             scale_fit = identify_parameters(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from cmr_kb.errors import InvalidArgumentError
 from cmr_kb.identify.evaluator import ModelEvaluator
@@ -21,6 +21,7 @@ def identify_model(
     search: str = "best-first",
     parameters: Mapping[str, Any] | None = None,
     net: DiscriminationNet | None = None,
+    astar_fallback: bool = False,
 ) -> SearchResult:
     """Find the model of ``kb`` that best matches ``packet``.
 
@@ -36,6 +37,14 @@ def identify_model(
         A parameter set theta_i: slot values applied to every model.
     net : DiscriminationNet, optional
         A net already built from ``kb``.
+    astar_fallback : bool
+        With ``search="best-first"``: when best-first ends with no model within
+        epsilon, continue with A* before declaring the data outside the model space.
+        Best-first finds the optimum only in a tree well ordered for the packet (Eqs.
+        22-24); a frame added where the ordering does not hold for it (a heavy payload
+        under ClFree, closer in J to ClSupp's branch than to its own) is reached by A*,
+        which returns the least J in R.  The result is the better of the two searches,
+        with ``fallback`` set and both traces; ``evaluations`` counts distinct models.
 
     Notes
     -----
@@ -51,7 +60,16 @@ def identify_model(
     used = min(evaluator.n_modes, len(packet.omega))
     weak = used < kb.header.modes
     if search == "best-first" and not weak:
-        result = best_first(net, evaluator.J, epsilon)
+        evaluated: set[str] = set()
+
+        def J(name: str) -> float:
+            evaluated.add(name)
+            return evaluator.J(name)
+
+        result = best_first(net, J, epsilon)
+        if astar_fallback and not result.match:
+            result = _continue_with_astar(result, net, evaluator, J, epsilon, len(evaluated))
+            result = replace(result, evaluations=len(evaluated))
     elif search in ("best-first", "astar"):
         result = astar(
             net,
@@ -77,3 +95,44 @@ def identify_model(
     else:
         result = exhaustive(net, evaluator.J, epsilon)
     return replace(result, modes_used=used, weak=weak)
+
+
+def _continue_with_astar(
+    first: SearchResult,
+    net: DiscriminationNet,
+    evaluator: ModelEvaluator,
+    J: Callable[[str], float],
+    epsilon: float,
+    evaluated_before: int,
+) -> SearchResult:
+    """A* after a best-first search that found no model within epsilon: the better result,
+    with both traces and ``fallback`` set."""
+    second = astar(
+        net,
+        J,
+        lambda node: evaluator.lower_bound(net, node),
+        epsilon,
+        refine=lambda node: evaluator.refined_bound(net, node),
+    )
+    steps = len(first.trace)
+    note = TraceStep(
+        steps + 1,
+        (),
+        f"no model within epsilon after {evaluated_before} evaluations: A* continues the search",
+    )
+    continued = tuple(replace(s, step=s.step + steps + 1) for s in second.trace)
+    better = second if second.J < first.J else first
+    verdict = TraceStep(
+        steps + len(continued) + 2,
+        (),
+        f"A* found {second.model} (J {second.J:.4g})"
+        + ("" if better is second else f"; best-first's {first.model} (J {first.J:.4g}) is kept"),
+    )
+    return replace(
+        first,
+        model=better.model,
+        J=better.J,
+        match=better.match,
+        trace=(*first.trace, note, *continued, verdict),
+        fallback=True,
+    )

@@ -85,6 +85,10 @@ class SearchResult:
         The packet held fewer modes than NM: J compared ``modes_used`` modes only, the
         tree's ordering (Eqs. 22-24, established on NM modes) does not hold for it, and
         a J within epsilon on fewer modes does not single out one model (Eq. 26).
+    fallback : bool
+        Best-first ended with no model within epsilon and A* continued the search
+        (:func:`cmr_kb.identify.identify_model` with ``astar_fallback``); ``model`` and
+        ``J`` are then the better of the two, and ``trace`` holds both searches.
     """
 
     model: str
@@ -97,6 +101,7 @@ class SearchResult:
     epsilon: float = 0.0
     modes_used: int | None = None
     weak: bool = False
+    fallback: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (``identify --json``)."""
@@ -110,6 +115,7 @@ class SearchResult:
             "search": self.search,
             "modes_used": self.modes_used,
             "weak": self.weak,
+            "fallback": self.fallback,
             "trace": [{"step": s.step, "action": s.action, "queue": [asdict(q) for q in s.queue]} for s in self.trace],
         }
 

@@ -132,6 +132,11 @@ class Monitor:
         ``(kb, packet, search, parameters=..., net=...)`` and a result with ``model``,
         ``J``, ``match``, ``evaluations`` and ``models_in_space`` (EST or the
         identification cycle plug in here).
+    astar_fallback : bool
+        When best-first finds no model within epsilon, continue with A* before the data
+        are declared outside the model space (:func:`cmr_kb.identify.identify_model`'s
+        ``astar_fallback``, passed to ``identify``, which must then accept it).  The
+        identification event logs ``fallback = true`` when A* ran.
     """
 
     def __init__(
@@ -144,9 +149,11 @@ class Monitor:
         log: EventLog | None = None,
         step_limit: int = DEFAULT_STEP_LIMIT,
         identify: Callable[..., Any] | None = None,
+        astar_fallback: bool = False,
     ):
         kb.frame(model)
         self.identify = identify or identify_model
+        self.astar_fallback = astar_fallback
         self.kb = kb
         self.net = DiscriminationNet.from_knowledge(kb)
         self.settings = kb.monitoring
@@ -441,12 +448,20 @@ class Monitor:
         if packet is None:
             return
         params = self.controller.parameters
-        result = self.identify(self.kb, packet, "best-first", parameters=params, net=self.net)
+        fallback = {"astar_fallback": True} if self.astar_fallback else {}
+        result = self.identify(self.kb, packet, "best-first", parameters=params, net=self.net, **fallback)
         # An identification that fits parameters too (the cycle, EST) hands them over; model
         # identification alone keeps the parameter set it searched at.
         found = dict(getattr(result, "parameters", None) or params)
         self._declare_identification(
-            result.model, result.J, result.match, found, result.evaluations, result.models_in_space, t
+            result.model,
+            result.J,
+            result.match,
+            found,
+            result.evaluations,
+            result.models_in_space,
+            t,
+            fallback=bool(getattr(result, "fallback", False)),
         )
 
     def _identify_parameters(self, t: float) -> None:
@@ -469,6 +484,7 @@ class Monitor:
         evaluations: int,
         models_in_space: int,
         t: float,
+        fallback: bool = False,
     ) -> None:
         self._identified[model] = found
         in_use = (
@@ -484,7 +500,9 @@ class Monitor:
         # The log says "match" only for J <= epsilon.  An identification may still be taken without
         # one (a self-tuner takes its fit whatever J): that is logged as accepted, not as a match.
         within = bool(J <= self.kb.header.epsilon)
-        taken = {"accepted": True} if match and not within else {}
+        taken: dict[str, bool] = {"accepted": True} if match and not within else {}
+        if fallback:
+            taken["fallback"] = True
         self.log.write(
             "identification",
             t=t,
