@@ -15,12 +15,20 @@ LocalCluster of ``--workers`` processes (one thread each), into fresh result
 directories; the results must agree trial for trial (the seeds come from the
 grid, not the worker).
 
-Prints the trial count, wall and CPU seconds of each run, and the speed-up
-(wall in-process / wall on the cluster) twice: with the cluster's start-up in
-the cluster's time, as a user of ``cmr-kb campaign`` sees it, and without it
-(``--warm``: a third run on a cluster started before the clock; otherwise the
-start-up of a cluster timed on its own is taken out; a long campaign amortises it).  The goal
-is a speed-up >= 1.8 on 2 workers.
+The comparison is paired: a cluster is started once (its start-up timed on its own),
+then --pairs pairs of runs, each the in-process run and the cluster run one right after
+the other, the order alternating from pair to pair, into fresh result directories.  On a
+shared machine the load drifts over minutes; within a pair both runs see nearly the same
+load, so the ratio of a pair holds where the ratio of two runs made minutes apart does not
+(one after the other, such runs printed 2.81x on 2 workers, more than two workers can give,
+where pairs gave 1.05x).
+
+Prints, per pair and as the median over pairs, the speed-up (in-process wall / cluster
+wall), the same with the cluster's start-up added to the cluster's time (what a user of
+``cmr-kb campaign`` sees on a short campaign), and the CPU efficiency of the cluster run
+(the trials' CPU inside the workers / (workers x wall): 1 when every worker computes all
+the time).  The goal is a speed-up >= 1.8 on 2 workers; when it is not met, the reason is
+built from the efficiency and the machine's load.
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -64,64 +73,99 @@ def main() -> int:
     parser.add_argument("--replicates", type=int, default=12, help="trials per grid point (12: 2,016 trials)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--identify", choices=("cycle", "model"), default="cycle")
-    parser.add_argument(
-        "--warm", action="store_true", help="also run on a cluster started before the clock (a third run)"
-    )
+    parser.add_argument("--pairs", type=int, default=2, help="pairs of in-process and cluster runs")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    if args.pairs < 1 or args.workers < 1:
+        parser.error("--pairs and --workers must be >= 1")
     os.environ["PYTHONPATH"] = os.pathsep.join(
         [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")]
     )
     loaded = parse_campaign(SPEC.format(replicates=args.replicates, identify=args.identify))
     work = Path(tempfile.mkdtemp(prefix="cmr-kb-campaign-bench-"))
+    load_before = os.getloadavg()[0]
+    pairs = []
+    failed = 0
     try:
-        alone, alone_wall, alone_cpu = _timed(lambda: run_campaign(loaded, work / "alone", workers=0))
-        with_start, start_wall, _ = _timed(lambda: run_campaign(loaded, work / "cluster", workers=args.workers))
         cluster, cluster_start, _ = _timed(lambda: local_cluster(args.workers))
-        runs = ["cluster"]
-        warm_wall = None
         try:
-            if args.warm:
-                warm, warm_wall, _ = _timed(
-                    lambda: run_campaign(
-                        loaded, work / "warm", workers=args.workers, scheduler=cluster.scheduler_address
+            for i in range(args.pairs):
+
+                def alone(i=i):
+                    return _timed(lambda: run_campaign(loaded, work / f"alone{i}", workers=0))
+
+                def clustered(i=i):
+                    return _timed(
+                        lambda: run_campaign(
+                            loaded, work / f"cluster{i}", workers=args.workers, scheduler=cluster.scheduler_address
+                        )
                     )
+
+                if i % 2 == 0:
+                    (a, a_wall, a_cpu), (c, c_wall, _) = alone(), clustered()
+                else:
+                    (c, c_wall, _), (a, a_wall, a_cpu) = clustered(), alone()
+                failed += a.failed + c.failed
+                pairs.append(
+                    {
+                        "first": "in-process" if i % 2 == 0 else "cluster",
+                        "in_process_wall_s": round(a_wall, 3),
+                        "in_process_cpu_s": round(a_cpu, 3),
+                        "cluster_wall_s": round(c_wall, 3),
+                        # Above the in-process trials' CPU: the workers slow each other down
+                        # (shared caches and memory bandwidth), which no campaign code removes.
+                        "cluster_trials_cpu_s": round(c.trials_cpu_s, 3),
+                        "speedup": round(a_wall / c_wall, 3),
+                        "speedup_with_start": round(a_wall / (c_wall + cluster_start), 3),
+                        "cpu_efficiency": round(c.trials_cpu_s / (args.workers * c_wall), 3),
+                    }
                 )
-                runs.append("warm")
         finally:
             cluster.close()
+        reference = {r["key"]: r["result"] for r in read_results(work / "alone0")}
         agree = all(
-            {r["key"]: r["result"] for r in read_results(work / name)}
-            == {r["key"]: r["result"] for r in read_results(work / "alone")}
-            for name in runs
+            {r["key"]: r["result"] for r in read_results(work / f"{kind}{i}")} == reference
+            for i in range(args.pairs)
+            for kind in ("alone", "cluster")
         )
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    failed = alone.failed + with_start.failed + (warm.failed if warm_wall is not None else 0)
+    load_after = os.getloadavg()[0]
+
+    def median(key):
+        return round(statistics.median(p[key] for p in pairs), 3)
+
+    speedup, efficiency = median("speedup"), median("cpu_efficiency")
+    goal = 1.8
+    verdict = {"goal": f"speed-up >= {goal:g} on {args.workers} workers (paired wall times)", "measured": speedup}
+    verdict["met"] = speedup >= goal
+    if not verdict["met"]:
+        per_trial_ms = 1e3 * statistics.median(p["in_process_cpu_s"] for p in pairs) / loaded.trial_count
+        causes = []
+        if max(load_before, load_after) > (os.cpu_count() or 1) - 0.5:
+            causes.append(
+                f"the load average was {load_before:.2f} before and {load_after:.2f} after on "
+                f"{os.cpu_count()} cores: the workers shared the cores with other work"
+            )
+        if per_trial_ms < 50:
+            causes.append(f"a trial costs {per_trial_ms:.1f} ms of CPU, too little to pay for sending it to a worker")
+        if not causes:
+            causes.append("the trials cost more CPU inside a worker than in one process (cluster_trials_cpu_s)")
+        verdict["reason"] = f"CPU efficiency {efficiency:.0%} of {args.workers} workers x wall; " + "; ".join(causes)
     result = {
         "trials": loaded.trial_count,
         "identify": args.identify,
         "workers": args.workers,
-        "in_process_wall_s": round(alone_wall, 3),
-        "in_process_cpu_s": round(alone_cpu, 3),
-        "trials_cpu_s": round(alone.trials_cpu_s, 3),
-        # The same trials' CPU inside the workers: above trials_cpu_s, the two workers slow each
-        # other down (shared caches and memory bandwidth), which no campaign code can remove.
-        "cluster_trials_cpu_s": round(with_start.trials_cpu_s, 3),
-        "cluster_wall_s": round(start_wall, 3),
         "cluster_start_s": round(cluster_start, 3),
-        "cluster_started_wall_s": None if warm_wall is None else round(warm_wall, 3),
-        "speedup_with_start": round(alone_wall / start_wall, 3),
-        # Without --warm: the start-up, timed on its own, taken out of the cluster's time.
-        "speedup_started": round(
-            alone_wall / (warm_wall if warm_wall is not None else max(1e-9, start_wall - cluster_start)), 3
-        ),
-        "speedup_started_measured": warm_wall is not None,
-        "goal_speedup": 1.8,
+        "pairs": pairs,
+        "speedup_median": speedup,
+        "speedup_with_start_median": median("speedup_with_start"),
+        "cpu_efficiency_median": efficiency,
+        "goals": {"speedup": verdict},
         "results_agree": agree,
         "failed": failed,
         "cpu_count": os.cpu_count(),
-        "load_average_1min": round(os.getloadavg()[0], 2),
+        "load_average_1min": [round(load_before, 2), round(load_after, 2)],
     }
     if args.json:
         print(json.dumps(result))

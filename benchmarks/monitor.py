@@ -15,15 +15,22 @@ Each reports packets per second of CPU time and the part of a packet spent insid
 experta (``experta_ms_per_packet``: the Rete network's propagation of fact changes and
 the agenda's update, everything the engine does besides calling our rules' bodies).
 
-``scaling``: per-packet CPU time of the steady stream monitored on ClFree, on the shipped
+``scaling``: per-packet CPU time of two streams monitored from ClFree, on the shipped
 file (12 models) and on the 1,099-model finite-element space of ``benchmarks/search.py
 --fe-payloads 12`` (its generator, ``fe_knowledge_file``), the median of --repeats
-interleaved runs, with the ratio.
+interleaved runs, with the ratio: ``steady``, an unchanged ClFree (no identification, so
+the model count hardly enters), and ``identifying``, a plant whose boundary configuration
+changes every --change-every packets among the five configurations both spaces hold
+(ClFree, ClSprg, Supported, PinFree, ClSupp), so that each change is identified by a
+search of the space, designed for and swapped.  The goal is judged on ``identifying``.
 
 ``memory``: tracemalloc's current and peak size of one monitor logging to a file (the
-event log streams every event to its sink and keeps a bounded window in memory) after
-each N of --memory-packets, with the slope of the current size between the last two N
-(bytes per packet) and the size it gives at 1,000,000 packets.  --sections runs a part.
+event log streams every event to its sink and keeps a bounded window in memory).  The
+window (10,000 events, about two a packet) first fills: the counts of --memory-packets
+are packets *after* the window is full, so the slope between the last two (bytes per
+packet) is the growth of a monitor in its steady state, and the size it gives at
+1,000,000 packets is the claim measured.  Before the window is full, memory grows by the
+window's events by design.  --sections runs a part.
 
 ``goals``: each goal of issue 12 with ``goal``, ``measured``, ``met`` and, when it is not
 met, ``reason`` (built from the measurement).
@@ -150,29 +157,42 @@ def throughput(kb, packets: int, change_every: int, seed: int) -> dict:
     }
 
 
-def scaling(small, large, packets: int, repeats: int, seed: int) -> dict:
+SHARED_CONFIGURATIONS = ("ClFree", "ClSprg", "Supported", "PinFree", "ClSupp")
+
+
+def scaling(small, large, packets: int, repeats: int, seed: int, change_every: int) -> dict:
     rng = np.random.default_rng(seed)
     base = source(small, "ClFree")
-    stream = [base.with_noise(0.10, rng) for _ in range(packets + 20)]
-    runs: dict[str, list[dict]] = {"small": [], "large": []}
-    for _ in range(repeats):  # interleaved, so both see the same load
+    sources = [source(small, f) for f in SHARED_CONFIGURATIONS]
+    streams = {
+        "steady": [base.with_noise(0.10, rng) for _ in range(packets + 20)],
+        "identifying": [sources[(i // change_every) % len(sources)].with_noise(0.10, rng) for i in range(packets + 20)],
+    }
+    out: dict = {"repeats": repeats, "change_every": change_every}
+    for name, stream in streams.items():
+        runs: dict[str, list[dict]] = {"small": [], "large": []}
+        pair = (("small", small), ("large", large))
+        for i in range(repeats):  # interleaved, so both see the same load; the order alternates
+            for key, kb in pair if i % 2 == 0 else pair[::-1]:
+                runs[key].append(run_stream(kb, "ClFree", stream))
+        part = {}
         for key, kb in (("small", small), ("large", large)):
-            runs[key].append(run_stream(kb, "ClFree", stream))
-    out = {}
-    for key, kb in (("small", small), ("large", large)):
-        out[key] = {
-            "models": len(kb.candidates()),
-            "ms_per_packet": statistics.median(r["ms_per_packet"] for r in runs[key]),
-            "experta_ms_per_packet": statistics.median(r["experta_ms_per_packet"] for r in runs[key]),
-            "runs_ms_per_packet": [r["ms_per_packet"] for r in runs[key]],
-        }
-    out["ratio"] = out["large"]["ms_per_packet"] / out["small"]["ms_per_packet"]
-    out["repeats"] = repeats
+            part[key] = {
+                "models": len(kb.candidates()),
+                "ms_per_packet": statistics.median(r["ms_per_packet"] for r in runs[key]),
+                "experta_ms_per_packet": statistics.median(r["experta_ms_per_packet"] for r in runs[key]),
+                "identifications": runs[key][-1]["identifications"],
+                "swaps": runs[key][-1]["swaps"],
+                "runs_ms_per_packet": [r["ms_per_packet"] for r in runs[key]],
+            }
+        part["ratio"] = part["large"]["ms_per_packet"] / part["small"]["ms_per_packet"]
+        out[name] = part
     return out
 
 
 def memory(kb, counts: list[int], seed: int) -> dict:
-    """One monitor logging to a file, its traced memory at each count of packets."""
+    """One monitor logging to a file, its traced memory at each count of packets after its
+    event window is full."""
     rng = np.random.default_rng(seed)
     base = source(kb, "ClMass")
     rows = []
@@ -180,15 +200,24 @@ def memory(kb, counts: list[int], seed: int) -> dict:
         tracemalloc.start()
         log = EventLog(Path(folder) / "events.jsonl")
         monitor = Monitor(kb, "ClMass", log=log)
+        window = log.events.maxlen
+        filled = 0
+        t = 0.0
+        while window is not None and len(log.events) < window:
+            monitor.process(base.with_noise(0.10, rng), t=t)  # made on the fly: the stream is not held
+            filled += 1
+            t += 1.0
         done = 0
         for n in counts:
-            for i in range(done, n):
-                monitor.process(base.with_noise(0.10, rng), t=float(i))  # made on the fly: the stream is not held
+            for _ in range(done, n):
+                monitor.process(base.with_noise(0.10, rng), t=t)
+                t += 1.0
             done = n
             current, peak = tracemalloc.get_traced_memory()
             rows.append(
                 {
-                    "packets": n,
+                    "packets_after_window_full": n,
+                    "packets": filled + n,
                     "current_bytes": current,
                     "peak_bytes": peak,
                     "events_in_memory": len(log.events),
@@ -198,7 +227,7 @@ def memory(kb, counts: list[int], seed: int) -> dict:
             )
         tracemalloc.stop()
         log.close()
-    out: dict = {"runs": rows, "window_events": rows[-1]["events_in_memory"]}
+    out: dict = {"runs": rows, "window_events": window, "packets_to_fill_window": filled}
     if len(rows) >= 2:
         a, b = rows[-2], rows[-1]
         # Growth of what is held (current), not of the peak, which never falls.
@@ -240,17 +269,21 @@ def throughput_goal(steady: dict) -> dict:
 
 
 def scaling_goal(scaling: dict) -> dict:
-    ratio = scaling["ratio"]
+    stream = scaling["identifying"]
+    ratio = stream["ratio"]
     goal = {
-        "goal": "per-packet cost within 1.5x from 12 to 1,000 models",
+        "goal": "per-packet cost within 1.5x from 12 to 1,000 models, on a stream that identifies",
         "measured": ratio,
         "met": ratio <= 1.5,
-        "models": [scaling["small"]["models"], scaling["large"]["models"]],
+        "models": [stream["small"]["models"], stream["large"]["models"]],
+        "identifications": [stream["small"]["identifications"], stream["large"]["identifications"]],
     }
     if not goal["met"]:
         goal["reason"] = (
-            f"{scaling['large']['ms_per_packet']:.3f} ms per packet at {scaling['large']['models']} "
-            f"models against {scaling['small']['ms_per_packet']:.3f} ms at 12"
+            f"{stream['large']['ms_per_packet']:.3f} ms per packet at {stream['large']['models']} "
+            f"models against {stream['small']['ms_per_packet']:.3f} ms at {stream['small']['models']}, "
+            f"with {stream['large']['identifications']} and {stream['small']['identifications']} "
+            "identifications (each a search of the space)"
         )
     return goal
 
@@ -337,7 +370,7 @@ def main(argv=None) -> int:
     if "scaling" in sections:
         with tempfile.TemporaryDirectory() as folder:
             large = load_knowledge(fe_knowledge_file(args.fe_payloads, Path(folder)))
-        out["scaling"] = scaling(small, large, args.packets, args.repeats, args.seed)
+        out["scaling"] = scaling(small, large, args.packets, args.repeats, args.seed, args.change_every)
     if counts and "memory" in sections:
         out["memory"] = memory(small, counts, args.seed)
     out["goals"] = goals(out)
