@@ -39,6 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 __all__ = [
     "END_CONDITIONS",
+    "MAX_ELEMENTS",
     "SLOT_UNITS",
     "SLOT_NAMES",
     "KnowledgeHeader",
@@ -54,6 +55,10 @@ __all__ = [
 #: The end conditions of a beam, the one vocabulary of knowledge files, specs and the CLI.
 EndCondition = Literal["clamped", "pinned", "free", "sliding", "spring"]
 END_CONDITIONS: tuple[str, ...] = get_args(EndCondition)
+
+#: The finest beam mesh a frame, a plant file or a command-line option may ask for: the one
+#: limit of knowledge files, plants and the CLI.
+MAX_ELEMENTS = 2000
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -124,7 +129,7 @@ class FrameSlots(_Closed):
     springs: list[PointSpring] | None = None
     supports: list[Finite] | None = None
     damping_ratio: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] | None = None
-    elements: Annotated[int, Field(ge=1, le=2000)] | None = None
+    elements: Annotated[int, Field(ge=1, le=MAX_ELEMENTS)] | None = None
     sensors_x: Annotated[list[Finite], Field(min_length=1)] | None = None
     actuators_x: list[Finite] | None = None
     excitation_x: Finite | None = None

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cmr_kb.errors import InputFormatError, ModelError, Problem
 from cmr_kb.kb.frames import KnowledgeBase
+from cmr_kb.kb.schema import MAX_ELEMENTS
 from cmr_kb.measure.plant_record import RECORDED_SLOTS, PlantRecord
 from cmr_kb.structures.instruments import (
     SENSOR_KINDS,
@@ -238,7 +239,7 @@ class _Sensors(_Closed):
 
 class _PlantFile(_Closed):
     frame: str
-    elements: int | None = Field(default=None, ge=1, le=2000)
+    elements: int | None = Field(default=None, ge=1, le=MAX_ELEMENTS)
     damping_ratio: float | None = Field(default=None, ge=0, lt=1)
     overrides: dict[str, float | int | str] = Field(default_factory=dict)
     excitation: _Excitation = Field(default_factory=_Excitation)
