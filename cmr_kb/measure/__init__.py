@@ -39,6 +39,8 @@ _EXPORTS = {
     "modal_analysis": "cmr_kb.measure.pipeline",
     "mode_count_warning": "cmr_kb.measure.mode_count",
     "packet_from_mapping": "cmr_kb.measure.packet",
+    "PacketFile": "cmr_kb.measure.packet_file",
+    "packet_from_file": "cmr_kb.measure.packet_file",
     "read_measurement": "cmr_kb.measure.files",
     "remove_window_decay": "cmr_kb.measure.frf",
     "resolution_warning": "cmr_kb.measure.frf",
@@ -72,6 +74,8 @@ if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load 
     from cmr_kb.measure.packet import load_packet as load_packet
     from cmr_kb.measure.packet import packet_from_mapping as packet_from_mapping
     from cmr_kb.measure.packet import write_packet as write_packet
+    from cmr_kb.measure.packet_file import PacketFile as PacketFile
+    from cmr_kb.measure.packet_file import packet_from_file as packet_from_file
     from cmr_kb.measure.pipeline import METHODS as METHODS
     from cmr_kb.measure.pipeline import SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE
     from cmr_kb.measure.pipeline import modal_analysis as modal_analysis

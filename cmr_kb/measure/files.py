@@ -38,7 +38,7 @@ from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.structures.instruments import SENSOR_KIND_NAMES
 
-__all__ = ["write_measurement", "read_measurement"]
+__all__ = ["write_measurement", "read_measurement", "check_measurement_values"]
 
 Measurement = Union[TimeData, FRFData]
 
@@ -86,7 +86,14 @@ def write_measurement(data: Measurement, path: str | Path) -> None:
 
 def read_measurement(path: str | Path) -> Measurement:
     """Read an ``.npz``, CSV or UFF measurement, checking every field; errors name the file and field."""
-    data = _read_measurement(Path(path))
+    return check_measurement_values(_read_measurement(Path(path)), path)
+
+
+def check_measurement_values(data: Measurement, path: str | Path) -> Measurement:
+    """``data`` itself, when no array holds a value beyond :data:`~cmr_kb.inputs.LARGEST_VALUE`.
+
+    For a measurement read by another reader (a UFF file read once for whatever it holds).
+    """
     arrays = {"sensors_x": np.asarray(data.sensors_x), "excitation_x": np.asarray(data.excitation_x)}
     if isinstance(data, TimeData):
         arrays |= {"fs": np.asarray(data.fs), "force": data.force, "responses": data.responses}
