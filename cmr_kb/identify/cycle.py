@@ -140,6 +140,20 @@ class CycleResult:
         )
         return out
 
+    def text(self) -> str:
+        """The readable form (``identify --params``): each cycle, then the last fit (:meth:`ParameterFit.text`)."""
+        lines = []
+        for c in self.cycles:
+            competing = ", ".join(f"{m} {j:.3g}" for m, j in sorted(c.competing.items(), key=lambda kv: kv[1]))
+            lines.append(
+                f"cycle {c.cycle}: search chose {c.search_model} (J = {c.search_J:.4g}); at their own stiffness "
+                f"scale: {competing}\n    -> {c.model}, J = {c.J:.4g} after parameter identification"
+                + ("" if c.change == float("inf") else f", largest parameter change {c.change:.2e}")
+            )
+        method = f"{len(self.cycles)} cycle(s), {'converged' if self.converged else 'NOT converged'}"
+        lines.append(self.fit.text(self.epsilon, method))
+        return "\n".join(lines)
+
 
 def shared_parameters(kb: KnowledgeBase) -> list[str]:
     """Parameters every form shares: the top-level ``[parameters]`` table, or EI alone."""
@@ -179,7 +193,7 @@ def identify_cycle(
     prior: Mapping[str, float] | None = None,
     max_cycles: int = 5,
     tolerance: float = 1e-3,
-    mass_normalized: bool = False,
+    mass_normalized: bool | None = None,
 ) -> CycleResult:
     """Model and parameter identification in turn until both settle (Corollary 3).
 
@@ -197,11 +211,13 @@ def identify_cycle(
         Cycle limit.
     tolerance : float
         Largest relative parameter change that counts as settled.
-    mass_normalized : bool
-        Whether the packet's shapes have unit modal mass (driving point).
+    mass_normalized : bool, optional
+        Whether the packet's shapes have unit modal mass (driving point); by
+        default what the packet records (:attr:`ModalPacket.mass_normalized`).
     """
     if max_cycles < 1:
         raise ValueError("max_cycles must be >= 1")
+    mass_normalized = _packet_scaling(packet, mass_normalized)
     started = time.process_time()
     sensitivity = 0.0
     prior = check_prior(prior or {})
@@ -257,10 +273,10 @@ def identify_cycle(
 def estimate_est(
     kb: KnowledgeBase,
     packet: ModalPacket,
-    form: str,
+    form: str | None = None,
     *,
     prior: Mapping[str, float] | None = None,
-    mass_normalized: bool = False,
+    mass_normalized: bool | None = None,
 ) -> ParameterFit:
     """EST, the explicit self-tuning baseline: parameter identification only, on the fixed form ``form``.
 
@@ -268,5 +284,25 @@ def estimate_est(
     but the form never changes: when the structure changes form, EST can only
     distort its parameters to fit (the paper saw "a widespread reduction in
     model stiffness"), and its residual stays larger than that of the cycle.
+
+    Parameters
+    ----------
+    kb : KnowledgeBase
+        The model space with its ``[parameters]`` tables.
+    packet : ModalPacket
+        Measured modes.
+    form : str, optional
+        The a-priori form; by default the knowledge file's first model
+        (:meth:`KnowledgeBase.candidates`), the one form the CLI and the TUI use.
+    prior : mapping, optional
+        A priori slot values replacing the knowledge file's.
+    mass_normalized : bool, optional
+        Whether the packet's shapes have unit modal mass; by default what the packet records.
     """
-    return identify_parameters(kb, form, packet, prior=prior, mass_normalized=mass_normalized)
+    form = kb.candidates()[0] if form is None else form
+    return identify_parameters(kb, form, packet, prior=prior, mass_normalized=_packet_scaling(packet, mass_normalized))
+
+
+def _packet_scaling(packet: ModalPacket, mass_normalized: bool | None) -> bool:
+    """Whether to fit the shapes as unit-modal-mass: as given, or else as the packet records it."""
+    return packet.mass_normalized if mass_normalized is None else bool(mass_normalized)
