@@ -353,6 +353,30 @@ def _check_slots(parameters: Mapping[str, Any] | None, what: str) -> dict[str, A
     return out
 
 
+def check_control_weight(r: float | str | None) -> float | None:
+    """The control weight r as :func:`design_controller` takes it: a number, or None for "auto".
+
+    Raises
+    ------
+    DesignError
+        Neither "auto" nor a positive number inside :data:`R_RANGE`.
+    """
+    if r is None or (isinstance(r, str) and r == "auto"):
+        return None
+    try:
+        value = float(r)
+    except (TypeError, ValueError):
+        raise DesignError(f"r must be a positive number or 'auto', not {r!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise DesignError(f"r must be a positive number, not {value!r}")
+    if not R_RANGE[0] <= value <= R_RANGE[1]:
+        raise DesignError(
+            f"r = {value:g} is outside [{R_RANGE[0]:g}, {R_RANGE[1]:g}], where the fixed-point gain (which "
+            "scales as 1/r) and its Lyapunov solutions lose their digits; use r = auto or a value inside"
+        )
+    return value
+
+
 @with_single_blas_thread
 def design_controller(
     kb: KnowledgeBase,
@@ -431,19 +455,7 @@ def design_controller(
         A bad r or damping_ratio, an unknown slot, or an r so small that Moerder-Calise
         cannot converge (the message names r and what it did).
     """
-    r_given: float | None = None  # the control weight asked for; None for r = auto
-    if r is not None and not (isinstance(r, str) and r == "auto"):
-        try:
-            r_given = float(r)
-        except (TypeError, ValueError):
-            raise DesignError(f"r must be a positive number or 'auto', not {r!r}") from None
-        if not (np.isfinite(r_given) and r_given > 0):
-            raise DesignError(f"r must be a positive number, not {r_given!r}")
-        if not R_RANGE[0] <= r_given <= R_RANGE[1]:
-            raise DesignError(
-                f"r = {r_given:g} is outside [{R_RANGE[0]:g}, {R_RANGE[1]:g}], where the fixed-point gain (which "
-                "scales as 1/r) and its Lyapunov solutions lose their digits; use r = auto or a value inside"
-            )
+    r_given = check_control_weight(r)  # the control weight asked for; None for r = auto
     damping_ratio = renamed_keyword("design_controller", "zeta", zeta, "damping_ratio", damping_ratio)
     if damping_ratio is not None and not 0 <= damping_ratio < 1:
         raise DesignError(f"damping_ratio must be in [0, 1), not {damping_ratio!r}")

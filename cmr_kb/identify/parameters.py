@@ -198,6 +198,35 @@ class ParameterFit:
             "evaluations": self.evaluations,
         }
 
+    def text(self, epsilon: float, method: str) -> str:
+        """The readable form (``identify --est``): the form, J, the parameter table, identifiability.
+
+        ``epsilon``: the match bound; ``method``: how the fit was reached, e.g. "EST on the a priori form".
+        """
+        verdict = "match" if self.J <= epsilon else f"no match within epsilon = {epsilon:g}"
+        lines = [
+            f"model: {self.frame}  J = {self.J:.4g}  ({verdict}; {method})",
+            f"frequency error {100 * self.frequency_rms:.3g}% RMS"
+            + ("" if self.mean_mac is None else f", mean MAC {self.mean_mac:.4f}")
+            + (", shapes mass-normalized" if self.mass_normalized else ""),
+            f"{'parameter':<14} {'value':>12} {'prior':>12} {'stderr':>11}  {'unit':<8} identifiable",
+        ]
+        for slot, row in self.params_table().items():
+            err = "-" if row["stderr"] is None else f"{row['stderr']:.3g}"
+            lines.append(
+                f"{slot:<14} {row['value']:>12.6g} {row['prior']:>12.6g} {err:>11}  {row['unit']:<8} "
+                f"{'yes' if row['identifiable'] else 'NO'}"
+            )
+        ident = self.identifiability
+        correlated = "; ".join(f"{a} ~ {b} ({rho:+.3f})" for a, b, rho in ident.correlated) or "none"
+        lines.append(
+            f"identifiability: rank {ident.rank} of {len(self.free)}, condition "
+            f"{ident.condition:.3g}; correlated above 0.95: {correlated}"
+        )
+        lines += [f"{name} = {value:.6g} +- {spread:.2g}" for name, (value, spread) in ident.combinations.items()]
+        lines += [f"note: {note}" for note in ident.notes]
+        return "\n".join(lines)
+
 
 def parameter_errors(values: Mapping[str, float], truth: Mapping[str, float]) -> dict[str, float]:
     """Relative errors [%] of ``values`` against ``truth`` for the slots both give (truth nonzero)."""

@@ -113,6 +113,19 @@ class SearchResult:
             "trace": [{"step": s.step, "action": s.action, "queue": [asdict(q) for q in s.queue]} for s in self.trace],
         }
 
+    def text(self, modes: int) -> str:
+        """The readable form (``identify``): each step's queue, then the model and its verdict.
+
+        ``modes``: NM, the modes J is meant to compare (the knowledge file's ``modes``).
+        """
+        lines = [f"step {step.step}: {step.action}\n    queue: {step.queue_text}" for step in self.trace]
+        verdict = "match" if self.match else f"no model within epsilon = {self.epsilon:g}; best found"
+        if self.weak:
+            verdict = f"WEAK {verdict}: J on {self.modes_used} of the {modes} modes, which may not single out one model"
+        lines.append(f"model: {self.model}  J = {self.J:.4g}  ({verdict})")
+        lines.append(f"{self.search}: {self.evaluations} of {self.models_in_space} models evaluated")
+        return "\n".join(lines)
+
 
 class _Counter:
     """Memoizes J so that propagated copies of a model are not evaluated again."""
