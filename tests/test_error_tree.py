@@ -50,7 +50,7 @@ def test_former_plain_value_errors_are_project_errors(call, message):
 
 def _public_callables():
     for info in pkgutil.walk_packages(cmr_kb.__path__, "cmr_kb."):
-        if info.name.endswith("__main__") or info.name == "cmr_kb.cli":
+        if info.name.endswith("__main__") or info.name == "cmr_kb.cli" or info.name.startswith("cmr_kb.cli."):
             continue
         module = __import__(info.name, fromlist=["_"])
         for name in getattr(module, "__all__", []):

@@ -519,12 +519,13 @@ def test_a_huge_input_is_quoted_at_most_about_80_characters(tmp_path, beams_text
 
 def test_an_internal_error_is_one_line_saying_it_is_a_bug(monkeypatch):
     import cmr_kb.cli as cli
+    import cmr_kb.cli.rules as rules_commands
 
     def broken(args):
         return 1 / 0
 
     # build_parser names each handler by its module global when main() builds the parser.
-    monkeypatch.setattr(cli, "_cmd_rules_list", broken)
+    monkeypatch.setattr(rules_commands, "_cmd_rules_list", broken)
     code, out, err = run("rules", "list")
     assert code == cli.EXIT_INTERNAL_ERROR == 70 and out == ""
     assert err.strip() == (

@@ -18,10 +18,8 @@ WIDTH = "100"
 
 
 def _children(parser: argparse.ArgumentParser) -> list[tuple[str, argparse.ArgumentParser]]:
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            return list(action.choices.items())
-    return []
+    # cmr-kb's parsers record the subcommands they make (cmr_kb.cli.common.Parser).
+    return list(getattr(parser, "subcommands", {}).items())
 
 
 def commands(
