@@ -1,4 +1,9 @@
-"""The Identify pane: load a modal packet, identify it in a worker, show the trace or the parameters.
+"""The Identify pane: read a packet or a measurement, identify it in a worker, show the trace or the parameters.
+
+The input is any file ``cmr-kb identify`` takes, read by
+:func:`cmr_kb.measure.packet_from_file`: a packet (.toml, .json, UFF dataset 55), or
+time data or FRFs (.npz, .csv, UFF dataset 58), whose modes are extracted first; the
+warnings of the reading (too few modes for J, a low sample rate) are shown under it.
 
 Three identifications: the model search alone (its step-by-step queue), the
 identification cycle of Corollary 3 (form and parameters) and EST (parameters on the
@@ -21,8 +26,9 @@ from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Stati
 
 from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, estimate_est, identify_cycle, identify_model
+from cmr_kb.inputs import os_error_line
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
-from cmr_kb.measure import ModalPacket, load_packet
+from cmr_kb.measure import ModalPacket, packet_from_file
 
 from .busy import BusyPane
 
@@ -45,6 +51,9 @@ class IdentifyPane(BusyPane, Vertical):
         self.kb = kb
         self.net = net
         self.packet = packet
+        # The file the packet was read from (None: sent by the Measure tab), and what reading it warned of.
+        self.source_path: str | None = packet.path if packet is not None else None
+        self.warnings: list[str] = []
         self.result: SearchResult | None = None
         # After a cycle or EST: the form and its identified parameters (slot units).
         self.identified: tuple[str, dict[str, float]] | None = None
@@ -52,7 +61,9 @@ class IdentifyPane(BusyPane, Vertical):
     def compose(self) -> ComposeResult:
         with Horizontal(id="identify-controls"):
             preset = (self.packet.path or "") if self.packet is not None else ""
-            yield Input(value=preset, placeholder="packet file (.toml/.json/.uff)", id="packet-path")
+            yield Input(
+                value=preset, placeholder="packet or measurement (.toml/.json/.uff/.npz/.csv)", id="packet-path"
+            )
             yield Select([(s, s) for s in SEARCHES], value="best-first", allow_blank=False, id="search-kind")
             yield Select(list(IDENTIFICATIONS), value="search", allow_blank=False, id="identification-kind")
             yield Button("Run search", id="run-search", variant="primary")
@@ -87,12 +98,16 @@ class IdentifyPane(BusyPane, Vertical):
         table.add_column("action", width=_ACTION_WIDTH)
         table.add_column("queue (model@level = J; ~ a bound)", width=max(24, width - _STEP_WIDTH - _ACTION_WIDTH - 8))
 
-    def _packet_summary(self) -> str:
+    def _packet_summary(self) -> Text:
         if self.packet is None:
-            return "No packet loaded."
+            return Text("No packet loaded.")
         p = self.packet
         shapes = f", shapes at {len(p.sensors_x or [])} sensors" if p.has_shapes else ", frequencies only"
-        return f"packet: {len(p.omega)} modes at " + ", ".join(f"{f:.3f}" for f in p.freq_hz) + f" Hz{shapes}"
+        text = Text(f"packet: {len(p.omega)} modes at " + ", ".join(f"{f:.3f}" for f in p.freq_hz) + f" Hz{shapes}")
+        # A Text, not markup: a warning may hold brackets ("[0, 1)").
+        for warning in self.warnings:
+            text.append(f"\nwarning: {warning}", style="yellow")
+        return text
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "run-search":
@@ -121,6 +136,8 @@ class IdentifyPane(BusyPane, Vertical):
         """Forget the previous result (and packet): what stays on screen must belong to the input shown."""
         if packet:
             self.packet = None
+            self.source_path = None
+            self.warnings = []
         self.result = None
         self.identified = None
         self.query_one("#packet-summary", Static).update(self._packet_summary())
@@ -131,21 +148,13 @@ class IdentifyPane(BusyPane, Vertical):
         self.start_search()
 
     def start_search(self) -> None:
-        """Load the packet named in the input (if changed) and run the chosen search."""
-        status = self.query_one("#search-result", Static)
+        """Read the file named in the input (if changed) and run the chosen identification, in a worker."""
         path = self.query_one("#packet-path", Input).value.strip()
-        if path and (self.packet is None or self.packet.path != path):
-            # A typed path wins over a packet sent from the Measure tab.
-            try:
-                self.packet = load_packet(Path(path))
-            except CmrKbError as exc:
-                self._clear()
-                status.update(f"[red]{exc}[/red]")
-                return
-        if self.packet is None:
-            status.update("[red]Give a packet file first.[/red]")
+        # A typed path wins over a packet sent from the Measure tab.
+        source: ModalPacket | str | None = path if path and path != self.source_path else self.packet
+        if source is None:
+            self.query_one("#search-result", Static).update("[red]Give a packet or measurement file first.[/red]")
             return
-        self.query_one("#packet-summary", Static).update(self._packet_summary())
         search = self.query_one("#search-kind", Select).value
         kind = str(self.query_one("#identification-kind", Select).value)
         label = {
@@ -153,19 +162,37 @@ class IdentifyPane(BusyPane, Vertical):
             "cycle": "running the identification cycle",
             "est": "running EST",
         }[kind]
-        self.set_busy(True, f"{label} ...")
-        self._search(self.packet, str(search), kind)
+        reading = "reading the file, then " if isinstance(source, str) else ""
+        self.set_busy(True, f"{reading}{label} ...")
+        self._search(source, str(search), kind)
+
+    def _loaded(self, packet: ModalPacket, warnings: list[str], path: str) -> None:
+        """The packet read from ``path`` is the tab's packet now, shown with its warnings."""
+        self.packet, self.warnings, self.source_path = packet, warnings, path
+        self.query_one("#packet-summary", Static).update(self._packet_summary())
 
     @work(thread=True, exclusive=True)
-    def _search(self, packet: ModalPacket, search: str, kind: str = "search") -> None:
+    def _search(self, source: ModalPacket | str, search: str, kind: str = "search") -> None:
         try:
+            if isinstance(source, str):
+                # Extracting the modes of a measurement takes a moment: here, off the UI thread.
+                try:
+                    packet, warnings, _ = packet_from_file(Path(source), self.kb.header.modes)
+                except (CmrKbError, OSError) as exc:
+                    # OSError: a directory, an unreadable file, said as the CLI says it.
+                    message = str(exc) if isinstance(exc, CmrKbError) else os_error_line(exc)
+                    self.app.call_from_thread(self._read_failed, message)
+                    return
+                self.app.call_from_thread(self._loaded, packet, warnings, source)
+            else:
+                packet = source
             if kind == "search":
                 result = identify_model(self.kb, packet, search, net=self.net)
             elif kind == "cycle":
-                # A packet from the Measure tab or a file records whether its shapes have unit modal mass.
-                result = identify_cycle(self.kb, packet, search=search, mass_normalized=packet.mass_normalized)
+                # The packet records whether its shapes have unit modal mass; the library reads it.
+                result = identify_cycle(self.kb, packet, search=search)
             else:
-                result = estimate_est(self.kb, packet, self.kb.candidates()[0], mass_normalized=packet.mass_normalized)
+                result = estimate_est(self.kb, packet)  # on the a-priori form
         except CmrKbError as exc:
             self.app.call_from_thread(self.show_error, str(exc))
             return
@@ -174,6 +201,11 @@ class IdentifyPane(BusyPane, Vertical):
 
     def show_error(self, message: str) -> None:
         self._clear(packet=False)
+        super().show_error(message)
+
+    def _read_failed(self, message: str) -> None:
+        """The file named could not be read: nothing of an earlier packet stays on screen."""
+        self._clear()
         super().show_error(message)
 
     def _show_result(self, result: SearchResult) -> None:

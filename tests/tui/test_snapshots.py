@@ -86,6 +86,16 @@ def _perturbed_packet(load, perturb):
     return load_perturbed
 
 
+def _perturbed_packet_file(read, perturb):
+    """``packet_from_file`` whose packet is moved by a few ulps, as :func:`_perturbed_packet`."""
+
+    def read_perturbed(*args, **kwargs):
+        loaded = read(*args, **kwargs)
+        return loaded._replace(packet=_perturbed_packet(lambda: loaded.packet, perturb)())
+
+    return read_perturbed
+
+
 def _perturbed_beam(call, perturb, key):
     """``call`` with the frame's EI and rhoA moved by a few ulps (unless given)."""
 
@@ -110,7 +120,9 @@ def perturb_inputs(tab, perturb, monkeypatch) -> bool:
             control_view, "design_controller", _perturbed_beam(control_view.design_controller, perturb, "parameters")
         )
     elif tab == "identify":
-        monkeypatch.setattr(identify_view, "load_packet", _perturbed_packet(identify_view.load_packet, perturb))
+        monkeypatch.setattr(
+            identify_view, "packet_from_file", _perturbed_packet_file(identify_view.packet_from_file, perturb)
+        )
     elif tab == "rules":
         monkeypatch.setattr(rules_view, "load_packet", _perturbed_packet(rules_view.load_packet, perturb))
     else:
