@@ -6,6 +6,7 @@ examples/lab_beams.toml, whose a priori EI is 1.5625 x the strip's, so every
 model frequency is 25% high.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -94,3 +95,19 @@ def test_a_file_without_parameters_identifies_the_stiffness_scale(tmp_path):
     # rhoA stays at the file's 1.256, so EI itself is fixed by the frequencies.
     assert result.parameters["EI"] == pytest.approx(42.67, rel=1e-3)
     assert result.fit.identifiable["EI"]
+
+
+def test_est_defaults_to_the_first_model_and_to_the_packets_scaling():
+    # The a-priori form is the knowledge file's first model (ClFree in beams.toml); the CLI
+    # and the TUI leave it to estimate_est.
+    p = packet(KB, "ClSupp", {"EI": EI0 * 1.1})
+    default = estimate_est(KB, p)
+    named = estimate_est(KB, p, "ClFree", mass_normalized=False)
+    assert default.frame == "ClFree" and default.parameters == named.parameters and default.J == named.J
+    assert not default.mass_normalized
+    # A packet that records unit modal mass is fitted as such unless told otherwise.
+    scaled = dataclasses.replace(p, scaling="unit_modal_mass")
+    assert (
+        estimate_est(KB, scaled).mass_normalized and not estimate_est(KB, scaled, mass_normalized=False).mass_normalized
+    )
+    assert identify_cycle(KB, scaled, max_cycles=1).fit.mass_normalized
