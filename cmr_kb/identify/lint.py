@@ -114,6 +114,25 @@ class LintReport:
     def warnings(self) -> int:
         return sum(f.severity == "warning" for f in self.findings)
 
+    def text(self) -> str:
+        """The readable form (``kb lint``): the separations per level, then each finding."""
+        lines = [
+            "separation between the models of each branch, Delta h (J, Eq. 22); "
+            "Eq. 23 wants each level's largest <= the smallest above it",
+            f"{'level':>5} {'pairs':>5} {'smallest':>9}  {'pair':<24} {'largest':>9}  {'pair':<24}",
+        ]
+        for s in self.levels:
+            lines.append(
+                f"{s.level:>5} {s.pairs:>5} {s.smallest:>9.3g}  {' vs '.join(s.smallest_pair):<24} "
+                f"{s.largest:>9.3g}  {' vs '.join(s.largest_pair):<24}"
+            )
+        for f in self.findings:
+            lines.append(f"{f.severity}: [{f.check}] {f.message}")
+            if f.remedy:
+                lines.append(f"    {f.remedy}")
+        lines.append(f"{self.errors} errors, {self.warnings} warnings")
+        return "\n".join(lines)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (``kb lint --json``)."""
         return {

@@ -83,6 +83,25 @@ class OrderingReport:
         """Eq. (26): epsilon <= (least separation) / 2."""
         return self.epsilon <= self.least_separation / 2
 
+    def text(self) -> str:
+        """The readable form (``kb order``): one row per model, then the verdict and epsilon's check."""
+        lines = [f"{'model':<12} {'found':<12} {'margin':>8} {'rival':<12} {'nearest':<12} {'separation':>10}"]
+        for r in self.rows:
+            lines.append(
+                f"{r.model:<12} {r.found:<12} {r.margin:>8.3f} {r.rival:<12} {r.nearest:<12} {r.separation:>10.3f}"
+            )
+        verdict = (
+            "recovery check passed: best-first finds every model from its own response"
+            if self.recovers_every_model
+            else "recovery check FAILED: best-first misses the models above"
+        )
+        lines.append(
+            f"{verdict}; least separation (J between two models) {self.least_separation:.3f}, epsilon "
+            f"{self.epsilon:g} ({'<=' if self.epsilon_ok else '>'} half of it; at most half is the paper's "
+            f"condition, Eq. 26, for a packet to match one model only)"
+        )
+        return "\n".join(lines)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "recovers_every_model": self.recovers_every_model,

@@ -26,7 +26,7 @@ from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import spec_for_frame
 
-__all__ = ["ParameterBound", "parameter_error_bounds"]
+__all__ = ["ParameterBound", "parameter_error_bounds", "bounds_text"]
 
 
 # Alike in shape only to the other result records (dataclass and numpy docstring): no shared logic.
@@ -123,3 +123,16 @@ def parameter_error_bounds(
             beyond.append(other)
         rows.append(ParameterBound(model, bounds[0], bounds[1], beyond[0], beyond[1]))
     return rows
+
+
+def bounds_text(shapes: list[ParameterBound], frequencies_only: list[ParameterBound]) -> str:
+    """The readable form of the two bound tables (``kb check --deep``): with shapes, and frequencies only."""
+    lines = [
+        "parameter-error bound delta (Theorem 2): the largest relative error in every model's EI with "
+        "which best-first\nstill selects the model from its own response (0.9: none within +-90%; 0: not selected "
+        "even at the file's EI)",
+        f"{'model':<12} {'with shapes':>12}  {'taken beyond':<14} {'frequencies only':>16}  {'taken beyond':<14}",
+    ]
+    for a, b in zip(shapes, frequencies_only):
+        lines.append(f"{a.model:<12} {a.delta:>12.2f}  {a.beyond or '-':<14} {b.delta:>16.2f}  {b.beyond or '-':<14}")
+    return "\n".join(lines)

@@ -190,6 +190,30 @@ class DiscriminationNet:
             )
         return rows
 
+    def text(self) -> str:
+        """The readable form (``kb tree``): the frames indented by depth, levels, inheritance savings.
+
+        Needs the knowledge base the net was made from (:meth:`from_knowledge`).
+        """
+        if self.kb is None:
+            raise InvalidArgumentError("the text of a net needs its knowledge base (DiscriminationNet.from_knowledge)")
+        data = self.to_dict()
+        lines = [
+            f"{self.kb.header.name}: {data['models_in_space']} models in {data['levels']} levels; "
+            f"characteristics: {', '.join(data['characteristics'])}",
+            f"{'frame':<24} {'level':>5} {'LA':>3}",
+        ]
+        for row in data["frames"]:
+            label = "  " * row["depth"] + row["name"] + ("" if row["candidate"] else " (root)")
+            lines.append(f"{label:<24} {row['level']:>5} {row['level_of_abstraction']:>3}")
+        inh = data["inheritance"]
+        lines.append(
+            f"stored slot values: {inh['values_without_inheritance']} without inheritance (every model "
+            f"stores all its slots; the paper's Eq. 6), {inh['values_with_inheritance']} with (each frame stores "
+            f"only what it adds; Eq. 7), {100 * inh['saved_fraction']:.0f}% saved"
+        )
+        return "\n".join(lines)
+
     def to_dict(self) -> dict[str, Any]:
         """The net with level and level of abstraction per frame (``kb tree --json``).
 
