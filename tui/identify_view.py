@@ -61,9 +61,7 @@ class IdentifyPane(BusyPane, Vertical):
     def compose(self) -> ComposeResult:
         with Horizontal(id="identify-controls"):
             preset = (self.packet.path or "") if self.packet is not None else ""
-            yield Input(
-                value=preset, placeholder="packet or measurement (.toml/.json/.uff/.npz/.csv)", id="packet-path"
-            )
+            yield Input(value=preset, placeholder="packet or measurement file", id="packet-path")
             yield Select([(s, s) for s in SEARCHES], value="best-first", allow_blank=False, id="search-kind")
             yield Select(list(IDENTIFICATIONS), value="search", allow_blank=False, id="identification-kind")
             yield Button("Run search", id="run-search", variant="primary")
