@@ -31,6 +31,12 @@ def add_parsers(sub: Commands) -> None:
         "--search", choices=("best-first", "astar", "exhaustive"), default="best-first", help="how the net is searched"
     )
     ident.add_argument(
+        "--astar-fallback",
+        action="store_true",
+        help="when best-first finds no model within epsilon, continue with A* before declaring the "
+        "data outside the model space (the result says so)",
+    )
+    ident.add_argument(
         "--params",
         action="store_true",
         help="the identification cycle (Corollary 3): model and parameter identification in turn",
@@ -83,13 +89,15 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     parametric = args.params or args.est is not None
     if not parametric and (args.prior or args.mck is not None or args.mass_normalized):
         raise CmrKbError("--prior, --mck and --mass-normalized go with --params or --est")
+    if args.astar_fallback and (args.search != "best-first" or args.est is not None):
+        raise CmrKbError("--astar-fallback continues a best-first search: it goes with --search best-first, not --est")
     if args.params and args.est is not None:
         raise CmrKbError("--params runs the identification cycle and --est the EST baseline: choose one")
     packet, warnings, _ = packet_from_file(args.packet, kb.header.modes)
     if parametric:
         warn(warnings)
         return _identify_parameters(args, kb, packet)
-    result = identify_model(kb, packet, args.search)
+    result = identify_model(kb, packet, args.search, astar_fallback=args.astar_fallback)
     if args.json:
         print_json({**result.to_dict(), "warnings": warnings})
         return 0
@@ -115,7 +123,14 @@ def _identify_parameters(args: argparse.Namespace, kb: KnowledgeBase, packet: Mo
         data = {**fit.to_dict(), "method": "EST", "match": fit.J <= kb.header.epsilon}
         text = fit.text(kb.header.epsilon, "EST on the a priori form")
     else:
-        result = identify_cycle(kb, packet, search=args.search, prior=prior, mass_normalized=mass_normalized)
+        result = identify_cycle(
+            kb,
+            packet,
+            search=args.search,
+            prior=prior,
+            mass_normalized=mass_normalized,
+            astar_fallback=args.astar_fallback,
+        )
         fit = result.fit
         data = {**result.to_dict(), "method": "CMR"}
         text = result.text()

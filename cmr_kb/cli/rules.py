@@ -62,6 +62,11 @@ def add_parsers(sub: Commands) -> None:
         default="moment-rate",
         help="instrumentation of the controllers the monitor designs",
     )
+    monitor.add_argument(
+        "--astar-fallback",
+        action="store_true",
+        help="when best-first finds no model within epsilon, continue with A* (logged as fallback)",
+    )
     monitor.add_argument("--log", type=Path, default=None, metavar="FILE", help="append events to a JSON-lines log")
     monitor.add_argument("--json", action="store_true", help="print the decisions as JSON")
     rtest.set_defaults(func=_cmd_rules_test)
@@ -167,7 +172,9 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         check_output_path(args.log, "event log")
     log = EventLog(args.log)
     try:
-        monitor = Monitor(kb, args.model, design_options={"sensing": args.sensing}, log=log)
+        monitor = Monitor(
+            kb, args.model, design_options={"sensing": args.sensing}, log=log, astar_fallback=args.astar_fallback
+        )
         # Working memory before the first packet and after each one: `rules why-not` reads them back.
         log.write(MEMORY_EVENT, seq=-1, facts=memory_snapshot(monitor.engine.facts.values()))
         out = []

@@ -7,6 +7,7 @@ cantilever's, so best-first, which is exact only in a tree well ordered for the 
 search, which evaluates every model of R: the fallback must return its model.
 """
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -90,3 +91,26 @@ def test_the_monitor_offers_the_fallback_and_logs_it(heavy_kb):
     assert "fallback" not in plain[0]
     assert continued and continued[0]["model"] == "ClHeavy" and continued[0]["match"]
     assert continued[0]["fallback"] is True
+
+
+def test_identify_and_monitor_offer_the_fallback_on_the_command_line(heavy_kb, tmp_path, capsys):
+    from cmr_kb.cli import main
+    from cmr_kb.measure import write_packet
+
+    packet = tmp_path / "heavy.toml"
+    write_packet(exact_packet(heavy_kb, "ClHeavy"), packet)
+    kb = str(heavy_kb.path)
+    assert main(["identify", str(packet), "--kb", kb, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["match"] is False
+    assert main(["identify", str(packet), "--kb", kb, "--astar-fallback"]) == 0
+    out = capsys.readouterr().out
+    assert "model: ClHeavy" in out and "A* continued" in out
+    assert main(["identify", str(packet), "--kb", kb, "--astar-fallback", "--search", "astar"]) == 2
+    assert "--astar-fallback" in capsys.readouterr().err
+    log = tmp_path / "events.jsonl"
+    packets = [str(packet)] * 4
+    assert main(["monitor", *packets, "--kb", kb, "--model", "ClFree", "--astar-fallback", "--log", str(log)]) == 0
+    capsys.readouterr()
+    events = [json.loads(line) for line in log.read_text().splitlines()]
+    identified = [e for e in events if e["type"] == "identification"]
+    assert identified and identified[0]["model"] == "ClHeavy" and identified[0]["fallback"] is True
