@@ -97,6 +97,7 @@ nav:
           - base: reference/api/base.md
           - kb: reference/api/kb.md
           - structures: reference/api/structures.md
+          - modal: reference/api/modal.md
           - measure: reference/api/measure.md
           - identify: reference/api/identify.md
           - control: reference/api/control.md

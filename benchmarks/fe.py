@@ -88,7 +88,7 @@ def identify_times(elements: int, repeats: int) -> dict:
     """CPU seconds of cold identifications (run in the tree on sys.path)."""
     from cmr_kb.identify import identify_model
     from cmr_kb.kb import DiscriminationNet, load_knowledge
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
     from cmr_kb.structures import clear_response_cache, modal_response, spec_for_frame
 
     with tempfile.TemporaryDirectory() as folder:

@@ -32,7 +32,7 @@ from _timing import best_time  # noqa: E402
 
 from cmr_kb.identify import identify_cycle  # noqa: E402
 from cmr_kb.kb import default_knowledge_path, load_knowledge  # noqa: E402
-from cmr_kb.measure import ModalPacket  # noqa: E402
+from cmr_kb.modal import ModalPacket  # noqa: E402
 from cmr_kb.structures import modal_response, spec_for_frame  # noqa: E402
 
 

@@ -53,7 +53,8 @@ from cmr_kb.identify import identify_model
 from cmr_kb.kb import DiscriminationNet
 from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study
 from cmr_kb.loop.runner import design_options
-from cmr_kb.measure import ModalPacket, modal_analysis, simulate_test
+from cmr_kb.measure import modal_analysis, simulate_test
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 

@@ -48,7 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from search import fe_knowledge_file  # noqa: E402
 
 from cmr_kb.kb import default_knowledge_path, load_knowledge  # noqa: E402
-from cmr_kb.measure import ModalPacket  # noqa: E402
+from cmr_kb.modal import ModalPacket  # noqa: E402
 from cmr_kb.rules import EventLog, Monitor  # noqa: E402
 from cmr_kb.structures import modal_response, spec_for_frame  # noqa: E402
 

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
 

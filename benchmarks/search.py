@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cmr_kb.identify import astar, best_first, exhaustive, identify_model, regular_space
 from cmr_kb.kb import DiscriminationNet, default_knowledge_path, load_knowledge
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import clear_response_cache, modal_response, spec_for_frame
 
 

@@ -2,9 +2,10 @@
 
 Model families live as frames in a knowledge file, loaded into a discrimination
 net with slot inheritance (:mod:`cmr_kb.kb`); beam finite elements give each
-model's modal response (:mod:`cmr_kb.structures`); measured modal packets
-(:mod:`cmr_kb.measure`) drive a heuristic search of the net for the model form
-that matches best (:mod:`cmr_kb.identify`).
+model's modal response (:mod:`cmr_kb.structures`); modal packets
+(:mod:`cmr_kb.modal`) measured on the structure (:mod:`cmr_kb.measure`) drive a
+heuristic search of the net for the model form that matches best
+(:mod:`cmr_kb.identify`).
 
 Reference: S. Hanagud, B. J. Glass and A. J. Calise, "Artificial
 Intelligence-Based Model-Adaptive Approach to Flexible Structure Control",
@@ -85,8 +86,9 @@ _EXPORTS = {
     "spec_for_frame": "cmr_kb.structures",
     "solve_modes": "cmr_kb.structures",
     "modal_response": "cmr_kb.structures",
-    # measurement: packets, plants, simulated tests, FRFs, modal extraction
-    "ModalPacket": "cmr_kb.measure",
+    # modal data: the packet of measured modes
+    "ModalPacket": "cmr_kb.modal",
+    # measurement: packet files, plants, simulated tests, FRFs, modal extraction
     "load_packet": "cmr_kb.measure",
     "make_plant": "cmr_kb.measure",
     "simulate_test": "cmr_kb.measure",

@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # the commands import the library where they use it (a fast -
     from cmr_kb.kb import KnowledgeBase
     from cmr_kb.kb.edit import EditResult
     from cmr_kb.loop import Study
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
 
 __all__ = ["main", "build_parser"]
 
@@ -867,7 +867,8 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from cmr_kb.identify import identify_model
-    from cmr_kb.measure import ModalPacket, load_packet
+    from cmr_kb.measure import load_packet
+    from cmr_kb.modal import ModalPacket
 
     kb = _load(args)
     suffix = args.packet.suffix.lower()

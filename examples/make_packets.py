@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.measure import write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 
 HERE = Path(__file__).parent

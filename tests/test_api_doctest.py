@@ -21,11 +21,11 @@ def test_the_main_entry_points_are_exported_from_cmr_kb():
     import cmr_kb.identify
     import cmr_kb.kb
     import cmr_kb.loop
-    import cmr_kb.measure
+    import cmr_kb.modal
 
     assert cmr_kb.load_knowledge is cmr_kb.kb.load_knowledge
     assert cmr_kb.identify_model is cmr_kb.identify.identify_model
     assert cmr_kb.design_controller is cmr_kb.control.design_controller
-    assert cmr_kb.ModalPacket is cmr_kb.measure.ModalPacket
+    assert cmr_kb.ModalPacket is cmr_kb.modal.ModalPacket
     assert cmr_kb.run_scenario is cmr_kb.loop.run_scenario
     assert {"BeamSpec", "solve_modes", "identify_cycle", "Monitor"} <= set(cmr_kb.__all__) <= set(dir(cmr_kb))

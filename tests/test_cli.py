@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from cmr_kb.cli import main
-from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.measure import write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 from tests.structures.reference_values import LAMBDA
 

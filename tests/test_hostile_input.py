@@ -418,7 +418,7 @@ def test_fewer_modes_than_nm_every_search_gives_the_least_j_on_the_modes_present
     """Reference: the brute-force minimum of J over all 12 models (exhaustive search)."""
     from cmr_kb.identify import identify_model
     from cmr_kb.kb import DiscriminationNet
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
     from cmr_kb.structures import modal_response, spec_for_frame
 
     net = DiscriminationNet.from_knowledge(beams_kb)

@@ -1,7 +1,7 @@
 """One direction of dependency, from physics up, on every module of cmr_kb and tui.
 
 The layers, lowest first: the shared base (errors, user-file reading, the TOML
-line index, matplotlib saving), kb < structures < measure < identify < control
+line index, matplotlib saving), kb < structures < modal < measure < identify < control
 < rules < loop < campaign, then the ``cmr_kb`` package namespace (the API a user starts
 from, which may re-export any layer), then the CLI, then the TUI. A module may
 import its own layer and lower ones, at module level or inside a function; no
@@ -28,6 +28,7 @@ LAYERS = [
     ),
     Layer("kb", ("cmr_kb.kb",)),
     Layer("structures", ("cmr_kb.structures",)),
+    Layer("modal", ("cmr_kb.modal",)),
     Layer("measure", ("cmr_kb.measure",)),
     Layer("identify", ("cmr_kb.identify",)),
     Layer("control", ("cmr_kb.control",)),

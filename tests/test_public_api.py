@@ -5,7 +5,15 @@ import inspect
 
 import pytest
 
-PACKAGES = ["cmr_kb", "cmr_kb.kb", "cmr_kb.structures", "cmr_kb.measure", "cmr_kb.identify", "cmr_kb.rules"]
+PACKAGES = [
+    "cmr_kb",
+    "cmr_kb.kb",
+    "cmr_kb.structures",
+    "cmr_kb.modal",
+    "cmr_kb.measure",
+    "cmr_kb.identify",
+    "cmr_kb.rules",
+]
 
 
 @pytest.mark.parametrize("name", PACKAGES)
@@ -38,3 +46,13 @@ def test_errors_derive_from_the_project_root_and_builtins():
 
 
 # The layering test is tests/test_layers.py (every module of cmr_kb and tui, cycles included).
+
+
+def test_the_modal_data_types_are_exported_from_the_modal_layer_only():
+    # One home per name: measurement produces packets but does not re-export their type.
+    import cmr_kb.measure
+    import cmr_kb.modal
+
+    assert {"ModalPacket", "PlantRecord", "packet_from_mapping"} <= set(cmr_kb.modal.__all__)
+    for name in cmr_kb.modal.__all__:
+        assert name not in cmr_kb.measure.__all__ and not hasattr(cmr_kb.measure, name), name

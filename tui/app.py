@@ -10,7 +10,7 @@ from textual.screen import Screen
 from textual.widgets import Button, Footer, Header, Input, TabbedContent, TabPane
 
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 
 from .busy import BusyPane
 from .campaign_view import CampaignPane

@@ -22,7 +22,8 @@ from textual.widgets import Button, DataTable, Input, ProgressBar, Select, Stati
 from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, estimate_est, identify_cycle, identify_model
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
-from cmr_kb.measure import ModalPacket, load_packet
+from cmr_kb.measure import load_packet
+from cmr_kb.modal import ModalPacket
 
 from .busy import BusyPane
 

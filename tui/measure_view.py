@@ -12,9 +12,10 @@ from textual_plotext import PlotextPlot
 
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
-from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
+from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, modal_analysis, simulate_test
 from cmr_kb.measure.plant import SENSOR_KINDS, parse_overrides
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.modal import ModalPacket
 
 from .busy import BusyPane
 from .plots import draw_lines

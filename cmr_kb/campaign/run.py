@@ -190,7 +190,7 @@ def _measured_packet(
     ``sensors`` [m] replaces the frame's sensor positions (the models are then evaluated at
     the same positions, as for any packet).
     """
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
 
     nm = modes or kb.header.modes
     if sensors is not None:
@@ -261,7 +261,7 @@ def _identification(ctx: _Context, payload: Payload, trial: Trial, rng: np.rando
 
 
 def _false_alarm(ctx: _Context, payload: Payload, trial: Trial, rng: np.random.Generator) -> dict[str, Any]:
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
     from cmr_kb.rules import Monitor
     from cmr_kb.structures import spec_for_frame
 

@@ -35,7 +35,7 @@ from cmr_kb.identify.model_identification import identify_model
 from cmr_kb.identify.parameters import ParameterFit, check_prior, identify_parameters
 from cmr_kb.identify.search import SearchResult
 from cmr_kb.kb.frames import KnowledgeBase
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.spec import parse_zone_parameter
 
 __all__ = ["CycleRecord", "CycleResult", "identify_cycle", "estimate_est", "shared_parameters"]

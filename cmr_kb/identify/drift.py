@@ -20,7 +20,7 @@ import numpy as np
 
 from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.kb.frames import KnowledgeBase
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 
 __all__ = ["FrequencyResidual", "frequency_residual"]
 

@@ -20,7 +20,7 @@ from cmr_kb.identify.heuristic import (
 )
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet, SearchNode
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import ModalResponse, modal_response
 from cmr_kb.structures.spec import spec_for_frame
 

@@ -29,7 +29,7 @@ from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.ordering import check_ordering
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import ModalResponse, modal_response
 from cmr_kb.structures.spec import spec_for_frame
 

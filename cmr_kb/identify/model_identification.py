@@ -10,7 +10,7 @@ from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.search import SEARCHES, SearchResult, TraceStep, astar, best_first, exhaustive
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 
 __all__ = ["identify_model"]
 

@@ -22,7 +22,7 @@ from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.search import best_first
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import spec_for_frame
 

@@ -45,7 +45,7 @@ from cmr_kb.identify.heuristic import Evaluation, Weights, evaluate_j, mac
 from cmr_kb.identify.sensitivity import modal_sensitivities
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import IDENTIFIABLE_SLOTS, SLOT_UNITS, ParameterBounds
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import ZONE_SLOTS, BeamSpec, parse_zone_parameter, spec_for_frame, zone_parameter
 

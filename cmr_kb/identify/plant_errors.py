@@ -1,7 +1,7 @@
 """Identified parameters against the true plant of a simulated measurement (``param_errors_pct``).
 
 A measurement made by ``cmr-kb simulate`` records its plant
-(:class:`~cmr_kb.measure.plant_record.PlantRecord`); the errors here are of the
+(:class:`~cmr_kb.modal.plant_record.PlantRecord`); the errors here are of the
 identified values against that plant's true effective values, in percent.  A
 zonal parameter ``EI@zoneK`` is compared with the plant's EI over zone K (its
 uniform EI when the plant has no zones).
@@ -13,7 +13,7 @@ from typing import Mapping
 
 from cmr_kb.identify.parameters import parameter_errors
 from cmr_kb.kb.frames import KnowledgeBase
-from cmr_kb.measure.plant_record import RECORDED_SLOTS, PlantRecord
+from cmr_kb.modal.plant_record import RECORDED_SLOTS, PlantRecord
 from cmr_kb.structures.spec import parse_zone_parameter, spec_for_frame
 
 __all__ = ["plant_parameter_errors", "true_parameter_values"]

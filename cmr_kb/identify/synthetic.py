@@ -25,7 +25,7 @@ from cmr_kb.identify.evaluator import ModelEvaluator
 from cmr_kb.identify.heuristic import Weights
 from cmr_kb.identify.ordering import OrderingReport, check_net_ordering
 from cmr_kb.kb.net import DiscriminationNet
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import ModalResponse
 
 __all__ = ["SyntheticSpace", "regular_space"]

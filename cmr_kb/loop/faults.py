@@ -53,7 +53,7 @@ from typing import Annotated, Any, Callable, Literal, Sequence, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import EventLog
 
 __all__ = [

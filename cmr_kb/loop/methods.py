@@ -32,7 +32,7 @@ from cmr_kb.control import DesignReport
 from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import estimate_est, identify_cycle
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Decision, EventLog, Monitor
 
 __all__ = [

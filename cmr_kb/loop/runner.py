@@ -34,7 +34,7 @@ from cmr_kb.loop.simulation import (
     loop_poles,
     modal_energy,
 )
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import EventLog
 
 __all__ = [

@@ -35,10 +35,10 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from cmr_kb.errors import CmrKbError
-from cmr_kb.measure import ModalPacket
 from cmr_kb.measure.extraction import extract_modes
 from cmr_kb.measure.frf import estimate_frf
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.modal import ModalPacket
 
 if TYPE_CHECKING:
     from cmr_kb.loop.simulation import PlantForm

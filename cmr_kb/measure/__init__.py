@@ -1,4 +1,8 @@
-"""Measured data: plants, test simulation, excitation, FRF estimation, modal extraction, files, packets."""
+"""Measured data: plants, test simulation, excitation, FRF estimation, modal extraction, files.
+
+The packet and plant-record types are :mod:`cmr_kb.modal`'s; packet files are read and
+written here (:func:`load_packet`, :func:`write_packet`).
+"""
 
 from __future__ import annotations
 
@@ -19,9 +23,7 @@ _EXPORTS = {
     "FRFData": "cmr_kb.measure.frf",
     "METHODS": "cmr_kb.measure.pipeline",
     "ModalExtraction": "cmr_kb.measure.extraction",
-    "ModalPacket": "cmr_kb.measure.packet",
     "Plant": "cmr_kb.measure.plant",
-    "PlantRecord": "cmr_kb.measure.plant_record",
     "SAMPLES_PER_CYCLE": "cmr_kb.measure.pipeline",
     "SENSOR_KINDS": "cmr_kb.measure.plant",
     "StabilizationDiagram": "cmr_kb.measure.lscf",
@@ -38,7 +40,6 @@ _EXPORTS = {
     "make_plant": "cmr_kb.measure.plant",
     "modal_analysis": "cmr_kb.measure.pipeline",
     "mode_count_warning": "cmr_kb.measure.mode_count",
-    "packet_from_mapping": "cmr_kb.measure.packet",
     "read_measurement": "cmr_kb.measure.files",
     "remove_window_decay": "cmr_kb.measure.frf",
     "resolution_warning": "cmr_kb.measure.frf",
@@ -68,9 +69,7 @@ if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load 
     from cmr_kb.measure.lscf import extract_modes_lscf as extract_modes_lscf
     from cmr_kb.measure.lscf import lscf_poles as lscf_poles
     from cmr_kb.measure.mode_count import mode_count_warning as mode_count_warning
-    from cmr_kb.measure.packet import ModalPacket as ModalPacket
     from cmr_kb.measure.packet import load_packet as load_packet
-    from cmr_kb.measure.packet import packet_from_mapping as packet_from_mapping
     from cmr_kb.measure.packet import write_packet as write_packet
     from cmr_kb.measure.pipeline import METHODS as METHODS
     from cmr_kb.measure.pipeline import SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE
@@ -81,7 +80,6 @@ if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load 
     from cmr_kb.measure.plant import Plant as Plant
     from cmr_kb.measure.plant import load_plant as load_plant
     from cmr_kb.measure.plant import make_plant as make_plant
-    from cmr_kb.measure.plant_record import PlantRecord as PlantRecord
     from cmr_kb.measure.simulate import FORCE_MODELS as FORCE_MODELS
     from cmr_kb.measure.simulate import TimeData as TimeData
     from cmr_kb.measure.simulate import simulate_plant as simulate_plant

@@ -33,8 +33,8 @@ import scipy.signal
 
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.frf import FRFData, remove_window_decay, resolution_warning, window_warning
-from cmr_kb.measure.packet import ModalPacket
-from cmr_kb.measure.plant_record import PlantRecord
+from cmr_kb.modal.packet import ModalPacket
+from cmr_kb.modal.plant_record import PlantRecord
 from cmr_kb.structures.mac import mac_matrix
 
 __all__ = ["ExtractedMode", "ModalExtraction", "StabilizationDiagram", "extract_modes", "real_normal_mode"]

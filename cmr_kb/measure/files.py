@@ -11,7 +11,7 @@ window's decay rate, taken off every fitted pole) and ``transient``.
 
 A file holding ``force`` is time data; one holding ``H`` is FRF data.
 Either may hold ``plant``, the JSON record of the simulated plant it came from
-(:mod:`cmr_kb.measure.plant_record`); ``cmr-kb simulate`` writes it.
+(:mod:`cmr_kb.modal.plant_record`); ``cmr-kb simulate`` writes it.
 
 Time data (``.csv``): comment lines ``# fs = 256``, ``# sensor_kind =
 acceleration``, ``# excitation_x = 0.4``, ``# sensors_x = 0.1, 0.25, ...``,
@@ -34,8 +34,8 @@ import numpy as np
 from cmr_kb.errors import InputFormatError
 from cmr_kb.inputs import LARGEST_VALUE, atomic_output, check_input_file
 from cmr_kb.measure.frf import WINDOWS, FRFData
-from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.modal.plant_record import PlantRecord
 from cmr_kb.structures.instruments import SENSOR_KIND_NAMES
 
 __all__ = ["write_measurement", "read_measurement"]
@@ -103,8 +103,8 @@ def _read_measurement(path: Path) -> Measurement:
     if path.suffix.lower() == ".csv":
         return _read_csv(path)
     if path.suffix.lower() in _UFF:
-        from cmr_kb.measure.packet import ModalPacket
         from cmr_kb.measure.uff import read_uff
+        from cmr_kb.modal.packet import ModalPacket
 
         read = read_uff(path)
         if isinstance(read, ModalPacket):

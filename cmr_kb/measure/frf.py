@@ -33,8 +33,8 @@ import scipy.signal
 from numpy.lib.stride_tricks import sliding_window_view
 
 from cmr_kb.errors import ModelError
-from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.modal.plant_record import PlantRecord
 from cmr_kb.structures.instruments import SENSOR_DERIVATIVE
 
 __all__ = [

@@ -1,10 +1,12 @@
 """Packet files: the one reader and writer of modal packets in every format.
 
 TOML and JSON files are parsed here and validated by
-:func:`~cmr_kb.measure.modal_packet.packet_from_mapping`; UFF files (dataset 55)
-go through :mod:`cmr_kb.measure.uff`. The packet type itself lives in
-:mod:`cmr_kb.measure.modal_packet`, below both, so that this module and the UFF
-module do not import each other. The file keys are described there.
+:func:`~cmr_kb.modal.packet.packet_from_mapping`; UFF files (dataset 55)
+go through :mod:`cmr_kb.measure.uff`. The packet type itself is
+:class:`cmr_kb.modal.ModalPacket`, in the layer below measurement (so that this
+module and the UFF module do not import each other, and identification reads
+packets without importing measurement). The file keys are described in
+:mod:`cmr_kb.modal.packet`.
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from pathlib import Path
 
 from cmr_kb.errors import PacketError
 from cmr_kb.inputs import atomic_output, parse_json, parse_toml, read_input_text
-from cmr_kb.measure.modal_packet import ModalPacket, packet_from_mapping
+from cmr_kb.modal.packet import ModalPacket, packet_from_mapping
 
-__all__ = ["ModalPacket", "load_packet", "packet_from_mapping", "write_packet"]
+__all__ = ["load_packet", "write_packet"]
 
 
 def load_packet(path: str | Path) -> ModalPacket:

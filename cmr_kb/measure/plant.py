@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cmr_kb.errors import InputFormatError, ModelError, Problem
 from cmr_kb.kb.frames import KnowledgeBase
-from cmr_kb.measure.plant_record import RECORDED_SLOTS, PlantRecord
+from cmr_kb.modal.plant_record import RECORDED_SLOTS, PlantRecord
 from cmr_kb.structures.instruments import (
     SENSOR_KINDS,
     Actuator,

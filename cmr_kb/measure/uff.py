@@ -21,7 +21,7 @@ Layout the project writes and reads:
   A file without the JSON (an older one, or another tool's) reads with the
   scaling not known.
 
-The record of a simulated plant (:mod:`cmr_kb.measure.plant_record`) goes,
+The record of a simulated plant (:mod:`cmr_kb.modal.plant_record`) goes,
 as ``plant=`` and its compact JSON, into ID lines 2-5 of the first dataset 58
 or 55 set (4 x 80 characters): the whole record when it fits, else frame and
 overrides only, else (overrides too long) nothing.
@@ -44,9 +44,9 @@ import numpy as np
 from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.inputs import atomic_output, check_input_file, interrupted
 from cmr_kb.measure.frf import FRFData
-from cmr_kb.measure.modal_packet import ModalPacket, packet_from_mapping
-from cmr_kb.measure.plant_record import PlantRecord
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.modal.packet import ModalPacket, packet_from_mapping
+from cmr_kb.modal.plant_record import PlantRecord
 
 __all__ = ["write_uff", "read_uff"]
 

@@ -24,7 +24,7 @@ from cmr_kb.control.margins import evaluation_model, is_stable
 from cmr_kb.errors import CmrKbError, PacketError
 from cmr_kb.identify import ModelEvaluator, frequency_residual, identify_model, identify_parameters
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
-from cmr_kb.measure import ModalPacket, packet_from_mapping
+from cmr_kb.modal import ModalPacket, packet_from_mapping
 from cmr_kb.rules.declarative import engine_class_for
 from cmr_kb.rules.engine import DEFAULT_STEP_LIMIT, Decision
 from cmr_kb.rules.eventlog import EventLog

@@ -206,7 +206,7 @@ def _run_rules(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str],
 
 
 def _run_monitor(test: RuleTest, kb: KnowledgeBase) -> tuple[list[str], list[str], dict[str, Any]]:
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
 
     monitor = Monitor(kb, test.model, design_options=test.design, step_limit=test.step_limit)
     fired, decisions = [], []

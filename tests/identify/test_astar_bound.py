@@ -15,7 +15,7 @@ import pytest
 from cmr_kb.identify import ModelEvaluator, identify_model
 from cmr_kb.identify.astar_bound import rayleigh_bracket
 from cmr_kb.kb import DiscriminationNet, default_knowledge_path, load_knowledge
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import BeamSpec, modal_response, spec_for_frame
 
 

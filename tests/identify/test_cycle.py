@@ -14,7 +14,7 @@ import pytest
 
 from cmr_kb.identify import estimate_est, identify_cycle, identify_model, parameter_errors
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import spec_for_frame
 

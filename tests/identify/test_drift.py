@@ -8,7 +8,7 @@ import pytest
 from cmr_kb.identify import evaluate_j
 from cmr_kb.identify.drift import frequency_residual
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import modal_response
 from cmr_kb.structures.spec import spec_for_frame
 

@@ -11,7 +11,8 @@ from cmr_kb.cli import main
 from cmr_kb.control import design_model
 from cmr_kb.identify import load_identified
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.measure import write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -13,7 +13,7 @@ from cmr_kb.errors import ModelError
 from cmr_kb.identify import identify_parameters, mac
 from cmr_kb.identify.mckid import reduced_model, write_reduced_model
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import spec_for_frame
 

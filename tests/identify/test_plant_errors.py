@@ -12,7 +12,7 @@ import pytest
 from cmr_kb.cli import main
 from cmr_kb.identify import plant_parameter_errors, true_parameter_values
 from cmr_kb.kb import default_knowledge_path, load_knowledge
-from cmr_kb.measure.plant_record import PlantRecord
+from cmr_kb.modal.plant_record import PlantRecord
 
 KB = load_knowledge(default_knowledge_path())
 TRUE_EI = 7.875 * 1.15  # N m^2, knowledge/beams.toml's Beam EI, 15% up
@@ -40,7 +40,8 @@ def test_identify_reports_errors_against_the_simulated_plant(tmp_path, capsys, s
 
 
 def test_a_measurement_without_a_plant_reports_no_errors(tmp_path, capsys):
-    from cmr_kb.measure import ModalPacket, write_packet
+    from cmr_kb.measure import write_packet
+    from cmr_kb.modal import ModalPacket
     from cmr_kb.structures import modal_response, spec_for_frame
 
     r = modal_response(spec_for_frame(KB, "ClFree", {"elements": 80}), 4)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cmr_kb.identify import ModelEvaluator, astar, best_first, exhaustive, identify_model, regular_space
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 
 

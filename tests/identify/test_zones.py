@@ -11,8 +11,8 @@ import pytest
 from cmr_kb.identify import identify_cycle, identify_parameters, load_identified
 from cmr_kb.identify.sensitivity import modal_sensitivities
 from cmr_kb.kb import default_knowledge_path, parse_knowledge
-from cmr_kb.measure.packet import ModalPacket
 from cmr_kb.measure.plant import make_plant
+from cmr_kb.modal.packet import ModalPacket
 from cmr_kb.structures.beam_fe import assemble, element_stiffness
 from cmr_kb.structures.modal import modal_response, solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame

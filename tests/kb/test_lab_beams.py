@@ -11,7 +11,7 @@ from cmr_kb.cli import main
 from cmr_kb.identify import identify_model
 from cmr_kb.identify.lint import lint_knowledge
 from cmr_kb.kb import DiscriminationNet, load_knowledge, shipped_knowledge_dir
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 
 LAB = shipped_knowledge_dir() / "lab_beams.toml"

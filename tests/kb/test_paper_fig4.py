@@ -8,7 +8,7 @@ import pytest
 
 from cmr_kb.identify import identify_model
 from cmr_kb.kb import load_knowledge, shipped_knowledge_dir
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import spec_for_frame
 
 PAPER = shipped_knowledge_dir() / "paper_fig4.toml"

@@ -3,7 +3,7 @@
 import numpy as np
 
 from cmr_kb.identify import identify_model
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
 

@@ -10,7 +10,7 @@ from cmr_kb.identify import identify_model
 from cmr_kb.kb import shipped_knowledge_dir
 from cmr_kb.loop import load_scenario, run_scenario, study
 from cmr_kb.loop.scenario import parse_scenario
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import spec_for_frame
 from tests.loop.conftest import SHORT
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from cmr_kb.errors import InputFileNotFoundError, PacketError
-from cmr_kb.measure import ModalPacket, load_packet, packet_from_mapping, write_packet
+from cmr_kb.measure import load_packet, write_packet
+from cmr_kb.modal import ModalPacket, packet_from_mapping
 
 
 def test_hz_and_rad_s_agree_and_modes_are_sorted():

@@ -6,7 +6,8 @@ import pytest
 
 from cmr_kb.cli import main
 from cmr_kb.errors import PacketError
-from cmr_kb.measure import load_packet, packet_from_mapping, write_packet
+from cmr_kb.measure import load_packet, write_packet
+from cmr_kb.modal import packet_from_mapping
 
 PACKET = {
     "frequencies_hz": [2.0, 13.0],

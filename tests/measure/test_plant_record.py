@@ -13,7 +13,7 @@ from cmr_kb.measure import (
     write_measurement,
     write_packet,
 )
-from cmr_kb.measure.plant_record import PlantRecord
+from cmr_kb.modal.plant_record import PlantRecord
 
 
 def test_the_record_survives_every_format(beams_kb, tmp_path):

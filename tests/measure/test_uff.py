@@ -8,7 +8,6 @@ from cmr_kb.cli import main
 from cmr_kb.errors import InputFormatError, PacketError
 from cmr_kb.measure import (
     FRFData,
-    ModalPacket,
     TimeData,
     estimate_frf,
     load_packet,
@@ -18,6 +17,7 @@ from cmr_kb.measure import (
     write_measurement,
     write_packet,
 )
+from cmr_kb.modal import ModalPacket
 
 
 @pytest.fixture(scope="module")

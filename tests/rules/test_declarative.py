@@ -12,7 +12,7 @@ from cmr_kb.cli import main
 from cmr_kb.errors import KnowledgeFileError
 from cmr_kb.kb import FACT_FIELDS, parse_knowledge
 from cmr_kb.kb.rulespec import CONSUMED_AT, PERSISTENT_FACTS, fact_fields
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor, import_experta
 from cmr_kb.rules.declarative import engine_class_for, rule_table
 from cmr_kb.rules.engine import RULE_NAMES, MonitorRules, rule_names

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import EventLog, Monitor, MonitorRules, RuleLoopError, format_event, import_experta, read_events
 from cmr_kb.rules.explain import why_not
 from cmr_kb.rules.facts import Controller, Packet, Settings, Tracker

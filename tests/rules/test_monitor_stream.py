@@ -28,7 +28,7 @@ import numpy as np
 
 from cmr_kb.identify.parameters import REGULARIZATION_WEIGHT
 from cmr_kb.kb import load_knowledge
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import EventLog, Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
 

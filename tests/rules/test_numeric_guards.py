@@ -8,7 +8,7 @@ import pytest
 
 from cmr_kb.cli import main
 from cmr_kb.kb.rulespec import Condition
-from cmr_kb.measure import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.rules.declarative import _holds
 from cmr_kb.structures import modal_response, spec_for_frame

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.measure import write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 from cmr_kb_tui import CmrKbApp
 from tests.tui.steps import identify_in_tab, settle

@@ -13,7 +13,8 @@ import numpy as np
 
 from cmr_kb.control import design_controller
 from cmr_kb.identify import identify_cycle
-from cmr_kb.measure import ModalPacket, load_packet, write_packet
+from cmr_kb.measure import load_packet, write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 from cmr_kb_tui import CmrKbApp
 from cmr_kb_tui.control_view import ControlPane

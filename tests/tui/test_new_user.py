@@ -10,7 +10,8 @@ import threading
 
 import numpy as np
 
-from cmr_kb.measure import ModalPacket, simulate_test, write_packet
+from cmr_kb.measure import simulate_test, write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 from cmr_kb_tui import CmrKbApp
 from tests.tui.steps import settle

@@ -3,7 +3,8 @@ one located line, and the app keeps running."""
 
 import asyncio
 
-from cmr_kb.measure import ModalPacket, write_packet
+from cmr_kb.measure import write_packet
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, spec_for_frame
 from cmr_kb_tui import CmrKbApp

@@ -20,7 +20,7 @@ A packet is a TOML or JSON file (or mapping) with these keys:
     Free text: where the packet came from.
 ``plant`` (optional)
     The simulated plant the packet was measured on (frame, overrides, true
-    values; see :mod:`cmr_kb.measure.plant_record`), written by the measurement
+    values; see :mod:`cmr_kb.modal.plant_record`), written by the measurement
     path so that identification can report its parameter errors.
 ``driving_point_x`` (optional)
     Where the measured force acted [m], the reference of the shapes.
@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike
 
 from cmr_kb.errors import PacketError
 from cmr_kb.inputs import LARGEST_VALUE
-from cmr_kb.measure.plant_record import PlantRecord
+from cmr_kb.modal.plant_record import PlantRecord
 from cmr_kb.structures.modal import LOWEST_ELASTIC_HZ, modal_response
 from cmr_kb.toml_lines import TomlLineIndex
 
