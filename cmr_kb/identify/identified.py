@@ -17,8 +17,7 @@ from cmr_kb.errors import InputFormatError, ModelError, UnknownFrameError
 from cmr_kb.inputs import parse_json, read_input_text
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
-from cmr_kb.measure.plant import check_overrides
-from cmr_kb.structures.spec import parse_zone_parameter
+from cmr_kb.structures.spec import check_overrides, parse_zone_parameter
 
 __all__ = ["IdentifiedModel", "load_identified"]
 

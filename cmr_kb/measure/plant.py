@@ -9,8 +9,6 @@ default, with modal damping, a point-force actuator and sensors at the frame's
 
 from __future__ import annotations
 
-import difflib
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Iterable, Literal, Mapping
@@ -30,13 +28,12 @@ from cmr_kb.structures.instruments import (
     SensorKind,
 )
 from cmr_kb.structures.modal import ModalSolution, solve_modes
-from cmr_kb.structures.spec import BeamSpec, parse_zone_parameter, spec_for_frame
+from cmr_kb.structures.spec import BeamSpec, check_overrides, spec_for_frame
 
 __all__ = [
     "Plant",
     "make_plant",
     "load_plant",
-    "check_overrides",
     "parse_assignments",
     "parse_overrides",
     "SENSOR_KINDS",
@@ -97,45 +94,6 @@ class Plant:
         return tuple(getattr(s, "x", getattr(s, "x2", 0.0)) for s in self.sensors)
 
 
-def check_overrides(overrides: Mapping[str, Any]) -> None:
-    """Refuse an override of a slot that frames do not have (a misspelling would be ignored silently).
-
-    The one check behind ``simulate --set``, the Measure tab and plant files.  Zonal
-    parameters (``EI@zone3``) are overrides too, as :func:`spec_for_frame` takes them.
-
-    Values are checked as the knowledge file checks them (a scalar for the list slot
-    ``sensors_x``, EI <= 0, inf, more elements than the mesh limit).
-
-    Raises
-    ------
-    ModelError
-        ``unknown slot 'EJ' (did you mean 'EI'?)`` for the first unknown slot, or
-        ``slot 'sensors_x': Input should be a valid list`` for the first bad value.
-    """
-    from pydantic import ValidationError
-
-    from cmr_kb.kb.schema import FrameSlots
-
-    known = [name for name in FrameSlots.model_fields if name not in ("is_a", "doc")]
-    for slot in overrides:
-        if slot not in known and parse_zone_parameter(str(slot)) is None:
-            close = difflib.get_close_matches(str(slot), known, n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise ModelError(f"unknown slot '{slot}'{hint}")
-        value = overrides[slot]
-        if parse_zone_parameter(str(slot)) is not None and (
-            isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0
-        ):
-            # A zone's EI or rhoA, in the slot's own unit, as the knowledge file's EI_zones factors.
-            raise ModelError(f"slot '{slot}': must be a positive finite number, not {value!r}")
-    try:
-        FrameSlots.model_validate({k: v for k, v in overrides.items() if k in known})
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        where = ".".join(str(p) for p in err["loc"])
-        raise ModelError(f"slot '{where}': {err['msg']}, not {overrides.get(str(err['loc'][0]))!r}") from None
-
-
 def parse_assignments(items: Iterable[str]) -> dict[str, float]:
     """``["EI=8.27", "tip_mass=0.05"]`` as a mapping of numbers, unchecked.
 
@@ -164,7 +122,7 @@ def parse_overrides(items: Iterable[str]) -> dict[str, float]:
     ------
     ModelError
         ``'EI': expected SLOT=NUMBER`` for an item without ``=`` or a number,
-        or an unknown slot or impossible value (see :func:`check_overrides`).
+        or an unknown slot or impossible value (see :func:`~cmr_kb.structures.spec.check_overrides`).
     """
     out = parse_assignments(items)
     check_overrides(out)

@@ -38,7 +38,7 @@ from cmr_kb.structures.modal import (
     modal_response,
     solve_modes,
 )
-from cmr_kb.structures.spec import BeamSpec, spec_for_frame
+from cmr_kb.structures.spec import BeamSpec, check_overrides, spec_for_frame
 from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 
 __all__ = [
@@ -80,4 +80,5 @@ __all__ = [
     "modal_response",
     "solve_modes",
     "spec_for_frame",
+    "check_overrides",
 ]

@@ -1,18 +1,29 @@
-"""A beam model's full specification, built from a frame's effective slots."""
+"""A beam model's full specification, built from a frame's effective slots, and the check of slot overrides."""
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from dataclasses import dataclass, fields, replace
 from typing import Any, Mapping
 
+from pydantic import ValidationError
+
 from cmr_kb.errors import ModelError
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.physics import physical_problems
-from cmr_kb.kb.schema import END_CONDITIONS
+from cmr_kb.kb.schema import END_CONDITIONS, FrameSlots
 
-__all__ = ["BeamSpec", "spec_for_frame", "ZONE_SLOTS", "zone_parameter", "parse_zone_parameter", "element_zone"]
+__all__ = [
+    "BeamSpec",
+    "spec_for_frame",
+    "check_overrides",
+    "ZONE_SLOTS",
+    "zone_parameter",
+    "parse_zone_parameter",
+    "element_zone",
+]
 
 #: Slots that may vary along the beam in N equal zones, as factors on the uniform value.
 ZONE_SLOTS = {"EI": "EI_zones", "rhoA": "rhoA_zones"}
@@ -201,3 +212,38 @@ def spec_for_frame(kb: KnowledgeBase, name: str, overrides: Mapping[str, Any] | 
         return BeamSpec.from_slots(slots)
     except ModelError as exc:
         raise ModelError(f"frame {name}: {exc}") from None
+
+
+def check_overrides(overrides: Mapping[str, Any]) -> None:
+    """Refuse an override of a slot that frames do not have (a misspelling would be ignored silently).
+
+    The one check behind ``simulate --set``, the Measure tab and plant files.  Zonal
+    parameters (``EI@zone3``) are overrides too, as :func:`spec_for_frame` takes them.
+
+    Values are checked as the knowledge file checks them (a scalar for the list slot
+    ``sensors_x``, EI <= 0, inf, more elements than the mesh limit).
+
+    Raises
+    ------
+    ModelError
+        ``unknown slot 'EJ' (did you mean 'EI'?)`` for the first unknown slot, or
+        ``slot 'sensors_x': Input should be a valid list`` for the first bad value.
+    """
+    known = [name for name in FrameSlots.model_fields if name not in ("is_a", "doc")]
+    for slot in overrides:
+        if slot not in known and parse_zone_parameter(str(slot)) is None:
+            close = difflib.get_close_matches(str(slot), known, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise ModelError(f"unknown slot '{slot}'{hint}")
+        value = overrides[slot]
+        if parse_zone_parameter(str(slot)) is not None and (
+            isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0
+        ):
+            # A zone's EI or rhoA, in the slot's own unit, as the knowledge file's EI_zones factors.
+            raise ModelError(f"slot '{slot}': must be a positive finite number, not {value!r}")
+    try:
+        FrameSlots.model_validate({k: v for k, v in overrides.items() if k in known})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"])
+        raise ModelError(f"slot '{where}': {err['msg']}, not {overrides.get(str(err['loc'][0]))!r}") from None

@@ -253,7 +253,8 @@ def test_make_plant_refuses_a_misspelt_override(beams_kb):
     import pytest
 
     from cmr_kb.errors import ModelError
-    from cmr_kb.measure.plant import check_overrides, make_plant, parse_overrides
+    from cmr_kb.measure.plant import make_plant, parse_overrides
+    from cmr_kb.structures import check_overrides
 
     with pytest.raises(ModelError, match=r"^unknown slot 'EJ'$"):
         make_plant(beams_kb, "ClFree", {"EJ": 3.0})
