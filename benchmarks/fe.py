@@ -151,7 +151,7 @@ def main(argv=None) -> int:
         return 2
     sys.path.insert(0, str(ROOT))
     from cmr_kb.structures.modal import SPARSE_FROM_ELEMENTS
-    from cmr_kb.structures.threads import single_blas_thread
+    from cmr_kb.threads import single_blas_thread
 
     out: dict = {
         "machine": f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}",

@@ -31,7 +31,7 @@ shipped knowledge file), with the ratios ``cycle_over_T1`` (goal <= 0.1) and
 ``cycle_signals_over_T1`` (goal <= 0.5); ``goals`` gives each with ``goal``, ``measured``,
 ``met`` and, when not met, a ``reason`` made from the measured parts.
 
-The library runs a design and a modal analysis with one BLAS thread (``cmr_kb.structures.threads``) unless
+The library runs a design and a modal analysis with one BLAS thread (``cmr_kb.threads``) unless
 OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or MKL_NUM_THREADS is set: run with
 ``OPENBLAS_NUM_THREADS=2`` for the default thread pool of a 2-core machine.
 """

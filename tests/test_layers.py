@@ -16,14 +16,23 @@ from tests.layering import Layer, check_layers, module_imports
 ROOT = Path(__file__).resolve().parents[1]
 
 # The base sits under everything, so it may use only the standard library and the
-# numerical stack: pydantic for validating users' files (inputs.validate_file_model)
-# and matplotlib for the one place that saves figures (plotting).
-BASE_THIRD_PARTY = frozenset({"numpy", "scipy", "pydantic", "matplotlib"})
+# numerical stack: pydantic for validating users' files (inputs.validate_file_model),
+# matplotlib for the one place that saves figures (plotting) and threadpoolctl for
+# the BLAS thread policy (threads).
+BASE_THIRD_PARTY = frozenset({"numpy", "scipy", "pydantic", "matplotlib", "threadpoolctl"})
 
 LAYERS = [
     Layer(
         "base",
-        ("cmr_kb.errors", "cmr_kb.inputs", "cmr_kb.toml_lines", "cmr_kb.plotting", "cmr_kb.deprecation", "cmr_kb.lazy"),
+        (
+            "cmr_kb.errors",
+            "cmr_kb.inputs",
+            "cmr_kb.toml_lines",
+            "cmr_kb.plotting",
+            "cmr_kb.threads",
+            "cmr_kb.deprecation",
+            "cmr_kb.lazy",
+        ),
         BASE_THIRD_PARTY,
     ),
     Layer("kb", ("cmr_kb.kb",)),

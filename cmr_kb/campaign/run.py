@@ -15,7 +15,7 @@ changes anything there; a results file without one is not its own.
 The knowledge base, its discrimination net and the model caches live in a
 per-process context keyed by the campaign's fingerprint: built once per worker,
 not per trial.  BLAS is held to one thread per worker
-(:func:`cmr_kb.structures.single_blas_thread`; Dask's nanny also sets
+(:func:`cmr_kb.threads.single_blas_thread`; Dask's nanny also sets
 OMP_NUM_THREADS=1): these matrices are small, and two workers each spawning
 threads on two cores only contend.
 """
@@ -395,7 +395,7 @@ _STUDIES = {
 
 def run_trials(payload: Payload, trials: Sequence[Trial]) -> list[TrialRecord]:
     """Run ``trials`` in this process (a worker's task); a trial that raises is recorded with its error."""
-    from cmr_kb.structures import single_blas_thread
+    from cmr_kb.threads import single_blas_thread
 
     # One BLAS thread per worker (a user's OMP_NUM_THREADS etc. kept; Dask's nanny sets them to 1).
     with single_blas_thread():

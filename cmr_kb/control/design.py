@@ -36,7 +36,7 @@ from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.schema import SLOT_NAMES
 from cmr_kb.structures.modal import solve_modes
 from cmr_kb.structures.spec import BeamSpec, spec_for_frame
-from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
+from cmr_kb.threads import single_blas_thread, with_single_blas_thread
 
 __all__ = [
     "DesignReport",

@@ -16,7 +16,7 @@ from cmr_kb.measure.mode_count import (
 )
 from cmr_kb.measure.plant import Plant, make_plant
 from cmr_kb.measure.simulate import TimeData, simulate_plant
-from cmr_kb.structures.threads import with_single_blas_thread
+from cmr_kb.threads import with_single_blas_thread
 
 __all__ = [
     "simulate_test",

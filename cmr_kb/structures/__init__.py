@@ -39,11 +39,8 @@ from cmr_kb.structures.modal import (
     solve_modes,
 )
 from cmr_kb.structures.spec import BeamSpec, check_overrides, spec_for_frame
-from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
 
 __all__ = [
-    "single_blas_thread",
-    "with_single_blas_thread",
     "Acceleration",
     "Actuator",
     "Displacement",

@@ -23,7 +23,7 @@ from cmr_kb.errors import ModelError
 from cmr_kb.kb.physics import eigen_scale_problem
 from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
 from cmr_kb.structures.spec import BeamSpec
-from cmr_kb.structures.threads import with_single_blas_thread
+from cmr_kb.threads import with_single_blas_thread
 
 __all__ = [
     "expected_rigid_body_modes",

@@ -1,7 +1,7 @@
 """A stable run gives the same ``run --json`` with one and with two BLAS threads.
 
 A BLAS library reads its thread count once, when it loads, and so does the project
-(cmr_kb.structures.threads): each count runs in its own process, started with
+(cmr_kb.threads): each count runs in its own process, started with
 OPENBLAS_NUM_THREADS set and the other thread variables unset.  The run is a shipped-style
 scenario of three forms in 4.5 s, one with a rigid-body mode (the unlocked joint of PinFree,
 whose rigid-body part of the carried-over state the stiffness does not fix), on which CMR's
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from cmr_kb.structures.threads import THREAD_VARIABLES
+from cmr_kb.threads import THREAD_VARIABLES
 from tests.loop.conftest import DIVERGING
 
 ROOT = Path(__file__).resolve().parents[2]

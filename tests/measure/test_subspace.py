@@ -25,7 +25,7 @@ from cmr_kb.identify import mac
 from cmr_kb.measure import add_noise, make_plant, modal_analysis, simulate_plant, simulate_test
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.measure.subspace import MAX_ORDER, era, extract_modes_time
-from cmr_kb.structures.threads import with_single_blas_thread
+from cmr_kb.threads import with_single_blas_thread
 
 ZETA = 0.005
 

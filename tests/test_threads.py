@@ -4,8 +4,8 @@ import numpy as np  # noqa: F401  (loads the BLAS libraries threadpoolctl inspec
 import scipy.linalg  # noqa: F401
 import threadpoolctl
 
-from cmr_kb.structures import single_blas_thread, threads, with_single_blas_thread
-from cmr_kb.structures.threads import THREAD_VARIABLES
+from cmr_kb import threads
+from cmr_kb.threads import THREAD_VARIABLES, single_blas_thread, with_single_blas_thread
 
 
 def _blas_threads():

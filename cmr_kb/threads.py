@@ -8,8 +8,9 @@ one BLAS thread, and one monitor cycle took 2.0-2.6 s wall with the default
 two threads against 0.23-0.30 s with one.
 
 Under the same load the modal extraction of a 1,000 s record took 1.3 s with
-two threads and 0.045 s with one.  The module sits in the structures layer,
-the lowest that does numerical work, so that measure and control both use it.
+two threads and 0.045 s with one.  The module sits in the base, below every layer
+that does numerical work (structures, measure, control), as a policy of the process
+rather than of one layer.
 
 The limit is applied with threadpoolctl around the public entry points
 (:func:`cmr_kb.control.design_controller`, :func:`cmr_kb.measure.modal_analysis`).  A user who sets the thread count
