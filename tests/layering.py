@@ -2,10 +2,12 @@
 
 It reads every module of the given packages with :mod:`ast` (nothing is
 imported), records each import -- at module level, inside functions, under
-``if TYPE_CHECKING:``, and string targets of ``importlib.import_module`` --
-as an edge of a module graph, and reports
+``if TYPE_CHECKING:``, and string targets of ``importlib.import_module`` or of
+the project's lazy exports (``cmr_kb.lazy.load_export``) -- as an edge of a
+module graph, and reports
 
-- an import from a lower layer into a higher one,
+- an import from one layer into another that the graph of allowed imports
+  (``may_import``) does not list, or, without that graph, into a higher layer,
 - a module that no layer claims (so a new module must be placed),
 - a third-party import that a layer does not allow,
 - every import cycle, found with networkx on the module graph.
@@ -21,6 +23,7 @@ import ast
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Collection, Mapping
 
 import networkx as nx
 
@@ -45,10 +48,13 @@ class LayerReport:
 
     modules: dict[str, Path] = field(default_factory=dict)
     upward: list[str] = field(default_factory=list)
+    forbidden: list[str] = field(default_factory=list)
     unassigned: list[str] = field(default_factory=list)
     third_party: list[str] = field(default_factory=list)
     cycles: list[list[str]] = field(default_factory=list)
     allowed_used: set[tuple[str, str]] = field(default_factory=set)
+    #: (importing layer, imported layer) for every import between two layers.
+    layer_edges: set[tuple[str, str]] = field(default_factory=set)
     graph: nx.DiGraph = field(default_factory=nx.DiGraph)
 
     @property
@@ -56,6 +62,7 @@ class LayerReport:
         """One line per problem."""
         return (
             self.upward
+            + self.forbidden
             + [f"{m}: no layer claims this module" for m in self.unassigned]
             + self.third_party
             + [f"import cycle: {' -> '.join(c + c[:1])}" for c in self.cycles]
@@ -119,11 +126,12 @@ def module_imports(module: str, path: Path, known: set[str]) -> set[str]:
             isinstance(node, ast.Attribute)
             and node.attr == "import_module"
             or isinstance(node, ast.Name)
-            and node.id in ("import_module", "__import__")
+            and node.id in ("import_module", "__import__", "load_export")
         ):
             uses_import_module = True
     if uses_import_module:
-        # Lazy loading through importlib names its targets as strings.
+        # Lazy loading through importlib (or cmr_kb.lazy.load_export, which calls it with
+        # the package's table) names its targets as strings.
         for node in ast.walk(tree):
             if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in known:
                 targets.add(node.value)
@@ -141,14 +149,24 @@ def _layer_of(module: str, layers: list[Layer]) -> int | None:
 
 
 def check_layers(
-    roots: dict[str, Path], layers: list[Layer], allowed: dict[tuple[str, str], str] | None = None
+    roots: dict[str, Path],
+    layers: list[Layer],
+    allowed: dict[tuple[str, str], str] | None = None,
+    may_import: Mapping[str, Collection[str]] | None = None,
 ) -> LayerReport:
     """Check the packages in ``roots`` (import name -> folder) against ``layers``, lowest first.
 
-    ``allowed`` maps an (importer, imported) pair to the reason it may go upward;
-    such an edge is still part of the cycle check.
+    ``may_import`` maps each layer's name to the other layers it may import (its own it
+    always may); without it, a layer may import every layer listed before it.
+    ``allowed`` maps an (importer, imported) module pair to the reason it may break
+    that rule; such an edge is still part of the cycle check.
     """
     allowed = allowed or {}
+    if may_import is not None:
+        unknown = (set(may_import) | {t for ts in may_import.values() for t in ts}) - {layer.name for layer in layers}
+        missing = {layer.name for layer in layers} - set(may_import)
+        if unknown or missing:
+            raise ValueError(f"may_import: unknown layers {sorted(unknown)}, layers without an entry {sorted(missing)}")
     report = LayerReport(modules=_discover(roots))
     known = set(report.modules)
     stdlib = set(sys.stdlib_module_names) | {"__future__"}
@@ -162,14 +180,25 @@ def check_layers(
             if target in known:
                 graph.add_edge(module, target)
                 there = _layer_of(target, layers)
-                if here is None or there is None or there <= here:
+                if here is None or there is None or there == here:
+                    continue
+                source, dest = layers[here].name, layers[there].name
+                if may_import is None:
+                    ok = there < here
+                else:
+                    ok = dest in may_import[source]
+                if ok:
+                    report.layer_edges.add((source, dest))
                     continue
                 if (module, target) in allowed:
                     report.allowed_used.add((module, target))
                     continue
-                report.upward.append(
-                    f"{module} ({layers[here].name}) imports {target} ({layers[there].name}), a higher layer"
-                )
+                if may_import is None:
+                    report.upward.append(f"{module} ({source}) imports {target} ({dest}), a higher layer")
+                else:
+                    report.forbidden.append(
+                        f"{module} ({source}) imports {target} ({dest}): {source} may not import {dest}"
+                    )
             elif here is not None and target not in stdlib:
                 permitted = layers[here].third_party
                 if permitted is not None and target not in permitted:
