@@ -1,6 +1,5 @@
 """Monitoring and decision-making: experta rules, explanations, the event log, scripted rule tests."""
 
-from cmr_kb.rules.compat import import_experta
 from cmr_kb.rules.declarative import engine_class_for, rule_table
 from cmr_kb.rules.engine import (
     DEFAULT_STEP_LIMIT,
@@ -12,6 +11,7 @@ from cmr_kb.rules.engine import (
     rule_names,
 )
 from cmr_kb.rules.eventlog import EventLog, format_event, read_events
+from cmr_kb.rules.experta_adapter import import_experta
 from cmr_kb.rules.monitor import ControllerInUse, Monitor, monitoring_criterion
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 

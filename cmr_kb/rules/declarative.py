@@ -36,12 +36,9 @@ from typing import Any, Callable, Mapping
 from cmr_kb.errors import KnowledgeFileError, Problem
 from cmr_kb.kb import KnowledgeBase, RuleSpec
 from cmr_kb.kb.rulespec import Condition
-from cmr_kb.rules.compat import import_experta
 from cmr_kb.rules.engine import MonitorRules, rule_names
+from cmr_kb.rules.experta_adapter import AS, MATCH, NOT, TEST, KnowledgeEngine, Rule
 from cmr_kb.rules.facts import FACT_TYPES, Hold, Request
-
-experta = import_experta()
-MATCH, NOT, TEST, AS, Rule = experta.MATCH, experta.NOT, experta.TEST, experta.AS, experta.Rule
 
 __all__ = ["engine_class_for", "compile_rules", "variable_name", "declared_rules", "rule_table"]
 
@@ -204,7 +201,7 @@ def compile_rules(specs: tuple[RuleSpec, ...] | list[RuleSpec]) -> dict[str, Any
     rules: dict[str, Any] = {}
     for spec in specs:
         for name in (spec.name, f"release_{spec.name}") if spec.action == "hold_swap" else (spec.name,):
-            if hasattr(MonitorRules, name) or hasattr(experta.KnowledgeEngine, name):
+            if hasattr(MonitorRules, name) or hasattr(KnowledgeEngine, name):
                 problems.append(
                     Problem(
                         f"[[rules]] '{spec.name}': the name '{name}' is taken by a built-in rule "

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cmr_kb.errors import RuleLoopError
-from cmr_kb.rules.compat import import_experta
+from cmr_kb.rules.experta_adapter import AS, MATCH, NOT, TEST, Engine, Fact, P, Rule, unfreeze
 from cmr_kb.rules.facts import (
     Controller,
     Design,
@@ -28,43 +28,9 @@ from cmr_kb.rules.facts import (
 )
 from cmr_kb.rules.strategy import CompleteDepthStrategy
 
-experta: Any = import_experta()  # no type information: its classes are only known at run time
-unfreeze = experta.utils.unfreeze
-AS, MATCH, NOT, TEST, Rule, P = experta.AS, experta.MATCH, experta.NOT, experta.TEST, experta.Rule, experta.P
-
 __all__ = ["Decision", "FiredRule", "MonitorRules", "RuleLoopError", "RULE_NAMES", "DEFAULT_STEP_LIMIT", "rule_names"]
 
 DEFAULT_STEP_LIMIT = 200
-
-
-def _unchecked_tokens(token_cls: type, fact_cls: type) -> None:
-    """Make experta's Rete tokens without re-checking their contents on every copy.
-
-    experta 1.9.4's ``Token`` asserts on each construction that its tag is a tag and,
-    through a generator, that each item of its data is a Fact; every node activation
-    copies the token through those checks.  That was a fifth of the time the Rete network
-    takes per monitored packet (1.1 of 1.6 ms per packet are inside experta).  The Rete
-    makes every token itself, from facts the engine checked when they were declared, so
-    the checks never fail there.  The replacement keeps experta's data handling (a fact
-    or an iterable of facts becomes a set, no context an empty dict) and its copy (new
-    set and dict); only the assertions go.  Applied to the version it was written for.
-    """
-    make = tuple.__new__
-
-    def __new__(cls: type, tag: Any, data: Any, context: Any = None) -> Any:
-        return make(cls, (tag, {data} if isinstance(data, fact_cls) else set(data), {} if context is None else context))
-
-    def copy(self: Any) -> Any:
-        return make(type(self), (self.tag, self.data.copy(), self.context.copy()))
-
-    # setattr: the class is experta's, known only at run time (no attributes to type-check).
-    setattr(token_cls, "__new__", __new__)  # noqa: B010
-    setattr(token_cls, "copy", copy)  # noqa: B010
-
-
-_Token = experta.matchers.rete.token.Token
-if getattr(experta, "__version__", None) == "1.9.4" and _Token._fields == ("tag", "data", "context"):
-    _unchecked_tokens(_Token, experta.Fact)
 
 
 @dataclass(frozen=True)
@@ -201,7 +167,7 @@ def dwell_not_elapsed(t: float, since: float, dwell_time: float) -> bool:
     return t - since < dwell_time
 
 
-class MonitorRules(experta.KnowledgeEngine):
+class MonitorRules(Engine):
     """The monitoring and decision rules, with a record of what fired and why."""
 
     def __init__(self) -> None:
@@ -261,7 +227,7 @@ class MonitorRules(experta.KnowledgeEngine):
                 self._current = FiredRule(
                     activation.rule.__name__,
                     tuple(_plain(f) for f in sorted(activation.facts, key=lambda f: f["__factid__"])),
-                    {k: (_plain(v) if isinstance(v, experta.Fact) else v) for k, v in bindings.items()},
+                    {k: (_plain(v) if isinstance(v, Fact) else v) for k, v in bindings.items()},
                 )
                 self.fired.append(self._current)
                 activation.rule(self, **bindings)

@@ -31,11 +31,9 @@ from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
 from cmr_kb.errors import CmrKbError, InvalidArgumentError
-from cmr_kb.rules.compat import import_experta
 from cmr_kb.rules.engine import MonitorRules, rule_names
+from cmr_kb.rules.experta_adapter import MATCH_WATCHER, NOT, TEST, Fact, InitialFact, KnowledgeEngine, L, P
 from cmr_kb.rules.facts import FACT_TYPES, Packet
-
-experta = import_experta()
 
 __all__ = [
     "UnknownRuleError",
@@ -72,9 +70,9 @@ class _Collect(logging.Handler):
 
 
 def _patterns(element: Any) -> Iterable[Any]:
-    if isinstance(element, experta.Fact):
+    if isinstance(element, Fact):
         yield element
-    elif isinstance(element, (tuple, list)) and not isinstance(element, experta.NOT):
+    elif isinstance(element, (tuple, list)) and not isinstance(element, NOT):
         for item in element:
             yield from _patterns(item)
 
@@ -152,9 +150,9 @@ def _test_expression(func: Any) -> str | None:
 
 def _field_need(constraint: Any, field: str) -> str:
     """What a pattern's field constraint needs, in the rule's own terms."""
-    if isinstance(constraint, experta.P):
+    if isinstance(constraint, P):
         return _predicate_text(constraint[0], field)
-    if isinstance(constraint, experta.L):
+    if isinstance(constraint, L):
         return f"{field} == {constraint[0]!r}"
     if isinstance(constraint, (str, int, float, bool)):
         return f"{field} == {constraint!r}"
@@ -171,7 +169,7 @@ def _constraint(rule_obj: Any, fact_type: str, field: str) -> Any:
 
 def _test_function(rule_obj: Any, name: str, engine_class: type) -> Any:
     for element in rule_obj:
-        if isinstance(element, experta.TEST) and getattr(element[0], "__name__", None) == name:
+        if isinstance(element, TEST) and getattr(element[0], "__name__", None) == name:
             return element[0]
     return getattr(sys.modules.get(engine_class.__module__), name, None)
 
@@ -212,16 +210,16 @@ def why_not(facts: Iterable[Any], rule: str, engine_class: type = MonitorRules) 
     """
     _known(rule, engine_class)
     rule_obj = getattr(engine_class, rule)
-    probe_class = type("WhyNot", (experta.KnowledgeEngine,), {rule: rule_obj})
-    facts = [f for f in facts if not isinstance(f, experta.engine.InitialFact)]
+    probe_class = type("WhyNot", (KnowledgeEngine,), {rule: rule_obj})
+    facts = [f for f in facts if not isinstance(f, InitialFact)]
     reasons = []
     present = {type(f) for f in facts}
     for pattern in _patterns(rule_obj):
-        if type(pattern) is not experta.Fact and type(pattern) not in present:
+        if type(pattern) is not Fact and type(pattern) not in present:
             meaning = _first_sentence(type(pattern).__doc__)
             reasons.append(f"no {type(pattern).__name__} fact in working memory ({meaning[:1].lower() + meaning[1:]})")
     handler = _Collect()
-    watcher = experta.watchers.MATCH
+    watcher = MATCH_WATCHER
     old_level, old_propagate = watcher.level, watcher.propagate
     watcher.addHandler(handler)
     watcher.setLevel(logging.DEBUG)
@@ -270,7 +268,7 @@ def _declarative_conditions(rule_obj: Any, facts: Sequence[Any]) -> list[str]:
     at the first failed test of a rule, and a file's rule often has several)."""
     reasons = []
     for element in rule_obj:
-        func = element[0] if isinstance(element, experta.TEST) else None
+        func = element[0] if isinstance(element, TEST) else None
         fields = getattr(func, "fields", None)
         if func is None or not isinstance(fields, dict):
             continue
@@ -292,7 +290,7 @@ def memory_snapshot(facts: Iterable[Any]) -> list[dict[str, Any]]:
     """Working memory as plain dicts (``__type__`` names the fact class), for a log or a later why-not."""
     out = []
     for f in facts:
-        if isinstance(f, experta.engine.InitialFact) or type(f).__name__ not in FACT_TYPES:
+        if isinstance(f, InitialFact) or type(f).__name__ not in FACT_TYPES:
             continue
         data = {str(k): v for k, v in f.as_dict().items() if not str(k).startswith("__")}
         data["__type__"] = type(f).__name__

@@ -9,11 +9,7 @@ facts of the packet being processed, which the rules retract once handled.
 from typing import Any, Sequence
 
 from cmr_kb.kb.schema import MonitoringSettings
-from cmr_kb.rules.compat import import_experta
-
-experta = import_experta()
-# experta ships no type information: its Fact is a class only known at run time.
-Fact: Any = experta.Fact
+from cmr_kb.rules.experta_adapter import Fact
 
 __all__ = [
     "Settings",

@@ -14,15 +14,12 @@ from __future__ import annotations
 import bisect
 from typing import Any
 
-from cmr_kb.rules.compat import import_experta
-
-# experta ships no type information: its classes are only known at run time.
-experta: Any = import_experta()
+from cmr_kb.rules.experta_adapter import DepthStrategy
 
 __all__ = ["CompleteDepthStrategy"]
 
 
-class CompleteDepthStrategy(experta.strategies.DepthStrategy):
+class CompleteDepthStrategy(DepthStrategy):
     """Depth-first conflict resolution, as experta's, with a complete removal search."""
 
     def _update_agenda(self, agenda: Any, added: Any, removed: Any) -> None:

@@ -34,3 +34,34 @@ def test_importing_experta_leaves_root_logging_alone():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def test_importing_the_rules_leaves_collections_and_experta_as_published():
+    # An application that uses experta beside cmr_kb keeps experta's checked tokens,
+    # and collections gains none of the aliases that only experta's import needs.
+    code = (
+        "import collections, collections.abc; before = set(vars(collections)); "
+        "import cmr_kb.rules, cmr_kb.rules.explain; "
+        "from cmr_kb.rules import MonitorRules; MonitorRules().reset(); "
+        "from experta.matchers.rete.token import Token; "
+        "from experta.matchers.rete.nodes import BusNode; "
+        "print(sorted(set(vars(collections)) - before), hasattr(collections, 'Mapping'), "
+        "Token.__new__.__module__, Token.copy.__module__, BusNode.add.__module__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == [
+        "[]",
+        "False",
+        "experta.matchers.rete.token",
+        "experta.matchers.rete.token",
+        "experta.matchers.rete.nodes",
+    ]
+
+
+def test_an_application_alias_on_collections_is_kept():
+    code = (
+        "import collections, collections.abc; collections.Mapping = collections.abc.Mapping; "
+        "import cmr_kb.rules; print(collections.Mapping is collections.abc.Mapping)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True"
