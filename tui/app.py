@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Any, Callable, Iterable
 
 from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding
@@ -25,7 +25,7 @@ from .rules_view import RulesPane
 __all__ = ["CmrKbApp", "run_app"]
 
 
-class CmrKbApp(App):
+class CmrKbApp(App[None]):
     """Terminal UI over the cmr-kb library.
 
     Parameters
@@ -142,7 +142,7 @@ class CmrKbApp(App):
         """A measured packet goes to the Identify tab, and the search runs on it."""
         pane = self.query_one(IdentifyPane)
         pane.packet = message.packet
-        self.query_one("#packet-path").value = ""
+        self.query_one("#packet-path", Input).value = ""
         self.action_show_tab("identify")
         pane.start_search()
 
@@ -192,7 +192,7 @@ class CmrKbApp(App):
         self.query_one(ControlPane).design_for(model, parameters)
         self.action_show_tab("control")
 
-    def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
+    def get_system_commands(self, screen: Screen[Any]) -> Iterable[SystemCommand]:
         """textual's own commands, then the app's (tabs and the job of each tab)."""
         yield from super().get_system_commands(screen)
         for title, help_text, action in self.COMMANDS_OF_THE_APP:
@@ -215,7 +215,8 @@ class CmrKbApp(App):
         if kb is self.kb:
             return
         net = DiscriminationNet.from_knowledge(kb)
-        rebuild = (
+        # Each tab's pane class and how to rebuild it from the pane it replaces.
+        rebuild: tuple[tuple[str, type[Any], Callable[[Any], Any]], ...] = (
             ("net", NetPane, lambda old: NetPane(kb, net)),
             ("measure", MeasurePane, lambda old: MeasurePane(kb)),
             ("identify", IdentifyPane, lambda old: IdentifyPane(kb, net, old.packet)),

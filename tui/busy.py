@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Callable
+
 from textual.widgets import Button, ProgressBar, Static
 
 __all__ = ["BusyPane"]
@@ -19,6 +21,10 @@ class BusyPane:
     BUTTON = ""
     STATUS = ""
     HOLDER = ""
+
+    if TYPE_CHECKING:
+        # Given by the textual widget the mixin is combined with.
+        query_one: Callable[..., Any]
 
     def set_busy(self, busy: bool, message: str | None = None) -> None:
         """Show the progress bar and disable the run button while a worker runs."""

@@ -83,7 +83,15 @@ class Velocity:
 
 @dataclass(frozen=True)
 class MomentRate:
-    """Moment-rate sensor over [x1, x2] [m]: P times the difference of the slope rates, Eq. (63)."""
+    """Moment-rate sensor on the segment from x1 to x2: P times the difference of the slope rates, Eq. (63).
+
+    Attributes
+    ----------
+    x1, x2 : float
+        The ends of the sensed segment [m].
+    P : float
+        The sensor gain.
+    """
 
     x1: float
     x2: float

@@ -9,7 +9,6 @@ mkdocstrings then renders each ``::: module`` from its docstrings.
 from __future__ import annotations
 
 import fnmatch
-import logging
 import re
 from pathlib import Path
 
@@ -44,18 +43,6 @@ def _block(name: str) -> str:
 
 def _blocks(match: re.Match[str]) -> str:
     return "\n\n".join(_block(name) for name in modules(match.group(1)))
-
-
-class _UnitInBrackets(logging.Filter):
-    """Drops autorefs' warning for one docstring's unit: ``[x1, x2] [m]`` (MomentRate in
-    cmr_kb/structures/instruments.py) reads in Markdown as a reference link to a target ``m``.
-    The page shows the text as written; any other unresolved reference still warns."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "Could not find cross-reference target 'm'" not in record.getMessage()
-
-
-logging.getLogger("mkdocs.plugins.mkdocs_autorefs._internal.plugin").addFilter(_UnitInBrackets())
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ANN001 (mkdocs' hook signature)
