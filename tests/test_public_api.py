@@ -56,3 +56,30 @@ def test_the_modal_data_types_are_exported_from_the_modal_layer_only():
     assert {"ModalPacket", "PlantRecord", "packet_from_mapping"} <= set(cmr_kb.modal.__all__)
     for name in cmr_kb.modal.__all__:
         assert name not in cmr_kb.measure.__all__ and not hasattr(cmr_kb.measure, name), name
+
+
+LAYER_PACKAGES = [
+    "cmr_kb.kb",
+    "cmr_kb.structures",
+    "cmr_kb.modal",
+    "cmr_kb.measure",
+    "cmr_kb.identify",
+    "cmr_kb.control",
+    "cmr_kb.rules",
+    "cmr_kb.loop",
+    "cmr_kb.campaign",
+]
+
+
+def test_a_name_exported_by_two_packages_is_one_thing():
+    # Distinct concepts get distinct names (measure's EXTRACTION_METHODS, the loop's METHODS).
+    seen: dict[str, tuple[str, object]] = {}
+    clashes = []
+    for package in LAYER_PACKAGES:
+        module = importlib.import_module(package)
+        for name in module.__all__:
+            value = getattr(module, name)
+            if name in seen and seen[name][1] is not value:
+                clashes.append(f"{name}: {seen[name][0]} and {package}")
+            seen.setdefault(name, (package, value))
+    assert clashes == []

@@ -21,7 +21,7 @@ _EXPORTS = {
     "ExtractedMode": "cmr_kb.measure.extraction",
     "FORCE_MODELS": "cmr_kb.measure.simulate",
     "FRFData": "cmr_kb.measure.frf",
-    "METHODS": "cmr_kb.measure.pipeline",
+    "EXTRACTION_METHODS": "cmr_kb.measure.pipeline",
     "ModalExtraction": "cmr_kb.measure.extraction",
     "Plant": "cmr_kb.measure.plant",
     "SAMPLES_PER_CYCLE": "cmr_kb.measure.pipeline",
@@ -71,7 +71,7 @@ if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load 
     from cmr_kb.measure.mode_count import mode_count_warning as mode_count_warning
     from cmr_kb.measure.packet import load_packet as load_packet
     from cmr_kb.measure.packet import write_packet as write_packet
-    from cmr_kb.measure.pipeline import METHODS as METHODS
+    from cmr_kb.measure.pipeline import EXTRACTION_METHODS as EXTRACTION_METHODS
     from cmr_kb.measure.pipeline import SAMPLES_PER_CYCLE as SAMPLES_PER_CYCLE
     from cmr_kb.measure.pipeline import modal_analysis as modal_analysis
     from cmr_kb.measure.pipeline import sample_rate_warning as sample_rate_warning

@@ -21,7 +21,7 @@ from cmr_kb.threads import with_single_blas_thread
 __all__ = [
     "simulate_test",
     "modal_analysis",
-    "METHODS",
+    "EXTRACTION_METHODS",
     "SAMPLES_PER_CYCLE",
     "MAX_RECORD_BYTES",
     "sample_rate_warning",
@@ -138,7 +138,7 @@ def simulate_test(
 
 
 #: The extraction methods: two on FRFs, two in the time domain (:mod:`cmr_kb.measure.subspace`).
-METHODS = ("circle", "lscf", "era", "ssi")
+EXTRACTION_METHODS = ("circle", "lscf", "era", "ssi")
 
 
 @with_single_blas_thread
@@ -162,8 +162,8 @@ def modal_analysis(
     ``n_modes``: the modes the packet is to hold (J's count, the knowledge
     file's ``modes``); fewer found adds a warning.
     """
-    if method not in METHODS:
-        raise ModelError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if method not in EXTRACTION_METHODS:
+        raise ModelError(f"unknown method {method!r}; choose one of {', '.join(EXTRACTION_METHODS)}")
     if fmax is not None:
         nyquist = data.fs / 2 if isinstance(data, TimeData) else float(data.f[-1])
         if fmax > nyquist:
