@@ -55,7 +55,7 @@ elastic mode beyond the open loop's 0.005:
 (True, True)
 """
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cmr_kb.errors import (
     CmrKbError,
@@ -114,6 +114,38 @@ _EXPORTS = {
     "run_scenario": "cmr_kb.loop",
     "comparison_table": "cmr_kb.loop",
 }
+
+if TYPE_CHECKING:  # "X as X": re-exported for the type checker (the names load lazily at run time)
+    from cmr_kb.control import DesignReport as DesignReport
+    from cmr_kb.control import design_controller as design_controller
+    from cmr_kb.control import design_model as design_model
+    from cmr_kb.control import output_feedback as output_feedback
+    from cmr_kb.identify import CycleResult as CycleResult
+    from cmr_kb.identify import ParameterFit as ParameterFit
+    from cmr_kb.identify import SearchResult as SearchResult
+    from cmr_kb.identify import estimate_est as estimate_est
+    from cmr_kb.identify import identify_cycle as identify_cycle
+    from cmr_kb.identify import identify_model as identify_model
+    from cmr_kb.identify import identify_parameters as identify_parameters
+    from cmr_kb.kb import DiscriminationNet as DiscriminationNet
+    from cmr_kb.kb import KnowledgeBase as KnowledgeBase
+    from cmr_kb.kb import default_knowledge_path as default_knowledge_path
+    from cmr_kb.kb import load_knowledge as load_knowledge
+    from cmr_kb.loop import comparison_table as comparison_table
+    from cmr_kb.loop import default_scenario_path as default_scenario_path
+    from cmr_kb.loop import load_scenario as load_scenario
+    from cmr_kb.loop import run_scenario as run_scenario
+    from cmr_kb.measure import estimate_frf as estimate_frf
+    from cmr_kb.measure import extract_modes as extract_modes
+    from cmr_kb.measure import load_packet as load_packet
+    from cmr_kb.measure import make_plant as make_plant
+    from cmr_kb.measure import simulate_test as simulate_test
+    from cmr_kb.modal import ModalPacket as ModalPacket
+    from cmr_kb.rules import Monitor as Monitor
+    from cmr_kb.structures import BeamSpec as BeamSpec
+    from cmr_kb.structures import modal_response as modal_response
+    from cmr_kb.structures import solve_modes as solve_modes
+    from cmr_kb.structures import spec_for_frame as spec_for_frame
 
 __all__ = [
     "CmrKbError",

@@ -1,5 +1,6 @@
 """Each package's __all__ names exist, and every public name is documented."""
 
+import ast
 import importlib
 import inspect
 
@@ -83,3 +84,31 @@ def test_a_name_exported_by_two_packages_is_one_thing():
                 clashes.append(f"{name}: {seen[name][0]} and {package}")
             seen.setdefault(name, (package, value))
     assert clashes == []
+
+
+LAZY_PACKAGES = ["cmr_kb", "cmr_kb.identify", "cmr_kb.measure"]
+
+
+def _lazy_tables(package: str) -> tuple[dict[str, str], dict[str, str]]:
+    """The package's ``_EXPORTS`` (name -> module) and its ``if TYPE_CHECKING:`` imports (name -> module)."""
+    module = importlib.import_module(package)
+    tree = ast.parse(inspect.getsource(module))
+    exports: dict[str, str] = {}
+    typed: dict[str, str] = {}
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", None) == "_EXPORTS":
+            exports = ast.literal_eval(node.value)
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom), ast.dump(imp)
+                for alias in imp.names:
+                    typed[alias.asname or alias.name] = imp.module or ""
+    return exports, typed
+
+
+@pytest.mark.parametrize("package", LAZY_PACKAGES)
+def test_a_lazy_package_lists_each_name_once_and_types_it_from_the_same_module(package):
+    # __all__ is derived from _EXPORTS; the TYPE_CHECKING block must name the same modules.
+    exports, typed = _lazy_tables(package)
+    assert exports and typed == exports
+    assert set(exports) <= set(importlib.import_module(package).__all__)
