@@ -21,8 +21,10 @@ library as published:
   copies the token through those checks, a fifth of the time the Rete network takes
   per monitored packet. :class:`Engine`, the base of the project's engines, builds its
   network on a root node that makes tokens of a subclass without the checks
-  (:class:`UncheckedToken`); experta's ``Token`` itself is not touched, so other
-  engines in the process keep its checks. Applied to the version it was written for.
+  (:class:`UncheckedToken`) and gives the network's join nodes a subclass that
+  combines tokens into the same; experta's ``Token`` and node classes are not
+  touched, so other engines in the process keep its checks. Applied to the version
+  it was written for.
 
 The way out. The project uses experta as a forward-chaining engine over small working
 memories; a replacement (a maintained fork, or an engine of its own) has to provide:
@@ -49,6 +51,7 @@ from __future__ import annotations
 
 import collections
 import collections.abc
+import contextlib
 import logging
 import sys
 from types import ModuleType
@@ -124,7 +127,9 @@ unfreeze: Any = _experta.utils.unfreeze
 _Token: Any = _experta.matchers.rete.token.Token
 _ReteMatcher: Any = _experta.matchers.ReteMatcher
 _BusNode: Any = _experta.matchers.rete.nodes.BusNode
+_OrdinaryMatchNode: Any = _experta.matchers.rete.nodes.OrdinaryMatchNode
 _MATCHER: Any = _experta.watchers.MATCHER
+_MATCH: Any = _experta.watchers.MATCH
 _make = tuple.__new__
 
 
@@ -163,14 +168,60 @@ class _UncheckedBusNode(_BusNode):
             child.callback(token)
 
 
+class _UncheckedMatchNode(_OrdinaryMatchNode):
+    """experta's join node, combining matching tokens into an :class:`UncheckedToken`.
+
+    The join is experta's (``OrdinaryMatchNode.__activation`` of 1.9.4), with its
+    debug logging; only the class of the combined token differs.
+    """
+
+    def _join(self, token: Any, branch_memory: Any, matching_memory: Any, is_left: bool) -> None:
+        if token.is_valid():
+            branch_memory.append(token.to_info())
+        else:
+            with contextlib.suppress(ValueError):
+                branch_memory.remove(token.to_info())
+        for other_data, other_context in matching_memory:
+            other_context = dict(other_context)
+            left, right = (token.context, other_context) if is_left else (other_context, token.context)
+            if self.matcher(left, right):
+                _MATCH.info("%s (%s | %s) = True", "OrdinaryMatchNode", left, right)
+                context = {k: v for k, v in token.context.items() if isinstance(k, str)}
+                for k, v in other_context.items():
+                    if not isinstance(k, tuple):
+                        context[k] = v  # negated values are not needed any further
+                combined = _make(UncheckedToken, (token.tag, token.data | other_data, context))
+                for child in self.children:
+                    child.callback(combined)
+            else:
+                _MATCH.debug("%s (%s | %s) = False", "OrdinaryMatchNode", left, right)
+
+    def _activate_left(self, token: Any) -> None:
+        self._join(token, self.left_memory, self.right_memory, True)
+
+    def _activate_right(self, token: Any) -> None:
+        self._join(token, self.right_memory, self.left_memory, False)
+
+
 class _UncheckedReteMatcher(_ReteMatcher):
-    """experta's Rete matcher, built on :class:`_UncheckedBusNode`."""
+    """experta's Rete matcher, built on :class:`_UncheckedBusNode`, its joins made by
+    :class:`_UncheckedMatchNode` (the network's own nodes, given the project's class)."""
 
     def __init__(self, engine: Any) -> None:
         # experta's own __init__ builds the network on its BusNode: skip to the Matcher's.
         super(_ReteMatcher, self).__init__(engine)
         self.root_node = _UncheckedBusNode()
         self.build_network()
+        seen: set[int] = set()
+        nodes = [self.root_node]
+        while nodes:
+            node = nodes.pop()
+            if id(node) in seen:
+                continue
+            seen.add(id(node))
+            if type(node) is _OrdinaryMatchNode:
+                node.__class__ = _UncheckedMatchNode
+            nodes.extend(child.node for child in node.children)
 
 
 # The token layout the unchecked tokens were written for (experta 1.9.4's).

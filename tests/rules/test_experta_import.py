@@ -44,9 +44,10 @@ def test_importing_the_rules_leaves_collections_and_experta_as_published():
         "import cmr_kb.rules, cmr_kb.rules.explain; "
         "from cmr_kb.rules import MonitorRules; MonitorRules().reset(); "
         "from experta.matchers.rete.token import Token; "
-        "from experta.matchers.rete.nodes import BusNode; "
+        "from experta.matchers.rete.nodes import BusNode, OrdinaryMatchNode; "
         "print(sorted(set(vars(collections)) - before), hasattr(collections, 'Mapping'), "
-        "Token.__new__.__module__, Token.copy.__module__, BusNode.add.__module__)"
+        "Token.__new__.__module__, Token.copy.__module__, BusNode.add.__module__, "
+        "OrdinaryMatchNode._activate_left.__module__)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == [
@@ -54,6 +55,7 @@ def test_importing_the_rules_leaves_collections_and_experta_as_published():
         "False",
         "experta.matchers.rete.token",
         "experta.matchers.rete.token",
+        "experta.matchers.rete.nodes",
         "experta.matchers.rete.nodes",
     ]
 

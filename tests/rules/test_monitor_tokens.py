@@ -26,6 +26,17 @@ def test_the_project_engine_makes_the_faster_tokens_on_the_pinned_experta():
     assert seen and set(seen) == {UncheckedToken}
 
 
+def test_the_joins_of_the_project_engine_make_the_faster_tokens_too():
+    from experta.matchers.rete.nodes import OrdinaryMatchNode
+
+    nodes, joins = [MonitorRules().matcher.root_node], []
+    while nodes:
+        node = nodes.pop()
+        joins += [node] if isinstance(node, OrdinaryMatchNode) else []
+        nodes.extend(child.node for child in node.children)
+    assert joins and {type(node).__name__ for node in joins} == {"_UncheckedMatchNode"}
+
+
 def test_a_token_holds_its_facts_as_a_set_and_copies_share_no_container():
     a, b = experta.Fact(x=1), experta.Fact(x=2)
     single = UncheckedToken.valid(a)
