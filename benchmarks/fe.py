@@ -88,7 +88,7 @@ def identify_times(elements: int, repeats: int) -> dict:
     """CPU seconds of cold identifications (run in the tree on sys.path)."""
     from cmr_kb.identify import identify_model
     from cmr_kb.kb import DiscriminationNet, load_knowledge
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
     from cmr_kb.structures import clear_response_cache, modal_response, spec_for_frame
 
     with tempfile.TemporaryDirectory() as folder:
@@ -151,7 +151,7 @@ def main(argv=None) -> int:
         return 2
     sys.path.insert(0, str(ROOT))
     from cmr_kb.structures.modal import SPARSE_FROM_ELEMENTS
-    from cmr_kb.structures.threads import single_blas_thread
+    from cmr_kb.threads import single_blas_thread
 
     out: dict = {
         "machine": f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}",

@@ -31,7 +31,7 @@ shipped knowledge file), with the ratios ``cycle_over_T1`` (goal <= 0.1) and
 ``cycle_signals_over_T1`` (goal <= 0.5); ``goals`` gives each with ``goal``, ``measured``,
 ``met`` and, when not met, a ``reason`` made from the measured parts.
 
-The library runs a design and a modal analysis with one BLAS thread (``cmr_kb.structures.threads``) unless
+The library runs a design and a modal analysis with one BLAS thread (``cmr_kb.threads``) unless
 OMP_NUM_THREADS, OPENBLAS_NUM_THREADS or MKL_NUM_THREADS is set: run with
 ``OPENBLAS_NUM_THREADS=2`` for the default thread pool of a 2-core machine.
 """
@@ -53,7 +53,8 @@ from cmr_kb.identify import identify_model
 from cmr_kb.kb import DiscriminationNet
 from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study
 from cmr_kb.loop.runner import design_options
-from cmr_kb.measure import ModalPacket, modal_analysis, simulate_test
+from cmr_kb.measure import modal_analysis, simulate_test
+from cmr_kb.modal import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 

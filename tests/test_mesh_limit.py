@@ -7,7 +7,7 @@ from cmr_kb.cli import main
 from cmr_kb.errors import CmrKbError, InputFormatError
 from cmr_kb.kb.schema import MAX_ELEMENTS, FrameSlots
 from cmr_kb.measure import load_plant
-from cmr_kb.measure.plant import check_overrides
+from cmr_kb.structures.spec import check_overrides
 
 
 def test_the_limit_itself_is_accepted_everywhere(tmp_path, beams_kb):

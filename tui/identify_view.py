@@ -28,7 +28,8 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.identify import SEARCHES, SearchResult, estimate_est, identify_cycle, identify_model
 from cmr_kb.inputs import os_error_line
 from cmr_kb.kb import DiscriminationNet, KnowledgeBase
-from cmr_kb.measure import ModalPacket, packet_from_file
+from cmr_kb.measure import packet_from_file
+from cmr_kb.modal import ModalPacket
 
 from .busy import BusyPane
 

@@ -12,7 +12,7 @@ from cmr_kb.inputs import check_output_path
 
 if TYPE_CHECKING:
     from cmr_kb.kb import KnowledgeBase
-    from cmr_kb.measure import ModalPacket
+    from cmr_kb.modal import ModalPacket
 
 __all__ = ["add_parsers"]
 

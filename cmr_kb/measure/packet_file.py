@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
-from cmr_kb.measure.modal_packet import ModalPacket
+from cmr_kb.modal import ModalPacket
 from cmr_kb.measure.mode_count import mode_count_warning
 
 if TYPE_CHECKING:

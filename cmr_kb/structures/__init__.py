@@ -38,12 +38,9 @@ from cmr_kb.structures.modal import (
     modal_response,
     solve_modes,
 )
-from cmr_kb.structures.spec import BeamSpec, spec_for_frame
-from cmr_kb.structures.threads import single_blas_thread, with_single_blas_thread
+from cmr_kb.structures.spec import BeamSpec, check_overrides, spec_for_frame
 
 __all__ = [
-    "single_blas_thread",
-    "with_single_blas_thread",
     "Acceleration",
     "Actuator",
     "Displacement",
@@ -80,4 +77,5 @@ __all__ = [
     "modal_response",
     "solve_modes",
     "spec_for_frame",
+    "check_overrides",
 ]
