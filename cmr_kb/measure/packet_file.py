@@ -17,8 +17,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
-from cmr_kb.modal import ModalPacket
 from cmr_kb.measure.mode_count import mode_count_warning
+from cmr_kb.modal import ModalPacket
 
 if TYPE_CHECKING:
     from cmr_kb.measure.files import Measurement
