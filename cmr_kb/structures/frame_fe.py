@@ -41,6 +41,7 @@ __all__ = [
     "frame_element_stiffness",
     "frame_element_mass",
     "frame_element_axial_stiffness",
+    "frame_element_axial_mass",
     "element_rotation",
     "FrameDofs",
     "FrameAssembly",
@@ -74,6 +75,12 @@ def frame_element_axial_stiffness(EA: float, h: float, c: float, s: float) -> np
     """The bar part of Eq. (F3) alone, global [N/m], shape (6, 6) (for the axial energy share)."""
     T = element_rotation(c, s)
     return T.T @ _local(EA / h * np.array([[1.0, -1.0], [-1.0, 1.0]]), np.zeros((4, 4))) @ T
+
+
+def frame_element_axial_mass(rhoA: float, h: float, c: float, s: float) -> np.ndarray:
+    """The bar part of the consistent mass (Eq. F3) alone, global [kg], shape (6, 6)."""
+    T = element_rotation(c, s)
+    return T.T @ _local(rhoA * h / 6.0 * np.array([[2.0, 1.0], [1.0, 2.0]]), np.zeros((4, 4))) @ T
 
 
 def frame_element_stiffness(EA: float, EI: float, h: float, c: float, s: float) -> np.ndarray:
@@ -235,8 +242,8 @@ class FrameAssembly:
     ----------
     K, M : scipy.sparse.csr_matrix, shape (n_dof, n_dof)
         Stiffness and mass on all DOFs, joints, springs and point masses included.
-    K_axial : scipy.sparse.csr_matrix
-        The members' bar stiffness alone (Eq. F3), for the axial share of strain energy.
+    K_axial, M_axial : scipy.sparse.csr_matrix
+        The members' bar stiffness and mass alone (Eq. F3), for the axial share of a mode.
     T : scipy.sparse.csr_matrix, shape (n_dof, n_free)
         u = T q: supports removed, roller directions rotated out.
     spec : FrameSpec
@@ -246,6 +253,7 @@ class FrameAssembly:
     K: scipy.sparse.csr_matrix
     M: scipy.sparse.csr_matrix
     K_axial: scipy.sparse.csr_matrix
+    M_axial: scipy.sparse.csr_matrix
     T: scipy.sparse.csr_matrix
     spec: FrameSpec
     dofs: FrameDofs = field(repr=False)
@@ -284,7 +292,7 @@ def assemble_frame(spec: FrameSpec) -> FrameAssembly:
     the joint's one rotation.
     """
     dofs = number_dofs(spec)
-    K, M, Ka = _Triplets(), _Triplets(), _Triplets()
+    K, M, Ka, Ma = _Triplets(), _Triplets(), _Triplets(), _Triplets()
     for m in spec.members:
         length, c, s = spec.member_geometry(m.name)
         h = length / m.elements
@@ -293,6 +301,7 @@ def assemble_frame(spec: FrameSpec) -> FrameAssembly:
         K.add(element, frame_element_stiffness(m.EA, m.EI, h, c, s))
         M.add(element, frame_element_mass(m.rhoA, h, c, s))
         Ka.add(element, frame_element_axial_stiffness(m.EA, h, c, s))
+        Ma.add(element, frame_element_axial_mass(m.rhoA, h, c, s))
     for first, second, joint in _joint_sides(spec, dofs):
         # The first side exists whenever a joint acts on it (number_dofs), so first >= 0 here.
         if joint.coupling > 0:
@@ -321,7 +330,7 @@ def assemble_frame(spec: FrameSpec) -> FrameAssembly:
     fixed, rotated = _supports(spec, dofs, K)
     T = _constraint_map(dofs.n_dof, fixed, rotated)
     n = dofs.n_dof
-    asm = FrameAssembly(K.matrix(n), M.matrix(n), Ka.matrix(n), T, spec, dofs)
+    asm = FrameAssembly(K.matrix(n), M.matrix(n), Ka.matrix(n), Ma.matrix(n), T, spec, dofs)
     _refuse_massless_mechanisms(asm)
     return asm
 

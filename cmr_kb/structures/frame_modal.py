@@ -16,8 +16,10 @@ strain energy stored in axial deformation,
 
     axial_share = phi' K_axial phi / phi' K phi,                              (M2)
 
-1 for the axial modes of a straight member, 0 for its bending modes (and 0 for a
-zero-frequency mode, which stores none).
+1 for the axial modes of a straight member, 0 for its bending modes. A
+zero-frequency mode stores no strain energy; its share is that of the members'
+axial motion in its kinetic energy, phi' M_axial phi (of phi' M phi = 1): 1 for a
+straight member sliding along itself, 0 for its transverse rigid motions.
 """
 
 from __future__ import annotations
@@ -226,7 +228,9 @@ def solve_frame_modes(spec: FrameSpec, n_modes: int, eigensolver: str = "auto") 
     with np.errstate(all="ignore"):
         strain = np.einsum("ij,ij->j", vectors, asm.K @ vectors)
         axial = np.einsum("ij,ij->j", vectors, asm.K_axial @ vectors)
-        share = np.where(rigid | (strain <= 0), 0.0, np.clip(axial / strain, 0.0, 1.0))
+        kinetic = np.einsum("ij,ij->j", vectors, asm.M_axial @ vectors)  # of phi' M phi = 1
+        share = np.where(rigid | (strain <= 0), kinetic, axial / strain)
+    share = np.clip(np.nan_to_num(share), 0.0, 1.0)
     return FrameModes(np.sqrt(lam), vectors, int(rigid.sum()), share, asm)
 
 

@@ -313,7 +313,8 @@ class FrameSpec:
                 _positive(owner, name, getattr(m, name))
         size = self.size
         for m in self.members:
-            length, _, _ = self.member_geometry(m.name)
+            a, b = nodes[m.start], nodes[m.end]
+            length = math.hypot(b.x - a.x, b.y - a.y)
             if m.start == m.end or not length > 1e-9 * size:
                 raise ModelError(
                     f"member {m.name!r} has no length: its nodes {m.start!r} and {m.end!r} are at one point"
