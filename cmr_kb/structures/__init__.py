@@ -81,3 +81,31 @@ __all__ = [
     "solve_modes",
     "spec_for_frame",
 ]
+
+# Planar frames: members, joints and supports (frame_spec), their elements (frame_fe) and modes (frame_modal).
+from cmr_kb.structures.frame_fe import FrameAssembly, assemble_frame
+from cmr_kb.structures.frame_modal import (
+    FrameModes,
+    FrameResponse,
+    clear_frame_response_cache,
+    frame_modal_response,
+    solve_frame_modes,
+)
+from cmr_kb.structures.frame_spec import FrameNode, FrameSensor, FrameSpec, Joint, Member, PointMass, Support
+
+__all__ += [
+    "FrameAssembly",
+    "FrameModes",
+    "FrameNode",
+    "FrameResponse",
+    "FrameSensor",
+    "FrameSpec",
+    "Joint",
+    "Member",
+    "PointMass",
+    "Support",
+    "assemble_frame",
+    "clear_frame_response_cache",
+    "frame_modal_response",
+    "solve_frame_modes",
+]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 from cmr_kb.errors import ModelError
@@ -130,6 +131,10 @@ class Joint:
     gear_ratio: float = 1.0
     locked: bool = True
 
+    def __post_init__(self) -> None:
+        if isinstance(self.members, list):
+            object.__setattr__(self, "members", tuple(self.members))
+
     @property
     def is_rigid(self) -> bool:
         """The two sides share one rotation (a rigid joint or a locked motor)."""
@@ -156,7 +161,8 @@ class Support:
         along ``direction`` is 0; "sliding": that and theta = 0; "spring": springs
         ``kx``, ``ky`` [N/m] and ``kr`` [N m/rad] to the ground.
     direction : tuple of float
-        The held direction (nx, ny) of a roller or sliding support (normalized on use).
+        The held direction (nx, ny) of a roller or sliding support, normalized on use;
+        (0, 1), vertical, unless given.
     kx, ky, kr : float
         Spring stiffnesses of kind "spring".
     """
@@ -167,6 +173,10 @@ class Support:
     kx: float = 0.0
     ky: float = 0.0
     kr: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.direction, list):
+            object.__setattr__(self, "direction", tuple(self.direction))
 
     @property
     def normal(self) -> tuple[float, float]:
@@ -228,6 +238,12 @@ class FrameSpec:
 
     def __post_init__(self) -> None:
         # Sizes first, so nothing below (nor the assembly) runs on an unbounded input.
+        for name in ("nodes", "members", "joints", "supports", "masses", "sensors"):
+            value = getattr(self, name)
+            if not isinstance(value, tuple):
+                if not isinstance(value, (list, tuple)):
+                    raise ModelError(f"{name} must be a sequence, not {type(value).__name__}")
+                object.__setattr__(self, name, tuple(value))  # hashable, for the response cache
         if not self.members:
             raise ModelError("the frame has no member")
         if len(self.members) > FRAME_MAX_MEMBERS:
@@ -261,11 +277,11 @@ class FrameSpec:
         """The member called ``name``."""
         return self._members[name]
 
-    @property
+    @cached_property
     def _nodes(self) -> dict[str, FrameNode]:
         return {n.name: n for n in self.nodes}
 
-    @property
+    @cached_property
     def _members(self) -> dict[str, Member]:
         return {m.name: m for m in self.members}
 
