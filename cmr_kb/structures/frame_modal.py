@@ -186,7 +186,12 @@ def solve_frame_modes(spec: FrameSpec, n_modes: int, eigensolver: str = "auto") 
     try:
         for part in _components(Kf, Mf):
             sub = np.ix_(part, part)
-            n = min(n_modes, len(part))
+            # A massless coordinate (a joint's stator on a spring) has no finite frequency:
+            # the part has as many modes as coordinates with mass.
+            massive = int(np.count_nonzero(abs(Mf[sub]).sum(axis=1)))
+            n = min(n_modes, massive)
+            if n == 0:
+                continue
             sparse = eigensolver == "sparse" or (
                 eigensolver == "auto" and elements >= SPARSE_FROM_ELEMENTS and 4 * n <= len(part)
             )

@@ -91,3 +91,28 @@ def frame_of_beam(beam: BeamSpec, EA: float = EA) -> FrameSpec:
         span = max(i for i in range(len(members)) if stations[i] * h <= x)
         masses.append(PointMass(m, J, member=members[span].name, s=x - stations[span] * h))
     return FrameSpec(nodes, members, supports=tuple(supports), masses=tuple(masses))
+
+
+def _portal_nodes() -> tuple[FrameNode, ...]:
+    return (FrameNode("A", 0.0, 0.0), FrameNode("B", 0.0, 1.0), FrameNode("C", 1.2, 1.0), FrameNode("D", 1.2, 0.0))
+
+
+def four_bar(elements: int) -> FrameSpec:
+    """The portal on pinned feet with the beam hinged at both ends: a four-bar linkage (one mechanism)."""
+    return FrameSpec(
+        _portal_nodes(),
+        (strip("left", "A", "B", elements), strip("beam", "B", "C", elements), strip("right", "D", "C", elements)),
+        joints=(Joint("B", "hinge", ("beam",)), Joint("C", "hinge", ("beam",))),
+        supports=(Support("A", "pinned"), Support("D", "pinned")),
+    )
+
+
+def portal_on_a_roller(elements: int) -> FrameSpec:
+    """The portal clamped at A, on an oblique roller at D, the beam hinged to the right column
+    at C and joined to the left one by a 20 N m/rad rotational spring at B."""
+    return FrameSpec(
+        _portal_nodes(),
+        (strip("left", "A", "B", elements), strip("beam", "B", "C", elements), strip("right", "D", "C", elements)),
+        joints=(Joint("C", "hinge", ("beam",)), Joint("B", "spring", ("left",), stiffness=20.0)),
+        supports=(Support("A", "clamped"), Support("D", "roller", direction=(0.3, 1.0))),
+    )

@@ -11,7 +11,18 @@ from cmr_kb.structures.frame_fe import assemble_frame
 from cmr_kb.structures.frame_modal import frame_modal_response, solve_frame_modes
 from cmr_kb.structures.frame_spec import FrameNode, FrameSensor, FrameSpec, Joint, Member, PointMass, Support
 from tests.structures.dynamic_stiffness import DynamicStiffnessModel
-from tests.structures.frame_examples import EA, EI, RHOA, frame_of_beam, l_frame, portal, strip, two_link_arm
+from tests.structures.frame_examples import (
+    EA,
+    EI,
+    RHOA,
+    four_bar,
+    frame_of_beam,
+    l_frame,
+    portal,
+    portal_on_a_roller,
+    strip,
+    two_link_arm,
+)
 from tests.structures.reference_values import LAMBDA
 
 # -- the beam as the one-member case ------------------------------------------------------
@@ -81,6 +92,8 @@ ASSEMBLIES = [
     ("arm, elbow locked", lambda n: two_link_arm(n), 0),
     ("arm, elbow unlocked", lambda n: two_link_arm(n, locked=False), 1),
     ("arm, unlocked with servo, payload, gear", lambda n: two_link_arm(n, False, 2.0, 0.05, gear_ratio=3.0), 0),
+    ("four-bar", four_bar, 1),
+    ("portal on a roller, hinge and spring joints", portal_on_a_roller, 0),
 ]
 SPLIT = 4  # reference pieces per member: the shapes are compared at their ends
 
@@ -101,7 +114,7 @@ def test_first_six_frequencies_within_half_a_percent_and_mac_above_099(reference
     # 12 elements a member. The goal is 0.5 %; the consistent-mass FE is an upper bound and
     # converges as O(h^4) in omega (next test). At 12 elements its worst error over the first
     # six modes is 1.7e-4 (L-frame), 1.1e-4 (portal), 1.2e-4, 1.8e-4 and 6.4e-5 (arm locked,
-    # unlocked, unlocked with servo), so 3e-4 is asserted besides the goal, with room for
+    # unlocked, unlocked with servo), 5.2e-5 and 5.7e-5 (four-bar, portal on a roller), so 3e-4 is asserted besides the goal, with room for
     # another BLAS. MAC on (u, v) at the reference's nodes (member ends and quarter points,
     # the L-frame's mass point) is above 0.9999999 in every mode; 0.9999 is asserted.
     model, omega, expected_zero = references[name]
@@ -279,6 +292,19 @@ def test_a_mechanism_with_no_mass_is_refused():
     # With the stator clamped (a shoulder motor), the same joint is a model.
     clamped = FrameSpec(**_two(joints=(Joint("A", "motor", ("m",), stiffness=3.0, locked=False),)))
     assert solve_frame_modes(clamped, 3).rigid_body_modes == 0
+
+
+def test_a_massless_stator_on_a_spring_has_no_mode():
+    # The member hinged at A to a stator held by a rotational spring only: the stator's
+    # rotation has stiffness but no mass, so it has no finite frequency and no mode.
+    spec = FrameSpec(
+        **_two(
+            joints=(Joint("A", "hinge", ("m",)),),
+            supports=(Support("A", "spring", kx=1e5, ky=1e5, kr=3.0), Support("B", "pinned")),
+        )
+    )
+    sol = solve_frame_modes(spec, 40)
+    assert len(sol.omega) == sol.assembly.K_free.shape[0] - 1 and np.all(np.isfinite(sol.omega))
 
 
 def test_a_sensor_off_its_member_is_refused():
