@@ -114,8 +114,8 @@ def test_first_six_frequencies_within_half_a_percent_and_mac_above_099(reference
     # 12 elements a member. The goal is 0.5 %; the consistent-mass FE is an upper bound and
     # converges as O(h^4) in omega (next test). At 12 elements its worst error over the first
     # six modes is 1.7e-4 (L-frame), 1.1e-4 (portal), 1.2e-4, 1.8e-4 and 6.4e-5 (arm locked,
-    # unlocked, unlocked with servo), 5.2e-5 and 5.7e-5 (four-bar, portal on a roller), so 3e-4 is asserted besides the goal, with room for
-    # another BLAS. MAC on (u, v) at the reference's nodes (member ends and quarter points,
+    # unlocked, unlocked with servo), 5.2e-5 and 5.7e-5 (four-bar, portal on a roller), so
+    # 3e-4 is asserted besides the goal, with room for another BLAS. MAC on (u, v) at the reference's nodes (member ends and quarter points,
     # the L-frame's mass point) is above 0.9999999 in every mode; 0.9999 is asserted.
     model, omega, expected_zero = references[name]
     assert expected_zero == zero
