@@ -382,6 +382,8 @@ class FrameSpec:
                 _non_negative(owner, name, getattr(j, name))
             if not (isinstance(j.gear_ratio, (int, float)) and math.isfinite(j.gear_ratio) and j.gear_ratio != 0):
                 raise ModelError(f"{owner}: gear_ratio must be a non-zero finite number, not {j.gear_ratio!r}")
+            if j.stiffness and j.kind in ("rigid", "hinge"):
+                raise ModelError(f"{owner}: a {j.kind} joint has no stiffness; a rotational spring is kind 'spring'")
             if j.rotor_inertia and j.kind != "motor":
                 raise ModelError(f"{owner}: only a motor joint has a rotor inertia")
             if not isinstance(j.locked, bool):

@@ -254,6 +254,7 @@ REFUSED = [
     (_two(joints=(Joint("B", "hinge", ()),)), "names no member"),
     (_two(joints=(Joint("A", "hinge", ("x",)),)), "member 'x' does not end at that node"),
     (_two(joints=(Joint("B", "hinge", ("m",), rotor_inertia=1.0),)), "only a motor joint has a rotor inertia"),
+    (_two(joints=(Joint("B", "hinge", ("m",), stiffness=5.0),)), "a hinge joint has no stiffness"),
     (_two(joints=(Joint("B", "motor", ("m",), gear_ratio=0.0),)), "gear_ratio must be a non-zero"),
     (_two(supports=(Support("A", "clamped"), Support("A", "pinned"))), "node 'A' has 2 supports"),
     (_two(supports=(Support("A", "roller", direction=(0.0, 0.0)),)), "direction must be a non-zero"),
