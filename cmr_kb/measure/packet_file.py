@@ -23,11 +23,7 @@ from cmr_kb.measure.mode_count import mode_count_warning
 if TYPE_CHECKING:
     from cmr_kb.measure.files import Measurement
 
-__all__ = ["PacketFile", "packet_from_file", "MEASUREMENT_SUFFIXES", "PACKET_SUFFIXES"]
-
-#: Suffixes of the files that hold a packet, and of those that hold a measurement (UFF: either).
-PACKET_SUFFIXES = (".toml", ".json", ".uff", ".unv")
-MEASUREMENT_SUFFIXES = (".npz", ".csv", ".uff", ".unv")
+__all__ = ["PacketFile", "packet_from_file"]
 
 
 class PacketFile(NamedTuple):
