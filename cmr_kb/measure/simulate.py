@@ -38,6 +38,7 @@ import scipy.signal
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.plant import Plant
 from cmr_kb.measure.plant_record import PlantRecord
+from cmr_kb.structures.modal import solve_modes_below
 from cmr_kb.structures.instruments import actuator_coefficients, sensor_coefficients, sensor_kind
 
 __all__ = ["TimeData", "simulate_plant", "FORCE_MODELS"]
@@ -107,8 +108,11 @@ def simulate_plant(
     """
     if force_model not in FORCE_MODELS:
         raise ModelError(f"force_model must be one of {', '.join(FORCE_MODELS)}, not {force_model!r}")
-    sol = plant.solution
-    keep = np.nonzero(sol.omega < 2 * np.pi * 0.45 * fs)[0]
+    limit = 2 * np.pi * 0.45 * fs
+    # Only the modes below the limit: on a fine mesh, all of them would cost the dense solve
+    # of every DOF (47 s of CPU at 2000 elements) for the few that are kept.
+    sol = plant._solution or solve_modes_below(plant.spec, limit)
+    keep = np.nonzero(sol.omega < limit)[0]
     n = sol.omega.shape[0]
     b = actuator_coefficients(sol, plant.actuator, n)
     force = np.asarray(force, dtype=float)

@@ -27,6 +27,8 @@ from cmr_kb.structures.threads import with_single_blas_thread
 
 __all__ = [
     "expected_rigid_body_modes",
+    "stiffness_holds_rigid_motion",
+    "solve_modes_below",
     "LOWEST_ELASTIC_HZ",
     "ModalSolution",
     "ModalResponse",
@@ -77,6 +79,29 @@ def expected_rigid_body_modes(spec: BeamSpec) -> int:
     if not rows:
         return 2
     return 2 - int(np.linalg.matrix_rank(np.array(rows) / np.array([1.0, max(spec.length, 1e-300)])))
+
+
+def stiffness_holds_rigid_motion(spec: BeamSpec) -> bool:
+    """Whether K is positive definite on the free DOFs: the supports and the springs of
+    positive stiffness restrain both rigid motions w = a + b x (a spring of stiffness k
+    at x restrains (1, x), a rotational one (0, 1); a held DOF as in
+    :func:`expected_rigid_body_modes`). Soft springs count: K is then still definite."""
+    rows = []
+    for end, x in (("left", 0.0), ("right", spec.length)):
+        kind = getattr(spec, end)
+        if kind in ("clamped", "pinned") or (kind == "spring" and getattr(spec, f"{end}_k") > 0):
+            rows.append((1.0, x))
+        if kind in ("clamped", "sliding") or (kind == "spring" and getattr(spec, f"{end}_kr") > 0):
+            rows.append((0.0, 1.0))
+    rows += [(1.0, x) for x in spec.supports]
+    for x, k, kr in spec.springs:
+        if k > 0:
+            rows.append((1.0, x))
+        if kr > 0:
+            rows.append((0.0, 1.0))
+    if not rows:
+        return False
+    return int(np.linalg.matrix_rank(np.array(rows) / np.array([1.0, max(spec.length, 1e-300)]))) == 2
 
 
 @dataclass(frozen=True)
@@ -174,24 +199,87 @@ def solve_modes(spec: BeamSpec, n_modes: int, eigensolver: str = "auto") -> Moda
     # eigh(K, M) would carry an absolute error of eps * max(K / M), which a stiff
     # end spring on a rotational DOF (whose consistent mass is ~h^3) makes large
     # enough to spoil the lowest modes; here they are the dominant eigenvalues
-    # and come out with relative accuracy.  The shift keeps K + sigma M positive
-    # definite when there are rigid-body modes.
-    sigma = scale
+    # and come out with relative accuracy.  The shift sigma = EI / (rhoA L^4)
+    # keeps K + sigma M positive definite when the beam can move as a rigid body;
+    # where the supports and springs hold it, K is definite and sigma = 0 is taken:
+    # against a long-double Rayleigh quotient of the same matrices, mode 1 of the
+    # cantilever comes out 1.0e-8 off with sigma = 0 against 1.7e-7 with the shift at
+    # 160 elements (8.3e-9 against 5.1e-7 at 320, 4.5e-5 against 6.6e-4 at 2000), a
+    # spring-root beam 3.1e-9 against 2.9e-7 (160), at the same CPU time
+    # (tests/structures/test_shift.py, benchmarks/fe.py).
+    sigma = 0.0 if stiffness_holds_rigid_motion(spec) else scale
     sparse = eigensolver == "sparse" or (
         eigensolver == "auto" and spec.elements >= SPARSE_FROM_ELEMENTS and 4 * n <= n_free
     )
     if sparse and n >= n_free - 1:
         sparse = False  # ARPACK needs k < n_free - 1
     try:
-        with np.errstate(all="ignore"):
-            if sparse:
-                lam, q = _sparse_lowest(Kf, Mf, n, sigma)
-            else:
-                mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
-                mu, q = mu[::-1], q[:, ::-1]
-                lam = 1.0 / mu - sigma
+        lam, q = _lowest(Kf, Mf, n, sigma, sparse)
     except (np.linalg.LinAlgError, ValueError, RuntimeError) as exc:
-        raise ModelError(f"eigenvalue problem failed: {exc}") from None
+        if sigma == 0.0:
+            # K definite in exact arithmetic but not to round-off (a spring of 1e-300 N/m):
+            # the shift makes K + sigma M definite.
+            try:
+                lam, q = _lowest(Kf, Mf, n, scale, sparse)
+            except (np.linalg.LinAlgError, ValueError, RuntimeError) as again:
+                raise ModelError(f"eigenvalue problem failed: {again}") from None
+        else:
+            raise ModelError(f"eigenvalue problem failed: {exc}") from None
+    return _solution(spec, asm, lam, q, scale)
+
+
+@with_single_blas_thread
+def solve_modes_below(spec: BeamSpec, omega_max: float) -> ModalSolution:
+    """Every mode of a beam with omega < ``omega_max`` [rad/s], rigid-body modes included,
+    and a few above it.
+
+    Below :data:`SPARSE_FROM_ELEMENTS` elements it is ``solve_modes`` of every free DOF
+    (the dense solve gives them all at the cost of a few). From there on the lowest
+    modes come from the sparse solve, asked for the number a uniform beam has below
+    omega_max (beta_n L ~ n pi, omega_n = beta_n^2 sqrt(EI / rhoA), Eq. 8-19 of the
+    reference values), twice as many until the highest one found reaches omega_max: a
+    2000-element plant sampled for its first ten modes then costs the solve of those
+    modes instead of all 4,002 (benchmarks/fe.py, ``simulate``).
+
+    Parameters
+    ----------
+    spec : BeamSpec
+        The beam.
+    omega_max : float
+        The highest frequency of interest [rad/s] (``simulate`` takes 0.45 fs).
+    """
+    n_all = 2 * (spec.elements + 1)
+    if spec.elements < SPARSE_FROM_ELEMENTS or not np.isfinite(omega_max):
+        return solve_modes(spec, n_all)
+    check_solvable(spec)
+    n_free = assemble(spec).K_free.shape[0]
+    stiffest = max([1.0, *spec.EI_zones]) * spec.EI
+    lightest = min([1.0, *spec.rhoA_zones]) * spec.rhoA
+    guess = spec.length / np.pi * (max(omega_max, 0.0) ** 2 * lightest / stiffest) ** 0.25
+    k = int(min(max(2 * guess + 8, 8), n_all))
+    while True:
+        if 4 * k > n_free:
+            return solve_modes(spec, n_all, "dense")
+        sol = solve_modes(spec, k, "sparse")
+        if sol.omega[-1] >= omega_max:
+            return sol
+        k *= 2
+
+
+def _lowest(Kf: np.ndarray, Mf: np.ndarray, n: int, sigma: float, sparse: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n`` lowest eigenpairs of Kf q = lambda Mf q, dense or sparse, shift ``sigma``."""
+    n_free = Kf.shape[0]
+    with np.errstate(all="ignore"):
+        if sparse:
+            return _sparse_lowest(Kf, Mf, n, sigma)
+        mu, q = scipy.linalg.eigh(Mf, Kf + sigma * Mf, subset_by_index=[n_free - n, n_free - 1])
+        mu, q = mu[::-1], q[:, ::-1]
+        return 1.0 / mu - sigma, q
+
+
+def _solution(spec: BeamSpec, asm: BeamAssembly, lam: np.ndarray, q: np.ndarray, scale: float) -> ModalSolution:
+    """Mass-normalized, checked and sign-fixed modes of ``asm`` from eigenpairs (lam, q)."""
+    Mf = asm.M_free
     with np.errstate(all="ignore"):
         q = q / np.sqrt(np.einsum("ij,ij->j", q, Mf @ q))
     if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(q))):
@@ -234,6 +322,7 @@ def _sparse_lowest(Kf: np.ndarray, Mf: np.ndarray, n: int, sigma: float) -> tupl
 
     The operator is (Kf + sigma Mf)^-1 Mf, the one the dense solve uses: its largest
     eigenvalues 1 / (lambda + sigma) are the lowest modes, found to relative accuracy.
+    Kf and Mf may be dense or sparse.
     A fixed start vector makes the result the same on every run (ARPACK's own is random).
     """
     K = scipy.sparse.csc_matrix(Kf)
