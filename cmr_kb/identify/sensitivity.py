@@ -21,6 +21,14 @@ one diagonal term each.  So dK/dp and dM/dp are exact differences of two
 assemblies, (K(p + dp) - K(p)) / dp, with no truncation error at any step;
 finite differences of the *eigenvalues* are not (their error grows with the
 mesh, which is why the Jacobian of parameter identification is built here).
+
+Where the constraints only select DOFs (every support on a node), K, M and their
+derivatives on the free DOFs are banded, half-bandwidth 3 (an element couples two
+nodes of two DOFs each), and Nelson's system is solved in band storage
+(``scipy.linalg.solve_banded``, one LU of 7 diagonals per mode for every slot at
+once): O(n) per mode instead of the O(n^3) dense solve and projections T'dK T.  A
+support between nodes gives a null-space basis T whose reduced matrices are full;
+those models keep the dense solve.
 """
 
 from __future__ import annotations
@@ -130,6 +138,71 @@ def sensor_matrix(spec: BeamSpec, sensors_x: Sequence[float]) -> np.ndarray:
     return S
 
 
+#: Half-bandwidth of K and M on the DOFs (w, theta) of the Hermite beam element.
+BANDWIDTH = 3
+
+
+def _band(A: np.ndarray, w: int = BANDWIDTH) -> np.ndarray:
+    """The diagonals of A within w of the main one, in LAPACK's general band layout:
+    ab[w + i - j, j] = A[i, j], shape (2 w + 1, n) (``scipy.linalg.solve_banded``)."""
+    n = A.shape[0]
+    ab = np.zeros((2 * w + 1, n))
+    for d in range(-w, w + 1):
+        if d >= 0:
+            ab[w - d, d:] = np.diagonal(A, d)
+        else:
+            ab[w - d, : n + d] = np.diagonal(A, d)
+    return ab
+
+
+def _band_matvec(ab: np.ndarray, x: np.ndarray, w: int = BANDWIDTH) -> np.ndarray:
+    """A @ x for A in the band layout of :func:`_band`; x of shape (n,) or (n, m)."""
+    n = ab.shape[1]
+    y = np.zeros_like(x, dtype=float)
+    extra = (slice(None),) + (None,) * (x.ndim - 1)
+    for d in range(-w, w + 1):
+        row = ab[w - d]
+        if d >= 0:
+            y[: n - d] += row[d:][extra] * x[d:]
+        else:
+            y[-d:] += row[: n + d][extra] * x[: n + d]
+    return y
+
+
+def _nelson_banded(
+    Kb: np.ndarray,
+    Mb: np.ndarray,
+    lam: float,
+    phi: np.ndarray,
+    dKb: list[np.ndarray],
+    dMb: list[np.ndarray],
+    dlam: np.ndarray,
+) -> np.ndarray:
+    """Nelson's eigenvector derivatives of one mode for every slot, shape (n, k), in band storage.
+
+    The component k of largest |phi| is held at v_k = 0 by replacing row and column k of
+    K - lam M by those of the identity (and rhs_k by 0), which leaves the band intact and
+    the other components' equations as in the reduced system of :func:`_nelson`.
+    """
+    w = BANDWIDTH
+    n = len(phi)
+    Mphi = _band_matvec(Mb, phi)
+    rhs = np.stack(
+        [-(_band_matvec(dK - lam * dM, phi) - dl * Mphi) for dK, dM, dl in zip(dKb, dMb, dlam)], axis=1
+    )
+    A = Kb - lam * Mb
+    k = int(np.argmax(np.abs(phi)))
+    for d in range(-w, w + 1):
+        # Row k: A[k, k + d] sits at ab[w - d, k + d]; column k: A[k - d, k] at ab[w - d, k].
+        if 0 <= k + d < n:
+            A[w - d, k + d] = 0.0
+        A[w + d, k] = 0.0 if d != 0 else 1.0
+    rhs[k] = 0.0
+    v = scipy.linalg.solve_banded((w, w), A, rhs, overwrite_ab=True, overwrite_b=True, check_finite=False)
+    c = -(Mphi @ v) - 0.5 * np.array([phi @ _band_matvec(dM, phi) for dM in dMb])
+    return v + phi[:, None] * c[None, :]
+
+
 def _nelson(
     Kf: np.ndarray, Mf: np.ndarray, lam: float, phi: np.ndarray, dK: np.ndarray, dM: np.ndarray, dlam: float
 ) -> np.ndarray:
@@ -165,16 +238,60 @@ def modal_sensitivities(
     r = sol.rigid_body_modes
     n = min(n_modes, len(sol.omega) - r)
     T = asm.T
-    Kf, Mf = asm.K_free, asm.M_free
     # T has orthonormal columns (a selection, or a null-space basis for off-node supports).
-    Q = T.T @ sol.vectors[:, r : r + n]
+    Q = sol.vectors[asm.free, r : r + n] if asm.free is not None else T.T @ sol.vectors[:, r : r + n]
     lam = sol.omega[r : r + n] ** 2
     gaps = np.diff(lam) / np.maximum(lam[1:], 1e-300)
     if np.any(gaps < 1e-8):
         raise ModelError("repeated eigenvalues: Nelson's method needs distinct elastic frequencies")
-    S = sensor_matrix(spec, sensors) @ T
+    if asm.free is not None:
+        # T selects DOFs: the reduced matrices are slices, banded (module docstring).
+        S = sensor_matrix(spec, sensors)[:, asm.free]
+        d_lambda, d_shapes = _banded_derivatives(spec, parameters, asm, Q, lam, S)
+    else:
+        S = sensor_matrix(spec, sensors) @ T
+        d_lambda, d_shapes = _dense_derivatives(spec, parameters, asm, Q, lam, S)
+    return ModalSensitivity(np.sqrt(lam), (S @ Q).T, d_lambda, d_shapes, tuple(parameters), r)
+
+
+def _banded_derivatives(
+    spec: BeamSpec, parameters: Sequence[str], asm: BeamAssembly, Q: np.ndarray, lam: np.ndarray, S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """d lambda (n, k) and d(shapes at the sensors) (n, p, k) with band storage (T a selection)."""
+    n = len(lam)
+    free = asm.free
+    assert free is not None
     d_lambda = np.zeros((n, len(parameters)))
-    d_shapes = np.zeros((n, len(sensors), len(parameters)))
+    d_shapes = np.zeros((n, S.shape[0], len(parameters)))
+    Kb, Mb = _band(asm.K_free), _band(asm.M_free)
+    columns, dKb, dMb = [], [], []
+    for j, slot in enumerate(parameters):
+        dK, dM = matrix_derivatives(spec, slot, asm)
+        if not (dK.any() or dM.any()):
+            continue
+        sel = np.ix_(free, free)
+        columns.append(j)
+        dKb.append(_band(dK[sel]))
+        dMb.append(_band(dM[sel]))
+    if not columns:
+        return d_lambda, d_shapes
+    for i in range(n):
+        phi = Q[:, i]
+        dl = np.array([phi @ _band_matvec(dK - lam[i] * dM, phi) for dK, dM in zip(dKb, dMb)])
+        d_lambda[i, columns] = dl
+        d_shapes[i][:, columns] = S @ _nelson_banded(Kb, Mb, lam[i], phi, dKb, dMb, dl)
+    return d_lambda, d_shapes
+
+
+def _dense_derivatives(
+    spec: BeamSpec, parameters: Sequence[str], asm: BeamAssembly, Q: np.ndarray, lam: np.ndarray, S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """d lambda and d shapes with dense matrices (T a null-space basis: supports between nodes)."""
+    n = len(lam)
+    T = asm.T
+    Kf, Mf = asm.K_free, asm.M_free
+    d_lambda = np.zeros((n, len(parameters)))
+    d_shapes = np.zeros((n, S.shape[0], len(parameters)))
     for j, slot in enumerate(parameters):
         dK, dM = matrix_derivatives(spec, slot, asm)
         dKf, dMf = T.T @ dK @ T, T.T @ dM @ T
@@ -185,4 +302,4 @@ def modal_sensitivities(
             dl = float(phi @ (dKf - lam[i] * dMf) @ phi)
             d_lambda[i, j] = dl
             d_shapes[i, :, j] = S @ _nelson(Kf, Mf, lam[i], phi, dKf, dMf, dl)
-    return ModalSensitivity(np.sqrt(lam), (S @ Q).T, d_lambda, d_shapes, tuple(parameters), r)
+    return d_lambda, d_shapes
