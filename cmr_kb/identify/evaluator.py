@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Hashable, Mapping
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from cmr_kb.identify.heuristic import (
 from cmr_kb.kb.frames import KnowledgeBase
 from cmr_kb.kb.net import DiscriminationNet, SearchNode
 from cmr_kb.measure.packet import ModalPacket
+from cmr_kb.structures.beam_fe import effective_spec
 from cmr_kb.structures.modal import ModalResponse, modal_response
 from cmr_kb.structures.spec import spec_for_frame
 
@@ -90,11 +91,16 @@ class ModelEvaluator:
         ``spreads``): a branch made of known models gets the exact bound.  Only a
         cost estimate: after ``clear_response_cache`` it may name models whose
         responses are solved again, never a wrong bound.
+    response_key : callable, optional
+        ``name -> key`` equal for two models exactly when their responses at the packet's
+        sensors are the same (the same effective specification, ``effective_spec``):
+        they then share one evaluation. Without it every name is its own response.
 
     Attributes
     ----------
     evaluations : int
-        How many distinct models had J computed: the search cost C of Eqs. (4)-(5).
+        How many distinct responses had J computed: the search cost C of Eqs. (4)-(5),
+        less the models that share a response with one evaluated before.
     """
 
     packet: ModalPacket
@@ -106,6 +112,8 @@ class ModelEvaluator:
     spreads: dict[SearchNode, SubtreeSpread] = field(default_factory=dict, repr=False)
     bracket_of: BracketSource | None = field(default=None, repr=False)
     known: set[str] = field(default_factory=set, repr=False)
+    response_key: Callable[[str], Hashable] | None = field(default=None, repr=False)
+    _by_key: dict[Hashable, Evaluation] = field(default_factory=dict, repr=False)
 
     @classmethod
     def for_knowledge(
@@ -145,8 +153,17 @@ class ModelEvaluator:
             ("brackets", response_set), {}
         )
 
+        effective: dict[str, Any] = _memo(kb).setdefault(("effective", repr(sorted(params.items()))), {})
+
+        def effective_of(name: str) -> Any:
+            # A pinned tip holds the tip mass's DOF: the 12 payloads of such a family are one
+            # model for the sensors, solved and evaluated once (effective_spec).
+            if name not in effective:
+                effective[name] = effective_spec(spec_for_frame(kb, name, params))
+            return effective[name]
+
         def response_of(name: str) -> ModalResponse:
-            response = modal_response(spec_for_frame(kb, name, params), count, packet.sensors_x)
+            response = modal_response(effective_of(name), count, packet.sensors_x)
             known.add(name)
             return response
 
@@ -182,6 +199,7 @@ class ModelEvaluator:
             spreads=_memo(kb).setdefault(("spreads", response_set), {}),
             bracket_of=bracket_of,
             known=known,
+            response_key=effective_of,
         )
 
     @property
@@ -193,12 +211,15 @@ class ModelEvaluator:
     def evaluate(self, name: str) -> Evaluation:
         """The full evaluation of one model (pairs and terms)."""
         if name not in self._cache:
-            omega, shapes = self.measured
-            r = self.response_of(name)
-            self._cache[name] = evaluate_j(
-                omega, shapes, r.omega, r.shapes if shapes is not None else None, self.weights
-            )
-            self.evaluations += 1
+            key = self.response_key(name) if self.response_key is not None else ("name", name)
+            if key not in self._by_key:
+                omega, shapes = self.measured
+                r = self.response_of(name)
+                self._by_key[key] = evaluate_j(
+                    omega, shapes, r.omega, r.shapes if shapes is not None else None, self.weights
+                )
+                self.evaluations += 1
+            self._cache[name] = self._by_key[key]
         return self._cache[name]
 
     def J(self, name: str) -> float:

@@ -24,6 +24,8 @@ __all__ = [
     "BeamAssembly",
     "assemble",
     "locate",
+    "held_dofs",
+    "effective_spec",
 ]
 
 
@@ -159,6 +161,49 @@ def _point_vectors(spec: BeamSpec, x: float) -> tuple[slice, np.ndarray, np.ndar
     return slice(2 * e, 2 * e + 4), N, dN
 
 
+def held_dofs(spec: BeamSpec) -> set[int]:
+    """The DOFs held at zero and removed from the free coordinates: those of the end
+    conditions (w and theta of a clamped end, w of a pinned one, theta of a sliding one)
+    and the w of a support on a node. Supports between nodes are constraints of
+    :func:`assemble`'s null-space basis instead, and hold no DOF."""
+    last = 2 * spec.elements
+    fixed: set[int] = set()
+    for end, node_dof in ((spec.left, 0), (spec.right, last)):
+        if end in ("clamped", "pinned"):
+            fixed.add(node_dof)
+        if end in ("clamped", "sliding"):
+            fixed.add(node_dof + 1)
+    for x in spec.supports:
+        e, xi = locate(x, spec.length, spec.elements)
+        if xi < 1e-9 or xi > 1 - 1e-9:
+            fixed.add(2 * (e + (1 if xi > 0.5 else 0)))
+    return fixed
+
+
+def effective_spec(spec: BeamSpec) -> BeamSpec:
+    """``spec`` with the slots that enter neither K nor M on the free DOFs set to 0.
+
+    A tip mass [kg] adds to M at the tip's w DOF, a tip inertia [kg m^2] at its theta
+    DOF (:func:`assemble`); where :func:`held_dofs` holds that DOF, the row and column
+    are removed and the slot changes no mode. End-spring stiffnesses enter only an end
+    of kind "spring". Two specs with the same effective spec have the same reduced K and
+    M, T and sensors, so the same modes: model identification solves them once.
+    """
+    held = held_dofs(spec)
+    last = 2 * spec.elements
+    changes: dict[str, float] = {}
+    if spec.tip_mass != 0 and last in held:
+        changes["tip_mass"] = 0.0
+    if spec.tip_inertia != 0 and last + 1 in held:
+        changes["tip_inertia"] = 0.0
+    for end in ("left", "right"):
+        if getattr(spec, end) != "spring":
+            for slot in (f"{end}_k", f"{end}_kr"):
+                if getattr(spec, slot) != 0:
+                    changes[slot] = 0.0
+    return spec.with_changes(**changes) if changes else spec
+
+
 def assemble(spec: BeamSpec) -> BeamAssembly:
     """Assemble K and M and the constraint map for a beam specification."""
     n_el = spec.elements
@@ -189,35 +234,27 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
         s, N, dN = _point_vectors(spec, x)
         K[s, s] += k * np.outer(N, N) + kr * np.outer(dN, dN)
 
-    fixed: list[int] = []
     for end, node_dof, k, kr in (
         (spec.left, 0, spec.left_k, spec.left_kr),
         (spec.right, last, spec.right_k, spec.right_kr),
     ):
-        if end == "clamped":
-            fixed += [node_dof, node_dof + 1]
-        elif end == "pinned":
-            fixed.append(node_dof)
-        elif end == "sliding":
-            fixed.append(node_dof + 1)
-        elif end == "spring":
+        if end == "spring":
             K[node_dof, node_dof] += k
             K[node_dof + 1, node_dof + 1] += kr
 
-    # Supports on a node remove its w DOF; supports between nodes are linear
+    # Supports on a node remove its w DOF (held_dofs); supports between nodes are linear
     # constraints N(x) u = 0, enforced through a null-space basis.
+    fixed = held_dofs(spec)
     off_node: list[np.ndarray] = []
     for x in spec.supports:
         e, xi = locate(x, spec.length, n_el)
-        if xi < 1e-9 or xi > 1 - 1e-9:
-            fixed.append(2 * (e + (1 if xi > 0.5 else 0)))
-        else:
+        if not (xi < 1e-9 or xi > 1 - 1e-9):
             row = np.zeros(n_dof)
             N, _ = hermite_shape(xi, h)
             row[2 * e : 2 * e + 4] = N
             off_node.append(row)
 
-    free = np.setdiff1d(np.arange(n_dof), np.array(sorted(set(fixed)), dtype=int))
+    free = np.setdiff1d(np.arange(n_dof), np.array(sorted(fixed), dtype=int))
     T = np.eye(n_dof)[:, free]
     selected: np.ndarray | None = free
     if off_node:
