@@ -12,6 +12,14 @@ relative difference of the frequencies between the two solvers (and from the
 analytic simply supported beam, omega_n = (n pi / L)^2 sqrt(EI / rhoA)).  One
 BLAS thread (as the project's small dense work runs), medians of ``--repeats``.
 
+Part 3 (``shift``, with ``--shift``): mode 1 of the cantilever at 160, 320 and
+2000 elements from the sparse solve with the shift sigma = EI / (rhoA L^4) and
+without it (the choice for a held beam), CPU and the relative error against the
+analytic root beta_1 L = 1.875104069 (FE error below 1e-10 there), interleaved;
+and the CPU of ``simulate_plant`` on a 2000-element cantilever plant with a
+moment-rate sensor (10 s of random force at 2.56 times the 4th frequency), with
+the goal of at most 5 s.
+
 Part 2 (``identify``): ``identify_model`` cold (every response solved anew) on
 the shipped knowledge file meshed with 160 elements, best-first and A*, CPU
 seconds, medians.  With ``--baseline DIR`` the same measurement runs, alternating,
@@ -75,6 +83,78 @@ def solve_sweep(elements: list[int], repeats: int) -> list[dict]:
             row[f"{solver}_vs_analytic_mode1"] = float(abs(solve_modes(ss, 4, solver).omega[0] / exact[0] - 1))
         rows.append(row)
     return rows
+
+
+GOAL_SIMULATE_CPU = 5.0
+CANTILEVER_BETA1 = 1.875104069
+
+
+def shift_rows(elements: list[int], repeats: int) -> list[dict]:
+    from cmr_kb.structures import BeamSpec
+    from cmr_kb.structures.beam_fe import assemble
+    from cmr_kb.structures.modal import _sparse_lowest
+
+    rows = []
+    for ne in elements:
+        spec = BeamSpec(length=1.0, EI=7.875, rhoA=0.405, elements=ne, left="clamped", sensors_x=(1.0,))
+        asm = assemble(spec)
+        Kf, Mf = asm.K_free, asm.M_free
+        scale = spec.EI / spec.rhoA
+        exact = CANTILEVER_BETA1**2 * np.sqrt(scale)
+        times: dict[str, list[float]] = {"shifted": [], "unshifted": []}
+        errors = {}
+        for _ in range(repeats):  # interleaved
+            for key, sigma in (("shifted", scale), ("unshifted", 0.0)):
+                t0 = time.process_time()
+                lam, _ = _sparse_lowest(Kf, Mf, 4, sigma)
+                times[key].append(time.process_time() - t0)
+                errors[key] = float(abs(np.sqrt(lam[0]) / exact - 1))
+        shifted, unshifted = errors["shifted"], errors["unshifted"]
+        rows.append(
+            {
+                "elements": ne,
+                "shifted_ms": 1e3 * float(np.median(times["shifted"])),
+                "unshifted_ms": 1e3 * float(np.median(times["unshifted"])),
+                "shifted_mode1_error": shifted,
+                "unshifted_mode1_error": unshifted,
+                "error_ratio": shifted / unshifted if unshifted > 0 else None,
+                "goal": "mode 1 of a held beam at least as accurate as with the shift",
+                "measured": unshifted,
+                "met": unshifted <= shifted,
+                "reason": "" if unshifted <= shifted else f"the unshifted solve is {unshifted / shifted:.2f}x off",
+            }
+        )
+    return rows
+
+
+def simulate_row(elements: int, repeats: int) -> dict:
+    from cmr_kb.kb import default_knowledge_path, load_knowledge
+    from cmr_kb.measure.plant import Plant, make_plant
+    from cmr_kb.measure.simulate import simulate_plant
+    from cmr_kb.structures import modal_response
+    from cmr_kb.structures.instruments import MomentPair, MomentRate
+
+    kb = load_knowledge(default_knowledge_path())
+    base = make_plant(kb, "ClMass", elements=elements)
+    fs = 2.56 * float(modal_response(base.spec, 4).freq_hz[-1])
+    force = np.random.default_rng(0).standard_normal(int(10 * fs))
+    times = []
+    for _ in range(repeats):
+        plant = Plant(base.frame, base.spec, MomentPair(0.02, 0.1), [MomentRate(0.02, 0.1, 1.0)], {})
+        t0 = time.process_time()
+        simulate_plant(plant, force, fs)
+        times.append(time.process_time() - t0)
+    cpu = float(np.median(times))
+    return {
+        "elements": elements,
+        "fs": fs,
+        "samples": len(force),
+        "cpu_seconds": cpu,
+        "goal": f"simulate a {elements}-element moment-rate plant in <= {GOAL_SIMULATE_CPU:g} s CPU",
+        "measured": cpu,
+        "met": cpu <= GOAL_SIMULATE_CPU,
+        "reason": "" if cpu <= GOAL_SIMULATE_CPU else f"{cpu / GOAL_SIMULATE_CPU:.2f}x the goal",
+    }
 
 
 def _fine_knowledge(folder: Path, elements: int) -> Path:
@@ -141,6 +221,7 @@ def main(argv=None) -> int:
         help="another source tree to time identification with, alternating with this one",
     )
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds with --baseline (default 3)")
+    parser.add_argument("--shift", action="store_true", help="also the shift of held beams and simulate at 2000")
     parser.add_argument("--json", action="store_true", help="print JSON (the default output)")
     args = parser.parse_args(argv)
     if min(args.elements) < 2 or args.repeats < 1 or args.identify_elements < 2:
@@ -159,6 +240,9 @@ def main(argv=None) -> int:
     }
     with single_blas_thread():
         out["solve"] = solve_sweep(args.elements, args.repeats)
+        if args.shift:
+            out["shift"] = shift_rows([160, 320, 2000], max(3, args.repeats // 3))
+            out["simulate"] = simulate_row(2000, 3)
     if args.baseline is None:
         out["identify"] = {
             "elements": args.identify_elements,

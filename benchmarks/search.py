@@ -168,11 +168,26 @@ def _packets(kb, count: int, seed: int, noise: float) -> list[tuple[str, ModalPa
     return out
 
 
+def _solves() -> int:
+    """Finite-element solves so far: the misses of the response cache (models and bracket extremes)."""
+    from cmr_kb.structures.modal import _cached_response
+
+    return _cached_response.cache_info().misses
+
+
 def _timed(kb, packet: ModalPacket, search: str, net: DiscriminationNet) -> dict:
+    solves = _solves()
     w0, c0 = time.perf_counter(), time.process_time()
     result = identify_model(kb, packet, search, net=net)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    return {"model": result.model, "J": result.J, "evaluations": result.evaluations, "cpu": cpu, "wall": wall}
+    return {
+        "model": result.model,
+        "J": result.J,
+        "evaluations": result.evaluations,
+        "solves": _solves() - solves,
+        "cpu": cpu,
+        "wall": wall,
+    }
 
 
 def _summary(runs: list[dict]) -> dict:
@@ -184,6 +199,7 @@ def _summary(runs: list[dict]) -> dict:
         "evaluations": evaluations,
         "cpu_per_evaluation_s": cpu / evaluations,
         "evaluations_per_packet": [r["evaluations"] for r in runs],
+        "solves_per_packet": [r["solves"] for r in runs],
         "models": [r["model"] for r in runs],
     }
 
@@ -243,13 +259,14 @@ def _goal(space: dict) -> dict:
             parts = []
             if to_bf > GOAL_TO_BEST_FIRST:
                 parts.append(
-                    f"A* evaluated {a['evaluations']:.0f} models (median) against best-first's "
-                    f"{bf['evaluations']:.0f}: best-first stops at the first model within epsilon, A* must "
-                    f"prove the least J (per packet {a['evaluations_per_packet']} against "
-                    f"{bf['evaluations_per_packet']}), and a family with a pinned tip holds 12 models of "
-                    f"each response (a tip mass on a held DOF changes nothing), all of which A* must see; "
-                    f"per evaluation A* costs {a['cpu_per_evaluation_s'] * 1e3:.2f} ms against "
-                    f"{bf['cpu_per_evaluation_s'] * 1e3:.2f} ms"
+                    f"A* asked for {a['evaluations']:.0f} models (median, per packet {a['evaluations_per_packet']}) "
+                    f"against best-first's {bf['evaluations']:.0f} ({bf['evaluations_per_packet']}), models of one "
+                    f"response (a tip mass on a held DOF) evaluated once; it made "
+                    f"{a['solves_per_packet']} finite-element solves against best-first's "
+                    f"{bf['solves_per_packet']}: best-first stops at the first model within epsilon, A* must "
+                    f"bound every branch that could hold a smaller J, and a branch's exact bound solves the "
+                    f"models below it (its Rayleigh bound the two extremes); per evaluation A* costs "
+                    f"{a['cpu_per_evaluation_s'] * 1e3:.2f} ms against {bf['cpu_per_evaluation_s'] * 1e3:.2f} ms"
                 )
             if to_ex > GOAL_TO_EXHAUSTIVE:
                 parts.append(

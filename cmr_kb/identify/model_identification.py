@@ -77,6 +77,7 @@ def identify_model(
             lambda node: evaluator.lower_bound(net, node),
             epsilon,
             refine=lambda node: evaluator.refined_bound(net, node),
+            response_key=evaluator.response_key,
         )
         if search == "best-first":
             # Best-first finds the optimum only in a tree well ordered for the J it uses
@@ -113,6 +114,7 @@ def _continue_with_astar(
         lambda node: evaluator.lower_bound(net, node),
         epsilon,
         refine=lambda node: evaluator.refined_bound(net, node),
+        response_key=evaluator.response_key,
     )
     steps = len(first.trace)
     note = TraceStep(

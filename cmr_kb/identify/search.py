@@ -17,7 +17,7 @@ from __future__ import annotations
 import heapq
 import itertools
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Hashable
 
 from cmr_kb.kb.net import DiscriminationNet, SearchNode
 
@@ -189,7 +189,12 @@ def best_first(net: DiscriminationNet, evaluate: Evaluate, epsilon: float) -> Se
 
 
 def astar(
-    net: DiscriminationNet, evaluate: Evaluate, lower_bound: Bound, epsilon: float, refine: Refine | None = None
+    net: DiscriminationNet,
+    evaluate: Evaluate,
+    lower_bound: Bound,
+    epsilon: float,
+    refine: Refine | None = None,
+    response_key: Callable[[str], Hashable] | None = None,
 ) -> SearchResult:
     # Its parameters are documented as best_first's are (the same net and evaluate): docstrings alike.
     """A* search for the model with the least J in R.
@@ -215,6 +220,13 @@ def astar(
         off the frontier is first refined (once) and goes back with the larger of
         its two bounds, and is expanded only if it comes off again.  A branch
         whose cheap bound already exceeds the optimum costs no refinement.
+    response_key : callable, optional
+        ``model name -> key``, equal exactly when two models have the same response
+        (:meth:`cmr_kb.identify.ModelEvaluator.response_key`). With it, a model whose
+        response is on the frontier already is not pushed again, and a branch whose
+        models have the same set of responses as a branch still on the frontier is
+        left to that branch: in a family with a pinned tip, 12 tip-mass branches hold
+        the same 12 responses, and one of them is searched.
 
     Notes
     -----
@@ -222,22 +234,48 @@ def astar(
     unexplored part of a branch with its bound.  When a model comes off the
     frontier first, no unexplored model can beat it.  Both bounds being
     admissible, so is their maximum, and the search still returns the least J.
+
+    With ``response_key``, every response of R stays on the frontier: as a model
+    entry of that response, or below a branch entry not expanded yet. A branch left
+    out has all its responses below a branch entry still waiting, and that entry,
+    when expanded, passes them on to its children in turn; so the least J is still
+    returned, by the first model of that response to come off (exhaustive may name
+    another model of the same response).
     """
     J = _Counter(evaluate)
     tie = itertools.count()
     frontier: list[tuple[float, int, str, SearchNode]] = []
 
     branch = "coarse" if refine is not None else "branch"
+    pushed_responses: set[Hashable] = set()
+    # Response sets of the branch entries on the frontier (not expanded yet), with counts.
+    waiting: dict[frozenset[Hashable], int] = {}
+    waiting_of: dict[SearchNode, frozenset[Hashable]] = {}
 
-    def push_branch(node: SearchNode) -> None:
-        if net.expand(node):
-            bound = lower_bound(node)
-            if bound != float("inf"):
-                heapq.heappush(frontier, (bound, next(tie), branch, node))
+    def push_branch(node: SearchNode, dedupe: bool = False) -> None:
+        if not net.expand(node):
+            return
+        responses: frozenset[Hashable] | None = None
+        if response_key is not None and dedupe:
+            responses = frozenset(response_key(name) for name in net.descendants_below(node))
+            if waiting.get(responses, 0) > 0:
+                return
+        bound = lower_bound(node)
+        if bound != float("inf"):
+            heapq.heappush(frontier, (bound, next(tie), branch, node))
+            if responses is not None:
+                waiting[responses] = waiting.get(responses, 0) + 1
+                waiting_of[node] = responses
 
-    def push(node: SearchNode) -> None:
+    def push(node: SearchNode, dedupe: bool = False) -> None:
+        if response_key is not None:
+            key = response_key(node[0])
+            if key in pushed_responses:
+                push_branch(node, dedupe)
+                return
+            pushed_responses.add(key)
         heapq.heappush(frontier, (J(node[0]), next(tie), "model", node))
-        push_branch(node)
+        push_branch(node, dedupe)
 
     seen: set[str] = set()
     for node in net.first_level():
@@ -264,14 +302,20 @@ def astar(
                 heapq.heappush(frontier, (tighter, next(tie), "branch", node))
                 continue
         trace.append(TraceStep(step, entries, f"expand {node[0]} at level {node[1]} (bound {value:.4g})"))
+        responses = waiting_of.pop(node, None)
+        if responses is not None:
+            waiting[responses] -= 1
+        # Children's branches are checked against those waiting (the first level, whose
+        # branches hold most of R, is not: the set of responses would cost a slot
+        # resolution of every model, as much as the search saves).
         for child in net.expand(node):
             if child[0] == node[0]:
                 # The propagated copy: its own J is on the frontier already; only its branch is new.
-                push_branch(child)
+                push_branch(child, dedupe=True)
                 continue
             if child[0] not in seen:
                 seen.add(child[0])
-                push(child)
+                push(child, dedupe=True)
     return SearchResult(best, J(best), J(best) <= epsilon, J.count, net.models_in_space, "astar", tuple(trace), epsilon)
 
 

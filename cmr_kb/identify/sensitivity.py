@@ -40,8 +40,16 @@ import numpy as np
 import scipy.linalg
 
 from cmr_kb.errors import ModelError
-from cmr_kb.structures.beam_fe import BeamAssembly, assemble, hermite_shape, locate
-from cmr_kb.structures.modal import solve_modes
+from cmr_kb.structures.beam_fe import (
+    BANDWIDTH,
+    BeamAssembly,
+    assemble,
+    assemble_banded,
+    hermite_shape,
+    locate,
+    reduce_band,
+)
+from cmr_kb.structures.modal import expected_rigid_body_modes, solve_modes
 from cmr_kb.structures.spec import ZONE_SLOTS, BeamSpec, parse_zone_parameter
 
 __all__ = ["ModalSensitivity", "matrix_derivatives", "modal_sensitivities", "sensor_matrix", "SENSITIVE_SLOTS"]
@@ -104,6 +112,19 @@ def matrix_derivatives(
             f"no sensitivity for slot '{slot}' (known: {', '.join(SENSITIVE_SLOTS)}, EI@zoneK, rhoA@zoneK)"
         )
     base = assembly or assemble(spec)
+    moved, step = _moved(spec, slot)
+    if moved is None:
+        zero = np.zeros_like(base.K)
+        return zero, zero
+    other = assemble(moved)
+    return (other.K - base.K) / step, (other.M - base.M) / step
+
+
+def _moved(spec: BeamSpec, slot: str) -> tuple[BeamSpec | None, float]:
+    """The model with ``slot`` moved by a step, and the step [slot unit]; (None, 0) where
+    the slot enters neither K nor M. K and M being linear in each slot, the difference of
+    the two assemblies over the step is the exact derivative."""
+    zone = parse_zone_parameter(slot)
     if zone is not None:
         # The parameter is the zone's value, base * factor: doubling the factor adds base * factor.
         name, k = zone
@@ -112,18 +133,14 @@ def matrix_derivatives(
             raise ModelError(f"'{slot}': the model has {len(factors)} {name} zones")
         step = float(getattr(spec, name)) * factors[k - 1]
         factors[k - 1] *= 2.0
-        moved = assemble(spec.with_changes(**{ZONE_SLOTS[name]: tuple(factors)}))
-        return (moved.K - base.K) / step, (moved.M - base.M) / step
+        return spec.with_changes(**{ZONE_SLOTS[name]: tuple(factors)}), step
     if slot == "damping_ratio":
-        zero = np.zeros_like(base.K)
-        return zero, zero
+        return None, 0.0
     if slot.startswith(("left_", "right_")) and getattr(spec, slot.split("_")[0]) != "spring":
-        zero = np.zeros_like(base.K)
-        return zero, zero
+        return None, 0.0
     value = float(getattr(spec, slot))
     step = abs(value) if value != 0 else 1.0
-    moved = assemble(spec.with_changes(**{slot: value + step}))
-    return (moved.K - base.K) / step, (moved.M - base.M) / step
+    return spec.with_changes(**{slot: value + step}), step
 
 
 def sensor_matrix(spec: BeamSpec, sensors_x: Sequence[float]) -> np.ndarray:
@@ -136,10 +153,6 @@ def sensor_matrix(spec: BeamSpec, sensors_x: Sequence[float]) -> np.ndarray:
         N, _ = hermite_shape(xi, h)
         S[s, 2 * e : 2 * e + 4] = N
     return S
-
-
-#: Half-bandwidth of K and M on the DOFs (w, theta) of the Hermite beam element.
-BANDWIDTH = 3
 
 
 def _band(A: np.ndarray, w: int = BANDWIDTH) -> np.ndarray:
@@ -233,7 +246,8 @@ def modal_sensitivities(
         Sensor positions [m] (default the spec's).
     """
     sensors = tuple(spec.sensors_x if sensors_x is None else sensors_x)
-    sol = solve_modes(spec, n_modes + 2)
+    # The elastic modes and the rigid-body modes the supports leave (springs count as none).
+    sol = solve_modes(spec, n_modes + expected_rigid_body_modes(spec))
     asm = sol.assembly
     r = sol.rigid_body_modes
     n = min(n_modes, len(sol.omega) - r)
@@ -263,16 +277,23 @@ def _banded_derivatives(
     assert free is not None
     d_lambda = np.zeros((n, len(parameters)))
     d_shapes = np.zeros((n, S.shape[0], len(parameters)))
-    Kb, Mb = _band(asm.K_free), _band(asm.M_free)
+    # Band storage from the start: the dense pair costs O(n^2) to build and to slice.
+    Kfull, Mfull = assemble_banded(spec)
+    Kb, Mb = reduce_band(Kfull, free), reduce_band(Mfull, free)
     columns, dKb, dMb = [], [], []
     for j, slot in enumerate(parameters):
-        dK, dM = matrix_derivatives(spec, slot, asm)
+        if parse_zone_parameter(slot) is None and slot not in SENSITIVE_SLOTS:
+            matrix_derivatives(spec, slot, asm)  # the refusal of an unknown slot
+        moved, step = _moved(spec, slot)
+        if moved is None:
+            continue
+        Kmoved, Mmoved = assemble_banded(moved)
+        dK, dM = (Kmoved - Kfull) / step, (Mmoved - Mfull) / step
         if not (dK.any() or dM.any()):
             continue
-        sel = np.ix_(free, free)
         columns.append(j)
-        dKb.append(_band(dK[sel]))
-        dMb.append(_band(dM[sel]))
+        dKb.append(reduce_band(dK, free))
+        dMb.append(reduce_band(dM, free))
     if not columns:
         return d_lambda, d_shapes
     for i in range(n):

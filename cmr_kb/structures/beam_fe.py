@@ -26,7 +26,13 @@ __all__ = [
     "locate",
     "held_dofs",
     "effective_spec",
+    "BANDWIDTH",
+    "assemble_banded",
+    "reduce_band",
 ]
+
+#: Half-bandwidth of K and M: an element couples the (w, theta) DOFs of two nodes.
+BANDWIDTH = 3
 
 
 def element_stiffness(EI: float, h: float) -> np.ndarray:
@@ -264,3 +270,69 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
     if T.shape[1] == 0:
         raise ModelError("the constraints leave no free degree of freedom")
     return BeamAssembly(K, M, T, spec, selected)
+
+
+def _add_band(ab: np.ndarray, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
+    """A[rows, cols] += values into band storage ab[w + i - j, j] (LAPACK general band layout)."""
+    np.add.at(ab, (BANDWIDTH + rows - cols, cols), values)
+
+
+def assemble_banded(spec: BeamSpec) -> tuple[np.ndarray, np.ndarray]:
+    """K and M on all DOFs in band storage, shape (2 w + 1, n_dof), w = :data:`BANDWIDTH`:
+    ab[w + i - j, j] = A[i, j], as ``scipy.linalg.solve_banded`` takes them.
+
+    The same contributions as :func:`assemble`, added in the same order, so every entry is
+    the dense one to the bit; O(n) in memory and time where the dense matrices are O(n^2)
+    (2.8 ms for the dense pair at 160 elements, most of it in touching 0.8 MB arrays).
+    """
+    n_el = spec.elements
+    h = spec.length / n_el
+    n_dof = 2 * (n_el + 1)
+    Kb = np.zeros((2 * BANDWIDTH + 1, n_dof))
+    Mb = np.zeros((2 * BANDWIDTH + 1, n_dof))
+    ke = element_stiffness(spec.EI, h)
+    me = element_mass(spec.rhoA, h)
+    fk, fm = np.asarray(spec.element_factors("EI")), np.asarray(spec.element_factors("rhoA"))
+    rows = 2 * np.arange(n_el)[:, None, None] + np.arange(4)[None, :, None]
+    cols = 2 * np.arange(n_el)[:, None, None] + np.arange(4)[None, None, :]
+    rows, cols = np.broadcast_arrays(rows, cols)
+    _add_band(Kb, rows, cols, fk[:, None, None] * ke)
+    _add_band(Mb, rows, cols, fm[:, None, None] * me)
+    last = 2 * n_el
+    w = BANDWIDTH
+    Mb[w, last] += spec.tip_mass
+    Mb[w, last + 1] += spec.tip_inertia
+    block_r, block_c = np.meshgrid(np.arange(4), np.arange(4), indexing="ij")
+    for x, m, J in spec.masses:
+        s, N, dN = _point_vectors(spec, x)
+        _add_band(Mb, s.start + block_r, s.start + block_c, m * np.outer(N, N) + J * np.outer(dN, dN))
+    for x, k, kr in spec.springs:
+        s, N, dN = _point_vectors(spec, x)
+        _add_band(Kb, s.start + block_r, s.start + block_c, k * np.outer(N, N) + kr * np.outer(dN, dN))
+    for end, node_dof, k, kr in (
+        (spec.left, 0, spec.left_k, spec.left_kr),
+        (spec.right, last, spec.right_k, spec.right_kr),
+    ):
+        if end == "spring":
+            Kb[w, node_dof] += k
+            Kb[w, node_dof + 1] += kr
+    return Kb, Mb
+
+
+def reduce_band(ab: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The band storage of A[free][:, free] from that of A (``free`` ascending).
+
+    Removing DOFs keeps the half-bandwidth: |free[i] - free[j]| >= |i - j|.
+    """
+    w = (ab.shape[0] - 1) // 2
+    m = len(free)
+    out = np.zeros((2 * w + 1, m))
+    j = np.arange(m)
+    for r in range(2 * w + 1):
+        i = j + r - w
+        ok = (i >= 0) & (i < m)
+        full_r = w + free[i[ok]] - free[j[ok]]
+        inside = (full_r >= 0) & (full_r <= 2 * w)
+        cols = j[ok][inside]
+        out[r, cols] = ab[full_r[inside], free[cols]]
+    return out
