@@ -129,9 +129,7 @@ def _sample_in(tree: Path | None, elements: int, cycle: bool) -> dict:
         f"sys.path.insert(1, {str(Path(__file__).resolve().parent)!r}); "
         f"import identify; print(json.dumps(identify.scaling_sample({elements}, {cycle})))"
     )
-    done = subprocess.run(
-        [sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True, check=True
-    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 

@@ -200,9 +200,7 @@ def _nelson_banded(
     w = BANDWIDTH
     n = len(phi)
     Mphi = _band_matvec(Mb, phi)
-    rhs = np.stack(
-        [-(_band_matvec(dK - lam * dM, phi) - dl * Mphi) for dK, dM, dl in zip(dKb, dMb, dlam)], axis=1
-    )
+    rhs = np.stack([-(_band_matvec(dK - lam * dM, phi) - dl * Mphi) for dK, dM, dl in zip(dKb, dMb, dlam)], axis=1)
     A = Kb - lam * Mb
     k = int(np.argmax(np.abs(phi)))
     for d in range(-w, w + 1):

@@ -38,8 +38,8 @@ import scipy.signal
 from cmr_kb.errors import ModelError
 from cmr_kb.measure.plant import Plant
 from cmr_kb.measure.plant_record import PlantRecord
-from cmr_kb.structures.modal import solve_modes_below
 from cmr_kb.structures.instruments import actuator_coefficients, sensor_coefficients, sensor_kind
+from cmr_kb.structures.modal import solve_modes_below
 
 __all__ = ["TimeData", "simulate_plant", "FORCE_MODELS"]
 
