@@ -107,8 +107,24 @@ def scaling_sample(elements: int, cycle: bool) -> dict:
         t0 = time.process_time()
         result = identify_cycle(kb, packet, prior=prior)
         out["cycle_cpu_seconds"] = time.process_time() - t0
+        out["cycle_sensitivity_cpu_seconds"] = result.sensitivity_seconds
         out["cycle_model"] = result.model
         out["cycle_J"] = result.J
+        from cmr_kb.identify.sensitivity import modal_sensitivities
+        from cmr_kb.structures.modal import solve_modes
+
+        spec = spec_for_frame(kb, "ClMass")
+        n = kb.header.modes + kb.header.pairing_slack
+        for name, fn in (
+            ("solve_modes_ms", lambda: solve_modes(spec, n)),
+            ("sensitivity_call_ms", lambda: modal_sensitivities(spec, ["EI", "rhoA", "tip_mass"], n)),
+        ):
+            times = []
+            for _ in range(9):
+                t0 = time.process_time()
+                fn()
+                times.append(time.process_time() - t0)
+            out[name] = 1e3 * float(np.median(times))
     return out
 
 
@@ -182,7 +198,14 @@ def scaling(rounds: int, baseline: Path | None) -> dict:
                     "goal": f"identification cycle at {SCALING_ELEMENTS[-1]} elements <= {GOAL_CYCLE_CPU:g} s CPU",
                     "measured": cycle_cpu,
                     "met": cycle_cpu <= GOAL_CYCLE_CPU,
-                    "reason": "" if cycle_cpu <= GOAL_CYCLE_CPU else f"{cycle_cpu / GOAL_CYCLE_CPU:.2f}x the goal",
+                    "reason": ""
+                    if cycle_cpu <= GOAL_CYCLE_CPU
+                    else f"{cycle_cpu / GOAL_CYCLE_CPU:.2f}x the goal: {rows[-1]['cycle_sensitivity_cpu_seconds']:.2f} "
+                    f"of its {cycle_cpu:.2f} s are sensitivities, over the fits of every competing form at its "
+                    f"own scale; one sensitivity call costs {rows[-1]['sensitivity_call_ms']:.1f} ms at "
+                    f"{SCALING_ELEMENTS[-1]} elements, of which the sparse eigen-solve of its modes "
+                    f"{rows[-1]['solve_modes_ms']:.1f} ms (ARPACK's shift-invert iterations) and the dense "
+                    "assembly the solve keeps",
                 },
             ],
         }

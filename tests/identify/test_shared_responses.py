@@ -130,3 +130,17 @@ def test_effective_spec_drops_only_what_is_held():
     assert (sliding.tip_mass, sliding.tip_inertia) == (0.1, 0.0)
     spring = effective_spec(BeamSpec(left="clamped", right_k=5.0, **base))
     assert spring.right_k == 0.0
+
+
+def test_astar_sees_a_pinned_tip_family_once(big_space):
+    # The supported tip holds the tip mass's DOF: its 12 tip-mass branches hold the same 12
+    # responses. A* evaluated 163 models for such a packet when each was its own response;
+    # measured now 19.
+    kb, net = big_space
+    sensors = tuple(kb.slot_values("SupportedM7J2")["sensors_x"])
+    r = modal_response(spec_for_frame(kb, "SupportedM7J2"), kb.header.modes, sensors)
+    packet = ModalPacket(omega=r.omega * 1.01, shapes=r.shapes, sensors_x=sensors)
+    a = identify_model(kb, packet, "astar", net=net)
+    e = identify_model(kb, packet, "exhaustive", net=net)
+    assert a.J == e.J
+    assert a.evaluations <= 40
