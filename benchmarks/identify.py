@@ -141,7 +141,10 @@ def _sample_in(tree: Path | None, elements: int, cycle: bool) -> dict:
     # there (two threads under load cost it up to 40x of CPU at 40-80 elements, measured).
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     code = (
-        f"import json, sys; sys.path.insert(0, {str(tree)!r}); "
+        # cmr_kb is imported from the tree before this script, whose first lines put its own
+        # checkout on sys.path: the package then stays the tree's.
+        f"import json, sys; sys.path.insert(0, {str(tree)!r}); import cmr_kb; "
+        f"assert cmr_kb.__file__.startswith({str(tree)!r}), cmr_kb.__file__; "
         f"sys.path.insert(1, {str(Path(__file__).resolve().parent)!r}); "
         f"import identify; print(json.dumps(identify.scaling_sample({elements}, {cycle})))"
     )
