@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -213,10 +214,21 @@ def scaling(rounds: int, baseline: Path | None) -> dict:
             ],
         }
     if baseline is not None:
+        pairs = list(zip(out["baseline"]["rows"], out["this_tree"]["rows"]))
+        # EI and rhoA apart lie along the valley the data cannot see (the fit's report says so;
+        # the regularization holds them): the fit may end anywhere along it, in either tree, by
+        # round-off. What the data fix are J and sqrt(EI / rhoA).
         out["parameter_rel_diff"] = max(
-            abs(t["parameters"][k] / b["parameters"][k] - 1)
-            for b, t in zip(out["baseline"]["rows"], out["this_tree"]["rows"])
-            for k in b["parameters"]
+            abs(t["parameters"][k] / b["parameters"][k] - 1) for b, t in pairs for k in b["parameters"]
+        )
+        out["J_rel_diff"] = max(abs(t["J"] / b["J"] - 1) for b, t in pairs)
+        out["sqrt_EI_over_rhoA_rel_diff"] = max(
+            abs(
+                math.sqrt(t["parameters"]["EI"] / t["parameters"]["rhoA"])
+                / math.sqrt(b["parameters"]["EI"] / b["parameters"]["rhoA"])
+                - 1
+            )
+            for b, t in pairs
         )
         out["speedup_at_160"] = out["baseline"]["rows"][-1]["cpu_seconds"] / out["this_tree"]["rows"][-1]["cpu_seconds"]
     return out
