@@ -24,7 +24,15 @@ __all__ = [
     "BeamAssembly",
     "assemble",
     "locate",
+    "held_dofs",
+    "effective_spec",
+    "BANDWIDTH",
+    "assemble_banded",
+    "reduce_band",
 ]
+
+#: Half-bandwidth of K and M: an element couples the (w, theta) DOFs of two nodes.
+BANDWIDTH = 3
 
 
 def element_stiffness(EI: float, h: float) -> np.ndarray:
@@ -159,6 +167,49 @@ def _point_vectors(spec: BeamSpec, x: float) -> tuple[slice, np.ndarray, np.ndar
     return slice(2 * e, 2 * e + 4), N, dN
 
 
+def held_dofs(spec: BeamSpec) -> set[int]:
+    """The DOFs held at zero and removed from the free coordinates: those of the end
+    conditions (w and theta of a clamped end, w of a pinned one, theta of a sliding one)
+    and the w of a support on a node. Supports between nodes are constraints of
+    :func:`assemble`'s null-space basis instead, and hold no DOF."""
+    last = 2 * spec.elements
+    fixed: set[int] = set()
+    for end, node_dof in ((spec.left, 0), (spec.right, last)):
+        if end in ("clamped", "pinned"):
+            fixed.add(node_dof)
+        if end in ("clamped", "sliding"):
+            fixed.add(node_dof + 1)
+    for x in spec.supports:
+        e, xi = locate(x, spec.length, spec.elements)
+        if xi < 1e-9 or xi > 1 - 1e-9:
+            fixed.add(2 * (e + (1 if xi > 0.5 else 0)))
+    return fixed
+
+
+def effective_spec(spec: BeamSpec) -> BeamSpec:
+    """``spec`` with the slots that enter neither K nor M on the free DOFs set to 0.
+
+    A tip mass [kg] adds to M at the tip's w DOF, a tip inertia [kg m^2] at its theta
+    DOF (:func:`assemble`); where :func:`held_dofs` holds that DOF, the row and column
+    are removed and the slot changes no mode. End-spring stiffnesses enter only an end
+    of kind "spring". Two specs with the same effective spec have the same reduced K and
+    M, T and sensors, so the same modes: model identification solves them once.
+    """
+    held = held_dofs(spec)
+    last = 2 * spec.elements
+    changes: dict[str, float] = {}
+    if spec.tip_mass != 0 and last in held:
+        changes["tip_mass"] = 0.0
+    if spec.tip_inertia != 0 and last + 1 in held:
+        changes["tip_inertia"] = 0.0
+    for end in ("left", "right"):
+        if getattr(spec, end) != "spring":
+            for slot in (f"{end}_k", f"{end}_kr"):
+                if getattr(spec, slot) != 0:
+                    changes[slot] = 0.0
+    return spec.with_changes(**changes) if changes else spec
+
+
 def assemble(spec: BeamSpec) -> BeamAssembly:
     """Assemble K and M and the constraint map for a beam specification."""
     n_el = spec.elements
@@ -189,35 +240,27 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
         s, N, dN = _point_vectors(spec, x)
         K[s, s] += k * np.outer(N, N) + kr * np.outer(dN, dN)
 
-    fixed: list[int] = []
     for end, node_dof, k, kr in (
         (spec.left, 0, spec.left_k, spec.left_kr),
         (spec.right, last, spec.right_k, spec.right_kr),
     ):
-        if end == "clamped":
-            fixed += [node_dof, node_dof + 1]
-        elif end == "pinned":
-            fixed.append(node_dof)
-        elif end == "sliding":
-            fixed.append(node_dof + 1)
-        elif end == "spring":
+        if end == "spring":
             K[node_dof, node_dof] += k
             K[node_dof + 1, node_dof + 1] += kr
 
-    # Supports on a node remove its w DOF; supports between nodes are linear
+    # Supports on a node remove its w DOF (held_dofs); supports between nodes are linear
     # constraints N(x) u = 0, enforced through a null-space basis.
+    fixed = held_dofs(spec)
     off_node: list[np.ndarray] = []
     for x in spec.supports:
         e, xi = locate(x, spec.length, n_el)
-        if xi < 1e-9 or xi > 1 - 1e-9:
-            fixed.append(2 * (e + (1 if xi > 0.5 else 0)))
-        else:
+        if not (xi < 1e-9 or xi > 1 - 1e-9):
             row = np.zeros(n_dof)
             N, _ = hermite_shape(xi, h)
             row[2 * e : 2 * e + 4] = N
             off_node.append(row)
 
-    free = np.setdiff1d(np.arange(n_dof), np.array(sorted(set(fixed)), dtype=int))
+    free = np.setdiff1d(np.arange(n_dof), np.array(sorted(fixed), dtype=int))
     T = np.eye(n_dof)[:, free]
     selected: np.ndarray | None = free
     if off_node:
@@ -227,3 +270,69 @@ def assemble(spec: BeamSpec) -> BeamAssembly:
     if T.shape[1] == 0:
         raise ModelError("the constraints leave no free degree of freedom")
     return BeamAssembly(K, M, T, spec, selected)
+
+
+def _add_band(ab: np.ndarray, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
+    """A[rows, cols] += values into band storage ab[w + i - j, j] (LAPACK general band layout)."""
+    np.add.at(ab, (BANDWIDTH + rows - cols, cols), values)
+
+
+def assemble_banded(spec: BeamSpec) -> tuple[np.ndarray, np.ndarray]:
+    """K and M on all DOFs in band storage, shape (2 w + 1, n_dof), w = :data:`BANDWIDTH`:
+    ab[w + i - j, j] = A[i, j], as ``scipy.linalg.solve_banded`` takes them.
+
+    The same contributions as :func:`assemble`, added in the same order, so every entry is
+    the dense one to the bit; O(n) in memory and time where the dense matrices are O(n^2)
+    (2.8 ms for the dense pair at 160 elements, most of it in touching 0.8 MB arrays).
+    """
+    n_el = spec.elements
+    h = spec.length / n_el
+    n_dof = 2 * (n_el + 1)
+    Kb = np.zeros((2 * BANDWIDTH + 1, n_dof))
+    Mb = np.zeros((2 * BANDWIDTH + 1, n_dof))
+    ke = element_stiffness(spec.EI, h)
+    me = element_mass(spec.rhoA, h)
+    fk, fm = np.asarray(spec.element_factors("EI")), np.asarray(spec.element_factors("rhoA"))
+    rows = 2 * np.arange(n_el)[:, None, None] + np.arange(4)[None, :, None]
+    cols = 2 * np.arange(n_el)[:, None, None] + np.arange(4)[None, None, :]
+    rows, cols = np.broadcast_arrays(rows, cols)
+    _add_band(Kb, rows, cols, fk[:, None, None] * ke)
+    _add_band(Mb, rows, cols, fm[:, None, None] * me)
+    last = 2 * n_el
+    w = BANDWIDTH
+    Mb[w, last] += spec.tip_mass
+    Mb[w, last + 1] += spec.tip_inertia
+    block_r, block_c = np.meshgrid(np.arange(4), np.arange(4), indexing="ij")
+    for x, m, J in spec.masses:
+        s, N, dN = _point_vectors(spec, x)
+        _add_band(Mb, s.start + block_r, s.start + block_c, m * np.outer(N, N) + J * np.outer(dN, dN))
+    for x, k, kr in spec.springs:
+        s, N, dN = _point_vectors(spec, x)
+        _add_band(Kb, s.start + block_r, s.start + block_c, k * np.outer(N, N) + kr * np.outer(dN, dN))
+    for end, node_dof, k, kr in (
+        (spec.left, 0, spec.left_k, spec.left_kr),
+        (spec.right, last, spec.right_k, spec.right_kr),
+    ):
+        if end == "spring":
+            Kb[w, node_dof] += k
+            Kb[w, node_dof + 1] += kr
+    return Kb, Mb
+
+
+def reduce_band(ab: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The band storage of A[free][:, free] from that of A (``free`` ascending).
+
+    Removing DOFs keeps the half-bandwidth: |free[i] - free[j]| >= |i - j|.
+    """
+    w = (ab.shape[0] - 1) // 2
+    m = len(free)
+    out = np.zeros((2 * w + 1, m))
+    j = np.arange(m)
+    for r in range(2 * w + 1):
+        i = j + r - w
+        ok = (i >= 0) & (i < m)
+        full_r = w + free[i[ok]] - free[j[ok]]
+        inside = (full_r >= 0) & (full_r <= 2 * w)
+        cols = j[ok][inside]
+        out[r, cols] = ab[full_r[inside], free[cols]]
+    return out

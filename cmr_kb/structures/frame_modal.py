@@ -4,12 +4,14 @@ The generalized eigenproblem K phi = omega^2 M phi of :func:`assemble_frame` is
 solved as the beam's is (structures/modal.py): the largest mu of
 M q = mu (K + sigma M) q, mu = 1 / (omega^2 + sigma), dense with ``eigh`` or, on
 fine meshes, sparse shift-invert Lanczos, eigenvectors mass-normalized,
-phi' M phi = I. The shift is the frame's eigenvalue scale
+phi' M phi = I. A part with zero-frequency modes (frame_kinematics) takes the
+shift of the frame's eigenvalue scale
 
     sigma = min over members of EI / (rhoA D^4),                              (M1)
 
 D the diagonal of the nodes' bounding box (for one member, the beam's
-EI / (rhoA L^4)). Parts of the model that no stiffness or mass couples (the
+EI / (rhoA L^4)); a part held by its supports, springs and joints takes sigma = 0,
+as a held beam does. Parts of the model that no stiffness or mass couples (the
 axial and the bending DOFs of a straight member along x or y) are solved apart,
 so each is solved as it would be alone. Each mode reports the share of its
 strain energy stored in axial deformation,
@@ -151,6 +153,17 @@ def _solve_part(
     return lam, q
 
 
+def _held(K: scipy.sparse.csr_matrix) -> bool:
+    """Whether a part's stiffness is definite: a Cholesky factor whose least pivot is not
+    lost in round-off (a rigid motion leaves a pivot of order eps times the largest)."""
+    try:
+        L = scipy.linalg.cholesky(K.toarray(), lower=True)
+    except np.linalg.LinAlgError:
+        return False
+    d = np.diag(L) ** 2
+    return bool(d.min() > 1e-12 * d.max())
+
+
 @with_single_blas_thread
 def solve_frame_modes(spec: FrameSpec, n_modes: int, eigensolver: str = "auto") -> FrameModes:
     """The first ``n_modes`` modes of a frame, zero-frequency modes included.
@@ -182,6 +195,7 @@ def solve_frame_modes(spec: FrameSpec, n_modes: int, eigensolver: str = "auto") 
     asm = assemble_frame(spec)
     Kf, Mf = asm.K_free, asm.M_free
     elements = sum(m.elements for m in spec.members)
+    expected = zero_frequency_modes(spec, asm.dofs)
     lams, qs = [], []
     try:
         for part in _components(Kf, Mf):
@@ -195,7 +209,19 @@ def solve_frame_modes(spec: FrameSpec, n_modes: int, eigensolver: str = "auto") 
             sparse = eigensolver == "sparse" or (
                 eigensolver == "auto" and elements >= SPARSE_FROM_ELEMENTS and 4 * n <= len(part)
             )
-            lam, q_part = _solve_part(Kf[sub], Mf[sub], n, scale, sparse)
+            # As for the beam (structures/modal.py): a part that supports, springs and joints
+            # hold (no rigid motion, no mechanism) is solved without a shift, which gives its
+            # lowest modes to relative accuracy and a one-member frame the beam's very solve;
+            # any other part takes the shift of Eq. (M1), which keeps K + sigma M definite.
+            sigma = 0.0 if expected == 0 or (not sparse and _held(Kf[sub])) else scale
+            try:
+                lam, q_part = _solve_part(Kf[sub], Mf[sub], n, sigma, sparse)
+            except (np.linalg.LinAlgError, ValueError, RuntimeError):
+                if sigma != 0.0:
+                    raise
+                # K definite in exact arithmetic but not to round-off (a spring of 1e-300
+                # N m/rad): the shift makes K + sigma M definite.
+                lam, q_part = _solve_part(Kf[sub], Mf[sub], n, scale, sparse)
             q = np.zeros((Kf.shape[0], q_part.shape[1]))
             q[part] = q_part
             lams.append(lam)
@@ -209,7 +235,6 @@ def solve_frame_modes(spec: FrameSpec, n_modes: int, eigensolver: str = "auto") 
         raise ModelError("the eigen-solution is not finite: the frame's values are too far apart in scale")
     rigid = lam < RIGID_BODY_TOLERANCE * scale
     lam = np.where(rigid, 0.0, lam)
-    expected = zero_frequency_modes(spec, asm.dofs)
     if int(rigid.sum()) > expected:
         raise ModelError(
             f"the eigen-solution has lost its accuracy: the frame has {expected} zero-frequency mode(s) but "

@@ -122,7 +122,12 @@ def test_first_six_frequencies_within_half_a_percent_and_mac_above_099(reference
     sol = solve_frame_modes(build(12), 6 + zero)
     assert sol.rigid_body_modes == zero
     fe = sol.omega[zero:]
-    assert np.all(fe >= omega * (1 - 1e-12))  # upper bounds
+    # Upper bounds, to the round-off of the solve: a held frame is solved without a shift,
+    # whose Cholesky of K carries K's conditioning. Where a soft servo or spring joint holds
+    # the frame (least pivot of K 3.7e-9 and 1.2e-9 of the largest: the arm with servo, the
+    # portal on a roller) mode 1 comes out 3.4e-10 and 3.0e-9 below the exact value, on a
+    # discretization error of 6e-5; elsewhere above it. 1e-8 bounds that round-off.
+    assert np.all(fe >= omega * (1 - 1e-8))
     error = np.max(fe / omega - 1)
     assert error < 5e-3 and error < 3e-4, error
     points = [FrameSensor(member, s, d) for member, s, _ in model.points for d in ("x", "y")]
