@@ -260,6 +260,7 @@ class _SignalRecorder:
         self.sensors = forms[0].plant.spec.sensors_x
         self.rows = measurement_rows(forms[0], self.sensors)
         self.responses = np.zeros((len(self.sensors), inputs.force.shape[1]))
+        self.commands = np.zeros((forms[0].Bd.shape[1], inputs.force.shape[1]))
         self.window = round(s.packets.window_s / dt)
         self.steps = set(inputs.signal_steps)
         self.n_modes = n_modes
@@ -270,8 +271,9 @@ class _SignalRecorder:
 
         self.rows = measurement_rows(form, self.sensors)
 
-    def record(self, k: int, z: np.ndarray) -> None:
+    def record(self, k: int, z: np.ndarray, command: np.ndarray) -> None:
         self.responses[:, k] = self.rows @ z
+        self.commands[:, k] = command
 
     def packet(self, k: int) -> "SignalPacket":
         from cmr_kb.loop.signals import signal_packet
@@ -289,6 +291,8 @@ class _SignalRecorder:
             self.inputs.measurement_noise[:, lo:hi],
             source=f"window {lo * self.dt:.2f}-{k * self.dt:.2f} s",
             min_coherence=self.min_coherence,
+            commands=self.commands[:, lo:hi],
+            method=self.s.packets.method,
         )
 
 
@@ -464,7 +468,7 @@ def _simulate(
         plant_energy[k] = sum(modal_energy(form, z))
         u_log[:, k] = u
         if signals is not None:
-            signals.record(k, z)
+            signals.record(k, z, commanded)
             if k in signals.steps:
                 made = signals.packet(k)
                 if made.packet is not None:

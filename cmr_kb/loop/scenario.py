@@ -136,6 +136,10 @@ class PacketSettings(_Closed):
     period_s: float = Field(default=0.5, gt=0, allow_inf_nan=False)
     noise: float = Field(default=0.10, ge=0, lt=1, allow_inf_nan=False)
     window_s: float = Field(default=10.0, gt=0, le=3600, allow_inf_nan=False)
+    #: How a ``signals`` window becomes modes: ``era`` (OKID/ERA with the measured force and the
+    #: controller's commands as inputs, cmr_kb.measure.subspace) or ``frf`` (H1 FRFs of the force
+    #: and peak extraction, cmr_kb.measure.frf).
+    method: Literal["era", "frf"] = "era"
     #: Modes per packet, the lowest first; unset: the knowledge file's NM.  The paper's packets
     #: carry the first mode only (Sec. VI), ``modes = 1``.
     modes: int | None = Field(default=None, ge=1, le=50)

@@ -39,6 +39,8 @@ from cmr_kb.measure import ModalPacket
 from cmr_kb.measure.extraction import extract_modes
 from cmr_kb.measure.frf import estimate_frf
 from cmr_kb.measure.simulate import TimeData
+from cmr_kb.measure.subspace import extract_modes_time
+from cmr_kb.structures.threads import with_single_blas_thread
 
 if TYPE_CHECKING:
     from cmr_kb.loop.simulation import PlantForm
@@ -76,6 +78,8 @@ def signal_packet(
     noise_draw: np.ndarray,
     source: str = "",
     min_coherence: float = 0.8,
+    commands: np.ndarray | None = None,
+    method: str = "era",
 ) -> SignalPacket:
     """The packet of one window of closed-loop data.
 
@@ -115,8 +119,11 @@ def signal_packet(
         float(excitation_x),
     )
     try:
-        frf = estimate_frf(data, nperseg=max(16, 2 * len(force) // (SEGMENTS_PER_WINDOW + 1)), window="hann")
-        extraction = extract_modes(frf, min_coherence=min_coherence)
+        if method == "frf":
+            frf = estimate_frf(data, nperseg=max(16, 2 * len(force) // (SEGMENTS_PER_WINDOW + 1)), window="hann")
+            extraction = extract_modes(frf, min_coherence=min_coherence)
+        else:
+            extraction = with_single_blas_thread(extract_modes_time)(data, "era", known_inputs=commands)
     except CmrKbError as exc:
         return SignalPacket(None, f"the modal extraction failed: {str(exc).splitlines()[0]}", 0)
     found = len(extraction.modes)

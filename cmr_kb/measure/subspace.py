@@ -109,8 +109,10 @@ _DF, _DZ, _MAC, _MPC, _ZETA_MAX, _SHARE = 0.01, 0.20, 0.95, 0.8, 0.2, 0.4
 #: MAC above which two selected clusters are one mode (see :func:`stabilization`).
 _MAC_SAME = 0.95
 
-#: Ridge weights OKID tries, smallest first (see :func:`era_models`).
+#: Ridge weights OKID tries, smallest first (see :func:`era_models`), and the largest of
+#: the small ones, tried at every lag count before any larger one.
 _RIDGES = (0.0, 1e-8, 1e-6, 1e-4, 1e-2)
+_SMALL_RIDGE = 1e-6
 
 #: Reference channels of SSI-cov (principal components of the outputs), at least.
 _REFERENCES = 7
@@ -191,28 +193,34 @@ class _UnstableARX(ModelError):
     """The least-squares ARX model has a pole outside the unit circle."""
 
 
-def okid_markov(u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: float = 0.0) -> np.ndarray:
+def okid_markov(
+    u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: float = 0.0, direct: int | None = None
+) -> np.ndarray:
     """Markov parameters Y_0 .. Y_{count-1}, shape (count, p, m), of the ARX model of order ``lags``
     fitted to inputs ``u`` (m, N) and outputs ``y`` (p, N) by least squares (eq. (4)).
 
     ``ridge``: Tikhonov weight on the coefficients of the unit-norm regressor columns
-    (0: plain least squares).  Raises ``_UnstableARX`` when the fitted ARX model has a
-    pole on or outside the unit circle.
+    (0: plain least squares).  ``direct``: how many of the leading inputs have a
+    feedthrough D (default all); the others enter y[k] only through the state, as a
+    sampled feedback command u[k] = -G y[k-1] does (fitting a D to it would let
+    u[k]'s own dependence on the noise in y into the estimate).  Raises ``_UnstableARX``
+    when the fitted ARX model has a pole on or outside the unit circle.
     """
     u = np.atleast_2d(np.asarray(u, dtype=float))
     y = np.atleast_2d(np.asarray(y, dtype=float))
     m, N = u.shape
     p = y.shape[0]
-    width = m + lags * (m + p)
+    d = m if direct is None else int(direct)
+    width = d + lags * (m + p)
     if not 1 <= lags or N - lags < 2 * width:
         raise ModelError(
             f"{N} samples are too few for an ARX model of {lags} lags on {p} sensors (needs {lags + 2 * width})"
         )
     rows = N - lags
     X = np.empty((rows, width))
-    X[:, :m] = u[:, lags:].T
+    X[:, :d] = u[:d, lags:].T
     for i in range(1, lags + 1):
-        col = m + (i - 1) * (m + p)
+        col = d + (i - 1) * (m + p)
         X[:, col : col + m] = u[:, lags - i : N - i].T
         X[:, col + m : col + m + p] = y[:, lags - i : N - i].T
     # Columns scaled to unit norm: force [N] and responses [m/s^2] differ by decades.
@@ -224,9 +232,10 @@ def okid_markov(u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: floa
         target = np.vstack([target, np.zeros((width, p))])
     theta, *_ = np.linalg.lstsq(Xn, target, rcond=None)
     theta = (theta / norm[:, None]).T  # (p, width)
-    D = theta[:, :m]
-    b = [theta[:, m + i * (m + p) : m + i * (m + p) + m] for i in range(lags)]
-    a = [theta[:, m + i * (m + p) + m : m + (i + 1) * (m + p)] for i in range(lags)]
+    D = np.zeros((p, m))
+    D[:, :d] = theta[:, :d]
+    b = [theta[:, d + i * (m + p) : d + i * (m + p) + m] for i in range(lags)]
+    a = [theta[:, d + i * (m + p) + m : d + (i + 1) * (m + p)] for i in range(lags)]
     # The ARX's own poles (its companion matrix): an unstable one, fitted to noise or to what
     # no finite discrete model holds (a band-limited force between samples), makes the
     # impulse response grow without bound past the lags.
@@ -246,18 +255,38 @@ def okid_markov(u: np.ndarray, y: np.ndarray, lags: int, count: int, ridge: floa
 
 
 def era_models(
-    u: np.ndarray, y: np.ndarray, max_order: int, block_rows: int, lags: int
+    u: np.ndarray,
+    y: np.ndarray,
+    max_order: int,
+    block_rows: int,
+    lags: int,
+    direct: int | None = None,
+    small_ridges_first: bool = False,
 ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
-    """(order, A, C) for orders 2, 4, ..., max_order by OKID and ERA from one SVD."""
+    """(order, A, C) for orders 2, 4, ..., max_order by OKID and ERA from one SVD
+    (``direct``: see :func:`okid_markov`; ``small_ridges_first``: see below)."""
     p = y.shape[0]
     _check_order(max_order, block_rows, p)
     # An exact record (noise-free simulation) leaves the ARX model's extra poles free to
     # fit what no finite discrete model holds, and some land outside the unit circle; a
     # small ridge pulls them in, as sensor noise does.  The smallest ridge that gives a
-    # stable model, then fewer lags.
-    for tried, ridge in [(n, r) for n in range(lags, 0, -1) for r in _RIDGES]:
+    # stable model, then fewer lags.  With ``small_ridges_first``, every lag count is tried
+    # with the small ridges before any large one: a large ridge shrinks the coefficients
+    # of weak regressors, and on a 5 s window of closed-loop data (decimated to 125 Hz,
+    # the controller's command an input) ridge 1e-2 at 7 lags lost the first mode
+    # (2.56 Hz, damped to 0.048 by the loop) and put the second's damping at 0.0077
+    # (true 0.005), where 5 lags and no ridge found both within 0.1% / 4%.  On an exact
+    # modal-test record (a band-limited force) it is the other way round: 1 lag at a
+    # small ridge lost the first two ClMass modes that 3 lags at 1e-8 found.
+    if small_ridges_first:
+        small = [r for r in _RIDGES if r <= _SMALL_RIDGE]
+        large = [r for r in _RIDGES if r > _SMALL_RIDGE]
+        tries = [(n, r) for ridges in (small, large) for n in range(lags, 0, -1) for r in ridges]
+    else:
+        tries = [(n, r) for n in range(lags, 0, -1) for r in _RIDGES]
+    for tried, ridge in tries:
         try:
-            markov = okid_markov(u, y, tried, 2 * block_rows + 2, ridge)
+            markov = okid_markov(u, y, tried, 2 * block_rows + 2, ridge, direct)
             break
         except _UnstableARX:
             continue
@@ -402,14 +431,25 @@ def stabilization(
 _FEEDTHROUGH_SHIFTS = (-2, -1, 0, 1, 2)
 
 
+def _inputs(u: np.ndarray) -> np.ndarray:
+    """Known inputs as rows (q, N): the measured force first, then any other known input."""
+    return np.atleast_2d(np.asarray(u, dtype=float))
+
+
+def _columns_per_mode(inputs: int, free: bool) -> int:
+    return 2 * inputs + (2 if free else 0)
+
+
 def _regressors(mu: np.ndarray, u: np.ndarray, free: bool = True) -> np.ndarray:
-    N = len(u)
+    u = _inputs(u)
+    N = u.shape[1]
     k = np.arange(N)
     columns = []
     for m in mu:
         columns += list(_mode_columns(m, u, free).T)
+    # The feedthrough of the force only: a sampled command enters through the state alone.
     for shift in _FEEDTHROUGH_SHIFTS:
-        columns.append(np.roll(u, -shift) * ((k + shift >= 0) & (k + shift < N)))
+        columns.append(np.roll(u[0], -shift) * ((k + shift >= 0) & (k + shift < N)))
     return np.array(columns).T
 
 
@@ -422,10 +462,11 @@ def _solve(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray, free: bool = True) -> tuple[np.ndarray, float]:
-    """Discrete residues rho (p, r) of poles ``mu`` (r,) in outputs ``y`` (p, N) driven by ``u`` (N,)
-    by least squares on eq. (5), with a feedthrough and (``free``) the initial state; and
-    the fit's relative residual RMS."""
-    w = 4 if free else 2
+    """Discrete residues rho (p, r) of poles ``mu`` (r,) in outputs ``y`` (p, N) for the force
+    ``u[0]``, by least squares on eq. (5) with every known input ``u`` ((N,) or (q, N)), a
+    feedthrough of the force and (``free``) the initial state; and the fit's relative residual RMS."""
+    q = _inputs(u).shape[0]
+    w = _columns_per_mode(q, free)
     coef, residual = _solve(_regressors(mu, u, free), y)
     rel = float(np.sqrt(np.mean(residual**2)) / max(np.sqrt(np.mean(y**2)), 1e-300))
     # 2 Re(rho g) = 2 Re(rho) Re(g) - 2 Im(rho) Im(g): coef = (2 Re rho, 2 Im rho).
@@ -434,12 +475,15 @@ def time_domain_residues(mu: np.ndarray, u: np.ndarray, y: np.ndarray, free: boo
 
 
 def _mode_columns(m: complex, u: np.ndarray, free: bool = True) -> np.ndarray:
-    """The columns of one pole in eq. (5): its forced response g, and (``free``) its free response."""
-    g = scipy.signal.lfilter([0.0, 1.0], [1.0, -m], u.astype(complex))
-    if not free:
-        return np.array([g.real, -g.imag]).T
-    decay = m ** np.arange(len(u))
-    return np.array([g.real, -g.imag, decay.real, -decay.imag]).T
+    """The columns of one pole in eq. (5): its forced response g to each known input, and
+    (``free``) its free response."""
+    u = _inputs(u)
+    g = scipy.signal.lfilter([0.0, 1.0], [1.0, -m], u.astype(complex), axis=1)
+    columns = [c for row in g for c in (row.real, -row.imag)]
+    if free:
+        decay = m ** np.arange(u.shape[1])
+        columns += [decay.real, -decay.imag]
+    return np.array(columns).T
 
 
 def refine_poles(
@@ -459,7 +503,7 @@ def refine_poles(
     lam = np.array(lam, dtype=complex)
     scale = max(float(np.sqrt(np.mean(y**2))), 1e-300)
     X = _regressors(np.exp(lam / fs), u, free)
-    w = 4 if free else 2
+    w = _columns_per_mode(_inputs(u).shape[0], free)
     for _ in range(sweeps):
         for r in range(len(lam)):
             w0 = abs(lam[r])
@@ -537,6 +581,7 @@ def extract_modes_time(
     fmax: float | None = None,
     max_order: int = 30,
     block_rows: int | None = None,
+    known_inputs: np.ndarray | None = None,
 ) -> ModalExtraction:
     """Modes from time data by ERA (OKID Markov parameters) or SSI-cov, selected automatically.
 
@@ -567,6 +612,13 @@ def extract_modes_time(
     block_rows : int, optional
         Block rows of the Hankel (ERA) or Toeplitz (SSI) matrix at every stage
         (default :func:`default_block_rows` of the stage's samples).
+    known_inputs : ndarray, shape (q, k), optional
+        Inputs besides the force that are known sample by sample and act on the
+        structure through its state only (no feedthrough): a controller's commands
+        [N] at its actuators, with any probe it adds.  OKID takes them as inputs
+        beside the force, so the model is the structure's own, from all its inputs
+        (open loop), not the loop's from the force; the refinement and the residues
+        fit their responses too.  The shapes are the force's residues.
 
     Returns
     -------
@@ -586,20 +638,24 @@ def extract_modes_time(
     y = data.responses
     u = data.force
     measured = bool(np.any(u != 0))
+    known = np.zeros((0, N)) if known_inputs is None else np.atleast_2d(np.asarray(known_inputs, dtype=float))
+    if known.shape[1] != N:
+        raise ModelError(f"known_inputs has {known.shape[1]} samples, the force {N}")
+    u_all = np.vstack([u[None, :], known])
     if method == "era" and not measured:
         raise ModelError("ERA needs the measured force: the record's force channel is zero (use ssi)")
     rows_all: list[tuple[int, float, float, bool]] = []
     poles: list[Pole] = []
     for q, lo, hi in _stages(fs, N, f_lo, f_hi):
         if q > 1:
-            u_q = scipy.signal.decimate(u, q, ftype="fir", zero_phase=True)
+            u_q = scipy.signal.decimate(u_all, q, ftype="fir", axis=1, zero_phase=True)
             y_q = scipy.signal.decimate(y, q, ftype="fir", axis=1, zero_phase=True)
         else:
-            u_q, y_q = u, y
-        rows = default_block_rows(len(u_q), p, max_order) if block_rows is None else block_rows
+            u_q, y_q = u_all, y
+        rows = default_block_rows(u_q.shape[1], p, max_order) if block_rows is None else block_rows
         if method == "era":
             lags = int(np.ceil(max_order / p)) + 2
-            models = era_models(u_q[None, :], y_q, max_order, rows, lags)
+            models = era_models(u_q, y_q, max_order, rows, lags, direct=1, small_ridges_first=known.shape[0] > 0)
         else:
             models = ssi_cov_models(y_q, max_order, rows)
         diagram, found = stabilization(models, fs / q, lo, hi)
@@ -615,11 +671,11 @@ def extract_modes_time(
         # record of a blow starts at rest (its pre-trigger).  Fitted with both, the 77.7 Hz
         # mode of a ClMass impulse record got residues of MPC 0.68 and was dropped.
         free = not is_impulse_record(u)
-        lam = refine_poles(np.array([q.lam for q in poles]), u, y, fs, free=free)
+        lam = refine_poles(np.array([q.lam for q in poles]), u_all, y, fs, free=free)
         keep = [r for r, l in enumerate(lam) if 0 < -l.real / abs(l) < _ZETA_MAX]
         lam = lam[keep]
         mu = np.exp(lam / fs)
-        rho, rel = time_domain_residues(mu, u, y, free)
+        rho, rel = time_domain_residues(mu, u_all, y, free)
         # The share of the response power the modes explain, the time-domain counterpart
         # of the coherence (the share an FRF explains).
         explained = float(np.clip(1 - rel**2, 0.0, 1.0))
