@@ -101,6 +101,9 @@ class FixedController:
     def on_packet(self, packet: ModalPacket, t: float) -> GainChange | None:
         from cmr_kb.rules import monitoring_criterion
 
+        if len(packet.omega) == 0:
+            self.log.write("packet", t=t, h=float("nan"), status="bad", reason=packet.source)
+            return None
         h = monitoring_criterion(self._ctx.kb, packet, self._ctx.initial_model, self._ctx.initial_parameters)
         self.log.write("packet", t=t, h=h, status="ok", reason="")
         return None
@@ -129,6 +132,13 @@ class MonitorController:
         self.monitor.controller.rolloff_pole = ctx.initial.rolloff_pole
         #: The gain the divergence watch switched off (the rate-feedback fallback starts from it).
         self._switched_off: np.ndarray | None = None
+
+    @property
+    def probe_requested(self) -> bool:
+        """Whether the monitor's rules have requested a probing signal (and no good packet answered it)."""
+        from cmr_kb.rules.facts import Request
+
+        return any(isinstance(f, Request) and f["kind"] == "probe" for f in self.monitor.engine.facts.values())
 
     def feedback_off(self, t: float) -> None:
         G = self.monitor.controller.G

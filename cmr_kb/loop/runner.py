@@ -22,6 +22,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.loop.faults import FaultPlan, PlantChange, plant_timeline
 from cmr_kb.loop.guard import ActuatorCheck, DivergenceWatch, KnowledgeWatch, SensorGuard
 from cmr_kb.loop.methods import METHODS, GainChange, LoopController, MethodContext
+from cmr_kb.loop.probe import ProbePlan, probe_band, probe_waveform
 from cmr_kb.loop.scenario import LoadedScenario, Scenario
 from cmr_kb.loop.sensor_loss import gain_for_outputs
 from cmr_kb.loop.signals import SignalPacket
@@ -296,6 +297,21 @@ class _SignalRecorder:
         )
 
 
+def model_space_band(loaded: LoadedScenario, fs: float) -> tuple[float, float]:
+    """The band [Hz] of the first NM modes over every model of the knowledge base
+    (:func:`cmr_kb.loop.probe.probe_band`): what the controller knows before it knows the form."""
+    from cmr_kb.structures import solve_modes, spec_for_frame
+
+    nm = packet_modes(loaded)
+    first, last = [], []
+    for frame in loaded.kb.candidates():
+        sol = solve_modes(spec_for_frame(loaded.kb, frame), nm + 3)
+        elastic = sol.omega[sol.omega > 1e-6 * max(float(sol.omega.max()), 1.0)] / (2 * np.pi)
+        first.append(float(elastic[0]))
+        last.append(float(elastic[min(nm, len(elastic)) - 1]))
+    return probe_band(first, last, fs)
+
+
 def packet_modes(loaded: LoadedScenario) -> int:
     """Modes per packet: the scenario's ``[packets] modes``, else the knowledge file's NM."""
     return loaded.scenario.packets.modes or loaded.kb.header.modes
@@ -402,6 +418,14 @@ def _simulate(
     applied: list[tuple[float, np.ndarray, float]] = [(0.0, G_applied, a)]
     recheck = False
 
+    # A probe on the monitor's request (cmr_kb.loop.probe): one per request, while it stands.
+    probe_settings = s.probe if controller is not None else None
+    band = model_space_band(loaded, 1.0 / dt) if probe_settings is not None else (0.0, 0.0)
+    probe: ProbePlan | None = None
+    probed = False
+    rate_outputs = [i for i, _ in enumerate(range(p)) if s.controller.sensing != "disp-vel" or i % 2 == 1]
+    window = round(s.packets.window_s / dt)
+
     growth_bound = DIVERGENCE_GROWTH * reference_state if reference_state else math.inf
     peak_state = 0.0
     diverged_at: float | None = None
@@ -460,6 +484,19 @@ def _simulate(
                 applied.append((t, G_applied, a))
         f = a * f_prev + (1.0 - a) * y
         commanded = -G_applied @ (f_prev if delay else f)
+        if probe is not None and probe.active(k) and probe_settings is not None:
+            reading = float(np.nanmax(np.abs(y[rate_outputs]))) if rate_outputs else 0.0
+            if reading > probe_settings.vibration_budget:
+                log.write(
+                    "probe_stopped",
+                    t=t,
+                    velocity=reading,
+                    budget=probe_settings.vibration_budget,
+                    reason="a controller sensor's velocity passed the vibration budget",
+                )
+                probe = None
+            else:
+                commanded = commanded + probe.value(k)
         u = faults.actuate(t, commanded)
         if forces is not None:
             forces.check(t, commanded, u)
@@ -475,6 +512,8 @@ def _simulate(
                     packets[k] = made.packet
                 else:
                     log.write("no_packet", t=t, reason=made.reason)
+                    # A window without modes is a bad packet to the monitor (its rules count them).
+                    packets[k] = ModalPacket(np.zeros(0), source=made.reason)
         z = form.Ad @ z + form.Bd @ u
         if inputs.force.shape[0]:
             z += form.Wd @ inputs.force[:, k]
@@ -484,6 +523,31 @@ def _simulate(
             decided_change = controller.on_packet(packets[k], t)
             if decided_change is not None:
                 pending.append((k + latency, decided_change, t))
+            if probe_settings is not None:
+                requested = bool(getattr(controller, "probe_requested", False))
+                if not requested:
+                    probed = False
+                elif not probed and (probe is None or not probe.active(k)):
+                    probed = True
+                    headroom = probe_settings.actuator_limit - float(
+                        np.nanmax(np.abs(u_log[:, max(0, k + 1 - window) : k + 1]))
+                    )
+                    amplitude = min(probe_settings.amplitude, headroom)
+                    if amplitude <= 0:
+                        probe = None
+                        log.write("probe_refused", t=t, reason="no headroom below the actuator limit", headroom=headroom)
+                    else:
+                        shape = probe_waveform(probe_settings.signal, 1.0 / dt, probe_settings.duration_s, band, k)
+                        probe = ProbePlan(k + 1, shape, amplitude, band, probe_settings.signal)
+                        log.write(
+                            "probe",
+                            t=t,
+                            signal=probe_settings.signal,
+                            band_hz=list(band),
+                            amplitude=amplitude,
+                            duration_s=probe_settings.duration_s,
+                            headroom=headroom,
+                        )
             if progress is not None:
                 progress(k)
         size = float(np.abs(z).max()) if np.all(np.isfinite(z)) else math.inf

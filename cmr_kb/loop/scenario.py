@@ -59,7 +59,7 @@ __all__ = [
 ACCEPTED_METHODS = ("cmr", "est", "fixed")
 
 #: Where packets come from: ``packets``, the true plant's modal data with noise (the paper's
-#: way); ``signals``, FRFs and modal extraction of a sliding window of the loop's own sensor
+#: way); ``signals``, the modes identified from a sliding window of the loop's own sensor
 #: data (cmr_kb.loop.signals).
 PACKET_SOURCES = ("packets", "signals")
 
@@ -145,6 +145,22 @@ class PacketSettings(_Closed):
     modes: int | None = Field(default=None, ge=1, le=50)
 
 
+class ProbeSettings(_Closed):
+    """A probing signal the actuators add to their commands when the monitor requests one
+    (cmr_kb.loop.probe); none unless the scenario has a ``[probe]`` table."""
+
+    signal: Literal["chirp", "burst"] = "chirp"
+    duration_s: float = Field(default=2.0, gt=0, le=60, allow_inf_nan=False)
+    #: The probe's largest peak [N] (N m for moment-rate patches), at most ``actuator_limit``.
+    amplitude: float = Field(gt=0, allow_inf_nan=False)
+    #: The largest command an actuator takes [N]: the probe's peak is at most this less the
+    #: largest feedback command of the last window.
+    actuator_limit: float = Field(gt=0, allow_inf_nan=False)
+    #: The largest velocity [m/s] (rad/s for moment-rate) a controller sensor may read while
+    #: the probe runs; the probe stops at the first sample beyond it.
+    vibration_budget: float = Field(gt=0, allow_inf_nan=False)
+
+
 class Impulse(_Closed):
     """A hammer blow: ``amplitude`` [N s] at ``x`` [m] at time ``t`` [s]."""
 
@@ -190,6 +206,7 @@ class Scenario(_Closed):
     packets: PacketSettings = Field(default_factory=PacketSettings)
     disturbance: Disturbances = Field(default_factory=Disturbances)
     sensor_noise: SensorNoise = Field(default_factory=SensorNoise)
+    probe: ProbeSettings | None = None
     fault: list[Fault] = Field(default_factory=list)
 
     @property
@@ -359,7 +376,7 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     if scenario.packets.source not in PACKET_SOURCES:
         raise InputFormatError(
             f"packets.source: '{scenario.packets.source}' is not available (only "
-            f"{', '.join(PACKET_SOURCES)}: modal data of the true plant, or FRFs of the loop's sensor data)",
+            f"{', '.join(PACKET_SOURCES)}: modal data of the true plant, or the loop's own sensor data)",
             path,
             lines.line_of(("packets", "source")),
         )
@@ -472,6 +489,13 @@ def parse_scenario(text: str, path: Path | None = None, knowledge: str | Path | 
     if scenario.packets.period_s < 1.0 / c.rate_hz:
         raise InputFormatError(
             "packets.period_s: shorter than one controller sample", path, lines.line_of(("packets", "period_s"))
+        )
+    probe = scenario.probe
+    if probe is not None and probe.amplitude > probe.actuator_limit:
+        raise InputFormatError(
+            f"probe.amplitude: {probe.amplitude:g} is above probe.actuator_limit = {probe.actuator_limit:g}",
+            path,
+            lines.line_of(("probe", "amplitude")),
         )
     if scenario.fault:
         _check_fault_tables(scenario, kb, path, lines)

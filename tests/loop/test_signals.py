@@ -26,8 +26,9 @@ def _line(text, needle):
             "measures the response to a random force",
             'source = "signals"',
         ),
-        ("window_s = 30.0", "window_s = 200.0", "is not shorter than the run", "window_s"),
-        ("window_s = 30.0", "window_s = 5.0", "shorter than packets.period_s", "window_s"),
+        ("window_s = 5.0", "window_s = 200.0", "is not shorter than the run", "window_s"),
+        ("window_s = 5.0", "window_s = 0.2", "shorter than packets.period_s", "window_s"),
+        ('source = "signals"', 'source = "signals"\nmethod = "fft"', "packets.method", 'method = "fft"'),
     ],
 )
 def test_a_signals_scenario_without_what_it_needs_is_refused(tmp_path, replace, by, message, needle):
@@ -39,10 +40,12 @@ def test_a_signals_scenario_without_what_it_needs_is_refused(tmp_path, replace, 
     assert message in str(info.value) and f"{path}:{_line(text, needle)}:" in str(info.value)
 
 
-def test_the_modes_of_a_sensor_window_are_the_closed_loops_eigenvalues(tmp_path, monkeypatch):
-    # One form, one window: the extracted frequencies and damping against the eigenvalues of
-    # the sampled closed loop (plant modes with the initial gain and the one-sample delay).
+def test_the_frf_modes_of_a_sensor_window_are_the_closed_loops_eigenvalues(tmp_path, monkeypatch):
+    # One form, one 30 s window, H1 FRFs of the force alone: the extracted frequencies and damping
+    # against the eigenvalues of the sampled closed loop (plant modes with the initial gain and the
+    # one-sample delay), the system from the force to the responses.
     text = TEXT.replace("duration = 120.0", "duration = 32.0")
+    text = text.replace("window_s = 5.0\nperiod_s = 0.5", 'window_s = 30.0\nperiod_s = 10.0\nmethod = "frf"')
     text = text[: text.index("[[configuration]]\nt = 40.0")] + text[text.index("[controller]") :]
     path = tmp_path / "one.toml"
     path.write_text(text)
