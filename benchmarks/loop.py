@@ -20,11 +20,12 @@ packet -> identify -> design: the monitor's design step no longer asks for it (i
 for a log field, 35-47 ms of every cycle), and the loop verifies each gain on the
 plant it enters instead (``actual_stable`` of its ``gain_active`` events).
 
-``cycle_signals_s``: from a window of sensor data to a gain: H1 FRFs and modal
-extraction (``modal_analysis``, the default test of ``simulate_test``: 4.5
-segments of 10 / half-power bandwidth of the first mode, the plant's 7
-accelerometers, 10% sensor noise), the packet, model identification and the design; the median of
---repeats, the simulation of the window not timed.
+``cycle_signals_s``: from a window of sensor data to a gain: one 5 s window of the
+loop's own closed-loop signals (``signals_siso`` with its second form, ClMass, from
+t = 0 under the initial controller: 7 velocity sensors with 5% noise, the measured
+force and the controller's command at 500 Hz), OKID/ERA and the packet
+(``cmr_kb.loop.signals.signal_packet``), model identification and the design; the
+median of --repeats, the simulation of the window not timed.
 
 ``first_mode_period_s``: T1 = 2 pi / omega_1 of the shipped cantilever (ClFree of the
 shipped knowledge file), with the ratios ``cycle_over_T1`` (goal <= 0.1) and
@@ -53,7 +54,7 @@ from cmr_kb.identify import identify_model
 from cmr_kb.kb import DiscriminationNet
 from cmr_kb.loop import default_scenario_path, load_scenario, run_scenario, study
 from cmr_kb.loop.runner import design_options
-from cmr_kb.measure import ModalPacket, modal_analysis, simulate_test
+from cmr_kb.measure import ModalPacket
 from cmr_kb.rules import Monitor
 from cmr_kb.structures import modal_response, solve_modes, spec_for_frame
 
@@ -125,37 +126,66 @@ def _goal(name: str, measured: float, goal: float, parts: dict[str, float], T1: 
     return out
 
 
+def loop_window(scenario: str = "signals_siso") -> tuple:
+    """One 5 s window of the loop's own signals on the scenario's second form (ClMass), under the
+    initial controller: the arguments the loop hands to ``signal_packet``, and the loaded scenario."""
+    import cmr_kb.loop.signals as signals_module
+    from cmr_kb.loop import parse_scenario, shipped_scenarios_dir
+
+    path = shipped_scenarios_dir() / f"{scenario}.toml"
+    text = path.read_text()
+    first, second = (
+        text.index("[[configuration]]"),
+        text.index("[[configuration]]", text.index("[[configuration]]") + 1),
+    )
+    third = text.index("[[configuration]]", second + 1)
+    # The second form from t = 0, for one window.
+    body = text[second:third].replace("t = 12.0", "t = 0.0")
+    text = text[:first] + body + text[text.index("[controller]") :]
+    window = parse_scenario(text.replace("duration = 48.0", "duration = 5.002"), path)
+    seen = []
+    original = signals_module.signal_packet
+    signals_module.signal_packet = lambda *a, **k: seen.append((a, k)) or original(*a, **k)
+    try:
+        run_scenario(window, methods=["fixed"])
+    finally:
+        signals_module.signal_packet = original
+    return seen[0], window
+
+
 def signals_cycle(loaded, repeats: int) -> dict:
-    """Sensor-data window -> FRF -> modal extraction -> packet -> identification -> design."""
+    """A 5 s window of the loop's closed-loop signals -> OKID/ERA -> packet -> identification -> design."""
+    from cmr_kb.loop.signals import signal_packet
+
+    (args, kwargs), window = loop_window()
     kb, s = loaded.kb, loaded.scenario
     options = design_options(s)
-    changed = s.configuration[1]
-    data = simulate_test(kb, changed.frame, changed.overrides, noise=0.10, seed=1)
     net = DiscriminationNet.from_knowledge(kb)
-    parts: dict[str, list[float]] = {"frf_modal_s": [], "identify_s": [], "design_s": []}
+    parts: dict[str, list[float]] = {"era_modal_s": [], "identify_s": [], "design_s": []}
     total = []
     model = None
     for _ in range(repeats):
         c0 = time.process_time()
-        _, extraction = modal_analysis(data, n_modes=kb.header.modes)
-        packet = extraction.packet(kb.header.modes)
+        made = signal_packet(*args, **kwargs)
         c1 = time.process_time()
-        result = identify_model(kb, packet, "best-first", net=net)
+        if made.packet is None:
+            raise RuntimeError(f"no packet from the window: {made.reason}")
+        result = identify_model(kb, made.packet, "best-first", net=net)
         c2 = time.process_time()
         design_controller(kb, result.model, simulate=False, **options)
         c3 = time.process_time()
         model = result.model
-        parts["frf_modal_s"].append(c1 - c0)
+        parts["era_modal_s"].append(c1 - c0)
         parts["identify_s"].append(c2 - c1)
         parts["design_s"].append(c3 - c2)
         total.append(c3 - c0)
     return {
         "cycle_signals_s": statistics.median(total),
-        "samples": len(data.force),
-        "fs": data.fs,
-        "window_s": len(data.force) / data.fs,
-        "sensors": len(data.sensors_x),
-        "true_form": changed.frame,
+        "samples": len(args[1]),
+        "fs": args[0],
+        "window_s": len(args[1]) / args[0],
+        "sensors": len(args[3]),
+        "true_form": window.scenario.configuration[0].frame,
         "identified": model,
         **{k: statistics.median(v) for k, v in parts.items()},
     }
@@ -225,7 +255,7 @@ def main(argv=None) -> int:
                     "cycle_signals_s / first_mode_period_s",
                     signals["cycle_signals_s"] / T1,
                     0.5,
-                    {k: signals[k] for k in ("frf_modal_s", "identify_s", "design_s")},
+                    {k: signals[k] for k in ("era_modal_s", "identify_s", "design_s")},
                     T1,
                 ),
             },

@@ -13,11 +13,12 @@ from textual_plotext import PlotextPlot
 from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, ModalPacket, modal_analysis, simulate_test
+from cmr_kb.measure.pipeline import METHODS
 from cmr_kb.measure.plant import SENSOR_KINDS, parse_overrides
 from cmr_kb.measure.simulate import TimeData
 
 from .busy import BusyPane
-from .plots import draw_lines
+from .plots import draw_lines, draw_points
 
 __all__ = ["MeasurePane"]
 
@@ -69,6 +70,8 @@ class MeasurePane(BusyPane, Vertical):
             yield Select(
                 [(f"{k} sensors", k) for k in SENSOR_KINDS], value="acceleration", allow_blank=False, id="plant-sensor"
             )
+            # The methods of `cmr-kb modal --method`: FRF peaks (circle), LSCF, and the time-domain ERA and SSI.
+            yield Select([(f"{m} method", m) for m in METHODS], value="circle", allow_blank=False, id="measure-method")
         yield ProgressBar(total=None, show_eta=False, id="measure-progress")
         yield Static("Choose a plant and press Simulate.", id="measure-summary")
         with Horizontal(id="measure-plots"):
@@ -120,6 +123,7 @@ class MeasurePane(BusyPane, Vertical):
             duration=duration,
             seed=seed,
             sensor=str(self.query_one("#plant-sensor", Select).value),
+            method=str(self.query_one("#measure-method", Select).value),
         )
         self.set_busy(True, f"simulating a {settings['kind']} test of {settings['frame']} ...")
         self._measure(settings)
@@ -127,9 +131,10 @@ class MeasurePane(BusyPane, Vertical):
     @work(thread=True, exclusive=True)
     def _measure(self, settings: dict) -> None:
         frame = settings.pop("frame")
+        method = settings.pop("method")
         try:
             data = simulate_test(self.kb, frame, **settings)
-            frf, extraction = modal_analysis(data)
+            frf, extraction = modal_analysis(data, method=method)
         except (CmrKbError, TypeError) as exc:
             self.app.call_from_thread(self.show_error, str(exc))
             return
@@ -165,10 +170,26 @@ class MeasurePane(BusyPane, Vertical):
             f"log10 |H| ({frf.sensor_kind} per force, sensor sum)",
             "f [Hz]",
         )
-        draw_lines(
-            self.query_one("#coherence-plot", PlotextPlot),
-            f,
-            [(frf.coherence[:, 1::step].mean(axis=0).tolist(), None)],
-            "coherence (sensor mean)",
-            "f [Hz]",
-        )
+        diagram = extraction.stabilization
+        if diagram is not None and diagram.rows:
+            # The stabilization diagram of LSCF, ERA or SSI (as `modal --plot` draws it): the poles
+            # per model order, those stable from the order below apart.
+            rows = diagram.rows
+            draw_points(
+                self.query_one("#coherence-plot", PlotextPlot),
+                [
+                    ([r[1] for r in rows if not r[3]], [r[0] for r in rows if not r[3]], "pole"),
+                    ([r[1] for r in rows if r[3]], [r[0] for r in rows if r[3]], "stable"),
+                ],
+                f"stabilization diagram ({extraction.method})",
+                "f [Hz]",
+                "model order",
+            )
+        else:
+            draw_lines(
+                self.query_one("#coherence-plot", PlotextPlot),
+                f,
+                [(frf.coherence[:, 1::step].mean(axis=0).tolist(), None)],
+                "coherence (sensor mean)",
+                "f [Hz]",
+            )

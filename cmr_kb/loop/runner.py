@@ -535,7 +535,9 @@ def _simulate(
                     amplitude = min(probe_settings.amplitude, headroom)
                     if amplitude <= 0:
                         probe = None
-                        log.write("probe_refused", t=t, reason="no headroom below the actuator limit", headroom=headroom)
+                        log.write(
+                            "probe_refused", t=t, reason="no headroom below the actuator limit", headroom=headroom
+                        )
                     else:
                         shape = probe_waveform(probe_settings.signal, 1.0 / dt, probe_settings.duration_s, band, k)
                         probe = ProbePlan(k + 1, shape, amplitude, band, probe_settings.signal)

@@ -1,30 +1,62 @@
-"""Packets from the loop's own sensor signals: a sliding window -> FRFs -> modal extraction.
+"""Packets from the loop's own sensor signals: a sliding window -> OKID/ERA -> the structure's modes.
 
 The ``signals`` packet source measures the structure as it runs, under control:
 the knowledge file's sensors (velocity at its ``sensors_x``, as a laser vibrometer
-reads it: with displacement the higher modes sank below 2% noise on an RMS
-the first mode dominates, and only the first was extracted) and the first
-random disturbance force, which plays the measured excitation (a shaker or
-the operating loads, measured by a load cell).  Every packet period the last
-``window_s`` seconds of force and responses go through the measurement path of
-:mod:`cmr_kb.measure` (H1 FRFs by Welch averaging, the modal extraction), and the
-first NM modes found are the packet.
+reads it, with noise ``noise`` x each channel's RMS over the window, as
+:func:`cmr_kb.measure.simulate_test` adds it), the first random disturbance force,
+which plays the measured excitation (a shaker or the operating loads, measured by a
+load cell), and the controller's own commands.  Every packet period the last
+``window_s`` seconds go through :func:`cmr_kb.measure.subspace.extract_modes_time`
+(``method = "era"``, the default) or through H1 FRFs of the force and the peak
+extraction (``"frf"``), and the first NM modes found are the packet.
 
-Under control the structure is also driven by the actuators, u = -G y, and u
-carries the controller's sensor noise fed back: an input the FRF of the
-measured force does not see, which lowers the coherence exactly at the
-resonances (the shipped SISO sequence's 1e-5 sensor noise gave coherence
-0.30-0.47 at the first cantilever resonance with noise-free measurement
-channels, and the extraction dropped the mode).  The FRF is the closed loop's
-(its poles are the closed-loop poles: damping raised by the controller,
-frequencies moved a little).  Estimating with u as a second measured input
-(multiple-input H1) does not rescue the open-loop FRF: near a resonance u is
-almost a function of the force (u = -G y and y is dominated by the resonant
-response to it), the 2x2 input spectral matrix is nearly singular, and the
-estimate lost the first resonance altogether (|H| 0.014 where the single-input
-estimate peaks at 0.68) -- the classic closed-loop identification problem.
-Sensor noise is a fraction ``noise`` of each channel's RMS over the window, as
-:func:`cmr_kb.measure.simulate_test` adds it.
+The loop, sampled at dt with the structure's state z, the measurement channels y_m
+(noise v), the controller's outputs y (noise n), its roll-off filter f and its
+one-sample delay:
+
+    z[k+1] = A z[k] + B u[k] + W w[k],      y_m[k] = C_m z[k] + v[k],
+    u[k] = -G f[k-1] + p[k],                f[k] = a f[k-1] + (1 - a)(C z[k] + n[k]),   (1)
+
+w the measured force, p the probe (:mod:`cmr_kb.loop.probe`; 0 unless the monitor
+requested one).  Two systems can be identified from a window:
+
+- with the force as the only input, the closed loop: (1) with u eliminated has the
+  state [z; f] and the poles of [[A, -B G], [(1 - a) C, a I]] (the controller's
+  damping raised and its displacement gain moving the frequencies: the cantilever's
+  first mode at 2.56 Hz, zeta 0.005 open loop, is at 2.29 Hz, zeta 0.048 under the
+  initial gain); the controller's sensor noise n enters it as an unmeasured input
+  through B G, independent of w, which OKID's ARX model (a predictor of many lags)
+  takes as process noise;
+- with the force and the commands u as inputs, the structure itself, (A, [W B], C_m):
+  u is known sample by sample (it is the controller's own output), so the
+  controller's sensor noise fed back through it is part of a known input and
+  excites the structure like the force does, not noise.  u[k] depends on the data
+  only up to y[k-1] (the delay; with a zero-order hold y[k] never depends on u[k]),
+  so the ARX model has no feedthrough from u (``direct = 1`` in
+  :func:`cmr_kb.measure.subspace.okid_markov`): with one, u[k]'s dependence on the
+  noise of the same sample would enter the estimate.  The ARX model is then the
+  direct prediction-error method of closed-loop identification, consistent when its
+  noise model (the lags) is rich enough and an input independent of the feedback
+  (w, n, p) excites the loop; the measurement noise v of the packet's channels is
+  output noise, independent of u.
+
+The packet carries the second: the models of the knowledge base predict the
+structure's own modes (:func:`cmr_kb.structures.modal_response`: a frame's free
+vibration, no controller), and the monitor's h and the identification compare the
+packet with them, so closed-loop poles would read the controller's own stiffness
+and damping as a change of the structure.  Tested against eigenvalues computed
+from the plant's sampled state matrices and the gain
+(tests/loop/test_signals_closed_loop.py): from one 5 s window of the SISO
+sequence's cantilever at zeta = 0.005, the first four modes within 1% in
+frequency and 25% in damping of the closed loop's with the force alone, and of the
+open loop's with the commands as inputs, at 1-10% measurement noise.
+
+With ``"frf"``, the FRF is the closed loop's (its poles the closed-loop poles), and
+the controller's sensor noise fed back through u lowers the coherence exactly at the
+resonances (the shipped SISO sequence's 1e-5 sensor noise gave coherence 0.30-0.47
+at the first cantilever resonance); a multiple-input H1 with u did not rescue the
+open-loop FRF (near a resonance u is almost a function of the force, and the 2x2
+input spectral matrix is nearly singular).
 """
 
 from __future__ import annotations
@@ -102,7 +134,13 @@ def signal_packet(
         monitor's own ``min_coherence``, since it refuses a packet whose weakest mode is
         below it.  With the extraction's default (0.6) noise peaks at coherence 0.60-0.68
         came in beside the true modes (0.87-0.95 with 2% noise) and took their places
-        among the first NM.
+        among the first NM (``"frf"``; ERA's counterpart, the share of the response the
+        modes explain, is the packet's coherence, which the monitor checks).
+    commands : ndarray, shape (m, k), optional
+        The controller's commands [N] over the window (feedback and probe), known inputs
+        of ERA (eq. (1)); None: the force alone (the closed loop).
+    method : {"era", "frf"}
+        OKID/ERA, or H1 FRFs of the force and peak extraction.
     """
     responses = np.asarray(responses, dtype=float)
     if noise:

@@ -99,6 +99,7 @@ def test_shipped_scenarios_are_valid_from_any_directory(tmp_path, monkeypatch):
         "mimo_loaded_cantilever",
         "paper_outside_model_space",
         "signals_damped",
+        "signals_siso",
         "siso_sequence",
     ]
     assert default_scenario_path().name == "siso_sequence.toml"
@@ -107,4 +108,9 @@ def test_shipped_scenarios_are_valid_from_any_directory(tmp_path, monkeypatch):
     assert frames["fig7_damped_set"] == ["ClFree", "ClMass", "ClSupp", "PinFree", "SMass", "ClSprg"]
     assert frames["mimo_loaded_cantilever"] == ["ClFree", "ClMass"]
     assert frames["signals_damped"] == ["ClFree", "ClSupp"]
+    # The SISO sequence measured by the loop: the same forms at the same times.
+    siso, signals = load_scenario("siso_sequence").scenario, load_scenario("signals_siso").scenario
+    assert frames["signals_siso"] == frames["siso_sequence"]
+    assert [c.t for c in signals.configuration] == [c.t for c in siso.configuration]
+    assert signals.damping_ratio == 0.005 and signals.packets.source == "signals"
     assert frames["paper_outside_model_space"] == ["ClFree", "ClMass", "ClSupp", "SFree", "SMass", "ClFree"]
