@@ -48,8 +48,11 @@ and damping as a change of the structure.  Tested against eigenvalues computed
 from the plant's sampled state matrices and the gain
 (tests/loop/test_signals_closed_loop.py): from one 5 s window of the SISO
 sequence's cantilever at zeta = 0.005, the first four modes within 1% in
-frequency and 25% in damping of the closed loop's with the force alone, and of the
-open loop's with the commands as inputs, at 1-10% measurement noise.
+frequency and 25% in damping of the closed loop's with the force alone (0, 5 and 10%
+measurement noise), and of the open loop's with the commands as inputs (5 and 10%).
+Below 5% noise the latter loses the first modes: the record decimated for the low
+stage is then nearly no finite-order system (the anti-aliasing filter's stopband),
+and the only stable ARX models are those with a large ridge or one lag.
 
 With ``"frf"``, the FRF is the closed loop's (its poles the closed-loop poles), and
 the controller's sensor noise fed back through u lowers the coherence exactly at the

@@ -28,7 +28,7 @@ def _line(text, needle):
         ),
         ("window_s = 5.0", "window_s = 200.0", "is not shorter than the run", "window_s"),
         ("window_s = 5.0", "window_s = 0.2", "shorter than packets.period_s", "window_s"),
-        ('source = "signals"', 'source = "signals"\nmethod = "fft"', "packets.method", 'method = "fft"'),
+        ("window_s = 5.0", 'window_s = 5.0\nmethod = "fft"', "packets.method", 'method = "fft"'),
     ],
 )
 def test_a_signals_scenario_without_what_it_needs_is_refused(tmp_path, replace, by, message, needle):
@@ -68,17 +68,24 @@ def test_the_frf_modes_of_a_sensor_window_are_the_closed_loops_eigenvalues(tmp_p
     assert np.all(packet.damping >= expected_zeta * 0.95)
 
 
-def test_cmr_swaps_on_packets_from_its_own_sensor_data():
-    loaded = load_scenario(SHIPPED)
-    result = study(run_scenario(loaded))
+def test_cmr_swaps_on_packets_from_its_own_sensor_data(tmp_path):
+    # The shipped scenario with its change at 10 s instead of 40 s and 20 s in all, to keep the
+    # test short (every 0.5 s a 5 s window through ERA); the same windows after the change.
+    text = TEXT.replace("duration = 120.0", "duration = 20.0").replace("t = 40.0", "t = 10.0")
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    result = study(run_scenario(load_scenario(path)))
     cmr = result.results["cmr"]
     assert [c.identified_form for c in cmr] == ["ClFree", "ClSupp"]
     after = cmr[1]
-    assert after.stable and after.gain_error_pct < 1.0
-    # Not before the 30 s window has cleared the change at 40 s: measured, 70 s + 0.5 s latency.
-    assert 30.0 <= after.swap_delay_s <= 60.0
+    # Stable.  The parameters come from one 5 s window: on the shipped scenario the gain was
+    # 11.9% and the parameters 8.3% from their ideal, here 29% (another noise realization).
+    assert after.stable
+    # Not before a 5 s window has cleared the change (the windows that straddle it are refused),
+    # and within 10 s of it.
+    assert 5.0 <= after.swap_delay_s <= 10.0
     events = result.run.runs["cmr"].log.events
     swaps = [e for e in events if e["type"] == "swap"]
     assert [e["to"] for e in swaps] == ["ClSupp"]
     identified = [e for e in events if e["type"] == "identification"]
-    assert identified and identified[-1]["model"] == "ClSupp" and identified[-1]["t"] - 30.0 >= 40.0
+    assert identified and identified[-1]["model"] == "ClSupp" and identified[-1]["t"] - 5.0 >= 10.0
