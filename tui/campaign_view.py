@@ -17,6 +17,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.kb.paths import shipped_names
 
 from .busy import BusyPane
+from .fields import named_input
 
 __all__ = ["CampaignPane"]
 
@@ -37,7 +38,7 @@ class CampaignPane(BusyPane, Vertical):
     #campaign-controls { height: auto; }
     #campaign-name { width: 26; }
     #campaign-path { width: 1fr; }
-    #campaign-workers { width: 9; }
+    #campaign-workers { width: 13; }
     #campaign-out { width: 36; }
     #campaign-status { height: auto; margin: 1 0 0 0; }
     #campaign-table { height: 1fr; }
@@ -54,7 +55,7 @@ class CampaignPane(BusyPane, Vertical):
         with Horizontal(id="campaign-controls"):
             yield Select([(n, n) for n in names], value=default, allow_blank=default is None, id="campaign-name")
             yield Input(placeholder="or a campaign file path", id="campaign-path")
-            yield Input("0", placeholder="workers", id="campaign-workers", tooltip="0: in this process")
+            yield named_input("workers", value="0", id="campaign-workers", tooltip="0: in this process")
             yield Input(placeholder="results folder (NAME.campaign)", id="campaign-out")
             yield Button("Run", id="run-campaign", variant="primary")
         yield ProgressBar(total=100, show_eta=True, id="campaign-progress")

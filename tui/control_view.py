@@ -20,6 +20,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 
 from .busy import BusyPane
+from .fields import named_input
 from .plots import draw_lines
 
 __all__ = ["ControlPane"]
@@ -80,31 +81,31 @@ class ControlPane(BusyPane, Vertical):
                 allow_blank=False,
                 id="design-q",
             )
-            yield Input(value="auto", placeholder="r (auto)", id="design-r")
-            # 10 cells at 120 columns: the placeholder is the name, the tooltip says what empty means.
-            yield Input(
+            yield named_input("r", value="auto", placeholder="r (auto)", id="design-r")
+            # The border title names the field; the tooltip says what empty means.
+            yield named_input(
+                "zeta",
                 value="",
-                placeholder="zeta",
                 id="design-zeta",
                 tooltip="damping ratio of the design (empty: the model's)",
             )
             yield Button("Design", id="run-design", variant="primary")
         with Horizontal(id="control-controls-2"):
-            yield Input(value="", placeholder="pairs (all)", id="design-pairs")
-            yield Input(value="", placeholder="modes (NM)", id="design-modes")
+            yield named_input("pairs", value="", placeholder="pairs (all)", id="design-pairs")
+            yield named_input("modes", value="", placeholder="modes (NM)", id="design-modes")
             yield Select([(f"plant: {m}", m) for m in models], prompt="plant: the model", id="design-plant")
-            yield Input(
+            yield named_input(
+                "rate [Hz]",
                 value="500",
-                placeholder="rate Hz",
                 id="design-rate",
                 tooltip="the controller's sample rate [Hz]; 'continuous' for the continuous design",
             )
             yield Select(
                 [("1-sample delay", True), ("no delay", False)], value=True, allow_blank=False, id="design-delay"
             )
-            yield Input(
+            yield named_input(
+                "roll-off",
                 value="3",
-                placeholder="roll-off",
                 id="design-rolloff",
                 tooltip="sampled designs: the output filter's corner as a multiple of the first elastic "
                 "frequency; 'none' for no filter",

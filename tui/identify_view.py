@@ -32,6 +32,7 @@ from cmr_kb.measure import packet_from_file
 from cmr_kb.modal import ModalPacket
 
 from .busy import BusyPane
+from .fields import named_input
 
 _STEP_WIDTH, _ACTION_WIDTH = 4, 34
 
@@ -62,7 +63,7 @@ class IdentifyPane(BusyPane, Vertical):
     def compose(self) -> ComposeResult:
         with Horizontal(id="identify-controls"):
             preset = (self.packet.path or "") if self.packet is not None else ""
-            yield Input(value=preset, placeholder="packet or measurement file", id="packet-path")
+            yield named_input("packet or measurement file", value=preset, id="packet-path")
             yield Select([(s, s) for s in SEARCHES], value="best-first", allow_blank=False, id="search-kind")
             yield Select(list(IDENTIFICATIONS), value="search", allow_blank=False, id="identification-kind")
             yield Button("Run search", id="run-search", variant="primary")

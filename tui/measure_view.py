@@ -19,6 +19,7 @@ from cmr_kb.measure.simulate import TimeData
 from cmr_kb.modal import ModalPacket
 
 from .busy import BusyPane
+from .fields import named_input
 from .plots import draw_lines, draw_points
 
 __all__ = ["MeasurePane"]
@@ -61,13 +62,13 @@ class MeasurePane(BusyPane, Vertical):
                 id="plant-overrides",
                 tooltip="slot overrides of the plant, e.g. EI=8.27 tip_mass=0.05",
             )
-            yield Input(value="0.1", placeholder="noise", id="plant-noise")
+            yield named_input("noise", value="0.1", id="plant-noise")
             yield Select([(e, e) for e in EXCITATIONS], value="random", allow_blank=False, id="plant-excitation")
             yield Button("Simulate", id="run-measure", variant="primary")
             yield Button("Send to Identify", id="send-packet", disabled=True)
         with Horizontal(classes="measure-controls"):
-            yield Input(value="", placeholder="duration [s] (auto)", id="plant-duration")
-            yield Input(value="1", placeholder="seed", id="plant-seed")
+            yield named_input("duration [s]", value="", placeholder="duration [s] (auto)", id="plant-duration")
+            yield named_input("seed", value="1", id="plant-seed")
             yield Select(
                 [(f"{k} sensors", k) for k in SENSOR_KINDS], value="acceleration", allow_blank=False, id="plant-sensor"
             )

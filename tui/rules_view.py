@@ -21,6 +21,8 @@ from cmr_kb.rules import RULE_NAMES, Monitor
 from cmr_kb.rules.explain import explain_packet, memory_snapshot
 from cmr_kb.rules.scripted import RuleTestResult, coverage, run_rule_test
 
+from .fields import named_input
+
 __all__ = ["RulesPane"]
 
 
@@ -52,7 +54,11 @@ class RulesPane(Vertical):
 
     def compose(self) -> ComposeResult:
         with Horizontal(classes="rules-controls"):
-            yield Input(placeholder="rule-test files or globs, e.g. tests/rules/*.toml", id="rule-files")
+            yield named_input(
+                "rule-test files or globs",
+                placeholder="rule-test files or globs, e.g. tests/rules/*.toml",
+                id="rule-files",
+            )
             yield Button("Run tests", id="run-rule-tests", variant="primary")
         yield Static("", id="rule-test-summary")
         with Horizontal(id="rule-test-area"):
@@ -61,7 +67,7 @@ class RulesPane(Vertical):
         models = self.kb.candidates()
         with Horizontal(classes="rules-controls"):
             yield Select([(m, m) for m in models], value=models[0], allow_blank=False, id="monitor-model")
-            yield Input(placeholder="packet file to feed the monitor", id="monitor-packet")
+            yield named_input("packet file to feed the monitor", id="monitor-packet")
             yield Button("Feed packet", id="feed-packet")
             yield Select([(r, r) for r in RULE_NAMES], prompt="why not ...?", id="why-not-rule")
         yield ProgressBar(total=None, show_eta=False, id="monitor-progress")

@@ -320,7 +320,7 @@ def assemble_banded(spec: BeamSpec) -> tuple[np.ndarray, np.ndarray]:
 
 
 def reduce_band(ab: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """The band storage of A[free][:, free] from that of A (``free`` ascending).
+    """The band storage of ``A[free][:, free]`` from that of ``A`` (``free`` ascending).
 
     Removing DOFs keeps the half-bandwidth: |free[i] - free[j]| >= |i - j|.
     """

@@ -11,7 +11,6 @@ import pytest
 from cmr_kb.errors import PacketError
 from cmr_kb.kb import default_knowledge_path, load_knowledge
 from cmr_kb.measure import (
-    ModalPacket,
     make_plant,
     mode_count_warning,
     packet_from_file,
@@ -20,6 +19,7 @@ from cmr_kb.measure import (
     write_packet,
 )
 from cmr_kb.measure.uff import write_uff
+from cmr_kb.modal import ModalPacket
 from cmr_kb.structures import modal_response, spec_for_frame
 
 KB = load_knowledge(default_knowledge_path())

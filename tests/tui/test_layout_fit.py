@@ -12,7 +12,9 @@ it (header, tab bar, footer),
   the lines its text needs at its width fit its height (and, for a Button or footer
   key, whose text does not wrap, the text's width fits its width), and no footer key
   is under another (the command palette's key is docked over the footer's right end);
-- every empty Input shows its whole placeholder (what the field is for).
+- every empty Input shows its whole placeholder (what the field is for), and every
+  Input that holds a value and has a placeholder (its only label) shows its whole name
+  on its border instead (the placeholder is gone once the field is filled).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from textual.containers import Vertical
 from textual.errors import NoWidget
 from textual.geometry import Size
 from textual.widget import Widget
-from textual.widgets import Button, DataTable, Footer, Input, Static, TabbedContent
+from textual.widgets import Button, DataTable, Footer, Input, Label, Static, TabbedContent
 
 from .tab_states import ROOT, SIZE, TABS, make_app
 
@@ -130,6 +132,25 @@ def placeholder_problems(field: Input) -> list[str]:
     return []
 
 
+def name_problems(field: Input) -> list[str]:
+    """A filled Input whose placeholder named it: its border title must name it, whole.
+
+    The title has the field's width less 6 cells (the corners, the padding around it and the
+    line it sits on), as textual draws it on the 'tall' border of an Input."""
+    if not field.value or not field.placeholder:
+        return []
+    if field.parent is not None and any(isinstance(w, Label) for w in field.parent.children):
+        return []  # a form row: the Label beside the field names it
+    title = str(field.border_title or "").replace("\\[", "[")
+    if not title:
+        return [f"Input #{field.id} holds {field.value!r} and nothing names it (its placeholder is gone)"]
+    if cell_len(title) > field.outer_size.width - 6:
+        return [
+            f"Input #{field.id}: its name {title!r} needs {cell_len(title) + 6} cells, it has {field.outer_size.width}"
+        ]
+    return []
+
+
 def layout_problems(app) -> list[str]:
     """Everything cut on the active tab and around it (header, tab bar, footer)."""
     tabs = app.screen.query(TabbedContent)
@@ -148,7 +169,7 @@ def layout_problems(app) -> list[str]:
         if isinstance(widget, DataTable):
             problems += table_problems(widget)
         elif isinstance(widget, Input):
-            problems += placeholder_problems(widget)
+            problems += placeholder_problems(widget) + name_problems(widget)
         elif isinstance(widget, (Static, Button)) or (FooterKey and isinstance(widget, FooterKey)):
             problems += text_problems(widget)
     # The command-palette key is docked over the footer's right end: a key under it is hidden.
