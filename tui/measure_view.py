@@ -14,7 +14,7 @@ from cmr_kb.errors import CmrKbError
 from cmr_kb.kb import KnowledgeBase
 from cmr_kb.measure import EXCITATIONS, FRFData, ModalExtraction, modal_analysis, simulate_test
 from cmr_kb.measure.pipeline import EXTRACTION_METHODS
-from cmr_kb.measure.plant import SENSOR_KINDS, parse_overrides
+from cmr_kb.measure.plant import SENSOR_KINDS, parse_overrides, split_overrides
 from cmr_kb.measure.simulate import TimeData
 from cmr_kb.modal import ModalPacket
 
@@ -104,7 +104,7 @@ class MeasurePane(BusyPane, Vertical):
         summary = self.query_one("#measure-summary", Static)
         try:
             # The same check as `simulate --set`: a misspelt slot is refused, not ignored.
-            overrides = parse_overrides(self.query_one("#plant-overrides", Input).value.split())
+            overrides = parse_overrides(split_overrides(self.query_one("#plant-overrides", Input).value))
         except CmrKbError as exc:
             summary.update(f"[red]overrides: {exc}[/red]")
             return

@@ -29,7 +29,7 @@ def add_parsers(sub: Commands) -> None:
         action="append",
         default=[],
         metavar="SLOT=VALUE",
-        help="override a numeric slot of the plant (repeatable), e.g. --set EI=8.27",
+        help="override a slot of the plant (repeatable), e.g. --set EI=8.27 or --set 'supports=[0.6]'",
     )
     sim.add_argument(
         "--elements",

@@ -9,6 +9,7 @@ default, with modal damping, a point-force actuator and sensors at the frame's
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Iterable, Literal, Mapping
@@ -37,6 +38,7 @@ __all__ = [
     "load_plant",
     "parse_assignments",
     "parse_overrides",
+    "split_overrides",
     "SENSOR_KINDS",
 ]
 
@@ -116,18 +118,55 @@ def parse_assignments(items: Iterable[str]) -> dict[str, float]:
     return out
 
 
-def parse_overrides(items: Iterable[str]) -> dict[str, float]:
-    """``["EI=8.27", "tip_mass=0.05"]`` as a checked override mapping.
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """``["EI=8.27", "supports=[0.6]"]`` as a checked override mapping.
+
+    A value is a number, or a list of numbers in TOML's brackets for a list slot
+    (``supports``, ``sensors_x``, ``actuators_x``), as a knowledge file or a scenario
+    writes it.
 
     Raises
     ------
     ModelError
-        ``'EI': expected SLOT=NUMBER`` for an item without ``=`` or a number,
-        or an unknown slot or impossible value (see :func:`~cmr_kb.structures.spec.check_overrides`).
+        ``'EI': expected SLOT=NUMBER`` for an item without ``=``, a value that is neither a
+        number nor a list of numbers, or an unknown slot or impossible value (see
+        :func:`~cmr_kb.structures.spec.check_overrides`).
     """
-    out = parse_assignments(items)
+    out: dict[str, Any] = {}
+    for item in items:
+        slot, sep, value = item.partition("=")
+        if not sep or not slot.strip():
+            raise ModelError(f"{item!r}: expected SLOT=NUMBER or SLOT=[NUMBER, ...]")
+        out[slot.strip()] = _override_value(item, value.strip())
     check_overrides(out)
     return out
+
+
+def _override_value(item: str, value: str) -> float | list[float]:
+    try:
+        return float(value)
+    except ValueError:
+        pass
+    if value.startswith("[") and len(value) <= _MAX_OVERRIDE_TEXT:
+        import tomllib
+
+        try:
+            parsed = tomllib.loads(f"value = {value}")["value"]
+        except tomllib.TOMLDecodeError:
+            parsed = None
+        if isinstance(parsed, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in parsed):
+            return [float(v) for v in parsed]
+    raise ModelError(f"{item!r}: expected SLOT=NUMBER or SLOT=[NUMBER, ...]")
+
+
+#: Longest list value ``parse_overrides`` reads [characters]: far beyond any slot's list (the
+#: mesh limit bounds supports and sensors), read before anything is parsed.
+_MAX_OVERRIDE_TEXT = 100_000
+
+
+def split_overrides(text: str) -> list[str]:
+    """``"EI=8.27 supports=[0.6, 0.8]"`` as its items, a bracketed list kept whole."""
+    return re.findall(r"[^\s=]+=\[[^\]]*\]|\S+", text)
 
 
 def make_plant(
@@ -199,7 +238,8 @@ class _PlantFile(_Closed):
     frame: str
     elements: int | None = Field(default=None, ge=1, le=MAX_ELEMENTS)
     damping_ratio: float | None = Field(default=None, ge=0, lt=1)
-    overrides: dict[str, float | int | str] = Field(default_factory=dict)
+    # Any value: check_overrides judges each slot with one located line, as the knowledge file does.
+    overrides: dict[str, Any] = Field(default_factory=dict)
     excitation: _Excitation = Field(default_factory=_Excitation)
     sensors: _Sensors = Field(default_factory=_Sensors)
 
