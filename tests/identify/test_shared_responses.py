@@ -55,6 +55,9 @@ def test_shared_responses_equal_each_models_own_solve(big_space):
         own = solve_modes(spec, count + 2)  # uncached, from the full specification
         shared = modal_response(effective_spec(spec), count, sensors)
         r = own.rigid_body_modes
+        # The reduced K and M of the two specifications are the same to the bit (the first
+        # test), and one solver solves both: only the solve's own repeatability is left, far
+        # below 1e-12; shapes, read at the sensors, are held to 1e-9 of their size.
         np.testing.assert_allclose(shared.omega, own.omega[r : r + count], rtol=1e-12)
         np.testing.assert_allclose(shared.shapes, own.displacement_at(sensors)[:, r : r + count].T, rtol=1e-9)
 

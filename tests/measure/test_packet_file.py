@@ -38,6 +38,7 @@ def test_a_packet_file_is_returned_as_written_with_a_warning_when_it_holds_too_f
     path = tmp_path / "two.json"
     write_packet(ModalPacket.from_response(r.omega, r.shapes, r.sensors_x, [0.01, 0.01]), path)
     packet, warnings, measured = packet_from_file(path, NM)
+    # JSON keeps a float's shortest repr, which reads back to the same double.
     np.testing.assert_allclose(packet.omega, r.omega, rtol=1e-12)
     assert not measured and warnings == [mode_count_warning(2, NM)]
     assert packet_from_file(path).warnings == []  # no count asked for, no count warning
